@@ -1,0 +1,1 @@
+"""Headless core of dspstudio: geometry, labels, relations, robot, search, export."""

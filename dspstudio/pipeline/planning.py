@@ -1,0 +1,1 @@
+"""Operations of this stage; each takes a Store and a progress callback."""
