@@ -23,6 +23,7 @@ class Labels:
     base: bool = False
     ignore: bool = False
     flexible: bool = False
+    tool: str | None = None  # the operator's tool override (E1..E7), None = assigned by rule
     source: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -32,6 +33,7 @@ class Labels:
             "base": self.base,
             "ignore": self.ignore,
             "flexible": self.flexible,
+            "tool": self.tool,
             "source": dict(self.source),
         }
 
