@@ -1,0 +1,1 @@
+"""Robot simulation: workcell, tools, contacts, IK, planning and motion feasibility."""

@@ -1,0 +1,63 @@
+"""Every tolerance and default of the robot stage, in one settings object stored with its results."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+
+@dataclass(frozen=True)
+class RobotSettings:
+    """Defaults of tool assignment, contact sampling, IK, planning and feasibility (SI units)."""
+
+    # tool assignment
+    grip_clearance: float = 0.005  # opening margin beyond the part width, m
+    long_part_ratio: float = 3.0  # longest extent / finger length beyond which long fingers help
+    thread_fit: float = 0.0008  # a wrench fits a thread up to its nominal size plus this, m
+    socket_fit: float = 0.0006  # a socket fits a nut whose across-flats is within this, m
+    flat_normal_tol: float = 0.02  # 1 - cos(angle) below which two faces are coplanar
+    flat_offset_tol: float = 0.0003  # plane offset below which two faces are coplanar, m
+    thread_sections: tuple[float, ...] = (
+        0.55,
+        0.7,
+        0.85,
+    )  # shank cuts, fraction from the head
+    # contacts
+    grasp_samples: int = 24  # antipodal pairs sampled per part
+    suction_samples: int = 8  # cup centres per flat patch
+    wrench_samples: int = 4  # wrench rotations about the screw axis
+    antipodal_cos: float = 0.94  # |n1 . n2| at least this for an antipodal pair
+    contact_margin: float = 0.0005  # tool-vs-own-part clearance that counts as collision, m
+    pre_contact: float = 0.08  # pre-contact stand-off along the approach, m
+    # IK
+    ik_seeds: int = 6
+    ik_iterations: int = 60
+    ik_pos_tol: float = 0.002  # m
+    ik_rot_tol: float = 0.03  # rad
+    ik_damping: float = 0.05
+    # planning
+    plan_time: float = 1.0  # s of RRT-Connect per query
+    plan_range: float = 0.3  # rad, RRT step
+    check_resolution: float = 0.02  # rad, joint-space segment check step
+    withdraw: float = 0.12  # straight withdrawal distance, m
+    withdraw_steps: int = 8
+    velocity_scale: float = 0.5  # fraction of URDF velocity limits
+    acceleration: float = 3.0  # rad/s^2 per joint (the URDF has none)
+    time_step: float = 0.05  # s, sampling of the time-parameterised trajectory
+    max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
+    sweep_step: float = 0.05  # rad, joint-space step at which a trajectory sweeps for MF
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        """The settings as a JSON-ready dict (tuples become lists)."""
+        d = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RobotSettings:
+        """Settings from a dict; unknown keys are ignored, lists become tuples."""
+        names = {f.name for f in fields(cls)}
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in names}
+        return cls(**kw)
+
+
+DEFAULT_SETTINGS = RobotSettings()
