@@ -122,7 +122,7 @@ def stack(layers: list[tuple[sg.Polygon, float, float]]) -> trimesh.Trimesh:
     """
     pieces: list[tuple[np.ndarray, np.ndarray]] = []
     polys = [orient(p, 1.0) for p, _, _ in layers]
-    for (p, z0, z1), op in zip(layers, polys):
+    for (_, z0, z1), op in zip(layers, polys, strict=True):
         pieces.append(_walls(op, z0, z1))
     pieces.append(_cap(polys[0], layers[0][1], up=False))
     pieces.append(_cap(polys[-1], layers[-1][2], up=True))
