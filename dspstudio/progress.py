@@ -7,7 +7,7 @@ propagate and its store transaction rolls back, so the store is left as it was.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from dspstudio.errors import DspError
 

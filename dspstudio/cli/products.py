@@ -1,0 +1,137 @@
+"""CLI commands for products and parts: import, products, parts, label."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from dspstudio.cli.common import (
+    app,
+    console,
+    echo_json,
+    fail_on_error,
+    json_option,
+    open_store,
+    product_option,
+    projects_option,
+)
+from dspstudio.core.assembly import TASKS
+from dspstudio.errors import DspError
+from dspstudio.pipeline import product as ops
+from dspstudio.store import Store, default_projects_dir
+
+
+@app.command("import")
+@fail_on_error
+def import_(
+    file: Annotated[
+        Path, typer.Argument(help="STEP, GLB/GLTF, OBJ/STL file, or a folder of OBJ/STL files.")
+    ],
+    name: Annotated[str | None, typer.Option(help="Product name (default: file name).")] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing product of that name.")] = False,
+    units: Annotated[
+        str | None, typer.Option(help="Units of OBJ/STL coordinates: m, mm, cm, in (default mm).")
+    ] = None,
+    projects: projects_option = None,
+) -> None:
+    """Import a product's assembly into its store (projects/<name>.dsp)."""
+    summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units)
+    console.print(summary.describe(), highlight=False)
+
+
+@app.command()
+@fail_on_error
+def products(projects: projects_option = None, json: json_option = False) -> None:
+    """List the stored products."""
+    directory = projects or default_projects_dir()
+    rows = []
+    for name in ops.list_products(directory):
+        try:
+            with Store.open(name, directory) as store:
+                rows.append(store.info())
+        except DspError as exc:
+            rows.append({"name": name, "path": str(directory / f"{name}.dsp"), "error": str(exc)})
+    if json:
+        echo_json(rows)
+        return
+    if not rows:
+        console.print(f"no products in {directory}; import one with `dspstudio import FILE`")
+        return
+    table = Table("name", "parts", "results", "runs", "source", title=f"products in {directory}")
+    for r in rows:
+        if "error" in r:
+            table.add_row(r["name"], "-", "-", "-", f"[red]{r['error']}[/]")
+        else:
+            table.add_row(r["name"], str(r["parts"]), ", ".join(r["results"]) or "-",
+                          str(r["runs"]), r["source"])
+    console.print(table)
+
+
+def part_json(row: dict) -> dict:
+    return {k: row[k] for k in ("id", "name", "task", "value", "base", "ignore", "flexible",
+                                "label_source", "volume", "com", "bbox")} | {"tool": row["tool"]}
+
+
+def source_summary(sources: dict) -> str:
+    """One word for a part's label sources: operator if any edit, else the task's source."""
+    if "operator" in sources.values():
+        return "operator"
+    return sources.get("task", "default")
+
+
+@app.command()
+@fail_on_error
+def parts(product: product_option, projects: projects_option = None,
+          json: json_option = False) -> None:
+    """List a product's parts with their labels and mass properties."""
+    with open_store(product, projects) as store:
+        rows = store.part_table()
+    if json:
+        echo_json([part_json(r) for r in rows])
+        return
+    table = Table("id", "name", "task", "flags", "source", "volume cm³",
+                  title=f"{product}: {len(rows)} parts")
+    table.add_column("com mm", no_wrap=True)
+    for r in rows:
+        flags = ",".join(f for f in ("value", "base", "ignore", "flexible") if r[f])
+        com = " ".join(f"{c * 1000:.1f}" for c in r["com"])
+        table.add_row(str(r["id"]), r["name"], r["task"], flags, source_summary(r["label_source"]),
+                      f"{r['volume'] * 1e6:.3f}", com)
+    console.print(table)
+
+
+@app.command()
+@fail_on_error
+def label(
+    product: product_option,
+    part: Annotated[list[str], typer.Argument(help="Part ids or names; globs like 'bolt*'.")],
+    task: Annotated[
+        str | None, typer.Option(help=f"Task label: {', '.join(TASKS)}.")
+    ] = None,
+    value: Annotated[bool | None, typer.Option("--value/--no-value", help="Priority.")] = None,
+    base: Annotated[
+        bool | None, typer.Option("--base/--no-base", help="Root part, removed last.")
+    ] = None,
+    ignore: Annotated[
+        bool | None, typer.Option("--ignore/--no-ignore", help="Leave out of the plan.")
+    ] = None,
+    flexible: Annotated[
+        bool | None, typer.Option("--flexible/--no-flexible", help="Deformable part.")
+    ] = None,
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Change part labels (saved as operator edits, which win over names and inference)."""
+    with open_store(product, projects) as store:
+        rows = ops.label_parts(store, part, task=task, value=value, base=base, ignore=ignore,
+                               flexible=flexible)
+    if json:
+        echo_json([part_json(r) for r in rows])
+        return
+    for r in rows:
+        flags = [f for f in ("value", "base", "ignore", "flexible") if r[f]]
+        console.print(f"{r['id']} {r['name']}: task {r['task']}"
+                      + (f", {', '.join(flags)}" if flags else ""), highlight=False)

@@ -1,0 +1,122 @@
+"""Product operations: import a CAD file into a store, list products and parts, edit labels."""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from dspstudio.core.assembly import Assembly
+from dspstudio.core.cad import load_cad
+from dspstudio.errors import DspError
+from dspstudio.store import Store, list_products
+
+__all__ = ["ImportSummary", "import_assembly", "import_file", "label_parts", "list_products",
+           "select_parts"]
+
+
+@dataclass
+class ImportSummary:
+    name: str
+    path: Path
+    parts: int
+    kept_edits: int
+    replaced: bool
+
+    def describe(self) -> str:
+        what = "re-imported" if self.replaced else "imported"
+        kept = f", kept {self.kept_edits} operator label edit(s)" if self.kept_edits else ""
+        return f"{what} {self.name}: {self.parts} parts into {self.path}{kept}"
+
+
+def import_file(
+    path: str | Path,
+    name: str | None = None,
+    projects_dir: str | Path | None = None,
+    force: bool = False,
+    units: str | None = None,
+) -> ImportSummary:
+    """Import a CAD file (or a folder of OBJ/STL) as product `name` (default: the file's stem)."""
+    assembly = load_cad(path, name=name, units=units)
+    return import_assembly(assembly, projects_dir=projects_dir, force=force)
+
+
+def import_assembly(
+    assembly: Assembly, projects_dir: str | Path | None = None, force: bool = False
+) -> ImportSummary:
+    """Store `assembly` as a product; an existing one is replaced only with `force`.
+
+    A new product is written to a temporary file and moved into place, so a failure leaves no
+    half-written store; a forced re-import replaces the parts in one transaction and keeps the
+    operator's label edits for parts whose names still match.
+    """
+    if not assembly.parts:
+        raise DspError(f"{assembly.name} has no parts to import")
+    target = Store.path_for(assembly.name, projects_dir)
+    if target.exists():
+        if not force:
+            raise DspError(
+                f"product {assembly.name!r} already exists ({target}); pass --force to re-import "
+                "it (operator label edits are kept) or --name to import under another name"
+            )
+        with Store.open(target) as store:
+            kept = store.replace_assembly(assembly, keep_operator_labels=True)
+        return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with Store.create(temporary) as store:
+            store.replace_assembly(assembly)
+            store.engine.dispose()
+        _checkpoint(temporary)
+        os.replace(temporary, target)
+    finally:
+        for leftover in (temporary, *_wal_files(temporary)):
+            if leftover.exists():
+                leftover.unlink()
+    return ImportSummary(assembly.name, target, len(assembly.parts), 0, False)
+
+
+def _wal_files(path: Path) -> list[Path]:
+    return [path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")]
+
+
+def _checkpoint(path: Path) -> None:
+    """Fold the WAL into the main file so the file can be moved alone."""
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    try:
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        con.execute("PRAGMA journal_mode = DELETE")
+    finally:
+        con.close()
+
+
+def select_parts(store: Store, selectors: list[str]) -> list[int]:
+    """Part ids for selectors that are ids, names or globs (`bolt*`); DspError for no match."""
+    table = store.part_table()
+    by_id = {row["id"]: row for row in table}
+    chosen: list[int] = []
+    for selector in selectors:
+        if selector.isdigit() and int(selector) in by_id:
+            matches = [int(selector)]
+        else:
+            matches = [row["id"] for row in table if fnmatch.fnmatchcase(row["name"].lower(),
+                                                                        selector.lower())]
+        if not matches:
+            raise DspError(
+                f"unknown part {selector!r} in {store.name}; give an id or a name from "
+                f"`dspstudio parts -p {store.name}` (globs like 'bolt*' select several)"
+            )
+        chosen.extend(m for m in matches if m not in chosen)
+    return chosen
+
+
+def label_parts(store: Store, selectors: list[str], **changes) -> list[dict]:
+    """Apply label changes (operator edits) to the selected parts; returns their new rows."""
+    if not any(v is not None for v in changes.values()):
+        raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible")
+    ids = select_parts(store, selectors)
+    return store.set_labels(ids, **changes)

@@ -1,0 +1,54 @@
+"""Shared fixtures: the real CAD files of ../shared/assemblies and a CLI runner on a temp store."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+ROOT = Path(__file__).resolve().parents[1]
+ASSEMBLIES = Path(os.environ.get("DSP_SHARED", ROOT.parent / "shared")) / "assemblies"
+AS1 = ASSEMBLIES / "as1-oc-214.stp"
+TOOLPOST = ASSEMBLIES / "ToolPost.stp"
+
+
+@pytest.fixture
+def projects(tmp_path, monkeypatch) -> Path:
+    """An empty projects folder, made the default through $DSP_PROJECTS."""
+    folder = tmp_path / "projects"
+    folder.mkdir()
+    monkeypatch.setenv("DSP_PROJECTS", str(folder))
+    return folder
+
+
+class Cli:
+    """Runs the real `dspstudio` typer app in-process, as a user would from the shell."""
+
+    def __init__(self, projects: Path) -> None:
+        from dspstudio.cli import app
+
+        self.app = app
+        self.projects = projects
+        self.runner = CliRunner()
+
+    def __call__(self, *args: str, ok: bool = True):
+        result = self.runner.invoke(self.app, [str(a) for a in args],
+                                    env={"DSP_PROJECTS": str(self.projects)})
+        if ok and result.exit_code != 0:
+            raise AssertionError(
+                f"dspstudio {' '.join(map(str, args))} exited {result.exit_code}:\n"
+                f"{result.output}\n{result.exception!r}"
+            )
+        return result
+
+
+@pytest.fixture
+def cli(projects) -> Cli:
+    return Cli(projects)
+
+
+def file_digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -1,0 +1,118 @@
+"""The product store: transactions, re-import, staleness, and two processes side by side."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from dspstudio.core.cad import load_cad
+from dspstudio.errors import DspError
+from dspstudio.pipeline.product import import_assembly
+from dspstudio.store import Store
+from tests.conftest import AS1, ROOT, file_digest
+
+
+@pytest.fixture
+def as1_store(projects):
+    import_assembly(load_cad(AS1, name="as1"), projects_dir=projects)
+    with Store.open("as1", projects) as store:
+        yield store
+
+
+def test_parts_round_trip_meshes_and_mass_properties(as1_store):
+    assembly = as1_store.load_assembly()
+    original = {p.name: p for p in load_cad(AS1).parts}
+    assert len(assembly.parts) == 18
+    for part in assembly.parts:
+        np.testing.assert_array_equal(part.vertices, original[part.name].vertices)
+        np.testing.assert_array_equal(part.faces, original[part.name].faces)
+    table = {r["name"]: r for r in as1_store.part_table()}
+    plate = table["plate"]
+    assert plate["watertight"] and plate["volume"] > 0
+    np.testing.assert_allclose(plate["com"], original["plate"].mesh.center_mass)
+    assert plate["path"] == "as1/plate_1"
+
+
+def test_failed_label_write_changes_nothing(as1_store):
+    before = as1_store.part_table()
+    bolt = next(r["id"] for r in before if r["name"] == "bolt")
+    with pytest.raises(DspError, match="unknown part id"):
+        as1_store.set_labels([bolt, 999], task="screw")
+    assert as1_store.part_table() == before
+
+
+def test_second_base_is_refused(as1_store):
+    ids = {r["name"]: r["id"] for r in as1_store.part_table()}
+    as1_store.set_labels([ids["plate"]], base=True)
+    with pytest.raises(DspError, match="already the base part"):
+        as1_store.set_labels([ids["rod"]], base=True)
+    assert [r["name"] for r in as1_store.part_table() if r["base"]] == ["plate"]
+
+
+def test_failed_reimport_leaves_store_as_it_was(as1_store):
+    path = as1_store.path
+    as1_store.close()
+    digest = file_digest(path)
+    broken = load_cad(AS1, name="as1")
+    broken.parts[5].vertices = None  # fails half way through writing the parts
+    with pytest.raises(AttributeError):
+        import_assembly(broken, projects_dir=path.parent, force=True)
+    with Store.open(path) as store:
+        assert len(store.part_table()) == 18
+    assert file_digest(path) == digest
+
+
+def test_label_edit_marks_results_stale(as1_store):
+    as1_store.save_result("relations", {"ct": np.eye(3)}, {"settings": {}},
+                          as1_store.assembly_hash())
+    result = as1_store.load_result("relations")
+    assert not as1_store.is_stale(result)
+    np.testing.assert_array_equal(result.arrays["ct"], np.eye(3))
+    rod = next(r["id"] for r in as1_store.part_table() if r["name"] == "rod")
+    as1_store.set_labels([rod], ignore=True)
+    assert as1_store.is_stale(as1_store.load_result("relations"))
+
+
+def test_runs_are_kept_in_order(as1_store):
+    h = as1_store.assembly_hash()
+    first = as1_store.save_run("plan", {"seed": 0}, {"best": [1, 2]}, {"x": np.arange(3)}, h)
+    second = as1_store.save_run("plan", {"seed": 1}, {"best": [2, 1]}, {}, h)
+    assert [r.id for r in as1_store.list_runs("plan")] == [first, second]
+    assert as1_store.load_run().id == second
+    np.testing.assert_array_equal(as1_store.load_run(first).arrays["x"], np.arange(3))
+    with pytest.raises(DspError, match="unknown run"):
+        as1_store.load_run(9999)
+
+
+WRITER = textwrap.dedent(
+    """
+    import sys
+    from dspstudio.store import Store
+    store = Store.open(sys.argv[1])
+    ids = [r["id"] for r in store.part_table()]
+    for n in range(60):
+        store.set_labels([ids[n % len(ids)]], value=bool(n % 2))
+        store.save_result("writer", {}, {"n": n}, store.assembly_hash())
+    print("writer done")
+    """
+)
+
+
+def test_two_processes_work_side_by_side(as1_store):
+    """A second process writes while this one reads and writes: WAL + busy timeout."""
+    process = subprocess.Popen([sys.executable, "-c", WRITER, str(as1_store.path)], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rod = next(r["id"] for r in as1_store.part_table() if r["name"] == "rod")
+    reads = 0
+    while process.poll() is None or reads < 20:
+        assert len(as1_store.part_table()) == 18
+        as1_store.set_labels([rod], flexible=bool(reads % 2))
+        reads += 1
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    assert "writer done" in out
+    assert as1_store.load_result("writer").meta == {"n": 59}
+    mode = as1_store.engine.connect().exec_driver_sql("PRAGMA journal_mode").scalar()
+    assert mode == "wal"
