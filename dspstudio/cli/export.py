@@ -1,0 +1,1 @@
+"""CLI commands of this stage; registered on dspstudio.cli.app."""
