@@ -1,0 +1,215 @@
+"""The paper's experiments: initialiser success rates and ablations; synthetic products for them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from dspstudio.core.ccg import INITIALISERS, initialise
+from dspstudio.core.search import SearchResult, run_search
+from dspstudio.core.sequence import OBJECTIVES, PlanInput, PlanSettings, evaluate
+from dspstudio.progress import Progress, null_progress
+
+SYNTHETIC_TOOLS = {
+    "screw": "E4",
+    "bolt": "E5",
+    "nut": "E6",
+    "plate": "E7",
+    "graspable": "E1",
+    "manual": "human",
+}
+
+
+def synthetic_input(n_parts: int, rng: np.random.Generator, bolt_share: float = 0.3) -> PlanInput:
+    """A product of boxes from a random guillotine partition of a block, with bolts between them.
+
+    Boxes: IF from box sweeps, CT from shared faces, CS = 3 per face contact. Each bolt joins two
+    touching boxes (one on top of the other along some axis) and can only leave along that axis
+    out of the top box, which makes the top box wait for it. Some boxes are manual or
+    valuable; the largest is the root. For tests and benchmarks that need products of any size.
+    """
+    n_bolts = int(round(bolt_share * n_parts)) if n_parts >= 4 else 0
+    nb = n_parts - n_bolts
+    lo = [np.zeros(3)]
+    hi = [np.array([0.4, 0.3, 0.2])]
+    while len(lo) < nb:
+        vol = np.array([np.prod(h - lw) for lw, h in zip(lo, hi)])
+        b = int(rng.choice(len(lo), p=vol / vol.sum()))
+        ext = hi[b] - lo[b]
+        ax = int(rng.choice(3, p=ext / ext.sum()))
+        cut = lo[b][ax] + ext[ax] * rng.uniform(0.3, 0.7)
+        h2 = hi[b].copy()
+        h2[ax] = cut
+        l2 = lo[b].copy()
+        l2[ax] = cut
+        lo.append(l2)
+        hi.append(hi[b].copy())
+        hi[b] = h2
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    N = n_parts
+    eps = 1e-9
+    if_ = np.ones((6, N, N), dtype=bool)
+    ct = np.zeros((N, N), dtype=bool)
+    cs = np.zeros((N, N), dtype=np.int64)
+    stacked = []  # (top, bottom, axis): top lies on the + side of bottom along axis
+    for ax in range(3):
+        o = [a for a in range(3) if a != ax]
+        # projections overlap with positive area on the plane perpendicular to ax: [i, k]
+        ov = np.ones((nb, nb), dtype=bool)
+        for a in o:
+            ov &= (
+                np.minimum(hi_a[:, None, a], hi_a[None, :, a])
+                - np.maximum(lo_a[:, None, a], lo_a[None, :, a])
+            ) > eps
+        ahead = lo_a[:, None, ax] >= hi_a[None, :, ax] - eps  # i lies on the + side of k
+        behind = hi_a[:, None, ax] <= lo_a[None, :, ax] + eps
+        if_[2 * ax, :nb, :nb] &= ~(ov & ahead)
+        if_[2 * ax + 1, :nb, :nb] &= ~(ov & behind)
+        on_top = ov & (np.abs(lo_a[:, None, ax] - hi_a[None, :, ax]) < eps)
+        ct[:nb, :nb] |= on_top | on_top.T
+        stacked += [(int(i), int(k), ax) for i, k in zip(*np.nonzero(on_top))]
+    cs[:nb, :nb] = np.where(ct[:nb, :nb], 3, 0)
+    com = np.zeros((N, 3))
+    com[:nb] = (lo_a + hi_a) / 2
+    vol = np.prod(hi_a - lo_a, axis=1)
+    root = int(np.argmax(vol))
+    for b in range(nb, N):
+        top, bottom, ax = stacked[int(rng.integers(len(stacked)))]
+        for i in (top, bottom):
+            free = np.zeros(6, dtype=bool)
+            free[2 * ax] = True  # the bolt leaves along +ax relative to both boxes
+            if_[:, i, b] = free
+            if_[:, b, i] = free[[1, 0, 3, 2, 5, 4]]  # IF[-d, k, i] = IF[+d, i, k]
+            ct[i, b] = ct[b, i] = True
+            cs[i, b] = cs[b, i] = 10
+        c = (lo_a[top] + hi_a[top]) / 2
+        c[ax] = lo_a[top][ax]
+        com[b] = c
+    for j in range(6):
+        np.fill_diagonal(if_[j], True)
+    np.fill_diagonal(ct, False)
+    np.fill_diagonal(cs, 0)
+    tasks = ["graspable"] * N
+    for b in range(nb, N):
+        tasks[b] = ("bolt", "screw")[b % 2]
+    for k in range(nb):
+        u = rng.random()
+        tasks[k] = "manual" if u < 0.15 else ("plate" if u < 0.4 else "graspable")
+    tasks[root] = "plate"
+    value = np.zeros(N, dtype=bool)
+    value[:nb] = rng.random(nb) < 0.2
+    value[root] = False
+    return PlanInput(
+        ids=np.arange(1, N + 1),
+        names=[f"P{k + 1}_{tasks[k]}" for k in range(N)],
+        if_=if_,
+        cs=cs,
+        ct=ct,
+        com=com,
+        tasks=tasks,
+        tools=[SYNTHETIC_TOOLS[t] for t in tasks],
+        value=value,
+        flexible=np.zeros(N, dtype=bool),
+        root=root,
+    )
+
+
+def init_rates(
+    inp: PlanInput,
+    trials: int,
+    rng: np.random.Generator,
+    settings: PlanSettings | None = None,
+    methods: tuple[str, ...] = INITIALISERS,
+    progress: Progress = null_progress,
+) -> dict[str, dict[str, float]]:
+    """Feasible / stable / available share of `trials` initial sequences of each initialiser."""
+    settings = settings or PlanSettings()
+    out = {}
+    for i, m in enumerate(methods):
+        progress(i, len(methods), f"initialiser {m}")
+        ev = evaluate(inp, initialise(inp, m, trials, rng, settings), settings)
+        out[m] = {
+            "feasible": float(ev.feasible.mean()),
+            "stable": float(ev.stable.mean()),
+            "available": float(ev.available.mean()),
+        }
+    progress(len(methods), len(methods), "done")
+    return out
+
+
+def ablation_methods(base: PlanSettings) -> dict[str, PlanSettings]:
+    """The paper's comparison: proposed; without CCGI; without NSGA-III; without each objective;
+    each objective alone."""
+    letters = "depa"
+    methods = {
+        "proposed": replace(base, init="ccgi", algorithm="nsga3", objectives=letters),
+        "w/o CCGI": replace(base, init="fr", algorithm="nsga3", objectives=letters),
+        "w/o NSGA-III": replace(base, init="ccgi", algorithm="nsga2", objectives=letters),
+    }
+    for c, name in zip(letters, OBJECTIVES):
+        methods[f"w/o {name}"] = replace(base, init="ccgi", objectives=letters.replace(c, ""))
+    for c, name in zip(letters, OBJECTIVES):
+        methods[f"{name} only"] = replace(base, init="ccgi", objectives=c)
+    return methods
+
+
+@dataclass
+class MethodSummary:
+    """One method of an ablation: its best sequences over the iterations, and its curves.
+
+    mean, std : (4,) over iterations of each iteration's best sequence
+    rates_mean, rates_std : (T_g, 3) feasible / stable / available over iterations
+    obj_mean, obj_std : (T_g, 4) population means of the objectives, over iterations
+    """
+
+    name: str
+    settings: PlanSettings
+    mean: np.ndarray
+    std: np.ndarray
+    available_rate: float  # share of iterations whose best sequence is available
+    final_available_rate: float  # mean share of available sequences in final populations
+    total: float  # sum of the four mean objectives
+    rates_mean: np.ndarray
+    rates_std: np.ndarray
+    obj_mean: np.ndarray
+    obj_std: np.ndarray
+
+
+def summarise(name: str, settings: PlanSettings, r: SearchResult) -> MethodSummary:
+    """The ablation figures of one search result."""
+    F = r.iter_best_F
+    return MethodSummary(
+        name,
+        settings,
+        F.mean(0),
+        F.std(0),
+        float(r.iter_best_available.mean()),
+        float(r.final_available.mean()),
+        float(F.mean(0).sum()),
+        r.rates.mean(0),
+        r.rates.std(0),
+        r.obj_mean.mean(0),
+        r.obj_mean.std(0),
+    )
+
+
+def ablation(
+    inp: PlanInput,
+    base: PlanSettings,
+    progress: Progress = null_progress,
+    methods: dict[str, PlanSettings] | None = None,
+) -> list[MethodSummary]:
+    """Run every method with the base settings' generations, iterations and seed."""
+    methods = methods or ablation_methods(base)
+    out = []
+    n = len(methods)
+    per = base.generations * base.iterations
+    for i, (name, s) in enumerate(methods.items()):
+
+        def sub(done: int, total: int, message: str, i=i, name=name) -> None:
+            progress(i * per + done, n * per, f"{name}: {message}")
+
+        out.append(summarise(name, s, run_search(inp, s, sub)))
+    progress(n * per, n * per, "done")
+    return out

@@ -1,0 +1,251 @@
+"""Sequence search on pymoo: the vectorised Problem, NSGA-III / NSGA-II / GA runs, statistics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.algorithms.moo.nsga3 import NSGA3
+from pymoo.algorithms.soo.nonconvex.ga import GA
+from pymoo.core.problem import Problem
+from pymoo.core.sampling import Sampling
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+from pymoo.util.ref_dirs import get_reference_directions
+
+from dspstudio.core.ccg import initialise
+from dspstudio.core.operators import (
+    BreakJoinMutation,
+    ChainedMutation,
+    CutPasteMutation,
+    OrderCrossover,
+    SwapMutation,
+)
+from dspstudio.core.sequence import Evaluation, PlanInput, PlanSettings, evaluate
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+
+ALGORITHMS = ("nsga3", "nsga2")
+RATE_NAMES = ("feasible", "stable", "available")
+
+
+class DisassemblyProblem(Problem):
+    """The whole population in one call: F = the searched objectives, G = failing steps."""
+
+    def __init__(self, inp: PlanInput, settings: PlanSettings) -> None:
+        self.inp = inp
+        self.settings = settings
+        self.obj = settings.objective_indices()
+        super().__init__(
+            n_var=inp.n, n_obj=len(self.obj), n_ieq_constr=1, xl=0, xu=inp.n - 1, vtype=int
+        )
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        ev = evaluate(self.inp, np.asarray(X, dtype=np.int64), self.settings)
+        out["F"] = ev.F[:, self.obj]
+        out["G"] = ev.cv[:, None].astype(float)
+
+
+class InitialSampling(Sampling):
+    """pymoo sampling by one of our initialisers, from pymoo's seeded generator."""
+
+    def __init__(self, inp: PlanInput, method: str, settings: PlanSettings) -> None:
+        super().__init__()
+        self.inp, self.method, self.settings = inp, method, settings
+
+    def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
+        return initialise(self.inp, self.method, n_samples, random_state, self.settings)
+
+
+class PermutationDuplicates:
+    """Duplicate elimination for integer sequences by exact row equality (hash of rows)."""
+
+    def do(self, pop, *args, return_indices=False, to_itself=True):
+        X = pop.get("X").astype(np.int64)
+        seen = {
+            r.tobytes()
+            for a in args
+            if a is not None and len(a)
+            for r in a.get("X").astype(np.int64)
+        }
+        keep = np.zeros(len(pop), dtype=bool)
+        for i, r in enumerate(X):
+            key = r.tobytes()
+            if key not in seen:
+                keep[i] = True
+                if to_itself:
+                    seen.add(key)
+        if return_indices:
+            return pop[keep], np.flatnonzero(keep), np.flatnonzero(~keep)
+        return pop[keep]
+
+
+def das_dennis(n_obj: int, pop_size: int, max_partitions: int) -> np.ndarray:
+    """Das-Dennis reference directions, as many partitions as fit in the population."""
+    p = max(1, max_partitions)
+    while p > 1 and comb(p + n_obj - 1, n_obj - 1) > pop_size:
+        p -= 1
+    return get_reference_directions("das-dennis", n_obj, n_partitions=p)
+
+
+def make_algorithm(inp: PlanInput, settings: PlanSettings):
+    """The pymoo algorithm of the settings: NSGA-III, NSGA-II, or GA for a single objective."""
+    if settings.algorithm not in ALGORITHMS:
+        raise DspError(
+            f"unknown algorithm {settings.algorithm!r}; use one of {', '.join(ALGORITHMS)}"
+        )
+    if settings.population < 4:
+        raise DspError("population must be at least 4; pass --population 4 or more")
+    kw = dict(
+        pop_size=settings.population,
+        sampling=InitialSampling(inp, settings.init, settings),
+        crossover=OrderCrossover(prob=settings.crossover_rate),
+        mutation=ChainedMutation(
+            [
+                SwapMutation(prob=settings.mutation_rate),
+                CutPasteMutation(prob=settings.cut_paste_rate),
+                BreakJoinMutation(prob=settings.break_join_rate),
+            ]
+        ),
+        eliminate_duplicates=PermutationDuplicates(),
+    )
+    n_obj = len(settings.objective_indices())
+    if n_obj == 1:
+        return GA(**kw)
+    if settings.algorithm == "nsga2":
+        return NSGA2(**kw)
+    ref = das_dennis(n_obj, settings.population, settings.das_dennis_partitions)
+    return NSGA3(ref_dirs=ref, **kw)
+
+
+def algorithm_name(settings: PlanSettings) -> str:
+    """What actually runs: "ga" for a single objective, else the settings' algorithm."""
+    return "ga" if len(settings.objective_indices()) == 1 else settings.algorithm
+
+
+@dataclass
+class SearchResult:
+    """All iterations of one search.
+
+    rates    : (T_i, T_g, 3) float, feasible / stable / available share of each generation
+    obj_mean : (T_i, T_g, 4) float, population mean of each objective (1 for unavailable)
+    obj_std  : (T_i, T_g, 4) float
+    final_X  : (T_i, pop, N) int, final populations (indices in PlanInput order)
+    final_F  : (T_i, pop, 4) float, all four objectives of the final populations
+    final_available : (T_i, pop) bool
+    nondominated : (T_i, pop) bool, available and non-dominated in the searched objectives
+    iter_best : (T_i, N) int, best sequence of each iteration; iter_best_F : (T_i, 4)
+    iter_best_available : (T_i,) bool
+    best : (N,) int, best sequence overall; best_F : (4,); best_iteration : int
+    """
+
+    rates: np.ndarray
+    obj_mean: np.ndarray
+    obj_std: np.ndarray
+    final_X: np.ndarray
+    final_F: np.ndarray
+    final_available: np.ndarray
+    nondominated: np.ndarray
+    iter_best: np.ndarray
+    iter_best_F: np.ndarray
+    iter_best_available: np.ndarray
+    best: np.ndarray
+    best_F: np.ndarray
+    best_available: bool
+    best_iteration: int
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array, by name, for the store."""
+        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+
+
+def best_index(F: np.ndarray, available: np.ndarray, obj: list[int]) -> int:
+    """Index of the best row: available first, then the lowest sum of the searched objectives,
+    ties broken by f_d, f_e, f_p, f_a. F : (n, 4) float, available : (n,) bool.
+    """
+    total = F[:, obj].sum(1)
+    keys = [F[:, 3], F[:, 2], F[:, 1], F[:, 0], np.round(total, 12), ~available]
+    return int(np.lexsort(keys)[0])
+
+
+def generation_stats(ev: Evaluation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(3,) rates, (4,) mean, (4,) std of one population's evaluation."""
+    rates = np.array([ev.feasible.mean(), ev.stable.mean(), ev.available.mean()])
+    return rates, ev.F.mean(0), ev.F.std(0)
+
+
+def run_search(
+    inp: PlanInput, settings: PlanSettings, progress: Progress = null_progress
+) -> SearchResult:
+    """T_i independent iterations of T_g generations; same settings and seed, same result."""
+    if settings.generations < 1 or settings.iterations < 1:
+        raise DspError("generations and iterations must be at least 1")
+    obj = settings.objective_indices()
+    problem = DisassemblyProblem(inp, settings)
+    seeds = np.random.default_rng(settings.seed).integers(0, 2**31 - 1, settings.iterations)
+    Ti, Tg, pop = settings.iterations, settings.generations, settings.population
+    rates = np.zeros((Ti, Tg, 3))
+    mean = np.zeros((Ti, Tg, 4))
+    std = np.zeros((Ti, Tg, 4))
+    fX, fF, fA, nd = [], [], [], []
+    ib, ibF, ibA = [], [], []
+    total = Ti * Tg
+    progress(0, total, "searching")
+    for it in range(Ti):
+        alg = make_algorithm(inp, settings)
+        alg.setup(problem, termination=("n_gen", Tg), seed=int(seeds[it]))
+        g = 0
+        while alg.has_next() and g < Tg:
+            alg.next()
+            ev = evaluate(inp, alg.pop.get("X").astype(np.int64), settings)
+            rates[it, g], mean[it, g], std[it, g] = generation_stats(ev)
+            g += 1
+            progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
+        X = alg.pop.get("X").astype(np.int64)
+        ev = evaluate(inp, X, settings)
+        X, F, A = _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop)
+        fX.append(X)
+        fF.append(F)
+        fA.append(A)
+        nd.append(nondominated(F, A, obj))
+        b = best_index(F, A, obj)
+        ib.append(X[b])
+        ibF.append(F[b])
+        ibA.append(A[b])
+    ibF_a, ibA_a = np.array(ibF), np.array(ibA)
+    bi = best_index(ibF_a, ibA_a, obj)
+    return SearchResult(
+        rates,
+        mean,
+        std,
+        np.array(fX),
+        np.array(fF),
+        np.array(fA),
+        np.array(nd),
+        np.array(ib),
+        ibF_a,
+        ibA_a,
+        np.array(ib)[bi],
+        ibF_a[bi],
+        bool(ibA_a[bi]),
+        bi,
+    )
+
+
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    """Rows up to n by repeating the last (a final population may come short after duplicate
+    elimination)."""
+    if len(a) >= n:
+        return a[:n]
+    return np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)])
+
+
+def nondominated(F: np.ndarray, available: np.ndarray, obj: list[int]) -> np.ndarray:
+    """(n,) bool, available rows not dominated in the searched objectives by another one."""
+    out = np.zeros(len(F), dtype=bool)
+    idx = np.flatnonzero(available)
+    if len(idx):
+        front = NonDominatedSorting().do(F[idx][:, obj], only_non_dominated_front=True)
+        out[idx[front]] = True
+    return out

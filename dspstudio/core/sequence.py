@@ -1,0 +1,400 @@
+"""Disassembly sequences: constraints and the four objectives, vectorised over a population."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dspstudio.errors import DspError
+
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+OBJECTIVES = ("difficulty", "efficiency", "prioritization", "allocability")
+OBJECTIVE_KEYS = {"d": 0, "e": 1, "p": 2, "a": 3}
+FIXING_TASKS = ("screw", "bolt", "nut")
+HUMAN_TOOL = "human"
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Every default and tolerance of sequence search, stored with each run.
+
+    `objectives` is a string of letters from "depa" (d = difficulty, e = efficiency,
+    p = prioritization, a = allocability); the search minimises those, all four are reported.
+    `direction_order` is the preference among free withdrawal directions when a step has several.
+    """
+
+    generations: int = 500
+    iterations: int = 10
+    population: int = 100
+    seed: int = 0
+    init: str = "ccgi"
+    algorithm: str = "nsga3"
+    objectives: str = "depa"
+    crossover_rate: float = 0.9
+    mutation_rate: float = 0.3
+    cut_paste_rate: float = 0.3
+    break_join_rate: float = 0.2
+    das_dennis_partitions: int = 6
+    direction_order: tuple[str, ...] = ("+z", "+x", "-x", "+y", "-y", "-z")
+    eval_chunk: int = 4096  # sequences per vectorised block; bounds memory at large N
+    exact_max_parts: int = 20
+    init_max_passes: int = 3  # rearrangement passes of the FR / SR / SFR initialisers
+
+    def objective_indices(self) -> list[int]:
+        """Column indices into OBJECTIVES of the searched objectives, in OBJECTIVES order."""
+        letters = self.objectives.replace(",", "").strip().lower()
+        bad = sorted(set(letters) - set(OBJECTIVE_KEYS))
+        if bad or not letters:
+            raise DspError(f"unknown objective letters {bad or letters!r}; use a subset of d,e,p,a")
+        return sorted({OBJECTIVE_KEYS[c] for c in letters})
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["direction_order"] = list(self.direction_order)
+        return d
+
+
+@dataclass(frozen=True)
+class MotionTable:
+    """Robot motions of every part, as the search needs them.
+
+    part   : (M,) int, index of the moving part in PlanInput order
+    mf     : (M, N) bool, 1 = motion m does not collide with part i
+    length : (M,) float, trajectory length (shorter is preferred)
+    direction : (M,) int, withdrawal direction index of the motion
+    """
+
+    part: np.ndarray
+    mf: np.ndarray
+    length: np.ndarray
+    direction: np.ndarray
+
+
+@dataclass
+class PlanInput:
+    """Everything the search reads about one product, in matrix order (no store).
+
+    ids   : (N,) int, store ids of the parts
+    if_   : (6, N, N) bool, IF[j, i, k] = part k can leave part i along direction j
+    cs    : (N, N) int, constraint degree CS[i, k]
+    ct    : (N, N) bool, contact
+    com   : (N, 3) float, centres of mass, metres
+    tools, tasks : N strings each; manual parts have tool "human"
+    value, flexible : (N,) bool flags
+    root  : index of the root (base) part
+    motion : robot motions, or None when robot simulation has not run (all feasible)
+    """
+
+    ids: np.ndarray
+    names: list[str]
+    if_: np.ndarray
+    cs: np.ndarray
+    ct: np.ndarray
+    com: np.ndarray
+    tasks: list[str]
+    tools: list[str]
+    value: np.ndarray
+    flexible: np.ndarray
+    root: int
+    motion: MotionTable | None = None
+    # derived
+    manual: np.ndarray = field(init=False)
+    fixing: np.ndarray = field(init=False)
+    tool_code: np.ndarray = field(init=False)
+    dist: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        if n < 2:
+            raise DspError(f"a plan needs at least two parts, the product has {n}; add parts")
+        self.if_ = np.asarray(self.if_, dtype=bool)
+        self.cs = np.asarray(self.cs, dtype=np.int64)
+        self.ct = np.asarray(self.ct, dtype=bool)
+        self.com = np.asarray(self.com, dtype=float).reshape(n, 3)
+        self.value = np.asarray(self.value, dtype=bool)
+        self.flexible = np.asarray(self.flexible, dtype=bool)
+        if self.if_.shape != (6, n, n) or self.cs.shape != (n, n) or self.ct.shape != (n, n):
+            raise DspError("relation matrices do not match the parts; run `dspstudio analyze`")
+        self.manual = np.array([t == "manual" for t in self.tasks], dtype=bool)
+        self.fixing = np.array([t in FIXING_TASKS for t in self.tasks], dtype=bool)
+        _, self.tool_code = np.unique(np.asarray(self.tools, dtype=object), return_inverse=True)
+        self.tool_code = self.tool_code.astype(np.int64)
+        self.dist = np.linalg.norm(self.com[:, None, :] - self.com[None, :, :], axis=-1)
+        # derived float32 forms for the initialisers (diagonals cleared: a part never blocks
+        # or holds itself)
+        eye = np.eye(n, dtype=bool)
+        self._adj = (self.ct | self.ct.T) & ~eye
+        self._touch_f = (self.ct & ~eye).astype(np.float32)
+        self._block_noself = ((~self.if_) & ~eye[None]).transpose(2, 0, 1).astype(np.float32)
+        # motion index per part, for the motion check: own[k, m] = motion m moves part k
+        if self.motion is not None:
+            m = self.motion
+            part = np.asarray(m.part, dtype=np.int64)
+            own = np.zeros((n, len(part)), dtype=bool)
+            own[part, np.arange(len(part))] = True
+            self._own = own
+            bad = ~np.asarray(m.mf, dtype=bool)
+            self._mbad = bad.astype(np.float32)
+            bad_noself = bad.copy()
+            bad_noself[np.arange(len(part)), part] = False
+            self._mbad_noself = bad_noself.astype(np.float32)
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+
+@dataclass
+class Evaluation:
+    """Constraints and objectives of a population of n sequences of N parts.
+
+    F         : (n, 4) float, f_d, f_e, f_p, f_a (all 1 when not available)
+    order_ok  : (n, N) bool, step t has a free straight withdrawal (or is flexible, or is last)
+    motion_ok : (n, N) bool, step t is manual or has a clear robot motion
+    stable_ok : (n, N) bool, the part at step t touches the remaining parts
+    direction : (n, N) int, preferred free direction index per step, -1 when none
+    feasible, stable, available : (n,) bool
+    cv        : (n,) int, number of failing steps (0 when available)
+    """
+
+    F: np.ndarray
+    order_ok: np.ndarray
+    motion_ok: np.ndarray
+    stable_ok: np.ndarray
+    direction: np.ndarray
+    feasible: np.ndarray
+    stable: np.ndarray
+    available: np.ndarray
+    cv: np.ndarray
+
+
+def _direction_rank(settings: PlanSettings) -> np.ndarray:
+    """(6,) int, the preferred order of the direction indices."""
+    return np.array([DIRECTIONS.index(d) for d in settings.direction_order], dtype=np.int64)
+
+
+def evaluate(inp: PlanInput, X: np.ndarray, settings: PlanSettings | None = None) -> Evaluation:
+    """Check and score a whole population in vectorised blocks.
+
+    X : (n, N) int, each row a permutation of range(N), removal order, root expected last.
+    """
+    settings = settings or PlanSettings()
+    X = np.asarray(X, dtype=np.int64)
+    if X.ndim != 2 or X.shape[1] != inp.n:
+        raise ValueError(f"X must be (n, {inp.n}), got {X.shape}")
+    parts = [
+        _evaluate_block(inp, X[a : a + settings.eval_chunk], settings)
+        for a in range(0, len(X), settings.eval_chunk)
+    ]
+    if not parts:
+        parts = [_evaluate_block(inp, X, settings)]
+    return Evaluation(
+        *[np.concatenate([getattr(p, f) for p in parts]) for f in Evaluation.__dataclass_fields__]
+    )
+
+
+def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Evaluation:
+    n_seq, N = X.shape
+    rows = np.arange(n_seq)[:, None]
+    P = np.empty_like(X)
+    P[rows, X] = np.arange(N)[None, :]  # P[s, k] = step at which part k is removed
+    # rem[s, t, i]: part i is still there after step t removed X[s, t]
+    rem = P[:, None, :] > np.arange(N)[None, :, None]  # (n, N, N)
+    last = np.zeros(N, dtype=bool)
+    last[-1] = True
+
+    # order: blockers of part k along j are parts i with IF[j, i, k] = 0
+    block_k = ~inp.if_.transpose(2, 0, 1)  # (N_k, 6, N_i)
+    blocked = np.einsum("stji,sti->stj", block_k[X], rem, dtype=np.int32) > 0  # (n, N, 6)
+    free = ~blocked
+    rank = _direction_rank(settings)
+    free_ranked = free[:, :, rank]
+    has_free = free_ranked.any(-1)
+    direction = np.where(has_free, rank[np.argmax(free_ranked, axis=-1)], -1)
+    order_ok = has_free | inp.flexible[X] | last
+
+    # stability: the part touches at least one remaining part
+    touch = np.einsum("sti,sti->st", inp.ct.T[X], rem, dtype=np.int32)
+    stable_ok = (touch > 0) | last
+
+    # motion feasibility: a motion of the part that collides with no remaining part
+    robot = ~inp.manual[X]
+    if inp.motion is None:
+        motion_ok = np.ones((n_seq, N), dtype=bool)
+    else:
+        hits = rem.reshape(n_seq * N, N).astype(np.float32) @ inp._mbad.T  # (n*N, M)
+        clear = (hits == 0) & inp._own[X.reshape(-1)]
+        motion_ok = clear.any(-1).reshape(n_seq, N) | ~robot | last
+
+    root_last = X[:, -1] == inp.root
+    feasible = order_ok.all(1) & motion_ok.all(1) & root_last
+    stable = stable_ok.all(1) & root_last
+    available = feasible & stable
+    cv = ((~order_ok) | (~motion_ok) | (~stable_ok)).sum(1) + (~root_last)
+
+    F = _objectives(inp, X, rem)
+    F[~available] = 1.0
+    return Evaluation(
+        F,
+        order_ok,
+        motion_ok,
+        stable_ok,
+        direction,
+        feasible,
+        stable,
+        available,
+        cv.astype(np.int64),
+    )
+
+
+def _objectives(inp: PlanInput, X: np.ndarray, rem: np.ndarray) -> np.ndarray:
+    """(n, 4) objectives of sequences, before the availability override."""
+    n_seq, N = X.shape
+    F = np.empty((n_seq, 4))
+    # difficulty: worst constraint degree of a removal against the remaining parts
+    load = np.einsum("sti,sti->st", inp.cs.T[X], rem, dtype=np.int64)
+    F[:, 0] = load[:, :-1].max(1) / (12.0 * (N - 1))
+    # efficiency: tool changes and travel between consecutive centres of mass
+    tc = inp.tool_code[X]
+    n_tc = (tc[:, :-1] != tc[:, 1:]).sum(1)
+    travel = inp.dist[X[:, :-1], X[:, 1:]].sum(1)
+    d_max = inp.dist.max()
+    travel_term = travel / (N * d_max) if d_max > 0 else np.zeros(n_seq)
+    F[:, 1] = 0.5 * (n_tc / (N - 1) + travel_term)
+    # prioritization: value parts early (high position, pos = N - t)
+    pos = N - np.arange(N)
+    n_pp = int(inp.value.sum())
+    if n_pp:
+        r = (inp.value[X] * pos).sum(1)
+        r_max = pos[:n_pp].sum()
+        F[:, 2] = 1.0 - r / r_max
+    else:
+        F[:, 2] = 0.0
+    # allocability: span of the manual parts' positions
+    if inp.manual.sum() >= 2:
+        man = inp.manual[X]
+        first = np.argmax(man, axis=1)
+        lastm = N - 1 - np.argmax(man[:, ::-1], axis=1)
+        F[:, 3] = (lastm - first) / (N - 1)
+    else:
+        F[:, 3] = 0.0
+    return F
+
+
+def evaluate_one(inp: PlanInput, seq: list[int]) -> tuple[np.ndarray, bool, bool]:
+    """A plain per-sequence loop over steps: (F (4,), feasible, stable). The reference oracle.
+
+    Written independently of `evaluate` (sets and loops), for tests and the throughput baseline.
+    """
+    N = inp.n
+    seq = [int(k) for k in seq]
+    feasible = seq[-1] == inp.root
+    stable = seq[-1] == inp.root
+    worst = 0
+    for t in range(N - 1):
+        k = seq[t]
+        remaining = seq[t + 1 :]
+        if not inp.flexible[k]:
+            if not any(all(inp.if_[j, i, k] for i in remaining) for j in range(6)):
+                feasible = False
+        if inp.motion is not None and not inp.manual[k]:
+            mine = [m for m in range(len(inp.motion.part)) if inp.motion.part[m] == k]
+            if not any(all(inp.motion.mf[m, i] for i in remaining) for m in mine):
+                feasible = False
+        if sum(int(inp.ct[i, k]) for i in remaining) == 0:
+            stable = False
+        worst = max(worst, sum(int(inp.cs[i, k]) for i in remaining))
+    if not (feasible and stable):
+        return np.ones(4), feasible, stable
+    f = np.zeros(4)
+    f[0] = worst / (12 * (N - 1))
+    changes = sum(inp.tools[seq[t]] != inp.tools[seq[t + 1]] for t in range(N - 1))
+    travel = sum(float(np.linalg.norm(inp.com[seq[t]] - inp.com[seq[t + 1]])) for t in range(N - 1))
+    d_max = max(float(np.linalg.norm(inp.com[a] - inp.com[b])) for a in range(N) for b in range(N))
+    f[1] = (changes / (N - 1) + (travel / (N * d_max) if d_max > 0 else 0.0)) / 2
+    values = [t for t in range(N) if inp.value[seq[t]]]
+    if values:
+        r = sum(N - t for t in values)
+        r_max = sum(range(N - len(values) + 1, N + 1))
+        f[2] = 1 - r / r_max
+    manual = [N - t for t in range(N) if inp.manual[seq[t]]]
+    if len(manual) >= 2:
+        f[3] = (max(manual) - min(manual)) / (N - 1)
+    return f, feasible, stable
+
+
+@dataclass
+class StepCheck:
+    """Why one removal step passes or fails (explanation for people)."""
+
+    step: int
+    part: int  # index in PlanInput order
+    free: list[str]  # free withdrawal directions
+    blockers: dict[str, list[int]]  # direction -> indices of remaining parts that block it
+    order_ok: bool
+    stable_ok: bool
+    motion_ok: bool
+    motion: int | None  # index of the shortest clear motion, None when none / no motion data
+
+    @property
+    def ok(self) -> bool:
+        return self.order_ok and self.stable_ok and self.motion_ok
+
+    def reasons(self, inp: PlanInput) -> list[str]:
+        """One line per failed condition, naming the parts involved."""
+        out = []
+        name = inp.names[self.part]
+        if not self.order_ok:
+            parts = [
+                f"{d} by {', '.join(inp.names[i] for i in ids)}" for d, ids in self.blockers.items()
+            ]
+            out.append(f"{name} is blocked in every direction: " + "; ".join(parts))
+        if not self.stable_ok:
+            out.append(
+                f"{name} touches none of the remaining parts (the rest would be disconnected)"
+            )
+        if not self.motion_ok:
+            out.append(f"no robot motion for {name} is clear of the remaining parts")
+        return out
+
+
+def check_sequence(
+    inp: PlanInput, seq: list[int] | np.ndarray, settings: PlanSettings | None = None
+) -> list[StepCheck]:
+    """Step-by-step check of one sequence (indices in PlanInput order); root step included."""
+    settings = settings or PlanSettings()
+    seq = np.asarray(seq, dtype=np.int64)
+    if sorted(seq.tolist()) != list(range(inp.n)):
+        raise DspError("the sequence must list every non-ignored part exactly once")
+    if seq[-1] != inp.root:
+        raise DspError(f"the root part {inp.names[inp.root]} must come last in the sequence")
+    ev = evaluate(inp, seq[None, :], settings)
+    steps = []
+    for t, k in enumerate(seq.tolist()):
+        remaining = seq[t + 1 :]
+        blockers = {}
+        for j, d in enumerate(DIRECTIONS):
+            b = remaining[~inp.if_[j, remaining, k]]
+            if len(b):
+                blockers[d] = b.tolist()
+        free = [d for j, d in enumerate(DIRECTIONS) if d not in blockers]
+        motion = None
+        if inp.motion is not None and not inp.manual[k] and t < inp.n - 1:
+            mine = np.flatnonzero(inp.motion.part == k)
+            clear = mine[inp.motion.mf[np.ix_(mine, remaining)].all(1)] if len(mine) else mine
+            if len(clear):
+                motion = int(clear[np.argmin(inp.motion.length[clear])])
+        steps.append(
+            StepCheck(
+                t,
+                k,
+                free,
+                blockers,
+                bool(ev.order_ok[0, t]),
+                bool(ev.stable_ok[0, t]),
+                bool(ev.motion_ok[0, t]),
+                motion,
+            )
+        )
+    return steps
