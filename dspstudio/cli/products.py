@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich import box
 from rich.table import Table
 
 from dspstudio.cli.common import (
@@ -92,14 +93,14 @@ def parts(product: product_option, projects: projects_option = None,
     if json:
         echo_json([part_json(r) for r in rows])
         return
-    table = Table("id", "name", "task", "flags", "source", "volume cm³",
-                  title=f"{product}: {len(rows)} parts")
-    table.add_column("com mm", no_wrap=True)
+    table = Table(title=f"{product}: {len(rows)} parts", box=box.SIMPLE_HEAD, pad_edge=False)
+    for column in ("id", "name", "task", "flags", "source", "cm³", "com mm"):
+        table.add_column(column, no_wrap=True)
     for r in rows:
         flags = ",".join(f for f in ("value", "base", "ignore", "flexible") if r[f])
-        com = " ".join(f"{c * 1000:.1f}" for c in r["com"])
+        com = " ".join(f"{c * 1000:.0f}" for c in r["com"])
         table.add_row(str(r["id"]), r["name"], r["task"], flags, source_summary(r["label_source"]),
-                      f"{r['volume'] * 1e6:.3f}", com)
+                      f"{r['volume'] * 1e6:.2f}", com)
     console.print(table)
 
 

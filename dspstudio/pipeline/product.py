@@ -9,6 +9,7 @@ from pathlib import Path
 
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.cad import load_cad
+from dspstudio.core.labels import labels_from_name
 from dspstudio.errors import DspError
 from dspstudio.store import Store, list_products
 
@@ -53,6 +54,9 @@ def import_assembly(
     """
     if not assembly.parts:
         raise DspError(f"{assembly.name} has no parts to import")
+    for part in assembly.parts:
+        if not part.labels.source:  # not labelled yet: read the labels from the name
+            part.labels = labels_from_name(part.name)
     target = Store.path_for(assembly.name, projects_dir)
     if target.exists():
         if not force:
