@@ -1,1 +1,268 @@
-"""CLI commands of this stage; registered on dspstudio.cli.app."""
+"""CLI commands of sequence planning: plan, show, runs, check, experiment init / ablation."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from dspstudio.cli.common import (
+    app,
+    console,
+    echo_json,
+    err_console,
+    fail_on_error,
+    json_option,
+    open_store,
+    product_option,
+    projects_option,
+)
+from dspstudio.core.sequence import PlanSettings
+from dspstudio.errors import DspError
+from dspstudio.pipeline import planning as ops
+
+experiment_app = typer.Typer(
+    help="The paper's experiments: initialisers and ablations.", no_args_is_help=True
+)
+app.add_typer(experiment_app, name="experiment")
+
+_D = PlanSettings()
+
+
+@contextmanager
+def progress_bar(label: str) -> Iterator:
+    """A rich progress bar on stderr, as a Progress callback."""
+    with Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("", total=None)
+
+        def callback(done: int, total: int, message: str = "") -> None:
+            bar.update(task, completed=done, total=total, description=message)
+
+        yield callback
+
+
+def _settings(generations, iterations, population, seed, init, algorithm, objectives):
+    return PlanSettings(
+        generations=generations,
+        iterations=iterations,
+        population=population,
+        seed=seed,
+        init=init,
+        algorithm=algorithm,
+        objectives=objectives.replace(",", ""),
+    )
+
+
+def _print_explanation(lines: list[str]) -> None:
+    for line in lines:
+        err_console.print(line, highlight=False, soft_wrap=True)
+
+
+Gen = Annotated[int, typer.Option(help="Generations per iteration (T_g).")]
+Iters = Annotated[int, typer.Option(help="Independent iterations (T_i), each with its own seed.")]
+Pop = Annotated[int, typer.Option(help="Population size.")]
+Seed = Annotated[int, typer.Option(help="Seed; the same seed repeats a run exactly.")]
+
+
+@app.command("plan")
+@fail_on_error
+def plan_cmd(
+    product: product_option,
+    generations: Gen = _D.generations,
+    iterations: Iters = _D.iterations,
+    population: Pop = _D.population,
+    seed: Seed = _D.seed,
+    init: Annotated[str, typer.Option(help="ccgi, ccgi-feasible, ri, fr, sr or sfr.")] = _D.init,
+    algorithm: Annotated[str, typer.Option(help="nsga3 or nsga2.")] = _D.algorithm,
+    objectives: Annotated[str, typer.Option(help="Objectives searched, e.g. d,e,p,a.")] = "d,e,p,a",
+    exact: Annotated[bool, typer.Option(help="Exact optimum of one objective (DP).")] = False,
+    objective: Annotated[str, typer.Option(help="With --exact: d, e, p or a.")] = "d",
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Search the best removal sequence on the stored matrices and store the run."""
+    settings = _settings(generations, iterations, population, seed, init, algorithm, objectives)
+    with open_store(product, projects) as store:
+        with progress_bar("plan") as progress:
+            if exact:
+                outcome = ops.plan_exact(store, objective, settings, progress)
+            else:
+                outcome = ops.plan(store, settings, progress)
+        result = ops.show(store, outcome.run_id) if "sequence" in outcome.summary else None
+    if json:
+        echo_json(
+            result
+            or {"run": outcome.run_id, "available": False, "explanation": outcome.explanation}
+        )
+    elif result is not None:
+        console.print(ops.plan_table(result))
+        s = outcome.summary
+        extra = f"exact optimum {s['optimum']:.4f} " if s.get("exact") else ""
+        console.print(
+            f"run {outcome.run_id} stored; {extra}{s.get('seconds', 0.0):.1f} s", highlight=False
+        )
+    if not outcome.available:
+        _print_explanation(outcome.explanation)
+        raise typer.Exit(1)
+
+
+@app.command("show")
+@fail_on_error
+def show_cmd(
+    product: product_option,
+    run: Annotated[int | None, typer.Option(help="Run id (default: the latest plan).")] = None,
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Print the best plan of a run."""
+    with open_store(product, projects) as store:
+        result = ops.show(store, run)
+    if json:
+        echo_json(result)
+        return
+    console.print(ops.plan_table(result))
+    if result["stale"]:
+        err_console.print("note: the product changed since this run; plan again")
+    _print_explanation(result["explanation"])
+
+
+@app.command("runs")
+@fail_on_error
+def runs_cmd(
+    product: product_option, projects: projects_option = None, json: json_option = False
+) -> None:
+    """List the stored runs of a product."""
+    with open_store(product, projects) as store:
+        rows = ops.runs(store)
+    if json:
+        echo_json(rows)
+        return
+    if not rows:
+        console.print(f"no runs yet; run `dspstudio plan -p {product}`")
+        return
+    t = Table("run", "kind", "created", "settings", "available", "objectives", "s", "stale")
+    for r in rows:
+        st = r["settings"]
+        brief = (
+            f"exact {st.get('objective')}"
+            if st.get("exact")
+            else f"{st.get('algorithm', '')} {st.get('init', '')} {st.get('objectives', '')} "
+            f"{st.get('generations', '')}x{st.get('iterations', '')}"
+        )
+        obj = r["objectives"]
+        t.add_row(
+            str(r["run"]),
+            r["kind"],
+            r["created"][:19],
+            brief.strip(),
+            "-" if r["available"] is None else str(r["available"]),
+            " ".join(f"{v:.3f}" for v in obj.values()) if obj else "-",
+            f"{r['seconds']:.1f}" if r["seconds"] is not None else "-",
+            "yes" if r["stale"] else "",
+        )
+    console.print(t)
+
+
+@app.command("check")
+@fail_on_error
+def check_cmd(
+    product: product_option,
+    sequence: Annotated[str, typer.Option(help="Part ids in removal order, root last: 3,1,2")],
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Check one sequence step by step and say why a step fails."""
+    try:
+        ids = [int(x) for x in sequence.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise DspError(f"--sequence must be part ids separated by commas, got {sequence!r}")
+    with open_store(product, projects) as store:
+        result = ops.check(store, ids)
+    if json:
+        echo_json(result)
+    else:
+        console.print(ops.plan_table({**result, "run": "check"}))
+        for i, st in enumerate(result["steps"], start=1):
+            for r in st["reasons"]:
+                err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)
+    if not result["available"]:
+        raise typer.Exit(1)
+
+
+@experiment_app.command("init")
+@fail_on_error
+def experiment_init_cmd(
+    product: product_option,
+    trials: Annotated[int, typer.Option(help="Initial sequences per initialiser.")] = 1000,
+    seed: Seed = 0,
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Feasible, stable and available rates of every initialiser."""
+    with open_store(product, projects) as store, progress_bar("init") as progress:
+        rates = ops.experiment_init(store, trials, seed, progress)
+    if json:
+        echo_json(rates)
+        return
+    t = Table(
+        "initialiser",
+        "feasible %",
+        "stable %",
+        "available %",
+        title=f"{trials} initial sequences each",
+    )
+    for m, r in rates.items():
+        t.add_row(m, *(f"{100 * r[k]:.1f}" for k in ("feasible", "stable", "available")))
+    console.print(t)
+
+
+@experiment_app.command("ablation")
+@fail_on_error
+def experiment_ablation_cmd(
+    product: product_option,
+    generations: Gen = _D.generations,
+    iterations: Iters = _D.iterations,
+    population: Pop = _D.population,
+    seed: Seed = _D.seed,
+    plots: Annotated[Path | None, typer.Option(help="Folder for PNG charts.")] = None,
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """The paper's comparison: proposed, w/o CCGI, w/o NSGA-III, w/o and only each objective."""
+    settings = PlanSettings(
+        generations=generations, iterations=iterations, population=population, seed=seed
+    )
+    with open_store(product, projects) as store, progress_bar("ablation") as progress:
+        summaries, paths = ops.experiment_ablation(store, settings, plots, progress)
+    rows = [ops.method_row(m) for m in summaries]
+    if json:
+        echo_json({"methods": rows, "plots": [str(p) for p in paths]})
+        return
+    t = Table(
+        "method",
+        "difficulty",
+        "efficiency",
+        "prioritization",
+        "allocability",
+        "available %",
+        "sum",
+        title=f"{generations} generations x {iterations} iterations",
+    )
+    for r in rows:
+        cells = [f"{r['mean'][k]:.3f}±{r['std'][k]:.3f}" for k in r["mean"]]
+        t.add_row(r["method"], *cells, f"{100 * r['available_rate']:.0f}", f"{r['sum']:.3f}")
+    console.print(t)
+    for p in paths:
+        console.print(f"wrote {p}", highlight=False)

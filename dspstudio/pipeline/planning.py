@@ -1,1 +1,563 @@
-"""Operations of this stage; each takes a Store and a progress callback."""
+"""Planning operations on a product store: plan, exact optima, show, check, experiments."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dspstudio.core.ccg import INITIALISERS
+from dspstudio.core.exact import exact_optimum
+from dspstudio.core.experiments import MethodSummary, ablation, init_rates
+from dspstudio.core.search import ALGORITHMS, algorithm_name, run_search
+from dspstudio.core.sequence import (
+    DIRECTIONS,
+    HUMAN_TOOL,
+    OBJECTIVE_KEYS,
+    OBJECTIVES,
+    MotionTable,
+    PlanInput,
+    PlanSettings,
+    check_sequence,
+    evaluate,
+)
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+from dspstudio.store import Store
+
+PLAN_KIND = "plan"
+
+
+@dataclass
+class PlanContext:
+    """A PlanInput with what the pipeline needs around it."""
+
+    inp: PlanInput
+    input_hash: str
+    motion: dict[str, np.ndarray] | None  # the motion result's arrays, remapped to matrix order
+    joint_names: list[str]
+    tool_reasons: list[str]
+
+
+def _relations(store: Store):
+    """The relations result: through the analysis stage's loader when it exists."""
+    try:
+        from dspstudio.pipeline.analysis import load_relations  # type: ignore[attr-defined]
+    except ImportError:
+        load_relations = None
+    if load_relations is not None:
+        return load_relations(store)
+    return store.load_result("relations")
+
+
+def _arrays(result) -> dict[str, np.ndarray]:
+    return result if isinstance(result, dict) else result.arrays
+
+
+def load_plan_input(store: Store) -> PlanContext:
+    """Build the search input from the store; DspError when matrices are missing or stale."""
+    from dspstudio.core.robot.tools import assign_tool
+
+    rel = _relations(store)
+    name = store.name
+    if rel is None:
+        raise DspError(
+            f"{name} has no relation matrices yet; run `dspstudio analyze -p {name}` first"
+        )
+    input_hash = store.assembly_hash()
+    if not isinstance(rel, dict) and store.is_stale(rel):
+        raise DspError(
+            f"the relation matrices of {name} are stale (geometry or labels changed); "
+            f"run `dspstudio analyze -p {name}` again"
+        )
+    a = _arrays(rel)
+    ids = np.asarray(a["parts"], dtype=np.int64)
+    assembly = store.load_assembly()
+    by_id = {p.id: p for p in assembly.parts}
+    table = {r["id"]: r for r in store.part_table()}
+    missing = [int(i) for i in ids if int(i) not in by_id]
+    active = [p.id for p in assembly.active()]
+    if missing or sorted(active) != sorted(ids.tolist()):
+        raise DspError(
+            f"the relation matrices of {name} do not match its parts; "
+            f"run `dspstudio analyze -p {name}` again"
+        )
+    parts = [by_id[int(i)] for i in ids]
+    choices = [assign_tool(p) for p in parts]
+    bases = [k for k, p in enumerate(parts) if p.labels.base]
+    root = bases[0] if bases else int(np.argmax([table[p.id]["volume"] for p in parts]))
+    ctx_motion, joint_names, motion = None, [], None
+    mres = store.load_result("motion")
+    if mres is not None:
+        if store.is_stale(mres):
+            raise DspError(
+                f"the robot motions of {name} are stale (geometry or labels changed); run the "
+                f"robot simulation again (`dspstudio simulate -p {name}`)"
+            )
+        ctx_motion, motion = _motion_in_order(mres.arrays, ids)
+        joint_names = list(mres.meta.get("joint_names", []))
+    inp = PlanInput(
+        ids=ids,
+        names=[p.name for p in parts],
+        if_=a["if"],
+        cs=a["cs"],
+        ct=a["ct"],
+        com=np.array([table[p.id]["com"] for p in parts], dtype=float),
+        tasks=[p.labels.task for p in parts],
+        tools=[c.tool for c in choices],
+        value=np.array([p.labels.value for p in parts]),
+        flexible=np.array([p.labels.flexible for p in parts]),
+        root=root,
+        motion=motion,
+    )
+    return PlanContext(inp, input_hash, ctx_motion, joint_names, [c.reason for c in choices])
+
+
+def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray):
+    """The motion arrays with parts and MF columns in relation-matrix order."""
+    mids = np.asarray(m["parts"], dtype=np.int64)
+    pos = {int(i): k for k, i in enumerate(ids)}
+    if sorted(mids.tolist()) != sorted(ids.tolist()):
+        raise DspError("the robot motions were computed for other parts; run the simulation again")
+    col = np.array([int(np.flatnonzero(mids == i)[0]) for i in ids])
+    part = np.array([pos[int(mids[k])] for k in m["motion_part"]], dtype=np.int64)
+    mf = np.asarray(m["mf"], dtype=bool)[:, col] if len(part) else np.zeros((0, len(ids)), bool)
+    table = MotionTable(
+        part=part,
+        mf=mf,
+        length=np.asarray(m["motion_length"], dtype=float),
+        direction=np.asarray(m["motion_direction"], dtype=np.int64),
+    )
+    return dict(m), table
+
+
+def validate_settings(settings: PlanSettings) -> None:
+    """DspError for settings a user can get wrong."""
+    if settings.init not in INITIALISERS:
+        raise DspError(f"unknown --init {settings.init!r}; use one of {', '.join(INITIALISERS)}")
+    if settings.algorithm not in ALGORITHMS:
+        raise DspError(
+            f"unknown --algorithm {settings.algorithm!r}; use one of {', '.join(ALGORITHMS)}"
+        )
+    settings.objective_indices()
+    if settings.generations < 1 or settings.iterations < 1 or settings.population < 4:
+        raise DspError("use --generations >= 1, --iterations >= 1 and --population >= 4")
+
+
+def locked_parts(inp: PlanInput) -> list[int]:
+    """Parts that no order can take out with the root present: removal only frees others, so
+    removing every removable part in turn leaves exactly these (empty when none is locked)."""
+    alive = np.ones(inp.n, dtype=bool)
+    from dspstudio.core.ccg import removable
+
+    while True:
+        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
+        if not ok.any():
+            break
+        alive &= ~ok
+    alive[inp.root] = False
+    return np.flatnonzero(alive).tolist()
+
+
+def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
+    """Why each locked part cannot leave: the locked parts (and the root) in each direction."""
+    stay = locked + [inp.root]
+    lines = []
+    names = ", ".join(inp.names[k] for k in locked)
+    lines.append(
+        f"no available sequence: {len(locked)} part(s) cannot be taken out by any straight "
+        f"withdrawal while the others stay: {names}"
+    )
+    for k in locked:
+        parts = []
+        for j, d in enumerate(DIRECTIONS):
+            b = [i for i in stay if i != k and not inp.if_[j, i, k]]
+            if b:
+                parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}")
+        if inp.motion is not None and not inp.manual[k] and not parts:
+            parts.append("no robot motion is clear of them")
+        lines.append(f"{inp.names[k]} is blocked " + "; ".join(parts))
+    return lines
+
+
+def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[dict]:
+    """Per step: part, name, agent, tool, direction, ok and reasons (indices -> ids)."""
+    inp = ctx.inp
+    out = []
+    for st in check_sequence(inp, seq, settings):
+        k = st.part
+        human = bool(inp.manual[k]) or inp.tools[k] == HUMAN_TOOL
+        d = st.free[0] if st.free else None
+        pref = [x for x in settings.direction_order if x in st.free]
+        if pref:
+            d = pref[0]
+        if st.motion is not None:
+            d = DIRECTIONS[int(inp.motion.direction[st.motion])]
+        step = {
+            "part": int(inp.ids[k]),
+            "name": inp.names[k],
+            "agent": "human" if human else "robot",
+            "tool": inp.tools[k],
+            "direction": d if st.step < inp.n - 1 else None,
+            "ok": st.ok,
+            "reasons": st.reasons(inp),
+        }
+        if st.motion is not None:
+            step["motion"] = int(st.motion)
+        out.append(step)
+    return out
+
+
+def _objective_dict(F: np.ndarray) -> dict[str, float]:
+    return {name: float(F[i]) for i, name in enumerate(OBJECTIVES)}
+
+
+def _plan_summary(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> dict:
+    ev = evaluate(ctx.inp, seq[None, :], settings)
+    return {
+        "sequence": [int(ctx.inp.ids[k]) for k in seq],
+        "names": [ctx.inp.names[k] for k in seq],
+        "objectives": _objective_dict(ev.F[0]),
+        "available": bool(ev.available[0]),
+        "feasible": bool(ev.feasible[0]),
+        "stable": bool(ev.stable[0]),
+        "steps": _steps(ctx, seq, settings),
+    }
+
+
+@dataclass
+class PlanOutcome:
+    """What `plan` did: the stored run, whether its best plan is available, and why not."""
+
+    run_id: int
+    available: bool
+    explanation: list[str]
+    summary: dict
+
+
+def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
+    """A best attempt when parts are locked: every part that can go first, then the locked."""
+    alive = np.ones(inp.n, dtype=bool)
+    from dspstudio.core.ccg import removable
+
+    order = []
+    while True:
+        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
+        if not ok.any():
+            break
+        k = int(np.flatnonzero(ok)[0])
+        order.append(k)
+        alive[k] = False
+    return np.array(order + locked + [inp.root], dtype=np.int64)
+
+
+def plan(
+    store: Store, settings: PlanSettings | None = None, progress: Progress = null_progress
+) -> PlanOutcome:
+    """Run the genetic search on the stored matrices and store the run (kind "plan")."""
+    settings = settings or PlanSettings()
+    validate_settings(settings)
+    ctx = load_plan_input(store)
+    inp = ctx.inp
+    locked = locked_parts(inp)
+    if locked:
+        seq = _attempt(inp, locked)
+        explanation = _lock_explanation(inp, locked)
+        summary = _plan_summary(ctx, seq, settings)
+        summary.update(
+            explanation=explanation, locked=[int(inp.ids[k]) for k in locked], searched=False
+        )
+        ids = inp.ids
+        run_id = store.save_run(
+            PLAN_KIND,
+            {**settings.as_dict(), "exact": False},
+            summary,
+            {"parts": ids, "best": ids[seq]},
+            ctx.input_hash,
+        )
+        return PlanOutcome(run_id, False, explanation, summary)
+    t0 = time.perf_counter()
+    res = run_search(inp, settings, progress)
+    seconds = time.perf_counter() - t0
+    summary = _plan_summary(ctx, res.best, settings)
+    explanation = [] if summary["available"] else _explain_steps(summary)
+    summary.update(
+        seconds=seconds,
+        algorithm=algorithm_name(settings),
+        best_iteration=res.best_iteration,
+        explanation=explanation,
+        searched=True,
+        final_available_rate=float(res.final_available.mean()),
+    )
+    arrays = res.arrays()
+    for key in ("final_X", "iter_best", "best"):
+        arrays[key] = inp.ids[arrays[key]]
+    arrays["parts"] = inp.ids
+    run_id = store.save_run(
+        PLAN_KIND, {**settings.as_dict(), "exact": False}, summary, arrays, ctx.input_hash
+    )
+    return PlanOutcome(run_id, summary["available"], explanation, summary)
+
+
+def _explain_steps(summary: dict) -> list[str]:
+    lines = ["the best sequence found is not available:"]
+    for i, st in enumerate(summary["steps"], start=1):
+        for r in st["reasons"]:
+            lines.append(f"step {i}: {r}")
+    return lines
+
+
+def plan_exact(
+    store: Store,
+    objective: str = "d",
+    settings: PlanSettings | None = None,
+    progress: Progress = null_progress,
+) -> PlanOutcome:
+    """The exact optimum of one objective over all available sequences, stored as a plan run."""
+    settings = settings or PlanSettings()
+    if objective not in OBJECTIVE_KEYS:
+        raise DspError(f"unknown --objective {objective!r}; use d, e, p or a")
+    ctx = load_plan_input(store)
+    inp = ctx.inp
+    progress(0, 1, f"exact optimum of {OBJECTIVES[OBJECTIVE_KEYS[objective]]}")
+    t0 = time.perf_counter()
+    res = exact_optimum(inp, objective, settings)
+    seconds = time.perf_counter() - t0
+    progress(1, 1, "done")
+    run_settings = {**settings.as_dict(), "exact": True, "objective": objective}
+    if res.sequence is None:
+        locked = locked_parts(inp)
+        explanation = (
+            _lock_explanation(inp, locked)
+            if locked
+            else [
+                "no available sequence: every order leaves a step blocked, unstable or "
+                "without a clear robot motion"
+            ]
+        )
+        summary = {
+            "available": False,
+            "explanation": explanation,
+            "exact": True,
+            "objective": objective,
+            "seconds": seconds,
+            "states": res.states,
+        }
+        run_id = store.save_run(
+            PLAN_KIND, run_settings, summary, {"parts": inp.ids}, ctx.input_hash
+        )
+        return PlanOutcome(run_id, False, explanation, summary)
+    summary = _plan_summary(ctx, res.sequence, settings)
+    summary.update(
+        exact=True,
+        objective=objective,
+        optimum=res.value,
+        seconds=seconds,
+        states=res.states,
+        explanation=[],
+        searched=False,
+    )
+    run_id = store.save_run(
+        PLAN_KIND,
+        run_settings,
+        summary,
+        {"parts": inp.ids, "best": inp.ids[res.sequence]},
+        ctx.input_hash,
+    )
+    return PlanOutcome(run_id, True, [], summary)
+
+
+def show(store: Store, run_id: int | None = None) -> dict:
+    """The best plan of a run (the latest by default) as the JSON of `dspstudio show --json`."""
+    run = store.load_run(run_id, kind=PLAN_KIND)
+    if run.kind != PLAN_KIND:
+        raise DspError(
+            f"run {run.id} is a {run.kind} run, not a plan; list plans with "
+            f"`dspstudio runs -p {store.name}`"
+        )
+    s = run.summary
+    if "sequence" not in s:
+        raise DspError(f"run {run.id} found no sequence: " + " ".join(s.get("explanation", [])))
+    out = {
+        "run": run.id,
+        "sequence": s["sequence"],
+        "names": s["names"],
+        "objectives": s["objectives"],
+        "available": s["available"],
+        "feasible": s["feasible"],
+        "stable": s["stable"],
+        "steps": [
+            {k: st[k] for k in ("part", "name", "agent", "tool", "direction", "ok", "reasons")}
+            for st in s["steps"]
+        ],
+        "explanation": s.get("explanation", []),
+        "stale": store.is_stale(run),
+        "exact": bool(run.settings.get("exact", False)),
+    }
+    _add_motions(store, run, out)
+    return out
+
+
+def _add_motions(store: Store, run, out: dict) -> None:
+    """Contact, slot and trajectory per robot step, when the run used motion data still stored."""
+    steps = [st for st in run.summary["steps"] if "motion" in st]
+    if not steps:
+        return
+    m = store.load_result("motion")
+    if m is None or m.input_hash != run.input_hash:
+        return
+    a = m.arrays
+    joints = list(m.meta.get("joint_names", []))
+    by_part = {st["part"]: st["motion"] for st in steps}
+    for st in out["steps"]:
+        k = by_part.get(st["part"])
+        if k is None:
+            continue
+        lo, hi = int(a["traj_offsets"][k]), int(a["traj_offsets"][k + 1])
+        st["contact"] = [float(x) for x in a["motion_contact"][k]]
+        st["slot"] = int(a["motion_slot"][k])
+        st["trajectory"] = {
+            "joint_names": joints,
+            "points": a["traj_points"][lo:hi].tolist(),
+            "times": a["traj_times"][lo:hi].tolist(),
+        }
+
+
+def runs(store: Store) -> list[dict]:
+    """Every stored run, oldest first, in short."""
+    out = []
+    for r in store.list_runs():
+        s = r.summary
+        out.append(
+            {
+                "run": r.id,
+                "kind": r.kind,
+                "created": r.created.isoformat(),
+                "stale": store.is_stale(r),
+                "settings": r.settings,
+                "available": s.get("available"),
+                "objectives": s.get("objectives"),
+                "seconds": s.get("seconds"),
+            }
+        )
+    return out
+
+
+def check(store: Store, part_ids: list[int], settings: PlanSettings | None = None) -> dict:
+    """Step-by-step check of a sequence of part ids (every non-ignored part, root last)."""
+    settings = settings or PlanSettings()
+    ctx = load_plan_input(store)
+    inp = ctx.inp
+    pos = {int(i): k for k, i in enumerate(inp.ids)}
+    unknown = [i for i in part_ids if i not in pos]
+    if unknown:
+        raise DspError(
+            f"unknown or ignored part id(s) {unknown}; list parts with "
+            f"`dspstudio parts -p {store.name}`"
+        )
+    missing = sorted(set(pos) - set(part_ids))
+    if missing or len(set(part_ids)) != len(part_ids):
+        raise DspError(
+            f"the sequence must list every non-ignored part once (missing: {missing}, "
+            f"repeated: {sorted({i for i in part_ids if part_ids.count(i) > 1})})"
+        )
+    seq = np.array([pos[i] for i in part_ids], dtype=np.int64)
+    return _plan_summary(ctx, seq, settings)
+
+
+def experiment_init(
+    store: Store, trials: int = 1000, seed: int = 0, progress: Progress = null_progress
+) -> dict[str, dict[str, float]]:
+    """Feasible / stable / available rates of every initialiser; stored as an "init" run."""
+    if trials < 1:
+        raise DspError("--trials must be at least 1")
+    ctx = load_plan_input(store)
+    rates = init_rates(ctx.inp, trials, np.random.default_rng(seed), progress=progress)
+    store.save_run("init", {"trials": trials, "seed": seed}, {"rates": rates}, {}, ctx.input_hash)
+    return rates
+
+
+def experiment_ablation(
+    store: Store,
+    settings: PlanSettings | None = None,
+    plots: Path | None = None,
+    progress: Progress = null_progress,
+) -> tuple[list[MethodSummary], list[Path]]:
+    """The paper's comparison of methods; stored as an "ablation" run, charts with `plots`."""
+    settings = settings or PlanSettings()
+    validate_settings(settings)
+    ctx = load_plan_input(store)
+    summaries = ablation(ctx.inp, settings, progress)
+    arrays = {}
+    table = []
+    for i, m in enumerate(summaries):
+        table.append(method_row(m))
+        for key in ("rates_mean", "rates_std", "obj_mean", "obj_std"):
+            arrays[f"m{i}_{key}"] = getattr(m, key)
+    store.save_run("ablation", settings.as_dict(), {"methods": table}, arrays, ctx.input_hash)
+    paths = []
+    if plots is not None:
+        from dspstudio.core.export.charts import convergence_chart, radar_chart
+
+        plots = Path(plots)
+        plots.mkdir(parents=True, exist_ok=True)
+        paths.append(radar_chart(summaries, plots / "radar.png"))
+        paths.append(convergence_chart(summaries, plots / "convergence.png"))
+    return summaries, paths
+
+
+def method_row(m: MethodSummary) -> dict:
+    """One ablation method as plain data."""
+    return {
+        "method": m.name,
+        "init": m.settings.init,
+        "algorithm": algorithm_name(m.settings),
+        "objectives": m.settings.objectives,
+        "mean": _objective_dict(m.mean),
+        "std": _objective_dict(m.std),
+        "available_rate": m.available_rate,
+        "final_available_rate": m.final_available_rate,
+        "sum": m.total,
+    }
+
+
+def plan_table(plan_json: dict):
+    """The best plan as a rich Table: step, part, agent, tool, direction, and any problem."""
+    from rich.table import Table
+
+    o = plan_json["objectives"]
+    title = (
+        f"plan (run {plan_json['run']}): "
+        + ("available" if plan_json["available"] else "NOT available")
+        + "  "
+        + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
+    )
+    t = Table(title=title)
+    for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
+        t.add_column(col)
+    for i, st in enumerate(plan_json["steps"], start=1):
+        t.add_row(
+            str(i),
+            str(st["part"]),
+            st["name"],
+            st["agent"],
+            st["tool"],
+            st["direction"] or "-",
+            "; ".join(st["reasons"]),
+        )
+    return t
+
+
+def run_plan_for_demo(
+    store: Store,
+    progress: Progress = null_progress,
+    echo=print,
+    settings: PlanSettings | None = None,
+) -> int:
+    """`dspstudio demo`'s planning stage: plan with defaults, echo the best plan as a table."""
+    settings = settings or PlanSettings()
+    outcome = plan(store, settings, progress)
+    echo(plan_table(show(store, outcome.run_id)))
+    return outcome.run_id

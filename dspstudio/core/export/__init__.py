@@ -1,0 +1,1 @@
+"""Exports of plans and experiments: MCAP, human-worker guide, JSON, charts."""

@@ -1,0 +1,369 @@
+"""Offscreen pictures of a product: a numpy z-buffer rasteriser of triangle meshes to PNG."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.assembly import Part
+
+AXES = {
+    "+x": (1.0, 0.0, 0.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+    "+z": (0.0, 0.0, 1.0),
+    "-z": (0.0, 0.0, -1.0),
+}
+
+_TRI_BITS = 20  # triangle index bits in a z-buffer key (max_faces must stay below 2**20)
+_DEPTH_BITS = 22  # quantised depth bits in a z-buffer key
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Every default of the step pictures (pixels, colours as 0-255 RGB, lengths as fractions).
+
+    `view` is the default viewing octant (camera side) and `view_bias` how far the camera leans
+    from a step's withdrawal direction towards it: the camera looks back along the withdrawal
+    (that side of the part is free, so the part is in sight) but from an oblique angle, so the
+    arrow is not seen end-on.
+    """
+
+    width: int = 640
+    height: int = 440
+    supersample: int = 2  # rendered at this multiple, then averaged down (anti-aliasing)
+    margin: float = 0.06  # free border, fraction of the picture
+    background: tuple[int, int, int] = (255, 255, 255)
+    remaining: tuple[int, int, int] = (178, 182, 188)  # the parts that stay: grey
+    highlight: tuple[int, int, int] = (240, 96, 16)  # the part to remove: orange
+    arrow: tuple[int, int, int] = (22, 110, 200)  # withdrawal arrow: blue
+    outline: tuple[int, int, int] = (70, 72, 78)  # silhouette lines between parts
+    ambient: float = 0.38
+    diffuse: float = 0.62
+    view: tuple[float, float, float] = (1.0, -1.0, 1.0)
+    view_bias: float = 0.55
+    arrow_length: float = 0.28  # fraction of the product's bounding-box diagonal
+    arrow_width: float = 0.012  # shaft width, fraction of the picture width
+    marker_below: float = 0.07  # a target smaller than this (fraction of the width) gets a ring
+    marker_width: float = 0.006  # ring line width, fraction of the picture width
+    max_faces: int = 400_000  # above this the smallest triangles are dropped (decimation)
+
+    def __post_init__(self) -> None:
+        if self.max_faces >= 2**_TRI_BITS:
+            raise ValueError(f"max_faces must be below {2**_TRI_BITS}")
+
+
+@dataclass
+class Scene:
+    """All triangles of a product, flattened once and reused for every step picture.
+
+    triangles : (T, 3, 3) float, metres, product frame
+    normals   : (T, 3) float, unit face normals
+    part      : (T,) int, index into `ids` of the part each triangle belongs to
+    ids       : (P,) int, part ids (store ids, or positions when parts have none)
+    lo, hi    : (3,) float, bounding box of the whole product
+    """
+
+    triangles: np.ndarray
+    normals: np.ndarray
+    part: np.ndarray
+    ids: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def diagonal(self) -> float:
+        return float(np.linalg.norm(self.hi - self.lo))
+
+    def part_box(self, part_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) min and (3,) max corner of one part."""
+        tri = self.triangles[self.part == self.index(part_id)].reshape(-1, 3)
+        return tri.min(axis=0), tri.max(axis=0)
+
+    def index(self, part_id: int) -> int:
+        hits = np.flatnonzero(self.ids == part_id)
+        if not len(hits):
+            raise KeyError(part_id)
+        return int(hits[0])
+
+
+def build_scene(parts: list[Part], settings: RenderSettings | None = None) -> Scene:
+    """Flatten `parts` into one Scene, keeping at most `settings.max_faces` largest triangles."""
+    settings = settings or RenderSettings()
+    tris = [p.vertices[p.faces] for p in parts]
+    counts = [len(t) for t in tris]
+    triangles = np.concatenate(tris).astype(np.float64) if tris else np.zeros((0, 3, 3))
+    part = np.repeat(np.arange(len(parts)), counts)
+    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    keep = area > 0
+    if keep.sum() > settings.max_faces:
+        # decimation by area: the dropped triangles are the smallest, far below a pixel
+        threshold = np.partition(area, len(area) - settings.max_faces)[-settings.max_faces]
+        keep &= area >= threshold
+        keep &= np.cumsum(keep) <= settings.max_faces
+    triangles, cross, area, part = triangles[keep], cross[keep], area[keep], part[keep]
+    ids = np.array([p.id if p.id is not None else k for k, p in enumerate(parts)], dtype=np.int64)
+    flat = triangles.reshape(-1, 3)
+    lo = flat.min(axis=0) if len(flat) else np.zeros(3)
+    hi = flat.max(axis=0) if len(flat) else np.ones(3)
+    return Scene(triangles, cross / area[:, None], part, ids, lo, hi)
+
+
+def camera_for(direction: np.ndarray | None, settings: RenderSettings) -> np.ndarray:
+    """(3, 3) float rows right, up, towards-camera: an oblique view back along `direction`."""
+    view = np.asarray(settings.view, dtype=float)
+    view /= np.linalg.norm(view)
+    if direction is None:
+        towards = view
+    else:
+        d = np.asarray(direction, dtype=float)
+        d /= np.linalg.norm(d)
+        side = view - (view @ d) * d
+        if np.linalg.norm(side) < 1e-9:  # withdrawal along the default view: lean sideways
+            side = np.roll(d, 1)
+            side -= (side @ d) * d
+        towards = d + settings.view_bias * side / np.linalg.norm(side) * np.sqrt(2.0)
+        towards /= np.linalg.norm(towards)
+    world_up = np.array([0.0, 0.0, 1.0])
+    if abs(towards @ world_up) > 0.95:
+        world_up = np.array([0.0, 1.0, 0.0])
+    right = np.cross(world_up, towards)
+    right /= np.linalg.norm(right)
+    up = np.cross(towards, right)
+    return np.stack([right, up, towards])
+
+
+def rasterize(xy: np.ndarray, depth: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Z-buffer: the nearest triangle at every pixel centre.
+
+    xy    : (T, 3, 2) float, pixel coordinates (x right, y down) of each triangle's corners
+    depth : (T, 3) float, distance from the camera (smaller is nearer)
+    Returns (height, width) int64, triangle index or -1 for background.
+    """
+    n_tri = len(xy)
+    out = np.full(height * width, -1, dtype=np.int64)
+    if n_tri == 0:
+        return out.reshape(height, width)
+    x, y = xy[..., 0], xy[..., 1]
+    # depth plane per triangle, z = z0 + gx (x - x0) + gy (y - y0); edge-on triangles dropped
+    e1 = np.stack([x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], depth[:, 1] - depth[:, 0]], axis=1)
+    e2 = np.stack([x[:, 2] - x[:, 0], y[:, 2] - y[:, 0], depth[:, 2] - depth[:, 0]], axis=1)
+    n = np.cross(e1, e2)
+    live = np.abs(n[:, 2]) > 1e-12
+    live &= (x.max(1) >= -0.5) & (x.min(1) <= width) & (y.max(1) >= -0.5) & (y.min(1) <= height)
+    tri_ids = np.flatnonzero(live)
+    x, y, z = x[tri_ids], y[tri_ids], depth[tri_ids]
+    gx, gy = -n[tri_ids, 0] / n[tri_ids, 2], -n[tri_ids, 1] / n[tri_ids, 2]
+    # rows: every pixel row whose centre lies inside a triangle's y range
+    r0 = np.clip(np.ceil(y.min(1) - 0.5), 0, height).astype(np.int64)
+    r1 = np.clip(np.floor(y.max(1) - 0.5), -1, height - 1).astype(np.int64)
+    rows = np.maximum(r1 - r0 + 1, 0)
+    t_row = np.repeat(np.arange(len(tri_ids)), rows)
+    row = r0[t_row] + np.arange(len(t_row)) - np.repeat(np.cumsum(rows) - rows, rows)
+    yc = row + 0.5
+    # span of each row: the x-intercepts of the edges that cross it
+    xl = np.full(len(t_row), np.inf)
+    xr = np.full(len(t_row), -np.inf)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        ya, yb, xa, xb = y[t_row, a], y[t_row, b], x[t_row, a], x[t_row, b]
+        crosses = (np.minimum(ya, yb) <= yc) & (yc <= np.maximum(ya, yb)) & (ya != yb)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = xa + (yc - ya) * (xb - xa) / (yb - ya)
+        xl = np.where(crosses, np.minimum(xl, xi), xl)
+        xr = np.where(crosses, np.maximum(xr, xi), xr)
+    ok = np.isfinite(xl)
+    c0 = np.clip(np.ceil(np.where(ok, xl, 0) - 0.5), 0, width).astype(np.int64)
+    c1 = np.clip(np.floor(np.where(ok, xr, -1) - 0.5), -1, width - 1).astype(np.int64)
+    cols = np.maximum(c1 - c0 + 1, 0)
+    # depth at each span's first pixel centre, then one step of gx per pixel along the row
+    t0 = t_row
+    z_start = z[t0, 0] + gx[t0] * (c0 + 0.5 - x[t0, 0]) + gy[t0] * (yc - y[t0, 0])
+    start = np.cumsum(cols) - cols
+    local = np.arange(int(cols.sum())) - np.repeat(start, cols)
+    pixel = np.repeat(row * width + c0, cols) + local
+    z_pix = np.repeat(z_start, cols) + np.repeat(gx[t0], cols) * local
+    # one int64 key per covered pixel: quantised depth above triangle index; minimum wins
+    lo, hi = depth[tri_ids].min(), depth[tri_ids].max()
+    scale = (2**_DEPTH_BITS - 1) / max(hi - lo, 1e-12)
+    q = np.clip((z_pix - lo) * scale, 0, 2**_DEPTH_BITS - 1).astype(np.int64)
+    key = (q << _TRI_BITS) | np.repeat(tri_ids[t_row], cols)
+    best = np.full(height * width, np.iinfo(np.int64).max, dtype=np.int64)
+    np.minimum.at(best, pixel, key)
+    hit = best != np.iinfo(np.int64).max
+    out[hit] = best[hit] & (2**_TRI_BITS - 1)
+    return out.reshape(height, width)
+
+
+def render_step(
+    scene: Scene,
+    remaining: np.ndarray | list[int],
+    target: int | None,
+    direction: np.ndarray | str | None,
+    settings: RenderSettings | None = None,
+) -> np.ndarray:
+    """A picture of the product at one step: `remaining` grey, `target` highlighted, an arrow.
+
+    remaining : part ids still in the product (the target excluded or not, either works)
+    target    : id of the part removed at this step (None: no highlight)
+    direction : withdrawal direction, (3,) float or "+x".."-z"; None for no arrow
+    Returns (height, width, 3) uint8 RGB.
+    """
+    settings = settings or RenderSettings()
+    if isinstance(direction, str):
+        direction = np.array(AXES[direction])
+    s = settings.supersample
+    width, height = settings.width * s, settings.height * s
+    shown = set(int(i) for i in remaining)
+    if target is not None:
+        shown.add(int(target))
+    show_part = np.isin(scene.ids, sorted(shown))
+    tri_mask = show_part[scene.part]
+    tri = scene.triangles[tri_mask]
+    normals = scene.normals[tri_mask]
+    part = scene.part[tri_mask]
+    cam = camera_for(direction, settings)
+
+    # framing: the whole product's box (stable across steps of one view) plus the arrow
+    corners = np.array(np.meshgrid(*zip(scene.lo, scene.hi), indexing="ij")).reshape(3, -1).T
+    arrow3 = None
+    if target is not None and direction is not None:
+        arrow3 = _arrow_points(scene, target, np.asarray(direction, dtype=float), settings)
+        corners = np.vstack([corners, arrow3])
+    frame = corners @ cam[:2].T
+    f_lo, f_hi = frame.min(axis=0), frame.max(axis=0)
+    span = np.maximum(f_hi - f_lo, 1e-9)
+    usable = np.array([width, height]) * (1 - 2 * settings.margin)
+    scale = float(np.min(usable / span))
+    centre = (f_lo + f_hi) / 2
+
+    def to_pixels(points: np.ndarray) -> np.ndarray:
+        p = (points @ cam[:2].T - centre) * scale
+        return np.stack([width / 2 + p[..., 0], height / 2 - p[..., 1]], axis=-1)
+
+    xy = to_pixels(tri)
+    depth = -(tri @ cam[2])
+    ids = rasterize(xy, depth, width, height)
+
+    # flat two-sided Lambert shading, light from over the viewer's left shoulder
+    light = cam[2] * 0.8 + cam[1] * 0.5 - cam[0] * 0.3
+    light /= np.linalg.norm(light)
+    shade = settings.ambient + settings.diffuse * np.abs(normals @ light)
+    is_target = scene.ids[part] == target if target is not None else np.zeros(len(part), bool)
+    base = np.where(
+        is_target[:, None],
+        np.array(settings.highlight, dtype=np.float32),
+        np.array(settings.remaining, dtype=np.float32),
+    )
+    # colour table: 0 = outline, 1 = background, 2.. = the shaded triangles
+    table = np.empty((len(part) + 2, 3), dtype=np.float32)
+    table[0], table[1] = settings.outline, settings.background
+    table[2:] = np.clip(base * shade[:, None].astype(np.float32), 0, 255)
+    index = ids + 2
+    # part outlines: a pixel whose right or lower neighbour shows another part (or background)
+    owner = np.where(ids >= 0, part[np.maximum(ids, 0)], -1)
+    edge = np.zeros(ids.shape, dtype=bool)
+    edge[:, :-1] |= owner[:, :-1] != owner[:, 1:]
+    edge[:-1, :] |= owner[:-1, :] != owner[1:, :]
+    index[edge] = 0
+    image = table[index]
+    if target is not None and settings.marker_below > 0:
+        _mark_small_target(image, ids, is_target, settings)
+
+    if arrow3 is not None:
+        _draw_arrow(image, to_pixels(arrow3), settings)
+    small = image.reshape(settings.height, s, settings.width, s, 3).sum(axis=(1, 3)) / (s * s)
+    return np.clip(np.rint(small), 0, 255).astype(np.uint8)
+
+
+def _mark_small_target(
+    image: np.ndarray, ids: np.ndarray, is_target: np.ndarray, settings: RenderSettings
+) -> None:
+    """Paint a ring around the target's visible pixels when it is small in the picture."""
+    visible = np.zeros(ids.shape, dtype=bool)
+    covered = ids >= 0
+    visible[covered] = is_target[ids[covered]]
+    rows, cols = np.nonzero(visible)
+    if not len(rows):
+        return
+    size = max(rows.max() - rows.min(), cols.max() - cols.min())
+    if size >= settings.marker_below * image.shape[1]:
+        return
+    cy, cx = (rows.min() + rows.max()) / 2, (cols.min() + cols.max()) / 2
+    line = settings.marker_width * image.shape[1]
+    radius = size / 2 + 3 * line + 0.02 * image.shape[1]
+    reach = int(np.ceil(radius + line))
+    r0, r1 = max(int(cy) - reach, 0), min(int(cy) + reach + 1, image.shape[0])
+    c0, c1 = max(int(cx) - reach, 0), min(int(cx) + reach + 1, image.shape[1])
+    yy, xx = np.mgrid[r0:r1, c0:c1]
+    ring = np.abs(np.hypot(yy + 0.5 - cy, xx + 0.5 - cx) - radius) <= line / 2
+    image[r0:r1, c0:c1][ring] = settings.highlight
+
+
+def _arrow_points(scene: Scene, target: int, d: np.ndarray, settings: RenderSettings):
+    """(2, 3) float: arrow tail (just outside the part, on its exit side) and head."""
+    d = d / np.linalg.norm(d)
+    lo, hi = scene.part_box(target)
+    centre = (lo + hi) / 2
+    half = float(np.abs(d) @ (hi - lo)) / 2
+    tail = centre + d * (half + 0.02 * scene.diagonal)
+    return np.stack([tail, tail + d * settings.arrow_length * scene.diagonal])
+
+
+def _draw_arrow(image: np.ndarray, ends: np.ndarray, settings: RenderSettings) -> None:
+    """Paint a filled arrow (shaft and head, white halo) from ends[0] to ends[1] in place."""
+    (x0, y0), (x1, y1) = ends
+    vec = np.array([x1 - x0, y1 - y0])
+    length = float(np.linalg.norm(vec))
+    if length < 1.0:
+        return
+    u = vec / length
+    v = np.array([-u[1], u[0]])
+    w = settings.arrow_width * image.shape[1]
+    head = min(4.0 * w, 0.45 * length)
+    p0, p1 = np.array([x0, y0]), np.array([x1, y1])
+    neck = p1 - u * head
+    shaft = [p0 + v * w / 2, neck + v * w / 2, neck - v * w / 2, p0 - v * w / 2]
+    tip = [p1, neck + v * 1.4 * w, neck - v * 1.4 * w]
+    for polygon, grow, colour in (
+        (shaft, 0.5 * w, (255, 255, 255)),
+        (tip, 0.5 * w, (255, 255, 255)),
+        (shaft, 0.0, settings.arrow),
+        (tip, 0.0, settings.arrow),
+    ):
+        window, inside = _polygon_mask(np.array(polygon), image.shape[0], image.shape[1], grow)
+        image[window][inside] = colour
+
+
+def _polygon_mask(poly: np.ndarray, height: int, width: int, grow: float):
+    """Pixel centres inside a convex polygon (m, 2), grown by `grow` pixels.
+
+    Returns (window, inside): the (rows, cols) slices of the polygon's box in the picture and a
+    bool mask of that box's shape.
+    """
+    lo = np.maximum(np.floor(poly.min(axis=0) - grow - 1).astype(int), 0)
+    hi = np.minimum(np.ceil(poly.max(axis=0) + grow + 1).astype(int), [width, height])
+    hi = np.maximum(hi, lo)
+    window = (slice(lo[1], hi[1]), slice(lo[0], hi[0]))
+    xs, ys = np.meshgrid(np.arange(lo[0], hi[0]) + 0.5, np.arange(lo[1], hi[1]) + 0.5)
+    inside = np.ones(xs.shape, dtype=bool)
+    centre = poly.mean(axis=0)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        edge = b - a
+        normal = np.array([edge[1], -edge[0]]) / max(np.linalg.norm(edge), 1e-12)
+        if (centre - a) @ normal > 0:  # make the normal point outwards
+            normal = -normal
+        inside &= (xs - a[0]) * normal[0] + (ys - a[1]) * normal[1] <= grow
+    return window, inside
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """PNG file contents of an (h, w, 3) uint8 RGB image."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image, "RGB").save(buffer, format="PNG", compress_level=6)
+    return buffer.getvalue()
