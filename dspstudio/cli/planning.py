@@ -187,7 +187,9 @@ def check_cmd(
     try:
         ids = [int(x) for x in sequence.replace(" ", "").split(",") if x]
     except ValueError:
-        raise DspError(f"--sequence must be part ids separated by commas, got {sequence!r}")
+        raise DspError(
+            f"--sequence must be part ids separated by commas, got {sequence!r}"
+        ) from None
     with open_store(product, projects) as store:
         result = ops.check(store, ids)
     if json:
