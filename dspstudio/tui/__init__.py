@@ -1,0 +1,1 @@
+"""The operator's terminal UI (Textual): products, parts and labels, runs, review."""

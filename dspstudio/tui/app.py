@@ -1,0 +1,125 @@
+"""The dspstudio Textual app: screens for products, parts, runs and review, keyboard only."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from functools import partial
+from pathlib import Path
+
+from textual.app import App, SystemCommand
+from textual.binding import Binding
+from textual.screen import Screen
+
+from dspstudio.errors import DspError
+from dspstudio.store import Store, default_projects_dir
+from dspstudio.tui.screens.help import HelpScreen
+from dspstudio.tui.screens.parts import PartsScreen
+from dspstudio.tui.screens.products import ProductsScreen
+from dspstudio.tui.screens.review import ReviewScreen
+from dspstudio.tui.screens.runs import RunsScreen
+from dspstudio.tui.settings import DEFAULTS, TuiSettings
+
+MODE_TITLES = {"products": "Products", "parts": "Parts", "runs": "Runs", "review": "Review"}
+
+
+class DspApp(App):
+    """The operator's app. `product` opens a stored product at launch."""
+
+    CSS_PATH = "app.tcss"
+    TITLE = "dspstudio"
+    MODES = {
+        "products": ProductsScreen,
+        "parts": PartsScreen,
+        "runs": RunsScreen,
+        "review": ReviewScreen,
+    }
+    DEFAULT_MODE = "products"
+    BINDINGS = [
+        Binding("1", "show('products')", "Products", tooltip="List, open and import products"),
+        Binding("2", "show('parts')", "Parts", tooltip="Parts table, labels and top view"),
+        Binding("3", "show('runs')", "Runs", tooltip="Run analyze, simulate and plan"),
+        Binding("4", "show('review')", "Review", tooltip="The best plan, alternatives, runs"),
+        Binding("question_mark", "help", "Help", tooltip="Keys of this screen"),
+        Binding("ctrl+q", "quit", "Quit", tooltip="Leave dspstudio", priority=True),
+    ]
+
+    def __init__(
+        self,
+        product: str | None = None,
+        projects_dir: Path | str | None = None,
+        settings: TuiSettings = DEFAULTS,
+    ) -> None:
+        super().__init__()
+        self.projects_dir = Path(projects_dir) if projects_dir else default_projects_dir()
+        self.settings = settings
+        self.store: Store | None = None
+        self._initial_product = product
+
+    def on_mount(self) -> None:
+        if self._initial_product:
+            try:
+                self.open_product(self._initial_product)
+            except DspError as exc:
+                self.notify(str(exc), title="cannot open product", severity="error", timeout=10)
+                return
+            self.switch_mode("parts")
+
+    # -- the open product -----------------------------------------------------------------------
+
+    @property
+    def product_path(self) -> Path | None:
+        return self.store.path if self.store else None
+
+    def open_product(self, name_or_path: str | Path) -> Store:
+        """Open a product's store (closing the one open); DspError if it is not a store."""
+        store = Store.open(name_or_path, self.projects_dir)
+        if self.store is not None:
+            self.store.close()
+        self.store = store
+        self.sub_title = store.name
+        return store
+
+    def require_store(self) -> Store | None:
+        """The open store, or None after telling the operator to open a product."""
+        if self.store is None:
+            self.notify(
+                "no product open; open or import one on the Products screen (key 1)",
+                severity="warning",
+            )
+        return self.store
+
+    def on_unmount(self) -> None:
+        if self.store is not None:
+            self.store.close()
+
+    # -- actions ---------------------------------------------------------------------------------
+
+    def action_show(self, mode: str) -> None:
+        if self.current_mode != mode:
+            self.switch_mode(mode)
+
+    def action_help(self) -> None:
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen(self.screen))
+
+    def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
+        """Textual's own commands, then one for every key binding of the app and the screen."""
+        yield from super().get_system_commands(screen)
+        seen = set()
+        for node, prefix in ((screen, MODE_TITLES.get(self.current_mode, "")), (self, "")):
+            for binding in node.BINDINGS:
+                if not isinstance(binding, Binding) or binding.action in seen:
+                    continue
+                seen.add(binding.action)
+                title = f"{prefix}: {binding.description}" if prefix else binding.description
+                key = binding.key_display or binding.key
+                yield SystemCommand(
+                    title,
+                    f"{binding.tooltip or binding.description} (key {key})",
+                    partial(node.run_action, binding.action),
+                )
+
+
+def run_app(product: str | None = None, projects_dir: Path | None = None) -> None:
+    """Run the app in this terminal until the operator quits."""
+    DspApp(product=product, projects_dir=projects_dir).run()

@@ -1,0 +1,69 @@
+"""Messages the app's workers post: plain data only, never live store or engine objects."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from textual.message import Message
+
+
+@dataclass
+class ProductImported(Message):
+    """A CAD file was imported into a product store."""
+
+    name: str
+    path: str
+    description: str
+
+
+@dataclass
+class ImportFailed(Message):
+    """Importing a CAD file failed; `error` is the one-line message for the operator."""
+
+    error: str
+
+
+@dataclass
+class ToolsAssigned(Message):
+    """The tool of every part (part id -> tool name), assigned by rule or by override."""
+
+    path: str
+    tools: dict[int, str]
+
+
+@dataclass
+class RunProgressed(Message):
+    """A long run advanced: `done` of `total` steps."""
+
+    kind: str
+    done: int
+    total: int
+    text: str
+
+
+@dataclass
+class GenerationCompleted(Message):
+    """One generation of a plan search ended; rates (3,) and objective means (4,) as lists."""
+
+    iteration: int
+    generation: int
+    rates: list[float]
+    means: list[float]
+
+
+@dataclass
+class RunFinished(Message):
+    """A run ended and stored its result; `summary` is one line for the operator."""
+
+    kind: str
+    summary: str
+    run_id: int | None = None
+
+
+@dataclass
+class RunFailed(Message):
+    """A run stopped with an error (`cancelled` when the operator stopped it)."""
+
+    kind: str
+    error: str
+    cancelled: bool = False

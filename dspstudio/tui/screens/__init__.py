@@ -1,0 +1,1 @@
+"""The app's screens, one per step of the operator's job."""

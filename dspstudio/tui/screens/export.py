@@ -1,0 +1,93 @@
+"""The export dialog: the human-worker guide (HTML or Markdown) and the plan JSON of a run."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Input, Label, ProgressBar, Static
+
+from dspstudio.errors import DspError
+from dspstudio.store import Store
+from dspstudio.tui.messages import RunFailed, RunFinished, RunProgressed
+
+
+class ExportScreen(ModalScreen[str | None]):
+    """Write the guide (FILE.html or FILE.md) and, optionally, the plan JSON."""
+
+    BINDINGS = [Binding("escape", "close", "Close")]
+
+    def __init__(self, store_path: Path, run_id: int | None) -> None:
+        super().__init__()
+        self.store_path = Path(store_path)
+        self.run_id = run_id
+        self.busy = False
+
+    def compose(self) -> ComposeResult:
+        stem = self.store_path.stem
+        which = f"plan run {self.run_id}" if self.run_id else "the latest plan run"
+        with Vertical(id="export-box"):
+            yield Label(f"Export {which} of {stem}", classes="section-title")
+            yield Label("guide (FILE.html, or FILE.md with images beside it)")
+            yield Input(str(Path.cwd() / f"{stem}-guide.html"), id="export-guide")
+            yield Label("plan JSON (optional)")
+            yield Input("", placeholder="FILE.json", id="export-json")
+            yield ProgressBar(id="export-progress", show_eta=False)
+            yield Static("enter writes the files; escape closes", id="export-status")
+
+    @on(Input.Submitted)
+    def _submitted(self) -> None:
+        if self.busy:
+            return
+        guide = self.query_one("#export-guide", Input).value.strip()
+        json_path = self.query_one("#export-json", Input).value.strip()
+        if not guide and not json_path:
+            self.query_one("#export-status", Static).update("[red]give a guide or JSON path[/]")
+            return
+        self.busy = True
+        self.query_one("#export-status", Static).update("writing ...")
+        self.export(
+            os.path.expanduser(guide) if guide else None,
+            os.path.expanduser(json_path) if json_path else None,
+        )
+
+    @work(thread=True, exclusive=True, group="export")
+    def export(self, guide: str | None, json_path: str | None) -> None:
+        """Render and write in a thread; posts plain-data messages."""
+        from dspstudio.pipeline.export import export_plan
+
+        def progress(done: int, total: int, message: str = "") -> None:
+            self.post_message(RunProgressed("export", int(done), int(total), str(message)))
+
+        try:
+            with Store.open(self.store_path) as store:
+                summary = export_plan(
+                    store, self.run_id, json_path=json_path, guide_path=guide, progress=progress
+                )
+        except DspError as exc:
+            self.post_message(RunFailed("export", str(exc)))
+            return
+        text = summary.describe() + "".join(f"\n[yellow]{w}[/]" for w in summary.warnings)
+        self.post_message(RunFinished("export", text, summary.run))
+
+    def on_run_progressed(self, message: RunProgressed) -> None:
+        self.query_one("#export-progress", ProgressBar).update(
+            total=max(message.total, 1), progress=message.done
+        )
+
+    def on_run_finished(self, message: RunFinished) -> None:
+        self.busy = False
+        self.query_one("#export-status", Static).update(f"[green]{message.summary}[/]")
+        self.notify(message.summary.split("\n")[0], title="exported")
+
+    def on_run_failed(self, message: RunFailed) -> None:
+        self.busy = False
+        self.query_one("#export-status", Static).update(f"[red]{message.error}[/]")
+
+    def action_close(self) -> None:
+        self.dismiss(None)

@@ -1,0 +1,310 @@
+"""The parts screen: the parts table with label edits by key, a filter and a top view."""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.text import Text
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Input, Label, Static
+
+from dspstudio.core.assembly import TASKS
+from dspstudio.errors import DspError
+from dspstudio.store import Store
+from dspstudio.tui.messages import ToolsAssigned
+from dspstudio.tui.widgets.parts.top_view import TopView
+
+COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "labels from")
+FLAG_COLUMNS = {"value": "value", "base": "base", "ignore": "ignore", "flexible": "flex"}
+
+
+def source_word(sources: dict) -> str:
+    """One word for where a part's labels came from: operator if any edit, else the task's."""
+    if "operator" in sources.values():
+        return "operator"
+    return sources.get("task", "default")
+
+
+def mark(flag: bool) -> str:
+    return "✓" if flag else ""
+
+
+class PartsScreen(Screen):
+    """The open product's parts and their labels."""
+
+    TITLE = "Parts"
+    AUTO_FOCUS = "#parts"
+    HELP = (
+        "The parts of the open product. Keys change the labels of the marked rows (`space` marks "
+        "a row), or of the highlighted row when none is marked; each edit is saved at once as an "
+        "operator edit, which wins over the name and inference. Only one part can be base. "
+        "Type in the filter (`/`) to show only parts whose name contains the text. The top view "
+        "shows the product from above (+x right, +y up) with the highlighted part filled."
+    )
+    BINDINGS = [
+        Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
+        Binding("v", "toggle('value')", "Value", tooltip="Toggle value (remove early)"),
+        Binding("b", "toggle_base", "Base", tooltip="Make the part the base (root), or clear it"),
+        Binding("i", "toggle('ignore')", "Ignore", tooltip="Toggle ignore (left out of the plan)"),
+        Binding("f", "toggle('flexible')", "Flexible", tooltip="Toggle flexible (deformable)"),
+        Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
+        Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
+        Binding(
+            "escape",
+            "clear_filter",
+            "Clear filter",
+            show=False,
+            tooltip="Clear the filter and the marks",
+        ),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[dict] = []
+        self.tools: dict[int, str] = {}
+        self.marked: set[int] = set()
+        self.loaded_path = None
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Horizontal(id="parts-body"):
+            with Vertical(id="parts-left"):
+                yield Input(placeholder="filter by name (/)", id="parts-filter")
+                yield DataTable(id="parts", cursor_type="row", zebra_stripes=True)
+            with Vertical(id="parts-right"):
+                yield Label("Top view (+x right, +y up)", classes="section-title")
+                yield TopView(id="top-view")
+                yield Static("", id="part-info")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#parts", DataTable)
+        for key in COLUMNS:
+            table.add_column(key, key=key)
+        self.reload()
+
+    def on_screen_resume(self) -> None:
+        self.reload()
+
+    @property
+    def store(self) -> Store | None:
+        return self.app.store
+
+    # -- data --------------------------------------------------------------------------------------
+
+    def reload(self) -> None:
+        """Read the part table (no meshes) and show it; tools follow from a worker."""
+        store = self.store
+        table = self.query_one("#parts", DataTable)
+        if store is None:
+            self.rows = []
+            table.clear()
+            self.query_one("#part-info", Static).update(
+                "no product open: press 1 for the products screen"
+            )
+            self.query_one(TopView).set_parts(np.zeros((0, 2, 3)), np.zeros(0, bool))
+            return
+        if store.path != self.loaded_path:
+            self.tools, self.marked = {}, set()
+            self.loaded_path = store.path
+        self.rows = store.part_table()
+        self.query_one(TopView).set_parts(
+            np.array([r["bbox"] for r in self.rows], dtype=float).reshape(-1, 2, 3),
+            np.array([r["ignore"] for r in self.rows], dtype=bool),
+        )
+        self.fill_table()
+        self.assign_tools(str(store.path))
+
+    def visible_rows(self) -> list[dict]:
+        text = self.query_one("#parts-filter", Input).value.strip().lower()
+        return [r for r in self.rows if text in r["name"].lower()]
+
+    def cells(self, r: dict) -> tuple:
+        tool = r["tool"] or self.tools.get(r["id"], "…")
+        name = Text(("● " if r["id"] in self.marked else "") + r["name"])
+        task = Text(r["task"], style="magenta" if r["task"] == "manual" else "")
+        return (
+            str(r["id"]),
+            name,
+            task,
+            mark(r["value"]),
+            mark(r["base"]),
+            mark(r["ignore"]),
+            mark(r["flexible"]),
+            tool,
+            source_word(r["label_source"]),
+        )
+
+    def fill_table(self) -> None:
+        table = self.query_one("#parts", DataTable)
+        keep = self.current_id()
+        table.clear()
+        rows = self.visible_rows()
+        for r in rows:
+            table.add_row(*self.cells(r), key=str(r["id"]))
+        ids = [r["id"] for r in rows]
+        if keep in ids:
+            table.move_cursor(row=ids.index(keep))
+        self.show_selected()
+
+    def update_rows(self, changed: list[dict]) -> None:
+        """Put changed rows (from the store) into the table in place."""
+        by_id = {r["id"]: r for r in changed}
+        self.rows = [by_id.get(r["id"], r) for r in self.rows]
+        table = self.query_one("#parts", DataTable)
+        shown = {r["id"] for r in self.visible_rows()}
+        for r in changed:
+            if r["id"] in shown:
+                for key, value in zip(COLUMNS, self.cells(r)):
+                    table.update_cell(str(r["id"]), key, value)
+        self.query_one(TopView).set_parts(
+            np.array([r["bbox"] for r in self.rows], dtype=float).reshape(-1, 2, 3),
+            np.array([r["ignore"] for r in self.rows], dtype=bool),
+        )
+        self.show_selected()
+
+    def current_id(self) -> int | None:
+        table = self.query_one("#parts", DataTable)
+        if table.row_count == 0:
+            return None
+        return int(table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value)
+
+    def targets(self) -> list[int]:
+        """The marked parts, else the highlighted one."""
+        if self.marked:
+            return sorted(self.marked)
+        current = self.current_id()
+        return [] if current is None else [current]
+
+    def show_selected(self) -> None:
+        current = self.current_id()
+        index = next((k for k, r in enumerate(self.rows) if r["id"] == current), None)
+        self.query_one(TopView).selected = index
+        info = self.query_one("#part-info", Static)
+        if index is None:
+            info.update("")
+            return
+        r = self.rows[index]
+        lo, hi = np.array(r["bbox"])
+        size = " x ".join(f"{1000 * s:.1f}" for s in hi - lo)
+        sources = ", ".join(f"{k}: {v}" for k, v in sorted(r["label_source"].items()))
+        info.update(
+            f"[b]{r['name']}[/] (id {r['id']})\nsize {size} mm, volume "
+            f"{1e6 * r['volume']:.2f} cm³\nlabels from {sources}"
+        )
+
+    @on(DataTable.RowHighlighted, "#parts")
+    def _highlighted(self) -> None:
+        self.show_selected()
+
+    @work(thread=True, exclusive=True, group="tools")
+    def assign_tools(self, path: str) -> None:
+        """The tool of every part by the METHOD rules (needs meshes, so in a thread)."""
+        from dspstudio.core.robot.tools import assign_tool
+
+        try:
+            with Store.open(path) as store:
+                parts = store.load_assembly().parts
+        except DspError:
+            return
+        tools = {}
+        for p in parts:
+            try:
+                tools[p.id] = assign_tool(p).tool
+            except DspError:
+                tools[p.id] = "?"
+        self.post_message(ToolsAssigned(path, tools))
+
+    def on_tools_assigned(self, message: ToolsAssigned) -> None:
+        if self.store is None or str(self.store.path) != message.path:
+            return
+        self.tools = message.tools
+        self.update_rows(self.rows)
+
+    # -- edits -------------------------------------------------------------------------------------
+
+    def edit(self, ids: list[int], **changes) -> bool:
+        """Save label changes as operator edits; a refused edit is shown, not raised."""
+        if self.store is None or not ids:
+            self.app.require_store()
+            return False
+        try:
+            changed = self.store.set_labels(ids, **changes)
+        except DspError as exc:
+            self.notify(str(exc), title="label not changed", severity="error", timeout=10)
+            return False
+        self.update_rows(changed)
+        if "task" in changes:
+            self.assign_tools(str(self.store.path))
+        return True
+
+    def action_cycle_task(self) -> None:
+        ids = self.targets()
+        if not ids:
+            return
+        row = next(r for r in self.rows if r["id"] == ids[0])
+        task = TASKS[(TASKS.index(row["task"]) + 1) % len(TASKS)]
+        if self.edit(ids, task=task):
+            self.notify(f"task {task} on {len(ids)} part(s)", timeout=2)
+
+    def action_toggle(self, flag: str) -> None:
+        ids = self.targets()
+        if not ids:
+            return
+        row = next(r for r in self.rows if r["id"] == ids[0])
+        value = not row[flag]
+        if self.edit(ids, **{flag: value}):
+            self.notify(f"{flag} {'on' if value else 'off'} for {len(ids)} part(s)", timeout=2)
+
+    def action_toggle_base(self) -> None:
+        current = self.current_id()
+        if current is None:
+            self.app.require_store()
+            return
+        row = next(r for r in self.rows if r["id"] == current)
+        other = next((r for r in self.rows if r["base"] and r["id"] != current), None)
+        if not row["base"] and other is not None:
+            self.notify(
+                f"{other['name']} (id {other['id']}) is already the base part; only one part "
+                "can be base: highlight it and press b to clear it first",
+                title="base not changed",
+                severity="error",
+                timeout=10,
+            )
+            return
+        if self.edit([current], base=not row["base"]):
+            state = "is now the base part" if not row["base"] else "is no longer base"
+            self.notify(f"{row['name']} {state}", timeout=2)
+
+    def action_mark(self) -> None:
+        current = self.current_id()
+        if current is None:
+            return
+        self.marked ^= {current}
+        row = next(r for r in self.rows if r["id"] == current)
+        self.query_one("#parts", DataTable).update_cell(str(current), "name", self.cells(row)[1])
+        table = self.query_one("#parts", DataTable)
+        table.move_cursor(row=min(table.cursor_row + 1, table.row_count - 1))
+
+    def action_filter(self) -> None:
+        self.query_one("#parts-filter", Input).focus()
+
+    def action_clear_filter(self) -> None:
+        field = self.query_one("#parts-filter", Input)
+        self.marked = set()
+        if field.value:
+            field.value = ""
+        else:
+            self.fill_table()
+        self.query_one("#parts", DataTable).focus()
+
+    @on(Input.Changed, "#parts-filter")
+    def _filter_changed(self) -> None:
+        self.fill_table()
+
+    @on(Input.Submitted, "#parts-filter")
+    def _filter_submitted(self) -> None:
+        self.query_one("#parts", DataTable).focus()

@@ -1,0 +1,191 @@
+"""The products screen: the stored products, opening one, importing a CAD file."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Checkbox, DataTable, Footer, Header, Input, Label, Static
+
+from dspstudio.errors import DspError
+from dspstudio.pipeline.product import import_file, list_products
+from dspstudio.store import Store
+from dspstudio.tui.messages import ImportFailed, ProductImported
+from dspstudio.tui.screens.browse import BrowseScreen
+from dspstudio.tui.widgets.products.path_input import (
+    CadPathValidator,
+    PathSuggester,
+    check_cad_path,
+)
+
+
+class ProductsScreen(Screen):
+    """Stored products and the import of a new one."""
+
+    TITLE = "Products"
+    AUTO_FOCUS = "#products"
+    HELP = (
+        "The products stored in the projects folder. Highlight one and press `enter` to open "
+        "it. To import a CAD file (STEP, GLB/GLTF, OBJ/STL, or a folder of OBJ/STL), press `n`, "
+        "type its path (the right arrow key accepts the completion shown) or press `o` to browse, "
+        "optionally a product name, and press `enter`."
+    )
+    BINDINGS = [
+        Binding("enter", "open", "Open", tooltip="Open the highlighted product"),
+        Binding("n", "new", "Import", tooltip="Type the path of a CAD file to import"),
+        Binding("o", "browse", "Browse", tooltip="Pick the CAD file to import in a browser"),
+        Binding("r", "refresh", "Refresh", tooltip="Read the projects folder again"),
+    ]
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical(id="products-body"):
+            yield Label("", id="products-title", classes="section-title")
+            yield DataTable(id="products", cursor_type="row", zebra_stripes=True)
+            yield Label("Import a CAD file", classes="section-title")
+            with Horizontal(id="import-row"):
+                yield Input(
+                    placeholder="path of a STEP / GLB / OBJ / STL file or OBJ/STL folder",
+                    suggester=PathSuggester(),
+                    validators=[CadPathValidator()],
+                    validate_on=["changed", "submitted"],
+                    id="import-path",
+                )
+                yield Input(placeholder="name (default: file name)", id="import-name")
+                yield Checkbox("replace existing", id="import-force")
+            yield Static("", id="import-status")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#products", DataTable)
+        for key in ("name", "parts", "results", "runs", "source"):
+            table.add_column(key, key=key)
+        self.refresh_products()
+        table.focus()
+
+    def on_screen_resume(self) -> None:
+        self.refresh_products()
+
+    def refresh_products(self, select: str | None = None) -> None:
+        """Fill the table from the projects folder (reads each store's info, no meshes)."""
+        table = self.query_one("#products", DataTable)
+        folder = self.app.projects_dir
+        table.clear()
+        names = list_products(folder)
+        for name in names:
+            try:
+                with Store.open(name, folder) as store:
+                    info = store.info()
+                row = (
+                    name,
+                    str(info["parts"]),
+                    ", ".join(info["results"]) or "-",
+                    str(info["runs"]),
+                    info["source"],
+                )
+            except DspError as exc:
+                row = (name, "-", "-", "-", f"[red]{exc}[/]")
+            table.add_row(*row, key=name)
+        current = self.app.store.path.stem if self.app.store else None
+        target = select or current
+        if target in names:
+            table.move_cursor(row=names.index(target))
+        self.query_one("#products-title", Label).update(
+            f"Products in {folder}" + ("" if names else " (none yet: import one below)")
+        )
+
+    # -- actions ---------------------------------------------------------------------------------
+
+    def action_open(self) -> None:
+        table = self.query_one("#products", DataTable)
+        if table.row_count == 0:
+            self.notify("no products yet; press n to import a CAD file", severity="warning")
+            return
+        name = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+        self.open(name)
+
+    def open(self, name: str) -> None:
+        try:
+            store = self.app.open_product(name)
+        except DspError as exc:
+            self.notify(str(exc), title="cannot open", severity="error", timeout=10)
+            return
+        self.notify(f"opened {store.name}")
+        self.app.switch_mode("parts")
+
+    @on(DataTable.RowSelected, "#products")
+    def _row_selected(self, event: DataTable.RowSelected) -> None:
+        self.open(event.row_key.value)
+
+    def action_new(self) -> None:
+        self.query_one("#import-path", Input).focus()
+
+    def action_refresh(self) -> None:
+        self.refresh_products()
+
+    def action_browse(self) -> None:
+        typed = self.query_one("#import-path", Input).value.strip()
+        start = Path(os.path.expanduser(typed)) if typed else Path.cwd()
+        if start.is_file():
+            start = start.parent
+
+        def picked(path: Path | None) -> None:
+            if path is not None:
+                field = self.query_one("#import-path", Input)
+                field.value = str(path)
+                field.focus()
+
+        self.app.push_screen(BrowseScreen(start), picked)
+
+    # -- import ----------------------------------------------------------------------------------
+
+    @on(Input.Submitted, "#import-path")
+    @on(Input.Submitted, "#import-name")
+    def _submitted(self) -> None:
+        path = self.query_one("#import-path", Input).value.strip()
+        problem = check_cad_path(path)
+        status = self.query_one("#import-status", Static)
+        if problem:
+            status.update(f"[red]{problem}[/]")
+            return
+        name = self.query_one("#import-name", Input).value.strip() or None
+        force = self.query_one("#import-force", Checkbox).value
+        status.update(f"importing {path} ...")
+        self.import_cad(os.path.expanduser(path), name, force)
+
+    @on(Input.Changed, "#import-path")
+    def _path_changed(self, event: Input.Changed) -> None:
+        status = self.query_one("#import-status", Static)
+        if event.validation_result is None or not event.value:
+            status.update("")
+        elif not event.validation_result.is_valid:
+            status.update(f"[yellow]{event.validation_result.failure_descriptions[0]}[/]")
+        else:
+            status.update("[green]press enter to import[/]")
+
+    @work(thread=True, exclusive=True, group="import")
+    def import_cad(self, path: str, name: str | None, force: bool) -> None:
+        """Import in a thread; ends by posting ProductImported or ImportFailed."""
+        try:
+            summary = import_file(path, name=name, projects_dir=self.app.projects_dir, force=force)
+        except DspError as exc:
+            self.post_message(ImportFailed(str(exc)))
+            return
+        self.post_message(ProductImported(summary.name, str(summary.path), summary.describe()))
+
+    def on_product_imported(self, message: ProductImported) -> None:
+        self.query_one("#import-status", Static).update(f"[green]{message.description}[/]")
+        self.query_one("#import-path", Input).value = ""
+        self.query_one("#import-name", Input).value = ""
+        self.refresh_products(select=Path(message.path).stem)
+        self.notify(message.description)
+        self.open(message.path)
+
+    def on_import_failed(self, message: ImportFailed) -> None:
+        self.query_one("#import-status", Static).update(f"[red]{message.error}[/]")
+        self.notify(message.error, title="import failed", severity="error", timeout=10)

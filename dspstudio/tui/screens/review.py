@@ -1,0 +1,298 @@
+"""The review screen: the best plan's steps and objectives, alternatives, and run comparison."""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.text import Text
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Label, Static
+
+from dspstudio.core.sequence import OBJECTIVES
+from dspstudio.errors import DspError
+from dspstudio.pipeline.planning import PLAN_KIND, check, show
+from dspstudio.store import Run, Store
+from dspstudio.tui.messages import RunFailed
+
+AGENT_STYLE = {"human": "bold magenta", "robot": "bold cyan"}
+SHORT = {name: name[:4] for name in OBJECTIVES}
+
+
+def objectives_line(objectives: dict[str, float]) -> str:
+    return "  ".join(f"{name} [b]{value:.3f}[/]" for name, value in objectives.items())
+
+
+def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct non-dominated sequences of a plan run's final populations, best sum first.
+
+    returns X : (n, N) int part ids in removal order, F : (n, 4) float objectives
+    """
+    a = run.arrays
+    if "final_X" not in a or "nondominated" not in a:
+        return np.zeros((0, 0), dtype=np.int64), np.zeros((0, 4))
+    X = a["final_X"].reshape(-1, a["final_X"].shape[-1])
+    F = a["final_F"].reshape(-1, 4)
+    keep = a["nondominated"].reshape(-1)
+    X, F = X[keep], F[keep]
+    X, first = np.unique(X, axis=0, return_index=True)
+    F = F[first]
+    order = np.lexsort((F[:, 3], F[:, 2], F[:, 1], F[:, 0], F.sum(1)))[:limit]
+    return X[order], F[order]
+
+
+def compare_runs(a: Run, b: Run) -> str:
+    """Two plan runs side by side: settings that differ, objectives and their change."""
+    lines = [f"[b]run {a.id}[/] vs [b]run {b.id}[/]"]
+    keys = sorted(set(a.settings) | set(b.settings))
+    diff = [k for k in keys if a.settings.get(k) != b.settings.get(k)]
+    for k in diff:
+        lines.append(f"  {k}: {a.settings.get(k)} -> {b.settings.get(k)}")
+    if not diff:
+        lines.append("  same settings")
+    oa, ob = a.summary.get("objectives") or {}, b.summary.get("objectives") or {}
+    for name in OBJECTIVES:
+        if name in oa and name in ob:
+            delta = ob[name] - oa[name]
+            colour = "green" if delta < 0 else ("red" if delta > 0 else "")
+            change = f"[{colour}]{delta:+.3f}[/]" if colour else "±0"
+            lines.append(f"  {name}: {oa[name]:.3f} -> {ob[name]:.3f} ({change})")
+    for run in (a, b):
+        s = run.summary
+        lines.append(
+            f"  run {run.id}: {'available' if s.get('available') else 'NOT available'}"
+            + (f", {s['seconds']:.1f} s" if "seconds" in s else "")
+        )
+    return "\n".join(lines)
+
+
+class ReviewScreen(Screen):
+    """The plan of a run, its alternatives, and the comparison of two runs."""
+
+    TITLE = "Review"
+    AUTO_FOCUS = "#steps"
+    HELP = (
+        "The best plan of the latest plan run: one row per step with the agent (human or "
+        "robot), the tool and the withdrawal direction, and its four objectives (all minimised). "
+        "Below, the non-dominated alternatives of the run: `enter` on one shows its steps. "
+        "On the right the plan runs: `enter` opens one, `m` marks up to two and `c` compares "
+        "them. A plan computed before labels or geometry changed is flagged STALE. `e` writes "
+        "the human-worker guide."
+    )
+    BINDINGS = [
+        Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
+        Binding("m", "mark_run", "Mark run", tooltip="Mark the highlighted run for comparison"),
+        Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
+        Binding("e", "export", "Export guide", tooltip="Write the human-worker guide (HTML)"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.run: Run | None = None
+        self.alt_X = np.zeros((0, 0), dtype=np.int64)
+        self.marked: list[int] = []
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Horizontal(id="review-body"):
+            with Vertical(id="review-left"):
+                yield Static("", id="review-head")
+                yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
+                yield Label("Non-dominated alternatives (enter shows one)", classes="section-title")
+                yield DataTable(id="alternatives", cursor_type="row", zebra_stripes=True)
+            with Vertical(id="review-right"):
+                yield Label("Plan runs (enter opens, m marks, c compares)", classes="section-title")
+                yield DataTable(id="runs", cursor_type="row", zebra_stripes=True)
+                yield Static("", id="compare")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        steps = self.query_one("#steps", DataTable)
+        for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
+            steps.add_column(col, key=col)
+        alts = self.query_one("#alternatives", DataTable)
+        for col in ("#", *(SHORT[n] for n in OBJECTIVES), "sum"):
+            alts.add_column(col, key=col)
+        runs = self.query_one("#runs", DataTable)
+        for col in (
+            "run",
+            "when",
+            "alg",
+            "gen",
+            "it",
+            "pop",
+            "seed",
+            "init",
+            "avail",
+            "sum",
+            "stale",
+        ):
+            runs.add_column(col, key=col)
+        self.load()
+
+    def on_screen_resume(self) -> None:
+        self.load(self.run.id if self.run else None)
+
+    def action_reload(self) -> None:
+        self.load()
+
+    # -- loading -----------------------------------------------------------------------------------
+
+    def load(self, run_id: int | None = None) -> None:
+        """Show a plan run (the latest when run_id is None) and the list of runs."""
+        store: Store | None = self.app.store
+        head = self.query_one("#review-head", Static)
+        self.fill_runs(store)
+        if store is None:
+            head.update("no product open: press 1 for the products screen")
+            self.clear_plan()
+            return
+        if not store.list_runs(PLAN_KIND):
+            head.update(f"{store.name} has no plan yet: press 3 for the runs screen and p to plan")
+            self.clear_plan()
+            return
+        try:
+            self.run = store.load_run(run_id, kind=PLAN_KIND)
+            plan = show(store, self.run.id)
+        except DspError as exc:
+            head.update(f"[red]{exc}[/]")
+            self.clear_plan()
+            return
+        self.show_plan(plan, f"best plan of run {self.run.id}")
+        self.fill_alternatives()
+
+    def clear_plan(self) -> None:
+        self.run = None
+        self.query_one("#steps", DataTable).clear()
+        self.query_one("#alternatives", DataTable).clear()
+
+    def show_plan(self, plan: dict, title: str) -> None:
+        """plan: the JSON of `dspstudio show --json` (or of `check`)."""
+        store = self.app.store
+        stale = self.run is not None and store is not None and store.is_stale(self.run)
+        state = "[green]available[/]" if plan["available"] else "[red]NOT available[/]"
+        flag = (
+            (
+                "\n[b red]STALE[/][red]: labels or geometry changed since this plan; "
+                "analyze and plan again[/]"
+            )
+            if stale
+            else ""
+        )
+        humans = sum(st["agent"] == "human" for st in plan["steps"])
+        self.query_one("#review-head", Static).update(
+            f"[b]{title}[/] ({len(plan['steps'])} steps, {humans} human): {state}\n"
+            f"{objectives_line(plan['objectives'])}{flag}"
+        )
+        table = self.query_one("#steps", DataTable)
+        table.clear()
+        for i, st in enumerate(plan["steps"], start=1):
+            agent = Text(st["agent"], style=AGENT_STYLE.get(st["agent"], ""))
+            problem = Text("; ".join(st.get("reasons", [])), style="red")
+            table.add_row(
+                str(i),
+                str(st["part"]),
+                st["name"],
+                agent,
+                st["tool"],
+                st["direction"] or "-",
+                problem,
+            )
+
+    def fill_alternatives(self) -> None:
+        table = self.query_one("#alternatives", DataTable)
+        table.clear()
+        if self.run is None:
+            return
+        self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
+        for k, f in enumerate(F):
+            table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
+
+    def fill_runs(self, store: Store | None) -> None:
+        table = self.query_one("#runs", DataTable)
+        table.clear()
+        if store is None:
+            return
+        for r in store.list_runs(PLAN_KIND):
+            s, o = r.settings, r.summary.get("objectives") or {}
+            mark = "● " if r.id in self.marked else ""
+            table.add_row(
+                f"{mark}{r.id}",
+                f"{r.created:%m-%d %H:%M}",
+                "exact" if s.get("exact") else str(s.get("algorithm", "")),
+                str(s.get("generations", "")),
+                str(s.get("iterations", "")),
+                str(s.get("population", "")),
+                str(s.get("seed", "")),
+                str(s.get("init", "")),
+                "yes" if r.summary.get("available") else "no",
+                f"{sum(o.values()):.3f}" if o else "-",
+                Text("STALE", style="red") if store.is_stale(r) else "",
+                key=str(r.id),
+            )
+        if self.run is not None and table.row_count:
+            ids = [int(k.value) for k in table.rows]
+            if self.run.id in ids:
+                table.move_cursor(row=ids.index(self.run.id))
+
+    # -- picking, comparing, exporting -------------------------------------------------------------
+
+    @on(DataTable.RowSelected, "#runs")
+    def _run_selected(self, event: DataTable.RowSelected) -> None:
+        self.load(int(event.row_key.value))
+
+    @on(DataTable.RowSelected, "#alternatives")
+    def _alternative_selected(self, event: DataTable.RowSelected) -> None:
+        k = int(event.row_key.value)
+        store = self.app.store
+        if store is None or k >= len(self.alt_X):
+            return
+        self.query_one("#review-head", Static).update(f"checking alternative {k + 1} ...")
+        self.check_alternative(str(store.path), k, self.alt_X[k].tolist())
+
+    @work(thread=True, exclusive=True, group="review")
+    def check_alternative(self, path: str, k: int, ids: list[int]) -> None:
+        """The steps of an alternative (needs the matrices and tools, so in a thread)."""
+        try:
+            with Store.open(path) as store:
+                plan = check(store, ids)
+        except DspError as exc:
+            self.post_message(RunFailed("review", str(exc)))
+            return
+        self.app.call_from_thread(
+            self.show_plan, plan, f"alternative {k + 1} of run {self.run.id if self.run else '?'}"
+        )
+
+    def on_run_failed(self, message: RunFailed) -> None:
+        self.query_one("#review-head", Static).update(f"[red]{message.error}[/]")
+        self.notify(message.error, severity="error", timeout=10)
+
+    def action_mark_run(self) -> None:
+        table = self.query_one("#runs", DataTable)
+        if table.row_count == 0:
+            self.notify("no plan runs yet", severity="warning")
+            return
+        run_id = int(table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value)
+        if run_id in self.marked:
+            self.marked.remove(run_id)
+        else:
+            self.marked = (self.marked + [run_id])[-2:]
+        self.fill_runs(self.app.store)
+        table.move_cursor(row=[int(k.value) for k in table.rows].index(run_id))
+
+    def action_compare(self) -> None:
+        store = self.app.store
+        if store is None or len(self.marked) != 2:
+            self.notify("mark two plan runs with m first", severity="warning")
+            return
+        a, b = (store.load_run(i) for i in sorted(self.marked))
+        self.query_one("#compare", Static).update(compare_runs(a, b))
+
+    def action_export(self) -> None:
+        from dspstudio.tui.screens.export import ExportScreen
+
+        store = self.app.require_store()
+        if store is not None:
+            self.app.push_screen(ExportScreen(store.path, self.run.id if self.run else None))

@@ -1,0 +1,360 @@
+"""The runs screen: analyze, simulate and plan as cancellable workers with live progress."""
+
+from __future__ import annotations
+
+import inspect
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
+
+from dspstudio.core.ccg import INITIALISERS
+from dspstudio.core.search import ALGORITHMS
+from dspstudio.core.sequence import PlanSettings
+from dspstudio.errors import DspError
+from dspstudio.progress import Cancelled, Progress
+from dspstudio.store import Store
+from dspstudio.tui.messages import GenerationCompleted, RunFailed, RunFinished, RunProgressed
+from dspstudio.tui.widgets.runs.chart import GenerationChart
+
+KINDS = {"analyze": "analysis", "simulate": "robot simulation", "plan": "plan search"}
+PLAN_FIELDS = ("generations", "iterations", "population", "seed")
+
+
+@dataclass
+class StageOutcome:
+    """What a stage run reports back: one line, and the stored run's id if it made one."""
+
+    summary: str
+    run_id: int | None = None
+
+
+def _describe(result, fallback: str) -> str:
+    describe = getattr(result, "describe", None)
+    return describe() if callable(describe) else fallback
+
+
+def run_analyze(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
+    """The analysis stage: relation matrices into the store."""
+    from dspstudio.pipeline.analysis import analyze
+
+    result = analyze(store, progress=progress)
+    return StageOutcome(_describe(result, f"relation matrices of {store.name} stored"))
+
+
+def run_simulate(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
+    """The robot stage: motions and motion feasibility into the store."""
+    from dspstudio.pipeline.robot import simulate
+
+    result = simulate(store, progress=progress)
+    return StageOutcome(_describe(result, f"robot motions of {store.name} stored"))
+
+
+def run_plan(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
+    """The search stage with the form's settings; the run is stored with its statistics."""
+    from dspstudio.pipeline.planning import plan
+
+    extra = {}
+    if "on_generation" in inspect.signature(plan).parameters:
+        extra["on_generation"] = on_generation
+    outcome = plan(store, PlanSettings(**settings), progress, **extra)
+    objectives = outcome.summary.get("objectives") or {}
+    values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
+    state = "available" if outcome.available else "NOT available"
+    return StageOutcome(f"plan run {outcome.run_id}: best plan {state}  {values}", outcome.run_id)
+
+
+RUNNERS: dict[str, Callable[..., StageOutcome]] = {
+    "analyze": run_analyze,
+    "simulate": run_simulate,
+    "plan": run_plan,
+}
+
+
+class RunsScreen(Screen):
+    """Start the long stages and watch them."""
+
+    TITLE = "Runs"
+    AUTO_FOCUS = None
+    HELP = (
+        "Start the stages of the open product: `a` analyzes the geometry (relation matrices), "
+        "`s` simulates the robot (motions), `p` searches for the plan with the settings in the "
+        "form (`enter` in a field starts it too). One run at a time; it works in the "
+        "background, so the app stays responsive. `c` cancels it: nothing is stored. While a "
+        "plan runs, the chart shows the available rate and the mean objectives per generation."
+    )
+    BINDINGS = [
+        Binding("a", "start('analyze')", "Analyze", tooltip="Compute the relation matrices"),
+        Binding("s", "start('simulate')", "Simulate", tooltip="Simulate the robot's motions"),
+        Binding("p", "start('plan')", "Plan", tooltip="Search the plan with the form's settings"),
+        Binding("c", "cancel", "Cancel", tooltip="Stop the running stage; nothing is stored"),
+        Binding(
+            "escape",
+            "leave_form",
+            "Leave form",
+            show=False,
+            tooltip="Leave the settings form so the keys work",
+        ),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.running: str | None = None
+        self.started = 0.0
+        self.cancel_event = threading.Event()
+        self.last_outcome: str = ""
+
+    def compose(self) -> ComposeResult:
+        s = self.app.settings
+        yield Header()
+        with Horizontal(id="runs-body"):
+            with Vertical(id="plan-form"):
+                yield Label("Plan settings", classes="section-title")
+                for name in PLAN_FIELDS:
+                    yield Label(name)
+                    yield Input(str(getattr(s, f"plan_{name}")), type="integer", id=f"plan-{name}")
+                yield Label("init")
+                yield Select(
+                    [(m, m) for m in INITIALISERS],
+                    value=s.plan_init,
+                    allow_blank=False,
+                    id="plan-init",
+                )
+                yield Label("algorithm")
+                yield Select(
+                    [(a, a) for a in ALGORITHMS],
+                    value=s.plan_algorithm,
+                    allow_blank=False,
+                    id="plan-algorithm",
+                )
+            with Vertical(id="run-panel"):
+                yield Static("", id="run-state")
+                with Horizontal(id="run-progress-row"):
+                    yield ProgressBar(id="run-progress", show_eta=False)
+                    yield Label("", id="run-elapsed")
+                yield Static("", id="run-message")
+                yield GenerationChart(id="run-chart")
+                yield Static("", id="run-results")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.set_interval(self.app.settings.elapsed_interval_s, self.tick)
+        self.show_results()
+        self.show_state()
+
+    def on_screen_resume(self) -> None:
+        self.show_results()
+
+    # -- display -----------------------------------------------------------------------------------
+
+    def tick(self) -> None:
+        if self.running:
+            self.query_one("#run-elapsed", Label).update(f"{time.monotonic() - self.started:.1f} s")
+
+    def show_state(self) -> None:
+        state = self.query_one("#run-state", Static)
+        if self.running:
+            state.update(f"[b]{KINDS[self.running]}[/] running ... press c to cancel")
+        else:
+            state.update(self.last_outcome or "idle: press a (analyze), s (simulate) or p (plan)")
+
+    def show_results(self) -> None:
+        """What the store holds now, with stale results flagged."""
+        panel = self.query_one("#run-results", Static)
+        store = self.app.store
+        if store is None:
+            panel.update("no product open: press 1 for the products screen")
+            return
+        lines = [f"[b]{store.name}[/]"]
+        for kind in store.info()["results"]:
+            result = store.load_result(kind)
+            if result is None:
+                continue
+            stale = (
+                "  [red]STALE: labels or geometry changed, run it again[/]"
+                if store.is_stale(result)
+                else ""
+            )
+            lines.append(f"{kind}: {result.created:%Y-%m-%d %H:%M}{stale}")
+        plans = store.list_runs("plan")
+        if plans:
+            last = plans[-1]
+            stale = "  [red]STALE[/]" if store.is_stale(last) else ""
+            lines.append(
+                f"plan runs: {len(plans)}, latest run {last.id} "
+                f"({last.created:%Y-%m-%d %H:%M}){stale}"
+            )
+        if len(lines) == 1:
+            lines.append("no results yet: press a to analyze")
+        panel.update("\n".join(lines))
+
+    # -- the form ----------------------------------------------------------------------------------
+
+    def plan_settings(self) -> dict:
+        """The form's plan settings; DspError for a field that is not a whole number."""
+        values = {}
+        for name in PLAN_FIELDS:
+            text = self.query_one(f"#plan-{name}", Input).value.strip()
+            try:
+                values[name] = int(text)
+            except ValueError:
+                raise DspError(f"{name} must be a whole number, not {text!r}") from None
+        values["init"] = self.query_one("#plan-init", Select).value
+        values["algorithm"] = self.query_one("#plan-algorithm", Select).value
+        return values
+
+    @on(Input.Submitted, "#plan-form Input")
+    def _form_submitted(self) -> None:
+        self.action_start("plan")
+
+    def action_leave_form(self) -> None:
+        self.set_focus(None)
+
+    # -- runs --------------------------------------------------------------------------------------
+
+    def action_start(self, kind: str) -> None:
+        store = self.app.require_store()
+        if store is None:
+            return
+        if self.running:
+            self.notify(
+                f"{KINDS[self.running]} is running; wait for it or press c to cancel",
+                severity="warning",
+            )
+            return
+        settings = {}
+        if kind == "plan":
+            try:
+                settings = self.plan_settings()
+            except DspError as exc:
+                self.notify(str(exc), severity="error")
+                return
+            self.query_one(GenerationChart).reset()
+        self.running = kind
+        self.started = time.monotonic()
+        self.cancel_event.clear()
+        self.query_one("#run-progress", ProgressBar).update(total=None, progress=0)
+        self.query_one("#run-elapsed", Label).update("0.0 s")
+        self.query_one("#run-message", Static).update("")
+        self.show_state()
+        self.run_stage(kind, str(store.path), settings)
+
+    def action_cancel(self) -> None:
+        if not self.running:
+            self.notify("nothing is running", severity="warning")
+            return
+        self.cancel_event.set()
+        self.query_one("#run-state", Static).update(
+            f"[b]{KINDS[self.running]}[/] cancelling at its next progress step ..."
+        )
+
+    @work(thread=True, exclusive=True, group="run")
+    def run_stage(self, kind: str, path: str, settings: dict) -> None:
+        """Run a stage in a thread on its own store connection; posts only plain data."""
+        interval = self.app.settings.progress_interval_s
+        last = [0.0]
+        cancel = self.cancel_event
+
+        def progress(done: int, total: int, message: str = "") -> None:
+            if cancel.is_set():
+                raise Cancelled()
+            now = time.monotonic()
+            if now - last[0] >= interval or done >= total:
+                last[0] = now
+                self.post_message(RunProgressed(kind, int(done), int(total), str(message)))
+
+        def on_generation(iteration: int, generation: int, rates, means) -> None:
+            if cancel.is_set():
+                raise Cancelled()
+            self.post_message(
+                GenerationCompleted(
+                    int(iteration),
+                    int(generation),
+                    [float(x) for x in np.asarray(rates)],
+                    [float(x) for x in np.asarray(means)],
+                )
+            )
+
+        try:
+            with Store.open(path) as store:
+                outcome = RUNNERS[kind](store, settings, progress, on_generation)
+        except Cancelled as exc:
+            self.post_message(RunFailed(kind, str(exc), cancelled=True))
+        except DspError as exc:
+            self.post_message(RunFailed(kind, str(exc)))
+        except ImportError as exc:
+            self.post_message(
+                RunFailed(
+                    kind, f"the {KINDS[kind]} stage is not available in this installation ({exc})"
+                )
+            )
+        except Exception as exc:  # a bug in a stage must not take the operator's session down
+            self.log.error(traceback.format_exc())
+            self.post_message(
+                RunFailed(
+                    kind,
+                    f"{type(exc).__name__}: {exc} (a bug; please report it with the product file)",
+                )
+            )
+        else:
+            self.post_message(RunFinished(kind, outcome.summary, outcome.run_id))
+
+    def on_run_progressed(self, message: RunProgressed) -> None:
+        bar = self.query_one("#run-progress", ProgressBar)
+        bar.update(total=max(message.total, 1), progress=message.done)
+        self.query_one("#run-message", Static).update(message.text)
+
+    def on_generation_completed(self, message: GenerationCompleted) -> None:
+        self.query_one(GenerationChart).add(
+            message.iteration, message.generation, message.rates, message.means
+        )
+
+    def finish(self, text: str) -> None:
+        elapsed = time.monotonic() - self.started
+        self.running = None
+        self.last_outcome = f"{text}  ({elapsed:.1f} s)"
+        self.query_one("#run-elapsed", Label).update(f"{elapsed:.1f} s")
+        self.show_state()
+        self.show_results()
+
+    def on_run_finished(self, message: RunFinished) -> None:
+        bar = self.query_one("#run-progress", ProgressBar)
+        bar.update(total=bar.total or 1, progress=bar.total or 1)
+        self.finish(f"[green]{message.summary}[/]")
+        if message.kind == "plan" and message.run_id is not None:
+            self.chart_from_run(message.run_id)
+        self.notify(message.summary, title=f"{KINDS[message.kind]} done")
+
+    def on_run_failed(self, message: RunFailed) -> None:
+        colour = "yellow" if message.cancelled else "red"
+        self.finish(f"[{colour}]{KINDS[message.kind]}: {message.error}[/]")
+        self.notify(
+            message.error,
+            title=f"{KINDS[message.kind]} stopped",
+            severity="warning" if message.cancelled else "error",
+            timeout=10,
+        )
+
+    def chart_from_run(self, run_id: int) -> None:
+        """Draw the stored statistics of a plan run's best iteration."""
+        store = self.app.store
+        if store is None:
+            return
+        run = store.load_run(run_id)
+        rates, means = run.arrays.get("rates"), run.arrays.get("obj_mean")
+        if rates is None or means is None:
+            return
+        it = int(run.summary.get("best_iteration", 0))
+        chart = self.query_one(GenerationChart)
+        chart.reset()
+        for g in range(rates.shape[1]):
+            chart.add(it + 1, g + 1, rates[it, g].tolist(), means[it, g].tolist())
