@@ -49,6 +49,7 @@ class RenderSettings:
     arrow_width: float = 0.012  # shaft width, fraction of the picture width
     marker_below: float = 0.07  # a target smaller than this (fraction of the width) gets a ring
     marker_width: float = 0.006  # ring line width, fraction of the picture width
+    probe: int = 5  # candidate views are tried at 1/probe of the size; 0 = default view only
     max_faces: int = 400_000  # above this the smallest triangles are dropped (decimation)
 
     def __post_init__(self) -> None:
@@ -113,12 +114,21 @@ def build_scene(parts: list[Part], settings: RenderSettings | None = None) -> Sc
     return Scene(triangles, cross / area[:, None], part, ids, lo, hi)
 
 
-def camera_for(direction: np.ndarray | None, settings: RenderSettings) -> np.ndarray:
-    """(3, 3) float rows right, up, towards-camera: an oblique view back along `direction`."""
+def camera_for(direction: np.ndarray | None, settings: RenderSettings, turn: int = 0) -> np.ndarray:
+    """(3, 3) float rows right, up, towards-camera: an oblique view back along `direction`.
+
+    `turn` (0..7) picks one of the candidate views: the default leans towards `settings.view`,
+    turns 1-3 lean the same amount to the other three sides (rotated about the direction);
+    without a direction, turns 0-3 are the four upper octants and 4-7 the lower ones.
+    """
     view = np.asarray(settings.view, dtype=float)
     view /= np.linalg.norm(view)
     if direction is None:
-        towards = view
+        angle = np.pi / 2 * (turn % 4)
+        c, s = np.cos(angle), np.sin(angle)
+        towards = np.array([c * view[0] - s * view[1], s * view[0] + c * view[1], view[2]])
+        if turn >= 4:
+            towards[2] = -towards[2]
     else:
         d = np.asarray(direction, dtype=float)
         d /= np.linalg.norm(d)
@@ -126,7 +136,10 @@ def camera_for(direction: np.ndarray | None, settings: RenderSettings) -> np.nda
         if np.linalg.norm(side) < 1e-9:  # withdrawal along the default view: lean sideways
             side = np.roll(d, 1)
             side -= (side @ d) * d
-        towards = d + settings.view_bias * side / np.linalg.norm(side) * np.sqrt(2.0)
+        side /= np.linalg.norm(side)
+        angle = np.pi / 2 * (turn % 4)
+        side = side * np.cos(angle) + np.cross(d, side) * np.sin(angle)
+        towards = d + settings.view_bias * side * np.sqrt(2.0)
         towards /= np.linalg.norm(towards)
     world_up = np.array([0.0, 0.0, 1.0])
     if abs(towards @ world_up) > 0.95:
@@ -135,6 +148,58 @@ def camera_for(direction: np.ndarray | None, settings: RenderSettings) -> np.nda
     right /= np.linalg.norm(right)
     up = np.cross(towards, right)
     return np.stack([right, up, towards])
+
+
+def _projector(
+    scene: Scene, cam: np.ndarray, extra: np.ndarray | None, width: int, height: int, margin: float
+):
+    """A function from (..., 3) points to (..., 2) pixel coordinates that frames the product.
+
+    The frame is the whole product's box (so pictures of one view line up) plus `extra` points.
+    """
+    corners = np.array(np.meshgrid(*zip(scene.lo, scene.hi), indexing="ij")).reshape(3, -1).T
+    if extra is not None:
+        corners = np.vstack([corners, extra])
+    frame = corners @ cam[:2].T
+    f_lo, f_hi = frame.min(axis=0), frame.max(axis=0)
+    span = np.maximum(f_hi - f_lo, 1e-9)
+    usable = np.array([width, height]) * (1 - 2 * margin)
+    scale = float(np.min(usable / span))
+    centre = (f_lo + f_hi) / 2
+
+    def to_pixels(points: np.ndarray) -> np.ndarray:
+        p = (points @ cam[:2].T - centre) * scale
+        return np.stack([width / 2 + p[..., 0], height / 2 - p[..., 1]], axis=-1)
+
+    return to_pixels
+
+
+def best_camera(
+    scene: Scene,
+    tri_mask: np.ndarray,
+    target: int,
+    direction: np.ndarray | None,
+    settings: RenderSettings,
+) -> np.ndarray:
+    """(3, 3) float: the candidate view (`camera_for` turns) that shows most of the target.
+
+    Each candidate is rasterised small (1 / settings.probe of the size); ties keep the default.
+    """
+    turns = range(4 if direction is not None else 8)
+    width = max(settings.width // settings.probe, 8)
+    height = max(settings.height // settings.probe, 8)
+    tri = scene.triangles[tri_mask]
+    mine = scene.ids[scene.part[tri_mask]] == target
+    best, best_count = None, -1
+    for turn in turns:
+        cam = camera_for(direction, settings, turn)
+        arrow = None if direction is None else _arrow_points(scene, target, direction, settings)
+        to_pixels = _projector(scene, cam, arrow, width, height, settings.margin)
+        ids = rasterize(to_pixels(tri), -(tri @ cam[2]), width, height)
+        count = int(mine[ids[ids >= 0]].sum())
+        if count > best_count:
+            best, best_count = cam, count
+    return best
 
 
 def rasterize(xy: np.ndarray, depth: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -225,25 +290,14 @@ def render_step(
     tri = scene.triangles[tri_mask]
     normals = scene.normals[tri_mask]
     part = scene.part[tri_mask]
-    cam = camera_for(direction, settings)
-
-    # framing: the whole product's box (stable across steps of one view) plus the arrow
-    corners = np.array(np.meshgrid(*zip(scene.lo, scene.hi), indexing="ij")).reshape(3, -1).T
+    if target is not None and settings.probe > 0:
+        cam = best_camera(scene, tri_mask, int(target), direction, settings)
+    else:
+        cam = camera_for(direction, settings)
     arrow3 = None
     if target is not None and direction is not None:
         arrow3 = _arrow_points(scene, target, np.asarray(direction, dtype=float), settings)
-        corners = np.vstack([corners, arrow3])
-    frame = corners @ cam[:2].T
-    f_lo, f_hi = frame.min(axis=0), frame.max(axis=0)
-    span = np.maximum(f_hi - f_lo, 1e-9)
-    usable = np.array([width, height]) * (1 - 2 * settings.margin)
-    scale = float(np.min(usable / span))
-    centre = (f_lo + f_hi) / 2
-
-    def to_pixels(points: np.ndarray) -> np.ndarray:
-        p = (points @ cam[:2].T - centre) * scale
-        return np.stack([width / 2 + p[..., 0], height / 2 - p[..., 1]], axis=-1)
-
+    to_pixels = _projector(scene, cam, arrow3, width, height, settings.margin)
     xy = to_pixels(tri)
     depth = -(tri @ cam[2])
     ids = rasterize(xy, depth, width, height)

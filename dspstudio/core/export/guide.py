@@ -1,0 +1,370 @@
+"""The human-worker guide: one illustrated section per removal step, as HTML or Markdown."""
+
+from __future__ import annotations
+
+import base64
+import html
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+import numpy as np
+
+from dspstudio.core.assembly import Assembly, Labels
+from dspstudio.core.export.render import RenderSettings, build_scene, png_bytes, render_step
+from dspstudio.progress import Progress, null_progress
+
+OBJECTIVE_LABELS = {
+    "difficulty": "Difficulty",
+    "efficiency": "Efficiency",
+    "prioritization": "Prioritisation",
+    "allocability": "Allocability",
+}
+DIRECTION_WORDS = {
+    "+z": "straight up (+z)",
+    "-z": "straight down (-z)",
+    "+x": "sideways along +x",
+    "-x": "sideways along -x",
+    "+y": "sideways along +y",
+    "-y": "sideways along -y",
+}
+
+
+@dataclass(frozen=True)
+class GuideSettings:
+    """Defaults of the guide: its pictures, title and page layout."""
+
+    render: RenderSettings = field(default_factory=RenderSettings)
+    title: str = "Disassembly guide"
+    page_margin_mm: int = 14
+    image_width_mm: int = 150  # printed width of a step picture on A4
+    touch_gap: float = 5e-4  # metres: an ignored part within this of a part sits on it
+
+
+@dataclass
+class GuideStep:
+    """Everything one section of the guide shows (plain data, no pictures).
+
+    remaining : ids of the parts still in the product after this step
+    context   : ids of ignored parts still shown (they sit on a part that is still there)
+    """
+
+    number: int
+    part: int
+    name: str
+    agent: str
+    tool: str
+    tool_text: str
+    direction: str | None
+    labels: Labels
+    remaining: list[int]
+    context: list[int]
+    notes: list[str]
+    robot: dict
+
+
+def tool_text(tool: str | None) -> str:
+    """Words for a tool id: "E4: M3 hex wrench (2.5 mm key)", "by hand"."""
+    from dspstudio.core.robot.tools import DEFAULT_TOOLS, HUMAN
+
+    if tool is None or tool == HUMAN:
+        return "by hand"
+    known = DEFAULT_TOOLS.get(tool)
+    return f"{tool}: {known.description}" if known else str(tool)
+
+
+def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
+    """Instructions for one step, from who does it and what the part's labels say."""
+    name = step.get("name", "")
+    direction = step.get("direction")
+    notes = []
+    if last:
+        notes.append(f"{name} is the base part: unclamp it from the jig; the product is now apart.")
+    elif step.get("agent") == "human":
+        how = DIRECTION_WORDS.get(direction, f"along {direction}") if direction else None
+        if labels.task in ("screw", "bolt"):
+            notes.append(f"Manual step: unscrew {name} and lift it out {how or 'by hand'}.")
+        elif labels.task == "nut":
+            notes.append(f"Manual step: unscrew the nut {name} and take it off {how or ''}.")
+        elif how:
+            notes.append(f"Manual step: take {name} out by hand, pulling it {how}.")
+        else:
+            notes.append(f"Manual step: take {name} out by hand.")
+    else:
+        notes.append(
+            f"Robot step: the robot removes {name} with {tool_text(step.get('tool'))}; "
+            "keep hands out of the workcell until it has finished."
+        )
+    if labels.flexible:
+        notes.append(
+            "Flexible part: it needs no straight path out; ease it off (bend it or slip it over "
+            "its neighbours) without forcing the parts around it."
+        )
+    if labels.value:
+        notes.append(
+            "Value part: it is kept for reuse; handle it with care and put it in the value bin, "
+            "not with the scrap."
+        )
+    if step.get("agent") == "human" and not direction and not labels.flexible and not last:
+        notes.append("No straight withdrawal was found for this part; check before pulling.")
+    return notes
+
+
+def ignored_hosts(assembly: Assembly, gap: float) -> dict[int, list[int]]:
+    """Ignored part id -> ids of the active parts whose bounding boxes it touches (within gap).
+
+    An ignored part comes off with the others: the guide shows it while a part it touches is
+    still in the product.
+    """
+    active = assembly.active()
+    if not active:
+        return {}
+    boxes = np.stack([p.bbox for p in active])  # (n, 2, 3)
+    out = {}
+    for p in assembly.parts:
+        if not p.labels.ignore:
+            continue
+        box = p.bbox
+        touch = np.all((boxes[:, 0] <= box[1] + gap) & (boxes[:, 1] >= box[0] - gap), axis=1)
+        out[p.id] = [active[k].id for k in np.flatnonzero(touch)]
+    return out
+
+
+def guide_steps(
+    assembly: Assembly, plan: dict, settings: GuideSettings | None = None
+) -> list[GuideStep]:
+    """The sections of the guide from a plan dict (as `dspstudio show --json` prints it)."""
+    settings = settings or GuideSettings()
+    labels = {p.id: p.labels for p in assembly.parts}
+    hosts = ignored_hosts(assembly, settings.touch_gap)
+    sequence = [int(i) for i in plan["sequence"]]
+    out = []
+    for t, step in enumerate(plan["steps"]):
+        part = int(step["part"])
+        present = set(sequence[t:])
+        context = [i for i, h in hosts.items() if present.intersection(h)]
+        lab = labels.get(part, Labels())
+        last = t == len(plan["steps"]) - 1
+        robot = {k: v for k, v in step.items() if k in ("contact", "slot", "trajectory")}
+        out.append(
+            GuideStep(
+                number=t + 1,
+                part=part,
+                name=str(step.get("name", part)),
+                agent=str(step.get("agent", "human")),
+                tool=str(step.get("tool") or "human"),
+                tool_text=tool_text(step.get("tool")),
+                direction=step.get("direction"),
+                labels=lab,
+                remaining=sequence[t + 1 :],
+                context=context,
+                notes=step_notes(step, lab, last),
+                robot=robot,
+            )
+        )
+    return out
+
+
+def step_pictures(
+    assembly: Assembly,
+    steps: list[GuideStep],
+    settings: GuideSettings | None = None,
+    progress: Progress = null_progress,
+) -> list[bytes]:
+    """One PNG (file bytes) per step: the remaining parts grey, the part to remove highlighted."""
+    settings = settings or GuideSettings()
+    scene = build_scene(assembly.parts, settings.render)
+    pictures = []
+    for k, step in enumerate(steps):
+        progress(k, len(steps), f"picture of step {step.number}")
+        shown = step.remaining + step.context
+        image = render_step(scene, shown, step.part, step.direction, settings.render)
+        pictures.append(png_bytes(image))
+    progress(len(steps), len(steps), "pictures done")
+    return pictures
+
+
+def _robot_lines(robot: dict) -> list[str]:
+    """Short facts about the robot motion of a step (jig slot, tool contact, trajectory).
+
+    robot: "slot" int, "contact" a pose whose first three numbers are a position in metres,
+    "trajectory" {"joint_names", "points", "times"}, as `dspstudio show --json` gives them.
+    """
+    lines = []
+    if robot.get("slot") is not None:
+        lines.append(f"Jig slot: {robot['slot']}")
+    contact = robot.get("contact")
+    if contact is not None and len(np.ravel(contact)) >= 3:
+        mm = ", ".join(f"{1000 * float(v):.1f}" for v in np.ravel(contact)[:3])
+        lines.append(f"Tool contact at ({mm}) mm in the product frame")
+    traj = robot.get("trajectory")
+    if isinstance(traj, dict) and traj.get("points"):
+        text = f"Trajectory: {len(traj['points'])} waypoints"
+        times = traj.get("times") or []
+        if len(times):
+            text += f", {float(times[-1]) - float(times[0]):.1f} s"
+        lines.append(text)
+    return lines
+
+
+def _summary(plan: dict, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
+    humans = sum(s.agent == "human" for s in steps)
+    objectives = [
+        (OBJECTIVE_LABELS.get(k, k), f"{float(v):.3f}")
+        for k, v in (plan.get("objectives") or {}).items()
+    ]
+    return humans, len(steps) - humans, objectives
+
+
+def guide_html(
+    product: str,
+    plan: dict,
+    steps: list[GuideStep],
+    pictures: list[bytes],
+    settings: GuideSettings | None = None,
+    stale: bool = False,
+) -> str:
+    """A self-contained HTML page (pictures embedded as base64 PNG) with an A4 print stylesheet."""
+    settings = settings or GuideSettings()
+    esc = html.escape
+    humans, robots, objectives = _summary(plan, steps)
+    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    rows = "\n".join(
+        f"<tr><td>{s.number}</td><td>{esc(s.name)}</td>"
+        f'<td class="agent {esc(s.agent)}">{esc(s.agent)}</td>'
+        f"<td>{esc(s.tool_text)}</td><td>{esc(s.direction or '-')}</td></tr>"
+        for s in steps
+    )
+    sections = []
+    for s, png in zip(steps, pictures):
+        data = base64.b64encode(png).decode("ascii")
+        flags = [f for f in ("value", "flexible") if getattr(s.labels, f)]
+        badges = "".join(f'<span class="badge {f}">{f} part</span>' for f in flags)
+        notes = "".join(f"<li>{esc(n)}</li>" for n in s.notes + _robot_lines(s.robot))
+        sections.append(
+            f'<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
+            f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}</h2>\n'
+            f'<figure><img src="data:image/png;base64,{data}" '
+            f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
+            f'height="{settings.render.height}"><figcaption>Grey: parts that stay. Orange: '
+            f"{esc(s.name)}. Blue arrow: direction to take it out.</figcaption></figure>\n"
+            f'<dl><dt>Who</dt><dd class="agent {esc(s.agent)}">{esc(s.agent)}</dd>'
+            f"<dt>Tool</dt><dd>{esc(s.tool_text)}</dd>"
+            f"<dt>Direction</dt><dd>{esc(DIRECTION_WORDS.get(s.direction, s.direction or '-'))}"
+            f"</dd><dt>Task label</dt><dd>{esc(s.labels.task)}</dd></dl>\n"
+            f'<ul class="notes">{notes}</ul>\n</section>'
+        )
+    warning = ""
+    if not plan.get("available", True):
+        warning = (
+            '<p class="warning">This plan is not available (it breaks a feasibility or stability '
+            "condition); check each step before following it.</p>"
+        )
+    if stale:
+        warning += (
+            '<p class="warning">This plan is stale: the product\'s geometry or labels changed '
+            "since it was made.</p>"
+        )
+    objective_text = " &middot; ".join(f"{esc(k)} {v}" for k, v in objectives)
+    title = f"{settings.title}: {product}"
+    margin = settings.page_margin_mm
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{esc(title)}</title>
+<style>
+body {{ font-family: "DejaVu Sans", Helvetica, Arial, sans-serif; color: #222; margin: 2em auto;
+       max-width: 52em; line-height: 1.35; }}
+h1 {{ font-size: 1.6em; margin-bottom: 0.2em; }}
+.meta {{ color: #555; }}
+table.steps {{ border-collapse: collapse; width: 100%; margin: 1em 0 2em; font-size: 0.9em; }}
+table.steps th, table.steps td {{ border-bottom: 1px solid #ccc; padding: 0.25em 0.5em;
+       text-align: left; }}
+.agent.human {{ color: #b35900; font-weight: bold; }}
+.agent.robot {{ color: #1660a8; font-weight: bold; }}
+section.step {{ border-top: 2px solid #888; padding: 0.6em 0 1em; }}
+section.step h2 {{ font-size: 1.2em; margin: 0.2em 0 0.5em; }}
+.num {{ background: #333; color: #fff; padding: 0 0.4em; border-radius: 0.2em; }}
+.badge {{ font-size: 0.7em; padding: 0.1em 0.5em; border-radius: 0.8em; margin-left: 0.4em;
+         vertical-align: middle; }}
+.badge.value {{ background: #ffe08a; }}
+.badge.flexible {{ background: #c9e7c9; }}
+figure {{ margin: 0; }}
+figure img {{ max-width: 100%; height: auto; border: 1px solid #ddd; }}
+figcaption {{ font-size: 0.8em; color: #666; }}
+dl {{ display: grid; grid-template-columns: 7em 1fr; gap: 0.1em 0.8em; margin: 0.6em 0; }}
+dt {{ color: #666; }}
+dd {{ margin: 0; }}
+.warning {{ background: #fdd; border: 1px solid #c00; padding: 0.5em; }}
+@page {{ size: A4; margin: {margin}mm; }}
+@media print {{
+  body {{ margin: 0; max-width: none; font-size: 10.5pt; }}
+  section.step {{ break-inside: avoid; page-break-inside: avoid; }}
+  table.steps {{ break-after: page; page-break-after: always; }}
+  figure img {{ width: {settings.image_width_mm}mm; border: none; }}
+  a {{ color: inherit; text-decoration: none; }}
+}}
+</style>
+</head>
+<body>
+<header>
+<h1>{esc(title)}</h1>
+<p class="meta">Plan run {esc(str(plan.get("run", "-")))} &middot; {len(steps)} steps
+({humans} by a human, {robots} by the robot) &middot; generated {when}</p>
+<p class="meta">{objective_text}</p>
+{warning}
+</header>
+<table class="steps">
+<thead><tr><th>Step</th><th>Part</th><th>Who</th><th>Tool</th><th>Direction</th></tr></thead>
+<tbody>
+{rows}
+</tbody>
+</table>
+{chr(10).join(sections)}
+</body>
+</html>
+"""
+
+
+def guide_markdown(
+    product: str, plan: dict, steps: list[GuideStep], images: list[str], stale: bool = False
+) -> str:
+    """Markdown of the guide; `images` are the picture paths relative to the Markdown file."""
+    humans, robots, objectives = _summary(plan, steps)
+    lines = [
+        f"# {GuideSettings().title}: {product}",
+        "",
+        f"Plan run {plan.get('run', '-')}, {len(steps)} steps ({humans} by a human, "
+        f"{robots} by the robot).",
+        "",
+    ]
+    if objectives:
+        lines += [", ".join(f"{k} {v}" for k, v in objectives) + ".", ""]
+    if not plan.get("available", True):
+        lines += ["**This plan is not available; check each step before following it.**", ""]
+    if stale:
+        lines += ["**This plan is stale: the geometry or labels changed since it was made.**", ""]
+    lines += ["| Step | Part | Who | Tool | Direction |", "|---|---|---|---|---|"]
+    lines += [
+        f"| {s.number} | {_md(s.name)} | {s.agent} | {_md(s.tool_text)} | {s.direction or '-'} |"
+        for s in steps
+    ]
+    for s, image in zip(steps, images):
+        flags = [f"{f} part" for f in ("value", "flexible") if getattr(s.labels, f)]
+        lines += [
+            "",
+            f"## Step {s.number}: {_md(s.name)}" + (f" ({', '.join(flags)})" if flags else ""),
+            "",
+            f"![Step {s.number}: remove {_md(s.name)}]({image})",
+            "",
+            f"- **Who:** {s.agent}",
+            f"- **Tool:** {_md(s.tool_text)}",
+            f"- **Direction:** {DIRECTION_WORDS.get(s.direction, s.direction or '-')}",
+        ]
+        lines += [f"- {_md(n)}" for n in s.notes + _robot_lines(s.robot)]
+    return "\n".join(lines) + "\n"
+
+
+def _md(text: str) -> str:
+    """Escape the characters that would break a Markdown table cell or emphasis."""
+    return str(text).replace("|", "\\|").replace("_", "\\_").replace("*", "\\*")

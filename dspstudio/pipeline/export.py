@@ -1,0 +1,272 @@
+"""Export operations: a plan of a store to JSON, the human-worker guide (HTML / Markdown), MCAP.
+
+Every output is first written beside its target under a temporary name and moved into place only
+when all requested outputs are complete, so a failure (or a cancel) leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dspstudio.core.export.guide import (
+    GuideSettings,
+    guide_html,
+    guide_markdown,
+    guide_steps,
+    step_pictures,
+)
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+from dspstudio.store import Store
+
+GUIDE_SUFFIXES = {".html": "html", ".htm": "html", ".md": "md", ".markdown": "md"}
+JSON_FORMAT = "dspstudio-plan/1"
+
+
+@dataclass
+class ExportSummary:
+    """What one export wrote."""
+
+    product: str
+    run: int
+    steps: int
+    written: list[Path] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def describe(self) -> str:
+        files = ", ".join(str(p) for p in self.written)
+        return f"exported plan run {self.run} of {self.product} ({self.steps} steps): {files}"
+
+
+def load_plan(store: Store, run_id: int | None = None) -> dict:
+    """The plan dict of a run (latest plan by default), as `dspstudio show --json` prints it."""
+    from dspstudio.pipeline.planning import PLAN_KIND, show
+
+    name = store.name
+    plans = [r.id for r in store.list_runs(kind=PLAN_KIND)]
+    if not plans:
+        raise DspError(f"{name} has no plan yet; run `dspstudio plan -p {name}` first")
+    if run_id is not None and run_id not in plans:
+        raise DspError(
+            f"{name} has no plan run {run_id} (plan runs: {', '.join(map(str, plans))}); "
+            f"list them with `dspstudio runs -p {name}` or make one with `dspstudio plan -p {name}`"
+        )
+    return show(store, run_id)
+
+
+def plan_document(store: Store, plan: dict) -> dict:
+    """The JSON export: the plan dict plus the product's name and its parts (no meshes)."""
+    parts = [
+        {
+            k: row[k]
+            for k in (
+                "id",
+                "name",
+                "task",
+                "value",
+                "base",
+                "ignore",
+                "flexible",
+                "tool",
+                "volume",
+                "com",
+                "bbox",
+            )
+        }
+        for row in store.part_table()
+    ]
+    return {"format": JSON_FORMAT, "product": store.name, **plan, "parts": parts}
+
+
+def guide_kind(path: Path) -> str:
+    """ "html" or "md" from the file's suffix; DspError for anything else."""
+    kind = GUIDE_SUFFIXES.get(Path(path).suffix.lower())
+    if kind is None:
+        raise DspError(
+            f"unknown guide format {Path(path).suffix or '(no suffix)'!r} for {path}; "
+            "name the file FILE.html (one page, pictures embedded) or FILE.md (pictures beside it)"
+        )
+    return kind
+
+
+def images_folder(md_path: Path) -> Path:
+    """The folder of a Markdown guide's pictures: FILE_images beside FILE.md."""
+    md_path = Path(md_path)
+    return md_path.with_name(f"{md_path.stem}_images")
+
+
+class _Staging:
+    """Temporary files and folders beside their targets, moved into place together on commit."""
+
+    def __init__(self) -> None:
+        self.moves: list[tuple[Path, Path]] = []
+
+    def temp_for(self, target: Path) -> Path:
+        temp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+        self.moves.append((temp, target))
+        return temp
+
+    def write(self, target: Path, data: bytes) -> None:
+        self.temp_for(target).write_bytes(data)
+
+    def commit(self) -> None:
+        for temp, target in self.moves:
+            if temp.is_dir():
+                old = target.with_name(f".{target.name}.{os.getpid()}.old")
+                if target.exists():
+                    os.replace(target, old)
+                os.replace(temp, target)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(temp, target)
+        self.moves = []
+
+    def discard(self) -> None:
+        for temp, _ in self.moves:
+            if temp.is_dir():
+                shutil.rmtree(temp, ignore_errors=True)
+            elif temp.exists():
+                temp.unlink()
+        self.moves = []
+
+
+def _check_targets(targets: list[Path]) -> None:
+    seen = set()
+    for t in targets:
+        resolved = t.resolve()
+        if resolved in seen:
+            raise DspError(f"{t} is given for two outputs; give each output its own file")
+        seen.add(resolved)
+        if not t.parent.is_dir():
+            raise DspError(
+                f"folder {t.parent} does not exist; create it or write {t.name} elsewhere"
+            )
+        if t.is_dir():
+            raise DspError(f"{t} is a folder; give a file name")
+
+
+def _mcap_writer() -> Callable | None:
+    try:
+        from dspstudio.core.export.mcap import write_mcap
+    except ImportError:
+        return None
+    return write_mcap
+
+
+def export_plan(
+    store: Store,
+    run_id: int | None = None,
+    json_path: Path | str | None = None,
+    guide_path: Path | str | None = None,
+    mcap_path: Path | str | None = None,
+    settings: GuideSettings | None = None,
+    progress: Progress = null_progress,
+) -> ExportSummary:
+    """Write the requested exports of one plan run; all of them or none.
+
+    json_path  : the plan dict (as `show --json`) with the product name and parts
+    guide_path : FILE.html (self-contained) or FILE.md (+ FILE_images/step-NN.png)
+    mcap_path  : ROS 2 messages of the robot steps (robot stage's writer)
+    """
+    t0 = time.perf_counter()
+    paths = {
+        k: Path(p)
+        for k, p in (("json", json_path), ("guide", guide_path), ("mcap", mcap_path))
+        if p is not None
+    }
+    if not paths:
+        raise DspError(
+            "nothing to export; give --json FILE, --guide FILE.html|FILE.md or --mcap FILE"
+        )
+    kind = guide_kind(paths["guide"]) if "guide" in paths else None
+    targets = list(paths.values())
+    if kind == "md":
+        targets.append(images_folder(paths["guide"]))
+    _check_targets(targets)
+    writer = _mcap_writer() if "mcap" in paths else None
+    if "mcap" in paths and writer is None:
+        raise DspError(
+            "MCAP export needs the robot simulation stage, which this installation lacks; "
+            "export --json or --guide instead"
+        )
+    plan = load_plan(store, run_id)
+    summary = ExportSummary(store.name, int(plan["run"]), len(plan["steps"]))
+    if plan.get("stale"):
+        summary.warnings.append(
+            f"plan run {plan['run']} is stale: the geometry or labels changed since it was made; "
+            f"run `dspstudio plan -p {store.name}` for a current plan"
+        )
+    staging = _Staging()
+    try:
+        if "json" in paths:
+            doc = plan_document(store, plan)
+            staging.write(paths["json"], (json.dumps(doc, indent=2) + "\n").encode())
+        if "guide" in paths:
+            _stage_guide(store, plan, paths["guide"], kind, staging, settings, progress)
+        if "mcap" in paths:
+            progress(0, 1, "writing MCAP")
+            temp = staging.temp_for(paths["mcap"])
+            writer(store, plan, temp)
+            progress(1, 1, "MCAP written")
+        staging.commit()
+    finally:
+        staging.discard()
+    summary.written = targets
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def _stage_guide(
+    store: Store,
+    plan: dict,
+    path: Path,
+    kind: str,
+    staging: _Staging,
+    settings: GuideSettings | None,
+    progress: Progress,
+) -> None:
+    assembly = store.load_assembly()
+    steps = guide_steps(assembly, plan, settings)
+    pictures = step_pictures(assembly, steps, settings, progress)
+    stale = bool(plan.get("stale"))
+    if kind == "html":
+        text = guide_html(store.name, plan, steps, pictures, settings, stale=stale)
+        staging.write(path, text.encode("utf-8"))
+        return
+    folder = images_folder(path)
+    temp_folder = staging.temp_for(folder)
+    temp_folder.mkdir()
+    names = []
+    for step, png in zip(steps, pictures):
+        name = f"step-{step.number:02d}.png"
+        (temp_folder / name).write_bytes(png)
+        names.append(f"{folder.name}/{name}")
+    text = guide_markdown(store.name, plan, steps, names, stale=stale)
+    staging.write(path, text.encode("utf-8"))
+
+
+def run_export_for_demo(
+    store: Store, progress: Progress = null_progress, echo: Callable = print
+) -> ExportSummary:
+    """`dspstudio demo`'s export stage: the guide (HTML), JSON and, when it exists, MCAP.
+
+    The files go beside the product's store: <name>-guide.html, <name>-plan.json, <name>.mcap.
+    """
+    folder = store.path.parent
+    mcap = folder / f"{store.name}.mcap" if _mcap_writer() is not None else None
+    summary = export_plan(
+        store,
+        json_path=folder / f"{store.name}-plan.json",
+        guide_path=folder / f"{store.name}-guide.html",
+        mcap_path=mcap,
+        progress=progress,
+    )
+    echo(summary.describe())
+    return summary

@@ -1,0 +1,233 @@
+"""The human-worker guide of the demo product: one section per step, each with a real picture."""
+
+from __future__ import annotations
+
+import base64
+import io
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from dspstudio.core.demo import build_demo
+from dspstudio.core.export.guide import (
+    GuideSettings,
+    guide_html,
+    guide_markdown,
+    guide_steps,
+    step_pictures,
+)
+from dspstudio.core.export.render import (
+    RenderSettings,
+    build_scene,
+    png_bytes,
+    rasterize,
+    render_step,
+)
+from dspstudio.core.robot.tools import assign_tool
+from dspstudio.pipeline.product import import_assembly
+from dspstudio.store import Store
+
+# A removal order of the demo checked step by step against its relation matrices (every step has
+# a free straight withdrawal, or is the flexible belt, and touches the rest), with the preferred
+# free direction of each step; the base plate comes last.
+DEMO_ORDER = [
+    ("P06", None), ("P25", "+z"), ("P09", "+z"), ("P12", "+z"), ("P10", "+z"), ("P11", "-z"),
+    ("P05", "+z"), ("P08", "+z"), ("P21", "+z"), ("P22", "+z"), ("P23", "+z"), ("P24", "+z"),
+    ("P07", "+z"), ("P13", "-z"), ("P14", "-z"), ("P15", "-z"), ("P16", "-z"), ("P04", "+z"),
+    ("P17", "-z"), ("P18", "-z"), ("P19", "-z"), ("P20", "-z"), ("P02", "+z"), ("P03", "+z"),
+    ("P01", None),
+]  # fmt: skip
+
+
+def demo_plan(store: Store, run: int = 1) -> dict:
+    """The plan dict of `dspstudio show --json` for DEMO_ORDER, tools by the real tool rules."""
+    parts = {p.name[:3]: p for p in store.load_assembly().active()}
+    steps = []
+    for prefix, direction in DEMO_ORDER:
+        p = parts[prefix]
+        tool = assign_tool(p).tool
+        steps.append(
+            {
+                "part": p.id,
+                "name": p.name,
+                "agent": "human" if tool == "human" else "robot",
+                "tool": tool,
+                "direction": direction,
+                "ok": True,
+                "reasons": [],
+            }
+        )
+    return {
+        "run": run,
+        "sequence": [s["part"] for s in steps],
+        "names": [s["name"] for s in steps],
+        "objectives": {"difficulty": 0.1, "efficiency": 0.3, "prioritization": 0.25,
+                       "allocability": 0.7},
+        "available": True, "feasible": True, "stable": True,
+        "steps": steps,
+    }  # fmt: skip
+
+
+def orange(image: np.ndarray) -> np.ndarray:
+    """(h, w) bool: pixels of the highlight hue at any shading (grey has r = g = b)."""
+    r, g, b = (image[..., k].astype(int) for k in range(3))
+    return (r > 80) & (r > 1.8 * g) & (g > 1.5 * b)
+
+
+def blue(image: np.ndarray) -> np.ndarray:
+    r, g, b = (image[..., k].astype(int) for k in range(3))
+    return (b > 150) & (b > r + 80)
+
+
+class Sections(HTMLParser):
+    """Collects, per <section class="step">, the src of its <img> tags and its text."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sections: list[dict] = []
+        self.css = ""
+        self._in_style = False
+        self._depth = 0
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section" and "step" in attrs.get("class", "").split():
+            self.sections.append({"id": attrs.get("id"), "images": [], "text": ""})
+            self._depth = 1
+        elif tag == "section" and self._depth:
+            self._depth += 1
+        if tag == "img" and self._depth:
+            self.sections[-1]["images"].append(attrs["src"])
+        self._in_style = tag == "style"
+
+    def handle_endtag(self, tag):
+        if tag == "section" and self._depth:
+            self._depth -= 1
+        if tag == "style":
+            self._in_style = False
+
+    def handle_data(self, data):
+        if self._in_style:
+            self.css += data
+        elif self._depth:
+            self.sections[-1]["text"] += data
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("projects")
+    import_assembly(build_demo(), projects_dir=folder)
+    with Store.open("demo", folder) as store:
+        assembly = store.load_assembly()
+        plan = demo_plan(store)
+    steps = guide_steps(assembly, plan)
+    return assembly, plan, steps, step_pictures(assembly, steps)
+
+
+def test_html_guide_has_one_section_with_one_picture_per_step(demo):
+    assembly, plan, steps, pictures = demo
+    page = guide_html("demo", plan, steps, pictures)
+    parser = Sections()
+    parser.feed(page)
+    assert len(parser.sections) == len(plan["steps"]) == 25
+    for k, (section, step) in enumerate(zip(parser.sections, plan["steps"])):
+        assert section["id"] == f"step-{k + 1:02d}"
+        assert step["name"] in section["text"] and step["agent"] in section["text"]
+        (src,) = section["images"]
+        prefix = "data:image/png;base64,"
+        assert src.startswith(prefix)
+        data = base64.b64decode(src[len(prefix) :])
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        image = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+        assert image.shape == (440, 640, 3)
+        assert orange(image).sum() >= 20, f"step {k + 1}: the part to remove is not highlighted"
+        if step["direction"] is not None:
+            assert blue(image).sum() >= 50, f"step {k + 1}: no withdrawal arrow"
+    css = parser.css.replace(" ", "")
+    assert "@page{size:A4" in css and "break-inside:avoid" in css
+
+
+def test_notes_follow_agent_and_labels(demo):
+    assembly, plan, steps, _ = demo
+    by_name = {s.name: s for s in steps}
+    belt = by_name["P06_belt_manual_flexible"]
+    assert belt.agent == "human" and belt.tool_text == "by hand"
+    assert any(n.startswith("Manual step") for n in belt.notes)
+    assert any(n.startswith("Flexible part") for n in belt.notes)
+    motor = by_name["P04_motor_manual_value"]
+    assert any(n.startswith("Value part") for n in motor.notes)
+    screw = by_name["P13_screw_M3"]
+    assert screw.agent == "robot" and screw.tool_text.startswith("E4: M3 hex wrench")
+    assert any(n.startswith("Robot step") for n in screw.notes)
+    assert not any("Value part" in n or "Flexible" in n for n in screw.notes)
+    # the spacer under the motor pulley stays in the pictures while the motor is there
+    spacer = next(p.id for p in assembly.parts if p.name == "P26_spacer_ignore")
+    assert spacer in by_name["P05_motorpulley"].context
+    assert spacer not in by_name["P17_screw_M4"].context
+
+
+def test_markdown_links_every_picture(demo):
+    _, plan, steps, _ = demo
+    images = [f"guide_images/step-{s.number:02d}.png" for s in steps]
+    text = guide_markdown("demo", plan, steps, images)
+    assert text.count("\n## Step ") == len(steps)
+    for image in images:
+        assert f"]({image})" in text
+    assert "| 1 | P06\\_belt\\_manual\\_flexible | human | by hand | - |" in text
+
+
+def test_highlight_and_arrow_come_from_the_step_alone(demo):
+    assembly, plan, _, _ = demo
+    settings = RenderSettings(width=320, height=220, probe=0)  # one fixed view for all three
+    scene = build_scene(assembly.parts, settings)
+    everything = [p.id for p in assembly.parts]
+    plain = render_step(scene, everything, None, None, settings)
+    assert orange(plain).sum() == 0 and blue(plain).sum() == 0
+    pulley = next(p.id for p in assembly.parts if p.name == "P09_outputpulley")
+    lit = render_step(scene, everything, pulley, None, settings)
+    assert orange(lit).sum() > 100 and blue(lit).sum() == 0
+    # only the highlighted part changed colour: elsewhere the pictures agree
+    assert np.all(plain[~orange(lit)] == lit[~orange(lit)], axis=-1).mean() > 0.97
+    arrow = render_step(scene, everything, pulley, "+z", settings)
+    assert blue(arrow).sum() > 50
+    # fewer parts, fewer covered pixels
+    background = np.all(plain == 255, axis=-1).sum()
+    base_only = render_step(scene, [everything[0]], None, None, settings)
+    assert np.all(base_only == 255, axis=-1).sum() > background
+
+
+def test_rasterize_covers_pixel_centres_and_keeps_the_nearest():
+    # a 20 x 20 pixel square (two triangles) at depth 5 and a big triangle over half of it
+    square = np.array([[[10, 10], [30, 10], [30, 30]], [[10, 10], [30, 30], [10, 30]]], float)
+    big = np.array([[[0, 0], [40, 0], [0, 40]]], float)  # centres with i + j <= 39: 820 pixels
+    xy = np.concatenate([square, big])
+    ids = rasterize(xy, np.array([[5.0] * 3, [5.0] * 3, [1.0] * 3]), 40, 40)
+    overlap = 210  # square pixels (i, j in 10..29) with i + j <= 39
+    assert (ids >= 0).sum() == 400 + 820 - overlap
+    assert (ids == 2).sum() == 820 and np.isin(ids, [0, 1]).sum() == 400 - overlap
+    assert ids[12, 12] == 2 and ids[25, 25] in (0, 1) and ids[39, 39] == -1
+    # farther big triangle: the square wins all of its 400 pixels
+    ids = rasterize(xy, np.array([[1.0] * 3, [1.0] * 3, [5.0] * 3]), 40, 40)
+    assert np.isin(ids, [0, 1]).sum() == 400 and (ids == 2).sum() == 820 - overlap
+    # a depth slope across the square: the plane is interpolated, not one depth per triangle
+    tilted = np.array([[0.0, 9.0, 9.0], [0.0, 9.0, 0.0], [3.0] * 3])  # square: 0 -> 9 along x
+    ids = rasterize(xy, tilted, 40, 40)
+    row = ids[12]  # square nearer up to x = 16.7, the triangle up to its edge i + j = 39
+    assert np.isin(row[10:17], [0, 1]).all() and (row[17:28] == 2).all()
+    assert np.isin(row[28:30], [0, 1]).all()
+
+
+def test_png_round_trip():
+    image = np.zeros((6, 8, 3), dtype=np.uint8)
+    image[2:4, 3:5] = (240, 96, 16)
+    back = np.asarray(Image.open(io.BytesIO(png_bytes(image))).convert("RGB"))
+    assert np.array_equal(back, image)
+
+
+def test_guide_settings_shape_the_pictures(demo):
+    assembly, plan, steps, _ = demo
+    small = GuideSettings(render=RenderSettings(width=200, height=120, supersample=1))
+    (png,) = step_pictures(assembly, steps[:1], small)
+    assert Image.open(io.BytesIO(png)).size == (200, 120)
