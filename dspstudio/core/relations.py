@@ -1,0 +1,572 @@
+"""Relation matrices of an assembly (METHOD section 2): IF, CF, CS and CT from triangle meshes.
+
+Interference-free (IF), exact over the whole sweep. Part k translating along d collides with
+part i when a face of k looking forward (normal . d > 0) sees, in the projection onto the plane
+orthogonal to d, a face of i looking backward (normal . d < 0) that lies ahead of it. Both faces
+are planar, so over the overlap of their projections (a convex polygon, clipped exactly) the
+depth difference is linear and its extremes are at the polygon's vertices. A face pair blocks when
+the overlap has a width above `lateral_tol` (touching edges and sliding faces do not block) and
+the face of i is ahead of the face of k, or behind it by less than `overlap_depth`: that is an
+overlap which the motion makes deeper. Deeper overlaps along the line (a screw whose tapped hole
+lies behind its head along its axis) belong to the assembled state and do not block. No sampled
+steps: a thin part cannot be jumped over.
+
+Constraint-free (CF), 12 small moves of size `clearance`. Contacts are face pairs with opposing
+normals whose projections onto the plane of k's face overlap where the gap between them is
+within [-overlap_depth, clearance]. A move blocks when at a vertex of such a contact polygon the
+move pushes k's surface into i's (less the gap where there is one) by more than `move_tol`.
+The surface normal there is interpolated from the corners of the facet over smooth (curved)
+surfaces and is the facet normal on flat ones, so a tessellated cylinder turns in its tessellated
+hole as the true one does, while a plate tipping on a plate is blocked.
+
+Indexing everywhere: `M[j, i, k]` = part k moving relative to part i.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+MOVES = ("+x", "-x", "+y", "-y", "+z", "-z", "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
+
+
+@dataclass(frozen=True)
+class RelationSettings:
+    """Tolerances and defaults of the relation analysis (lengths in metres); stored with results.
+
+    clearance     : delta of the CF moves (METHOD: 0.1 mm)
+    overlap_depth : an overlap shallower than this along a motion is part of the assembled state
+                    (threads modelled into tapped holes, press fits: 0.2 to 0.6 mm in real CAD)
+    lateral_tol   : projected overlaps thinner than this are edges, not areas (float noise of CAD)
+    move_tol      : a CF move blocks where it pushes k's surface into i's by more than this
+    crease_angle  : degrees; faces meeting at a smaller angle are facets of one curved surface,
+                    whose normal is interpolated across them (so a tessellated cylinder turns
+                    freely in its hole, as the true one does); larger angles are real edges
+    contact_angle : degrees; faces whose normals oppose within this angle can be in contact
+    normal_eps    : faces with |normal . d| below this are parallel to d (they cannot block it)
+    chunk_pairs   : triangle pairs handled in one vectorised batch (memory bound)
+    """
+
+    clearance: float = 1e-4
+    overlap_depth: float = 1e-3
+    lateral_tol: float = 1e-5
+    move_tol: float = 1e-6
+    crease_angle: float = 40.0
+    contact_angle: float = 45.0
+    normal_eps: float = 1e-3
+    chunk_pairs: int = 200_000
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class PartGeometry:
+    """What the analysis needs of one part.
+
+    tri    : (m, 3, 3) float, triangles in the product frame (metres)
+    normal : (m, 3) float, unit outward normals
+    lo, hi : (3,) float, bounding box
+    com    : (3,) float, centre of mass
+    rmax   : (3,) float, largest distance of a vertex from the axis through com parallel to x/y/z
+    corner_normal : (m, 3, 3) float, the surface normal at each corner of each face, averaged over
+                    the faces around the vertex that meet it within the crease angle
+    """
+
+    tri: np.ndarray
+    normal: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    com: np.ndarray
+    rmax: np.ndarray
+    corner_normal: np.ndarray
+
+
+def part_geometry(
+    vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings | None = None
+) -> PartGeometry:
+    """Triangles, normals, box, centre of mass and rotation radii of one closed mesh.
+
+    vertices : (n, 3) float, faces : (m, 3) int. Zero-area faces are dropped.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    tri = v[f]
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cr, axis=1)
+    keep = area2 > 0
+    f, tri, cr, area2 = f[keep], tri[keep], cr[keep], area2[keep]
+    normal = cr / area2[:, None]
+    corner = corner_normals(
+        f, normal, _corner_angles(tri), (settings or RelationSettings()).crease_angle
+    )
+    # centre of mass of the solid: signed tetrahedra against the centroid of the vertices
+    ref = v.mean(axis=0)
+    t = tri - ref
+    vol6 = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
+    vol = vol6.sum()
+    if abs(vol) > 0:
+        com = ref + (vol6[:, None] * t.sum(axis=1)).sum(axis=0) / (4.0 * vol)
+    else:
+        com = ref
+    d = v - com
+    rmax = np.array(
+        [
+            np.sqrt((d[:, 1] ** 2 + d[:, 2] ** 2).max()),
+            np.sqrt((d[:, 0] ** 2 + d[:, 2] ** 2).max()),
+            np.sqrt((d[:, 0] ** 2 + d[:, 1] ** 2).max()),
+        ]
+    )
+    return PartGeometry(tri, normal, v.min(axis=0), v.max(axis=0), com, rmax, corner)
+
+
+def _corner_angles(tri: np.ndarray) -> np.ndarray:
+    """(m, 3) float: the angle of each triangle (m, 3, 3) at each of its corners."""
+    out = np.empty(tri.shape[:2])
+    for c in range(3):
+        a = tri[:, (c + 1) % 3] - tri[:, c]
+        b = tri[:, (c + 2) % 3] - tri[:, c]
+        cosang = np.einsum("ij,ij->i", a, b) / (
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+        )
+        out[:, c] = np.arccos(np.clip(cosang, -1.0, 1.0))
+    return out
+
+
+def corner_normals(
+    faces: np.ndarray, normal: np.ndarray, angle: np.ndarray, crease_angle: float
+) -> np.ndarray:
+    """(m, 3, 3) float: per face corner, the mean normal of the faces at that vertex whose normals
+    are within crease_angle degrees of this face's normal, weighted by their angles there.
+
+    faces : (m, 3) int, normal : (m, 3) float unit, angle : (m, 3) float corner angles.
+    """
+    m = len(faces)
+    cv = faces.reshape(-1)
+    cf = np.repeat(np.arange(m), 3)
+    order = np.argsort(cv, kind="stable")
+    sv, sf = cv[order], cf[order]
+    start = np.r_[0, np.nonzero(np.diff(sv))[0] + 1]
+    size = np.diff(np.r_[start, len(sv)])
+    gs = np.repeat(start, size)
+    gz = np.repeat(size, size)
+    own = np.repeat(np.arange(len(sv)), gz)
+    offs = np.arange(len(own)) - np.repeat(np.cumsum(gz) - gz, gz)
+    other = gs[own] + offs
+    fo, fx = sf[own], sf[other]
+    cosang = np.einsum("ij,ij->i", normal[fo], normal[fx])
+    w = np.where(cosang >= np.cos(np.radians(crease_angle)), angle.reshape(-1)[order][other], 0.0)
+    acc = np.zeros((len(sv), 3))
+    np.add.at(acc, own, w[:, None] * normal[fx])
+    acc /= np.linalg.norm(acc, axis=1)[:, None]
+    out = np.empty((3 * m, 3))
+    out[order] = acc
+    return out.reshape(m, 3, 3)
+
+
+def _barycentric(T: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """(n, M, 3) barycentric coordinates of 2D points Q (n, M, 2) in triangles T (n, 3, 2)."""
+    a, b, c = T[:, None, 0], T[:, None, 1], T[:, None, 2]
+    v0, v1, v2 = b - a, c - a, Q - a
+    den = v0[..., 0] * v1[..., 1] - v1[..., 0] * v0[..., 1]
+    den = np.where(den == 0, 1.0, den)
+    l1 = (v2[..., 0] * v1[..., 1] - v1[..., 0] * v2[..., 1]) / den
+    l2 = (v0[..., 0] * v2[..., 1] - v2[..., 0] * v0[..., 1]) / den
+    return np.stack([1 - l1 - l2, l1, l2], axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# vectorised convex clipping in 2D
+
+
+def clip_halfplane(
+    P: np.ndarray, cnt: np.ndarray, A: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Clip convex polygons by half-planes A . q + b >= 0 (Sutherland-Hodgman, one edge).
+
+    P : (n, M, 2) float polygon vertices (first cnt valid), cnt : (n,) int,
+    A : (n, 2) float, b : (n,) float. Returns (n, M', 2), (n,) int.
+    """
+    n, M, _ = P.shape
+    if n == 0:
+        return P, cnt
+    idx = np.arange(M)
+    valid = idx[None, :] < cnt[:, None]
+    nxt = (idx[None, :] + 1) % np.maximum(cnt, 1)[:, None]
+    Q = np.take_along_axis(P, nxt[..., None].repeat(2, axis=2), axis=1)
+    s = np.einsum("nmk,nk->nm", P, A) + b[:, None]
+    sn = np.take_along_axis(s, nxt, axis=1)
+    ins = s >= 0
+    insn = sn >= 0
+    emit = valid & ins
+    cross = valid & (ins != insn)
+    den = s - sn
+    t = np.divide(s, den, out=np.zeros_like(s), where=den != 0)
+    X = P + t[..., None] * (Q - P)
+    out = np.empty((n, 2 * M, 2))
+    out[:, 0::2] = P
+    out[:, 1::2] = X
+    mask = np.empty((n, 2 * M), dtype=bool)
+    mask[:, 0::2] = emit
+    mask[:, 1::2] = cross
+    newcnt = mask.sum(axis=1)
+    order = np.argsort(~mask, axis=1, kind="stable")
+    width = max(int(newcnt.max()), 1)
+    order = order[:, :width]
+    out = np.take_along_axis(out, order[..., None].repeat(2, axis=2), axis=1)
+    return out, newcnt
+
+
+def clip_triangle(P: np.ndarray, cnt: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Clip convex polygons (n, M, 2) by triangles T (n, 3, 2) of either orientation."""
+    e1 = T[:, 1] - T[:, 0]
+    e2 = T[:, 2] - T[:, 0]
+    sgn = np.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    for a in range(3):
+        p, q = T[:, a], T[:, (a + 1) % 3]
+        e = q - p
+        A = sgn[:, None] * np.column_stack([-e[:, 1], e[:, 0]])  # inward normal of edge
+        b = -np.einsum("nk,nk->n", A, p)
+        P, cnt = clip_halfplane(P, cnt, A, b)
+    return P, cnt
+
+
+def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
+    """(n,) float: 2 * area / perimeter of each polygon, about the width of a thin sliver."""
+    n, M, _ = P.shape
+    if n == 0 or M == 0:
+        return np.zeros(n)
+    idx = np.arange(M)
+    valid = idx[None, :] < cnt[:, None]
+    nxt = (idx[None, :] + 1) % np.maximum(cnt, 1)[:, None]
+    Q = np.take_along_axis(P, nxt[..., None].repeat(2, axis=2), axis=1)
+    cr = np.where(valid, P[..., 0] * Q[..., 1] - P[..., 1] * Q[..., 0], 0.0)
+    ln = np.where(valid, np.linalg.norm(Q - P, axis=2), 0.0)
+    area = 0.5 * np.abs(cr.sum(axis=1))
+    per = ln.sum(axis=1)
+    w = np.divide(2 * area, per, out=np.zeros(n), where=per > 0)
+    return np.where(cnt >= 3, w, 0.0)
+
+
+def _tri_pairs(
+    lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray, chunk: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (ia, ib) of boxes that overlap: lo/hi (n, k). Sweeps a in row blocks."""
+    na, nb = len(lo_a), len(lo_b)
+    if na == 0 or nb == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    rows = max(1, chunk // max(nb, 1))
+    out_a, out_b = [], []
+    for s in range(0, na, rows):
+        la, ha = lo_a[s : s + rows, None, :], hi_a[s : s + rows, None, :]
+        ok = np.all((la <= hi_b[None]) & (lo_b[None] <= ha), axis=2)
+        ia, ib = np.nonzero(ok)
+        out_a.append(ia + s)
+        out_b.append(ib)
+    return np.concatenate(out_a), np.concatenate(out_b)
+
+
+# ----------------------------------------------------------------------------------------------
+# interference-free: one ordered pair, one axis direction
+
+
+def blocked_translation(
+    k: PartGeometry, i: PartGeometry, axis: int, sign: int, settings: RelationSettings
+) -> tuple[bool, int]:
+    """Whether i blocks k translating along sign * e_axis over the whole sweep.
+
+    Returns (blocked, number of triangle pairs clipped in the narrow phase).
+    """
+    s = settings
+    uv = [a for a in range(3) if a != axis]
+    nk = k.normal[:, axis] * sign
+    ni = i.normal[:, axis] * sign
+    fk = np.nonzero(nk > s.normal_eps)[0]  # forward-looking faces of k
+    gi = np.nonzero(ni < -s.normal_eps)[0]  # backward-looking faces of i
+    if len(fk) == 0 or len(gi) == 0:
+        return False, 0
+    tk = k.tri[fk]
+    ti = i.tri[gi]
+    dk = tk[:, :, axis] * sign  # depth along the motion
+    di = ti[:, :, axis] * sign
+    # broad phase on faces: inside the other part's projected box, and depth window
+    lo_k2, hi_k2 = tk[:, :, uv].min(axis=1), tk[:, :, uv].max(axis=1)
+    lo_i2, hi_i2 = ti[:, :, uv].min(axis=1), ti[:, :, uv].max(axis=1)
+    sel_k = np.all((lo_k2 <= i.hi[uv]) & (hi_k2 >= i.lo[uv]), axis=1)
+    sel_i = np.all((lo_i2 <= k.hi[uv]) & (hi_i2 >= k.lo[uv]), axis=1)
+    sel_i &= di.max(axis=1) > dk.min() - s.overlap_depth
+    fk, gi = np.nonzero(sel_k)[0], np.nonzero(sel_i)[0]
+    if len(fk) == 0 or len(gi) == 0:
+        return False, 0
+    # depth window per face: carried as a third box coordinate (i's max vs k's min)
+    lo_a = np.column_stack([lo_k2[fk], dk[fk].min(axis=1) - s.overlap_depth])
+    hi_a = np.column_stack([hi_k2[fk], np.full(len(fk), np.inf)])
+    lo_b = np.column_stack([lo_i2[gi], np.full(len(gi), -np.inf)])
+    hi_b = np.column_stack([hi_i2[gi], di[gi].max(axis=1)])
+    ia, ib = _tri_pairs(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs)
+    if len(ia) == 0:
+        return False, 0
+    A = fk[ia]
+    B = gi[ib]
+    tested = 0
+    for c in range(0, len(A), s.chunk_pairs):
+        a, b = A[c : c + s.chunk_pairs], B[c : c + s.chunk_pairs]
+        tested += len(a)
+        Ta, Tb = tk[a], ti[b]
+        P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
+        w = polygon_width(P, cnt)
+        ok = w > s.lateral_tol
+        if not ok.any():
+            continue
+        P, cnt, Ta, Tb = P[ok], cnt[ok], Ta[ok], Tb[ok]
+        depth_a = _plane_depth(Ta, k_normals(Ta), P, axis, uv) * sign
+        depth_b = _plane_depth(Tb, k_normals(Tb), P, axis, uv) * sign
+        valid = np.arange(P.shape[1])[None, :] < cnt[:, None]
+        diff = np.where(valid, depth_b - depth_a, -np.inf)
+        if (diff.max(axis=1) > -s.overlap_depth).any():
+            return True, tested
+    return False, tested
+
+
+def k_normals(T: np.ndarray) -> np.ndarray:
+    """(n, 3) float: unnormalised normals of triangles (n, 3, 3)."""
+    return np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+
+
+def _plane_depth(T: np.ndarray, N: np.ndarray, P: np.ndarray, axis: int, uv: list[int]):
+    """Coordinate `axis` of each triangle's plane at the 2D points P (n, M, 2) -> (n, M)."""
+    off = np.einsum("nk,nk->n", N, T[:, 0])
+    return (off[:, None] - N[:, None, uv[0]] * P[..., 0] - N[:, None, uv[1]] * P[..., 1]) / N[
+        :, None, axis
+    ]
+
+
+# ----------------------------------------------------------------------------------------------
+# contacts and the 12 small moves
+
+
+def _move_rates(points: np.ndarray, n: np.ndarray, part: PartGeometry, delta: float) -> np.ndarray:
+    """(p, 12) float: displacement . n of each point under each of the 12 moves of `part`.
+
+    points : (p, 3) float, n : (p, 3) float unit normals (outward of the moving part).
+    Translations move every point by delta; rotations turn about the axis through the centre of
+    mass by delta / rmax, so the farthest point moves by delta.
+    """
+    rate = np.empty((len(points), 12))
+    w = np.cross(points - part.com, n)  # (a x r) . n = a . (r x n)
+    for a in range(3):
+        rate[:, 2 * a] = delta * n[:, a]
+        rate[:, 2 * a + 1] = -delta * n[:, a]
+        th = delta / part.rmax[a] if part.rmax[a] > 0 else 0.0
+        rate[:, 6 + 2 * a] = th * w[:, a]
+        rate[:, 7 + 2 * a] = -th * w[:, a]
+    return rate
+
+
+def contact_moves(
+    k: PartGeometry, i: PartGeometry, settings: RelationSettings
+) -> tuple[bool, np.ndarray, np.ndarray, int]:
+    """Contacts between k and i and which of the 12 small moves they block.
+
+    Returns (touching, blocked_k (12,) bool: moves of k blocked by i, blocked_i (12,) bool: moves
+    of i blocked by k, triangle pairs clipped).
+    """
+    s = settings
+    none = np.zeros(12, dtype=bool)
+    m = max(s.clearance, s.overlap_depth)
+    if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
+        return False, none, none.copy(), 0
+    lo_k, hi_k = k.tri.min(axis=1), k.tri.max(axis=1)
+    lo_i, hi_i = i.tri.min(axis=1), i.tri.max(axis=1)
+    fk = np.nonzero(np.all((lo_k <= i.hi + m) & (hi_k >= i.lo - m), axis=1))[0]
+    gi = np.nonzero(np.all((lo_i <= k.hi + m) & (hi_i >= k.lo - m), axis=1))[0]
+    ia, ib = _tri_pairs(lo_k[fk] - m, hi_k[fk] + m, lo_i[gi], hi_i[gi], s.chunk_pairs)
+    A, B = fk[ia], gi[ib]
+    cosmax = -np.cos(np.radians(s.contact_angle))
+    keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
+    A, B = A[keep], B[keep]
+    touching = False
+    blk_k, blk_i = none.copy(), none.copy()
+    tested = 0
+    for c in range(0, len(A), s.chunk_pairs):
+        a, b = A[c : c + s.chunk_pairs], B[c : c + s.chunk_pairs]
+        tested += len(a)
+        nf, ng = k.normal[a], i.normal[b]
+        helper = np.where(np.abs(nf[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        e1 = np.cross(nf, helper)
+        e1 /= np.linalg.norm(e1, axis=1)[:, None]
+        e2 = np.cross(nf, e1)
+        E = np.stack([e1, e2], axis=2)  # (n, 3, 2)
+        Tf = np.einsum("nvk,nkd->nvd", k.tri[a], E)
+        Tg = np.einsum("nvk,nkd->nvd", i.tri[b], E)
+        P, cnt = clip_triangle(Tf, np.full(len(a), 3), Tg)
+        ok = polygon_width(P, cnt) > s.lateral_tol
+        if not ok.any():
+            continue
+        a, b, nf, ng, e1, e2, P, cnt = a[ok], b[ok], nf[ok], ng[ok], e1[ok], e2[ok], P[ok], cnt[ok]
+        # gap(q) = alpha . q + beta: height of i's plane above k's face along nf
+        hf = np.einsum("nk,nk->n", nf, k.tri[a, 0])
+        ngnf = np.einsum("nk,nk->n", ng, nf)
+        alpha = -np.column_stack([(ng * e1).sum(1), (ng * e2).sum(1)]) / ngnf[:, None]
+        beta = np.einsum("nk,nk->n", ng, i.tri[b, 0]) / ngnf - hf
+        for lo_gap, hi_gap, use_gap in (
+            (-s.overlap_depth, 0.0, False),  # overlap already there: only growth counts
+            (0.0, s.clearance, True),  # a gap below the clearance: the move must close it
+        ):
+            Q, qc = clip_halfplane(P, cnt, -alpha, hi_gap - beta)
+            Q, qc = clip_halfplane(Q, qc, alpha, beta - lo_gap)
+            okq = polygon_width(Q, qc) > s.lateral_tol
+            if not okq.any():
+                continue
+            touching = True
+            Q, qc = Q[okq], qc[okq]
+            sub = (nf[okq], ng[okq], e1[okq], e2[okq], hf[okq], alpha[okq], beta[okq])
+            f_n, g_n, u1, u2, h, al, be = sub
+            Mq = Q.shape[1]
+            valid = (np.arange(Mq)[None, :] < qc[:, None]).reshape(-1)
+            pts = (
+                Q[..., :1] * u1[:, None, :]
+                + Q[..., 1:] * u2[:, None, :]
+                + (h[:, None, None] * f_n[:, None, :])
+            ).reshape(-1, 3)
+            raw = (np.einsum("nmk,nk->nm", Q, al) + be[:, None]).reshape(-1)[valid]
+            gap = raw if use_gap else np.zeros_like(raw)
+            pts = pts[valid]
+            # i's surface point over the same spot lies `raw` further along k's normal
+            pts_i = pts + raw[:, None] * np.repeat(f_n, Mq, axis=0)[valid]
+            fa, fb = a[okq], b[okq]
+            for part, face, T2, p3, blk in (
+                (k, fa, Tf[ok][okq], pts, blk_k),
+                (i, fb, Tg[ok][okq], pts_i, blk_i),
+            ):
+                bc = _barycentric(T2, Q)
+                nrm = np.einsum("nmc,ncd->nmd", bc, part.corner_normal[face]).reshape(-1, 3)[valid]
+                nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+                rate = _move_rates(p3, nrm, part, s.clearance)
+                blk |= (rate - gap[:, None] > s.move_tol).any(axis=0)
+    return touching, blk_k, blk_i, tested
+
+
+# ----------------------------------------------------------------------------------------------
+# the whole analysis, split in tasks that a pool or a cluster can run
+
+
+def broad_phase(
+    geoms: list[PartGeometry], settings: RelationSettings
+) -> tuple[list[tuple[int, int, int]], list[tuple[int, int]]]:
+    """Tasks that need the narrow phase, from part boxes.
+
+    Returns translation tasks (k, i, axis) for the +x/+y/+z sweeps of k against i (the minus
+    directions follow from IF[-d, i, k] = IF[+d, k, i]), k < i, and contact tasks (k, i), k < i.
+    A translation task exists when the boxes overlap in the projection along the axis by more
+    than lateral_tol (parts that do not are free of each other along it); a contact task when the
+    boxes, grown by the clearance and the overlap depth, meet.
+    """
+    s = settings
+    lo = np.array([g.lo for g in geoms]).reshape(-1, 3)
+    hi = np.array([g.hi for g in geoms]).reshape(-1, 3)
+    n = len(geoms)
+    ov = np.minimum(hi[:, None, :], hi[None, :, :]) - np.maximum(lo[:, None, :], lo[None, :, :])
+    off = ~np.eye(n, dtype=bool)
+    trans: list[tuple[int, int, int]] = []
+    for axis in range(3):
+        uv = [a for a in range(3) if a != axis]
+        proj = np.all(ov[:, :, uv] > s.lateral_tol, axis=2)
+        kk, ii = np.nonzero(np.triu(proj & off, 1))
+        trans.extend((int(a), int(b), axis) for a, b in zip(kk, ii, strict=True))
+    m = max(s.clearance, s.overlap_depth)
+    near = np.all(ov > -m, axis=2) & off
+    kk, ii = np.nonzero(np.triu(near, 1))
+    contact = [(int(a), int(b)) for a, b in zip(kk, ii, strict=True)]
+    return trans, contact
+
+
+def run_tasks(
+    geoms: list[PartGeometry], tasks: list[tuple], settings: RelationSettings
+) -> list[tuple]:
+    """Narrow phase of a chunk of tasks; picklable results (task, flags..., tested).
+
+    A translation task (k, i, axis) gives (task, blocked +axis, blocked -axis, tested): the sweep
+    of k along +axis against i, and of k along -axis (the same as i along +axis against k).
+    A contact task (k, i) gives (task, touching, blocked_k, blocked_i, tested).
+    """
+    out = []
+    for t in tasks:
+        if len(t) == 3:
+            k, i, axis = t
+            bp, np_ = blocked_translation(geoms[k], geoms[i], axis, +1, settings)
+            bm, nm = blocked_translation(geoms[k], geoms[i], axis, -1, settings)
+            out.append((t, bp, bm, np_ + nm))
+        else:
+            k, i = t
+            touching, bk, bi, n = contact_moves(geoms[k], geoms[i], settings)
+            out.append((t, touching, bk, bi, n))
+    return out
+
+
+@dataclass
+class Relations:
+    """The four matrices and what it took to compute them.
+
+    IF : (6, N, N) bool, CF : (12, N, N) bool, CS : (N, N) int64, CT : (N, N) bool,
+    all indexed [j, i, k] = part k moving relative to part i.
+    """
+
+    IF: np.ndarray
+    CF: np.ndarray
+    CS: np.ndarray
+    CT: np.ndarray
+    narrow_pairs: int
+    triangle_pairs: int
+
+
+def assemble(n: int, results: list[tuple]) -> Relations:
+    """Matrices from task results (any order). Pairs without a task are free and apart."""
+    IF = np.ones((6, n, n), dtype=bool)
+    blocked_cf = np.zeros((12, n, n), dtype=bool)
+    touch = np.zeros((n, n), dtype=bool)
+    narrow, tris = 0, 0
+    for r in results:
+        t = r[0]
+        narrow += 1
+        tris += r[-1]
+        if len(t) == 3:
+            k, i, axis = t
+            if r[1]:
+                IF[2 * axis, i, k] = False
+                IF[2 * axis + 1, k, i] = False
+            if r[2]:
+                IF[2 * axis + 1, i, k] = False
+                IF[2 * axis, k, i] = False
+        else:
+            k, i = t
+            if r[1]:
+                touch[i, k] = touch[k, i] = True
+                blocked_cf[:, i, k] |= r[2]
+                blocked_cf[:, k, i] |= r[3]
+    idx = np.arange(n)
+    IF[:, idx, idx] = True
+    CF = ~blocked_cf
+    CS = np.where(touch, 12 - CF.sum(axis=0), 0).astype(np.int64)
+    CS = np.maximum(CS, CS.T)
+    CT = CS > 0
+    return Relations(IF, CF, CS, CT, narrow, tris)
+
+
+def relations(geoms: list[PartGeometry], settings: RelationSettings | None = None) -> Relations:
+    """All four matrices of parts `geoms`, computed here in one process (see core.parallel)."""
+    s = settings or RelationSettings()
+    trans, contact = broad_phase(geoms, s)
+    return assemble(len(geoms), run_tasks(geoms, [*trans, *contact], s))
+
+
+def interference_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):
+    """(6, N, N) bool IF matrix."""
+    return relations(geoms, settings).IF
+
+
+def constraint_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):
+    """(12, N, N) bool CF matrix."""
+    return relations(geoms, settings).CF
