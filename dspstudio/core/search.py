@@ -9,6 +9,7 @@ import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.moo.nsga3 import NSGA3
 from pymoo.algorithms.soo.nonconvex.ga import GA
+from pymoo.core.population import Population
 from pymoo.core.problem import Problem
 from pymoo.core.sampling import Sampling
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
@@ -22,7 +23,7 @@ from dspstudio.core.operators import (
     OrderCrossover,
     SwapMutation,
 )
-from dspstudio.core.sequence import Evaluation, PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 
@@ -45,6 +46,9 @@ class DisassemblyProblem(Problem):
         ev = evaluate(self.inp, np.asarray(X, dtype=np.int64), self.settings)
         out["F"] = ev.F[:, self.obj]
         out["G"] = ev.cv[:, None].astype(float)
+        # kept on each individual (pymoo sets every key of `out`) for per-generation statistics
+        out["F4"] = ev.F
+        out["flags"] = np.stack([ev.feasible, ev.stable, ev.available], axis=1).astype(float)
 
 
 class InitialSampling(Sampling):
@@ -58,20 +62,100 @@ class InitialSampling(Sampling):
         return initialise(self.inp, self.method, n_samples, random_state, self.settings)
 
 
+def _row_keys(X: np.ndarray) -> list[bytes]:
+    X = np.ascontiguousarray(X, dtype=np.int64)
+    return [r.tobytes() for r in X]
+
+
+class ArrayMating:
+    """Mixin for pymoo's genetic algorithms: selection, crossover, mutation and duplicate
+    elimination on whole numpy arrays instead of per-individual objects (the per-generation
+    overhead of pymoo's Population machinery dominated the run time). The tournament rules are
+    pymoo's: NSGA-III compares by constraint violation, then at random; NSGA-II by violation,
+    then rank, then crowding; GA by violation, then fitness. Survival stays pymoo's."""
+
+    tournament = "cv_random"
+
+    def _tournament(self, pop: Population, n: int, rng: np.random.Generator) -> np.ndarray:
+        P = rng.integers(0, len(pop), (n, 2))
+        a, b = P[:, 0], P[:, 1]
+        cv = pop.get("CV")[:, 0]
+        if self.tournament == "cv_fitness":
+            key = pop.get("F")[:, 0]
+            second = None
+        elif self.tournament == "cv_rank_crowding":
+            key = pop.get("rank").astype(float)
+            second = -pop.get("crowding").astype(float)
+        else:
+            key = rng.random(len(pop))
+            second = None
+        pick_a = np.where(
+            (cv[a] > 0) | (cv[b] > 0),
+            np.where(cv[a] == cv[b], rng.random(n) < 0.5, cv[a] < cv[b]),
+            np.where(
+                key[a] == key[b],
+                (second[a] < second[b]) if second is not None else rng.random(n) < 0.5,
+                key[a] < key[b],
+            ),
+        )
+        return np.where(pick_a, a, b)
+
+    def _infill(self):
+        rng = self.random_state
+        pop = self.pop
+        X = pop.get("X").astype(np.int64)
+        seen = set(_row_keys(X))
+        want = self.n_offsprings
+        out: list[np.ndarray] = []
+        n_out = 0
+        for _ in range(20):  # like pymoo's mating: retry while duplicates leave it short
+            n_mat = (want - n_out + 1) // 2 + 1
+            parents = self._tournament(pop, 2 * n_mat, rng).reshape(2, n_mat)
+            X2 = X[parents]  # (2, n_mat, N)
+            cross = rng.random(n_mat) < float(self.mating.crossover.prob.value)
+            Q = X2.copy()
+            if cross.any():
+                Q[:, cross] = self.mating.crossover._do(
+                    self.problem, X2[:, cross], random_state=rng
+                )
+            off = Q.reshape(-1, X.shape[1])
+            off = self.mating.mutation._do(self.problem, off, random_state=rng)
+            keep = []
+            for i, key in enumerate(_row_keys(off)):
+                if key not in seen:
+                    seen.add(key)
+                    keep.append(i)
+            out.append(off[keep])
+            n_out += len(keep)
+            if n_out >= want:
+                break
+        Xoff = np.concatenate(out)[:want]
+        if not len(Xoff):
+            self.termination.force_termination = True
+            return None
+        return Population.new("X", Xoff)
+
+
+class SeqNSGA3(ArrayMating, NSGA3):
+    tournament = "cv_random"
+
+
+class SeqNSGA2(ArrayMating, NSGA2):
+    tournament = "cv_rank_crowding"
+
+
+class SeqGA(ArrayMating, GA):
+    tournament = "cv_fitness"
+
+
 class PermutationDuplicates:
     """Duplicate elimination for integer sequences by exact row equality (hash of rows)."""
 
     def do(self, pop, *args, return_indices=False, to_itself=True):
         X = pop.get("X").astype(np.int64)
-        seen = {
-            r.tobytes()
-            for a in args
-            if a is not None and len(a)
-            for r in a.get("X").astype(np.int64)
-        }
+        seen = {k for a in args if a is not None and len(a) for k in _row_keys(a.get("X"))}
         keep = np.zeros(len(pop), dtype=bool)
-        for i, r in enumerate(X):
-            key = r.tobytes()
+        for i, key in enumerate(_row_keys(X)):
             if key not in seen:
                 keep[i] = True
                 if to_itself:
@@ -112,11 +196,11 @@ def make_algorithm(inp: PlanInput, settings: PlanSettings):
     )
     n_obj = len(settings.objective_indices())
     if n_obj == 1:
-        return GA(**kw)
+        return SeqGA(**kw)
     if settings.algorithm == "nsga2":
-        return NSGA2(**kw)
+        return SeqNSGA2(**kw)
     ref = das_dennis(n_obj, settings.population, settings.das_dennis_partitions)
-    return NSGA3(ref_dirs=ref, **kw)
+    return SeqNSGA3(ref_dirs=ref, **kw)
 
 
 def algorithm_name(settings: PlanSettings) -> str:
@@ -169,12 +253,6 @@ def best_index(F: np.ndarray, available: np.ndarray, obj: list[int]) -> int:
     return int(np.lexsort(keys)[0])
 
 
-def generation_stats(ev: Evaluation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(3,) rates, (4,) mean, (4,) std of one population's evaluation."""
-    rates = np.array([ev.feasible.mean(), ev.stable.mean(), ev.available.mean()])
-    return rates, ev.F.mean(0), ev.F.std(0)
-
-
 def run_search(
     inp: PlanInput, settings: PlanSettings, progress: Progress = null_progress
 ) -> SearchResult:
@@ -198,8 +276,8 @@ def run_search(
         g = 0
         while alg.has_next() and g < Tg:
             alg.next()
-            ev = evaluate(inp, alg.pop.get("X").astype(np.int64), settings)
-            rates[it, g], mean[it, g], std[it, g] = generation_stats(ev)
+            F4, flags = alg.pop.get("F4", "flags")
+            rates[it, g], mean[it, g], std[it, g] = flags.mean(0), F4.mean(0), F4.std(0)
             g += 1
             progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
         X = alg.pop.get("X").astype(np.int64)

@@ -1,0 +1,238 @@
+"""The planning CLI on real stores: plan, show, runs, check, experiments, exact, refusals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from dspstudio.core.assembly import Assembly, Labels, Part
+from dspstudio.pipeline.product import import_assembly
+from dspstudio.store import Store
+from tests.core.test_sequence import COM, hand_made_matrices
+
+# The hand-made product of tests/core/test_sequence.py as box meshes (sizes in metres); the
+# relation matrices are the hand-made ones, written as the analysis stage would store them.
+SHAPES = [
+    ("base", (0.20, 0.20, 0.02), Labels(task="plate", base=True)),
+    ("bracket", (0.08, 0.08, 0.03), Labels(task="graspable", value=True)),
+    ("bolt", None, Labels(task="bolt")),
+    ("cover", (0.10, 0.10, 0.01), Labels(task="manual")),
+    ("cable", (0.01, 0.10, 0.01), Labels(task="manual", flexible=True)),
+]
+
+
+def _mesh(name, size, com):
+    if size is None:  # an M4 bolt: 4 mm thread, 20 mm long
+        m = trimesh.creation.cylinder(radius=0.002, height=0.02, sections=24)
+    else:
+        m = trimesh.creation.box(extents=size)
+    m.apply_translation(np.array(com, float) / 100.0)
+    return m
+
+
+def make_product(projects, name="five", relations=True) -> Store:
+    parts = []
+    for (pname, size, labels), com in zip(SHAPES, COM):
+        m = _mesh(pname, size, com)
+        labels.source = {"task": "operator"}
+        parts.append(
+            Part(
+                name=pname,
+                path=f"/{pname}",
+                vertices=np.asarray(m.vertices),
+                faces=np.asarray(m.faces),
+                labels=labels,
+            )
+        )
+    import_assembly(Assembly(name=name, parts=parts), projects_dir=projects)
+    store = Store.open(name, projects)
+    if relations:
+        save_relations(store)
+    return store
+
+
+def save_relations(store: Store) -> None:
+    IF, CS, CT = hand_made_matrices()
+    ids = np.array([r["id"] for r in store.part_table()])
+    store.save_result(
+        "relations",
+        {"parts": ids, "if": IF, "cf": np.ones((12, 5, 5), bool), "cs": CS, "ct": CT},
+        {},
+        store.assembly_hash(),
+    )
+
+
+def ids_of(store: Store) -> dict[str, int]:
+    return {r["name"]: r["id"] for r in store.part_table()}
+
+
+def test_plan_show_runs(cli, projects):
+    store = make_product(projects)
+    ids = ids_of(store)
+    out = cli(
+        "plan",
+        "-p",
+        "five",
+        "--generations",
+        "5",
+        "--iterations",
+        "2",
+        "--population",
+        "8",
+        "--json",
+    ).stdout
+    plan = json.loads(out)
+    assert set(plan) >= {
+        "run",
+        "sequence",
+        "names",
+        "objectives",
+        "available",
+        "feasible",
+        "stable",
+        "steps",
+    }
+    assert plan["available"] and plan["feasible"] and plan["stable"]
+    assert set(plan["objectives"]) == {"difficulty", "efficiency", "prioritization", "allocability"}
+    assert plan["sequence"][-1] == ids["base"]
+    seq_names = plan["names"]
+    assert seq_names.index("cover") < seq_names.index("bolt") < seq_names.index("bracket")
+    steps = {s["name"]: s for s in plan["steps"]}
+    assert steps["cover"]["agent"] == "human" and steps["cover"]["tool"] == "human"
+    assert steps["bolt"]["agent"] == "robot" and steps["bolt"]["tool"] == "E5"
+    assert steps["bolt"]["direction"] == "+z"  # its only way out
+    shown = json.loads(cli("show", "-p", "five", "--json").stdout)
+    assert shown["run"] == plan["run"] and shown["sequence"] == plan["sequence"]
+    table = cli("show", "-p", "five", "--run", str(plan["run"])).stdout
+    assert "bracket" in table and "available" in table
+    runs = json.loads(cli("runs", "-p", "five", "--json").stdout)
+    assert [r["run"] for r in runs] == [plan["run"]] and runs[0]["kind"] == "plan"
+    assert "plan" in cli("runs", "-p", "five").stdout
+    run = store.load_run(plan["run"])
+    assert run.arrays["rates"].shape == (2, 5, 3)
+    assert run.arrays["obj_mean"].shape == (2, 5, 4)
+    assert run.arrays["final_X"].shape == (2, 8, 5)
+    assert set(run.arrays["best"].tolist()) == set(ids.values())
+
+
+def test_same_seed_repeats_a_run(cli, projects):
+    store = make_product(projects)
+    args = (
+        "plan",
+        "-p",
+        "five",
+        "--generations",
+        "4",
+        "--iterations",
+        "2",
+        "--population",
+        "8",
+        "--seed",
+        "3",
+        "--init",
+        "ri",
+        "--json",
+    )
+    a, b = json.loads(cli(*args).stdout), json.loads(cli(*args).stdout)
+    assert a["sequence"] == b["sequence"] and a["run"] != b["run"]
+    ra, rb = store.load_run(a["run"]), store.load_run(b["run"])
+    for k in ("final_X", "rates", "obj_mean"):
+        assert np.array_equal(ra.arrays[k], rb.arrays[k])
+
+
+def test_check_explains_each_failure(cli, projects):
+    store = make_product(projects)
+    i = ids_of(store)
+    good = ",".join(str(i[n]) for n in ("cable", "cover", "bolt", "bracket", "base"))
+    out = json.loads(cli("check", "-p", "five", "--sequence", good, "--json").stdout)
+    assert out["available"]
+    bad = ",".join(str(i[n]) for n in ("bolt", "cover", "bracket", "cable", "base"))
+    r = cli("check", "-p", "five", "--sequence", bad, ok=False)
+    assert r.exit_code == 1
+    assert "bolt is blocked in every direction" in r.output and "+z by cover" in r.output
+    assert "touches none of the remaining parts" in r.output  # the cable after the bracket
+    r = cli("check", "-p", "five", "--sequence", "1,2", ok=False)
+    assert r.exit_code == 1 and "every non-ignored part" in r.output
+    r = cli("check", "-p", "five", "--sequence", "a,b", ok=False)
+    assert "part ids separated by commas" in r.output
+
+
+def test_exact_plan(cli, projects):
+    make_product(projects)
+    out = json.loads(cli("plan", "-p", "five", "--exact", "--objective", "e", "--json").stdout)
+    assert out["exact"] and out["available"]
+    assert out["objectives"]["efficiency"] == pytest.approx((0.75 + 11 / 30) / 2)
+    assert out["names"] == ["cable", "cover", "bolt", "bracket", "base"]
+    r = cli("plan", "-p", "five", "--exact", "--objective", "z", ok=False)
+    assert "unknown --objective" in r.output
+
+
+def test_experiments(cli, projects, tmp_path):
+    make_product(projects)
+    rates = json.loads(cli("experiment", "init", "-p", "five", "--trials", "50", "--json").stdout)
+    assert set(rates) == {"ccgi", "ccgi-feasible", "ri", "fr", "sr", "sfr"}
+    assert rates["ccgi-feasible"]["available"] == 1.0
+    assert "available %" in cli("experiment", "init", "-p", "five", "--trials", "20").stdout
+    plots = tmp_path / "plots"
+    out = json.loads(
+        cli(
+            "experiment",
+            "ablation",
+            "-p",
+            "five",
+            "--generations",
+            "3",
+            "--iterations",
+            "2",
+            "--population",
+            "8",
+            "--plots",
+            plots,
+            "--json",
+        ).stdout
+    )
+    names = [m["method"] for m in out["methods"]]
+    assert names[:3] == ["proposed", "w/o CCGI", "w/o NSGA-III"] and len(names) == 11
+    assert (plots / "radar.png").read_bytes()[:4] == b"\x89PNG"
+    assert (plots / "convergence.png").stat().st_size > 1000
+
+
+def test_refuses_missing_and_stale_matrices(cli, projects):
+    store = make_product(projects, relations=False)
+    r = cli("plan", "-p", "five", ok=False)
+    assert r.exit_code == 1 and "no relation matrices" in r.output and "analyze" in r.output
+    save_relations(store)
+    cli("label", "-p", "five", "bracket", "--no-value")
+    r = cli("plan", "-p", "five", ok=False)
+    assert r.exit_code == 1 and "stale" in r.output
+    r = cli("show", "-p", "five", ok=False)
+    assert r.exit_code == 1 and "no plan runs yet" in r.output
+
+
+def test_locked_parts_are_named_and_stored(cli, projects):
+    store = make_product(projects, relations=False)
+    IF, CS, CT = hand_made_matrices()
+    # lock cover, bolt and bracket against each other: the cover may no longer leave +z
+    # relative to the bolt, and no other way either (D order: +x -x +y -y +z -z)
+    IF[:, 2, 3] = False
+    IF[[1, 0, 3, 2, 5, 4], 3, 2] = False
+    ids = np.array([r["id"] for r in store.part_table()])
+    store.save_result(
+        "relations",
+        {"parts": ids, "if": IF, "cf": np.ones((12, 5, 5), bool), "cs": CS, "ct": CT},
+        {},
+        store.assembly_hash(),
+    )
+    r = cli("plan", "-p", "five", "--generations", "3", "--iterations", "1", ok=False)
+    assert r.exit_code == 1
+    assert "no available sequence" in r.output
+    for name in ("cover", "bolt", "bracket"):
+        assert name in r.output
+    run = store.load_run(kind="plan")
+    assert not run.summary["available"] and run.summary["explanation"]
+    assert sorted(run.summary["locked"]) == sorted(ids[[1, 2, 3]].tolist())
+    shown = json.loads(cli("show", "-p", "five", "--json").stdout)
+    assert not shown["available"] and any(not s["ok"] for s in shown["steps"])
