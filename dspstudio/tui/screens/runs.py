@@ -84,7 +84,7 @@ class RunsScreen(Screen):
     """Start the long stages and watch them."""
 
     TITLE = "Runs"
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # no field focused, so the run keys work at once
     HELP = (
         "Start the stages of the open product: `a` analyzes the geometry (relation matrices), "
         "`s` simulates the robot (motions), `p` searches for the plan with the settings in the "

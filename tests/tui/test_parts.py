@@ -1,0 +1,133 @@
+"""Parts screen: label edits by key saved as operator edits, one base only, filter, top view."""
+
+import numpy as np
+from textual.widgets import DataTable, Input
+
+from dspstudio.store import Store
+from dspstudio.tui.app import DspApp
+from dspstudio.tui.widgets.parts.top_view import TopView, draw_top_view, layout_boxes
+from tests.tui.conftest import SIZE, notifications, sync, wait_until
+
+
+def by_name(name: str) -> dict:
+    with Store.open(name) as store:
+        return {r["name"]: r for r in store.part_table()}
+
+
+def cursor_name(table: DataTable) -> str:
+    return str(table.get_row_at(table.cursor_row)[1]).removeprefix("● ")
+
+
+async def open_parts(pilot, app) -> DataTable:
+    await pilot.press("enter")
+    assert app.current_mode == "parts"
+    table = app.screen.query_one("#parts", DataTable)
+    await wait_until(pilot, lambda: "…" not in {str(c) for c in table.get_column("tool")})
+    return table
+
+
+@sync
+async def test_keys_change_labels_and_save_them_as_operator_edits(projects, demo):
+    before = by_name(demo)
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        assert table.row_count == len(before) == 30
+        await pilot.press("down", "down")
+        name = cursor_name(table)
+        old = before[name]
+        await pilot.press("t", "v", "i", "f")
+        after = by_name(demo)[name]
+        assert after["task"] != old["task"]
+        assert after["value"] != old["value"]
+        assert after["ignore"] != old["ignore"]
+        assert after["flexible"] != old["flexible"]
+        assert {after["label_source"][k] for k in ("task", "value", "ignore", "flexible")} == {
+            "operator"
+        }
+        row = table.get_row_at(table.cursor_row)
+        assert str(row[2]) == after["task"] and row[8] == "operator"
+        # the other parts are untouched
+        others = {k: v for k, v in by_name(demo).items() if k != name}
+        assert others == {k: v for k, v in before.items() if k != name}
+
+
+@sync
+async def test_marked_rows_are_edited_together(projects, demo):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        first = cursor_name(table)
+        await pilot.press("space")
+        second = cursor_name(table)
+        await pilot.press("space", "v")
+        rows = by_name(demo)
+        changed = {n for n, r in rows.items() if r["label_source"].get("value") == "operator"}
+        assert changed == {first, second}
+
+
+@sync
+async def test_second_base_is_refused_naming_the_current_base(projects, demo):
+    rows = by_name(demo)
+    base = next(n for n, r in rows.items() if r["base"])
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        while cursor_name(table) == base:
+            await pilot.press("down")
+        other = cursor_name(table)
+        await pilot.press("b")
+        assert any(base in n and "already the base" in n for n in notifications(app))
+        assert by_name(demo)[other]["base"] is False and by_name(demo)[base]["base"] is True
+        # clearing the base on its row, then setting another, works
+        app.clear_notifications()
+        table.move_cursor(
+            row=[cursor_name_at(table, i) for i in range(table.row_count)].index(base)
+        )
+        await pilot.press("b")
+        table.move_cursor(
+            row=[cursor_name_at(table, i) for i in range(table.row_count)].index(other)
+        )
+        await pilot.press("b")
+        after = by_name(demo)
+        assert after[other]["base"] and not after[base]["base"]
+        assert after[other]["label_source"]["base"] == "operator"
+
+
+def cursor_name_at(table: DataTable, i: int) -> str:
+    return str(table.get_row_at(i)[1]).removeprefix("● ")
+
+
+@sync
+async def test_filter_by_name_and_top_view_follows_the_cursor(projects, demo):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        view = app.screen.query_one(TopView)
+        await pilot.press("down")
+        assert view.selected == 1
+        await pilot.press("slash")
+        assert isinstance(app.focused, Input)
+        await pilot.press(*"bolt", "enter")
+        names = [cursor_name_at(table, i) for i in range(table.row_count)]
+        assert names and all("bolt" in n.lower() for n in names)
+        assert len(names) < 30 and app.focused is table
+        ids = [r["id"] for r in app.screen.rows]
+        assert view.selected == ids.index(int(table.get_row_at(table.cursor_row)[0]))
+        await pilot.press("escape")
+        assert table.row_count == 30
+
+
+def test_top_view_draws_boxes_in_proportion_and_highlights_one():
+    # two boxes side by side along x, the second twice as long in y
+    bbox = np.array([[[0, 0, 0], [1, 1, 1]], [[2, 0, 0], [3, 2, 1]]], dtype=float)
+    cells = layout_boxes(bbox, 31, 11)
+    (c0, r0, c1, r1), (d0, s0, d1, s1) = cells
+    assert c1 < d0  # left of the other
+    assert (s1 - s0) > (r1 - r0)  # taller on screen
+    assert r1 == s1  # both start at y = 0: the same bottom row
+    text = draw_top_view(bbox, 31, 11, selected=1)
+    lines = text.plain.split("\n")
+    assert len(lines) == 11 and all(len(line) == 31 for line in lines)
+    assert "░" in text.plain and text.plain.count("+") == 2
+    assert "░" not in "".join(line[: c1 + 1] for line in lines)  # only the selected is filled

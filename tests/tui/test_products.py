@@ -1,0 +1,94 @@
+"""Products screen: listing, opening, importing a shared CAD file by typed path, bad paths."""
+
+from textual.widgets import DataTable, Input, Static
+
+from dspstudio.store import Store
+from dspstudio.tui.app import DspApp
+from dspstudio.tui.widgets.products.path_input import check_cad_path, complete_path
+from tests.conftest import AS1
+from tests.tui.conftest import SIZE, notifications, sync, wait_until
+
+
+def test_path_completion_and_validation(tmp_path):
+    (tmp_path / "gear.STEP").write_text("x")
+    (tmp_path / "notes.txt").write_text("x")
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "a.stl").write_text("x")
+    assert complete_path(f"{tmp_path}/ge") == f"{tmp_path}/gear.STEP"
+    assert complete_path(f"{tmp_path}/me") == f"{tmp_path}/meshes/"
+    assert complete_path(f"{tmp_path}/no") is None  # notes.txt is not a CAD file
+    assert check_cad_path(f"{tmp_path}/gear.STEP") is None
+    assert check_cad_path(str(tmp_path / "meshes")) is None
+    assert "not a CAD file" in check_cad_path(f"{tmp_path}/notes.txt")
+    assert "no such file" in check_cad_path(f"{tmp_path}/missing.stp")
+    assert "no OBJ or STL" in check_cad_path(str(tmp_path))
+
+
+@sync
+async def test_import_shared_assembly_by_typed_path_with_completion(projects):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        assert app.current_mode == "products"
+        await pilot.press("n")
+        field = app.screen.query_one("#import-path", Input)
+        assert app.focused is field
+        # type the folder and the start of the name, accept the completion with the right arrow
+        field.value = f"{AS1.parent}/{AS1.name[:3]}"
+        await wait_until(pilot, lambda: field._suggestion)
+        await pilot.press("right")
+        assert field.value == str(AS1)
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: app.current_mode == "parts", timeout=60)
+        assert app.store is not None and app.store.name == AS1.stem
+        table = app.screen.query_one("#parts", DataTable)
+        assert table.row_count == 18
+    assert (projects / f"{AS1.stem}.dsp").exists()
+
+
+@sync
+async def test_bad_path_and_existing_product_are_shown_not_raised(projects, demo):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#products", DataTable)
+        assert table.row_count == 1
+        await pilot.press("n")
+        field = app.screen.query_one("#import-path", Input)
+        field.value = str(projects / "missing.stp")
+        await pilot.press("enter")
+        status = app.screen.query_one("#import-status", Static)
+        assert "no such file" in str(status.render())
+        # importing over an existing product without "replace" is refused with the reason
+        with Store.open(demo) as store:
+            source = store.info()["source"]
+        assert app.current_mode == "products"
+        app.screen.query_one("#import-name", Input).value = demo
+        field.value = str(AS1)
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: "already exists" in str(status.render()), timeout=60)
+        assert any("already exists" in n for n in notifications(app))
+        with Store.open(demo) as store:
+            assert store.info()["source"] == source and store.info()["parts"] == 30
+
+
+@sync
+async def test_open_product_with_enter_and_switch_screens(projects, demo):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("enter")
+        assert app.current_mode == "parts" and app.store.name == demo
+        for key, mode in (("3", "runs"), ("4", "review"), ("1", "products"), ("2", "parts")):
+            await pilot.press(key)
+            assert app.current_mode == mode
+        await pilot.press("question_mark")
+        assert type(app.screen).__name__ == "HelpScreen"
+        await pilot.press("escape")
+        assert app.current_mode == "parts" and type(app.screen).__name__ == "PartsScreen"
+
+
+@sync
+async def test_unknown_product_at_launch_is_a_notification(projects):
+    app = DspApp(product="nope")
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        assert app.current_mode == "products"
+        assert any("unknown product 'nope'" in n for n in notifications(app))

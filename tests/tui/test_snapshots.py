@@ -1,0 +1,21 @@
+"""Snapshots (pytest-textual-snapshot) of the parts table and the review screen."""
+
+from textual.widgets import DataTable
+
+from dspstudio.tui.app import DspApp
+from tests.tui.conftest import wait_until
+
+SNAP_SIZE = (130, 40)
+
+
+def test_parts_table_snapshot(projects, demo, snap_compare):
+    async def run_before(pilot):
+        app = pilot.app
+        await pilot.press("enter")
+        table = app.screen.query_one("#parts", DataTable)
+        await wait_until(pilot, lambda: "…" not in {str(c) for c in table.get_column("tool")})
+        await pilot.press("down", "down", "down")
+        app.clear_notifications()
+        await pilot.pause()
+
+    assert snap_compare(DspApp(), terminal_size=SNAP_SIZE, run_before=run_before)
