@@ -137,9 +137,10 @@ class _Staging:
         self.moves = []
 
 
-def _check_targets(targets: list[Path]) -> None:
+def _check_targets(targets: list[Path], folders: tuple[Path, ...] = ()) -> None:
+    """DspError for a target given twice, in a missing folder, or a folder given as a file."""
     seen = set()
-    for t in targets:
+    for t in [*targets, *folders]:
         resolved = t.resolve()
         if resolved in seen:
             raise DspError(f"{t} is given for two outputs; give each output its own file")
@@ -148,7 +149,7 @@ def _check_targets(targets: list[Path]) -> None:
             raise DspError(
                 f"folder {t.parent} does not exist; create it or write {t.name} elsewhere"
             )
-        if t.is_dir():
+        if t.is_dir() and t not in folders:
             raise DspError(f"{t} is a folder; give a file name")
 
 
@@ -187,9 +188,8 @@ def export_plan(
         )
     kind = guide_kind(paths["guide"]) if "guide" in paths else None
     targets = list(paths.values())
-    if kind == "md":
-        targets.append(images_folder(paths["guide"]))
-    _check_targets(targets)
+    folders = (images_folder(paths["guide"]),) if kind == "md" else ()
+    _check_targets(targets, folders)
     writer = _mcap_writer() if "mcap" in paths else None
     if "mcap" in paths and writer is None:
         raise DspError(
@@ -218,7 +218,7 @@ def export_plan(
         staging.commit()
     finally:
         staging.discard()
-    summary.written = targets
+    summary.written = [*targets, *folders]
     summary.seconds = time.perf_counter() - t0
     return summary
 

@@ -66,6 +66,8 @@ class Scene:
     part      : (T,) int, index into `ids` of the part each triangle belongs to
     ids       : (P,) int, part ids (store ids, or positions when parts have none)
     lo, hi    : (3,) float, bounding box of the whole product
+    closed    : (T,) bool, the triangle's part is a closed, outward-wound mesh, so its faces
+                turned away from the camera are hidden and can be skipped (back-face culling)
     """
 
     triangles: np.ndarray
@@ -74,6 +76,7 @@ class Scene:
     ids: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    closed: np.ndarray
 
     @property
     def diagonal(self) -> float:
@@ -95,6 +98,7 @@ def build_scene(parts: list[Part], settings: RenderSettings | None = None) -> Sc
     """Flatten `parts` into one Scene, keeping at most `settings.max_faces` largest triangles."""
     settings = settings or RenderSettings()
     tris = [p.vertices[p.faces] for p in parts]
+    closed_part = np.array([_is_closed(p) for p in parts], dtype=bool)
     counts = [len(t) for t in tris]
     triangles = np.concatenate(tris).astype(np.float64) if tris else np.zeros((0, 3, 3))
     part = np.repeat(np.arange(len(parts)), counts)
@@ -111,7 +115,20 @@ def build_scene(parts: list[Part], settings: RenderSettings | None = None) -> Sc
     flat = triangles.reshape(-1, 3)
     lo = flat.min(axis=0) if len(flat) else np.zeros(3)
     hi = flat.max(axis=0) if len(flat) else np.ones(3)
-    return Scene(triangles, cross / area[:, None], part, ids, lo, hi)
+    return Scene(triangles, cross / area[:, None], part, ids, lo, hi, closed_part[part])
+
+
+def _is_closed(part: Part) -> bool:
+    """True when the part's mesh is watertight, consistently wound and outward (volume > 0)."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(part.vertices, part.faces, process=False)
+    return bool(mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0)
+
+
+def facing(scene: Scene, mask: np.ndarray, cam: np.ndarray) -> np.ndarray:
+    """(T,) bool: `mask` less the back faces of closed parts, seen from camera `cam`."""
+    return mask & ~(scene.closed & (scene.normals @ cam[2] < 0))
 
 
 def camera_for(direction: np.ndarray | None, settings: RenderSettings, turn: int = 0) -> np.ndarray:
@@ -188,11 +205,12 @@ def best_camera(
     turns = range(4 if direction is not None else 8)
     width = max(settings.width // settings.probe, 8)
     height = max(settings.height // settings.probe, 8)
-    tri = scene.triangles[tri_mask]
-    mine = scene.ids[scene.part[tri_mask]] == target
     best, best_count = None, -1
     for turn in turns:
         cam = camera_for(direction, settings, turn)
+        front = facing(scene, tri_mask, cam)
+        tri = scene.triangles[front]
+        mine = scene.ids[scene.part[front]] == target
         arrow = None if direction is None else _arrow_points(scene, target, direction, settings)
         to_pixels = _projector(scene, cam, arrow, width, height, settings.margin)
         ids = rasterize(to_pixels(tri), -(tri @ cam[2]), width, height)
@@ -287,13 +305,14 @@ def render_step(
         shown.add(int(target))
     show_part = np.isin(scene.ids, sorted(shown))
     tri_mask = show_part[scene.part]
-    tri = scene.triangles[tri_mask]
-    normals = scene.normals[tri_mask]
-    part = scene.part[tri_mask]
     if target is not None and settings.probe > 0:
         cam = best_camera(scene, tri_mask, int(target), direction, settings)
     else:
         cam = camera_for(direction, settings)
+    front = facing(scene, tri_mask, cam)
+    tri = scene.triangles[front]
+    normals = scene.normals[front]
+    part = scene.part[front]
     arrow3 = None
     if target is not None and direction is not None:
         arrow3 = _arrow_points(scene, target, np.asarray(direction, dtype=float), settings)

@@ -1,0 +1,118 @@
+"""`dspstudio export` as a user runs it: JSON, the guide as HTML and Markdown, and every error."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from dspstudio.core.demo import build_demo
+from dspstudio.core.export.guide import GuideSettings
+from dspstudio.core.export.render import RenderSettings
+from dspstudio.pipeline.export import export_plan
+from dspstudio.pipeline.planning import PLAN_KIND
+from dspstudio.pipeline.product import import_assembly
+from dspstudio.progress import Cancelled
+from dspstudio.store import Store
+from tests.core.test_guide import Sections, demo_plan
+
+
+def store_plan(store: Store) -> int:
+    """Store the checked demo sequence as a plan run, as `plan` stores its summary."""
+    plan = demo_plan(store)
+    summary = {k: plan[k] for k in ("sequence", "names", "objectives", "available", "feasible",
+                                    "stable", "steps")}  # fmt: skip
+    summary["explanation"] = []
+    return store.save_run(PLAN_KIND, {"exact": False}, summary, {}, store.assembly_hash())
+
+
+@pytest.fixture
+def demo(projects) -> Path:
+    import_assembly(build_demo(), projects_dir=projects)
+    return projects
+
+
+@pytest.fixture
+def planned(demo) -> int:
+    with Store.open("demo", demo) as store:
+        return store_plan(store)
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and "tmp" in p.name)
+
+
+def test_export_writes_json_and_a_self_contained_html_guide(cli, planned, tmp_path):
+    out = cli("export", "-p", "demo", "--json", tmp_path / "plan.json",
+              "--guide", tmp_path / "guide.html").stdout  # fmt: skip
+    assert f"plan run {planned} of demo: 25 steps" in out
+    doc = json.loads((tmp_path / "plan.json").read_text())
+    assert doc["product"] == "demo" and doc["run"] == planned
+    assert len(doc["sequence"]) == len(doc["steps"]) == 25
+    assert len(doc["parts"]) == 30 and sum(p["ignore"] for p in doc["parts"]) == 5
+    shown = json.loads(cli("show", "-p", "demo", "--json").stdout)
+    assert {k: doc[k] for k in shown} == shown  # the plan part is exactly `show --json`
+    parser = Sections()
+    parser.feed((tmp_path / "guide.html").read_text())
+    assert len(parser.sections) == 25
+    assert all(len(s["images"]) == 1 and s["images"][0].startswith("data:image/png;base64,")
+               for s in parser.sections)  # fmt: skip
+    assert leftovers(tmp_path) == []
+
+
+def test_markdown_guide_writes_its_pictures_beside_it(cli, demo, planned, tmp_path):
+    guide = tmp_path / "guide.md"
+    cli("export", "-p", "demo", "--run", planned, "--guide", guide)
+    text = guide.read_text()
+    images = sorted((tmp_path / "guide_images").iterdir())
+    assert [p.name for p in images] == [f"step-{k:02d}.png" for k in range(1, 26)]
+    for p in images:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"](guide_images/{p.name})" in text
+    assert leftovers(tmp_path) == []
+    # exporting again replaces the folder as a whole (no stale pictures survive)
+    (tmp_path / "guide_images" / "step-99.png").write_bytes(b"old")
+    small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
+    with Store.open("demo", demo) as store:
+        export_plan(store, guide_path=guide, settings=small)
+    assert not (tmp_path / "guide_images" / "step-99.png").exists()
+    assert len(list((tmp_path / "guide_images").iterdir())) == 25
+
+
+def test_export_errors_are_one_clear_line(cli, demo, tmp_path):
+    r = cli("export", "-p", "demo", ok=False)
+    assert r.exit_code == 1 and "nothing to export" in r.output and "--guide" in r.output
+    r = cli("export", "-p", "demo", "--json", tmp_path / "p.json", ok=False)
+    assert r.exit_code == 1 and "dspstudio plan -p demo" in r.output
+    with Store.open("demo", demo) as store:
+        run = store_plan(store)
+    r = cli("export", "-p", "demo", "--run", run + 7, "--json", tmp_path / "p.json", ok=False)
+    assert r.exit_code == 1 and f"no plan run {run + 7}" in r.output
+    assert "dspstudio plan -p demo" in r.output
+    r = cli("export", "-p", "demo", "--guide", tmp_path / "guide.pdf", ok=False)
+    assert r.exit_code == 1 and "FILE.html" in r.output and "FILE.md" in r.output
+    r = cli("export", "-p", "demo", "--json", tmp_path / "missing" / "p.json", ok=False)
+    assert r.exit_code == 1 and "does not exist" in r.output
+    r = cli("export", "-p", "demo", "--json", tmp_path / "a", "--mcap", tmp_path / "a", ok=False)
+    assert r.exit_code == 1 and "two outputs" in r.output
+    r = cli("export", "-p", "nosuch", "--json", tmp_path / "p.json", ok=False)
+    assert r.exit_code == 1 and "unknown product" in r.output
+    assert "Traceback" not in r.output
+    assert list(tmp_path.glob("*.json")) == [] and leftovers(tmp_path) == []
+
+
+def test_a_cancelled_export_leaves_old_files_untouched(demo, planned, tmp_path):
+    old_json, old_guide = tmp_path / "plan.json", tmp_path / "guide.html"
+    old_json.write_text("old json")
+    old_guide.write_text("old guide")
+
+    def cancel_at_third_picture(done: int, total: int, message: str = "") -> None:
+        if done == 3:
+            raise Cancelled()
+
+    with Store.open("demo", demo) as store, pytest.raises(Cancelled):
+        export_plan(store, planned, json_path=old_json, guide_path=old_guide,
+                    progress=cancel_at_third_picture)  # fmt: skip
+    assert old_json.read_text() == "old json" and old_guide.read_text() == "old guide"
+    assert leftovers(tmp_path) == []
