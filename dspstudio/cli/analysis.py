@@ -1,1 +1,89 @@
-"""CLI commands of this stage; registered on dspstudio.cli.app."""
+"""CLI commands of the analysis stage: `analyze` (relation matrices) and `matrices` (show them)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from dspstudio.cli.common import (
+    app,
+    console,
+    echo_json,
+    err_console,
+    fail_on_error,
+    json_option,
+    open_store,
+    product_option,
+    projects_option,
+)
+from dspstudio.core.relations import RelationSettings
+from dspstudio.pipeline import analysis as ops
+
+
+@app.command()
+@fail_on_error
+def analyze(
+    product: product_option,
+    clearance: Annotated[
+        str,
+        typer.Option(help="Clearance delta of the CF moves: 0.1mm, 100um, or metres."),
+    ] = "0.1mm",
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Local worker processes (default: all cores; 1 runs inline).", min=1),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
+    ] = None,
+    projects: projects_option = None,
+) -> None:
+    """Compute the relation matrices (IF, CF, CS, CT) and store them with the product."""
+    from dspstudio.cli.planning import progress_bar
+
+    settings = replace(RelationSettings(), clearance=ops.parse_length(clearance))
+    with open_store(product, projects) as store, progress_bar("analyze") as progress:
+        summary = ops.analyze(
+            store, settings, workers=workers, scheduler=scheduler, progress=progress
+        )
+    console.print(summary.describe(), highlight=False)
+
+
+@app.command()
+@fail_on_error
+def matrices(
+    product: product_option,
+    json: json_option = False,
+    projects: projects_option = None,
+) -> None:
+    """Show the stored relation matrices ([j][i][k] = part k moving relative to part i)."""
+    with open_store(product, projects) as store:
+        data, stale = ops.matrices_json(store)
+    if stale:
+        err_console.print(
+            f"warning: the relation matrices of {product} are stale (geometry or labels changed); "
+            f"run `dspstudio analyze -p {product}`",
+            highlight=False,
+        )
+    if json:
+        echo_json(data)
+        return
+    names, ct, cs = data["names"], data["ct"], data["cs"]
+    table = Table(title=f"{product}: parts in contact (CS = constraint degree)")
+    for col in ("part", "in contact with (CS)", "free directions"):
+        table.add_column(col)
+    n = len(names)
+    for k in range(n):
+        touching = ", ".join(f"{names[i]} ({cs[i][k]})" for i in range(n) if ct[i][k])
+        free = " ".join(
+            d
+            for j, d in enumerate(data["directions"])
+            if all(data["if"][j][i][k] for i in range(n))
+        )
+        table.add_row(names[k], touching or "-", free or "-")
+    console.print(table)
+    pairs = sum(ct[i][k] for i in range(n) for k in range(i + 1, n))
+    console.print(f"{n} parts, {pairs} pairs in contact", highlight=False)

@@ -28,6 +28,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from dspstudio.core.parallel import default_workers, run_chunks
+from dspstudio.progress import Progress
+
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 MOVES = ("+x", "-x", "+y", "-y", "+z", "-z", "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
 
@@ -192,30 +195,31 @@ def clip_halfplane(
     n, M, _ = P.shape
     if n == 0:
         return P, cnt
-    idx = np.arange(M)
-    valid = idx[None, :] < cnt[:, None]
-    nxt = (idx[None, :] + 1) % np.maximum(cnt, 1)[:, None]
-    Q = np.take_along_axis(P, nxt[..., None].repeat(2, axis=2), axis=1)
-    s = np.einsum("nmk,nk->nm", P, A) + b[:, None]
-    sn = np.take_along_axis(s, nxt, axis=1)
+    rows = np.arange(n)
+    valid = np.arange(M)[None, :] < cnt[:, None]
+    Q = np.roll(P, -1, axis=1)  # the next vertex; the last valid one wraps to the first
+    last = np.maximum(cnt - 1, 0)
+    Q[rows, last] = P[:, 0]
+    s = P[..., 0] * A[:, None, 0] + P[..., 1] * A[:, None, 1] + b[:, None]
+    sn = np.roll(s, -1, axis=1)
+    sn[rows, last] = s[:, 0]
     ins = s >= 0
-    insn = sn >= 0
     emit = valid & ins
-    cross = valid & (ins != insn)
+    cross = valid & (ins != (sn >= 0))
     den = s - sn
-    t = np.divide(s, den, out=np.zeros_like(s), where=den != 0)
-    X = P + t[..., None] * (Q - P)
-    out = np.empty((n, 2 * M, 2))
-    out[:, 0::2] = P
-    out[:, 1::2] = X
+    t = np.divide(s, den, out=np.zeros_like(s), where=cross)
     mask = np.empty((n, 2 * M), dtype=bool)
     mask[:, 0::2] = emit
     mask[:, 1::2] = cross
     newcnt = mask.sum(axis=1)
-    order = np.argsort(~mask, axis=1, kind="stable")
     width = max(int(newcnt.max()), 1)
-    order = order[:, :width]
-    out = np.take_along_axis(out, order[..., None].repeat(2, axis=2), axis=1)
+    out = np.zeros((n, width, 2))
+    src = np.empty((n, 2 * M, 2))
+    src[:, 0::2] = P
+    src[:, 1::2] = P + t[..., None] * (Q - P)
+    dest = np.cumsum(mask, axis=1) - 1
+    r, c = np.nonzero(mask)
+    out[r, dest[r, c]] = src[r, c]
     return out, newcnt
 
 
@@ -308,11 +312,14 @@ def blocked_translation(
     ia, ib = _tri_pairs(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs)
     if len(ia) == 0:
         return False, 0
-    A = fk[ia]
-    B = gi[ib]
+    # likeliest blockers first (i's face farthest ahead of k's), in growing batches: a blocked
+    # sweep usually ends in the first small batch
+    ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
+    order = np.argsort(-ahead, kind="stable")
+    A = fk[ia[order]]
+    B = gi[ib[order]]
     tested = 0
-    for c in range(0, len(A), s.chunk_pairs):
-        a, b = A[c : c + s.chunk_pairs], B[c : c + s.chunk_pairs]
+    for a, b in _batches(A, B, s.chunk_pairs):
         tested += len(a)
         Ta, Tb = tk[a], ti[b]
         P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
@@ -328,6 +335,15 @@ def blocked_translation(
         if (diff.max(axis=1) > -s.overlap_depth).any():
             return True, tested
     return False, tested
+
+
+def _batches(A: np.ndarray, B: np.ndarray, largest: int):
+    """Consecutive slices of A and B, 1024 long first, growing 8x up to `largest`."""
+    start, size = 0, 1024
+    while start < len(A):
+        yield A[start : start + size], B[start : start + size]
+        start += size
+        size = min(size * 8, largest)
 
 
 def k_normals(T: np.ndarray) -> np.ndarray:
@@ -375,7 +391,7 @@ def contact_moves(
     """
     s = settings
     none = np.zeros(12, dtype=bool)
-    m = max(s.clearance, s.overlap_depth)
+    m = s.clearance  # overlapping faces meet anyway; separated ones must be within the gap
     if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
         return False, none, none.copy(), 0
     lo_k, hi_k = k.tri.min(axis=1), k.tri.max(axis=1)
@@ -386,6 +402,13 @@ def contact_moves(
     A, B = fk[ia], gi[ib]
     cosmax = -np.cos(np.radians(s.contact_angle))
     keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
+    A, B = A[keep], B[keep]
+    # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
+    h = (
+        np.einsum("nvk,nk->nv", i.tri[B], k.normal[A])
+        - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
+    )
+    keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
     A, B = A[keep], B[keep]
     touching = False
     blk_k, blk_i = none.copy(), none.copy()
@@ -555,11 +578,47 @@ def assemble(n: int, results: list[tuple]) -> Relations:
     return Relations(IF, CF, CS, CT, narrow, tris)
 
 
-def relations(geoms: list[PartGeometry], settings: RelationSettings | None = None) -> Relations:
-    """All four matrices of parts `geoms`, computed here in one process (see core.parallel)."""
+def _chunk(shared: tuple[list[PartGeometry], RelationSettings], tasks: list[tuple]) -> list:
+    geoms, settings = shared
+    return run_tasks(geoms, tasks, settings)
+
+
+def task_chunks(geoms: list[PartGeometry], tasks: list[tuple], n_chunks: int) -> list[list[tuple]]:
+    """Tasks dealt round-robin by estimated cost (face counts), so chunks weigh about the same."""
+    cost = [len(geoms[t[0]].tri) * len(geoms[t[1]].tri) for t in tasks]
+    order = sorted(range(len(tasks)), key=lambda j: (-cost[j], j))
+    n = max(1, min(n_chunks, len(tasks)))
+    return [[tasks[j] for j in order[c::n]] for c in range(n) if order[c::n]]
+
+
+def relations(
+    geoms: list[PartGeometry],
+    settings: RelationSettings | None = None,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+    progress: Progress | None = None,
+) -> Relations:
+    """All four matrices of parts `geoms`.
+
+    workers : local processes (1 = inline here, None = all cores); scheduler : a Dask scheduler
+    address ("tcp://HOST:PORT") to run the same chunks on a cluster. Results do not depend on
+    where the chunks ran.
+    """
     s = settings or RelationSettings()
     trans, contact = broad_phase(geoms, s)
-    return assemble(len(geoms), run_tasks(geoms, [*trans, *contact], s))
+    tasks = [*trans, *contact]
+    n = default_workers() if workers is None else workers
+    chunks = task_chunks(geoms, tasks, max(8, 4 * n))
+    parts = run_chunks(
+        _chunk,
+        chunks,
+        shared=(geoms, s),
+        workers=n,
+        scheduler=scheduler,
+        progress=progress,
+        message="relations",
+    )
+    return assemble(len(geoms), [r for p in parts for r in p])
 
 
 def interference_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):

@@ -1,1 +1,173 @@
-"""Operations of this stage; each takes a Store and a progress callback."""
+"""The analysis stage: relation matrices (IF, CF, CS, CT) of a stored product into its store."""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from dspstudio.core.relations import (
+    DIRECTIONS,
+    MOVES,
+    RelationSettings,
+    part_geometry,
+    relations,
+)
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+from dspstudio.store import Result, Store
+
+KIND = "relations"
+
+__all__ = [
+    "KIND",
+    "AnalysisSummary",
+    "analyze",
+    "load_relations",
+    "matrices_json",
+    "parse_length",
+    "run_analysis_for_demo",
+    "settings_from_dict",
+]
+
+
+@dataclass
+class AnalysisSummary:
+    """What one analysis did, for the CLI, the TUI and the demo."""
+
+    product: str
+    parts: int
+    touching_pairs: int
+    seconds: float
+    narrow_pairs: int
+    triangle_pairs: int
+    workers: str
+
+    def describe(self) -> str:
+        return (
+            f"relation matrices of {self.product}: {self.parts} parts, {self.touching_pairs} pairs "
+            f"in contact, {self.narrow_pairs} narrow-phase pair tests "
+            f"({self.triangle_pairs} triangle pairs) in {self.seconds:.2f} s on {self.workers}"
+        )
+
+
+_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
+
+
+def parse_length(text: str) -> float:
+    """Metres from '0.1mm', '100um', '0.0001' (plain numbers are metres)."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(m|cm|mm|um|µm)?\s*", text)
+    if not m:
+        raise DspError(f"cannot read the length {text!r}; write it like 0.1mm, 100um or 0.0001")
+    return float(m.group(1)) * _UNITS[m.group(2) or "m"]
+
+
+def settings_from_dict(data: dict) -> RelationSettings:
+    """RelationSettings from a stored settings dict (unknown keys ignored)."""
+    names = {f.name for f in fields(RelationSettings)}
+    return RelationSettings(**{k: v for k, v in data.items() if k in names})
+
+
+def analyze(
+    store: Store,
+    settings: RelationSettings | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress = null_progress,
+) -> AnalysisSummary:
+    """Compute the matrices over the non-ignored parts and store them as result "relations".
+
+    Nothing is written until the computation is complete, so a cancel (Cancelled raised from
+    `progress`) or Ctrl-C leaves the store as it was.
+    """
+    s = settings or RelationSettings()
+    if s.clearance <= 0 or s.clearance > 0.01:
+        raise DspError(
+            f"clearance {s.clearance} m is out of range; give a small positive length like 0.1mm"
+        )
+    t0 = time.perf_counter()
+    input_hash = store.assembly_hash()
+    assembly = store.load_assembly()
+    parts = assembly.active()
+    if len(parts) < 2:
+        raise DspError(
+            f"{store.name} has {len(parts)} part(s) that are not ignored; relations need at "
+            f"least two (clear an ignore flag with `dspstudio label -p {store.name} PART "
+            "--no-ignore`)"
+        )
+    progress(0, 1, "geometry")
+    geoms = [part_geometry(p.vertices, p.faces, s) for p in parts]
+    rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
+    seconds = time.perf_counter() - t0
+    where = f"Dask at {scheduler}" if scheduler else f"{workers or 'all'} local worker(s)"
+    meta = {
+        "settings": s.as_dict(),
+        "directions": list(DIRECTIONS),
+        "moves": list(MOVES),
+        "names": [p.name for p in parts],
+        "seconds": seconds,
+        "narrow_pairs": rel.narrow_pairs,
+        "triangle_pairs": rel.triangle_pairs,
+        "workers": where,
+    }
+    arrays = {
+        "parts": np.array([p.id for p in parts], dtype=np.int64),
+        "if": rel.IF.astype(np.uint8),
+        "cf": rel.CF.astype(np.uint8),
+        "cs": rel.CS.astype(np.int64),
+        "ct": rel.CT.astype(np.uint8),
+    }
+    store.save_result(KIND, arrays, meta, input_hash)
+    return AnalysisSummary(
+        product=store.name,
+        parts=len(parts),
+        touching_pairs=int(np.triu(rel.CT, 1).sum()),
+        seconds=seconds,
+        narrow_pairs=rel.narrow_pairs,
+        triangle_pairs=rel.triangle_pairs,
+        workers=where,
+    )
+
+
+def load_relations(store: Store, allow_stale: bool = False) -> Result:
+    """The stored relations result; DspError when missing, or stale unless allow_stale."""
+    result = store.load_result(KIND)
+    name = store.name
+    if result is None:
+        raise DspError(
+            f"the relation matrices of {name} are missing: run `dspstudio analyze -p {name}`"
+        )
+    if not allow_stale and store.is_stale(result):
+        raise DspError(
+            f"the relation matrices of {name} are stale (geometry or labels changed since): run "
+            f"`dspstudio analyze -p {name}`"
+        )
+    return result
+
+
+def matrices_json(store: Store) -> tuple[dict, bool]:
+    """The matrices as plain JSON data (0/1 integers, [j][i][k]) and whether they are stale."""
+    result = load_relations(store, allow_stale=True)
+    stale = store.is_stale(result)
+    a, meta = result.arrays, result.meta
+    settings = dict(meta.get("settings", {}))
+    settings["stale"] = stale
+    data = {
+        "parts": [int(x) for x in a["parts"]],
+        "names": list(meta.get("names", [])),
+        "directions": list(meta.get("directions", DIRECTIONS)),
+        "moves": list(meta.get("moves", MOVES)),
+        "if": np.asarray(a["if"]).astype(int).tolist(),
+        "cf": np.asarray(a["cf"]).astype(int).tolist(),
+        "cs": np.asarray(a["cs"]).astype(int).tolist(),
+        "ct": np.asarray(a["ct"]).astype(int).tolist(),
+        "settings": settings,
+    }
+    return data, stale
+
+
+def run_analysis_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
+    """The demo's analysis step: default settings, all cores; echo one line of what it did."""
+    echo(analyze(store, progress=progress).describe())

@@ -1,0 +1,130 @@
+"""One executor for chunked work: inline, local processes, or a Dask distributed cluster.
+
+    results = run_chunks(fn, chunks, shared=data, workers=None, scheduler=None, progress=None)
+
+calls `fn(shared, chunk)` for every chunk and returns the results in chunk order, whichever
+backend ran them, so a run on a cluster gives exactly what a local run gives:
+
+* `scheduler="tcp://HOST:PORT"`: a Dask distributed `Client` on that scheduler; `shared` is
+  scattered to the workers once (broadcast), chunks are submitted as tasks;
+* else `workers=1` (or a single chunk): inline in this process, no pickling;
+* else a `ProcessPoolExecutor` of `workers` processes (default: all cores); each worker receives
+  `shared` once through the pool initializer.
+
+`fn` must be a module-level function (picklable). `progress(done, total, message)` is called as
+chunks finish; a `Cancelled` raised there cancels the pending chunks and propagates.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any
+
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress
+
+_SHARED: Any = None
+
+
+def _init(shared: Any) -> None:
+    global _SHARED
+    _SHARED = shared
+
+
+def _call(fn: Callable, chunk: Any) -> Any:
+    return fn(_SHARED, chunk)
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def split(items: Sequence, n_chunks: int) -> list[list]:
+    """Items in about n_chunks contiguous chunks of near-equal size (none empty)."""
+    n_chunks = max(1, min(n_chunks, len(items)))
+    bounds = [round(c * len(items) / n_chunks) for c in range(n_chunks + 1)]
+    return [list(items[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+
+
+def run_chunks(
+    fn: Callable[[Any, Any], Any],
+    chunks: Sequence,
+    shared: Any = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress | None = None,
+    message: str = "working",
+) -> list:
+    """Results of fn(shared, chunk) for every chunk, in chunk order (see the module doc)."""
+    total = len(chunks)
+    report = progress or (lambda done, total, message="": None)
+    report(0, total, message)
+    if scheduler:
+        return _run_dask(fn, chunks, shared, scheduler, report, message)
+    n = default_workers() if workers is None else workers
+    if n < 1:
+        raise DspError(f"--workers must be at least 1, got {n}")
+    if n == 1 or total <= 1:
+        out = []
+        for c, chunk in enumerate(chunks):
+            out.append(fn(shared, chunk))
+            report(c + 1, total, message)
+        return out
+    results: list = [None] * total
+    with ProcessPoolExecutor(
+        max_workers=min(n, total), initializer=_init, initargs=(shared,)
+    ) as ex:
+        futs = {ex.submit(_call, fn, chunk): c for c, chunk in enumerate(chunks)}
+        pending = set(futs)
+        done_n = 0
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    results[futs[f]] = f.result()
+                    done_n += 1
+                report(done_n, total, message)
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+    return results
+
+
+def _run_dask(fn, chunks, shared, scheduler, report, message) -> list:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as e:  # pragma: no cover - dask is a dependency
+        raise DspError(
+            "--scheduler needs dask[distributed]: pip install 'dask[distributed]'"
+        ) from e
+    try:
+        client = Client(scheduler, timeout=10)
+    except (OSError, TimeoutError) as e:
+        raise DspError(
+            f"cannot reach the Dask scheduler at {scheduler}: start one "
+            "(`dask scheduler` and `dask worker ADDRESS`) or leave out --scheduler"
+        ) from e
+    try:
+        data = client.scatter(shared, broadcast=True)
+        futs = [client.submit(fn, data, chunk, pure=False) for chunk in chunks]
+        index = {f.key: c for c, f in enumerate(futs)}
+        results: list = [None] * len(chunks)
+        done_n = 0
+        try:
+            for f in as_completed(futs):
+                results[index[f.key]] = f.result()
+                done_n += 1
+                report(done_n, len(chunks), message)
+        except BaseException:
+            client.cancel(futs)
+            raise
+        return results
+    finally:
+        client.close()
