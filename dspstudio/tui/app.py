@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Iterable
 from functools import partial
 from pathlib import Path
 
+from textual import work
 from textual.app import App, SystemCommand
 from textual.binding import Binding
 from textual.screen import Screen
@@ -15,9 +17,17 @@ from dspstudio.store import Store, default_projects_dir
 from dspstudio.tui.screens.help import HelpScreen
 from dspstudio.tui.screens.parts import PartsScreen
 from dspstudio.tui.screens.products import ProductsScreen
-from dspstudio.tui.screens.review import ReviewScreen
-from dspstudio.tui.screens.runs import RunsScreen
 from dspstudio.tui.settings import DEFAULTS, TuiSettings
+
+# modules the screens need later, imported in a thread once the first screen is up
+PRELOAD = (
+    "dspstudio.core.cad",
+    "dspstudio.core.robot.tools",
+    "dspstudio.pipeline.product",
+    "dspstudio.pipeline.planning",
+    "dspstudio.tui.screens.runs",
+    "dspstudio.tui.screens.review",
+)
 
 MODE_TITLES = {"products": "Products", "parts": "Parts", "runs": "Runs", "review": "Review"}
 
@@ -25,13 +35,13 @@ MODE_TITLES = {"products": "Products", "parts": "Parts", "runs": "Runs", "review
 class DspApp(App):
     """The operator's app. `product` opens a stored product at launch."""
 
-    CSS_PATH = "app.tcss"
+    CSS_PATH = Path(__file__).with_name("app.tcss")
     TITLE = "dspstudio"
     MODES = {
         "products": ProductsScreen,
         "parts": PartsScreen,
-        "runs": RunsScreen,
-        "review": ReviewScreen,
+        "runs": lambda: _runs_screen(),
+        "review": lambda: _review_screen(),
     }
     DEFAULT_MODE = "products"
     BINDINGS = [
@@ -54,6 +64,15 @@ class DspApp(App):
         self.settings = settings
         self.store: Store | None = None
         self._initial_product = product
+
+    def on_ready(self) -> None:
+        self.preload()
+
+    @work(thread=True, group="preload")
+    def preload(self) -> None:
+        """Import what later screens need while the operator looks at the first one."""
+        for name in PRELOAD:
+            importlib.import_module(name)
 
     def on_mount(self) -> None:
         if self._initial_product:
@@ -118,6 +137,18 @@ class DspApp(App):
                     f"{binding.tooltip or binding.description} (key {key})",
                     partial(node.run_action, binding.action),
                 )
+
+
+def _runs_screen() -> Screen:
+    from dspstudio.tui.screens.runs import RunsScreen
+
+    return RunsScreen()
+
+
+def _review_screen() -> Screen:
+    from dspstudio.tui.screens.review import ReviewScreen
+
+    return ReviewScreen()
 
 
 def run_app(product: str | None = None, projects_dir: Path | None = None) -> None:

@@ -11,13 +11,13 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import DirectoryTree, Footer, Label
 
-from dspstudio.core.cad import SUPPORTED
-
 
 class CadTree(DirectoryTree):
     """Folders and the CAD files dspstudio reads; hidden entries left out."""
 
     def filter_paths(self, paths: Iterable[Path]) -> Iterable[Path]:
+        from dspstudio.core.cad import SUPPORTED
+
         return [
             p
             for p in paths

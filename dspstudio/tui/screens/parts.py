@@ -66,6 +66,7 @@ class PartsScreen(Screen):
         self.rows: list[dict] = []
         self.tools: dict[int, str] = {}
         self.marked: set[int] = set()
+        self.tool_inputs: dict[int, tuple] = {}
         self.loaded_path = None
 
     def compose(self) -> ComposeResult:
@@ -108,15 +109,25 @@ class PartsScreen(Screen):
             self.query_one(TopView).set_parts(np.zeros((0, 2, 3)), np.zeros(0, bool))
             return
         if store.path != self.loaded_path:
-            self.tools, self.marked = {}, set()
+            self.tools, self.marked, self.tool_inputs = {}, set(), {}
             self.loaded_path = store.path
-        self.rows = store.part_table()
+        rows = store.part_table()
+        if rows == self.rows and table.row_count:
+            return  # nothing changed while the screen was away
+        self.rows = rows
         self.query_one(TopView).set_parts(
             np.array([r["bbox"] for r in self.rows], dtype=float).reshape(-1, 2, 3),
             np.array([r["ignore"] for r in self.rows], dtype=bool),
         )
         self.fill_table()
-        self.assign_tools(str(store.path))
+        self.refresh_tools()
+
+    def refresh_tools(self) -> None:
+        """Assign tools again (in a worker) when a task or override changed since last time."""
+        inputs = {r["id"]: (r["task"], r["tool"]) for r in self.rows}
+        if inputs != self.tool_inputs and self.store is not None:
+            self.tool_inputs = inputs
+            self.assign_tools(str(self.store.path))
 
     def visible_rows(self) -> list[dict]:
         text = self.query_one("#parts-filter", Input).value.strip().lower()
@@ -237,8 +248,7 @@ class PartsScreen(Screen):
             self.notify(str(exc), title="label not changed", severity="error", timeout=10)
             return False
         self.update_rows(changed)
-        if "task" in changes:
-            self.assign_tools(str(self.store.path))
+        self.refresh_tools()
         return True
 
     def action_cycle_task(self) -> None:

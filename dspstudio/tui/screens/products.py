@@ -13,8 +13,7 @@ from textual.screen import Screen
 from textual.widgets import Checkbox, DataTable, Footer, Header, Input, Label, Static
 
 from dspstudio.errors import DspError
-from dspstudio.pipeline.product import import_file, list_products
-from dspstudio.store import Store
+from dspstudio.store import Store, list_products
 from dspstudio.tui.messages import ImportFailed, ProductImported
 from dspstudio.tui.screens.browse import BrowseScreen
 from dspstudio.tui.widgets.products.path_input import (
@@ -171,6 +170,8 @@ class ProductsScreen(Screen):
     @work(thread=True, exclusive=True, group="import")
     def import_cad(self, path: str, name: str | None, force: bool) -> None:
         """Import in a thread; ends by posting ProductImported or ImportFailed."""
+        from dspstudio.pipeline.product import import_file
+
         try:
             summary = import_file(path, name=name, projects_dir=self.app.projects_dir, force=force)
         except DspError as exc:

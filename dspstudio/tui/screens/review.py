@@ -13,7 +13,6 @@ from textual.widgets import DataTable, Footer, Header, Label, Static
 
 from dspstudio.core.sequence import OBJECTIVES
 from dspstudio.errors import DspError
-from dspstudio.pipeline.planning import PLAN_KIND, check, show
 from dspstudio.store import Run, Store
 from dspstudio.tui.messages import RunFailed
 
@@ -142,6 +141,8 @@ class ReviewScreen(Screen):
 
     def load(self, run_id: int | None = None) -> None:
         """Show a plan run (the latest when run_id is None) and the list of runs."""
+        from dspstudio.pipeline.planning import PLAN_KIND, show
+
         store: Store | None = self.app.store
         head = self.query_one("#review-head", Static)
         self.fill_runs(store)
@@ -211,6 +212,8 @@ class ReviewScreen(Screen):
             table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
 
     def fill_runs(self, store: Store | None) -> None:
+        from dspstudio.pipeline.planning import PLAN_KIND
+
         table = self.query_one("#runs", DataTable)
         table.clear()
         if store is None:
@@ -255,6 +258,8 @@ class ReviewScreen(Screen):
     @work(thread=True, exclusive=True, group="review")
     def check_alternative(self, path: str, k: int, ids: list[int]) -> None:
         """The steps of an alternative (needs the matrices and tools, so in a thread)."""
+        from dspstudio.pipeline.planning import check
+
         try:
             with Store.open(path) as store:
                 plan = check(store, ids)

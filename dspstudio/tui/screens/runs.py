@@ -17,8 +17,6 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
 
-from dspstudio.core.ccg import INITIALISERS
-from dspstudio.core.search import ALGORITHMS
 from dspstudio.core.sequence import PlanSettings
 from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled, Progress
@@ -114,6 +112,9 @@ class RunsScreen(Screen):
         self.last_outcome: str = ""
 
     def compose(self) -> ComposeResult:
+        from dspstudio.core.ccg import INITIALISERS
+        from dspstudio.core.search import ALGORITHMS
+
         s = self.app.settings
         yield Header()
         with Horizontal(id="runs-body"):

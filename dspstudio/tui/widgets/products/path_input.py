@@ -8,7 +8,6 @@ from pathlib import Path
 from textual.suggester import Suggester
 from textual.validation import ValidationResult, Validator
 
-from dspstudio.core.cad import MESH_SUFFIXES, SUPPORTED
 from dspstudio.tui.settings import DEFAULTS
 
 
@@ -17,6 +16,8 @@ def complete_path(value: str, limit: int = DEFAULTS.path_suggestions) -> str | N
 
     CAD files and folders are offered; other files are skipped. `~` is kept as typed.
     """
+    from dspstudio.core.cad import SUPPORTED
+
     if not value:
         return None
     expanded = os.path.expanduser(value)
@@ -42,6 +43,8 @@ def complete_path(value: str, limit: int = DEFAULTS.path_suggestions) -> str | N
 
 def check_cad_path(value: str) -> str | None:
     """Why `value` cannot be imported (one line), or None when it looks importable."""
+    from dspstudio.core.cad import MESH_SUFFIXES, SUPPORTED
+
     if not value.strip():
         return "type the path of a CAD file or a folder of OBJ/STL files"
     path = Path(os.path.expanduser(value.strip()))
