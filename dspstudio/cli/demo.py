@@ -2,21 +2,50 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
+import typer
+
 from dspstudio.cli.common import app, console, fail_on_error, projects_option
 from dspstudio.pipeline.product import import_assembly
+from dspstudio.store import Store
 
 
 @app.command()
 @fail_on_error
-def demo(projects: projects_option = None) -> None:
+def demo(
+    generations: Annotated[int, typer.Option(help="Generations of the plan search.", min=1)] = 500,
+    iterations: Annotated[int, typer.Option(help="Independent search iterations.", min=1)] = 10,
+    seed: Annotated[int, typer.Option(help="Seed of the plan search.")] = 0,
+    projects: projects_option = None,
+) -> None:
     """Import the built-in demo product (a belt drive unit) and run every stage on it."""
+    from dspstudio.cli.planning import progress_bar
     from dspstudio.core.demo import build_demo
+    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.pipeline.analysis import run_analysis_for_demo
+    from dspstudio.pipeline.export import run_export_for_demo
+    from dspstudio.pipeline.planning import run_plan_for_demo
+
+    def echo(renderable) -> None:
+        console.print(renderable, highlight=False)
 
     assembly = build_demo()
     summary = import_assembly(assembly, projects_dir=projects, force=True)
-    console.print(f"[bold]1. import[/]  {summary.describe()}", highlight=False)
-    labelled = [p for p in assembly.parts if p.labels.source.get("task") == "name"]
-    flags = {f: [p.name for p in assembly.parts if getattr(p.labels, f)]
+    echo(f"[bold]1. import[/]   {summary.describe()}")
+    labelled = sum(p.labels.source.get("task") == "name" for p in assembly.parts)
+    flags = {f: sum(getattr(p.labels, f) for p in assembly.parts)
              for f in ("base", "value", "ignore", "flexible")}
-    console.print(f"[bold]2. labels[/]  {len(labelled)} task labels read from names; "
-                  + "; ".join(f"{f}: {len(v)}" for f, v in flags.items()), highlight=False)
+    echo(f"[bold]2. labels[/]   {labelled} task labels read from part names; "
+         + ", ".join(f"{n} {f}" for f, n in flags.items()))
+    with Store.open(summary.path) as store:
+        echo("[bold]3. analyze[/]  relation matrices IF, CF, CS, CT")
+        with progress_bar("analyze") as progress:
+            run_analysis_for_demo(store, progress, echo)
+        echo("[bold]4. plan[/]     NSGA-III sequence search")
+        with progress_bar("plan") as progress:
+            settings = PlanSettings(generations=generations, iterations=iterations, seed=seed)
+            run_plan_for_demo(store, progress, echo, settings)
+        echo("[bold]5. export[/]   plan JSON, human-worker guide")
+        with progress_bar("export") as progress:
+            run_export_for_demo(store, progress, echo)

@@ -1,11 +1,11 @@
-"""`dspstudio demo`: the built-in product is imported with the labels its names carry."""
+"""`dspstudio demo`: the built-in product, imported with its labels, through every stage."""
 
 import json
 
 
-def test_demo_imports_the_labelled_belt_drive(cli):
-    out = cli("demo").stdout
-    assert "imported demo" in out or "re-imported demo" in out
+def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
+    out = cli("demo", "--generations", "30", "--iterations", "2").stdout
+    assert "imported demo" in out
     rows = {r["name"]: r for r in json.loads(cli("parts", "-p", "demo", "--json").stdout)}
     assert len(rows) >= 25
     belt = next(r for n, r in rows.items() if "belt" in n)
@@ -19,5 +19,17 @@ def test_demo_imports_the_labelled_belt_drive(cli):
     screws = [r for n, r in rows.items() if "screw" in n]
     assert len(screws) >= 4 and all(r["task"] == "screw" for r in screws)
     assert any(r["task"] == "nut" for r in rows.values())
+
+    # Every stage ran and left its result: matrices, a plan whose best sequence is available,
+    # and the exported files.
+    matrices = json.loads(cli("matrices", "-p", "demo", "--json").stdout)
+    active = [r["id"] for r in rows.values() if not r["ignore"]]
+    assert sorted(matrices["parts"]) == sorted(active)
+    plan = json.loads(cli("show", "-p", "demo", "--json").stdout)
+    assert plan["available"] and plan["sequence"][-1] == base["id"]
+    assert sorted(plan["sequence"]) == sorted(active)
+    assert "P06_belt_manual_flexible" in out  # the plan table
+    assert (projects / "demo-guide.html").exists() and (projects / "demo-plan.json").exists()
+
     # A second run replaces the product instead of failing.
-    assert "re-imported demo" in cli("demo").stdout
+    assert "re-imported demo" in cli("demo", "--generations", "5", "--iterations", "1").stdout
