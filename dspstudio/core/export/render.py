@@ -335,33 +335,34 @@ def render_step(
     table = np.empty((len(part) + 2, 3), dtype=np.float32)
     table[0], table[1] = settings.outline, settings.background
     table[2:] = np.clip(base * shade[:, None].astype(np.float32), 0, 255)
-    index = ids + 2
+    index = (ids + 2).astype(np.int32)
     # part outlines: a pixel whose right or lower neighbour shows another part (or background)
-    owner = np.where(ids >= 0, part[np.maximum(ids, 0)], -1)
+    owner = np.concatenate([[-1], part]).astype(np.int32)[ids + 1]
     edge = np.zeros(ids.shape, dtype=bool)
     edge[:, :-1] |= owner[:, :-1] != owner[:, 1:]
     edge[:-1, :] |= owner[:-1, :] != owner[1:, :]
     index[edge] = 0
     image = table[index]
     if target is not None and settings.marker_below > 0:
-        _mark_small_target(image, ids, is_target, settings)
+        _mark_small_target(image, owner == scene.index(int(target)), settings)
 
     if arrow3 is not None:
         _draw_arrow(image, to_pixels(arrow3), settings)
-    small = image.reshape(settings.height, s, settings.width, s, 3).sum(axis=(1, 3)) / (s * s)
+    # average s x s blocks (anti-aliasing) by adding strided views: no big temporary reshapes
+    small = np.zeros((settings.height, settings.width, 3), dtype=np.float32)
+    for dy in range(s):
+        for dx in range(s):
+            small += image[dy::s, dx::s]
+    small *= 1.0 / (s * s)
     return np.clip(np.rint(small), 0, 255).astype(np.uint8)
 
 
-def _mark_small_target(
-    image: np.ndarray, ids: np.ndarray, is_target: np.ndarray, settings: RenderSettings
-) -> None:
-    """Paint a ring around the target's visible pixels when it is small in the picture."""
-    visible = np.zeros(ids.shape, dtype=bool)
-    covered = ids >= 0
-    visible[covered] = is_target[ids[covered]]
-    rows, cols = np.nonzero(visible)
+def _mark_small_target(image: np.ndarray, visible: np.ndarray, settings: RenderSettings) -> None:
+    """Paint a ring around the target's visible pixels (visible: (h, w) bool) when it is small."""
+    rows = np.flatnonzero(visible.any(axis=1))
     if not len(rows):
         return
+    cols = np.flatnonzero(visible[rows.min() : rows.max() + 1].any(axis=0))
     size = max(rows.max() - rows.min(), cols.max() - cols.min())
     if size >= settings.marker_below * image.shape[1]:
         return
