@@ -1,0 +1,187 @@
+"""Relation matrices against the true ones (data/make_truth.py) and the METHOD definitions."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from dspstudio.core.cad import load_cad
+from dspstudio.core.demo import build_demo
+from dspstudio.core.relations import (
+    DIRECTIONS,
+    MOVES,
+    RelationSettings,
+    clip_triangle,
+    part_geometry,
+    polygon_width,
+    relations,
+)
+from tests.conftest import AS1, TOOLPOST
+
+DATA = Path(__file__).parent / "data"
+
+
+def cf_word(R, i, k) -> str:
+    """CF of part k moving relative to part i as 12 digits in MOVES order."""
+    return "".join(str(int(x)) for x in R.CF[:, i, k])
+
+
+def _match(parts, truth) -> list[int]:
+    """Index into `parts` of each truth part, by bounding-box centre (mm)."""
+    centres = np.array([(p.bbox[0] + p.bbox[1]) / 2 * 1000 for p in parts])
+    order = []
+    for c in truth["centres_mm"]:
+        d = np.linalg.norm(centres - np.array(c), axis=1)
+        assert d.min() < 0.05, c
+        order.append(int(d.argmin()))
+    assert sorted(order) == list(range(len(parts)))
+    return order
+
+
+@pytest.fixture(scope="module")
+def as1():
+    parts = load_cad(AS1).parts
+    truth = json.loads((DATA / "as1_truth.json").read_text())
+    parts = [parts[j] for j in _match(parts, truth)]
+    R = relations([part_geometry(p.vertices, p.faces) for p in parts])
+    return truth, R
+
+
+@pytest.fixture(scope="module")
+def demo():
+    parts = [p for p in build_demo().parts if "ignore" not in p.name]
+    truth = json.loads((DATA / "demo_truth.json").read_text())
+    assert [p.name.split("_")[0] for p in parts] == truth["names"]
+    R = relations([part_geometry(p.vertices, p.faces) for p in parts])
+    return truth, R
+
+
+def _diff(truth, IF):
+    bad = np.argwhere(np.array(truth["if"]) != IF.astype(int))
+    return [(DIRECTIONS[j], truth["names"][i], truth["names"][k]) for j, i, k in bad[:10]]
+
+
+def test_as1_if_and_ct_match_truth(as1):
+    truth, R = as1
+    assert _diff(truth, R.IF) == []
+    assert (R.CT.astype(int) == np.array(truth["ct"])).all()
+    assert int(np.triu(R.CT, 1).sum()) == 32
+
+
+def test_demo_if_and_ct_match_truth(demo):
+    truth, R = demo
+    assert _diff(truth, R.IF) == []
+    assert (R.CT.astype(int) == np.array(truth["ct"])).all()
+
+
+def test_identity_and_symmetry(as1, demo):
+    for _, R in (as1, demo):
+        for j in range(0, 6, 2):
+            assert (R.IF[j] == R.IF[j + 1].T).all()  # IF[-d, i, k] = IF[+d, k, i]
+        assert (R.CS == R.CS.T).all() and (R.CT == R.CT.T).all()
+        touching = R.CT
+        assert ((R.CS > 0) == touching).all()
+        assert (R.CS[~touching] == 0).all()
+
+
+def test_as1_cf_representative_pairs(as1):
+    truth, R = as1
+    ix = {n: j for j, n in enumerate(truth["names"])}
+    # bolt in plate: slides along its axis and turns about it, nothing else (METHOD: a bolt in
+    # a hole of its own diameter); the nut on the bolt likewise
+    assert cf_word(R, ix["plate"], ix["bolt_a"]) == "000011000011"
+    assert cf_word(R, ix["bolt_a"], ix["nut_a"]) == "000011000011"
+    assert R.CS[ix["plate"], ix["bolt_a"]] == 10  # the plate turning about its own centre
+    # plate on plate: the bracket slides on the plate, lifts off, turns about z; it cannot press
+    # into it or tip (its foot edge would dig in)
+    assert cf_word(R, ix["plate"], ix["bracket_1"]) == "111110000011"
+    assert R.CS[ix["plate"], ix["bracket_1"]] == 5
+    # rod through bracket: slides along x and turns about its axis only
+    assert cf_word(R, ix["bracket_1"], ix["rod"]) == "110000110000"
+    # nut on the plate's underside: slides, drops away, turns about z
+    assert cf_word(R, ix["plate"], ix["nut_a"]) == "111101000011"
+    # parts apart: all free, CS 0
+    assert R.CF[:, ix["bolt_a"], ix["bolt_d"]].all() and R.CS[ix["bolt_a"], ix["bolt_d"]] == 0
+
+
+def test_demo_thread_overlap_slides_out_blocked_sideways(demo):
+    truth, R = demo
+    ix = {n: j for j, n in enumerate(truth["names"])}
+    # P21: M4 screw from above through the housing flange, 0.3 mm into the tapped base plate
+    plate, screw = ix["P01"], ix["P21"]
+    assert R.IF[DIRECTIONS.index("+z"), plate, screw]
+    assert not R.IF[DIRECTIONS.index("-z"), plate, screw]
+    for d in ("+x", "-x", "+y", "-y"):
+        assert not R.IF[DIRECTIONS.index(d), plate, screw]
+    assert cf_word(R, plate, screw) == "000011000011"
+    # P13: M3 screw from below into the motor's blind tapped hole: out is -z
+    assert R.IF[DIRECTIONS.index("-z"), ix["P04"], ix["P13"]]
+    assert not R.IF[DIRECTIONS.index("+z"), ix["P04"], ix["P13"]]
+    # the idler rolls on the belt: only pressing into it (-y) and tipping about x are blocked
+    assert cf_word(R, ix["P06"], ix["P10"]) == "111011001111"
+    assert R.CS[ix["P06"], ix["P10"]] == 3
+
+
+def test_toolpost_every_part_touches_another():
+    parts = load_cad(TOOLPOST).parts
+    assert len(parts) == 8
+    R = relations([part_geometry(p.vertices, p.faces) for p in parts])
+    assert R.CT.any(axis=0).all()
+    assert R.IF.shape == (6, 8, 8) and R.CF.shape == (12, 8, 8)
+
+
+def _box(lo, hi) -> trimesh.Trimesh:
+    m = trimesh.creation.box(extents=np.subtract(hi, lo))
+    m.apply_translation(np.add(lo, hi) / 2)
+    return m
+
+
+def test_thin_part_cannot_be_jumped_over():
+    # a 0.05 mm foil 30 mm ahead of a block: any sampled sweep with steps over 0.05 mm misses it
+    block = _box((0, 0, 0), (0.01, 0.01, 0.01))
+    foil = _box((0.04, -0.01, -0.01), (0.04005, 0.02, 0.02))
+    far = _box((0.04, 0.05, 0), (0.05, 0.06, 0.01))
+    G = [part_geometry(m.vertices, m.faces) for m in (block, foil, far)]
+    R = relations(G)
+    assert not R.IF[DIRECTIONS.index("+x"), 1, 0]  # the foil blocks the block going +x
+    assert R.IF[DIRECTIONS.index("-x"), 1, 0]
+    assert not R.IF[DIRECTIONS.index("-x"), 0, 1]  # identity: the foil going -x hits the block
+    assert R.IF[:, 2, 0].all() and R.IF[:, 0, 2].all()  # beside the path: free
+    assert not R.CT.any()
+
+
+def test_touching_faces_slide_and_block():
+    # two cubes face to face along x: free in every direction but into each other
+    a = _box((0, 0, 0), (0.01, 0.01, 0.01))
+    b = _box((0.01, 0, 0), (0.02, 0.01, 0.01))
+    R = relations([part_geometry(m.vertices, m.faces) for m in (a, b)])
+    assert [bool(x) for x in R.IF[:, 1, 0]] == [False, True, True, True, True, True]
+    assert R.CT[0, 1] and cf_word(R, 1, 0)[:6] == "011111"
+    # with a 0.2 mm gap they are apart for CF (gap > clearance) but +x still blocks
+    c = _box((0.0102, 0, 0), (0.02, 0.01, 0.01))
+    R2 = relations([part_geometry(m.vertices, m.faces) for m in (a, c)])
+    assert not R2.IF[0, 1, 0] and not R2.CT.any() and R2.CF.all()
+    # the clearance is a setting: 0.3 mm makes them touch
+    R3 = relations(
+        [part_geometry(m.vertices, m.faces) for m in (a, c)], RelationSettings(clearance=3e-4)
+    )
+    assert R3.CT[0, 1]
+
+
+def test_clip_triangle_area():
+    P = np.array([[[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]]])
+    T = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])[:, ::-1]  # clockwise works too
+    Q, cnt = clip_triangle(P.copy(), np.array([3]), T)
+    assert cnt[0] == 3
+    assert polygon_width(Q, cnt)[0] == pytest.approx(2 * 0.5 / (2 + np.sqrt(2)))
+    far = T + 5
+    _, c2 = clip_triangle(P.copy(), np.array([3]), far)
+    assert c2[0] == 0
+
+
+def test_names_of_moves():
+    assert len(MOVES) == 12 and MOVES[:6] == DIRECTIONS
