@@ -139,10 +139,31 @@ class PlanInput:
             bad_noself = bad.copy()
             bad_noself[np.arange(len(part)), part] = False
             self._mbad_noself = bad_noself.astype(np.float32)
+            self._mbad_bits = pack_bits(bad_noself)  # (M, W)
+        # bit masks over parts for the population evaluation (W words of 64 parts):
+        # _block_bits[k, j] = parts that block k along j, _touch_bits[k] = parts touching k,
+        # _cs_bits[b, k] = parts i with bit b of CS[i, k] set
+        self._onehot = pack_bits(eye)
+        self._block_bits = pack_bits(((~self.if_) & ~eye[None]).transpose(2, 0, 1))
+        self._touch_bits = pack_bits((self.ct & ~eye).T)
+        cs = np.where(eye, 0, self.cs).T
+        planes = max(1, int(cs.max()).bit_length())
+        self._cs_bits = np.stack([pack_bits(((cs >> b) & 1).astype(bool)) for b in range(planes)])
 
     @property
     def n(self) -> int:
         return len(self.ids)
+
+
+def pack_bits(a: np.ndarray) -> np.ndarray:
+    """Pack the last axis into 64-bit words: (..., N) bool -> (..., ceil(N / 64)) uint64."""
+    a = np.asarray(a, dtype=bool)
+    N = a.shape[-1]
+    W = (N + 63) // 64
+    pad = np.zeros((*a.shape[:-1], W * 64), dtype=bool)
+    pad[..., :N] = a
+    b = np.packbits(pad.reshape(*a.shape[:-1], W, 8, 8), axis=-1, bitorder="little")
+    return b.reshape(*a.shape[:-1], W, 8).view(np.uint64)[..., 0]
 
 
 @dataclass
@@ -196,36 +217,31 @@ def evaluate(inp: PlanInput, X: np.ndarray, settings: PlanSettings | None = None
 
 def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Evaluation:
     n_seq, N = X.shape
-    rows = np.arange(n_seq)[:, None]
-    P = np.empty_like(X)
-    P[rows, X] = np.arange(N)[None, :]  # P[s, k] = step at which part k is removed
-    # rem[s, t, i]: part i is still there after step t removed X[s, t]
-    rem = P[:, None, :] > np.arange(N)[None, :, None]  # (n, N, N)
     last = np.zeros(N, dtype=bool)
     last[-1] = True
+    # rem[s, t]: bit mask of the parts still there after step t removed X[s, t]
+    cum = np.bitwise_or.accumulate(inp._onehot[X][:, ::-1], axis=1)[:, ::-1]  # (n, N, W)
+    rem = np.zeros_like(cum)
+    rem[:, :-1] = cum[:, 1:]
 
-    # order: blockers of part k along j are parts i with IF[j, i, k] = 0
-    block_k = ~inp.if_.transpose(2, 0, 1)  # (N_k, 6, N_i)
-    blocked = np.einsum("stji,sti->stj", block_k[X], rem, dtype=np.int32) > 0  # (n, N, 6)
-    free = ~blocked
+    # order: a direction j with none of k's blockers along j remaining
+    blocked = ((rem[:, :, None, :] & inp._block_bits[X]) != 0).any(-1)  # (n, N, 6)
     rank = _direction_rank(settings)
-    free_ranked = free[:, :, rank]
+    free_ranked = ~blocked[:, :, rank]
     has_free = free_ranked.any(-1)
     direction = np.where(has_free, rank[np.argmax(free_ranked, axis=-1)], -1)
     order_ok = has_free | inp.flexible[X] | last
 
     # stability: the part touches at least one remaining part
-    touch = np.einsum("sti,sti->st", inp.ct.T[X], rem, dtype=np.int32)
-    stable_ok = (touch > 0) | last
+    stable_ok = ((rem & inp._touch_bits[X]) != 0).any(-1) | last
 
     # motion feasibility: a motion of the part that collides with no remaining part
-    robot = ~inp.manual[X]
     if inp.motion is None:
         motion_ok = np.ones((n_seq, N), dtype=bool)
     else:
-        hits = rem.reshape(n_seq * N, N).astype(np.float32) @ inp._mbad.T  # (n*N, M)
-        clear = (hits == 0) & inp._own[X.reshape(-1)]
-        motion_ok = clear.any(-1).reshape(n_seq, N) | ~robot | last
+        flat = rem.reshape(n_seq * N, 1, -1)
+        clear = ((flat & inp._mbad_bits[None]) == 0).all(-1) & inp._own[X.reshape(-1)]
+        motion_ok = clear.any(-1).reshape(n_seq, N) | inp.manual[X] | last
 
     root_last = X[:, -1] == inp.root
     feasible = order_ok.all(1) & motion_ok.all(1) & root_last
@@ -233,7 +249,12 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     available = feasible & stable
     cv = ((~order_ok) | (~motion_ok) | (~stable_ok)).sum(1) + (~root_last)
 
-    F = _objectives(inp, X, rem)
+    # difficulty load: sum over remaining i of CS[i, k], bit plane by bit plane
+    load = np.zeros((n_seq, N), dtype=np.int64)
+    for b in range(len(inp._cs_bits)):
+        c = np.bitwise_count(rem & inp._cs_bits[b][X]).sum(-1, dtype=np.int64)
+        load += c << b
+    F = _objectives(inp, X, load)
     F[~available] = 1.0
     return Evaluation(
         F,
@@ -248,12 +269,14 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     )
 
 
-def _objectives(inp: PlanInput, X: np.ndarray, rem: np.ndarray) -> np.ndarray:
-    """(n, 4) objectives of sequences, before the availability override."""
+def _objectives(inp: PlanInput, X: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """(n, 4) objectives of sequences, before the availability override.
+
+    load : (n, N) int, sum of CS[i, s_t] over the parts i remaining at step t
+    """
     n_seq, N = X.shape
     F = np.empty((n_seq, 4))
     # difficulty: worst constraint degree of a removal against the remaining parts
-    load = np.einsum("sti,sti->st", inp.cs.T[X], rem, dtype=np.int64)
     F[:, 0] = load[:, :-1].max(1) / (12.0 * (N - 1))
     # efficiency: tool changes and travel between consecutive centres of mass
     tc = inp.tool_code[X]

@@ -164,22 +164,25 @@ def locked_parts(inp: PlanInput) -> list[int]:
 def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
     """Why each locked part cannot leave: the locked parts (and the root) in each direction."""
     stay = locked + [inp.root]
-    lines = []
-    names = ", ".join(inp.names[k] for k in locked)
-    lines.append(
-        f"no available sequence: {len(locked)} part(s) cannot be taken out by any straight "
-        f"withdrawal while the others stay: {names}"
-    )
+    details = []
+    involved = set(locked)
     for k in locked:
         parts = []
         for j, d in enumerate(DIRECTIONS):
             b = [i for i in stay if i != k and not inp.if_[j, i, k]]
+            involved.update(b)
             if b:
                 parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}")
-        if inp.motion is not None and not inp.manual[k] and not parts:
-            parts.append("no robot motion is clear of them")
-        lines.append(f"{inp.names[k]} is blocked " + "; ".join(parts))
-    return lines
+        if inp.motion is not None and not inp.manual[k] and len(parts) < 6:
+            parts.append("and no robot motion is clear of them")
+        details.append(f"{inp.names[k]} is blocked " + "; ".join(parts))
+    names = [inp.names[k] for k in sorted(involved, key=lambda k: (k == inp.root, k))]
+    root = f" (with the root {inp.names[inp.root]})" if inp.root in involved else ""
+    head = (
+        f"no available sequence with straight withdrawals: {len(names)} parts lock each other"
+        f"{root}: {', '.join(names)}"
+    )
+    return [head, *details]
 
 
 def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[dict]:

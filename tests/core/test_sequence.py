@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dspstudio.core.ccg import random_init
+from dspstudio.core.ccg import initialise, random_init
 from dspstudio.core.experiments import synthetic_input
 from dspstudio.core.sequence import (
     MotionTable,
@@ -199,10 +199,10 @@ def test_no_priority_and_single_manual_give_zero():
     assert ev.F[0, 2] == 0.0 and ev.F[0, 3] == 0.0
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_vectorised_evaluation_equals_the_plain_loop(seed):
+@pytest.mark.parametrize("seed,n", [(0, 11), (1, 11), (2, 11), (3, 70), (4, 130)])
+def test_vectorised_evaluation_equals_the_plain_loop(seed, n):
     rng = np.random.default_rng(seed)
-    inp = synthetic_input(11, rng)
+    inp = synthetic_input(n, rng)
     # random motion table: 2 motions per robot part, each colliding with a few parts
     robot = np.flatnonzero(~inp.manual)
     part = np.repeat(robot, 2)
@@ -221,7 +221,8 @@ def test_vectorised_evaluation_equals_the_plain_loop(seed):
         root=inp.root,
         motion=MotionTable(part, mf, rng.random(len(part)), rng.integers(0, 6, len(part))),
     )
-    X = random_init(inp, 300, rng)
+    X = random_init(inp, 300 if n < 20 else 20, rng)
+    X[:5] = initialise(inp, "ccgi-feasible", 5, rng)  # some available ones at every size
     ev = evaluate(inp, X, PlanSettings(eval_chunk=64))
     for s in range(len(X)):
         f, feas, stab = evaluate_one(inp, X[s])
