@@ -253,19 +253,25 @@ def _stage_guide(
 
 
 def run_export_for_demo(
-    store: Store, progress: Progress = null_progress, echo: Callable = print
+    store: Store,
+    progress: Progress = null_progress,
+    echo: Callable = print,
+    settings: GuideSettings | None = None,
 ) -> ExportSummary:
     """`dspstudio demo`'s export stage: the guide (HTML), JSON and, when it exists, MCAP.
 
-    The files go beside the product's store: <name>-guide.html, <name>-plan.json, <name>.mcap.
+    The files go beside the product's store: <name>-guide.html, <name>-plan.json, and
+    <name>.mcap when the robot simulation has run.
     """
     folder = store.path.parent
-    mcap = folder / f"{store.name}.mcap" if _mcap_writer() is not None else None
+    has_motions = store.load_result("motion") is not None
+    mcap = folder / f"{store.name}.mcap" if has_motions and _mcap_writer() is not None else None
     summary = export_plan(
         store,
         json_path=folder / f"{store.name}-plan.json",
         guide_path=folder / f"{store.name}-guide.html",
         mcap_path=mcap,
+        settings=settings,
         progress=progress,
     )
     echo(summary.describe())

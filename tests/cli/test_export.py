@@ -10,7 +10,7 @@ import pytest
 from dspstudio.core.demo import build_demo
 from dspstudio.core.export.guide import GuideSettings
 from dspstudio.core.export.render import RenderSettings
-from dspstudio.pipeline.export import export_plan
+from dspstudio.pipeline.export import export_plan, run_export_for_demo
 from dspstudio.pipeline.planning import PLAN_KIND
 from dspstudio.pipeline.product import import_assembly
 from dspstudio.progress import Cancelled
@@ -116,3 +116,13 @@ def test_a_cancelled_export_leaves_old_files_untouched(demo, planned, tmp_path):
                     progress=cancel_at_third_picture)  # fmt: skip
     assert old_json.read_text() == "old json" and old_guide.read_text() == "old guide"
     assert leftovers(tmp_path) == []
+
+
+def test_demo_export_stage_writes_beside_the_store(demo, planned):
+    lines = []
+    small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
+    with Store.open("demo", demo) as store:
+        summary = run_export_for_demo(store, echo=lines.append, settings=small)
+    assert (demo / "demo-guide.html").exists() and (demo / "demo-plan.json").exists()
+    assert summary.run == planned and lines == [summary.describe()]
+    assert json.loads((demo / "demo-plan.json").read_text())["run"] == planned

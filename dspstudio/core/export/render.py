@@ -322,7 +322,7 @@ def render_step(
     ids = rasterize(xy, depth, width, height)
 
     # flat two-sided Lambert shading, light from over the viewer's left shoulder
-    light = cam[2] * 0.8 + cam[1] * 0.5 - cam[0] * 0.3
+    light = cam[2] * 0.9 + cam[1] * 0.35 - cam[0] * 0.25
     light /= np.linalg.norm(light)
     shade = settings.ambient + settings.diffuse * np.abs(normals @ light)
     is_target = scene.ids[part] == target if target is not None else np.zeros(len(part), bool)
