@@ -126,3 +126,16 @@ def test_demo_export_stage_writes_beside_the_store(demo, planned):
     assert (demo / "demo-guide.html").exists() and (demo / "demo-plan.json").exists()
     assert summary.run == planned and lines == [summary.describe()]
     assert json.loads((demo / "demo-plan.json").read_text())["run"] == planned
+
+
+def test_a_stale_plan_is_exported_with_a_warning(cli, demo, planned, tmp_path):
+    cli("label", "-p", "demo", "P05_motorpulley", "--value")
+    small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
+    with Store.open("demo", demo) as store:
+        summary = export_plan(store, guide_path=tmp_path / "g.html", settings=small)
+    assert summary.warnings and "stale" in summary.warnings[0]
+    assert "dspstudio plan -p demo" in summary.warnings[0]
+    assert "This plan is stale" in (tmp_path / "g.html").read_text()
+    r = cli("export", "-p", "demo", "--json", tmp_path / "p.json")
+    assert "warning" in r.output and "stale" in r.output
+    assert json.loads((tmp_path / "p.json").read_text())["stale"] is True
