@@ -11,7 +11,8 @@ backend ran them, so a run on a cluster gives exactly what a local run gives:
 * else a `ProcessPoolExecutor` of `workers` processes (default: all cores); each worker receives
   `shared` once through the pool initializer.
 
-`fn` must be a module-level function (picklable). `progress(done, total, message)` is called as
+`fn` must be a module-level function (picklable). A scheduler that does not answer within
+`connect_timeout` seconds is a DspError. `progress(done, total, message)` is called as
 chunks finish; a `Cancelled` raised there cancels the pending chunks and propagates.
 """
 
@@ -60,13 +61,14 @@ def run_chunks(
     scheduler: str | None = None,
     progress: Progress | None = None,
     message: str = "working",
+    connect_timeout: float = 10.0,
 ) -> list:
     """Results of fn(shared, chunk) for every chunk, in chunk order (see the module doc)."""
     total = len(chunks)
     report = progress or (lambda done, total, message="": None)
     report(0, total, message)
     if scheduler:
-        return _run_dask(fn, chunks, shared, scheduler, report, message)
+        return _run_dask(fn, chunks, shared, scheduler, report, message, connect_timeout)
     n = default_workers() if workers is None else workers
     if n < 1:
         raise DspError(f"--workers must be at least 1, got {n}")
@@ -97,7 +99,7 @@ def run_chunks(
     return results
 
 
-def _run_dask(fn, chunks, shared, scheduler, report, message) -> list:
+def _run_dask(fn, chunks, shared, scheduler, report, message, timeout) -> list:
     try:
         from distributed import Client, as_completed
     except ImportError as e:  # pragma: no cover - dask is a dependency
@@ -105,7 +107,7 @@ def _run_dask(fn, chunks, shared, scheduler, report, message) -> list:
             "--scheduler needs dask[distributed]: pip install 'dask[distributed]'"
         ) from e
     try:
-        client = Client(scheduler, timeout=10)
+        client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as e:
         raise DspError(
             f"cannot reach the Dask scheduler at {scheduler}: start one "

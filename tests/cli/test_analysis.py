@@ -1,0 +1,111 @@
+"""`dspstudio analyze` and `dspstudio matrices` on real stores, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dspstudio.errors import DspError
+from dspstudio.pipeline.analysis import analyze, load_relations, parse_length
+from dspstudio.progress import Cancelled
+from dspstudio.store import Store
+from tests.conftest import AS1, file_digest
+
+
+@pytest.fixture
+def as1(cli, projects):
+    cli("import", AS1, "--name", "as1")
+    return projects / "as1.dsp"
+
+
+def test_analyze_then_matrices_json(cli, as1):
+    out = cli("analyze", "-p", "as1", "--workers", "1").stdout
+    assert "18 parts, 32 pairs in contact" in out
+    res = cli("matrices", "-p", "as1", "--json")
+    data = json.loads(res.stdout)
+    assert set(data) == {
+        "parts",
+        "names",
+        "directions",
+        "moves",
+        "if",
+        "cf",
+        "cs",
+        "ct",
+        "settings",
+    }
+    n = len(data["parts"])
+    assert n == 18 and len(data["names"]) == 18
+    assert data["directions"] == ["+x", "-x", "+y", "-y", "+z", "-z"]
+    assert len(data["moves"]) == 12
+    IF, CF, CS, CT = (np.array(data[k]) for k in ("if", "cf", "cs", "ct"))
+    assert IF.shape == (6, n, n) and CF.shape == (12, n, n) and CS.shape == CT.shape == (n, n)
+    assert set(np.unique(IF)) <= {0, 1} and set(np.unique(CT)) <= {0, 1}
+    assert np.triu(CT, 1).sum() == 32
+    assert data["settings"]["clearance"] == pytest.approx(1e-4)
+    assert data["settings"]["stale"] is False
+    # [j][i][k] = k moving relative to i: the rod leaves along +x past every part
+    rod = data["names"].index("rod")
+    assert IF[0, :, rod].all() and not IF[2, :, rod].all()
+    table = cli("matrices", "-p", "as1").stdout
+    assert "32 pairs in contact" in table
+
+
+def test_clearance_option_and_parse():
+    assert parse_length("0.1mm") == pytest.approx(1e-4)
+    assert parse_length("100um") == pytest.approx(1e-4)
+    assert parse_length("0.0001") == pytest.approx(1e-4)
+    with pytest.raises(DspError, match="0.1mm"):
+        parse_length("a bit")
+
+
+def test_clearance_is_stored(cli, as1):
+    cli("analyze", "-p", "as1", "--clearance", "0.2mm", "--workers", "1")
+    data = json.loads(cli("matrices", "-p", "as1", "--json").stdout)
+    assert data["settings"]["clearance"] == pytest.approx(2e-4)
+    bad = cli("analyze", "-p", "as1", "--clearance", "5cm", ok=False)
+    assert bad.exit_code == 1 and "out of range" in bad.output
+
+
+def test_matrices_before_analyze_says_what_to_do(cli, as1):
+    res = cli("matrices", "-p", "as1", "--json", ok=False)
+    assert res.exit_code == 1
+    assert "dspstudio analyze -p as1" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_label_change_makes_matrices_stale(cli, as1):
+    cli("analyze", "-p", "as1", "--workers", "1")
+    with Store.open(as1) as store:
+        load_relations(store)  # fresh
+    cli("label", "-p", "as1", "nut_1", "--ignore")
+    res = cli("matrices", "-p", "as1", "--json")
+    assert json.loads(res.stdout)["settings"]["stale"] is True
+    assert "stale" in res.stderr
+    with Store.open(as1) as store, pytest.raises(DspError, match="stale"):
+        load_relations(store)
+    cli("analyze", "-p", "as1", "--workers", "1")
+    data = json.loads(cli("matrices", "-p", "as1", "--json").stdout)
+    assert len(data["parts"]) == 17 and "nut_1" not in data["names"]
+    assert data["settings"]["stale"] is False
+
+
+def test_cancel_leaves_store_unchanged(cli, as1):
+    cli("analyze", "-p", "as1", "--workers", "1")
+    before = file_digest(as1)
+
+    def stop(done, total, message=""):
+        if message == "relations" and done >= 1:
+            raise Cancelled()
+
+    with Store.open(as1) as store:
+        with pytest.raises(Cancelled):
+            analyze(store, workers=1, progress=stop)
+    assert file_digest(as1) == before
+
+
+def test_unknown_product(cli, projects):
+    res = cli("analyze", "-p", "nothing", ok=False)
+    assert res.exit_code == 1 and "Traceback" not in res.output
