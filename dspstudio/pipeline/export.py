@@ -19,6 +19,7 @@ from dspstudio.core.export.guide import (
     guide_html,
     guide_markdown,
     guide_steps,
+    overview_picture,
     step_pictures,
 )
 from dspstudio.errors import DspError
@@ -237,7 +238,9 @@ def _stage_guide(
     pictures = step_pictures(assembly, steps, settings, progress)
     stale = bool(plan.get("stale"))
     if kind == "html":
-        text = guide_html(store.name, plan, steps, pictures, settings, stale=stale)
+        overview = overview_picture(assembly, settings)
+        text = guide_html(store.name, plan, steps, pictures, settings, stale=stale,
+                          overview=overview)  # fmt: skip
         staging.write(path, text.encode("utf-8"))
         return
     folder = images_folder(path)

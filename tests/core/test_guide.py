@@ -16,6 +16,7 @@ from dspstudio.core.export.guide import (
     guide_html,
     guide_markdown,
     guide_steps,
+    overview_picture,
     step_pictures,
 )
 from dspstudio.core.export.render import (
@@ -128,10 +129,14 @@ def demo(tmp_path_factory):
 
 def test_html_guide_has_one_section_with_one_picture_per_step(demo):
     assembly, plan, steps, pictures = demo
-    page = guide_html("demo", plan, steps, pictures)
+    overview = overview_picture(assembly, GuideSettings())
+    page = guide_html("demo", plan, steps, pictures, overview=overview)
     parser = Sections()
     parser.feed(page)
     assert len(parser.sections) == len(plan["steps"]) == 25
+    # the overview (whole product, nothing highlighted) sits in the header, outside the steps
+    assert page.count("<img ") == 26
+    assert orange(np.asarray(Image.open(io.BytesIO(overview)).convert("RGB"))).sum() == 0
     for k, (section, step) in enumerate(zip(parser.sections, plan["steps"])):
         assert section["id"] == f"step-{k + 1:02d}"
         assert step["name"] in section["text"] and step["agent"] in section["text"]

@@ -183,6 +183,14 @@ def step_pictures(
     return pictures
 
 
+def overview_picture(assembly: Assembly, settings: GuideSettings | None = None) -> bytes:
+    """One PNG of the whole product as it arrives (every part grey, no highlight)."""
+    settings = settings or GuideSettings()
+    scene = build_scene(assembly.parts, settings.render)
+    return png_bytes(render_step(scene, [p.id for p in assembly.parts], None, None,
+                                 settings.render))  # fmt: skip
+
+
 def _robot_lines(robot: dict) -> list[str]:
     """Short facts about the robot motion of a step (jig slot, tool contact, trajectory).
 
@@ -222,8 +230,12 @@ def guide_html(
     pictures: list[bytes],
     settings: GuideSettings | None = None,
     stale: bool = False,
+    overview: bytes | None = None,
 ) -> str:
-    """A self-contained HTML page (pictures embedded as base64 PNG) with an A4 print stylesheet."""
+    """A self-contained HTML page (pictures embedded as base64 PNG) with an A4 print stylesheet.
+
+    `overview`, when given, is a PNG of the whole product shown above the table of steps.
+    """
     settings = settings or GuideSettings()
     esc = html.escape
     humans, robots, objectives = _summary(plan, steps)
@@ -265,6 +277,15 @@ def guide_html(
             "since it was made.</p>"
         )
     objective_text = " &middot; ".join(f"{esc(k)} {v}" for k, v in objectives)
+    product_figure = ""
+    if overview is not None:
+        data = base64.b64encode(overview).decode("ascii")
+        product_figure = (
+            f'<figure class="overview"><img src="data:image/png;base64,{data}" '
+            f'alt="{esc(product)} as it arrives" width="{settings.render.width}" '
+            f'height="{settings.render.height}"><figcaption>{esc(product)} as it arrives, '
+            f"{len(steps)} parts to remove.</figcaption></figure>"
+        )
     title = f"{settings.title}: {product}"
     margin = settings.page_margin_mm
     return f"""<!DOCTYPE html>
@@ -313,6 +334,7 @@ dd {{ margin: 0; }}
 ({humans} by a human, {robots} by the robot) &middot; generated {when}</p>
 <p class="meta">{objective_text}</p>
 {warning}
+{product_figure}
 </header>
 <table class="steps">
 <thead><tr><th>Step</th><th>Part</th><th>Who</th><th>Tool</th><th>Direction</th></tr></thead>
