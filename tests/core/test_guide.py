@@ -236,3 +236,29 @@ def test_guide_settings_shape_the_pictures(demo):
     small = GuideSettings(render=RenderSettings(width=200, height=120, supersample=1))
     (png,) = step_pictures(assembly, steps[:1], small)
     assert Image.open(io.BytesIO(png)).size == (200, 120)
+
+
+def test_big_meshes_are_decimated_to_their_largest_triangles(demo):
+    assembly, _, _, _ = demo
+    full = build_scene(assembly.parts)
+    cut = build_scene(assembly.parts, RenderSettings(max_faces=2000))
+    assert len(cut.triangles) == 2000 < len(full.triangles)
+    area = np.linalg.norm(
+        np.cross(
+            full.triangles[:, 1] - full.triangles[:, 0], full.triangles[:, 2] - full.triangles[:, 0]
+        ),
+        axis=1,
+    )
+    kept = np.linalg.norm(
+        np.cross(
+            cut.triangles[:, 1] - cut.triangles[:, 0], cut.triangles[:, 2] - cut.triangles[:, 0]
+        ),
+        axis=1,
+    )
+    assert kept.min() >= np.sort(area)[-2000] * (1 - 1e-9)
+    # the picture of the decimated product still shows the big parts where they were
+    settings = RenderSettings(width=160, height=110, probe=0, max_faces=2000)
+    everything = [p.id for p in assembly.parts]
+    a = render_step(full, everything, None, None, settings) < 250
+    b = render_step(cut, everything, None, None, settings) < 250
+    assert (a & b).sum() > 0.9 * a.sum()

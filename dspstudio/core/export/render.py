@@ -83,8 +83,10 @@ class Scene:
         return float(np.linalg.norm(self.hi - self.lo))
 
     def part_box(self, part_id: int) -> tuple[np.ndarray, np.ndarray]:
-        """(3,) min and (3,) max corner of one part."""
+        """(3,) min and (3,) max corner of one part (the product's box if it has no faces)."""
         tri = self.triangles[self.part == self.index(part_id)].reshape(-1, 3)
+        if not len(tri):
+            return self.lo, self.hi
         return tri.min(axis=0), tri.max(axis=0)
 
     def index(self, part_id: int) -> int:
