@@ -74,6 +74,10 @@ Gen = Annotated[int, typer.Option(help="Generations per iteration (T_g).")]
 Iters = Annotated[int, typer.Option(help="Independent iterations (T_i), each with its own seed.")]
 Pop = Annotated[int, typer.Option(help="Population size.")]
 Seed = Annotated[int, typer.Option(help="Seed; the same seed repeats a run exactly.")]
+Workers = Annotated[
+    int | None,
+    typer.Option(help="Processes for the iterations (default 1; 0 = all cores); same result."),
+]
 
 
 @app.command("plan")
@@ -89,11 +93,14 @@ def plan_cmd(
     objectives: Annotated[str, typer.Option(help="Objectives searched, e.g. d,e,p,a.")] = "d,e,p,a",
     exact: Annotated[bool, typer.Option(help="Exact optimum of one objective (DP).")] = False,
     objective: Annotated[str, typer.Option(help="With --exact: d, e, p or a.")] = "d",
+    workers: Workers = 1,
     projects: projects_option = None,
     json: json_option = False,
 ) -> None:
     """Search the best removal sequence on the stored matrices and store the run."""
-    settings = _settings(generations, iterations, population, seed, init, algorithm, objectives)
+    settings = _settings(
+        generations, iterations, population, seed, init, algorithm, objectives, workers or None
+    )
     with open_store(product, projects) as store:
         with progress_bar("plan") as progress:
             if exact:
@@ -239,6 +246,7 @@ def experiment_ablation_cmd(
     population: Pop = _D.population,
     seed: Seed = _D.seed,
     plots: Annotated[Path | None, typer.Option(help="Folder for PNG charts.")] = None,
+    workers: Workers = 1,
     projects: projects_option = None,
     json: json_option = False,
 ) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from math import comb
 
@@ -23,6 +24,7 @@ from dspstudio.core.operators import (
     OrderCrossover,
     SwapMutation,
 )
+from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
@@ -253,60 +255,106 @@ def best_index(F: np.ndarray, available: np.ndarray, obj: list[int]) -> int:
     return int(np.lexsort(keys)[0])
 
 
+@dataclass
+class IterationResult:
+    """One iteration: per-generation statistics and its final population (see SearchResult)."""
+
+    rates: np.ndarray
+    obj_mean: np.ndarray
+    obj_std: np.ndarray
+    X: np.ndarray
+    F: np.ndarray
+    available: np.ndarray
+
+
+def run_iteration(
+    inp: PlanInput,
+    settings: PlanSettings,
+    seed: int,
+    progress: Callable[[int], None] | None = None,
+) -> IterationResult:
+    """One independent run of T_g generations from pymoo seed `seed`."""
+    Tg, pop = settings.generations, settings.population
+    rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
+    alg = make_algorithm(inp, settings)
+    alg.setup(DisassemblyProblem(inp, settings), termination=("n_gen", Tg), seed=int(seed))
+    g = 0
+    while alg.has_next() and g < Tg:
+        alg.next()
+        F4, flags = alg.pop.get("F4", "flags")
+        rates[g], mean[g], std[g] = flags.mean(0), F4.mean(0), F4.std(0)
+        g += 1
+        if progress is not None:
+            progress(g)
+    if g < Tg:  # stopped early (no new offspring possible): the last state holds
+        rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
+    X = alg.pop.get("X").astype(np.int64)
+    ev = evaluate(inp, X, settings)
+    return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
+
+
+def _iteration_chunk(shared: tuple[PlanInput, PlanSettings], seed: int) -> IterationResult:
+    inp, settings = shared
+    return run_iteration(inp, settings, seed)
+
+
 def run_search(
     inp: PlanInput, settings: PlanSettings, progress: Progress = null_progress
 ) -> SearchResult:
-    """T_i independent iterations of T_g generations; same settings and seed, same result."""
+    """T_i independent iterations of T_g generations; same settings and seed, same result,
+    whether the iterations run here or on `settings.workers` processes."""
     if settings.generations < 1 or settings.iterations < 1:
         raise DspError("generations and iterations must be at least 1")
     obj = settings.objective_indices()
-    problem = DisassemblyProblem(inp, settings)
     seeds = np.random.default_rng(settings.seed).integers(0, 2**31 - 1, settings.iterations)
-    Ti, Tg, pop = settings.iterations, settings.generations, settings.population
-    rates = np.zeros((Ti, Tg, 3))
-    mean = np.zeros((Ti, Tg, 4))
-    std = np.zeros((Ti, Tg, 4))
-    fX, fF, fA, nd = [], [], [], []
-    ib, ibF, ibA = [], [], []
+    Ti, Tg = settings.iterations, settings.generations
     total = Ti * Tg
     progress(0, total, "searching")
-    for it in range(Ti):
-        alg = make_algorithm(inp, settings)
-        alg.setup(problem, termination=("n_gen", Tg), seed=int(seeds[it]))
-        g = 0
-        while alg.has_next() and g < Tg:
-            alg.next()
-            F4, flags = alg.pop.get("F4", "flags")
-            rates[it, g], mean[it, g], std[it, g] = flags.mean(0), F4.mean(0), F4.std(0)
-            g += 1
-            progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
-        X = alg.pop.get("X").astype(np.int64)
-        ev = evaluate(inp, X, settings)
-        X, F, A = _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop)
-        fX.append(X)
-        fF.append(F)
-        fA.append(A)
-        nd.append(nondominated(F, A, obj))
-        b = best_index(F, A, obj)
-        ib.append(X[b])
-        ibF.append(F[b])
-        ibA.append(A[b])
-    ibF_a, ibA_a = np.array(ibF), np.array(ibA)
-    bi = best_index(ibF_a, ibA_a, obj)
+    workers = settings.workers if settings.workers is not None else default_workers()
+    if workers > 1 and Ti > 1:
+
+        def report(done: int, _total: int, _message: str = "") -> None:
+            progress(done * Tg, total, f"{done}/{Ti} iterations")
+
+        its = run_chunks(
+            _iteration_chunk,
+            [int(x) for x in seeds],
+            shared=(inp, settings),
+            workers=min(workers, Ti),
+            progress=report,
+            message="search",
+        )
+    else:
+        its = []
+        for it in range(Ti):
+
+            def report_gen(g: int, it: int = it) -> None:
+                progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
+
+            its.append(run_iteration(inp, settings, int(seeds[it]), report_gen))
+    fX = np.array([r.X for r in its])
+    fF = np.array([r.F for r in its])
+    fA = np.array([r.available for r in its])
+    nd = np.array([nondominated(F, A, obj) for F, A in zip(fF, fA)])
+    bidx = [best_index(F, A, obj) for F, A in zip(fF, fA)]
+    ib = np.array([X[b] for X, b in zip(fX, bidx)])
+    ibF = np.array([F[b] for F, b in zip(fF, bidx)])
+    ibA = np.array([A[b] for A, b in zip(fA, bidx)])
+    bi = best_index(ibF, ibA, obj)
     return SearchResult(
-        rates,
-        mean,
-        std,
-        np.array(fX),
-        np.array(fF),
-        np.array(fA),
-        np.array(nd),
-        np.array(ib),
-        ibF_a,
-        ibA_a,
-        np.array(ib)[bi],
-        ibF_a[bi],
-        bool(ibA_a[bi]),
+        np.array([r.rates for r in its]),
+        np.array([r.obj_mean for r in its]),
+        np.array([r.obj_std for r in its]),
+        fX,
+        fF,
+        fA,
+        nd,
+        ib,
+        ibF,
+        ibA,
+        ib[bi],
+        ibF[bi],
+        bool(ibA[bi]),
         bi,
     )
 

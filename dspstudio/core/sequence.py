@@ -40,6 +40,7 @@ class PlanSettings:
     eval_chunk: int = 4096  # sequences per vectorised block; bounds memory at large N
     exact_max_parts: int = 20
     init_max_passes: int = 3  # rearrangement passes of the FR / SR / SFR initialisers
+    workers: int | None = 1  # processes for the iterations (None = all cores); same result
 
     def objective_indices(self) -> list[int]:
         """Column indices into OBJECTIVES of the searched objectives, in OBJECTIVES order."""

@@ -144,6 +144,8 @@ def validate_settings(settings: PlanSettings) -> None:
     settings.objective_indices()
     if settings.generations < 1 or settings.iterations < 1 or settings.population < 4:
         raise DspError("use --generations >= 1, --iterations >= 1 and --population >= 4")
+    if settings.workers is not None and settings.workers < 1:
+        raise DspError("--workers must be at least 1 (or 0 for all cores)")
 
 
 def locked_parts(inp: PlanInput) -> list[int]:

@@ -1,0 +1,188 @@
+"""NSGA-III / NSGA-II / GA runs: repeatability, statistics, and the exact DP as oracle (AS1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dspstudio.core.ccg import ccgi
+from dspstudio.core.exact import exact_optimum
+from dspstudio.core.experiments import ablation, ablation_methods, synthetic_input
+from dspstudio.core.search import best_index, das_dennis, nondominated, run_search
+from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanSettings, evaluate
+from dspstudio.errors import DspError
+from dspstudio.progress import Cancelled
+from tests.conftest import AS1
+
+
+def small(**kw) -> PlanSettings:
+    return PlanSettings(**{"generations": 15, "iterations": 2, "population": 24, **kw})
+
+
+@pytest.fixture(scope="module")
+def product():
+    return synthetic_input(14, np.random.default_rng(11))
+
+
+def test_same_seed_same_run_and_other_seed_differs(product):
+    a = run_search(product, small(seed=5))
+    b = run_search(product, small(seed=5))
+    c = run_search(product, small(seed=6))
+    for k in ("final_X", "rates", "obj_mean", "best"):
+        assert np.array_equal(getattr(a, k), getattr(b, k))
+    assert not np.array_equal(a.final_X, c.final_X)
+
+
+def test_parallel_iterations_give_the_same_result(product):
+    a = run_search(product, small(seed=2, iterations=3))
+    b = run_search(product, small(seed=2, iterations=3, workers=2))
+    for k in a.__dict__:
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+
+
+@pytest.mark.parametrize(
+    "algorithm,objectives", [("nsga3", "depa"), ("nsga2", "depa"), ("nsga3", "e"), ("nsga3", "dp")]
+)
+def test_statistics_and_best(product, algorithm, objectives):
+    s = small(algorithm=algorithm, objectives=objectives)
+    r = run_search(product, s)
+    assert r.rates.shape == (2, 15, 3) and r.obj_mean.shape == (2, 15, 4)
+    assert ((r.rates >= 0) & (r.rates <= 1)).all() and (r.obj_std >= 0).all()
+    # available implies feasible and stable in every generation
+    assert (r.rates[..., 2] <= r.rates[..., :2].min(-1) + 1e-12).all()
+    assert r.best_available
+    ev = evaluate(product, r.best[None])
+    assert ev.available[0] and np.allclose(ev.F[0], r.best_F)
+    obj = s.objective_indices()
+    # the best is the available final sequence of least objective sum
+    F, A = r.final_F.reshape(-1, 4), r.final_available.reshape(-1)
+    assert r.best_F[obj].sum() == pytest.approx(F[A][:, obj].sum(1).min())
+    assert r.nondominated.any() and (r.final_available | ~r.nondominated).all()
+
+
+def test_best_index_ties_and_nondominated():
+    F = np.array([[0.2, 0.3, 0, 0], [0.3, 0.2, 0, 0], [0.1, 0.1, 0, 0], [0.5, 0.5, 0, 0]])
+    A = np.array([True, True, False, True])
+    assert best_index(F, A, [0, 1]) == 0  # sums tie at 0.5: lower f_d wins; 2 is unavailable
+    assert nondominated(F, A, [0, 1]).tolist() == [True, True, False, False]
+
+
+def test_progress_and_cancel(product):
+    calls = []
+    run_search(product, small(), lambda d, t, m: calls.append((d, t)))
+    assert calls[0] == (0, 30) and calls[-1] == (30, 30)
+
+    def stop(done, total, message):
+        if done >= 3:
+            raise Cancelled()
+
+    with pytest.raises(Cancelled):
+        run_search(product, small(), stop)
+
+
+def test_reference_directions_fit_the_population():
+    assert len(das_dennis(4, 100, 6)) == 84
+    assert len(das_dennis(4, 30, 6)) <= 30
+    with pytest.raises(DspError):
+        run_search(synthetic_input(6, np.random.default_rng(0)), small(population=2))
+    with pytest.raises(DspError, match="unknown objective"):
+        small(objectives="dx").objective_indices()
+
+
+def test_ablation_methods_and_summaries(product):
+    methods = ablation_methods(small())
+    assert list(methods)[:3] == ["proposed", "w/o CCGI", "w/o NSGA-III"]
+    assert methods["w/o CCGI"].init == "fr" and methods["w/o NSGA-III"].algorithm == "nsga2"
+    assert methods["w/o efficiency"].objectives == "dpa"
+    assert methods["allocability only"].objectives == "a"
+    chosen = {k: methods[k] for k in ("proposed", "difficulty only")}
+    out = ablation(product, small(), methods=chosen)
+    assert [m.name for m in out] == ["proposed", "difficulty only"]
+    assert out[0].mean.shape == (4,) and out[0].rates_mean.shape == (15, 3)
+    assert out[0].available_rate == 1.0
+
+
+# -- the exact DP as the oracle, on the real AS1 assembly ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def as1(tmp_path_factory):
+    """AS1 imported through the product pipeline, with operator labels (the rod and one
+    bracket valuable, the two rod nuts manual) and its relation matrices."""
+    from dspstudio.core.relations import part_geometry, relations
+    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.product import import_file
+    from dspstudio.store import Store
+
+    d = tmp_path_factory.mktemp("as1")
+    import_file(AS1, name="as1", projects_dir=d)
+    with Store.open("as1", d) as store:
+        ids = {r["name"]: r["id"] for r in store.part_table()}
+        store.set_labels([ids["rod"], ids["l-bracket"]], value=True)
+        store.set_labels([ids["nut"], ids["nut_1"]], task="manual")
+        act = store.load_assembly().active()
+        r = relations([part_geometry(p.vertices, p.faces) for p in act])
+        store.save_result(
+            "relations",
+            {
+                "parts": np.array([p.id for p in act]),
+                "if": r.IF,
+                "cf": r.CF,
+                "cs": r.CS,
+                "ct": r.CT,
+            },
+            {},
+            store.assembly_hash(),
+        )
+        return load_plan_input(store).inp
+
+
+@pytest.fixture(scope="module")
+def as1_exact(as1):
+    return {o: exact_optimum(as1, o) for o in "depa"}
+
+
+@pytest.mark.slow
+def test_as1_ccgi_feasible_gives_available_sequences(as1):
+    X = ccgi(as1, 1000, np.random.default_rng(0), feasible=True)
+    assert evaluate(as1, X).available.mean() >= 0.99
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("objective", list("dpa"))
+def test_as1_single_objective_ga_reaches_the_exact_optimum(as1, as1_exact, objective):
+    j = OBJECTIVE_KEYS[objective]
+    hits = 0
+    for seed in range(10):
+        r = run_search(
+            as1,
+            PlanSettings(
+                generations=60, iterations=1, population=40, seed=seed, objectives=objective
+            ),
+        )
+        assert r.best_available
+        hits += abs(r.best_F[j] - as1_exact[objective].value) < 1e-9
+    assert hits >= 9
+
+
+@pytest.mark.slow
+def test_as1_single_objective_ga_efficiency_close_to_the_exact_optimum(as1, as1_exact):
+    # f_e (tool changes + travel) has a deep two-move valley on AS1: the GA reaches the exact
+    # tool grouping but its travel stays up to a few thousandths above the DP optimum
+    gaps = []
+    for seed in range(10):
+        r = run_search(
+            as1,
+            PlanSettings(generations=60, iterations=1, population=40, seed=seed, objectives="e"),
+        )
+        gaps.append(r.best_F[1] - as1_exact["e"].value)
+    assert min(gaps) >= -1e-9 and max(gaps) < 0.02
+
+
+@pytest.mark.slow
+def test_as1_nsga3_final_population_near_every_exact_optimum(as1, as1_exact):
+    r = run_search(as1, PlanSettings(generations=100, iterations=1, population=100, seed=0))
+    assert r.best_available
+    F = r.final_F[0][r.final_available[0]]
+    for o, res in as1_exact.items():
+        assert F[:, OBJECTIVE_KEYS[o]].min() <= res.value + 0.02, o
