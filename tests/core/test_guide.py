@@ -262,3 +262,14 @@ def test_big_meshes_are_decimated_to_their_largest_triangles(demo):
     a = render_step(full, everything, None, None, settings) < 250
     b = render_step(cut, everything, None, None, settings) < 250
     assert (a & b).sum() > 0.9 * a.sum()
+
+
+def test_a_failing_step_carries_its_reasons(demo):
+    assembly, plan, _, _ = demo
+    broken = {**plan, "available": False, "steps": [dict(s) for s in plan["steps"]]}
+    broken["steps"][3].update(ok=False, reasons=["P12_nut is blocked in every direction"])
+    steps = guide_steps(assembly, broken)
+    assert any("not feasible as planned: P12_nut is blocked" in n for n in steps[3].notes)
+    assert not any("not feasible" in n for s in steps[:3] for n in s.notes)
+    page = guide_html("demo", broken, steps[:4], [png_bytes(np.zeros((4, 4, 3), np.uint8))] * 4)
+    assert "This plan is not available" in page

@@ -84,7 +84,7 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
         if labels.task in ("screw", "bolt"):
             notes.append(f"Manual step: unscrew {name} and lift it out {how or 'by hand'}.")
         elif labels.task == "nut":
-            notes.append(f"Manual step: unscrew the nut {name} and take it off {how or ''}.")
+            notes.append(f"Manual step: unscrew the nut {name} and take it off {how or 'by hand'}.")
         elif how:
             notes.append(f"Manual step: take {name} out by hand, pulling it {how}.")
         else:
@@ -106,6 +106,9 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
         )
     if step.get("agent") == "human" and not direction and not labels.flexible and not last:
         notes.append("No straight withdrawal was found for this part; check before pulling.")
+    if not step.get("ok", True):
+        reasons = "; ".join(step.get("reasons") or []) or "it fails a feasibility check"
+        notes.append(f"Warning: this step is not feasible as planned: {reasons}.")
     return notes
 
 
