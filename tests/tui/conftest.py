@@ -43,3 +43,38 @@ def sync(test):
         return asyncio.run(test(*args, **kwargs))
 
     return wrapper
+
+
+PLAN_FORM = {"generations": "12", "iterations": "1", "population": "24", "seed": "3"}
+
+
+@pytest.fixture(scope="session")
+def planned_demo_file(tmp_path_factory):
+    """A demo store analysed and planned once per session (small search), to copy from."""
+    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.planning import plan
+    from dspstudio.store import Store
+
+    folder = tmp_path_factory.mktemp("planned")
+    import_assembly(build_demo(), projects_dir=folder)
+    with Store.open("demo", folder) as store:
+        analyze(store, workers=1)
+        for seed in (3, 4):
+            plan(store, PlanSettings(**{k: int(v) for k, v in PLAN_FORM.items()} | {"seed": seed}))
+        store.engine.dispose()
+    import sqlite3
+
+    con = sqlite3.connect(folder / "demo.dsp")
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    return folder / "demo.dsp"
+
+
+@pytest.fixture
+def planned_demo(projects, planned_demo_file):
+    """The analysed and planned demo store in the temp projects folder; returns its name."""
+    import shutil
+
+    shutil.copy(planned_demo_file, projects / "demo.dsp")
+    return "demo"

@@ -19,3 +19,16 @@ def test_parts_table_snapshot(projects, demo, snap_compare):
         await pilot.pause()
 
     assert snap_compare(DspApp(), terminal_size=SNAP_SIZE, run_before=run_before)
+
+
+def test_review_screen_snapshot(projects, planned_demo, snap_compare):
+    async def run_before(pilot):
+        app = pilot.app
+        await pilot.press("4")
+        await wait_until(pilot, lambda: app.screen.query_one("#steps", DataTable).row_count > 0)
+        app.clear_notifications()
+        await pilot.pause()
+
+    assert snap_compare(
+        DspApp(product=planned_demo), terminal_size=SNAP_SIZE, run_before=run_before
+    )

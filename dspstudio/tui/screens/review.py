@@ -61,7 +61,8 @@ def compare_runs(a: Run, b: Run) -> str:
     for run in (a, b):
         s = run.summary
         lines.append(
-            f"  run {run.id}: {'available' if s.get('available') else 'NOT available'}"
+            f"  run {run.id} ({run.created:%Y-%m-%d %H:%M}): "
+            f"{'available' if s.get('available') else 'NOT available'}"
             + (f", {s['seconds']:.1f} s" if "seconds" in s else "")
         )
     return "\n".join(lines)
@@ -99,7 +100,9 @@ class ReviewScreen(Screen):
             with Vertical(id="review-left"):
                 yield Static("", id="review-head")
                 yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
-                yield Label("Non-dominated alternatives (enter shows one)", classes="section-title")
+                yield Label(
+                    "Non-dominated alternatives", id="alternatives-title", classes="section-title"
+                )
                 yield DataTable(id="alternatives", cursor_type="row", zebra_stripes=True)
             with Vertical(id="review-right"):
                 yield Label("Plan runs (enter opens, m marks, c compares)", classes="section-title")
@@ -117,7 +120,6 @@ class ReviewScreen(Screen):
         runs = self.query_one("#runs", DataTable)
         for col in (
             "run",
-            "when",
             "alg",
             "gen",
             "it",
@@ -208,6 +210,13 @@ class ReviewScreen(Screen):
         if self.run is None:
             return
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
+        label = self.query_one("#alternatives-title", Label)
+        label.update(
+            f"Non-dominated alternatives: {len(F)} (enter shows one)"
+            if len(F)
+            else "Non-dominated alternatives: none (no available sequence in the final "
+            "populations; plan with more generations or a larger population)"
+        )
         for k, f in enumerate(F):
             table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
 
@@ -223,7 +232,6 @@ class ReviewScreen(Screen):
             mark = "● " if r.id in self.marked else ""
             table.add_row(
                 f"{mark}{r.id}",
-                f"{r.created:%m-%d %H:%M}",
                 "exact" if s.get("exact") else str(s.get("algorithm", "")),
                 str(s.get("generations", "")),
                 str(s.get("iterations", "")),

@@ -122,12 +122,18 @@ class RunsScreen(Screen):
                 yield Label("Plan settings", classes="section-title")
                 for name in PLAN_FIELDS:
                     yield Label(name)
-                    yield Input(str(getattr(s, f"plan_{name}")), type="integer", id=f"plan-{name}")
+                    yield Input(
+                        str(getattr(s, f"plan_{name}")),
+                        type="integer",
+                        id=f"plan-{name}",
+                        compact=True,
+                    )
                 yield Label("init")
                 yield Select(
                     [(m, m) for m in INITIALISERS],
                     value=s.plan_init,
                     allow_blank=False,
+                    compact=True,
                     id="plan-init",
                 )
                 yield Label("algorithm")
@@ -135,6 +141,7 @@ class RunsScreen(Screen):
                     [(a, a) for a in ALGORITHMS],
                     value=s.plan_algorithm,
                     allow_blank=False,
+                    compact=True,
                     id="plan-algorithm",
                 )
             with Vertical(id="run-panel"):

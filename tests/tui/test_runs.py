@@ -1,0 +1,136 @@
+"""Runs screen: analyze and plan the demo product to completion, cancel leaves the store as it
+was, and the review screen shows the plan, alternatives, comparison and stale flag."""
+
+from textual.widgets import DataTable, Input, Static
+
+from dspstudio.store import Store
+from dspstudio.tui.app import DspApp
+from dspstudio.tui.widgets.runs.chart import GenerationChart
+from tests.tui.conftest import PLAN_FORM, SIZE, sync, wait_until
+
+
+def store_state(name: str) -> tuple:
+    """Everything a run could change: results (kind, created, hash) and runs."""
+    with Store.open(name) as store:
+        results = []
+        for kind in store.info()["results"]:
+            r = store.load_result(kind)
+            results.append((kind, r.created, r.input_hash))
+        runs = [(r.id, r.kind, r.created) for r in store.list_runs()]
+        return results, runs, store.assembly_hash()
+
+
+def fill_plan_form(screen, **values) -> None:
+    for name, value in {**PLAN_FORM, **values}.items():
+        screen.query_one(f"#plan-{name}", Input).value = value
+
+
+@sync
+async def test_analyze_and_plan_to_completion_then_review(projects, demo):
+    app = DspApp(product=demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        assert app.current_mode == "runs" and app.focused is None
+        await pilot.press("a")
+        assert screen.running == "analyze"
+        await pilot.press("p")  # refused while a run is going on
+        assert screen.running == "analyze"
+        await wait_until(pilot, lambda: screen.running is None, timeout=120)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "relation matrices of demo" in state, state
+        fill_plan_form(screen)
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=120)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "plan run 1" in state, state
+        chart = screen.query_one(GenerationChart)
+        assert len(chart.generations) == int(PLAN_FORM["generations"])
+        assert all(0 <= x <= 1 for x in chart.available)
+        with Store.open(demo) as store:
+            run = store.load_run(kind="plan")
+        assert run.settings["generations"] == 12 and run.settings["population"] == 24
+        assert run.summary["available"]
+        await pilot.press("4")
+        review = app.screen
+        steps = review.query_one("#steps", DataTable)
+        assert steps.row_count == len(run.summary["steps"]) == 25
+        agents = {str(steps.get_row_at(i)[3]) for i in range(steps.row_count)}
+        assert agents <= {"human", "robot"} and "robot" in agents
+        head = str(review.query_one("#review-head", Static).render())
+        assert "difficulty" in head and "allocability" in head and "STALE" not in head
+        assert review.query_one("#alternatives", DataTable).row_count >= 1
+
+
+@sync
+async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
+    before = store_state(planned_demo)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen, generations="100000", iterations="5")
+        await pilot.press("p")
+        await wait_until(
+            pilot,
+            lambda: "generation" in str(screen.query_one("#run-message", Static).render()),
+            timeout=60,
+        )
+        await pilot.press("c")
+        await wait_until(pilot, lambda: screen.running is None, timeout=60)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "cancelled" in state and "unchanged" in state
+        await pilot.press("c")  # nothing to cancel now: a warning, no crash
+    assert store_state(planned_demo) == before
+
+
+@sync
+async def test_plan_form_errors_are_shown(projects, planned_demo):
+    before = store_state(planned_demo)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen, population="2")
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=60)
+        assert "--population >= 4" in str(screen.query_one("#run-state", Static).render())
+        fill_plan_form(screen, generations="")
+        await pilot.press("p")
+        assert screen.running is None
+        assert any("whole number" in n.message for n in app._notifications)
+    assert store_state(planned_demo) == before
+
+
+@sync
+async def test_review_alternatives_compare_and_stale_flag(projects, planned_demo):
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        runs = review.query_one("#runs", DataTable)
+        assert runs.row_count == 2
+        head = review.query_one("#review-head", Static)
+        assert "best plan of run 2" in str(head.render())
+        # pick an alternative: its steps replace the table
+        alts = review.query_one("#alternatives", DataTable)
+        alts.focus()
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: "alternative 1" in str(head.render()), timeout=60)
+        assert review.query_one("#steps", DataTable).row_count == 25
+        # compare the two runs
+        runs.focus()
+        runs.move_cursor(row=0)
+        await pilot.press("m", "down", "m", "c")
+        text = str(review.query_one("#compare", Static).render())
+        assert "run 1" in text and "run 2" in text and "seed: 3 -> 4" in text
+        # open run 1 with enter
+        runs.move_cursor(row=0)
+        await pilot.press("enter")
+        assert "run 1" in str(head.render()) and review.run.id == 1
+        # change a label: the plan becomes stale
+        await pilot.press("2")
+        await pilot.press("v")
+        await pilot.press("4")
+        assert "STALE" in str(app.screen.query_one("#review-head", Static).render())
+        assert "STALE" in str(app.screen.query_one("#runs", DataTable).get_row_at(0)[-1])
