@@ -31,24 +31,9 @@ def demo_store(directory: str):
 
     import_assembly(build_demo(), projects_dir=directory, force=True)
     store = Store.open(build_demo().name, directory)
-    try:
-        from dspstudio.pipeline.analysis import analyze  # the analysis stage, once it exists
-    except ImportError:
-        analyze = None
-    if analyze is not None:
-        analyze(store)
-    else:
-        from dspstudio.core.relations import part_geometry, relations
+    from dspstudio.pipeline.analysis import analyze
 
-        act = store.load_assembly().active()
-        r = relations([part_geometry(p.vertices, p.faces) for p in act], workers=None)
-        ids = np.array([p.id for p in act])
-        store.save_result(
-            "relations",
-            {"parts": ids, "if": r.IF, "cf": r.CF, "cs": r.CS, "ct": r.CT},
-            {},
-            store.assembly_hash(),
-        )
+    analyze(store)
     return store
 
 

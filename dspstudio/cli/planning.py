@@ -53,7 +53,7 @@ def progress_bar(label: str) -> Iterator:
         yield callback
 
 
-def _settings(generations, iterations, population, seed, init, algorithm, objectives):
+def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers):
     return PlanSettings(
         generations=generations,
         iterations=iterations,
@@ -62,6 +62,7 @@ def _settings(generations, iterations, population, seed, init, algorithm, object
         init=init,
         algorithm=algorithm,
         objectives=objectives.replace(",", ""),
+        workers=workers,
     )
 
 

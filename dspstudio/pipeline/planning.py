@@ -24,6 +24,7 @@ from dspstudio.core.sequence import (
     evaluate,
 )
 from dspstudio.errors import DspError
+from dspstudio.pipeline.analysis import load_relations
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -41,38 +42,14 @@ class PlanContext:
     tool_reasons: list[str]
 
 
-def _relations(store: Store):
-    """The relations result: through the analysis stage's loader when it exists."""
-    try:
-        from dspstudio.pipeline.analysis import load_relations  # type: ignore[attr-defined]
-    except ImportError:
-        load_relations = None
-    if load_relations is not None:
-        return load_relations(store)
-    return store.load_result("relations")
-
-
-def _arrays(result) -> dict[str, np.ndarray]:
-    return result if isinstance(result, dict) else result.arrays
-
-
 def load_plan_input(store: Store) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale."""
     from dspstudio.core.robot.tools import assign_tool
 
-    rel = _relations(store)
+    rel = load_relations(store)  # DspError when missing or stale
     name = store.name
-    if rel is None:
-        raise DspError(
-            f"{name} has no relation matrices yet; run `dspstudio analyze -p {name}` first"
-        )
     input_hash = store.assembly_hash()
-    if not isinstance(rel, dict) and store.is_stale(rel):
-        raise DspError(
-            f"the relation matrices of {name} are stale (geometry or labels changed); "
-            f"run `dspstudio analyze -p {name}` again"
-        )
-    a = _arrays(rel)
+    a = rel.arrays
     ids = np.asarray(a["parts"], dtype=np.int64)
     assembly = store.load_assembly()
     by_id = {p.id: p for p in assembly.parts}

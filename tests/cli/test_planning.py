@@ -203,7 +203,8 @@ def test_experiments(cli, projects, tmp_path):
 def test_refuses_missing_and_stale_matrices(cli, projects):
     store = make_product(projects, relations=False)
     r = cli("plan", "-p", "five", ok=False)
-    assert r.exit_code == 1 and "no relation matrices" in r.output and "analyze" in r.output
+    assert r.exit_code == 1 and "relation matrices of five are missing" in r.output
+    assert "dspstudio analyze -p five" in r.output
     save_relations(store)
     cli("label", "-p", "five", "bracket", "--no-value")
     r = cli("plan", "-p", "five", ok=False)
@@ -236,3 +237,108 @@ def test_locked_parts_are_named_and_stored(cli, projects):
     assert sorted(run.summary["locked"]) == sorted(ids[[1, 2, 3]].tolist())
     shown = json.loads(cli("show", "-p", "five", "--json").stdout)
     assert not shown["available"] and any(not s["ok"] for s in shown["steps"])
+
+
+def save_motions(store: Store, bracket_clear: bool = True) -> None:
+    """A motion result as the robot stage stores it, its part order reversed on purpose."""
+    ids = ids_of(store)
+    parts = np.array([ids[n] for n in ("cable", "cover", "bolt", "bracket", "base")])
+    col = {n: k for k, n in enumerate(("cable", "cover", "bolt", "bracket", "base"))}
+    # bolt: motion 0 hits the cover (fine once it is gone), motion 1 (shorter) hits the base;
+    # bracket: motion 2, clear of everything unless told otherwise
+    mf = np.ones((3, 5), dtype=np.uint8)
+    mf[0, col["cover"]] = 0
+    mf[1, col["base"]] = 0
+    if not bracket_clear:
+        mf[2, col["base"]] = 0
+    store.save_result(
+        "motion",
+        {
+            "parts": parts,
+            "motion_part": np.array([col["bolt"], col["bolt"], col["bracket"]]),
+            "mf": mf,
+            "motion_slot": np.array([0, 1, 2]),
+            "motion_contact": np.tile([0.1, 0.2, 0.3, 1.0, 0, 0, 0], (3, 1)),
+            "motion_direction": np.array([4, 4, 0]),
+            "motion_length": np.array([2.0, 1.0, 3.0]),
+            "traj_offsets": np.array([0, 2, 4, 7]),
+            "traj_points": np.arange(49.0).reshape(7, 7),
+            "traj_times": np.arange(7.0),
+        },
+        {"joint_names": [f"j{i}" for i in range(7)]},
+        store.assembly_hash(),
+    )
+
+
+def test_show_adds_robot_motions(cli, projects):
+    store = make_product(projects)
+    save_motions(store)
+    plan = json.loads(
+        cli(
+            "plan",
+            "-p",
+            "five",
+            "--generations",
+            "5",
+            "--iterations",
+            "1",
+            "--population",
+            "8",
+            "--json",
+        ).stdout
+    )
+    assert plan["available"]
+    steps = {s["name"]: s for s in plan["steps"]}
+    bolt, bracket = steps["bolt"], steps["bracket"]
+    assert (
+        bolt["slot"] == 0 and bolt["trajectory"]["points"] == np.arange(14.0).reshape(2, 7).tolist()
+    )  # motion 1 is shorter but hits the base: motion 0 is the clear one
+    assert bolt["trajectory"]["joint_names"][0] == "j0" and bolt["contact"][3] == 1.0
+    assert bracket["slot"] == 2 and bracket["direction"] == "+x"  # the motion's direction
+    assert len(bracket["trajectory"]["times"]) == 3
+    assert "trajectory" not in steps["cover"]  # manual
+
+
+def test_no_clear_motion_is_explained(cli, projects):
+    store = make_product(projects)
+    save_motions(store, bracket_clear=False)
+    i = ids_of(store)
+    seq = ",".join(str(i[n]) for n in ("cable", "cover", "bolt", "bracket", "base"))
+    r = cli("check", "-p", "five", "--sequence", seq, ok=False)
+    assert r.exit_code == 1 and "no robot motion for bracket" in r.output
+    r = cli(
+        "plan",
+        "-p",
+        "five",
+        "--generations",
+        "3",
+        "--iterations",
+        "1",
+        "--population",
+        "8",
+        ok=False,
+    )
+    assert r.exit_code == 1 and "bracket" in r.output and "robot motion" in r.output
+
+
+def test_toolpost_has_no_available_sequence(cli, projects):
+    from dspstudio.pipeline.analysis import analyze
+    from tests.conftest import TOOLPOST
+
+    cli("import", TOOLPOST, "--name", "tp")
+    with Store.open("tp", projects) as store:
+        analyze(store, workers=1)
+    out = cli("plan", "-p", "tp", ok=False)
+    assert out.exit_code == 1
+    assert "no available sequence" in out.output and "lock each other" in out.output
+    for name in ("body", "Ring", "block"):
+        assert name in out.output
+    with Store.open("tp", projects) as store:
+        run = store.load_run(kind="plan")
+        assert not run.summary["available"] and not run.summary["searched"]
+        assert "lock each other" in run.summary["explanation"][0]
+    shown = json.loads(cli("show", "-p", "tp", "--json").stdout)
+    assert not shown["available"] and shown["explanation"]
+    assert any("blocked in every direction" in " ".join(s["reasons"]) for s in shown["steps"])
+    exact = cli("plan", "-p", "tp", "--exact", ok=False)
+    assert exact.exit_code == 1 and "lock each other" in exact.output

@@ -109,7 +109,7 @@ def test_ablation_methods_and_summaries(product):
 def as1(tmp_path_factory):
     """AS1 imported through the product pipeline, with operator labels (the rod and one
     bracket valuable, the two rod nuts manual) and its relation matrices."""
-    from dspstudio.core.relations import part_geometry, relations
+    from dspstudio.pipeline.analysis import analyze
     from dspstudio.pipeline.planning import load_plan_input
     from dspstudio.pipeline.product import import_file
     from dspstudio.store import Store
@@ -120,20 +120,7 @@ def as1(tmp_path_factory):
         ids = {r["name"]: r["id"] for r in store.part_table()}
         store.set_labels([ids["rod"], ids["l-bracket"]], value=True)
         store.set_labels([ids["nut"], ids["nut_1"]], task="manual")
-        act = store.load_assembly().active()
-        r = relations([part_geometry(p.vertices, p.faces) for p in act])
-        store.save_result(
-            "relations",
-            {
-                "parts": np.array([p.id for p in act]),
-                "if": r.IF,
-                "cf": r.CF,
-                "cs": r.CS,
-                "ct": r.CT,
-            },
-            {},
-            store.assembly_hash(),
-        )
+        analyze(store, workers=1)
         return load_plan_input(store).inp
 
 
