@@ -135,7 +135,7 @@ class DspApp(App):
                 yield SystemCommand(
                     title,
                     f"{binding.tooltip or binding.description} (key {key})",
-                    partial(node.run_action, binding.action),
+                    partial(self.call_later, node.run_action, binding.action),
                 )
 
 
