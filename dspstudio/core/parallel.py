@@ -19,6 +19,7 @@ chunks finish; a `Cancelled` raised there cancels the pending chunks and propaga
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -32,6 +33,8 @@ _SHARED: Any = None
 def _init(shared: Any) -> None:
     global _SHARED
     _SHARED = shared
+    # Ctrl-C is the parent's business: it cancels the pool and stops the workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _call(fn: Callable, chunk: Any) -> Any:
@@ -79,23 +82,24 @@ def run_chunks(
             report(c + 1, total, message)
         return out
     results: list = [None] * total
-    with ProcessPoolExecutor(
-        max_workers=min(n, total), initializer=_init, initargs=(shared,)
-    ) as ex:
+    ex = ProcessPoolExecutor(max_workers=min(n, total), initializer=_init, initargs=(shared,))
+    finished = False
+    try:
         futs = {ex.submit(_call, fn, chunk): c for c, chunk in enumerate(chunks)}
         pending = set(futs)
         done_n = 0
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    results[futs[f]] = f.result()
-                    done_n += 1
-                report(done_n, total, message)
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                results[futs[f]] = f.result()
+                done_n += 1
+            report(done_n, total, message)
+        finished = True
+    finally:
+        if not finished:  # cancelled, interrupted or failed: stop the workers now
+            for proc in list(getattr(ex, "_processes", {}).values()):
+                proc.terminate()
+        ex.shutdown(wait=finished, cancel_futures=True)
     return results
 
 
