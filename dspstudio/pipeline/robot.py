@@ -1,1 +1,237 @@
-"""Operations of this stage; each takes a Store and a progress callback."""
+"""The robot stage: tools per part, robot simulation into result "motion", MCAP of a plan."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from dspstudio.core.robot.feasibility import motion_arrays
+from dspstudio.core.robot.feasibility import simulate as simulate_parts
+from dspstudio.core.robot.settings import RobotSettings
+from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES, assign_tool
+from dspstudio.core.robot.workcell import load_workcell
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+from dspstudio.store import Store
+
+KIND = "motion"
+
+__all__ = [
+    "KIND",
+    "SimulationSummary",
+    "export_mcap",
+    "run_robot_for_demo",
+    "set_tool",
+    "simulate",
+    "tool_table",
+]
+
+
+@dataclass
+class SimulationSummary:
+    """What one robot simulation did, for the CLI, the TUI and the demo."""
+
+    product: str
+    parts: int
+    robot_parts: int
+    motions: int
+    unreachable: list[str]
+    seconds: float
+    workers: str
+    median_plan_s: float
+    per_part: list[dict] = field(default_factory=list)
+
+    def describe(self) -> str:
+        s = (
+            f"robot motions of {self.product}: {self.motions} motions for {self.robot_parts} "
+            f"robot parts of {self.parts} in {self.seconds:.1f} s on {self.workers} "
+            f"(median RRT-Connect query {self.median_plan_s * 1000:.0f} ms)"
+        )
+        if self.unreachable:
+            s += f"; no motion for {', '.join(self.unreachable)}"
+        return s
+
+
+def _relations(store: Store):
+    rel = store.load_result("relations")
+    if rel is None:
+        raise DspError(
+            f"{store.name} has no relation matrices yet; run `dspstudio analyze -p {store.name}` "
+            "first (the robot withdraws parts along their free directions)"
+        )
+    if store.is_stale(rel):
+        raise DspError(
+            f"the relation matrices of {store.name} are stale; run `dspstudio analyze -p "
+            f"{store.name}` again"
+        )
+    return rel
+
+
+def simulate(
+    store: Store,
+    workcell: str | Path | None = None,
+    settings: RobotSettings | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress = null_progress,
+    allow_unreachable: bool = False,
+) -> SimulationSummary:
+    """Simulate the robot for every robot-handled part and store result "motion".
+
+    A robot part without any motion is an error naming the part (nothing is stored) unless
+    `allow_unreachable`; then it is listed in meta["unreachable"]. Nothing is written before the
+    simulation is complete, so a cancel leaves the store as it was.
+    """
+    from dspstudio.core.parallel import run_chunks
+
+    s = settings or RobotSettings()
+    t0 = time.perf_counter()
+    rel = _relations(store)
+    wc = load_workcell(workcell)  # fail early on a bad file
+    input_hash = store.assembly_hash()
+    ids = np.asarray(rel.arrays["parts"], dtype=np.int64)
+    by_id = {p.id: p for p in store.load_assembly().parts}
+    parts = [by_id[int(i)] for i in ids]
+
+    def runner(fn, chunks, shared, prog):
+        return run_chunks(fn, chunks, shared=shared, workers=workers, scheduler=scheduler,
+                          progress=prog, message="robot simulation")  # fmt: skip
+
+    results = simulate_parts(
+        parts, np.asarray(rel.arrays["if"]), None if workcell is None else str(workcell), s,
+        progress, runner,
+    )  # fmt: skip
+    unreachable = [r for r in results if r.tool != HUMAN and not r.motions]
+    if unreachable and not allow_unreachable:
+        r = unreachable[0]
+        p = parts[r.part]
+        more = f" (and {len(unreachable) - 1} more part(s))" if len(unreachable) > 1 else ""
+        raise DspError(
+            f"part {p.name!r} (id {p.id}, tool {r.tool}) has no reachable contact: {r.reason}"
+            f"{more}; move the slots in the workcell file, give it another tool with "
+            f"`dspstudio tools -p {store.name} {p.id} --tool E1`, or label it manual"
+        )
+    arrays = motion_arrays(results, len(parts), wc.arm.dof)
+    arrays["parts"] = ids
+    plan_times = [t for r in results for t in r.plan_times]
+    seconds = time.perf_counter() - t0
+    where = f"Dask at {scheduler}" if scheduler else f"{workers or 'all'} local worker(s)"
+    meta = {
+        "joint_names": wc.arm.joint_names,
+        "tools": {str(p.id): r.tool for p, r in zip(parts, results, strict=True)},
+        "settings": s.as_dict(),
+        "workcell": wc.as_dict(),
+        "unreachable": [int(parts[r.part].id) for r in unreachable],
+        "reasons": {str(parts[r.part].id): r.reason for r in results if r.reason},
+        "seconds": seconds,
+        "plan_times": plan_times,
+        "workers": where,
+    }
+    store.save_result(KIND, arrays, meta, input_hash)
+    per_part = [
+        {
+            "id": int(parts[r.part].id),
+            "name": parts[r.part].name,
+            "tool": r.tool,
+            "contacts": r.contacts,
+            "kept": r.kept,
+            "motions": len(r.motions),
+            "reason": r.reason,
+        }
+        for r in results
+    ]
+    return SimulationSummary(
+        store.name,
+        len(parts),
+        sum(r.tool != HUMAN for r in results),
+        len(arrays["motion_part"]),
+        [parts[r.part].name for r in unreachable],
+        seconds,
+        where,
+        float(np.median(plan_times)) if plan_times else 0.0,
+        per_part,
+    )
+
+
+def motion_tools_stale(store: Store) -> bool:
+    """True when the stored motions used other tools than the current assignment.
+
+    The assembly hash leaves the tool override out, so a tool change is detected here.
+    """
+    m = store.load_result(KIND)
+    if m is None:
+        return False
+    stored = m.meta.get("tools", {})
+    now = {str(p.id): assign_tool(p).tool for p in store.load_assembly().active()}
+    return any(stored.get(k) != v for k, v in now.items() if k in stored)
+
+
+def _find_part(store: Store, ref: str):
+    parts = store.load_assembly().parts
+    for p in parts:
+        if str(p.id) == ref or p.name == ref:
+            return p
+    low = [p for p in parts if p.name.lower() == ref.lower()]
+    if len(low) == 1:
+        return low[0]
+    raise DspError(f"no part {ref!r} in {store.name}; list parts with `dspstudio tools -p "
+                   f"{store.name}`")  # fmt: skip
+
+
+def tool_table(store: Store) -> list[dict]:
+    """Each non-ignored part's tool and why (operator overrides marked)."""
+    out = []
+    for p in store.load_assembly().active():
+        c = assign_tool(p)
+        out.append(
+            {
+                "id": p.id,
+                "name": p.name,
+                "task": p.labels.task,
+                "tool": c.tool,
+                "reason": c.reason,
+                "override": p.labels.tool,
+            }
+        )
+    return out
+
+
+def set_tool(store: Store, part: str, tool: str | None) -> dict:
+    """Override a part's tool as an operator edit ("E1".."E7" or "human"; None or "" clears)."""
+    p = _find_part(store, part)
+    value = (tool or "").strip()
+    if value:
+        value = HUMAN if value.lower() == HUMAN else value.upper()
+        if value != HUMAN and value not in TOOL_NAMES:
+            raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)} or human")
+    store.set_labels([p.id], tool=value)
+    p = _find_part(store, str(p.id))
+    c = assign_tool(p)
+    return {"id": p.id, "name": p.name, "tool": c.tool, "reason": c.reason}
+
+
+def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
+    """The demo's robot stage: simulate with the default workcell, say what happened."""
+    summary = simulate(store, progress=progress, allow_unreachable=True)
+    echo(summary.describe())
+
+
+def export_mcap(store: Store, plan: dict, path: Path | str) -> None:
+    """Write a plan's robot steps as MCAP (the call `dspstudio export --mcap` makes).
+
+    plan : the dict of `dspstudio show --json`; steps lacking a trajectory take it from the
+    stored motions.
+    """
+    from dspstudio.core.export.mcap import write_mcap
+
+    m = store.load_result(KIND)
+    motions = None if m is None else {**m.arrays, "joint_names": m.meta.get("joint_names", [])}
+    write_mcap(path, plan, motions)
+
+
+def settings_with(**changes) -> RobotSettings:
+    """RobotSettings with some fields changed (for the CLI options)."""
+    return replace(RobotSettings(), **{k: v for k, v in changes.items() if v is not None})

@@ -1,4 +1,4 @@
-"""Every tolerance and default of the robot stage, in one settings object stored with its results."""
+"""Every tolerance and default of the robot stage, in one settings object stored with results."""
 
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ class RobotSettings:
     grasp_samples: int = 24  # antipodal pairs sampled per part
     suction_samples: int = 8  # cup centres per flat patch
     wrench_samples: int = 4  # wrench rotations about the screw axis
+    wrench_engagement: float = 0.003  # depth the bit or socket reaches past the head top, m
+    grasp_approaches: int = 3  # approach directions about the closing axis per finger pair
     antipodal_cos: float = 0.94  # |n1 . n2| at least this for an antipodal pair
     contact_margin: float = 0.0005  # tool-vs-own-part clearance that counts as collision, m
     pre_contact: float = 0.08  # pre-contact stand-off along the approach, m

@@ -148,7 +148,7 @@ DEFAULT_TOOLS: dict[str, Tool] = {
 
 
 def tool_primitives(tool: Tool, opening: float | None = None) -> list[Primitive]:
-    """Collision primitives of `tool` in its TCP frame; grippers open to `opening` (m, default stroke)."""
+    """Collision primitives of `tool` in its TCP frame; grippers open to `opening` (m; stroke)."""
     bx, by, _ = tool.body_size
     if tool.is_gripper:
         w = tool.stroke if opening is None else min(opening, tool.stroke)
@@ -275,12 +275,13 @@ def screw_geometry(part: Part, settings: RobotSettings = DEFAULT_SETTINGS) -> Sh
     return shape
 
 
-def flat_patch(
-    part: Part, settings: RobotSettings = DEFAULT_SETTINGS
-) -> tuple[float, float, np.ndarray, np.ndarray]:
-    """Largest planar patch of a part: (area m^2, smallest in-plane extent m, normal (3,), centre (3,)).
+def flat_patches(
+    part: Part, settings: RobotSettings = DEFAULT_SETTINGS, k: int = 1
+) -> list[tuple[float, float, np.ndarray, np.ndarray, np.ndarray]]:
+    """The k largest planar patches of a part, largest first.
 
-    Faces are grouped by normal and plane offset within the settings' tolerances.
+    Each: (area m^2, smallest in-plane extent m, outward normal (3,), centre (3,), triangles
+    (t, 3, 3)). Faces are grouped by normal and plane offset within the settings' tolerances.
     """
     v, f = part.vertices, part.faces
     tri = v[f]
@@ -288,7 +289,7 @@ def flat_patch(
     area2 = np.linalg.norm(cross, axis=1)
     ok = area2 > 1e-14
     if not np.any(ok):
-        return 0.0, 0.0, np.zeros(3), np.zeros(3)
+        return []
     n = cross[ok] / area2[ok, None]
     tri, area = tri[ok], area2[ok] / 2
     d = np.einsum("ij,ij->i", n, tri[:, 0])
@@ -298,21 +299,32 @@ def flat_patch(
     _, inv = np.unique(keys, axis=0, return_inverse=True)
     inv = inv.ravel()
     sums = np.bincount(inv, weights=area)
-    g = int(np.argmax(sums))
-    sel = inv == g
-    normal = n[sel][0]
-    pts = tri[sel].reshape(-1, 3)
-    u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    w = np.cross(normal, u)
-    uv = pts @ np.stack([u, w], axis=1)
-    # the smallest in-plane extent over a few rotations approximates the minimum-width direction
+    out = []
     angles = np.linspace(0, np.pi, 12, endpoint=False)
     dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    proj = uv @ dirs.T
-    span = float((proj.max(axis=0) - proj.min(axis=0)).min())
-    centre = (tri[sel].mean(axis=1) * area[sel, None]).sum(axis=0) / area[sel].sum()
-    return float(sums[g]), span, normal, centre
+    for g in np.argsort(-sums)[:k]:
+        sel = inv == g
+        normal = n[sel][0]
+        pts = tri[sel].reshape(-1, 3)
+        u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        w = np.cross(normal, u)
+        # the smallest extent over a few in-plane directions approximates the patch's width
+        proj = (pts @ np.stack([u, w], axis=1)) @ dirs.T
+        span = float((proj.max(axis=0) - proj.min(axis=0)).min())
+        centre = (tri[sel].mean(axis=1) * area[sel, None]).sum(axis=0) / area[sel].sum()
+        out.append((float(sums[g]), span, normal, centre, tri[sel]))
+    return out
+
+
+def flat_patch(
+    part: Part, settings: RobotSettings = DEFAULT_SETTINGS
+) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Largest planar patch: (area m^2, smallest in-plane extent m, normal (3,), centre (3,))."""
+    p = flat_patches(part, settings, 1)
+    if not p:
+        return 0.0, 0.0, np.zeros(3), np.zeros(3)
+    return p[0][:4]
 
 
 @dataclass

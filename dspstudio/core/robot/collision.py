@@ -1,0 +1,166 @@
+"""Collision checks in python-fcl: arm links and tool against workcell boxes and product parts."""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+
+from dspstudio.core.robot.tools import Tool, tool_primitives
+from dspstudio.core.robot.workcell import Workcell
+
+
+def _geometry(kind: str, size: tuple[float, ...]):
+    if kind == "sphere":
+        return fcl.Sphere(size[0])
+    if kind == "cylinder":
+        return fcl.Cylinder(size[0], size[1])
+    return fcl.Box(*size)
+
+
+def _tf(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+def mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
+    """An fcl BVH of a triangle mesh: vertices (n, 3) float, faces (m, 3) int."""
+    m = fcl.BVHModel()
+    m.beginModel(len(vertices), len(faces))
+    m.addSubModel(np.ascontiguousarray(vertices, float), np.ascontiguousarray(faces, np.int32))
+    m.endModel()
+    return m
+
+
+class CollisionWorld:
+    """Arm + tool of one workcell against its fixed boxes and one placed product.
+
+    parts : list of (vertices (n, 3), faces (m, 3)) in the product frame, in matrix order
+    pose  : (4, 4) world pose of the product frame (the slot's placement)
+    """
+
+    def __init__(self, workcell: Workcell, parts: list[tuple[np.ndarray, np.ndarray]],
+                 pose: np.ndarray) -> None:  # fmt: skip
+        self.wc = workcell
+        arm = workcell.arm
+        self.pose = pose
+        ignore = {arm.link_names.index(n) for n in workcell.ignore_links if n in arm.link_names}
+        self.arm_shapes = [s for s in arm.shapes if s.link not in ignore]
+        self.arm_objs = [fcl.CollisionObject(_geometry(s.kind, s.size)) for s in self.arm_shapes]
+        self.fixed = [
+            fcl.CollisionObject(fcl.Box(*b.size), _tf(np.block([[np.eye(3), b.center[:, None]],
+                                                                [np.zeros((1, 3)), 1.0]])))
+            for b in workcell.obstacles()
+        ]  # fmt: skip
+        self.fixed_mgr = fcl.DynamicAABBTreeCollisionManager()
+        self.fixed_mgr.registerObjects(self.fixed)
+        self.fixed_mgr.setup()
+        self.part_geoms = [mesh_model(v, f) for v, f in parts]
+        self.part_objs = [fcl.CollisionObject(g, _tf(pose)) for g in self.part_geoms]
+        self.part_index = {id(o): i for i, o in enumerate(self.part_objs)}
+        self.parts_mgr = fcl.DynamicAABBTreeCollisionManager()
+        self.parts_mgr.registerObjects(self.part_objs)
+        self.parts_mgr.setup()
+        self.tool: Tool | None = None
+        self.tool_objs: list[fcl.CollisionObject] = []
+        self.tool_T: list[np.ndarray] = []
+        self.carried: fcl.CollisionObject | None = None
+        self.carried_T = np.eye(4)
+        self._mgr: fcl.DynamicAABBTreeCollisionManager | None = None
+
+    def set_tool(self, tool: Tool, opening: float | None = None) -> None:
+        """Mount `tool` (grippers opened to `opening`, m)."""
+        prims = tool_primitives(tool, opening)
+        ft = self.wc.flange_to_tcp(tool)
+        self.tool = tool
+        self.tool_T = [ft @ p.T for p in prims]
+        self.tool_objs = [fcl.CollisionObject(_geometry(p.kind, p.size)) for p in prims]
+        self.tool_engages = [p.engages for p in prims]
+        self._rebuild()
+
+    def set_carried(self, part: int | None, tcp_in_product: np.ndarray | None = None) -> None:
+        """Attach part `part` to the tool (its mesh moves with the TCP), or None to let it go."""
+        if part is None:
+            self.carried = None
+        else:
+            self.carried = fcl.CollisionObject(self.part_geoms[part])
+            # part frame in the TCP frame: inv(tcp in product)
+            self.carried_T = np.linalg.inv(tcp_in_product)
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        self._mgr = fcl.DynamicAABBTreeCollisionManager()
+        objs = self.arm_objs + self.tool_objs + ([self.carried] if self.carried else [])
+        self._mgr.registerObjects(objs)
+        self._mgr.setup()
+        self._moving = objs
+
+    def place(self, q: np.ndarray) -> np.ndarray:
+        """Move arm, tool and carried part to joint vector q (J,); returns the TCP world pose."""
+        frames = self.wc.arm.link_frames(q[None])[0]
+        for s, o in zip(self.arm_shapes, self.arm_objs, strict=True):
+            o.setTransform(_tf(frames[s.link] @ s.T))
+        flange = frames[-1] @ self.wc.arm.tail
+        for T, o in zip(self.tool_T, self.tool_objs, strict=True):
+            o.setTransform(_tf(flange @ T))
+        tcp = flange @ self.wc.flange_to_tcp(self.tool) if self.tool else flange
+        if self.carried is not None:
+            self.carried.setTransform(_tf(tcp @ self.carried_T))
+        self._mgr.update()
+        return tcp
+
+    def _collide(self, mgr, skip: set[int] | None, first: bool) -> set[int]:
+        """Part indices (or -1 for a fixed box) that the moving set touches."""
+        hits: set[int] = set()
+        req = fcl.CollisionRequest()
+        carried = self.carried
+
+        def cb(o1, o2, _data) -> bool:
+            other = o2 if id(o1) in self._moving_ids else o1
+            mine = o1 if other is o2 else o2
+            idx = self.part_index.get(id(other), -1) if mgr is self.parts_mgr else -1
+            if skip and idx in skip:
+                return False
+            if mine is carried and mgr is self.parts_mgr:
+                return False  # the carried part's own path is the relations' business (IF)
+            if fcl.collide(o1, o2, req, fcl.CollisionResult()) > 0:
+                hits.add(idx)
+                return first
+            return False
+
+        self._moving_ids = {id(o) for o in self._moving}
+        self._mgr.collide(mgr, fcl.CollisionData(req, fcl.CollisionResult()), cb)
+        return hits
+
+    def valid(self, q: np.ndarray, skip_parts: set[int] | None = None,
+              check_parts: bool = True) -> bool:  # fmt: skip
+        """True when arm and tool at q (J,) touch no workcell box and no part outside skip_parts."""
+        self.place(q)
+        if self._collide(self.fixed_mgr, None, True):
+            return False
+        return not (check_parts and self._collide(self.parts_mgr, skip_parts, True))
+
+    def part_hits(self, q: np.ndarray) -> set[int]:
+        """Indices of the product parts that arm and tool touch at q (J,)."""
+        self.place(q)
+        return self._collide(self.parts_mgr, None, False)
+
+    def tool_hits_part(self, tcp_in_product: np.ndarray, part: int, engaging: bool) -> bool:
+        """Whether the mounted tool with its TCP at `tcp_in_product` (4, 4) penetrates `part`.
+
+        engaging=False leaves out the primitives meant to touch their own part (bit, socket, cup).
+        """
+        flags = self.tool_engages
+        ft = self.wc.flange_to_tcp(self.tool)
+        world_tcp = self.pose @ tcp_in_product
+        req = fcl.CollisionRequest()
+        target = self.part_objs[part]
+        for T, o, eng in zip(self.tool_T, self.tool_objs, flags, strict=True):
+            if eng and not engaging:
+                continue
+            # tool_T is flange-relative: flange = tcp @ inv(ft)
+            o.setTransform(_tf(world_tcp @ np.linalg.inv(ft) @ T))
+            if fcl.collide(o, target, req, fcl.CollisionResult()) > 0:
+                hit = True
+                break
+        else:
+            hit = False
+        return hit  # the next place() puts the tool back on the flange

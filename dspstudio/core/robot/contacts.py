@@ -1,0 +1,203 @@
+"""Contacts of a tool on a part: antipodal finger pairs, suction patches, wrench on the axis."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.assembly import Part
+from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
+from dspstudio.core.robot.tools import Tool, flat_patches, oriented_box, screw_geometry
+
+
+@dataclass
+class Contacts:
+    """Candidate TCP poses of one tool on one part, in the product frame.
+
+    T       : (C, 4, 4) float, TCP poses (z = approach into the part)
+    opening : (C,) float, gripper opening before closing (0 for other tools), m
+    """
+
+    T: np.ndarray
+    opening: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.T)
+
+    def subset(self, keep: np.ndarray) -> Contacts:
+        return Contacts(self.T[keep], self.opening[keep])
+
+
+def ray_cast(origins: np.ndarray, dirs: np.ndarray, tri: np.ndarray, eps: float = 1e-9):
+    """First hit of rays on triangles (Moller-Trumbore, all pairs at once).
+
+    origins, dirs : (R, 3) float; tri : (F, 3, 3) float
+    returns t (R,) float (inf where nothing is hit) and face (R,) int (-1 where nothing is hit)
+    """
+    e1 = tri[:, 1] - tri[:, 0]
+    e2 = tri[:, 2] - tri[:, 0]
+    p = np.cross(dirs[:, None, :], e2[None])  # (R, F, 3)
+    det = np.einsum("fk,rfk->rf", e1, p)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origins[:, None, :] - tri[None, :, 0]
+    u = np.einsum("rfk,rfk->rf", s, p) * inv
+    q = np.cross(s, e1[None])
+    v = np.einsum("rk,rfk->rf", dirs, q) * inv
+    t = np.einsum("fk,rfk->rf", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
+    t = np.where(hit, t, np.inf)
+    face = np.argmin(t, axis=1)
+    best = t[np.arange(len(t)), face]
+    return best, np.where(np.isfinite(best), face, -1)
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (m, 3) and areas (m,) of triangles."""
+    tri = vertices[faces]
+    c = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    a = np.linalg.norm(c, axis=1)
+    return c / np.maximum(a, 1e-18)[:, None], a / 2
+
+
+def sample_surface(part: Part, count: int, rng: np.random.Generator):
+    """Area-weighted random surface points (count, 3) and their face normals (count, 3)."""
+    n, area = face_normals(part.vertices, part.faces)
+    f = rng.choice(len(area), size=count, p=area / area.sum())
+    r = rng.random((count, 2))
+    flip = r.sum(axis=1) > 1
+    r[flip] = 1 - r[flip]
+    tri = part.vertices[part.faces[f]]
+    pts = tri[:, 0] + r[:, :1] * (tri[:, 1] - tri[:, 0]) + r[:, 1:] * (tri[:, 2] - tri[:, 0])
+    return pts, n[f]
+
+
+def frames_from_z(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    """Rotation matrices (k, 3, 3) with columns x, y, z; x is x_hint made orthogonal to z."""
+    z = z / np.linalg.norm(z, axis=1, keepdims=True)
+    x = x_hint - (x_hint * z).sum(axis=1, keepdims=True) * z
+    bad = np.linalg.norm(x, axis=1) < 1e-6
+    alt = np.where(np.abs(z[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    x[bad] = alt[bad] - (alt[bad] * z[bad]).sum(axis=1, keepdims=True) * z[bad]
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=2)
+
+
+def _poses(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.tile(np.eye(4), (len(R), 1, 1))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    return T
+
+
+def _about(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = axis / np.linalg.norm(axis)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
+                     s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
+    """Antipodal finger pairs within the stroke; each approached from above and tilted about x."""
+    n_f, _ = face_normals(part.vertices, part.faces)
+    tri = part.vertices[part.faces]
+    pts, nrm = sample_surface(part, 4 * s.grasp_samples, rng)
+    t, f = ray_cast(pts - 1e-6 * nrm, -nrm, tri)
+    ok = f >= 0
+    nq = n_f[np.maximum(f, 0)]
+    ok &= (nq * nrm).sum(axis=1) <= -s.antipodal_cos
+    ok &= (t + s.grip_clearance <= tool.stroke) & (t > 1e-4)
+    pts, nrm, t = pts[ok], nrm[ok], t[ok]
+    if len(pts) == 0:
+        return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
+    pick = rng.permutation(len(pts))[: s.grasp_samples]
+    pts, nrm, t = pts[pick], nrm[pick], t[pick]
+    centre = pts - nrm * t[:, None] / 2
+    x = nrm  # fingers close along the surface normal
+    down = np.array([0.0, 0.0, -1.0])
+    z0 = down - (x @ down)[:, None] * x
+    flat = np.linalg.norm(z0, axis=1) < 0.3  # closing axis vertical: approach sideways
+    _, ext, _ = oriented_box(part.vertices)
+    z0[flat] = np.cross(x[flat], [1.0, 0.0, 0.0]) + 1e-3
+    z0 = z0 - (z0 * x).sum(axis=1, keepdims=True) * x
+    z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
+    k = max(1, s.grasp_approaches)
+    tilts = np.linspace(-np.pi / 4, np.pi / 4, k) if k > 1 else np.zeros(1)
+    Ts, opening = [], []
+    for a in tilts:
+        z = np.stack([_about(xi, a) @ zi for xi, zi in zip(x, z0, strict=True)])
+        R = np.stack([x, np.cross(z, x), z], axis=2)
+        Ts.append(_poses(R, centre))
+        opening.append(np.minimum(t + s.grip_clearance, tool.stroke))
+    return Contacts(np.concatenate(Ts), np.concatenate(opening))
+
+
+def suction_contacts(part: Part, tool: Tool, rng: np.random.Generator,
+                     s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
+    """Cup centres on the largest flat patches where the whole cup rim lies on the patch."""
+    r = tool.cup_diameter / 2
+    tri = part.vertices[part.faces]
+    n_f, _ = face_normals(part.vertices, part.faces)
+    Ts = []
+    for _area, span, normal, centre, ptri in flat_patches(part, s, 4):
+        if span < tool.cup_diameter:
+            continue
+        e = np.cross(ptri[:, 1] - ptri[:, 0], ptri[:, 2] - ptri[:, 0])
+        a = np.linalg.norm(e, axis=1)
+        f = rng.choice(len(a), size=s.suction_samples, p=a / a.sum())
+        bc = rng.random((s.suction_samples, 2))
+        bc[bc.sum(axis=1) > 1] = 1 - bc[bc.sum(axis=1) > 1]
+        pts = (
+            ptri[f, 0]
+            + bc[:, :1] * (ptri[f, 1] - ptri[f, 0])
+            + bc[:, 1:] * (ptri[f, 2] - ptri[f, 0])
+        )
+        pts = np.vstack([centre, pts])
+        R = frames_from_z(np.tile(-normal, (len(pts), 1)), np.tile([1.0, 0, 0], (len(pts), 1)))
+        ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        ring = (np.cos(ang)[None, :, None] * R[:, None, :, 0] + np.sin(ang)[None, :, None]
+                * R[:, None, :, 1]) * r + pts[:, None, :]  # fmt: skip
+        ring = ring.reshape(-1, 3)
+        lift = 0.002
+        t, fh = ray_cast(ring + lift * normal, np.tile(-normal, (len(ring), 1)), tri)
+        on = (np.abs(t - lift) < s.flat_offset_tol * 3) & (fh >= 0)
+        on &= (n_f[np.maximum(fh, 0)] @ normal) > 1 - s.flat_normal_tol
+        fits = on.reshape(len(pts), -1).all(axis=1)
+        if np.any(fits):
+            Ts.append(_poses(R[fits], pts[fits] + s.contact_margin * normal))
+    if not Ts:
+        return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
+    T = np.concatenate(Ts)
+    return Contacts(T, np.zeros(len(T)))
+
+
+def wrench_contacts(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:
+    """The wrench on the screw axis at the head (screws, bolts) or on the nut axis (both faces)."""
+    if part.labels.task == "nut":
+        axes, ext, centre = oriented_box(part.vertices)
+        ax = axes[0] / np.linalg.norm(axes[0])
+        starts = [(centre - ax * ext[0] / 2, ax), (centre + ax * ext[0] / 2, -ax)]
+        depth = min(s.wrench_engagement, ext[0] / 2)
+    else:
+        g = screw_geometry(part, s)
+        starts = [(g.head_point, g.axis)]
+        depth = s.wrench_engagement
+    Ts = []
+    for p, ax in starts:
+        R0 = frames_from_z(ax[None], np.array([[1.0, 0.0, 0.0]]))[0]
+        for a in np.linspace(0, np.pi / 3, s.wrench_samples, endpoint=False):
+            R = R0 @ _about(np.array([0.0, 0.0, 1.0]), a)
+            Ts.append(_poses(R[None], (p + ax * depth)[None])[0])
+    T = np.stack(Ts)
+    return Contacts(T, np.zeros(len(T)))
+
+
+def tool_contacts(part: Part, tool: Tool, rng: np.random.Generator,
+                  s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
+    """Candidate contacts of `tool` on `part` by the tool's kind (before the own-part check)."""
+    if tool.is_gripper:
+        return gripper_contacts(part, tool, rng, s)
+    if tool.kind == "suction":
+        return suction_contacts(part, tool, rng, s)
+    return wrench_contacts(part, tool, s)

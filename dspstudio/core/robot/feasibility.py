@@ -1,0 +1,333 @@
+"""Robot motions per part (contact, slot, trajectory) and the motion-feasibility matrices MF."""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dspstudio.core.assembly import Labels, Part
+from dspstudio.core.robot.collision import CollisionWorld
+from dspstudio.core.robot.contacts import tool_contacts
+from dspstudio.core.robot.ik import BatchIK
+from dspstudio.core.robot.planner import densify, rrt_connect, time_parameterise
+from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
+from dspstudio.core.robot.tools import HUMAN, assign_tool
+from dspstudio.core.robot.workcell import Workcell, load_workcell
+from dspstudio.progress import Progress, null_progress
+
+DIRECTIONS = np.array(
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
+)
+
+
+@dataclass
+class Motion:
+    """One robot motion of one part.
+
+    contact : (4, 4) float TCP pose in the product frame
+    mf      : (N,) uint8, 1 where arm and tool along the whole trajectory miss part i
+    points  : (P, J) float joint positions; times : (P,) float seconds
+    """
+
+    part: int
+    slot: int
+    contact: np.ndarray
+    direction: int
+    mf: np.ndarray
+    points: np.ndarray
+    times: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+
+@dataclass
+class PartResult:
+    """The motions of one part, and why it has none when it has none."""
+
+    part: int
+    tool: str
+    motions: list[Motion] = field(default_factory=list)
+    reason: str = ""
+    contacts: int = 0  # candidate contacts sampled
+    kept: int = 0  # contacts left after the own-part collision check
+    plan_times: list[float] = field(default_factory=list)  # seconds per RRT-Connect query
+
+
+def free_directions(IF: np.ndarray | None, k: int, allowed: np.ndarray) -> list[int]:
+    """Directions to withdraw part k along, best first: the most parts cleared, +z on ties.
+
+    IF : (6, N, N) uint8 with IF[j, i, k] = 1 when k clears i along d_j, or None (then +-z)
+    allowed : (6,) bool, directions that do not point into the table in some slot
+    """
+    if IF is None:
+        return [j for j in (4, 5) if allowed[j]]
+    N = IF.shape[1]
+    others = np.arange(N) != k
+    score = IF[:, others, k].sum(axis=1).astype(float) if N > 1 else np.zeros(6)
+    score = np.where(allowed, score, -1.0) + 0.1 * (np.arange(6) == 4)
+    best = score.max()
+    return [int(j) for j in np.argsort(-score) if score[j] >= best - 0.5 and allowed[j]][:2]
+
+
+def quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) w x y z of a rotation matrix (3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return np.array([w, x, y, z])
+
+
+def simulate_part(
+    k: int,
+    parts: list[Part],
+    IF: np.ndarray | None,
+    wc: Workcell,
+    worlds: list[CollisionWorld],
+    ik: BatchIK,
+    rng: np.random.Generator,
+    s: RobotSettings = DEFAULT_SETTINGS,
+) -> PartResult:
+    """Contacts, IK over contacts x slots x seeds, RRT-Connect trajectories and MF rows of part k.
+
+    parts  : the non-ignored parts in matrix order; vertices in the product frame
+    worlds : one CollisionWorld per slot of `wc` with the whole product placed in it
+    """
+    part = parts[k]
+    choice = assign_tool(part, wc.tools, s)
+    res = PartResult(k, choice.tool)
+    if choice.tool == HUMAN:
+        return res
+    tool = wc.tools[choice.tool]
+    cands = tool_contacts(part, tool, rng, s)
+    res.contacts = len(cands)
+    w0 = worlds[0]
+    keep = np.zeros(len(cands), bool)
+    for c in range(len(cands)):
+        w0.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
+        keep[c] = not w0.tool_hits_part(cands.T[c], k, engaging=False)
+    cands = cands.subset(keep)
+    res.kept = len(cands)
+    if len(cands) == 0:
+        res.reason = f"no contact of {tool.name} on it is free of the part itself"
+        return res
+    C, S = len(cands), len(worlds)
+    ft = wc.flange_to_tcp(tool)
+    ft_inv = np.linalg.inv(ft)
+    # every (slot, contact) as TCP world poses: contact, pre-contact (backed off along -z)
+    poses = np.stack([w.pose for w in worlds])  # (S, 4, 4)
+    contact_w = poses[:, None] @ cands.T[None]  # (S, C, 4, 4)
+    back = np.eye(4)
+    back[2, 3] = -s.pre_contact
+    pre_w = contact_w @ back
+    seeds = ik.seeds(rng, s.ik_seeds, wc.home)
+    q_c, ok_c = ik.solve((contact_w @ ft_inv).reshape(-1, 4, 4), seeds, wc.home)
+    # pre-contact and withdrawal start from the contact solution (one seed per target)
+    q_p, ok_p = ik.solve((pre_w @ ft_inv).reshape(-1, 4, 4), q_c[:, None], wc.home)
+    ok = ok_c & ok_p
+    # withdrawal directions per slot: never into the table
+    world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTIONS)[..., 2]  # (S, 6)
+    allowed = world_z > -0.5
+    dirs = free_directions(IF, k, allowed.any(axis=0))
+    wd = []
+    for j in dirs:
+        R = poses[:, :3, :3]  # (S, 3, 3)
+        out_w = contact_w.copy()
+        out_w[..., :3, 3] += (R @ DIRECTIONS[j] * s.withdraw)[:, None, :]
+        q_w, ok_w = ik.solve((out_w @ ft_inv).reshape(-1, 4, 4), q_c[:, None], wc.home)
+        slot_ok = np.repeat(allowed[:, j], C)
+        wd.append((j, q_w, ok_w & ok & slot_ok))
+    # the drop pose: TCP over the drop bin pointing down, from the home seed
+    drop = np.eye(4)
+    drop[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    drop[:3, 3] = wc.drop_tcp
+    q_d, ok_d = ik.solve((drop @ ft_inv)[None], ik.seeds(rng, s.ik_seeds, wc.home), wc.home)
+    if not ok_d[0]:
+        res.reason = "the drop area is out of reach of the arm with this tool"
+        return res
+    # candidates (slot, contact, direction) with every IK solved, ranked by neighbour hits at the
+    # contact and joint travel
+    ranked = []
+    for j, q_w, okw in wd:
+        for b in np.flatnonzero(okw):
+            si, c = divmod(int(b), C)
+            w = worlds[si]
+            w.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
+            if not (w.valid(q_c[b], check_parts=False) and w.valid(q_p[b], check_parts=False)):
+                continue
+            hits = len((w.part_hits(q_p[b]) | w.part_hits(q_c[b])) - {k})
+            travel = np.abs(q_p[b] - wc.home).sum() + np.abs(q_d[0] - q_w[b]).sum()
+            ranked.append((hits, travel, si, c, j, b, q_w))
+    if not ranked:
+        res.reason = (
+            f"no contact of {tool.name} is reachable collision-free in any slot "
+            f"({C} contacts x {S} slots tried)"
+        )
+        return res
+    ranked.sort(key=lambda r: (r[0], r[1]))
+    best: dict[tuple[int, int], Motion] = {}
+    for _hits, _travel, si, c, j, b, q_w in ranked:
+        if len(best) >= s.max_motions_per_part:
+            break
+        w = worlds[si]
+        w.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
+        lo, hi = wc.arm.lower, wc.arm.upper
+
+        def v_all(q, w=w):
+            return w.valid(q, skip_parts={k})
+
+        def v_cell(q, w=w):
+            return w.valid(q, check_parts=False)
+
+        t0 = time.perf_counter()
+        p1 = rrt_connect(v_all, wc.home, q_p[b], lo, hi, s)
+        if p1 is None:
+            p1 = rrt_connect(v_cell, wc.home, q_p[b], lo, hi, s)
+        res.plan_times.append(time.perf_counter() - t0)
+        if p1 is None:
+            continue
+        tcp_part = cands.T[c]
+        w.set_carried(k, tcp_part)
+        t0 = time.perf_counter()
+        p4 = rrt_connect(v_all, q_w[b], q_d[0], lo, hi, s)
+        if p4 is None:
+            p4 = rrt_connect(v_cell, q_w[b], q_d[0], lo, hi, s)
+        res.plan_times.append(time.perf_counter() - t0)
+        w.set_carried(None)
+        if p4 is None:
+            continue
+        path = np.concatenate([p1, q_c[b][None], q_w[b][None], p4])
+        times, points = time_parameterise(
+            path, wc.arm.velocity * s.velocity_scale, s.acceleration, s.time_step
+        )
+        mf = np.ones(len(parts), np.uint8)
+        for q in densify(path, s.sweep_step):
+            for i in w.part_hits(q):
+                if i != k and i >= 0:
+                    mf[i] = 0
+        m = Motion(k, si, cands.T[c], j, mf, points, times)
+        key = (c, si)
+        if key not in best or m.duration < best[key].duration:
+            best[key] = m
+    res.motions = sorted(best.values(), key=lambda m: (-int(m.mf.sum()), m.duration))
+    if not res.motions:
+        res.reason = "no collision-free trajectory was found for any reachable contact"
+    return res
+
+
+@dataclass
+class SimJob:
+    """Everything a worker needs to simulate some parts (plain, picklable data)."""
+
+    parts: list[tuple[str, np.ndarray, np.ndarray, dict]]  # name, vertices, faces, labels
+    IF: np.ndarray | None
+    workcell: str | None
+    settings: dict
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)  # names the job in caches
+
+
+def _parts_of(job: SimJob) -> list[Part]:
+    out = []
+    for name, v, f, lab in job.parts:
+        lab = {k: v for k, v in lab.items() if k in Labels.__dataclass_fields__}
+        out.append(Part(name, name, v, f, labels=Labels(**lab)))
+    return out
+
+
+def build_worlds(wc: Workcell, parts: list[Part]) -> list[CollisionWorld]:
+    """One CollisionWorld per slot with the whole product placed on that slot's jig."""
+    allv = np.concatenate([p.vertices for p in parts])
+    bbox = np.stack([allv.min(axis=0), allv.max(axis=0)])
+    geo = [(p.vertices, p.faces) for p in parts]
+    return [CollisionWorld(wc, geo, slot.product_pose(bbox)) for slot in wc.slots]
+
+
+_CACHE: dict[str, tuple] = {}
+
+
+def _prepared(job: SimJob) -> tuple:
+    """Workcell, parts, collision worlds and IK of a job, built once per worker process."""
+    key = job.token
+    if key not in _CACHE:
+        _CACHE.clear()
+        s = RobotSettings.from_dict(job.settings)
+        wc = load_workcell(job.workcell)
+        parts = _parts_of(job)
+        _CACHE[key] = (s, wc, parts, build_worlds(wc, parts), BatchIK(wc.arm, s))
+    return _CACHE[key]
+
+
+def simulate_chunk(job: SimJob, indices: list[int]) -> list[PartResult]:
+    """Simulate the parts `indices` of a job (runs in a worker process)."""
+    s, wc, parts, worlds, ik = _prepared(job)
+    out = []
+    for k in indices:
+        rng = np.random.default_rng([s.seed, k])  # per part, so chunking does not change results
+        out.append(simulate_part(k, parts, job.IF, wc, worlds, ik, rng, s))
+    return out
+
+
+def simulate(
+    parts: list[Part],
+    IF: np.ndarray | None,
+    workcell: str | None = None,
+    settings: RobotSettings = DEFAULT_SETTINGS,
+    progress: Progress = null_progress,
+    runner: Callable | None = None,
+) -> list[PartResult]:
+    """Robot motions and MF rows of every part (matrix order), one chunk of work per part.
+
+    runner(fn, chunks, shared, progress) -> [fn(shared, chunk) for chunk in chunks], e.g. the
+    project's parallel executor; None runs the chunks here, one after the other.
+    """
+    job = SimJob(
+        [(p.name, p.vertices, p.faces, p.labels.as_dict()) for p in parts],
+        IF,
+        None if workcell is None else str(workcell),
+        settings.as_dict(),
+    )
+    n = len(parts)
+    chunks = [[k] for k in range(n)]
+    if runner is None:
+        out: list[list[PartResult]] = []
+        for i, ch in enumerate(chunks):
+            progress(i, n, f"robot: {parts[ch[0]].name}")
+            out.append(simulate_chunk(job, ch))
+        progress(n, n, "robot: done")
+    else:
+        out = runner(simulate_chunk, chunks, job, progress)
+    return [r for rs in out for r in rs]
+
+
+def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.ndarray]:
+    """The stored arrays of result kind "motion" (see the robot stage's documentation).
+
+    motion_part (M,), mf (M, N) uint8, motion_slot (M,), motion_contact (M, 7) xyz + wxyz,
+    motion_direction (M,), motion_length (M,) seconds, traj_offsets (M + 1,), traj_points (P, J),
+    traj_times (P,)
+    """
+    ms = [m for r in results for m in r.motions]
+    M = len(ms)
+    offs = np.zeros(M + 1, np.int64)
+    for i, m in enumerate(ms):
+        offs[i + 1] = offs[i] + len(m.times)
+    contact = np.zeros((M, 7))
+    for i, m in enumerate(ms):
+        contact[i, :3] = m.contact[:3, 3]
+        contact[i, 3:] = quat_wxyz(m.contact[:3, :3])
+    return {
+        "motion_part": np.array([m.part for m in ms], np.int64),
+        "mf": np.stack([m.mf for m in ms]).astype(np.uint8) if M else np.zeros((0, n), np.uint8),
+        "motion_slot": np.array([m.slot for m in ms], np.int64),
+        "motion_contact": contact,
+        "motion_direction": np.array([m.direction for m in ms], np.int64),
+        "motion_length": np.array([m.duration for m in ms], float),
+        "traj_offsets": offs,
+        "traj_points": np.concatenate([m.points for m in ms]) if M else np.zeros((0, J)),
+        "traj_times": np.concatenate([m.times for m in ms]) if M else np.zeros(0),
+    }

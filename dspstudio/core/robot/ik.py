@@ -1,0 +1,94 @@
+"""Batched inverse kinematics with pytorch-kinematics: many targets x seeds in one solve."""
+
+from __future__ import annotations
+
+import io
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
+from dspstudio.core.robot.workcell import Arm
+
+
+def build_chain(arm: Arm):
+    """The pytorch-kinematics serial chain base -> flange of `arm` (float64, CPU).
+
+    The URDF's <dynamics> tags are dropped first: the parser only warns about their extra
+    attributes, which would clutter the output.
+    """
+    import pytorch_kinematics as pk
+    import torch
+
+    root = ET.parse(Path(arm.urdf)).getroot()
+    for j in root.findall("joint"):
+        for d in j.findall("dynamics"):
+            j.remove(d)
+    buf = io.BytesIO()
+    ET.ElementTree(root).write(buf)
+    ch = pk.build_serial_chain_from_urdf(buf.getvalue(), arm.flange_link, arm.base_link)
+    return ch.to(dtype=torch.float64, device="cpu")
+
+
+class BatchIK:
+    """IK of flange poses for one arm; each call solves all targets with all seeds at once."""
+
+    def __init__(self, arm: Arm, settings: RobotSettings = DEFAULT_SETTINGS) -> None:
+        import torch
+
+        torch.set_num_threads(1)  # worker processes share the machine's cores
+        self.arm = arm
+        self.s = settings
+        self.chain = build_chain(arm)
+        self.limits = torch.tensor(np.stack([arm.lower, arm.upper], axis=1))
+
+    def seeds(
+        self, rng: np.random.Generator, n: int, first: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(n, J) start configurations: `first` (e.g. home) then uniform within the limits."""
+        q = rng.uniform(self.arm.lower, self.arm.upper, (n, self.arm.dof))
+        if first is not None:
+            q[0] = first
+        return q
+
+    def solve(self, targets: np.ndarray, seeds: np.ndarray,
+              prefer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Joint vectors reaching flange poses, within the joint limits.
+
+        targets : (B, 4, 4) float flange poses in the robot base frame
+        seeds   : (S, J) float start configurations tried for every target, or (B, S, J) per target
+        prefer  : (J,) float; of several converged seeds the closest to it is kept
+        returns q (B, J) float and ok (B,) bool
+        """
+        import pytorch_kinematics as pk
+        import torch
+
+        B = len(targets)
+        if B == 0:
+            return np.zeros((0, self.arm.dof)), np.zeros(0, bool)
+        seeds = np.asarray(seeds, float)
+        S = seeds.shape[-2]
+        ik = pk.PseudoInverseIK(
+            self.chain,
+            max_iterations=self.s.ik_iterations,
+            num_retries=S,
+            retry_configs=torch.tensor(seeds.reshape(-1, S, self.arm.dof)[0]),
+            joint_limits=self.limits,
+            pos_tolerance=self.s.ik_pos_tol,
+            rot_tolerance=self.s.ik_rot_tol,
+            early_stopping_any_converged=True,
+            lm_damping=self.s.ik_damping,
+        )
+        if seeds.ndim == 3:  # one set of seeds per target: pytorch-kinematics takes (B, S, J)
+            ik.initial_config = torch.tensor(seeds)
+        with torch.no_grad():
+            sol = ik.solve(pk.Transform3d(matrix=torch.tensor(np.asarray(targets, float))))
+        q = sol.solutions.numpy()  # (B, S, J)
+        conv = sol.converged.numpy()
+        inside = ((q >= self.arm.lower - 1e-9) & (q <= self.arm.upper + 1e-9)).all(axis=2)
+        good = conv & inside
+        ref = self.arm.lower * 0 if prefer is None else prefer
+        cost = np.where(good, np.linalg.norm(q - ref, axis=2), np.inf)
+        best = np.argmin(cost, axis=1)
+        return q[np.arange(B), best], good.any(axis=1)
