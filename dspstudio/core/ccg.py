@@ -137,7 +137,14 @@ def ccgi(inp: PlanInput, n: int, rng: np.random.Generator, feasible: bool = Fals
         if feasible:
             nb &= np.where(fallback[:, None], True, cand)
         u, has_u = _random_pick(nb, rng)
-        take = np.where(~inp.fixing[v] & has_u, u, v)
+        swap = ~inp.fixing[v] & has_u
+        if feasible and swap.any():
+            # the fixing neighbour must also leave the rest connected (a pin that carries v
+            # would leave v floating); else v itself goes, which was checked above
+            check = swap & ~fallback
+            if check.any():
+                swap[check] = _connected_without(inp, alive[check], u[check])
+        take = np.where(swap, u, v)
         X[:, t] = take
         alive[rows, take] = False
     return X

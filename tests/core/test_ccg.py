@@ -111,3 +111,13 @@ def test_rearrangement_helps_feasibility():
     assert rates["ccgi-feasible"]["available"] >= 0.99
     X = random_init(inp, 5, np.random.default_rng(0))
     assert (X[:, -1] == inp.root).all()
+
+
+def test_feasible_ccgi_keeps_a_part_carried_by_its_pin():
+    # an idler carried only by its pin (a bolt into the root): CCGI step 4 takes the pin first
+    # (it connects the idler to the root) and leaves the idler floating; ccgi-feasible does not
+    p = graph_product([(0, 1), (1, 2)], ["plate", "bolt", "graspable"])
+    plain = ccgi(p, 10, np.random.default_rng(0))
+    assert (plain == [1, 2, 0]).all() and not evaluate(p, plain).stable.any()
+    smart = ccgi(p, 10, np.random.default_rng(0), feasible=True)
+    assert (smart == [2, 1, 0]).all() and evaluate(p, smart).available.all()

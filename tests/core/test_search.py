@@ -173,3 +173,33 @@ def test_as1_nsga3_final_population_near_every_exact_optimum(as1, as1_exact):
     F = r.final_F[0][r.final_available[0]]
     for o, res in as1_exact.items():
         assert F[:, OBJECTIVE_KEYS[o]].min() <= res.value + 0.02, o
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    """The built-in demo product (25 non-ignored parts), imported and analysed."""
+    from dspstudio.core.demo import build_demo
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.product import import_assembly
+    from dspstudio.store import Store
+
+    d = tmp_path_factory.mktemp("demo")
+    assembly = build_demo()
+    import_assembly(assembly, projects_dir=d)
+    with Store.open(assembly.name, d) as store:
+        analyze(store, workers=1)
+        return load_plan_input(store).inp
+
+
+@pytest.mark.slow
+def test_demo_ccgi_feasible_and_best_available(demo):
+    X = ccgi(demo, 1000, np.random.default_rng(0), feasible=True)
+    assert evaluate(demo, X).available.mean() >= 0.99
+    with pytest.raises(DspError, match="limited to 20"):
+        exact_optimum(demo, "d")
+    for init in ("ccgi", "ccgi-feasible", "fr"):
+        r = run_search(
+            demo, PlanSettings(generations=40, iterations=2, population=60, init=init, seed=1)
+        )
+        assert r.best_available and r.iter_best_available.all(), init
