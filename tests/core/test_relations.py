@@ -185,3 +185,19 @@ def test_clip_triangle_area():
 
 def test_names_of_moves():
     assert len(MOVES) == 12 and MOVES[:6] == DIRECTIONS
+
+
+def test_mismatched_tessellations_do_not_block():
+    # a 17-sided pin in a 23-sided hole of the same nominal radius (the pin's vertices poke
+    # through the hole's chords, as with independently tessellated CAD faces): it slides along
+    # its axis and turns about it, and is blocked sideways
+    from dspstudio.core.demo import rect, region, ring, stack
+
+    plate = stack([(region(rect(-10, -10, 10, 10), [ring(0, 0, 3.0, 23)]), 0.0, 5.0)])
+    pin = stack([(region(ring(0, 0, 3.0, 17)), -5.0, 10.0)])
+    for m in (plate, pin):
+        m.apply_scale(1e-3)
+    R = relations([part_geometry(m.vertices, m.faces) for m in (plate, pin)])
+    assert [bool(x) for x in R.IF[:, 0, 1]] == [False, False, False, False, True, True]
+    assert cf_word(R, 0, 1) == "000011000011"
+    assert R.CT[0, 1] and R.CS[0, 1] == 8
