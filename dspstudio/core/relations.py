@@ -33,6 +33,9 @@ from dspstudio.progress import Progress
 
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 MOVES = ("+x", "-x", "+y", "-y", "+z", "-z", "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
+VERTEX_MERGE = (
+    1e-9  # metres: vertices closer than this are one corner (a mesh representation detail)
+)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class RelationSettings:
                     freely in its hole, as the true one does); larger angles are real edges
     contact_angle : degrees; faces whose normals oppose within this angle can be in contact
     normal_eps    : faces with |normal . d| below this are parallel to d (they cannot block it)
+    vertex_merge  : vertices that round to one point of this grid are one corner (split meshes)
     chunk_pairs   : triangle pairs handled in one vectorised batch (memory bound)
     """
 
@@ -59,6 +63,7 @@ class RelationSettings:
     crease_angle: float = 40.0
     contact_angle: float = 45.0
     normal_eps: float = 1e-3
+    vertex_merge: float = 1e-9
     chunk_pairs: int = 200_000
 
     def as_dict(self) -> dict:
@@ -102,8 +107,13 @@ def part_geometry(
     keep = area2 > 0
     f, tri, cr, area2 = f[keep], tri[keep], cr[keep], area2[keep]
     normal = cr / area2[:, None]
+    # corners meet by position, not by index: meshes with split vertices still share normals
+    _, same = np.unique(np.round(v / VERTEX_MERGE), axis=0, return_inverse=True)
     corner = corner_normals(
-        f, normal, _corner_angles(tri), (settings or RelationSettings()).crease_angle
+        same.reshape(-1)[f],
+        normal,
+        _corner_angles(tri),
+        (settings or RelationSettings()).crease_angle,
     )
     # centre of mass of the solid: signed tetrahedra against the centroid of the vertices
     ref = v.mean(axis=0)

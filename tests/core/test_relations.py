@@ -201,3 +201,17 @@ def test_mismatched_tessellations_do_not_block():
     assert [bool(x) for x in R.IF[:, 0, 1]] == [False, False, False, False, True, True]
     assert cf_word(R, 0, 1) == "000011000011"
     assert R.CT[0, 1] and R.CS[0, 1] == 8
+
+
+def test_split_vertices_give_the_same_matrices():
+    # the same AS1 bolt and plate with every face's vertices split apart (as some exporters do)
+    parts = [p for p in load_cad(AS1).parts if p.name in ("plate", "bolt_1")]
+    merged = [part_geometry(p.vertices, p.faces) for p in parts]
+    split = [
+        part_geometry(
+            p.vertices[p.faces].reshape(-1, 3), np.arange(3 * len(p.faces)).reshape(-1, 3)
+        )
+        for p in parts
+    ]
+    a, b = relations(merged), relations(split)
+    assert (a.IF == b.IF).all() and (a.CF == b.CF).all() and (a.CS == b.CS).all()
