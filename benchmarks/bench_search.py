@@ -37,7 +37,7 @@ def demo_store(directory: str):
     return store
 
 
-def bench_demo(generations: int, iterations: int) -> None:
+def bench_demo(generations: int, iterations: int, workers: int) -> None:
     from dspstudio.core.search import run_search
     from dspstudio.pipeline.planning import load_plan_input, locked_parts
 
@@ -46,13 +46,15 @@ def bench_demo(generations: int, iterations: int) -> None:
         inp = load_plan_input(store).inp
         store.close()
     locked = locked_parts(inp)
-    settings = PlanSettings(generations=generations, iterations=iterations, population=100)
+    settings = PlanSettings(
+        generations=generations, iterations=iterations, population=100, workers=workers
+    )
     t0 = time.perf_counter()
     res = run_search(inp, settings)
     dt = time.perf_counter() - t0
     print(
         f"demo product: N = {inp.n} parts, {generations} generations x {iterations} "
-        f"iterations, population 100, NSGA-III"
+        f"iterations, population 100, NSGA-III, {workers} worker process(es)"
     )
     print(
         f"  search            {dt:8.1f} s   (reference system: {REFERENCE_SECONDS:.0f} s, "
@@ -87,13 +89,14 @@ def bench_throughput(N: int, n_vec: int, n_loop: int, rng: np.random.Generator) 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="50 generations x 2 iterations")
+    ap.add_argument("--workers", type=int, default=1, help="processes for the iterations")
     a = ap.parse_args()
     rng = np.random.default_rng(0)
     print(f"cores: {os.cpu_count()}")
     print("population evaluation throughput (same run):")
     bench_throughput(30, 20_000, 300, rng)
     bench_throughput(100, 5_000, 50, rng)
-    bench_demo(50 if a.quick else 500, 2 if a.quick else 10)
+    bench_demo(50 if a.quick else 500, 2 if a.quick else 10, a.workers)
 
 
 if __name__ == "__main__":

@@ -271,9 +271,10 @@ def run_iteration(
     inp: PlanInput,
     settings: PlanSettings,
     seed: int,
-    progress: Callable[[int], None] | None = None,
+    progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
 ) -> IterationResult:
-    """One independent run of T_g generations from pymoo seed `seed`."""
+    """One independent run of T_g generations from pymoo seed `seed`; `progress(g, rates,
+    means)` after generation g (1-based)."""
     Tg, pop = settings.generations, settings.population
     rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
     alg = make_algorithm(inp, settings)
@@ -285,7 +286,7 @@ def run_iteration(
         rates[g], mean[g], std[g] = flags.mean(0), F4.mean(0), F4.std(0)
         g += 1
         if progress is not None:
-            progress(g)
+            progress(g, rates[g - 1], mean[g - 1])
     if g < Tg:  # stopped early (no new offspring possible): the last state holds
         rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
     X = alg.pop.get("X").astype(np.int64)
@@ -298,11 +299,21 @@ def _iteration_chunk(shared: tuple[PlanInput, PlanSettings], seed: int) -> Itera
     return run_iteration(inp, settings, seed)
 
 
+GenerationObserver = Callable[[int, int, np.ndarray, np.ndarray], None]
+
+
 def run_search(
-    inp: PlanInput, settings: PlanSettings, progress: Progress = null_progress
+    inp: PlanInput,
+    settings: PlanSettings,
+    progress: Progress = null_progress,
+    on_generation: GenerationObserver | None = None,
 ) -> SearchResult:
     """T_i independent iterations of T_g generations; same settings and seed, same result,
-    whether the iterations run here or on `settings.workers` processes."""
+    whether the iterations run here or on `settings.workers` processes.
+
+    on_generation(iteration, generation, rates (3,), means (4,)) follows every generation (for
+    live charts; with worker processes it is called as each iteration comes back).
+    """
     if settings.generations < 1 or settings.iterations < 1:
         raise DspError("generations and iterations must be at least 1")
     obj = settings.objective_indices()
@@ -324,11 +335,17 @@ def run_search(
             progress=report,
             message="search",
         )
+        if on_generation is not None:
+            for it, r in enumerate(its):
+                for g in range(Tg):
+                    on_generation(it, g, r.rates[g], r.obj_mean[g])
     else:
         its = []
         for it in range(Ti):
 
-            def report_gen(g: int, it: int = it) -> None:
+            def report_gen(g: int, rates, means, it: int = it) -> None:
+                if on_generation is not None:
+                    on_generation(it, g - 1, rates, means)
                 progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
 
             its.append(run_iteration(inp, settings, int(seeds[it]), report_gen))

@@ -11,7 +11,7 @@ import numpy as np
 from dspstudio.core.ccg import INITIALISERS
 from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
-from dspstudio.core.search import ALGORITHMS, algorithm_name, run_search
+from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
 from dspstudio.core.sequence import (
     DIRECTIONS,
     HUMAN_TOOL,
@@ -236,9 +236,15 @@ def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
 
 
 def plan(
-    store: Store, settings: PlanSettings | None = None, progress: Progress = null_progress
+    store: Store,
+    settings: PlanSettings | None = None,
+    progress: Progress = null_progress,
+    on_generation: GenerationObserver | None = None,
 ) -> PlanOutcome:
-    """Run the genetic search on the stored matrices and store the run (kind "plan")."""
+    """Run the genetic search on the stored matrices and store the run (kind "plan").
+
+    on_generation(iteration, generation, rates (3,), means (4,)) follows the search (live chart).
+    """
     settings = settings or PlanSettings()
     validate_settings(settings)
     ctx = load_plan_input(store)
@@ -261,7 +267,7 @@ def plan(
         )
         return PlanOutcome(run_id, False, explanation, summary)
     t0 = time.perf_counter()
-    res = run_search(inp, settings, progress)
+    res = run_search(inp, settings, progress, on_generation)
     seconds = time.perf_counter() - t0
     summary = _plan_summary(ctx, res.best, settings)
     explanation = [] if summary["available"] else _explain_steps(summary)

@@ -80,6 +80,20 @@ def test_progress_and_cancel(product):
         run_search(product, small(), stop)
 
 
+def test_generation_observer_sees_every_generation(product):
+    for workers in (1, 2):
+        seen = []
+        r = run_search(
+            product,
+            small(workers=workers),
+            on_generation=lambda i, g, rates, means, seen=seen: seen.append((i, g, rates, means)),
+        )
+        assert [(i, g) for i, g, _, _ in seen] == [(i, g) for i in range(2) for g in range(15)]
+        assert np.allclose(seen[-1][2], r.rates[1, 14]) and np.allclose(
+            seen[0][3], r.obj_mean[0, 0]
+        )
+
+
 def test_reference_directions_fit_the_population():
     assert len(das_dennis(4, 100, 6)) == 84
     assert len(das_dennis(4, 30, 6)) <= 30
