@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dspstudio.core.ccg import INITIALISERS
+from dspstudio.core.ccg import INITIALISERS, removable
 from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
@@ -129,8 +129,6 @@ def locked_parts(inp: PlanInput) -> list[int]:
     """Parts that no order can take out with the root present: removal only frees others, so
     removing every removable part in turn leaves exactly these (empty when none is locked)."""
     alive = np.ones(inp.n, dtype=bool)
-    from dspstudio.core.ccg import removable
-
     while True:
         ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
         if not ok.any():
@@ -157,10 +155,16 @@ def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
         details.append(f"{inp.names[k]} is blocked " + "; ".join(parts))
     names = [inp.names[k] for k in sorted(involved, key=lambda k: (k == inp.root, k))]
     root = f" (with the root {inp.names[inp.root]})" if inp.root in involved else ""
-    head = (
-        f"no available sequence with straight withdrawals: {len(names)} parts lock each other"
-        f"{root}: {', '.join(names)}"
-    )
+    if all(not d.endswith("clear of them") for d in details):
+        head = (
+            f"no available sequence with straight withdrawals: {len(names)} parts lock each "
+            f"other{root}: {', '.join(names)}"
+        )
+    else:
+        head = (
+            f"no available sequence: {len(locked)} part(s) can never be taken out (blocked, or "
+            f"no robot motion clear of the parts that stay){root}: {', '.join(names)}"
+        )
     return [head, *details]
 
 
@@ -222,8 +226,6 @@ class PlanOutcome:
 def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
     """A best attempt when parts are locked: every part that can go first, then the locked."""
     alive = np.ones(inp.n, dtype=bool)
-    from dspstudio.core.ccg import removable
-
     order = []
     while True:
         ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
