@@ -43,7 +43,8 @@ class RunProgressed(Message):
 
 @dataclass
 class GenerationCompleted(Message):
-    """One generation of a plan search ended; rates (3,) and objective means (4,) as lists."""
+    """One generation of a plan search ended (iteration and generation from 1); rates (3,)
+    feasible / stable / available and objective means (4,), as lists."""
 
     iteration: int
     generation: int

@@ -44,6 +44,7 @@ async def test_analyze_and_plan_to_completion_then_review(projects, demo):
         await wait_until(pilot, lambda: screen.running is None, timeout=120)
         state = str(screen.query_one("#run-state", Static).render())
         assert "plan run 1" in state, state
+        assert screen.live_generations == int(PLAN_FORM["generations"])  # live, one per gen
         chart = screen.query_one(GenerationChart)
         assert len(chart.generations) == int(PLAN_FORM["generations"])
         assert all(0 <= x <= 1 for x in chart.available)
@@ -76,6 +77,9 @@ async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
             lambda: "generation" in str(screen.query_one("#run-message", Static).render()),
             timeout=60,
         )
+        chart = screen.query_one(GenerationChart)
+        await wait_until(pilot, lambda: len(chart.generations) >= 2, timeout=60)  # live chart
+        assert screen.running == "plan"
         await pilot.press("c")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)
         state = str(screen.query_one("#run-state", Static).render())

@@ -17,8 +17,7 @@ from dspstudio.store import Store
 from dspstudio.tui.messages import ToolsAssigned
 from dspstudio.tui.widgets.parts.top_view import TopView
 
-COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "labels from")
-FLAG_COLUMNS = {"value": "value", "base": "base", "ignore": "ignore", "flexible": "flex"}
+COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "source")
 
 
 def source_word(sources: dict) -> str:

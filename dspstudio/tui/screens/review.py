@@ -227,6 +227,7 @@ class ReviewScreen(Screen):
         table.clear()
         if store is None:
             return
+        current = store.assembly_hash()  # once, not per run: it reads every part's geometry
         for r in store.list_runs(PLAN_KIND):
             s, o = r.settings, r.summary.get("objectives") or {}
             mark = "● " if r.id in self.marked else ""
@@ -240,7 +241,7 @@ class ReviewScreen(Screen):
                 str(s.get("init", "")),
                 "yes" if r.summary.get("available") else "no",
                 f"{sum(o.values()):.3f}" if o else "-",
-                Text("STALE", style="red") if store.is_stale(r) else "",
+                Text("STALE", style="red") if r.input_hash != current else "",
                 key=str(r.id),
             )
         if self.run is not None and table.row_count:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import threading
 import time
 import traceback
@@ -61,10 +60,7 @@ def run_plan(store: Store, settings: dict, progress: Progress, on_generation) ->
     """The search stage with the form's settings; the run is stored with its statistics."""
     from dspstudio.pipeline.planning import plan
 
-    extra = {}
-    if "on_generation" in inspect.signature(plan).parameters:
-        extra["on_generation"] = on_generation
-    outcome = plan(store, PlanSettings(**settings), progress, **extra)
+    outcome = plan(store, PlanSettings(**settings), progress, on_generation=on_generation)
     objectives = outcome.summary.get("objectives") or {}
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
     state = "available" if outcome.available else "NOT available"
@@ -110,6 +106,7 @@ class RunsScreen(Screen):
         self.started = 0.0
         self.cancel_event = threading.Event()
         self.last_outcome: str = ""
+        self.live_generations = 0  # generations the live chart received in the latest run
 
     def compose(self) -> ComposeResult:
         from dspstudio.core.ccg import INITIALISERS
@@ -247,6 +244,7 @@ class RunsScreen(Screen):
                 self.notify(str(exc), severity="error")
                 return
             self.query_one(GenerationChart).reset()
+            self.live_generations = 0
         self.running = kind
         self.started = time.monotonic()
         self.cancel_event.clear()
@@ -285,8 +283,8 @@ class RunsScreen(Screen):
                 raise Cancelled()
             self.post_message(
                 GenerationCompleted(
-                    int(iteration),
-                    int(generation),
+                    int(iteration) + 1,  # the search counts from 0, the operator from 1
+                    int(generation) + 1,
                     [float(x) for x in np.asarray(rates)],
                     [float(x) for x in np.asarray(means)],
                 )
@@ -322,6 +320,7 @@ class RunsScreen(Screen):
         self.query_one("#run-message", Static).update(message.text)
 
     def on_generation_completed(self, message: GenerationCompleted) -> None:
+        self.live_generations += 1
         self.query_one(GenerationChart).add(
             message.iteration, message.generation, message.rates, message.means
         )
@@ -353,7 +352,8 @@ class RunsScreen(Screen):
         )
 
     def chart_from_run(self, run_id: int) -> None:
-        """Draw the stored statistics of a plan run's best iteration."""
+        """Draw the stored statistics of a plan run's best iteration (the live chart showed
+        the generations as they came; this is the record, also for runs made elsewhere)."""
         store = self.app.store
         if store is None:
             return
@@ -366,3 +366,4 @@ class RunsScreen(Screen):
         chart.reset()
         for g in range(rates.shape[1]):
             chart.add(it + 1, g + 1, rates[it, g].tolist(), means[it, g].tolist())
+        chart.replot()

@@ -15,9 +15,21 @@ class GenerationChart(PlotextPlot):
     GenerationChart { height: 1fr; min-height: 10; }
     """
 
-    def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
+    def __init__(
+        self, *, id: str | None = None, classes: str | None = None, interval_s: float = 0.25
+    ) -> None:
         super().__init__(id=id, classes=classes)
+        self.interval_s = interval_s
+        self.dirty = False
         self.reset()
+
+    def on_mount(self) -> None:
+        # redraw at most every interval_s: a fast search posts many generations a second
+        self.set_interval(self.interval_s, self._redraw_if_dirty)
+
+    def _redraw_if_dirty(self) -> None:
+        if self.dirty:
+            self.replot()
 
     def reset(self) -> None:
         """Forget every point (a new run starts)."""
@@ -35,9 +47,11 @@ class GenerationChart(PlotextPlot):
         self.generations.append(generation)
         self.available.append(float(rates[2]))
         self.means.append([float(m) for m in means])
-        self.replot()
+        self.dirty = True
 
     def replot(self) -> None:
+        """Draw the points now."""
+        self.dirty = False
         plt = self.plt
         plt.clear_data()
         plt.clear_figure()
