@@ -6,10 +6,11 @@ orthogonal to d, a face of i looking backward (normal . d < 0) that lies ahead o
 are planar, so over the overlap of their projections (a convex polygon, clipped exactly) the
 depth difference is linear and its extremes are at the polygon's vertices. A face pair blocks when
 the overlap has a width above `lateral_tol` (touching edges and sliding faces do not block) and
-the face of i is ahead of the face of k, or behind it by less than `overlap_depth`: that is an
-overlap which the motion makes deeper. Deeper overlaps along the line (a screw whose tapped hole
-lies behind its head along its axis) belong to the assembled state and do not block. No sampled
-steps: a thin part cannot be jumped over.
+the face of i is ahead of the face of k (or touches it). A face of i entered behind k's front
+face (an overlap already in the assembled state, up to `overlap_depth` deep) blocks only where
+the overlap grows: where no other face of either part lies between the two along the motion
+(a screw pressed sideways into its thread), not where one does (stacked thin parts, a screw
+sliding out of its tapped hole). No sampled steps: a thin part cannot be jumped over.
 
 Constraint-free (CF), 12 small moves of size `clearance`. Contacts are face pairs with opposing
 normals whose projections onto the plane of k's face overlap where the gap between them is
@@ -52,6 +53,7 @@ class RelationSettings:
                     freely in its hole, as the true one does); larger angles are real edges
     contact_angle : degrees; faces whose normals oppose within this angle can be in contact
     normal_eps    : faces with |normal . d| below this are parallel to d (they cannot block it)
+    depth_eps     : depths closer than this are equal (coplanar faces touch; float noise of CAD)
     vertex_merge  : vertices that round to one point of this grid are one corner (split meshes)
     chunk_pairs   : triangle pairs handled in one vectorised batch (memory bound)
     """
@@ -63,6 +65,7 @@ class RelationSettings:
     crease_angle: float = 40.0
     contact_angle: float = 45.0
     normal_eps: float = 1e-3
+    depth_eps: float = 1e-9
     vertex_merge: float = 1e-9
     chunk_pairs: int = 200_000
 
@@ -338,13 +341,92 @@ def blocked_translation(
         if not ok.any():
             continue
         P, cnt, Ta, Tb = P[ok], cnt[ok], Ta[ok], Tb[ok]
-        depth_a = _plane_depth(Ta, k_normals(Ta), P, axis, uv) * sign
-        depth_b = _plane_depth(Tb, k_normals(Tb), P, axis, uv) * sign
+        depth_a = _plane_depth(Ta, _tri_normals(Ta), P, axis, uv) * sign
+        depth_b = _plane_depth(Tb, _tri_normals(Tb), P, axis, uv) * sign
         valid = np.arange(P.shape[1])[None, :] < cnt[:, None]
         diff = np.where(valid, depth_b - depth_a, -np.inf)
-        if (diff.max(axis=1) > -s.overlap_depth).any():
+        top = diff.max(axis=1)
+        if (top > -s.depth_eps).any():
+            return True, tested  # i's face ahead of (or touching) k's face: a collision ahead
+        near = top > -s.overlap_depth
+        if near.any() and _overlap_grows(
+            k, i, axis, sign, uv, P[near], cnt[near], diff[near], depth_a[near], depth_b[near], s
+        ):
             return True, tested
     return False, tested
+
+
+def _overlap_grows(k, i, axis, sign, uv, P, cnt, diff, depth_a, depth_b, s) -> bool:
+    """Whether a shallow overlap (i's face entered behind k's front face) grows along the motion.
+
+    It does where, between i's face (depth c) and k's face (depth b > c) on the line along the
+    motion, no other face of k or i lies: k's stretch then starts before c and i's stretch ends
+    after b, so moving k pushes it deeper into i (a screw pressed sideways into its thread). A
+    face between means k's stretch started after c, or i's ended before b (thin parts stacked
+    on each other, a screw sliding out of its tapped hole), and nothing grows. Tested at points
+    just inside each overlap polygon: its centroid and its vertices pulled a tenth towards it.
+    """
+    M = P.shape[1]
+    valid = np.arange(M)[None, :] < cnt[:, None]
+    w = valid / np.maximum(cnt, 1)[:, None]
+    cen = (P * w[..., None]).sum(axis=1)  # (n, 2)
+    cen_depth = ((depth_a * w).sum(axis=1), (depth_b * w).sum(axis=1))
+    pts = [cen]
+    lo, hi = [cen_depth[1]], [cen_depth[0]]  # the open depth interval (c, b) to keep clear
+    ok = [(cen_depth[1] - cen_depth[0]) > -s.overlap_depth]
+    for v in range(M):
+        pv = 0.9 * P[:, v] + 0.1 * cen
+        da = 0.9 * depth_a[:, v] + 0.1 * cen_depth[0]
+        db = 0.9 * depth_b[:, v] + 0.1 * cen_depth[1]
+        pts.append(pv)
+        lo.append(db)
+        hi.append(da)
+        ok.append(valid[:, v] & (db - da > -s.overlap_depth))
+    pts, lo, hi, ok = (
+        np.concatenate(pts),
+        np.concatenate(lo),
+        np.concatenate(hi),
+        np.concatenate(ok),
+    )
+    pts, lo, hi = pts[ok], lo[ok], hi[ok]
+    if len(pts) == 0:
+        return False
+    clear = np.ones(len(pts), dtype=bool)
+    for part in (k, i):
+        clear &= ~_face_between(part, axis, sign, uv, pts, lo, hi, s)
+        if not clear.any():
+            return False
+    return bool(clear.any())
+
+
+def _face_between(part, axis, sign, uv, pts, lo, hi, s) -> np.ndarray:
+    """(p,) bool: a face of `part` crosses the line through pts (p, 2) at a depth in (lo, hi)."""
+    n = part.normal[:, axis]
+    f = np.nonzero(np.abs(n) > s.normal_eps)[0]
+    T = part.tri[f][:, :, uv]
+    tlo, thi = T.min(axis=1), T.max(axis=1)
+    box_lo, box_hi = pts.min(axis=0), pts.max(axis=0)
+    f = f[np.all((tlo <= box_hi) & (thi >= box_lo), axis=1)]
+    out = np.zeros(len(pts), dtype=bool)
+    if len(f) == 0:
+        return out
+    T = part.tri[f]
+    N = _tri_normals(T)
+    rows = max(1, s.chunk_pairs // len(f))
+    for a in range(0, len(pts), rows):
+        q = pts[a : a + rows]
+        T2 = T[:, :, uv]
+        bc = _barycentric(
+            np.broadcast_to(T2, (len(q),) + T2.shape).reshape(-1, 3, 2),
+            np.repeat(q, len(f), axis=0)[:, None, :],
+        )[:, 0]
+        inside = np.all(bc >= 0, axis=1).reshape(len(q), len(f))
+        depth = _plane_depth(T, N, np.broadcast_to(q[None], (len(f), len(q), 2)), axis, uv).T * sign
+        between = (depth > lo[a : a + rows, None] + s.depth_eps) & (
+            depth < hi[a : a + rows, None] - s.depth_eps
+        )
+        out[a : a + rows] = (inside & between).any(axis=1)
+    return out
 
 
 def _batches(A: np.ndarray, B: np.ndarray, largest: int):
@@ -356,7 +438,7 @@ def _batches(A: np.ndarray, B: np.ndarray, largest: int):
         size = min(size * 8, largest)
 
 
-def k_normals(T: np.ndarray) -> np.ndarray:
+def _tri_normals(T: np.ndarray) -> np.ndarray:
     """(n, 3) float: unnormalised normals of triangles (n, 3, 3)."""
     return np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
 

@@ -215,3 +215,17 @@ def test_split_vertices_give_the_same_matrices():
     ]
     a, b = relations(merged), relations(split)
     assert (a.IF == b.IF).all() and (a.CF == b.CF).all() and (a.CS == b.CS).all()
+
+
+def test_stacked_thin_parts_are_not_a_modelled_overlap():
+    # two 0.4 mm shims stacked on a block: the lower shim leaves downwards only if the block is
+    # gone, never blocked by the shim above it (its top face is 0.8 mm behind the lower shim's
+    # bottom face, within the overlap depth, but both shims' faces lie between)
+    block = _box((0, 0, -0.01), (0.01, 0.01, 0))
+    lower = _box((0, 0, 0), (0.01, 0.01, 0.0004))
+    upper = _box((0, 0, 0.0004), (0.01, 0.01, 0.0008))
+    R = relations([part_geometry(m.vertices, m.faces) for m in (block, lower, upper)])
+    z_down = DIRECTIONS.index("-z")
+    assert R.IF[z_down, 2, 1]  # lower shim moving -z: free of the upper shim
+    assert not R.IF[z_down, 0, 1]  # but the block is in the way
+    assert R.IF[DIRECTIONS.index("+z"), 1, 2] and not R.IF[DIRECTIONS.index("+z"), 2, 1]
