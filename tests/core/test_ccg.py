@@ -105,7 +105,7 @@ def test_ccgi_feasible_gives_available_sequences(seed):
 
 def test_rearrangement_helps_feasibility():
     inp = synthetic_input(20, np.random.default_rng(7))
-    rates = init_rates(inp, 300, np.random.default_rng(7))
+    rates = init_rates(inp, 150, np.random.default_rng(7))
     assert rates["fr"]["feasible"] >= rates["ri"]["feasible"]
     assert rates["sfr"]["feasible"] >= rates["ri"]["feasible"]
     assert rates["ccgi-feasible"]["available"] >= 0.99

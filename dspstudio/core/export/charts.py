@@ -26,18 +26,19 @@ def radar_chart(methods: list[MethodSummary], path: Path) -> Path:
     plt = _pyplot()
     angles = np.linspace(0, 2 * np.pi, len(OBJECTIVES), endpoint=False)
     closed = np.append(angles, angles[0])
-    fig = plt.figure(figsize=(7, 6))
+    fig = plt.figure(figsize=(9, 6.5))
     ax = fig.add_subplot(projection="polar")
-    for m in methods:
+    colours = plt.get_cmap("tab20")
+    for i, m in enumerate(methods):
         v = np.append(m.mean, m.mean[0])
-        ax.plot(closed, v, label=m.name, linewidth=1.2)
+        style = "-" if i < 10 else "--"
+        ax.plot(closed, v, style, label=m.name, linewidth=1.4, color=colours(i % 20))
     ax.set_xticks(angles)
     ax.set_xticklabels(OBJECTIVES)
     ax.set_ylim(0, 1)
     ax.set_title("mean objectives of the best sequences (smaller is better)")
-    ax.legend(loc="upper right", bbox_to_anchor=(1.35, 1.1), fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.12, 1.05), fontsize=8)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
 
@@ -70,6 +71,6 @@ def convergence_chart(methods: list[MethodSummary], path: Path) -> Path:
     axes[-1][0].set_xlabel("generation")
     axes[-1][1].set_xlabel("generation")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
