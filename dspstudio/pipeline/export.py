@@ -22,6 +22,7 @@ from dspstudio.core.export.guide import (
     overview_picture,
     step_pictures,
 )
+from dspstudio.core.export.mcap import write_mcap
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -154,14 +155,6 @@ def _check_targets(targets: list[Path], folders: tuple[Path, ...] = ()) -> None:
             raise DspError(f"{t} is a folder; give a file name")
 
 
-def _mcap_writer() -> Callable | None:
-    try:
-        from dspstudio.core.export.mcap import write_mcap
-    except ImportError:
-        return None
-    return write_mcap
-
-
 def export_plan(
     store: Store,
     run_id: int | None = None,
@@ -175,7 +168,8 @@ def export_plan(
 
     json_path  : the plan dict (as `show --json`) with the product name and parts
     guide_path : FILE.html (self-contained) or FILE.md (+ FILE_images/step-NN.png)
-    mcap_path  : ROS 2 messages of the robot steps (robot stage's writer)
+    mcap_path  : ROS 2 messages: the plan JSON, and per robot step its contact pose and joint
+                 trajectory (DspError when a robot step has no trajectory: run simulate, plan)
     """
     t0 = time.perf_counter()
     paths = {
@@ -191,12 +185,6 @@ def export_plan(
     targets = list(paths.values())
     folders = (images_folder(paths["guide"]),) if kind == "md" else ()
     _check_targets(targets, folders)
-    writer = _mcap_writer() if "mcap" in paths else None
-    if "mcap" in paths and writer is None:
-        raise DspError(
-            "MCAP export needs the robot simulation stage, which this installation lacks; "
-            "export --json or --guide instead"
-        )
     plan = load_plan(store, run_id)
     summary = ExportSummary(store.name, int(plan["run"]), len(plan["steps"]))
     if plan.get("stale"):
@@ -214,7 +202,8 @@ def export_plan(
         if "mcap" in paths:
             progress(0, 1, "writing MCAP")
             temp = staging.temp_for(paths["mcap"])
-            writer(store, plan, temp)
+            # show() already put each robot step's contact, slot and trajectory into the plan
+            write_mcap(temp, plan)
             progress(1, 1, "MCAP written")
         staging.commit()
     finally:
@@ -268,7 +257,7 @@ def run_export_for_demo(
     """
     folder = store.path.parent
     has_motions = store.load_result("motion") is not None
-    mcap = folder / f"{store.name}.mcap" if has_motions and _mcap_writer() is not None else None
+    mcap = folder / f"{store.name}.mcap" if has_motions else None
     summary = export_plan(
         store,
         json_path=folder / f"{store.name}-plan.json",

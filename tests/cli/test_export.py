@@ -43,7 +43,11 @@ def leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and "tmp" in p.name)
 
 
-def test_export_writes_json_and_a_self_contained_html_guide(cli, planned, tmp_path):
+def test_export_writes_json_and_a_self_contained_html_guide(cli, demo, tmp_path):
+    # the real stages: matrices, then a short search; its best plan is what gets exported
+    cli("analyze", "-p", "demo", "--workers", "1")
+    cli("plan", "-p", "demo", "--generations", "10", "--iterations", "1", "--population", "40")
+    (planned,) = [r["run"] for r in json.loads(cli("runs", "-p", "demo", "--json").stdout)]
     out = cli("export", "-p", "demo", "--json", tmp_path / "plan.json",
               "--guide", tmp_path / "guide.html").stdout  # fmt: skip
     assert f"plan run {planned} of demo: 25 steps" in out
@@ -139,3 +143,27 @@ def test_a_stale_plan_is_exported_with_a_warning(cli, demo, planned, tmp_path):
     r = cli("export", "-p", "demo", "--json", tmp_path / "p.json")
     assert "warning" in r.output and "stale" in r.output
     assert json.loads((tmp_path / "p.json").read_text())["stale"] is True
+
+
+def test_mcap_export_of_an_all_human_plan_carries_the_plan(cli, demo, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    cli("label", "-p", "demo", "*", "--task", "manual")
+    with Store.open("demo", demo) as store:
+        run = store_plan(store)
+    cli("export", "-p", "demo", "--mcap", tmp_path / "plan.mcap")
+    with open(tmp_path / "plan.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        messages = [(c.topic, m) for _, c, _, m in reader.iter_decoded_messages()]
+    assert [topic for topic, _ in messages] == ["/dsp/plan"]
+    shown = json.loads(cli("show", "-p", "demo", "--run", run, "--json").stdout)
+    assert json.loads(messages[0][1].data) == shown
+    assert all(s["agent"] == "human" for s in shown["steps"])
+
+
+def test_mcap_export_needs_robot_trajectories_and_writes_nothing_without(cli, planned, tmp_path):
+    r = cli("export", "-p", "demo", "--json", tmp_path / "plan.json", "--mcap",
+            tmp_path / "plan.mcap", ok=False)  # fmt: skip
+    assert r.exit_code == 1 and "dspstudio simulate" in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["projects"]
