@@ -17,6 +17,9 @@ def demo(
     generations: Annotated[int, typer.Option(help="Generations of the plan search.", min=1)] = 500,
     iterations: Annotated[int, typer.Option(help="Independent search iterations.", min=1)] = 10,
     seed: Annotated[int, typer.Option(help="Seed of the plan search.")] = 0,
+    robot: Annotated[
+        bool, typer.Option("--robot/--no-robot", help="Run the robot simulation stage.")
+    ] = True,
     projects: projects_option = None,
 ) -> None:
     """Import the built-in demo product (a belt drive unit) and run every stage on it."""
@@ -26,6 +29,7 @@ def demo(
     from dspstudio.pipeline.analysis import run_analysis_for_demo
     from dspstudio.pipeline.export import run_export_for_demo
     from dspstudio.pipeline.planning import run_plan_for_demo
+    from dspstudio.pipeline.robot import run_robot_for_demo
 
     def echo(renderable) -> None:
         console.print(renderable, highlight=False)
@@ -42,10 +46,16 @@ def demo(
         echo("[bold]3. analyze[/]  relation matrices IF, CF, CS, CT")
         with progress_bar("analyze") as progress:
             run_analysis_for_demo(store, progress, echo)
-        echo("[bold]4. plan[/]     NSGA-III sequence search")
+        if robot:
+            echo("[bold]4. simulate[/] robot tools, contacts, IK, RRT-Connect, motion feasibility")
+            with progress_bar("simulate") as progress:
+                run_robot_for_demo(store, progress, echo)
+        else:
+            echo("[bold]4. simulate[/] skipped (--no-robot): every robot motion counts as clear")
+        echo("[bold]5. plan[/]     NSGA-III sequence search")
         with progress_bar("plan") as progress:
             settings = PlanSettings(generations=generations, iterations=iterations, seed=seed)
             run_plan_for_demo(store, progress, echo, settings)
-        echo("[bold]5. export[/]   plan JSON, human-worker guide")
+        echo("[bold]6. export[/]   plan JSON, human-worker guide, MCAP trajectories")
         with progress_bar("export") as progress:
             run_export_for_demo(store, progress, echo)

@@ -4,7 +4,7 @@ import json
 
 
 def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
-    out = cli("demo", "--generations", "30", "--iterations", "2").stdout
+    out = cli("demo", "--generations", "30", "--iterations", "2", "--no-robot").stdout
     assert "imported demo" in out
     rows = {r["name"]: r for r in json.loads(cli("parts", "-p", "demo", "--json").stdout)}
     assert len(rows) >= 25
@@ -32,4 +32,4 @@ def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
     assert (projects / "demo-guide.html").exists() and (projects / "demo-plan.json").exists()
 
     # A second run replaces the product instead of failing.
-    assert "re-imported demo" in cli("demo", "--generations", "5", "--iterations", "1").stdout
+    assert "re-imported demo" in cli("demo", "--generations", "5", "--iterations", "1", "--no-robot").stdout
