@@ -32,4 +32,5 @@ def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
     assert (projects / "demo-guide.html").exists() and (projects / "demo-plan.json").exists()
 
     # A second run replaces the product instead of failing.
-    assert "re-imported demo" in cli("demo", "--generations", "5", "--iterations", "1", "--no-robot").stdout
+    again = cli("demo", "--generations", "5", "--iterations", "1", "--no-robot").stdout
+    assert "re-imported demo" in again
