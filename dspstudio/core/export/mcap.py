@@ -83,7 +83,8 @@ def write_mcap(path: str | Path, plan: dict, motions: dict | None = None) -> int
     from mcap_ros2.writer import Writer
 
     steps = plan.get("steps", [])
-    robot = [st for st in steps if st.get("agent") == "robot"]
+    # the root stays on its jig at the last step: no robot motion takes it out
+    robot = [st for st in steps[:-1] if st.get("agent") == "robot"]
     for st in robot:
         if _step_motion(st, motions) is None:
             raise DspError(
@@ -99,9 +100,10 @@ def write_mcap(path: str | Path, plan: dict, motions: dict | None = None) -> int
         w.write_message("/dsp/plan", s_plan, {"data": json.dumps(plan)}, log_time=t,
                         publish_time=t, sequence=0)  # fmt: skip
         seq = 0
-        for st in steps:
+        for i, st in enumerate(steps):
             t += GAP_NS
-            got = _step_motion(st, motions) if st.get("agent") == "robot" else None
+            robot_step = st.get("agent") == "robot" and i < len(steps) - 1
+            got = _step_motion(st, motions) if robot_step else None
             if got is None:
                 t += HUMAN_STEP_NS
                 continue

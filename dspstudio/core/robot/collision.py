@@ -54,8 +54,12 @@ class CollisionWorld:
         self.fixed_mgr.registerObjects(self.fixed)
         self.fixed_mgr.setup()
         self.part_geoms = [mesh_model(v, f) for v, f in parts]
+        allv = np.concatenate([v for v, _ in parts]) @ pose[:3, :3].T + pose[:3, 3]
+        self.product_box = (allv.min(axis=0), allv.max(axis=0))  # world frame
         self.part_objs = [fcl.CollisionObject(g, _tf(pose)) for g in self.part_geoms]
-        self.part_index = {id(o): i for i, o in enumerate(self.part_objs)}
+        # fcl hands back its own wrappers of objects, but the geometries themselves
+        self.part_index = {id(g): i for i, g in enumerate(self.part_geoms)}
+        self._skip_mgrs: dict[frozenset, fcl.DynamicAABBTreeCollisionManager] = {}
         self.parts_mgr = fcl.DynamicAABBTreeCollisionManager()
         self.parts_mgr.registerObjects(self.part_objs)
         self.parts_mgr.setup()
@@ -93,9 +97,13 @@ class CollisionWorld:
         self._mgr.setup()
         self._moving = objs
 
-    def place(self, q: np.ndarray) -> np.ndarray:
-        """Move arm, tool and carried part to joint vector q (J,); returns the TCP world pose."""
-        frames = self.wc.arm.link_frames(q[None])[0]
+    def place(self, q: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
+        """Move arm, tool and carried part to joint vector q (J,); returns the TCP world pose.
+
+        frames : (J + 1, 4, 4) link frames of q when already computed (batched FK)
+        """
+        if frames is None:
+            frames = self.wc.arm.link_frames(q[None])[0]
         for s, o in zip(self.arm_shapes, self.arm_objs, strict=True):
             o.setTransform(_tf(frames[s.link] @ s.T))
         flange = frames[-1] @ self.wc.arm.tail
@@ -107,41 +115,60 @@ class CollisionWorld:
         self._mgr.update()
         return tcp
 
-    def _collide(self, mgr, skip: set[int] | None, first: bool) -> set[int]:
-        """Part indices (or -1 for a fixed box) that the moving set touches."""
+    def _parts_without(self, skip: set[int] | None):
+        """A broad-phase manager of the parts not in `skip` (cached per skip set)."""
+        key = frozenset(skip or ())
+        if key not in self._skip_mgrs:
+            m = fcl.DynamicAABBTreeCollisionManager()
+            m.registerObjects([o for i, o in enumerate(self.part_objs) if i not in key])
+            m.setup()
+            self._skip_mgrs[key] = m
+        return self._skip_mgrs[key]
+
+    def _any(self, mgr) -> bool:
+        data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=1))
+        self._mgr.collide(mgr, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+    def _which(self) -> set[int]:
+        """Indices of the parts that the moving set touches (after place())."""
+        data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=10**6))
+        self._mgr.collide(self.parts_mgr, data, fcl.defaultCollisionCallback)
         hits: set[int] = set()
-        req = fcl.CollisionRequest()
-        carried = self.carried
-
-        def cb(o1, o2, _data) -> bool:
-            other = o2 if id(o1) in self._moving_ids else o1
-            mine = o1 if other is o2 else o2
-            idx = self.part_index.get(id(other), -1) if mgr is self.parts_mgr else -1
-            if skip and idx in skip:
-                return False
-            if mine is carried and mgr is self.parts_mgr:
-                return False  # the carried part's own path is the relations' business (IF)
-            if fcl.collide(o1, o2, req, fcl.CollisionResult()) > 0:
-                hits.add(idx)
-                return first
-            return False
-
-        self._moving_ids = {id(o) for o in self._moving}
-        self._mgr.collide(mgr, fcl.CollisionData(req, fcl.CollisionResult()), cb)
+        for c in data.result.contacts:
+            for g in (c.o1, c.o2):
+                i = self.part_index.get(id(g))
+                if i is not None:
+                    hits.add(i)
         return hits
 
     def valid(self, q: np.ndarray, skip_parts: set[int] | None = None,
               check_parts: bool = True) -> bool:  # fmt: skip
         """True when arm and tool at q (J,) touch no workcell box and no part outside skip_parts."""
         self.place(q)
-        if self._collide(self.fixed_mgr, None, True):
+        if self._any(self.fixed_mgr):
             return False
-        return not (check_parts and self._collide(self.parts_mgr, skip_parts, True))
+        return not (check_parts and self._any(self._parts_without(skip_parts)))
 
     def part_hits(self, q: np.ndarray) -> set[int]:
         """Indices of the product parts that arm and tool touch at q (J,)."""
         self.place(q)
-        return self._collide(self.parts_mgr, None, False)
+        return self._which()
+
+    def path_hits(self, Q: np.ndarray, skip: set[int] | None = None, batch: int = 256) -> set[int]:
+        """Indices of the parts outside `skip` that arm and tool touch at any state of Q (P, J).
+
+        A cheap any-collision test first; the parts are named only where it finds one.
+        """
+        hits: set[int] = set()
+        others = self._parts_without(skip)
+        for a in range(0, len(Q), batch):
+            F = self.wc.arm.link_frames(Q[a : a + batch])
+            for q, frames in zip(Q[a : a + batch], F, strict=True):
+                self.place(q, frames)
+                if self._any(others):
+                    hits |= self._which() - (skip or set())
+        return hits
 
     def tool_hits_part(self, tcp_in_product: np.ndarray, part: int, engaging: bool) -> bool:
         """Whether the mounted tool with its TCP at `tcp_in_product` (4, 4) penetrates `part`.

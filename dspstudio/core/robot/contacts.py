@@ -29,8 +29,9 @@ class Contacts:
         return Contacts(self.T[keep], self.opening[keep])
 
 
-def ray_cast(origins: np.ndarray, dirs: np.ndarray, tri: np.ndarray, eps: float = 1e-9):
-    """First hit of rays on triangles (Moller-Trumbore, all pairs at once).
+def ray_cast(origins: np.ndarray, dirs: np.ndarray, tri: np.ndarray, eps: float = 1e-9,
+             last: bool = False):  # fmt: skip
+    """First (or with `last`, the farthest) hit of rays on triangles (Moller-Trumbore, all pairs).
 
     origins, dirs : (R, 3) float; tri : (F, 3, 3) float
     returns t (R,) float (inf where nothing is hit) and face (R,) int (-1 where nothing is hit)
@@ -47,8 +48,12 @@ def ray_cast(origins: np.ndarray, dirs: np.ndarray, tri: np.ndarray, eps: float 
     v = np.einsum("rk,rfk->rf", dirs, q) * inv
     t = np.einsum("fk,rfk->rf", e2, q) * inv
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
-    t = np.where(hit, t, np.inf)
-    face = np.argmin(t, axis=1)
+    if last:
+        face = np.argmax(np.where(hit, t, -np.inf), axis=1)
+        t = np.where(hit, t, np.inf)
+    else:
+        t = np.where(hit, t, np.inf)
+        face = np.argmin(t, axis=1)
     best = t[np.arange(len(t)), face]
     return best, np.where(np.isfinite(best), face, -1)
 
@@ -102,28 +107,37 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     """Antipodal finger pairs within the stroke; each approached from above and tilted about x."""
     n_f, _ = face_normals(part.vertices, part.faces)
     tri = part.vertices[part.faces]
-    pts, nrm = sample_surface(part, 4 * s.grasp_samples, rng)
-    t, f = ray_cast(pts - 1e-6 * nrm, -nrm, tri)
-    ok = f >= 0
-    nq = n_f[np.maximum(f, 0)]
-    ok &= (nq * nrm).sum(axis=1) <= -s.antipodal_cos
-    ok &= (t + s.grip_clearance <= tool.stroke) & (t > 1e-4)
-    pts, nrm, t = pts[ok], nrm[ok], t[ok]
+    pts, nrm = sample_surface(part, 2 * s.grasp_samples, rng)
+    # across the whole part (the ray's last exit) first, then across the nearest wall
+    t2, f2 = ray_cast(pts - 1e-6 * nrm, -nrm, tri, last=True)
+    t1, f1 = ray_cast(pts - 1e-6 * nrm, -nrm, tri)
+
+    def usable(t, f):
+        nq = n_f[np.maximum(f, 0)]
+        ok = (f >= 0) & ((nq * nrm).sum(axis=1) <= -s.antipodal_cos)
+        return ok & (t + s.grip_clearance <= tool.stroke) & (t > 1e-4)
+
+    whole = np.flatnonzero(usable(t2, f2))
+    wall = np.flatnonzero(usable(t1, f1) & (t1 < t2 - 1e-4))
+    half = (s.grasp_samples + 1) // 2
+    a = rng.permutation(whole)[:half]
+    b = rng.permutation(wall)[: s.grasp_samples - len(a)]
+    pts = np.concatenate([pts[a], pts[b]])
+    nrm = np.concatenate([nrm[a], nrm[b]])
+    t = np.concatenate([t2[a], t1[b]])
     if len(pts) == 0:
         return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
-    pick = rng.permutation(len(pts))[: s.grasp_samples]
-    pts, nrm, t = pts[pick], nrm[pick], t[pick]
     centre = pts - nrm * t[:, None] / 2
     x = nrm  # fingers close along the surface normal
     down = np.array([0.0, 0.0, -1.0])
     z0 = down - (x @ down)[:, None] * x
     flat = np.linalg.norm(z0, axis=1) < 0.3  # closing axis vertical: approach sideways
-    _, ext, _ = oriented_box(part.vertices)
     z0[flat] = np.cross(x[flat], [1.0, 0.0, 0.0]) + 1e-3
     z0 = z0 - (z0 * x).sum(axis=1, keepdims=True) * x
     z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
     k = max(1, s.grasp_approaches)
-    tilts = np.linspace(-np.pi / 4, np.pi / 4, k) if k > 1 else np.zeros(1)
+    # from above, from below (above once the product is upside down), then tilted
+    tilts = np.radians([0.0, 180.0, 45.0, -45.0, 135.0, -135.0, 90.0, -90.0])[:k]
     Ts, opening = [], []
     for a in tilts:
         z = np.stack([_about(xi, a) @ zi for xi, zi in zip(x, z0, strict=True)])

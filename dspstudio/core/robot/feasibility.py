@@ -127,8 +127,18 @@ def simulate_part(
     pre_w = contact_w @ back
     seeds = ik.seeds(rng, s.ik_seeds, wc.home)
     q_c, ok_c = ik.solve((contact_w @ ft_inv).reshape(-1, 4, 4), seeds, wc.home)
+
+    def from_contact(world_tcp: np.ndarray, mask: np.ndarray):
+        """IK of poses near the contacts, seeded by the contact solution, where mask holds."""
+        q = np.zeros_like(q_c)
+        ok = np.zeros(len(q_c), bool)
+        if mask.any():
+            flat = (world_tcp @ ft_inv).reshape(-1, 4, 4)
+            q[mask], ok[mask] = ik.solve(flat[mask], q_c[mask][:, None], wc.home)
+        return q, ok
+
     # pre-contact and withdrawal start from the contact solution (one seed per target)
-    q_p, ok_p = ik.solve((pre_w @ ft_inv).reshape(-1, 4, 4), q_c[:, None], wc.home)
+    q_p, ok_p = from_contact(pre_w, ok_c)
     ok = ok_c & ok_p
     # withdrawal directions per slot: never into the table
     world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTIONS)[..., 2]  # (S, 6)
@@ -139,8 +149,8 @@ def simulate_part(
         R = poses[:, :3, :3]  # (S, 3, 3)
         out_w = contact_w.copy()
         out_w[..., :3, 3] += (R @ DIRECTIONS[j] * s.withdraw)[:, None, :]
-        q_w, ok_w = ik.solve((out_w @ ft_inv).reshape(-1, 4, 4), q_c[:, None], wc.home)
         slot_ok = np.repeat(allowed[:, j], C)
+        q_w, ok_w = from_contact(out_w, ok & slot_ok)
         wd.append((j, q_w, ok_w & ok & slot_ok))
     # the drop pose: TCP over the drop bin pointing down, from the home seed
     drop = np.eye(4)
@@ -206,10 +216,8 @@ def simulate_part(
             path, wc.arm.velocity * s.velocity_scale, s.acceleration, s.time_step
         )
         mf = np.ones(len(parts), np.uint8)
-        for q in densify(path, s.sweep_step):
-            for i in w.part_hits(q):
-                if i != k and i >= 0:
-                    mf[i] = 0
+        for i in w.path_hits(sweep_states(path, wc, w, tool, s), skip={k}):
+            mf[i] = 0
         m = Motion(k, si, cands.T[c], j, mf, points, times)
         key = (c, si)
         if key not in best or m.duration < best[key].duration:
@@ -218,6 +226,25 @@ def simulate_part(
     if not res.motions:
         res.reason = "no collision-free trajectory was found for any reachable contact"
     return res
+
+
+def sweep_states(path: np.ndarray, wc: Workcell, world: CollisionWorld, tool,
+                 s: RobotSettings = DEFAULT_SETTINGS) -> np.ndarray:  # fmt: skip
+    """States (P, J) at which a path is checked for MF: fine steps where the TCP is near the
+    product, coarse ones elsewhere (the arm far from the product cannot touch it)."""
+    coarse = densify(path, s.sweep_coarse)
+    tcp = (wc.arm.flange(coarse) @ wc.flange_to_tcp(tool))[:, :3, 3]
+    lo, hi = world.product_box
+    gap = np.linalg.norm(np.maximum(np.maximum(lo - tcp, tcp - hi), 0.0), axis=1)
+    near = gap <= s.sweep_near
+    out = [coarse[:1]]
+    for i in range(len(coarse) - 1):
+        seg = coarse[i : i + 2]
+        if near[i] or near[i + 1]:
+            out.append(densify(seg, s.sweep_step)[1:])
+        else:
+            out.append(seg[1:])
+    return np.concatenate(out)
 
 
 @dataclass

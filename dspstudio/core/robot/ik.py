@@ -65,8 +65,17 @@ class BatchIK:
         import torch
 
         B = len(targets)
+        q_out = np.zeros((B, self.arm.dof))
+        ok_out = np.zeros(B, bool)
+        # targets beyond the arm's reach fail without iterating
+        near = np.linalg.norm(targets[:, :3, 3] - self.arm.shoulder, axis=1) <= self.arm.reach
+        if not near.all():
+            if near.any():
+                sub = seeds[near] if np.ndim(seeds) == 3 else seeds
+                q_out[near], ok_out[near] = self.solve(targets[near], sub, prefer)
+            return q_out, ok_out
         if B == 0:
-            return np.zeros((0, self.arm.dof)), np.zeros(0, bool)
+            return q_out, ok_out
         seeds = np.asarray(seeds, float)
         S = seeds.shape[-2]
         ik = pk.PseudoInverseIK(

@@ -110,25 +110,27 @@ def time_parameterise(path: np.ndarray, vmax: np.ndarray, amax: float,
         d = np.abs(b - a)
         if d.max() < 1e-12:
             continue
-        # per joint: time of a trapezoid (or triangle) profile; the slowest joint sets the pace
-        tri = d < vmax**2 / amax
-        tj = np.where(tri, 2 * np.sqrt(d / amax), d / vmax + vmax / amax)
-        T = float(tj.max())
-        k = int(tj.argmax())
-        # normalised progress s(t) of the slowest joint's profile, applied to every joint
-        if tri[k]:
-            ta, v = T / 2, 2 * d[k] / T
+        # one trapezoid on the segment's progress s in [0, 1]: its speed and acceleration limits
+        # are the tightest over the joints, so every joint keeps within its own
+        moving = d > 1e-12
+        sv = float(np.min(vmax[moving] / d[moving]))
+        sa = float(np.min(amax / d[moving]))
+        if sv * sv / sa >= 1.0:  # no cruise: a triangle profile
+            ta = np.sqrt(1.0 / sa)
+            sv = sa * ta
+            T = 2 * ta
         else:
-            ta, v = vmax[k] / amax, vmax[k]
+            ta = sv / sa
+            T = 1.0 / sv + ta
         n = max(1, int(np.ceil(T / dt)))
         t = np.linspace(0, T, n + 1)[1:]
-        acc = 0.5 * amax * np.minimum(t, ta) ** 2
-        cruise = v * np.clip(t - ta, 0, max(T - 2 * ta, 0))
+        acc = 0.5 * sa * np.minimum(t, ta) ** 2
+        cruise = sv * np.clip(t - ta, 0, max(T - 2 * ta, 0))
         dec_t = np.clip(t - (T - ta), 0, ta)
-        dec = v * dec_t - 0.5 * amax * dec_t**2
-        s = np.clip((acc + cruise + dec) / d[k], 0, 1)
-        s[-1] = 1.0
+        dec = sv * dec_t - 0.5 * sa * dec_t**2
+        prog = np.clip(acc + cruise + dec, 0, 1)
+        prog[-1] = 1.0
         times.append(t0 + t)
-        points.append(a + s[:, None] * (b - a))
+        points.append(a + prog[:, None] * (b - a))
         t0 += T
     return np.concatenate(times), np.concatenate(points)

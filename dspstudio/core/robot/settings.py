@@ -26,7 +26,7 @@ class RobotSettings:
     suction_samples: int = 8  # cup centres per flat patch
     wrench_samples: int = 4  # wrench rotations about the screw axis
     wrench_engagement: float = 0.003  # depth the bit or socket reaches past the head top, m
-    grasp_approaches: int = 3  # approach directions about the closing axis per finger pair
+    grasp_approaches: int = 4  # approach directions about the closing axis per finger pair
     antipodal_cos: float = 0.94  # |n1 . n2| at least this for an antipodal pair
     contact_margin: float = 0.0005  # tool-vs-own-part clearance that counts as collision, m
     pre_contact: float = 0.08  # pre-contact stand-off along the approach, m
@@ -46,7 +46,9 @@ class RobotSettings:
     acceleration: float = 3.0  # rad/s^2 per joint (the URDF has none)
     time_step: float = 0.05  # s, sampling of the time-parameterised trajectory
     max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
-    sweep_step: float = 0.05  # rad, joint-space step at which a trajectory sweeps for MF
+    sweep_step: float = 0.004  # rad, joint step of the MF sweep near the product (4 mm at 1 m)
+    sweep_coarse: float = 0.03  # rad, joint step of the MF sweep away from the product
+    sweep_near: float = 0.25  # m, TCP distance from the product's box where the fine step applies
     seed: int = 0
 
     def as_dict(self) -> dict:

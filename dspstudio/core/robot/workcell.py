@@ -133,6 +133,17 @@ class Arm:
             out[:, j + 1] = T
         return out
 
+    @property
+    def shoulder(self) -> np.ndarray:
+        """(3,) position of the first joint's frame in the base frame."""
+        return self.origins[0][:3, 3].copy()
+
+    @property
+    def reach(self) -> float:
+        """An upper bound of the flange's distance from the shoulder (sum of link offsets), m."""
+        return float(sum(np.linalg.norm(T[:3, 3]) for T in self.origins[1:])
+                     + np.linalg.norm(self.tail[:3, 3]))  # fmt: skip
+
     def flange(self, q: np.ndarray) -> np.ndarray:
         """(B, 4, 4) flange poses in the base frame for q (B, J)."""
         return self.link_frames(q)[:, -1] @ self.tail

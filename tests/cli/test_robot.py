@@ -1,0 +1,103 @@
+"""The robot CLI on real stores: tools (show, override), simulate (motions, refusals), MCAP."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from dspstudio.core.assembly import Assembly
+from dspstudio.pipeline.product import import_assembly
+from dspstudio.store import Store
+from tests.core.test_robot import capped_product, workcell_file
+
+MOTION_ARRAYS = {
+    "parts", "motion_part", "mf", "motion_slot", "motion_contact", "motion_direction",
+    "motion_length", "traj_offsets", "traj_points", "traj_times",
+}  # fmt: skip
+
+
+def make_capped(projects, cli, analyze: bool = True) -> Store:
+    parts = capped_product()
+    for p in parts:
+        p.labels.source = {"task": "operator"}
+        p.path = f"/{p.name}"
+    import_assembly(Assembly(name="capped", parts=parts), projects_dir=projects)
+    if analyze:
+        cli("analyze", "-p", "capped", "--workers", "1")
+    return Store.open("capped", projects)
+
+
+def test_tools_show_and_override(cli, projects) -> None:
+    make_capped(projects, cli, analyze=False)
+    rows = json.loads(cli("tools", "-p", "capped", "--json").stdout)
+    by = {r["name"]: r for r in rows}
+    assert by["block"]["tool"] == "E2" and "width 30.0 mm" in by["block"]["reason"]
+    assert "block" in cli("tools", "-p", "capped").stdout
+    out = cli("tools", "-p", "capped", "block", "--tool", "e5")
+    assert "E5" in out.stdout and "operator override" in out.stdout
+    rows = json.loads(cli("tools", "-p", "capped", "--json").stdout)
+    assert {r["name"]: r["tool"] for r in rows}["block"] == "E5"
+    assert {r["name"]: r["override"] for r in rows}["block"] == "E5"
+    bad = cli("tools", "-p", "capped", "block", "--tool", "E9", ok=False)
+    assert bad.exit_code == 1 and "unknown tool" in bad.output
+    bad = cli("tools", "-p", "capped", "nothing", "--tool", "E1", ok=False)
+    assert bad.exit_code == 1 and "no part 'nothing'" in bad.output
+    cli("tools", "-p", "capped", "block", "--tool", "")  # clears the override
+    rows = json.loads(cli("tools", "-p", "capped", "--json").stdout)
+    assert {r["name"]: r["tool"] for r in rows}["block"] == "E2"
+
+
+def test_simulate_refusals(cli, projects, tmp_path) -> None:
+    make_capped(projects, cli, analyze=False)
+    out = cli("simulate", "-p", "capped", "--workers", "1", ok=False)
+    assert out.exit_code == 1 and "analyze" in out.output
+    cli("analyze", "-p", "capped", "--workers", "1")
+    far = workcell_file(tmp_path, [(1.9, 0.0, 0.0)])
+    out = cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far, ok=False)
+    assert out.exit_code == 1
+    assert "has no reachable contact" in out.output and "'base'" in out.output
+    assert Store.open("capped", projects).load_result("motion") is None  # nothing stored
+    out = cli("simulate", "-p", "capped", "--workcell", tmp_path / "none.toml", ok=False)
+    assert out.exit_code == 1 and "not found" in out.output
+
+
+def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
+    from dspstudio.pipeline.export import load_plan
+    from dspstudio.pipeline.robot import export_mcap
+
+    make_capped(projects, cli)
+    cell = workcell_file(tmp_path, [(0.45, 0.0, 0.0), (0.45, 0.25, 180.0)])
+    out = cli("simulate", "-p", "capped", "--workers", "2", "--workcell", cell, "--json")
+    summary = json.loads(out.stdout)
+    assert summary["unreachable"] == [] and summary["motions"] > 0
+    store = Store.open("capped", projects)
+    m = store.load_result("motion")
+    assert set(m.arrays) == MOTION_ARRAYS and not store.is_stale(m)
+    a = m.arrays
+    M, N = len(a["motion_part"]), len(a["parts"])
+    assert a["mf"].shape == (M, N) and a["mf"].dtype == np.uint8
+    assert a["motion_contact"].shape == (M, 7) and a["traj_offsets"][-1] == len(a["traj_times"])
+    assert a["traj_points"].shape == (len(a["traj_times"]), 7)
+    assert m.meta["joint_names"][0] == "panda_joint1" and m.meta["unreachable"] == []
+    ids = {r["name"]: r["id"] for r in store.part_table()}
+    block = list(a["parts"]).index(ids["block"])
+    cap = list(a["parts"]).index(ids["cap"])
+    assert np.all(a["mf"][a["motion_part"] == block, cap] == 0)  # the cap is in the way
+    cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
+    plan = load_plan(store, None)
+    names = [st["name"] for st in plan["steps"]]
+    assert names.index("cap") < names.index("block")  # the neighbour comes off first
+    path = tmp_path / "capped.mcap"
+    export_mcap(store, plan, path)
+    with open(path, "rb") as f:
+        topics = [
+            (c.topic, len(d.points) if c.topic == "/dsp/trajectory" else 0)
+            for _, c, _, d in make_reader(f, decoder_factories=[DecoderFactory()])
+            .iter_decoded_messages()
+        ]  # fmt: skip
+    robot_steps = [st for st in plan["steps"][:-1] if st["agent"] == "robot"]
+    trajs = [n for t, n in topics if t == "/dsp/trajectory"]
+    assert len(trajs) == len(robot_steps) and all(n > 1 for n in trajs)

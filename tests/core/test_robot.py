@@ -1,0 +1,212 @@
+"""Robot stage on small built products: workcell, FK/IK, planning, contacts, MF and reachability."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+import trimesh
+
+from dspstudio.core.assembly import Labels, Part
+from dspstudio.core.robot.contacts import ray_cast, tool_contacts
+from dspstudio.core.robot.feasibility import (
+    build_worlds,
+    free_directions,
+    motion_arrays,
+    simulate,
+    simulate_part,
+)
+from dspstudio.core.robot.ik import BatchIK
+from dspstudio.core.robot.planner import densify, rrt_connect, time_parameterise
+from dspstudio.core.robot.settings import RobotSettings
+from dspstudio.core.robot.tools import DEFAULT_TOOLS
+from dspstudio.core.robot.workcell import DEFAULT_WORKCELL, load_workcell
+from dspstudio.errors import DspError
+
+FAST = RobotSettings(grasp_samples=8, grasp_approaches=2, ik_seeds=4, max_motions_per_part=3)
+
+
+def box(size, centre) -> trimesh.Trimesh:
+    m = trimesh.creation.box(size)
+    m.apply_translation(centre)
+    return m
+
+
+def part(name: str, mesh: trimesh.Trimesh, task: str = "graspable", **kw) -> Part:
+    return Part(name, name, np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                labels=Labels(task=task, **kw))  # fmt: skip
+
+
+def capped_product() -> list[Part]:
+    """A base plate, a 30 mm block on it, and a cap (open at the bottom) over the block."""
+    base = box([0.12, 0.12, 0.01], [0, 0, 0.005])
+    block = box([0.03, 0.03, 0.03], [0, 0, 0.025])
+    walls = [
+        box([0.07, 0.005, 0.045], [0, 0.0325, 0.0325]),
+        box([0.07, 0.005, 0.045], [0, -0.0325, 0.0325]),
+        box([0.005, 0.06, 0.045], [0.0325, 0, 0.0325]),
+        box([0.005, 0.06, 0.045], [-0.0325, 0, 0.0325]),
+        box([0.07, 0.07, 0.005], [0, 0, 0.0575]),
+    ]
+    cap = trimesh.util.concatenate(walls)
+    return [part("base", base, base=True), part("block", block), part("cap", cap)]
+
+
+def workcell_file(tmp_path, slots: list[tuple[float, float, float]]):
+    """The default workcell with its slots replaced (upright jigs at the given positions)."""
+    text = DEFAULT_WORKCELL.read_text()
+    text = re.sub(r"\[\[slot\]\]\n(?:(?!\n\[).*\n)*", "", text)
+    for i, (x, y, roll) in enumerate(slots):
+        text += (f'\n[[slot]]\nname = "T{i + 1}"\nposition = [{x}, {y}, 0.0]\nroll = {roll}\n'
+                 "jig = [0.10, 0.10, 0.03]\n")  # fmt: skip
+    path = tmp_path / "cell.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def wc():
+    return load_workcell()
+
+
+def test_default_workcell(wc) -> None:
+    assert wc.arm.dof == 7 and len(wc.slots) == 4
+    assert wc.arm.joint_names[0] == "panda_joint1"
+    assert np.all(wc.arm.velocity > 2.0)  # from the URDF
+    assert {s.kind for s in wc.arm.shapes} == {"sphere", "cylinder"}  # primitive collision model
+    assert {s.roll for s in wc.slots} == {0.0, 180.0, 90.0, -90.0}
+
+
+def test_bad_workcell_file(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot\n")
+    with pytest.raises(DspError, match="not valid TOML"):
+        load_workcell(bad)
+    bad.write_text(DEFAULT_WORKCELL.read_text().replace("[[slot]]", "[[slots]]"))
+    with pytest.raises(DspError, match="no \\[\\[slot\\]\\]"):
+        load_workcell(bad)
+    with pytest.raises(DspError, match="not found"):
+        load_workcell(tmp_path / "missing.toml")
+
+
+def test_numpy_fk_matches_pytorch_kinematics(wc) -> None:
+    import torch
+
+    ik = BatchIK(wc.arm)
+    q = np.random.default_rng(1).uniform(wc.arm.lower, wc.arm.upper, (16, 7))
+    ref = ik.chain.forward_kinematics(torch.tensor(q)).get_matrix().numpy()
+    assert np.abs(wc.arm.flange(q) - ref).max() < 1e-6  # pytorch-kinematics parses in float32
+
+
+def test_batched_ik_reaches_reachable_targets(wc) -> None:
+    rng = np.random.default_rng(2)
+    ik = BatchIK(wc.arm)
+    q = rng.uniform(wc.arm.lower, wc.arm.upper, (64, 7))
+    T = wc.arm.flange(q)
+    sol, ok = ik.solve(T, ik.seeds(rng, 8, wc.home), wc.home)
+    assert ok.mean() >= 0.9
+    err = np.linalg.norm(wc.arm.flange(sol[ok])[:, :3, 3] - T[ok, :3, 3], axis=1)
+    assert err.max() < 0.0021
+    assert np.all(sol[ok] >= wc.arm.lower - 1e-9) and np.all(sol[ok] <= wc.arm.upper + 1e-9)
+    far = T[:4].copy()
+    far[:, :3, 3] = [3.0, 0.0, 0.5]  # 3 m away: the Panda reaches 0.855 m
+    assert not ik.solve(far, ik.seeds(rng, 4, wc.home))[1].any()
+
+
+def test_rrt_connect_avoids_obstacle_and_time_parameterisation() -> None:
+    lo, hi = -np.full(3, 2.0), np.full(3, 2.0)
+
+    def valid(q):
+        return np.linalg.norm(q) > 0.8  # a ball around the origin
+
+    path = rrt_connect(valid, np.array([-1.5, 0, 0]), np.array([1.5, 0, 0]), lo, hi)
+    assert path is not None
+    assert all(valid(q) for q in densify(path, 0.01))
+    vmax = np.array([1.0, 0.5, 2.0])
+    t, pts = time_parameterise(path, vmax, 3.0, 0.02)
+    assert (
+        np.all(np.diff(t) > 0) and np.allclose(pts[-1], path[-1]) and np.allclose(pts[0], path[0])
+    )
+    v = np.abs(np.diff(pts, axis=0) / np.diff(t)[:, None])
+    assert np.all(v <= vmax * 1.001)
+    assert rrt_connect(valid, np.zeros(3), np.ones(3), lo, hi) is None  # start inside the ball
+
+
+def test_ray_cast_and_contacts(wc) -> None:
+    b = box([0.04, 0.02, 0.01], [0, 0, 0])
+    tri = np.asarray(b.vertices)[np.asarray(b.faces)]
+    t, f = ray_cast(np.array([[0, 0, 1.0], [1.0, 1.0, 1.0]]), np.array([[0, 0, -1.0]] * 2), tri)
+    assert t[0] == pytest.approx(0.995) and f[0] >= 0 and f[1] == -1
+    p = part("bar", b)
+    c = tool_contacts(p, DEFAULT_TOOLS["E2"], np.random.default_rng(0), FAST)
+    assert len(c) > 0
+    # fingers close along a face normal, across a width the stroke takes
+    x = c.T[:, :3, 0]
+    assert np.allclose(np.abs(x).max(axis=1), 1.0)
+    assert np.all(c.opening <= DEFAULT_TOOLS["E2"].stroke)
+    plate = part("plate", box([0.1, 0.08, 0.004], [0, 0, 0]), "plate")
+    cup = tool_contacts(plate, DEFAULT_TOOLS["E7"], np.random.default_rng(0), FAST)
+    assert len(cup) > 0 and np.allclose(np.abs(cup.T[:, 2, 2]), 1.0)  # cup along the normal
+    screw = trimesh.util.concatenate(
+        [box([0.004, 0.004, 0.02], [0, 0, -0.01]), box([0.007, 0.007, 0.004], [0, 0, 0.002])]
+    )
+    w = tool_contacts(part("s", screw, "screw"), DEFAULT_TOOLS["E5"], np.random.default_rng(0))
+    assert np.allclose(w.T[:, :3, 2], [0, 0, -1], atol=1e-6)  # down the screw axis
+    assert np.allclose(w.T[:, 2, 3], 0.004 - FAST.wrench_engagement, atol=1e-4)
+
+
+def test_free_directions() -> None:
+    IF = np.zeros((6, 3, 3), np.uint8)
+    IF[4, :, 1] = 1  # part 1 clears everything upwards
+    IF[0, 0, 1] = 1
+    allowed = np.ones(6, bool)
+    assert free_directions(IF, 1, allowed)[0] == 4
+    allowed[4] = False
+    assert 4 not in free_directions(IF, 1, allowed)
+    assert free_directions(None, 1, np.ones(6, bool)) == [4, 5]
+
+
+def test_blocked_contacts_give_mf_zero_and_neighbour_first(tmp_path) -> None:
+    from dspstudio.core.relations import part_geometry, relations
+    from dspstudio.core.sequence import MotionTable, PlanInput, evaluate_one
+
+    parts = capped_product()
+    wc = load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0)]))
+    rel = relations([part_geometry(p.vertices, p.faces) for p in parts], workers=1)
+    worlds = build_worlds(wc, parts)
+    ik = BatchIK(wc.arm, FAST)
+    res = [
+        simulate_part(k, parts, rel.IF, wc, worlds, ik, np.random.default_rng(k), FAST)
+        for k in (1, 2)
+    ]
+    block, cap = res
+    assert block.motions and cap.motions
+    assert all(m.mf[2] == 0 for m in block.motions)  # every block motion runs into the cap
+    assert any(m.mf[1] == 1 and m.mf[0] == 1 for m in cap.motions)  # the cap comes off clean
+    a = motion_arrays(res, 3, 7)
+    table = MotionTable(a["motion_part"], a["mf"].astype(bool), a["motion_length"],
+                        a["motion_direction"])  # fmt: skip
+    inp = PlanInput(
+        ids=np.arange(3), names=[p.name for p in parts], if_=rel.IF, cs=rel.CS, ct=rel.CT,
+        com=np.array([p.vertices.mean(axis=0) for p in parts]), tasks=["graspable"] * 3,
+        tools=["E1", "E2", "E1"], value=np.zeros(3, bool), flexible=np.zeros(3, bool), root=0,
+        motion=table,
+    )  # fmt: skip
+    assert evaluate_one(inp, [2, 1, 0])[1]  # cap first, then the block: feasible
+    assert not evaluate_one(inp, [1, 2, 0])[1]  # the block cannot go while the cap is on
+
+
+def test_slot_out_of_reach_yields_no_motion(tmp_path) -> None:
+    parts = [part("base", box([0.1, 0.1, 0.01], [0, 0, 0.005]), base=True),
+             part("block", box([0.03, 0.03, 0.03], [0, 0, 0.025]))]  # fmt: skip
+    wc = load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0), (1.8, 0.0, 0.0)]))
+    worlds = build_worlds(wc, parts)
+    r = simulate_part(1, parts, None, wc, worlds, BatchIK(wc.arm, FAST),
+                      np.random.default_rng(0), FAST)  # fmt: skip
+    assert r.motions and all(m.slot == 0 for m in r.motions)
+    assert all(np.all(np.diff(m.times) > 0) for m in r.motions)
+    far = workcell_file(tmp_path, [(1.8, 0.0, 0.0)])
+    out = simulate(parts, None, str(far), FAST)
+    assert out[1].motions == [] and "reachable" in out[1].reason
+    assert out[0].motions == [] or out[0].tool != "human"
