@@ -9,7 +9,6 @@ from math import comb
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.moo.nsga3 import NSGA3
-from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.population import Population
 from pymoo.core.problem import Problem
 from pymoo.core.sampling import Sampling
@@ -23,9 +22,13 @@ from dspstudio.core.operators import (
     CutPasteMutation,
     OrderCrossover,
     SwapMutation,
+    break_join,
+    cut_paste,
+    swap,
 )
+from dspstudio.core.operators.crossover import ox_pairs
 from dspstudio.core.parallel import default_workers, run_chunks
-from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import Evaluation, PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 
@@ -146,10 +149,6 @@ class SeqNSGA2(ArrayMating, NSGA2):
     tournament = "cv_rank_crowding"
 
 
-class SeqGA(ArrayMating, GA):
-    tournament = "cv_fitness"
-
-
 class PermutationDuplicates:
     """Duplicate elimination for integer sequences by exact row equality (hash of rows)."""
 
@@ -198,7 +197,7 @@ def make_algorithm(inp: PlanInput, settings: PlanSettings):
     )
     n_obj = len(settings.objective_indices())
     if n_obj == 1:
-        return SeqGA(**kw)
+        raise ValueError("a single objective runs on run_ga_iteration, not a pymoo algorithm")
     if settings.algorithm == "nsga2":
         return SeqNSGA2(**kw)
     ref = das_dennis(n_obj, settings.population, settings.das_dennis_partitions)
@@ -275,6 +274,8 @@ def run_iteration(
 ) -> IterationResult:
     """One independent run of T_g generations from pymoo seed `seed`; `progress(g, rates,
     means)` after generation g (1-based)."""
+    if algorithm_name(settings) == "ga":
+        return run_ga_iteration(inp, settings, seed, progress)
     Tg, pop = settings.generations, settings.population
     rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
     alg = make_algorithm(inp, settings)
@@ -292,6 +293,85 @@ def run_iteration(
     X = alg.pop.get("X").astype(np.int64)
     ev = evaluate(inp, X, settings)
     return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
+
+
+def _unique_rows(X: np.ndarray, seen: set[bytes]) -> np.ndarray:
+    """Indices of rows of X not in `seen` and not repeated (first kept); `seen` grows."""
+    keep = []
+    for i, key in enumerate(_row_keys(X)):
+        if key not in seen:
+            seen.add(key)
+            keep.append(i)
+    return np.array(keep, dtype=np.int64)
+
+
+def run_ga_iteration(
+    inp: PlanInput,
+    settings: PlanSettings,
+    seed: int,
+    progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+) -> IterationResult:
+    """Single-objective GA on whole arrays, with pymoo GA's rules: binary tournament by
+    violation then fitness, our crossover and mutations at their rates, duplicate elimination,
+    elitist survival of the best `population` of parents and offspring by (violation, fitness).
+
+    Written on arrays because pymoo's per-individual objects cost 5 to 10 times the whole
+    evaluation here, and exact single-objective optima need large populations (see the tests).
+    """
+    rng = np.random.default_rng(seed)
+    Tg, pop = settings.generations, settings.population
+    j = settings.objective_indices()[0]
+    rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
+    seen: set[bytes] = set()
+    X = initialise(inp, settings.init, pop, rng, settings)
+    X = X[_unique_rows(X, seen)]
+    ev = evaluate(inp, X, settings)
+    mutations = (
+        (swap, settings.mutation_rate),
+        (cut_paste, settings.cut_paste_rate),
+        (break_join, settings.break_join_rate),
+    )
+    for g in range(Tg):
+        n = len(X)
+        key = np.lexsort([ev.F[:, j], ev.cv])  # rank by (violation, fitness)
+        rank = np.empty(n, dtype=np.int64)
+        rank[key] = np.arange(n)
+        n_mat = (pop + 1) // 2
+        P = rng.integers(0, n, (2, n_mat, 2))
+        parents = np.where(rank[P[..., 0]] <= rank[P[..., 1]], P[..., 0], P[..., 1])
+        X2 = X[parents]  # (2, n_mat, N)
+        cross = rng.random(n_mat) < settings.crossover_rate
+        c1, c2 = X2[0].copy(), X2[1].copy()
+        if cross.any():
+            c1[cross], c2[cross] = ox_pairs(X2[:, cross], rng)
+        off = np.concatenate([c1, c2])
+        for op, rate in mutations:
+            sel = rng.random(len(off)) < rate
+            if sel.any():
+                off[sel] = op(off[sel], rng)
+        off = off[_unique_rows(off, seen)]
+        if len(off):
+            ev_off = evaluate(inp, off, settings)
+            X = np.concatenate([X, off])
+            ev = _merge(ev, ev_off)
+        order = np.lexsort([ev.F[:, j], ev.cv])[:pop]
+        X, ev = X[order], _take(ev, order)
+        rates[g] = [ev.feasible.mean(), ev.stable.mean(), ev.available.mean()]
+        mean[g], std[g] = ev.F.mean(0), ev.F.std(0)
+        if progress is not None:
+            progress(g + 1, rates[g], mean[g])
+    return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
+
+
+def _merge(a: Evaluation, b: Evaluation) -> Evaluation:
+    return Evaluation(*[np.concatenate([getattr(a, f), getattr(b, f)]) for f in _EV_FIELDS])
+
+
+def _take(a: Evaluation, idx: np.ndarray) -> Evaluation:
+    return Evaluation(*[getattr(a, f)[idx] for f in _EV_FIELDS])
+
+
+_EV_FIELDS = tuple(Evaluation.__dataclass_fields__)
 
 
 def _iteration_chunk(shared: tuple[PlanInput, PlanSettings], seed: int) -> IterationResult:

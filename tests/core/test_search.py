@@ -149,6 +149,11 @@ def test_as1_ccgi_feasible_gives_available_sequences(as1):
     assert evaluate(as1, X).available.mean() >= 0.99
 
 
+# objective values closer than this are one optimum: mirror-image orders of AS1's symmetric
+# bolts and nuts differ by a micrometre of travel (mesh centres of mass), 1e-7 in f_e
+SAME = 1e-6
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", list("dpa"))
 def test_as1_single_objective_ga_reaches_the_exact_optimum(as1, as1_exact, objective):
@@ -158,26 +163,37 @@ def test_as1_single_objective_ga_reaches_the_exact_optimum(as1, as1_exact, objec
         r = run_search(
             as1,
             PlanSettings(
-                generations=60, iterations=1, population=40, seed=seed, objectives=objective
+                generations=100, iterations=1, population=60, seed=seed, objectives=objective
             ),
         )
         assert r.best_available
-        hits += abs(r.best_F[j] - as1_exact[objective].value) < 1e-9
+        assert r.best_F[j] >= as1_exact[objective].value - 1e-12  # never below the optimum
+        hits += r.best_F[j] - as1_exact[objective].value < SAME
     assert hits >= 9
 
 
 @pytest.mark.slow
-def test_as1_single_objective_ga_efficiency_close_to_the_exact_optimum(as1, as1_exact):
-    # f_e (tool changes + travel) has a deep two-move valley on AS1: the GA reaches the exact
-    # tool grouping but its travel stays up to a few thousandths above the DP optimum
-    gaps = []
+def test_as1_single_objective_ga_reaches_the_exact_efficiency_optimum(as1, as1_exact):
+    # f_e (tool changes + travel) has two basins on AS1 (the manual rod nuts right after the
+    # rod, or after the bolts and nuts with those in reverse order), one move apart only
+    # through much worse orders. CCGI always takes the rod nuts first, so CCGI-started runs
+    # all end 0.0037 above the optimum; random starts (RI) land in both basins.
+    opt = as1_exact["e"].value
+    hits = 0
     for seed in range(10):
         r = run_search(
             as1,
-            PlanSettings(generations=60, iterations=1, population=40, seed=seed, objectives="e"),
+            PlanSettings(
+                generations=100, iterations=6, population=200, init="ri", seed=seed, objectives="e"
+            ),
         )
-        gaps.append(r.best_F[1] - as1_exact["e"].value)
-    assert min(gaps) >= -1e-9 and max(gaps) < 0.02
+        assert r.best_F[1] >= opt - 1e-12
+        hits += r.best_F[1] - opt < SAME
+    assert hits >= 9
+    ccgi_run = run_search(
+        as1, PlanSettings(generations=100, iterations=2, population=200, seed=0, objectives="e")
+    )
+    assert 0.002 < ccgi_run.best_F[1] - opt < 0.02
 
 
 @pytest.mark.slow
