@@ -270,18 +270,38 @@ def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
 def _tri_pairs(
     lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray, chunk: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (ia, ib) of boxes that overlap: lo/hi (n, k). Sweeps a in row blocks."""
+    """Index pairs (ia, ib) of boxes that overlap: lo/hi (n, k), coordinate 0 finite.
+
+    Sort and sweep on coordinate 0 (pairs where b starts within a, and where a starts within
+    b), then the full test on the candidates, `chunk` at a time: cost follows the overlaps.
+    """
     na, nb = len(lo_a), len(lo_b)
+    empty = np.zeros(0, np.int64)
     if na == 0 or nb == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    rows = max(1, chunk // max(nb, 1))
+        return empty, empty
     out_a, out_b = [], []
-    for s in range(0, na, rows):
-        la, ha = lo_a[s : s + rows, None, :], hi_a[s : s + rows, None, :]
-        ok = np.all((la <= hi_b[None]) & (lo_b[None] <= ha), axis=2)
-        ia, ib = np.nonzero(ok)
-        out_a.append(ia + s)
-        out_b.append(ib)
+    for la, ha, lb, hb, swap in ((lo_a, hi_a, lo_b, hi_b, False), (lo_b, hi_b, lo_a, hi_a, True)):
+        order = np.argsort(lb[:, 0], kind="stable")
+        key = lb[order, 0]
+        # b starts within [la, ha] (first pass, ties included) or strictly after la (second)
+        start = np.searchsorted(key, la[:, 0], side="right" if swap else "left")
+        stop = np.searchsorted(key, ha[:, 0], side="right")
+        count = np.maximum(stop - start, 0)
+        ends = np.cumsum(count)
+        first = 0
+        while first < len(la):
+            base = ends[first - 1] if first else 0
+            last = int(np.searchsorted(ends, base + chunk, side="right"))
+            last = max(last, first + 1)
+            c = count[first:last]
+            ia = np.repeat(np.arange(first, last), c)
+            off = np.arange(len(ia)) - np.repeat(np.cumsum(c) - c, c)
+            ib = order[np.repeat(start[first:last], c) + off]
+            ok = np.all((la[ia] <= hb[ib]) & (lb[ib] <= ha[ia]), axis=1)
+            ia, ib = ia[ok], ib[ok]
+            out_a.append(ib if swap else ia)
+            out_b.append(ia if swap else ib)
+            first = last
     return np.concatenate(out_a), np.concatenate(out_b)
 
 

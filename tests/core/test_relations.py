@@ -229,3 +229,22 @@ def test_stacked_thin_parts_are_not_a_modelled_overlap():
     assert R.IF[z_down, 2, 1]  # lower shim moving -z: free of the upper shim
     assert not R.IF[z_down, 0, 1]  # but the block is in the way
     assert R.IF[DIRECTIONS.index("+z"), 1, 2] and not R.IF[DIRECTIONS.index("+z"), 2, 1]
+
+
+def test_box_pairs_sweep_equals_brute_force():
+    from dspstudio.core.relations import _tri_pairs
+
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        na, nb = rng.integers(0, 50, 2)
+        lo_a = rng.integers(0, 20, (na, 3)).astype(float)
+        lo_b = rng.integers(0, 20, (nb, 3)).astype(float)
+        hi_a, hi_b = lo_a + rng.integers(0, 5, (na, 3)), lo_b + rng.integers(0, 5, (nb, 3))
+        ia, ib = _tri_pairs(lo_a, hi_a, lo_b, hi_b, int(rng.integers(1, 80)))
+        want = {
+            (i, j)
+            for i in range(na)
+            for j in range(nb)
+            if np.all(lo_a[i] <= hi_b[j]) and np.all(lo_b[j] <= hi_a[i])
+        }
+        assert len(ia) == len(want) and set(zip(ia.tolist(), ib.tolist(), strict=True)) == want
