@@ -203,7 +203,7 @@ def check_cmd(
     if json:
         echo_json(result)
     else:
-        console.print(ops.plan_table({**result, "run": "check"}))
+        console.print(ops.plan_table(result))
         for i, st in enumerate(result["steps"], start=1):
             for r in st["reasons"]:
                 err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)

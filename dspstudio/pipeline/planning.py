@@ -518,8 +518,9 @@ def plan_table(plan_json: dict):
     from rich.table import Table
 
     o = plan_json["objectives"]
+    run = plan_json.get("run")
     title = (
-        f"plan (run {plan_json['run']}): "
+        (f"plan (run {run}): " if run is not None else "sequence: ")
         + ("available" if plan_json["available"] else "NOT available")
         + "  "
         + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
