@@ -1,6 +1,7 @@
 """Runs screen: analyze and plan the demo product to completion, cancel leaves the store as it
 was, and the review screen shows the plan, alternatives, comparison and stale flag."""
 
+import pytest
 from textual.widgets import DataTable, Input, Static
 
 from dspstudio.store import Store
@@ -138,3 +139,22 @@ async def test_review_alternatives_compare_and_stale_flag(projects, planned_demo
         await pilot.press("4")
         assert "STALE" in str(app.screen.query_one("#review-head", Static).render())
         assert "STALE" in str(app.screen.query_one("#runs", DataTable).get_row_at(0)[-1])
+
+
+@pytest.mark.slow  # the robot stage needs several seconds to set up before its first step
+@sync
+async def test_cancel_the_robot_simulation_leaves_the_store_unchanged(projects, planned_demo):
+    before = store_state(planned_demo)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        await pilot.press("s")
+        assert screen.running == "simulate"
+        message = screen.query_one("#run-message", Static)
+        await wait_until(pilot, lambda: "robot" in str(message.render()), timeout=60)
+        await pilot.press("c")
+        await wait_until(pilot, lambda: screen.running is None, timeout=120)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "robot simulation" in state and "cancelled" in state, state
+    assert store_state(planned_demo) == before
