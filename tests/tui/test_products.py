@@ -92,3 +92,27 @@ async def test_unknown_product_at_launch_is_a_notification(projects):
         await pilot.pause()
         assert app.current_mode == "products"
         assert any("unknown product 'nope'" in n for n in notifications(app))
+
+
+@sync
+async def test_directory_browser_fills_the_import_path(projects):
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        field = app.screen.query_one("#import-path", Input)
+        field.value = str(AS1.parent) + "/"
+        await pilot.press("o")
+        browser = app.screen
+        assert type(browser).__name__ == "BrowseScreen"
+        tree = browser.query_one("#browse-tree")
+        await wait_until(pilot, lambda: len(tree.root.children) > 0)
+        names = [node.data.path.name for node in tree.root.children]
+        assert AS1.name in names and all(not n.startswith(".") for n in names)
+        assert all(
+            n.lower().endswith((".stp", ".step", ".glb", ".gltf", ".obj", ".stl"))
+            or (AS1.parent / n).is_dir()
+            for n in names
+        )
+        tree.move_cursor(tree.root.children[names.index(AS1.name)])
+        await pilot.press("enter")
+        assert type(app.screen).__name__ == "ProductsScreen"
+        assert field.value == str(AS1) and app.focused is field
