@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import time
 from collections.abc import Callable
@@ -111,7 +112,8 @@ class _Staging:
         self.moves: list[tuple[Path, Path]] = []
 
     def temp_for(self, target: Path) -> Path:
-        temp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+        token = f"{os.getpid()}-{secrets.token_hex(4)}"  # never an old run's leftover
+        temp = target.with_name(f".{target.name}.{token}.tmp")
         self.moves.append((temp, target))
         return temp
 
@@ -121,7 +123,7 @@ class _Staging:
     def commit(self) -> None:
         for temp, target in self.moves:
             if temp.is_dir():
-                old = target.with_name(f".{target.name}.{os.getpid()}.old")
+                old = temp.with_suffix(".old")
                 if target.exists():
                     os.replace(target, old)
                 os.replace(temp, target)

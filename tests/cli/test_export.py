@@ -40,7 +40,7 @@ def planned(demo) -> int:
 
 
 def leftovers(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and "tmp" in p.name)
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
 
 
 def test_export_writes_json_and_a_self_contained_html_guide(cli, demo, tmp_path):
