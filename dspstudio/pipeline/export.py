@@ -252,16 +252,23 @@ def run_export_for_demo(
     echo: Callable = print,
     settings: GuideSettings | None = None,
 ) -> ExportSummary:
-    """`dspstudio demo`'s export stage: the guide (HTML), JSON and, when it exists, MCAP.
+    """`dspstudio demo`'s export stage: the guide (HTML), JSON and, when it can, MCAP.
 
     The files go beside the product's store: <name>-guide.html, <name>-plan.json, and
-    <name>.mcap when the robot simulation has run.
+    <name>.mcap when every robot step of the latest plan has a trajectory (robot simulation
+    ran before the plan); otherwise the MCAP is skipped with a line saying why.
     """
     folder = store.path.parent
-    has_motions = store.load_result("motion") is not None
-    mcap = folder / f"{store.name}.mcap" if has_motions else None
+    plan = load_plan(store)
+    missing = [
+        st["name"]
+        for st in plan["steps"][:-1]
+        if st.get("agent") == "robot" and "trajectory" not in st
+    ]
+    mcap = folder / f"{store.name}.mcap" if not missing else None
     summary = export_plan(
         store,
+        run_id=int(plan["run"]),
         json_path=folder / f"{store.name}-plan.json",
         guide_path=folder / f"{store.name}-guide.html",
         mcap_path=mcap,
@@ -269,4 +276,10 @@ def run_export_for_demo(
         progress=progress,
     )
     echo(summary.describe())
+    if missing:
+        echo(
+            f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan['run']} have no "
+            f"trajectory (first: {missing[0]}); run `dspstudio simulate -p {store.name}` and "
+            f"`dspstudio plan -p {store.name}`, then `dspstudio export --mcap FILE`"
+        )
     return summary

@@ -122,14 +122,23 @@ def test_a_cancelled_export_leaves_old_files_untouched(demo, planned, tmp_path):
     assert leftovers(tmp_path) == []
 
 
-def test_demo_export_stage_writes_beside_the_store(demo, planned):
+def test_demo_export_stage_writes_beside_the_store(cli, demo, planned):
     lines = []
     small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
     with Store.open("demo", demo) as store:
         summary = run_export_for_demo(store, echo=lines.append, settings=small)
     assert (demo / "demo-guide.html").exists() and (demo / "demo-plan.json").exists()
-    assert summary.run == planned and lines == [summary.describe()]
+    assert summary.run == planned and lines[0] == summary.describe()
     assert json.loads((demo / "demo-plan.json").read_text())["run"] == planned
+    # robot steps without trajectories (no simulation): the MCAP is skipped, saying why
+    assert "MCAP skipped" in lines[1] and "dspstudio simulate -p demo" in lines[1]
+    assert not (demo / "demo.mcap").exists()
+    # with no robot step at all there is nothing to simulate: the MCAP is written
+    cli("label", "-p", "demo", "*", "--task", "manual")
+    with Store.open("demo", demo) as store:
+        store_plan(store)
+        run_export_for_demo(store, echo=lines.append, settings=small)
+    assert (demo / "demo.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
 
 
 def test_a_stale_plan_is_exported_with_a_warning(cli, demo, planned, tmp_path):
