@@ -21,6 +21,7 @@ class TuiSettings:
     plan_init: str = "ccgi"
     plan_algorithm: str = "nsga3"
     review_alternatives: int = 50  # most non-dominated alternatives listed
+    review_explanation_lines: int = 4  # lines of "why not available" above the steps
 
 
 DEFAULTS = TuiSettings()

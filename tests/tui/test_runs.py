@@ -158,3 +158,27 @@ async def test_cancel_the_robot_simulation_leaves_the_store_unchanged(projects, 
         state = str(screen.query_one("#run-state", Static).render())
         assert "robot simulation" in state and "cancelled" in state, state
     assert store_state(planned_demo) == before
+
+
+@sync
+async def test_a_plan_that_is_not_available_is_explained(projects):
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.product import import_file
+    from tests.conftest import TOOLPOST
+
+    import_file(TOOLPOST, projects_dir=projects)
+    with Store.open(TOOLPOST.stem) as store:
+        analyze(store, workers=1)
+    app = DspApp(product=TOOLPOST.stem)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen, generations="3", population="8")
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=60)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "NOT available" in state and "lock each other" in state, state
+        await pilot.press("4")
+        head = str(app.screen.query_one("#review-head", Static).render())
+        assert "NOT available" in head and "body is blocked" in head, head
+        assert app.screen.query_one("#steps", DataTable).row_count == 8

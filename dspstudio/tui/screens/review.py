@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from rich.markup import escape
 from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
@@ -184,6 +185,11 @@ class ReviewScreen(Screen):
             if stale
             else ""
         )
+        why = plan.get("explanation") or []
+        limit = self.app.settings.review_explanation_lines
+        if why:
+            more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
+            flag += "\n[red]" + escape("\n".join(why[:limit])) + more + "[/]"
         humans = sum(st["agent"] == "human" for st in plan["steps"])
         self.query_one("#review-head", Static).update(
             f"[b]{title}[/] ({len(plan['steps'])} steps, {humans} human): {state}\n"

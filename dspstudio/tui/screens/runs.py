@@ -64,6 +64,8 @@ def run_plan(store: Store, settings: dict, progress: Progress, on_generation) ->
     objectives = outcome.summary.get("objectives") or {}
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
     state = "available" if outcome.available else "NOT available"
+    if outcome.explanation:
+        values += f"\n{outcome.explanation[0]}"
     return StageOutcome(f"plan run {outcome.run_id}: best plan {state}  {values}", outcome.run_id)
 
 
