@@ -47,6 +47,9 @@ class RelationSettings:
     overlap_depth : an overlap shallower than this along a motion is part of the assembled state
                     (threads modelled into tapped holes, press fits: 0.2 to 0.6 mm in real CAD)
     lateral_tol   : projected overlaps thinner than this are edges, not areas (float noise of CAD)
+    overlap_width : a modelled overlap narrower than this across the motion is tessellation (a
+                    polygonal pin poking out of its polygonal hole by the chord error), not a
+                    thread or press fit, and does not block
     move_tol      : a CF move blocks where it pushes k's surface into i's by more than this
     crease_angle  : degrees; faces meeting at a smaller angle are facets of one curved surface,
                     whose normal is interpolated across them (so a tessellated cylinder turns
@@ -61,6 +64,7 @@ class RelationSettings:
     clearance: float = 1e-4
     overlap_depth: float = 1e-3
     lateral_tol: float = 1e-5
+    overlap_width: float = 5e-5
     move_tol: float = 1e-6
     crease_angle: float = 40.0
     contact_angle: float = 45.0
@@ -360,7 +364,7 @@ def blocked_translation(
         ok = w > s.lateral_tol
         if not ok.any():
             continue
-        P, cnt, Ta, Tb = P[ok], cnt[ok], Ta[ok], Tb[ok]
+        P, cnt, Ta, Tb, w = P[ok], cnt[ok], Ta[ok], Tb[ok], w[ok]
         depth_a = _plane_depth(Ta, _tri_normals(Ta), P, axis, uv) * sign
         depth_b = _plane_depth(Tb, _tri_normals(Tb), P, axis, uv) * sign
         valid = np.arange(P.shape[1])[None, :] < cnt[:, None]
@@ -368,7 +372,7 @@ def blocked_translation(
         top = diff.max(axis=1)
         if (top > -s.depth_eps).any():
             return True, tested  # i's face ahead of (or touching) k's face: a collision ahead
-        near = top > -s.overlap_depth
+        near = (top > -s.overlap_depth) & (w > s.overlap_width)
         if near.any() and _overlap_grows(
             k, i, axis, sign, uv, P[near], cnt[near], diff[near], depth_a[near], depth_b[near], s
         ):
@@ -503,7 +507,7 @@ def contact_moves(
     """
     s = settings
     none = np.zeros(12, dtype=bool)
-    m = s.clearance  # overlapping faces meet anyway; separated ones must be within the gap
+    m = max(s.clearance, s.overlap_depth)  # faces of a modelled overlap lie up to its depth apart
     if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
         return False, none, none.copy(), 0
     lo_k, hi_k = k.tri.min(axis=1), k.tri.max(axis=1)

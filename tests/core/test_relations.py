@@ -248,3 +248,34 @@ def test_box_pairs_sweep_equals_brute_force():
             if np.all(lo_a[i] <= hi_b[j]) and np.all(lo_b[j] <= hi_a[i])
         }
         assert len(ia) == len(want) and set(zip(ia.tolist(), ib.tolist(), strict=True)) == want
+
+
+def test_pin_entering_a_mismatched_hole_slides_on():
+    # the pin's 17-gon pokes out of the 23-gon hole by the chord error: not a modelled overlap
+    from dspstudio.core.demo import rect, region, ring, stack
+
+    plate = stack([(region(rect(-10, -10, 10, 10), [ring(0, 0, 3.0, 23)]), 0.0, 5.0)])
+    pin = stack([(region(ring(0, 0, 3.0, 17)), -20.0, 0.5)])
+    for m in (plate, pin):
+        m.apply_scale(1e-3)
+    R = relations([part_geometry(m.vertices, m.faces) for m in (plate, pin)])
+    assert [bool(x) for x in R.IF[:, 0, 1]] == [False, False, False, False, True, True]
+
+
+@pytest.mark.parametrize("sections", [24, 64])
+def test_fine_thread_overlap_blocks_sideways_only(sections):
+    # an M4 screw 0.3 mm into a tapped plate, finely tessellated: out along +z, blocked sideways
+    from dspstudio.core.demo import rect, region, ring, stack
+
+    plate = stack([(region(rect(-10, -10, 10, 10), [ring(0, 0, 1.7, sections)]), 0.0, 8.0)])
+    screw = stack(
+        [
+            (region(ring(0, 0, 2.0, sections)), 2.0, 12.0),
+            (region(ring(0, 0, 3.5, sections)), 12.0, 15.0),
+        ]
+    )
+    for m in (plate, screw):
+        m.apply_scale(1e-3)
+    R = relations([part_geometry(m.vertices, m.faces) for m in (plate, screw)])
+    assert [bool(x) for x in R.IF[:, 0, 1]] == [False, False, False, False, True, False]
+    assert cf_word(R, 0, 1) == "000011000011"
