@@ -140,7 +140,8 @@ def main() -> None:
     print(f"  HTML page: {html_s * 1000:.0f} ms, {len(page) / 1e6:.2f} MB")
     print(
         f"  matplotlib Poly3DCollection, one picture of the same product: {baseline:.3f} s "
-        f"({baseline / np.median(per_step):.1f}x our per-step time)"
+        f"({baseline / np.median(per_step):.1f}x our per-step time; painter's order, no "
+        "z-buffer, one colour, no outlines, no view search, no PNG encoding)"
     )
 
     as1 = labelled(load_cad(AS1))
