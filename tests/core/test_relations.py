@@ -70,6 +70,8 @@ def test_as1_if_and_ct_match_truth(as1):
     assert _diff(truth, R.IF) == []
     assert (R.CT.astype(int) == np.array(truth["ct"])).all()
     assert int(np.triu(R.CT, 1).sum()) == 32
+    # broad phase: of 153 pairs x (3 sweep axes + contact) far fewer reach the narrow phase
+    assert R.narrow_pairs < 0.5 * 4 * 153
 
 
 def test_demo_if_and_ct_match_truth(demo):
