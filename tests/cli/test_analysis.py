@@ -109,3 +109,17 @@ def test_cancel_leaves_store_unchanged(cli, as1):
 def test_unknown_product(cli, projects):
     res = cli("analyze", "-p", "nothing", ok=False)
     assert res.exit_code == 1 and "Traceback" not in res.output
+
+
+def test_analyze_on_a_dask_cluster_stores_the_same_matrices(cli, as1):
+    distributed = pytest.importorskip("distributed")
+    cli("analyze", "-p", "as1", "--workers", "2")
+    local = json.loads(cli("matrices", "-p", "as1", "--json").stdout)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        out = cli("analyze", "-p", "as1", "--scheduler", cluster.scheduler_address).stdout
+    assert "Dask at tcp://" in out
+    remote = json.loads(cli("matrices", "-p", "as1", "--json").stdout)
+    for key in ("parts", "if", "cf", "cs", "ct"):
+        assert remote[key] == local[key], key
