@@ -6,7 +6,7 @@ import fcl
 import numpy as np
 
 from dspstudio.core.robot.tools import Tool, tool_primitives
-from dspstudio.core.robot.workcell import Workcell
+from dspstudio.core.robot.workcell import LinkShape, Workcell
 
 
 def _geometry(kind: str, size: tuple[float, ...]):
@@ -14,11 +14,33 @@ def _geometry(kind: str, size: tuple[float, ...]):
         return fcl.Sphere(size[0])
     if kind == "cylinder":
         return fcl.Cylinder(size[0], size[1])
+    if kind == "capsule":
+        return fcl.Capsule(size[0], size[1])
     return fcl.Box(*size)
 
 
 def _tf(T: np.ndarray) -> fcl.Transform:
-    return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+    return fcl.Transform(T[:3, :3].copy(), T[:3, 3].copy())
+
+
+def capsules(shapes: list[LinkShape]) -> list[LinkShape]:
+    """URDF cylinders capped by two spheres of their radius, merged into fcl capsules."""
+    out, used = [], set()
+    for i, c in enumerate(shapes):
+        if c.kind != "cylinder":
+            continue
+        r, length = c.size
+        ends = [c.T[:3, 3] + s * c.T[:3, 2] * length / 2 for s in (-1.0, 1.0)]
+        caps = [
+            j
+            for j, sp in enumerate(shapes)
+            if sp.kind == "sphere" and sp.link == c.link and abs(sp.size[0] - r) < 1e-9
+            and any(np.linalg.norm(sp.T[:3, 3] - e) < 1e-6 for e in ends)
+        ]  # fmt: skip
+        if len(caps) == 2:
+            used |= {i, *caps}
+            out.append(LinkShape(c.link, "capsule", (r, length), c.T))
+    return out + [s for i, s in enumerate(shapes) if i not in used]
 
 
 def mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
@@ -43,7 +65,7 @@ class CollisionWorld:
         arm = workcell.arm
         self.pose = pose
         ignore = {arm.link_names.index(n) for n in workcell.ignore_links if n in arm.link_names}
-        self.arm_shapes = [s for s in arm.shapes if s.link not in ignore]
+        self.arm_shapes = capsules([s for s in arm.shapes if s.link not in ignore])
         self.arm_objs = [fcl.CollisionObject(_geometry(s.kind, s.size)) for s in self.arm_shapes]
         self.fixed = [
             fcl.CollisionObject(fcl.Box(*b.size), _tf(np.block([[np.eye(3), b.center[:, None]],
@@ -60,6 +82,7 @@ class CollisionWorld:
         # fcl hands back its own wrappers of objects, but the geometries themselves
         self.part_index = {id(g): i for i, g in enumerate(self.part_geoms)}
         self._skip_mgrs: dict[frozenset, fcl.DynamicAABBTreeCollisionManager] = {}
+        self._req1 = fcl.CollisionRequest(num_max_contacts=1)
         self.parts_mgr = fcl.DynamicAABBTreeCollisionManager()
         self.parts_mgr.registerObjects(self.part_objs)
         self.parts_mgr.setup()
@@ -131,15 +154,25 @@ class CollisionWorld:
         return bool(data.result.is_collision)
 
     def _which(self) -> set[int]:
-        """Indices of the parts that the moving set touches (after place())."""
-        data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=10**6))
-        self._mgr.collide(self.parts_mgr, data, fcl.defaultCollisionCallback)
+        """Indices of the parts that the moving set touches (after place()).
+
+        Each broad-phase pair gets one narrow-phase test that stops at its first contact; the
+        contact names the geometries (fcl hands back new wrappers of the objects, not ours).
+        """
         hits: set[int] = set()
-        for c in data.result.contacts:
-            for g in (c.o1, c.o2):
-                i = self.part_index.get(id(g))
-                if i is not None:
-                    hits.add(i)
+        req = self._req1
+
+        def cb(o1, o2, _data) -> bool:
+            res = fcl.CollisionResult()
+            if fcl.collide(o1, o2, req, res) > 0:
+                c = res.contacts[0]
+                for g in (c.o1, c.o2):
+                    i = self.part_index.get(id(g))
+                    if i is not None:
+                        hits.add(i)
+            return False
+
+        self._mgr.collide(self.parts_mgr, fcl.CollisionData(), cb)
         return hits
 
     def valid(self, q: np.ndarray, skip_parts: set[int] | None = None,

@@ -31,13 +31,13 @@ class RobotSettings:
     contact_margin: float = 0.0005  # tool-vs-own-part clearance that counts as collision, m
     pre_contact: float = 0.08  # pre-contact stand-off along the approach, m
     # IK
-    ik_seeds: int = 6
-    ik_iterations: int = 60
+    ik_seeds: int = 8
+    ik_iterations: int = 20
     ik_pos_tol: float = 0.002  # m
     ik_rot_tol: float = 0.03  # rad
     ik_damping: float = 0.05
     # planning
-    plan_time: float = 1.0  # s of RRT-Connect per query
+    plan_time: float = 0.5  # s of RRT-Connect per query
     plan_range: float = 0.3  # rad, RRT step
     check_resolution: float = 0.02  # rad, joint-space segment check step
     withdraw: float = 0.12  # straight withdrawal distance, m

@@ -152,7 +152,7 @@ def tool_primitives(tool: Tool, opening: float | None = None) -> list[Primitive]
     bx, by, _ = tool.body_size
     if tool.is_gripper:
         w = tool.stroke if opening is None else min(opening, tool.stroke)
-        tip = min(0.008, tool.finger_length / 3)  # fingers reach a little past the TCP
+        tip = 0.0  # fingertips end at the TCP: a flat part is gripped without touching its seat
         fl = tool.finger_length
         zc = tip - fl / 2
         fingers = [

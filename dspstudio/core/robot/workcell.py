@@ -121,17 +121,24 @@ class Arm:
         B, J = q.shape
         out = np.empty((B, J + 1, 4, 4))
         out[:, 0] = np.eye(4)
-        T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
+        c, s = np.cos(q), np.sin(q)
+        M = np.zeros((B, 4, 4))
+        M[:, 3, 3] = 1.0
+        T = out[:, 0]
         for j in range(J):
-            a = self.axes[j]
-            c, s = np.cos(q[:, j]), np.sin(q[:, j])
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            R = np.eye(3) + s[:, None, None] * K + (1 - c)[:, None, None] * (K @ K)
-            M = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-            M[:, :3, :3] = R
-            T = T @ self.origins[j] @ M
+            K = self._K[j]
+            M[:, :3, :3] = (
+                self._I3 + s[:, j, None, None] * K + (1 - c[:, j])[:, None, None] * self._KK[j]
+            )
+            T = (T @ self.origins[j]) @ M
             out[:, j + 1] = T
         return out
+
+    def __post_init__(self) -> None:
+        a = self.axes / np.linalg.norm(self.axes, axis=1, keepdims=True)
+        self._K = np.array([[[0, -x[2], x[1]], [x[2], 0, -x[0]], [-x[1], x[0], 0]] for x in a])
+        self._KK = self._K @ self._K
+        self._I3 = np.eye(3)
 
     @property
     def shoulder(self) -> np.ndarray:
