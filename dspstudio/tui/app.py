@@ -45,12 +45,12 @@ class DspApp(App):
     }
     DEFAULT_MODE = "products"
     BINDINGS = [
+        Binding("question_mark", "help", "Help", key_display="?", tooltip="Keys of this screen"),
         Binding("1", "show('products')", "Products", tooltip="List, open and import products"),
         Binding("2", "show('parts')", "Parts", tooltip="Parts table, labels and top view"),
         Binding("3", "show('runs')", "Runs", tooltip="Run analyze, simulate and plan"),
         Binding("4", "show('review')", "Review", tooltip="The best plan, alternatives, runs"),
-        Binding("question_mark", "help", "Help", tooltip="Keys of this screen"),
-        Binding("ctrl+q", "quit", "Quit", tooltip="Leave dspstudio", priority=True),
+        Binding("ctrl+q", "quit", "Quit", tooltip="Leave dspstudio", priority=True, show=False),
     ]
 
     def __init__(

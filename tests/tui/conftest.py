@@ -7,7 +7,7 @@ import pytest
 from dspstudio.core.demo import build_demo
 from dspstudio.pipeline.product import import_assembly
 
-SIZE = (140, 44)
+SIZE = (100, 30)
 
 
 @pytest.fixture

@@ -42,7 +42,7 @@ class BrowseScreen(ModalScreen[Path | None]):
         with Vertical(id="browse-box"):
             yield Label(f"Pick a CAD file in {self.start}", id="browse-title")
             yield CadTree(self.start, id="browse-tree")
-            yield Footer()
+            yield Footer(compact=True)
 
     def on_directory_tree_file_selected(self, event: DirectoryTree.FileSelected) -> None:
         event.stop()

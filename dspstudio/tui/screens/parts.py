@@ -78,7 +78,7 @@ class PartsScreen(Screen):
                 yield Label("Top view (+x right, +y up)", classes="section-title")
                 yield TopView(id="top-view")
                 yield Static("", id="part-info")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         table = self.query_one("#parts", DataTable)

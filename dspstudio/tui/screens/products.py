@@ -58,7 +58,7 @@ class ProductsScreen(Screen):
                 yield Input(placeholder="name (default: file name)", id="import-name")
                 yield Checkbox("replace existing", id="import-force")
             yield Static("", id="import-status")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         table = self.query_one("#products", DataTable)

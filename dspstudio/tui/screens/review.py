@@ -109,7 +109,7 @@ class ReviewScreen(Screen):
                 yield Label("Plan runs (enter opens, m marks, c compares)", classes="section-title")
                 yield DataTable(id="runs", cursor_type="row", zebra_stripes=True)
                 yield Static("", id="compare")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)

@@ -151,7 +151,7 @@ class RunsScreen(Screen):
                 yield Static("", id="run-message")
                 yield GenerationChart(id="run-chart")
                 yield Static("", id="run-results")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.set_interval(self.app.settings.elapsed_interval_s, self.tick)
