@@ -273,3 +273,25 @@ def test_a_failing_step_carries_its_reasons(demo):
     assert not any("not feasible" in n for s in steps[:3] for n in s.notes)
     page = guide_html("demo", broken, steps[:4], [png_bytes(np.zeros((4, 4, 3), np.uint8))] * 4)
     assert "This plan is not available" in page
+
+
+def test_a_small_part_gets_a_ring_and_a_magnified_inset(demo):
+    assembly, _, _, _ = demo
+    settings = RenderSettings(width=320, height=220, probe=0)
+    plain = RenderSettings(width=320, height=220, probe=0, inset=0.0, marker_below=0.0)
+    scene = build_scene(assembly.parts, settings)
+    everything = [p.id for p in assembly.parts]
+    screw = next(p.id for p in assembly.parts if p.name == "P25_screw_M3")
+    pulley = next(p.id for p in assembly.parts if p.name == "P09_outputpulley")
+    bare = orange(render_step(scene, everything, screw, "+z", plain))
+    marked = orange(render_step(scene, everything, screw, "+z", settings))
+    # the inset's frame alone is longer than the whole picture is wide
+    assert marked.sum() > bare.sum() + 2 * 320 * settings.inset
+    # ... and sits in a corner of the picture
+    new = marked & ~bare
+    iw, ih = int(320 * settings.inset) + 8, int(220 * settings.inset) + 8
+    corners = [new[:ih, :iw], new[:ih, -iw:], new[-ih:, :iw], new[-ih:, -iw:]]
+    assert max(c.sum() for c in corners) > 2 * (iw + ih) - 40
+    big_plain = render_step(scene, everything, pulley, "+z", plain)
+    big = render_step(scene, everything, pulley, "+z", settings)
+    assert np.array_equal(big, big_plain)  # a big part needs neither

@@ -49,6 +49,9 @@ class RenderSettings:
     arrow_width: float = 0.012  # shaft width, fraction of the picture width
     marker_below: float = 0.07  # a target smaller than this (fraction of the width) gets a ring
     marker_width: float = 0.006  # ring line width, fraction of the picture width
+    inset: float = 0.34  # a small target also gets a magnified inset this wide (0 = none)
+    inset_fill: float = 0.4  # the target's share of the inset width
+    inset_zoom: float = 8.0  # largest magnification of the inset
     probe: int = 5  # candidate views are tried at 1/probe of the size; 0 = default view only
     max_faces: int = 400_000  # above this the smallest triangles are dropped (decimation)
 
@@ -337,19 +340,17 @@ def render_step(
     table = np.empty((len(part) + 2, 3), dtype=np.float32)
     table[0], table[1] = settings.outline, settings.background
     table[2:] = np.clip(base * shade[:, None].astype(np.float32), 0, 255)
-    index = (ids + 2).astype(np.int32)
-    # part outlines: a pixel whose right or lower neighbour shows another part (or background)
-    owner = np.concatenate([[-1], part]).astype(np.int32)[ids + 1]
-    edge = np.zeros(ids.shape, dtype=bool)
-    edge[:, :-1] |= owner[:, :-1] != owner[:, 1:]
-    edge[:-1, :] |= owner[:-1, :] != owner[1:, :]
-    index[edge] = 0
-    image = table[index]
-    if target is not None and settings.marker_below > 0:
-        _mark_small_target(image, owner == scene.index(int(target)), settings)
-
+    image, owner = _paint(ids, part, table)
+    box = _target_box(owner == scene.index(int(target))) if target is not None else None
+    small_target = box is not None and box[2] < settings.marker_below * width
+    if small_target:
+        _mark_small_target(image, box, settings)
+    ends = None
     if arrow3 is not None:
-        _draw_arrow(image, to_pixels(arrow3), settings)
+        ends = to_pixels(arrow3)
+        _draw_arrow(image, ends, settings)
+    if small_target and settings.inset > 0:
+        _paste_inset(image, xy, depth, part, table, box, ends, settings)
     # average s x s blocks (anti-aliasing) by adding strided views: no big temporary reshapes
     small = np.zeros((settings.height, settings.width, 3), dtype=np.float32)
     for dy in range(s):
@@ -359,16 +360,34 @@ def render_step(
     return np.clip(np.rint(small), 0, 255).astype(np.uint8)
 
 
-def _mark_small_target(image: np.ndarray, visible: np.ndarray, settings: RenderSettings) -> None:
-    """Paint a ring around the target's visible pixels (visible: (h, w) bool) when it is small."""
+def _paint(ids: np.ndarray, part: np.ndarray, table: np.ndarray):
+    """Colour a triangle-id buffer: (h, w, 3) float32 image and (h, w) int32 part owner (-1 none).
+
+    Part outlines: a pixel whose right or lower neighbour shows another part (or background)
+    takes the outline colour (table row 0); background is row 1, triangle t is row t + 2.
+    """
+    index = (ids + 2).astype(np.int32)
+    owner = np.concatenate([[-1], part]).astype(np.int32)[ids + 1]
+    edge = np.zeros(ids.shape, dtype=bool)
+    edge[:, :-1] |= owner[:, :-1] != owner[:, 1:]
+    edge[:-1, :] |= owner[:-1, :] != owner[1:, :]
+    index[edge] = 0
+    return table[index], owner
+
+
+def _target_box(visible: np.ndarray) -> tuple[float, float, float] | None:
+    """(row, col, size) of the centre and larger side of the visible pixels' box, or None."""
     rows = np.flatnonzero(visible.any(axis=1))
     if not len(rows):
-        return
+        return None
     cols = np.flatnonzero(visible[rows.min() : rows.max() + 1].any(axis=0))
-    size = max(rows.max() - rows.min(), cols.max() - cols.min())
-    if size >= settings.marker_below * image.shape[1]:
-        return
-    cy, cx = (rows.min() + rows.max()) / 2, (cols.min() + cols.max()) / 2
+    size = float(max(rows.max() - rows.min(), cols.max() - cols.min()) + 1)
+    return (rows.min() + rows.max() + 1) / 2, (cols.min() + cols.max() + 1) / 2, size
+
+
+def _mark_small_target(image: np.ndarray, box: tuple, settings: RenderSettings) -> None:
+    """Paint a ring in the highlight colour around a small target (box from _target_box)."""
+    cy, cx, size = box
     line = settings.marker_width * image.shape[1]
     radius = size / 2 + 3 * line + 0.02 * image.shape[1]
     reach = int(np.ceil(radius + line))
@@ -377,6 +396,47 @@ def _mark_small_target(image: np.ndarray, visible: np.ndarray, settings: RenderS
     yy, xx = np.mgrid[r0:r1, c0:c1]
     ring = np.abs(np.hypot(yy + 0.5 - cy, xx + 0.5 - cx) - radius) <= line / 2
     image[r0:r1, c0:c1][ring] = settings.highlight
+
+
+def _paste_inset(
+    image: np.ndarray,
+    xy: np.ndarray,
+    depth: np.ndarray,
+    part: np.ndarray,
+    table: np.ndarray,
+    box: tuple,
+    ends: np.ndarray | None,
+    settings: RenderSettings,
+) -> None:
+    """A magnified view of a small target, pasted into the corner farthest from it and its arrow.
+
+    xy, depth: (T, 3, 2) pixels and (T, 3) depths of the picture's triangles; the inset is the
+    same projection scaled about the target's centre, so it shows exactly what the picture shows.
+    ends: (2, 2) arrow tail and head in picture pixels, or None.
+    """
+    height, width = image.shape[:2]
+    iw = int(settings.inset * width)
+    ih = int(iw * height / width)
+    cy, cx, size = box
+    zoom = float(np.clip(settings.inset_fill * iw / size, 1.5, settings.inset_zoom))
+    centre = np.array([cx, cy])
+    local = (xy - centre) * zoom + np.array([iw / 2, ih / 2])
+    ids = rasterize(local, depth, iw, ih)
+    inset, _ = _paint(ids, part, table)  # no arrow: at this zoom it would leave the inset
+    # the corner farthest from the target and the arrow head
+    pad = int(0.015 * width)
+    corners = [(pad, pad), (pad, width - iw - pad), (height - ih - pad, pad),
+               (height - ih - pad, width - iw - pad)]  # fmt: skip
+    avoid = [np.array([cy, cx])] + ([ends[1, ::-1]] if ends is not None else [])
+
+    def clearance(corner: tuple[int, int]) -> float:
+        mid = np.array([corner[0] + ih / 2, corner[1] + iw / 2])
+        return min(float(np.linalg.norm(mid - a)) for a in avoid)
+
+    r0, c0 = max(corners, key=clearance)
+    frame = max(int(settings.marker_width * width), 1)
+    image[r0 - frame : r0 + ih + frame, c0 - frame : c0 + iw + frame] = settings.highlight
+    image[r0 : r0 + ih, c0 : c0 + iw] = inset
 
 
 def _arrow_points(scene: Scene, target: int, d: np.ndarray, settings: RenderSettings):
