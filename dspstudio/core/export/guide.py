@@ -261,7 +261,8 @@ def guide_html(
             f'<figure><img src="data:image/png;base64,{data}" '
             f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
             f'height="{settings.render.height}"><figcaption>Grey: parts that stay. Orange: '
-            f"{esc(s.name)}. Blue arrow: direction to take it out.</figcaption></figure>\n"
+            f"{esc(s.name)} (a small part is ringed and magnified in a corner). Blue arrow: "
+            "direction to take it out.</figcaption></figure>\n"
             f'<dl><dt>Who</dt><dd class="agent {esc(s.agent)}">{esc(s.agent)}</dd>'
             f"<dt>Tool</dt><dd>{esc(s.tool_text)}</dd>"
             f"<dt>Direction</dt><dd>{esc(DIRECTION_WORDS.get(s.direction, s.direction or '-'))}"
