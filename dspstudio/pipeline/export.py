@@ -242,7 +242,7 @@ def _stage_guide(
         name = f"step-{step.number:02d}.png"
         (temp_folder / name).write_bytes(png)
         names.append(f"{folder.name}/{name}")
-    text = guide_markdown(store.name, plan, steps, names, stale=stale)
+    text = guide_markdown(store.name, plan, steps, names, stale=stale, settings=settings)
     staging.write(path, text.encode("utf-8"))
 
 

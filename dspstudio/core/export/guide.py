@@ -353,12 +353,18 @@ dd {{ margin: 0; }}
 
 
 def guide_markdown(
-    product: str, plan: dict, steps: list[GuideStep], images: list[str], stale: bool = False
+    product: str,
+    plan: dict,
+    steps: list[GuideStep],
+    images: list[str],
+    stale: bool = False,
+    settings: GuideSettings | None = None,
 ) -> str:
     """Markdown of the guide; `images` are the picture paths relative to the Markdown file."""
+    settings = settings or GuideSettings()
     humans, robots, objectives = _summary(plan, steps)
     lines = [
-        f"# {GuideSettings().title}: {product}",
+        f"# {settings.title}: {product}",
         "",
         f"Plan run {plan.get('run', '-')}, {len(steps)} steps ({humans} by a human, "
         f"{robots} by the robot).",
