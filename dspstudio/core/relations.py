@@ -25,7 +25,7 @@ Indexing everywhere: `M[j, i, k]` = part k moving relative to part i.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -97,6 +97,7 @@ class PartGeometry:
     com: np.ndarray
     rmax: np.ndarray
     corner_normal: np.ndarray
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def part_geometry(
@@ -322,19 +323,12 @@ def blocked_translation(
     """
     s = settings
     uv = [a for a in range(3) if a != axis]
-    nk = k.normal[:, axis] * sign
-    ni = i.normal[:, axis] * sign
-    fk = np.nonzero(nk > s.normal_eps)[0]  # forward-looking faces of k
-    gi = np.nonzero(ni < -s.normal_eps)[0]  # backward-looking faces of i
-    if len(fk) == 0 or len(gi) == 0:
+    tk, dk, lo_k2, hi_k2 = _facing(k, axis, sign, s.normal_eps)  # forward-looking faces of k
+    ti, di, lo_i2, hi_i2 = _facing(i, axis, -sign, s.normal_eps)  # backward-looking faces of i
+    if len(tk) == 0 or len(ti) == 0:
         return False, 0
-    tk = k.tri[fk]
-    ti = i.tri[gi]
-    dk = tk[:, :, axis] * sign  # depth along the motion
-    di = ti[:, :, axis] * sign
+    di = -di  # depth along the motion (the faces were taken looking the other way)
     # broad phase on faces: inside the other part's projected box, and depth window
-    lo_k2, hi_k2 = tk[:, :, uv].min(axis=1), tk[:, :, uv].max(axis=1)
-    lo_i2, hi_i2 = ti[:, :, uv].min(axis=1), ti[:, :, uv].max(axis=1)
     sel_k = np.all((lo_k2 <= i.hi[uv]) & (hi_k2 >= i.lo[uv]), axis=1)
     sel_i = np.all((lo_i2 <= k.hi[uv]) & (hi_i2 >= k.lo[uv]), axis=1)
     sel_i &= di.max(axis=1) > dk.min() - s.overlap_depth
@@ -451,6 +445,22 @@ def _face_between(part, axis, sign, uv, pts, lo, hi, s) -> np.ndarray:
         )
         out[a : a + rows] = (inside & between).any(axis=1)
     return out
+
+
+def _facing(part: PartGeometry, axis: int, sign: int, eps: float):
+    """Faces of `part` looking along sign * e_axis, cached: triangles (m, 3, 3), their depths
+    along it (m, 3), and their boxes in the plane orthogonal to it (m, 2) lo and hi."""
+    key = ("facing", axis, sign, eps)
+    if key not in part.cache:
+        uv = [a for a in range(3) if a != axis]
+        t = part.tri[part.normal[:, axis] * sign > eps]
+        part.cache[key] = (
+            t,
+            t[:, :, axis] * sign,
+            t[:, :, uv].min(axis=1),
+            t[:, :, uv].max(axis=1),
+        )
+    return part.cache[key]
 
 
 def _batches(A: np.ndarray, B: np.ndarray, largest: int):
