@@ -59,7 +59,7 @@ def matrices(
     json: json_option = False,
     projects: projects_option = None,
 ) -> None:
-    """Show the stored relation matrices ([j][i][k] = part k moving relative to part i)."""
+    """Show the stored relation matrices (indexed j, i, k: part k moving relative to part i)."""
     with open_store(product, projects) as store:
         data, stale = ops.matrices_json(store)
     if stale:
