@@ -47,7 +47,7 @@ def _screw(d: float, head: float, length: float, head_h: float) -> trimesh.Trime
         (0.003, 0.0055, "E4"),
         (0.004, 0.007, "E5"),
         (0.006, 0.010, "E6"),
-        (0.010, 0.016, "E2"),
+        (0.010, 0.016, "E3"),
     ],
 )
 def test_screw_thread_picks_wrench(d: float, head: float, tool: str) -> None:
@@ -66,7 +66,7 @@ def test_nut_socket_by_size() -> None:
     assert assign_tool(_part(nut10, "nut")).tool == "E6"
     nut17 = trimesh.creation.cylinder(radius=0.0085 / np.cos(np.pi / 6), height=0.008, sections=6)
     c = assign_tool(_part(nut17, "nut"))
-    assert c.tool == "E2" and "no socket" in c.reason
+    assert c.tool == "E3" and "no socket" in c.reason
 
 
 def test_plate_suction_and_gripper_widths() -> None:
@@ -116,4 +116,4 @@ def test_as1_tools() -> None:
     m.merge_vertices()
     g = screw_geometry(_part(m, "bolt"))
     assert g.thread == pytest.approx(0.010, abs=0.0005)  # an M10 bolt
-    assert assign_tool(_part(m, "bolt")).tool == "E2"
+    assert assign_tool(_part(m, "bolt")).tool == "E3"

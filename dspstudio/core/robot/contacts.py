@@ -108,13 +108,24 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     n_f, _ = face_normals(part.vertices, part.faces)
     tri = part.vertices[part.faces]
     pts, nrm = sample_surface(part, 2 * s.grasp_samples, rng)
+    # closing axes: the surface normal, and the nearest oriented-box axis where it lies within
+    # the friction cone (square grips on round or faceted parts keep the fingers compact)
+    axes, _, _ = oriented_box(part.vertices)
+    dots = nrm @ axes.T
+    j = np.argmax(np.abs(dots), axis=1)
+    snap = axes[j] * np.sign(dots[np.arange(len(j)), j])[:, None]
+    cone = np.cos(np.radians(s.friction_cone))
+    use = (nrm * snap).sum(axis=1) >= cone
+    pts = np.concatenate([pts, pts[use]])
+    dirs = np.concatenate([nrm, snap[use]])
+    need = np.concatenate([np.full(len(nrm), s.antipodal_cos), np.full(int(use.sum()), cone)])
     # across the whole part (the ray's last exit) first, then across the nearest wall
-    t2, f2 = ray_cast(pts - 1e-6 * nrm, -nrm, tri, last=True)
-    t1, f1 = ray_cast(pts - 1e-6 * nrm, -nrm, tri)
+    t2, f2 = ray_cast(pts - 1e-6 * dirs, -dirs, tri, last=True)
+    t1, f1 = ray_cast(pts - 1e-6 * dirs, -dirs, tri)
 
     def usable(t, f):
         nq = n_f[np.maximum(f, 0)]
-        ok = (f >= 0) & ((nq * nrm).sum(axis=1) <= -s.antipodal_cos)
+        ok = (f >= 0) & ((nq * dirs).sum(axis=1) <= -need)
         return ok & (t + s.grip_clearance <= tool.stroke) & (t > 1e-4)
 
     whole = np.flatnonzero(usable(t2, f2))
@@ -123,7 +134,7 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     a = rng.permutation(whole)[:half]
     b = rng.permutation(wall)[: s.grasp_samples - len(a)]
     pts = np.concatenate([pts[a], pts[b]])
-    nrm = np.concatenate([nrm[a], nrm[b]])
+    nrm = np.concatenate([dirs[a], dirs[b]])
     t = np.concatenate([t2[a], t1[b]])
     if len(pts) == 0:
         return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
@@ -136,8 +147,8 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     z0 = z0 - (z0 * x).sum(axis=1, keepdims=True) * x
     z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
     k = max(1, s.grasp_approaches)
-    # from above, from below (above once the product is upside down), then tilted
-    tilts = np.radians([0.0, 180.0, 45.0, -45.0, 135.0, -135.0, 90.0, -90.0])[:k]
+    # from above, from below (above once the product is upside down), from both sides, tilted
+    tilts = np.radians([0.0, 180.0, 90.0, -90.0, 45.0, -45.0, 135.0, -135.0])[:k]
     Ts, opening = [], []
     for a in tilts:
         z = np.stack([_about(xi, a) @ zi for xi, zi in zip(x, z0, strict=True)])

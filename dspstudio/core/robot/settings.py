@@ -28,6 +28,7 @@ class RobotSettings:
     wrench_engagement: float = 0.003  # depth the bit or socket reaches past the head top, m
     grasp_approaches: int = 4  # approach directions about the closing axis per finger pair
     antipodal_cos: float = 0.94  # |n1 . n2| at least this for an antipodal pair
+    friction_cone: float = 30.0  # deg, finger force off the surface normal that still holds
     contact_margin: float = 0.0005  # tool-vs-own-part clearance that counts as collision, m
     pre_contact: float = 0.08  # pre-contact stand-off along the approach, m
     # IK

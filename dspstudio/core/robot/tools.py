@@ -355,6 +355,17 @@ def _gripper_for(width: float, longest: float, tools: dict[str, Tool], s: RobotS
     return None, f"width {_mm(width)} exceeds every gripper stroke"
 
 
+def _seated_grip(what: str, width: float, tools: dict[str, Tool], s: RobotSettings) -> ToolChoice:
+    """A fastener no wrench fits is gripped at its head (or flats) with the long fingers, which
+    keep the gripper's body clear of the parts around the seat; E1 when E3's stroke is short."""
+    e3, e1 = tools["E3"], tools["E1"]
+    if width + s.grip_clearance <= e3.stroke:
+        return ToolChoice("E3", f"{what}: gripped ({_mm(width)}) with the long fingers")
+    if width + s.grip_clearance <= e1.stroke:
+        return ToolChoice("E1", f"{what}: gripped ({_mm(width)}) with the {_mm(e1.stroke)} stroke")
+    return ToolChoice("E1", f"{what} and {_mm(width)} exceeds every gripper stroke: no tool fits")
+
+
 def _suction_for(part: Part, tools: dict[str, Tool], s: RobotSettings):
     area, span, _, _ = flat_patch(part, s)
     cup = tools["E7"].cup_diameter
@@ -402,19 +413,13 @@ def assign_tool(
             if g.thread <= t.thread + settings.thread_fit:
                 return ToolChoice(name, f"{lab.task} thread {_mm(g.thread)} -> {t.description}")
         cross = float(np.delete(g.extents, np.argmax(np.abs(g.axes @ g.axis))).min())
-        name, why = _gripper_for(cross, longest, tools, settings)
-        if name:
-            return ToolChoice(name, f"thread {_mm(g.thread)} larger than M6: gripped, {why}")
-        return ToolChoice("E1", f"thread {_mm(g.thread)} larger than M6 and {why}")
+        return _seated_grip(f"thread {_mm(g.thread)} larger than M6", cross, tools, settings)
     if lab.task == "nut":
         af = float(ext[1])  # the thin axis is the nut axis; the smaller cross extent = flats
         sock = tools["E6"]
         if abs(af - sock.key_size) <= settings.socket_fit:
             return ToolChoice("E6", f"nut {_mm(af)} across flats -> {sock.description}")
-        name, why = _gripper_for(width, longest, tools, settings)
-        if name:
-            return ToolChoice(name, f"nut {_mm(af)} across flats has no socket: {why}")
-        return ToolChoice("E1", f"nut {_mm(af)} across flats has no socket and {why}")
+        return _seated_grip(f"nut {_mm(af)} across flats has no socket", af, tools, settings)
     if lab.task == "plate":
         name, why = _suction_for(part, tools, settings)
         if name:
