@@ -342,3 +342,49 @@ def test_toolpost_has_no_available_sequence(cli, projects):
     assert any("blocked in every direction" in " ".join(s["reasons"]) for s in shown["steps"])
     exact = cli("plan", "-p", "tp", "--exact", ok=False)
     assert exact.exit_code == 1 and "lock each other" in exact.output
+
+
+def test_ignored_parts_are_left_out(cli, projects):
+    store = make_product(projects, relations=False)
+    ids = ids_of(store)
+    cli("label", "-p", "five", "cable", "--ignore")
+    IF, CS, CT = hand_made_matrices()
+    keep = [0, 1, 2, 3]  # without the cable
+    order = np.array([r["id"] for r in store.part_table()])[keep]
+    store.save_result(
+        "relations",
+        {
+            "parts": order,
+            "if": IF[:, keep][:, :, keep],
+            "cf": np.ones((12, 4, 4), bool),
+            "cs": CS[np.ix_(keep, keep)],
+            "ct": CT[np.ix_(keep, keep)],
+        },
+        {},
+        store.assembly_hash(),
+    )
+    plan = json.loads(
+        cli(
+            "plan",
+            "-p",
+            "five",
+            "--generations",
+            "5",
+            "--iterations",
+            "1",
+            "--population",
+            "6",
+            "--json",
+        ).stdout
+    )
+    assert plan["available"] and ids["cable"] not in plan["sequence"]
+    assert plan["names"] == ["cover", "bolt", "bracket", "base"]
+    r = cli(
+        "check",
+        "-p",
+        "five",
+        "--sequence",
+        ",".join(str(ids[n]) for n in ("cable", "cover", "bolt", "bracket", "base")),
+        ok=False,
+    )
+    assert "unknown or ignored part" in r.output
