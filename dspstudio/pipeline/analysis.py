@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from dspstudio.core.parallel import default_workers
 from dspstudio.core.relations import (
     DIRECTIONS,
     MOVES,
@@ -101,7 +102,8 @@ def analyze(
     geoms = [part_geometry(p.vertices, p.faces, s) for p in parts]
     rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
     seconds = time.perf_counter() - t0
-    where = f"Dask at {scheduler}" if scheduler else f"{workers or 'all'} local worker(s)"
+    n = workers or default_workers()
+    where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
     meta = {
         "settings": s.as_dict(),
         "directions": list(DIRECTIONS),
