@@ -113,7 +113,8 @@ class ArrayMating:
         want = self.n_offsprings
         out: list[np.ndarray] = []
         n_out = 0
-        for _ in range(20):  # like pymoo's mating: retry while duplicates leave it short
+        # like pymoo's mating: retry while duplicates leave it short
+        for _ in range(self.problem.settings.mating_retries):
             n_mat = (want - n_out + 1) // 2 + 1
             parents = self._tournament(pop, 2 * n_mat, rng).reshape(2, n_mat)
             X2 = X[parents]  # (2, n_mat, N)

@@ -41,6 +41,7 @@ class PlanSettings:
     exact_max_parts: int = 20
     init_max_passes: int = 3  # rearrangement passes of the FR / SR / SFR initialisers
     workers: int | None = 1  # processes for the iterations (None = all cores); same result
+    mating_retries: int = 20  # new matings while duplicate elimination leaves offspring short
 
     def objective_indices(self) -> list[int]:
         """Column indices into OBJECTIVES of the searched objectives, in OBJECTIVES order."""
