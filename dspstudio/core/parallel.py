@@ -12,12 +12,16 @@ backend ran them, so a run on a cluster gives exactly what a local run gives:
   `shared` once through the pool initializer.
 
 `fn` must be a module-level function (picklable). A scheduler that does not answer within
-`connect_timeout` seconds is a DspError. `progress(done, total, message)` is called as
-chunks finish; a `Cancelled` raised there cancels the pending chunks and propagates.
+`connect_timeout` seconds is a DspError. `start_method` picks the multiprocessing start method
+of the local pool (default: the platform's, fork on Linux; "spawn" or "forkserver" where the
+parent holds threads that do not survive a fork, e.g. an initialised torch thread pool).
+`progress(done, total, message)` is called as chunks finish; a `Cancelled` raised there cancels
+the pending chunks and propagates.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Sequence
@@ -65,6 +69,7 @@ def run_chunks(
     progress: Progress | None = None,
     message: str = "working",
     connect_timeout: float = 10.0,
+    start_method: str | None = None,
 ) -> list:
     """Results of fn(shared, chunk) for every chunk, in chunk order (see the module doc)."""
     total = len(chunks)
@@ -82,7 +87,10 @@ def run_chunks(
             report(c + 1, total, message)
         return out
     results: list = [None] * total
-    ex = ProcessPoolExecutor(max_workers=min(n, total), initializer=_init, initargs=(shared,))
+    ctx = multiprocessing.get_context(start_method) if start_method else None
+    ex = ProcessPoolExecutor(
+        max_workers=min(n, total), mp_context=ctx, initializer=_init, initargs=(shared,)
+    )
     finished = False
     try:
         futs = {ex.submit(_call, fn, chunk): c for c, chunk in enumerate(chunks)}

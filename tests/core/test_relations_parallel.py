@@ -36,7 +36,8 @@ def test_run_chunks_local_and_inline_agree():
         _square, chunks, shared=2, workers=1, progress=lambda d, t, m: seen.append(d)
     )
     pooled = run_chunks(_square, chunks, shared=2, workers=2)
-    assert inline == pooled == [[2 * x * x for x in c] for c in chunks]
+    spawned = run_chunks(_square, chunks, shared=2, workers=2, start_method="forkserver")
+    assert inline == pooled == spawned == [[2 * x * x for x in c] for c in chunks]
     assert seen == [0, 1, 2, 3, 4, 5]
     with pytest.raises(DspError, match="at least 1"):
         run_chunks(_square, chunks, shared=2, workers=0)
