@@ -100,11 +100,12 @@ def simulate(
         return run_chunks(fn, chunks, shared=shared, workers=workers, scheduler=scheduler,
                           progress=prog, message="robot simulation")  # fmt: skip
 
+    root = root_index(store, parts)
     results = simulate_parts(
         parts, np.asarray(rel.arrays["if"]), None if workcell is None else str(workcell), s,
-        progress, runner,
+        progress, runner, root,
     )  # fmt: skip
-    unreachable = [r for r in results if r.tool != HUMAN and not r.motions]
+    unreachable = [r for r in results if r.tool != HUMAN and not r.motions and r.part != root]
     if unreachable and not allow_unreachable:
         r = unreachable[0]
         p = parts[r.part]
@@ -129,6 +130,7 @@ def simulate(
         "seconds": seconds,
         "plan_times": plan_times,
         "workers": where,
+        "root": int(parts[root].id),
     }
     store.save_result(KIND, arrays, meta, input_hash)
     per_part = [
@@ -146,7 +148,7 @@ def simulate(
     return SimulationSummary(
         store.name,
         len(parts),
-        sum(r.tool != HUMAN for r in results),
+        sum(r.tool != HUMAN for r in results) - (results[root].tool != HUMAN),
         len(arrays["motion_part"]),
         [parts[r.part].name for r in unreachable],
         seconds,
@@ -154,6 +156,15 @@ def simulate(
         float(np.median(plan_times)) if plan_times else 0.0,
         per_part,
     )
+
+
+def root_index(store: Store, parts: list) -> int:
+    """Index of the root among `parts`: the base-labelled part, else the largest by volume."""
+    bases = [k for k, p in enumerate(parts) if p.labels.base]
+    if bases:
+        return bases[0]
+    volume = {r["id"]: r["volume"] for r in store.part_table()}
+    return int(np.argmax([volume[p.id] for p in parts]))
 
 
 def motion_tools_stale(store: Store) -> bool:

@@ -58,7 +58,8 @@ def test_simulate_refusals(cli, projects, tmp_path) -> None:
     far = workcell_file(tmp_path, [(1.9, 0.0, 0.0)])
     out = cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far, ok=False)
     assert out.exit_code == 1
-    assert "has no reachable contact" in out.output and "'base'" in out.output
+    assert "has no reachable contact" in out.output and "'block'" in out.output
+    assert "'base'" not in out.output  # the root stays on its jig: it needs no motion
     assert Store.open("capped", projects).load_result("motion") is None  # nothing stored
     out = cli("simulate", "-p", "capped", "--workcell", tmp_path / "none.toml", ok=False)
     assert out.exit_code == 1 and "not found" in out.output

@@ -24,7 +24,7 @@ from dspstudio.core.robot.tools import DEFAULT_TOOLS
 from dspstudio.core.robot.workcell import DEFAULT_WORKCELL, load_workcell
 from dspstudio.errors import DspError
 
-FAST = RobotSettings(grasp_samples=8, grasp_approaches=2, ik_seeds=4, max_motions_per_part=3)
+FAST = RobotSettings(grasp_samples=8, max_motions_per_part=3)
 
 
 def box(size, centre) -> trimesh.Trimesh:

@@ -104,7 +104,7 @@ def _about(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
                      s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
-    """Antipodal finger pairs within the stroke; each approached from above and tilted about x."""
+    """Antipodal finger pairs within the stroke, approached from above, below and the sides."""
     n_f, _ = face_normals(part.vertices, part.faces)
     tri = part.vertices[part.faces]
     pts, nrm = sample_surface(part, 2 * s.grasp_samples, rng)
@@ -131,7 +131,10 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     whole = np.flatnonzero(usable(t2, f2))
     wall = np.flatnonzero(usable(t1, f1) & (t1 < t2 - 1e-4))
     half = (s.grasp_samples + 1) // 2
-    a = rng.permutation(whole)[:half]
+    # half of them the widest whole-part grips (across a cap), the rest at random
+    a = rng.permutation(whole)
+    wide = a[np.argsort(-np.round(t2[a], 3), kind="stable")][: (half + 1) // 2]
+    a = np.concatenate([wide, [i for i in a if i not in set(wide)]])[:half].astype(int)
     b = rng.permutation(wall)[: s.grasp_samples - len(a)]
     pts = np.concatenate([pts[a], pts[b]])
     nrm = np.concatenate([dirs[a], dirs[b]])

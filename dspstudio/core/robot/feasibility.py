@@ -306,8 +306,11 @@ def simulate(
     settings: RobotSettings = DEFAULT_SETTINGS,
     progress: Progress = null_progress,
     runner: Callable | None = None,
+    root: int | None = None,
 ) -> list[PartResult]:
     """Robot motions and MF rows of every part (matrix order), one chunk of work per part.
+
+    root : index of the root part, which stays on its jig and is taken out last: no motion.
 
     runner(fn, chunks, shared, progress) -> [fn(shared, chunk) for chunk in chunks], e.g. the
     project's parallel executor; None runs the chunks here, one after the other.
@@ -319,16 +322,20 @@ def simulate(
         settings.as_dict(),
     )
     n = len(parts)
-    chunks = [[k] for k in range(n)]
+    chunks = [[k] for k in range(n) if k != root]
     if runner is None:
         out: list[list[PartResult]] = []
         for i, ch in enumerate(chunks):
-            progress(i, n, f"robot: {parts[ch[0]].name}")
+            progress(i, len(chunks), f"robot: {parts[ch[0]].name}")
             out.append(simulate_chunk(job, ch))
-        progress(n, n, "robot: done")
+        progress(len(chunks), len(chunks), "robot: done")
     else:
         out = runner(simulate_chunk, chunks, job, progress)
-    return [r for rs in out for r in rs]
+    results = [r for rs in out for r in rs]
+    if root is not None:
+        tool = assign_tool(parts[root], None, settings).tool
+        results.insert(root, PartResult(root, tool, reason="the root stays on its jig"))
+    return results
 
 
 def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.ndarray]:
