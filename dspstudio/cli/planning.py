@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich import box
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -262,17 +263,16 @@ def experiment_ablation_cmd(
         echo_json({"methods": rows, "plots": [str(p) for p in paths]})
         return
     t = Table(
-        "method",
-        "difficulty",
-        "efficiency",
-        "prioritization",
-        "allocability",
-        "available %",
-        "sum",
-        title=f"{generations} generations x {iterations} iterations",
+        title=f"mean ± std of the best sequences, {generations} generations x {iterations} "
+        "iterations",
+        box=box.SIMPLE,
+        pad_edge=False,
     )
+    t.add_column("method", ratio=1)
+    for col in ("f_d", "f_e", "f_p", "f_a", "avail%", "sum"):
+        t.add_column(col, no_wrap=True)
     for r in rows:
-        cells = [f"{r['mean'][k]:.3f}±{r['std'][k]:.3f}" for k in r["mean"]]
+        cells = [f"{r['mean'][k]:.3f}±{r['std'][k]:.2f}" for k in r["mean"]]
         t.add_row(r["method"], *cells, f"{100 * r['available_rate']:.0f}", f"{r['sum']:.3f}")
     console.print(t)
     for p in paths:
