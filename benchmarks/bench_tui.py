@@ -1,10 +1,14 @@
 """Time from launching `dspstudio tui` to its first screen being ready, and key-press latency.
 
 Run: .venv/bin/python benchmarks/bench_tui.py [--repeat N]
-A child process starts the app headless (the same code path as `dspstudio tui`, through the CLI
-module) and prints the monotonic clock when Textual reports the first screen ready (App.Ready,
-after the first full render); the parent takes the clock just before it spawns the child, so the
-figure includes Python start-up and every import. Target: under 1.5 s.
+
+A child process starts the app headless (the same code path as `dspstudio tui`: it imports the
+whole CLI first) and prints the monotonic clock when Textual reports the first screen ready
+(App.Ready, after the first full render); the parent takes the clock just before it spawns the
+child, so the figure includes Python start-up and every import. Target: under 1.5 s. The CPU
+seconds of the child are printed too: on a shared, loaded machine they are a steadier figure of
+the work than the wall time. "app without CLI" starts the app module alone, to show how much of
+the launch is the TUI's own.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from dspstudio.tui.app import DspApp
 
 class Timed(DspApp):
     def on_ready(self):
-        sys.stdout.write(f"READY {time.monotonic()} {self.current_mode}\\n")
+        sys.stdout.write(f"READY {time.monotonic()} {time.process_time()} {self.current_mode}\\n")
         sys.stdout.flush()
         self.exit()
 
@@ -38,7 +42,8 @@ Timed(product=sys.argv[1] or None).run(headless=True, size=(120, 40))
 """
 
 
-def launch_once(product: str, env: dict, via: str = "cli") -> tuple[float, str]:
+def launch_once(product: str, env: dict, via: str = "cli") -> tuple[float, float, str]:
+    """(wall seconds to ready, CPU seconds of the child until ready, first screen)."""
     start = time.monotonic()
     out = subprocess.run(
         [sys.executable, "-c", CHILD, product, via],
@@ -50,8 +55,8 @@ def launch_once(product: str, env: dict, via: str = "cli") -> tuple[float, str]:
     )
     for line in out.stdout.splitlines():
         if line.startswith("READY"):
-            _, t, mode = line.split()
-            return float(t) - start, mode
+            _, t, cpu, mode = line.split()
+            return float(t) - start, float(cpu), mode
     raise RuntimeError(f"the app did not get ready:\n{out.stdout}\n{out.stderr}")
 
 
@@ -90,12 +95,13 @@ def main() -> None:
         )
         for product, via, label in cases:
             runs = [launch_once(product, env, via) for _ in range(args.repeat)]
-            seconds = [s for s, _ in runs]
+            seconds = [s for s, _, _ in runs]
+            cpu = statistics.median(c for _, c, _ in runs)
             med = statistics.median(seconds)
             verdict = "ok" if med < TARGET_S else "OVER TARGET"
             print(
                 f"  {label:26s} median {med:.3f} s  min {min(seconds):.3f}  "
-                f"max {max(seconds):.3f}  ({runs[0][1]} screen; {verdict}; "
+                f"max {max(seconds):.3f}  cpu {cpu:.3f} s  ({runs[0][2]} screen; {verdict}; "
                 f"{med / TARGET_S:.2f} of target)"
             )
         latency = asyncio.run(key_latency(projects, "demo"))

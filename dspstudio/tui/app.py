@@ -59,11 +59,21 @@ class DspApp(App):
         projects_dir: Path | str | None = None,
         settings: TuiSettings = DEFAULTS,
     ) -> None:
+        projects_dir = Path(projects_dir) if projects_dir else default_projects_dir()
+        store, self._open_error = None, None
+        if product:
+            try:
+                store = Store.open(product, projects_dir)
+            except DspError as exc:
+                self._open_error = str(exc)
+        # start on the parts screen when a product opened, without drawing the products first
+        self.DEFAULT_MODE = "parts" if store else "products"
         super().__init__()
-        self.projects_dir = Path(projects_dir) if projects_dir else default_projects_dir()
+        self.projects_dir = projects_dir
         self.settings = settings
-        self.store: Store | None = None
-        self._initial_product = product
+        self.store: Store | None = store
+        if store is not None:
+            self.sub_title = store.name
 
     def on_ready(self) -> None:
         self.preload()
@@ -75,13 +85,8 @@ class DspApp(App):
             importlib.import_module(name)
 
     def on_mount(self) -> None:
-        if self._initial_product:
-            try:
-                self.open_product(self._initial_product)
-            except DspError as exc:
-                self.notify(str(exc), title="cannot open product", severity="error", timeout=10)
-                return
-            self.switch_mode("parts")
+        if self._open_error:
+            self.notify(self._open_error, title="cannot open product", severity="error", timeout=10)
 
     # -- the open product -----------------------------------------------------------------------
 

@@ -25,10 +25,12 @@ class ImportFailed(Message):
 
 @dataclass
 class ToolsAssigned(Message):
-    """The tool of every part (part id -> tool name), assigned by rule or by override."""
+    """The tools of some parts (part id -> tool name), assigned by rule or by override, with
+    the (task, tool override) each was assigned from."""
 
     path: str
     tools: dict[int, str]
+    inputs: dict[int, tuple[str, str | None]]
 
 
 @dataclass

@@ -3,6 +3,7 @@
 import numpy as np
 from textual.widgets import DataTable, Input
 
+from dspstudio.core.robot.tools import assign_tool
 from dspstudio.store import Store
 from dspstudio.tui.app import DspApp
 from dspstudio.tui.widgets.parts.top_view import TopView, draw_top_view, layout_boxes
@@ -47,6 +48,11 @@ async def test_keys_change_labels_and_save_them_as_operator_edits(projects, demo
         }
         row = table.get_row_at(table.cursor_row)
         assert str(row[2]) == after["task"] and row[8] == "operator"
+        # the tool column follows the new task (assigned in a worker by the METHOD rules)
+        with Store.open(demo) as store:
+            part = next(p for p in store.load_assembly().parts if p.name == name)
+        expected = assign_tool(part).tool
+        await wait_until(pilot, lambda: table.get_row_at(table.cursor_row)[7] == expected)
         # the other parts are untouched
         others = {k: v for k, v in by_name(demo).items() if k != name}
         assert others == {k: v for k, v in before.items() if k != name}

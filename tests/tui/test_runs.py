@@ -30,6 +30,7 @@ def fill_plan_form(screen, **values) -> None:
 async def test_analyze_and_plan_to_completion_then_review(projects, demo):
     app = DspApp(product=demo)
     async with app.run_test(size=SIZE) as pilot:
+        assert app.current_mode == "parts" and app.sub_title == demo  # -p opens on the parts
         await pilot.press("3")
         screen = app.screen
         assert app.current_mode == "runs" and app.focused is None

@@ -119,14 +119,15 @@ class PartsScreen(Screen):
             np.array([r["ignore"] for r in self.rows], dtype=bool),
         )
         self.fill_table()
-        self.refresh_tools()
+        self.call_after_refresh(self.refresh_tools)  # after the first paint: it loads meshes
 
     def refresh_tools(self) -> None:
         """Assign tools again (in a worker) when a task or override changed since last time."""
         inputs = {r["id"]: (r["task"], r["tool"]) for r in self.rows}
-        if inputs != self.tool_inputs and self.store is not None:
+        changed = [i for i, v in inputs.items() if self.tool_inputs.get(i) != v]
+        if changed and self.store is not None:
             self.tool_inputs = inputs
-            self.assign_tools(str(self.store.path))
+            self.assign_tools(str(self.store.path), changed)
 
     def visible_rows(self) -> list[dict]:
         text = self.query_one("#parts-filter", Input).value.strip().lower()
@@ -210,29 +211,38 @@ class PartsScreen(Screen):
     def _highlighted(self) -> None:
         self.show_selected()
 
-    @work(thread=True, exclusive=True, group="tools")
-    def assign_tools(self, path: str) -> None:
-        """The tool of every part by the METHOD rules (needs meshes, so in a thread)."""
+    @work(thread=True, group="tools")
+    def assign_tools(self, path: str, ids: list[int]) -> None:
+        """The tools of parts `ids` by the METHOD rules (needs meshes, so in a thread)."""
         from dspstudio.core.robot.tools import assign_tool
 
+        wanted = set(ids)
         try:
             with Store.open(path) as store:
-                parts = store.load_assembly().parts
+                parts = [p for p in store.load_assembly().parts if p.id in wanted]
         except DspError:
             return
-        tools = {}
+        tools, inputs = {}, {}
         for p in parts:
             try:
                 tools[p.id] = assign_tool(p).tool
             except DspError:
                 tools[p.id] = "?"
-        self.post_message(ToolsAssigned(path, tools))
+            inputs[p.id] = (p.labels.task, p.labels.tool)
+        self.post_message(ToolsAssigned(path, tools, inputs))
 
     def on_tools_assigned(self, message: ToolsAssigned) -> None:
         if self.store is None or str(self.store.path) != message.path:
             return
-        self.tools = message.tools
-        self.update_rows(self.rows)
+        rows = {r["id"]: r for r in self.rows}
+        # a result computed from labels that changed again since is dropped (a newer one comes)
+        fresh = {
+            i: tool
+            for i, tool in message.tools.items()
+            if i in rows and (rows[i]["task"], rows[i]["tool"]) == message.inputs[i]
+        }
+        self.tools.update(fresh)
+        self.update_rows([rows[i] for i in fresh])
 
     # -- edits -------------------------------------------------------------------------------------
 
