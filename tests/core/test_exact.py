@@ -49,6 +49,7 @@ def test_exact_equals_brute_force_on_random_products(seed):
         part = np.repeat(robot, 2)
         mf = rng.random((len(part), inp.n)) > 0.08
         inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
+        inp.flexible = rng.random(inp.n) < 0.25
         inp.__post_init__()
     for objective in "depa":
         res = exact_optimum(inp, objective)
