@@ -77,27 +77,40 @@ class BatchIK:
         if B == 0:
             return q_out, ok_out
         seeds = np.asarray(seeds, float)
-        S = seeds.shape[-2]
-        ik = pk.PseudoInverseIK(
-            self.chain,
-            max_iterations=self.s.ik_iterations,
-            num_retries=S,
-            retry_configs=torch.tensor(seeds.reshape(-1, S, self.arm.dof)[0]),
-            joint_limits=self.limits,
-            pos_tolerance=self.s.ik_pos_tol,
-            rot_tolerance=self.s.ik_rot_tol,
-            early_stopping_any_converged=True,
-            lm_damping=self.s.ik_damping,
-        )
-        if seeds.ndim == 3:  # one set of seeds per target: pytorch-kinematics takes (B, S, J)
-            ik.initial_config = torch.tensor(seeds)
-        with torch.no_grad():
-            sol = ik.solve(pk.Transform3d(matrix=torch.tensor(np.asarray(targets, float))))
-        q = sol.solutions.numpy()  # (B, S, J)
-        conv = sol.converged.numpy()
-        inside = ((q >= self.arm.lower - 1e-9) & (q <= self.arm.upper + 1e-9)).all(axis=2)
-        good = conv & inside
-        ref = self.arm.lower * 0 if prefer is None else prefer
-        cost = np.where(good, np.linalg.norm(q - ref, axis=2), np.inf)
+        S, J = seeds.shape[-2], self.arm.dof
+        q_all = np.broadcast_to(seeds, (B, S, J)).copy()
+        good_all = np.zeros((B, S), bool)
+        targets_t = torch.tensor(np.asarray(targets, float))
+        active = np.arange(B)
+        done = 0
+        # rounds of a few iterations; a target leaves as soon as one of its seeds converged, the
+        # others go on from where they are (pytorch-kinematics iterates every problem it holds)
+        while active.size and done < self.s.ik_iterations:
+            it = min(self.s.ik_round, self.s.ik_iterations - done)
+            ik = pk.PseudoInverseIK(
+                self.chain,
+                max_iterations=it,
+                num_retries=S,
+                retry_configs=torch.tensor(q_all[0]),
+                joint_limits=self.limits,
+                pos_tolerance=self.s.ik_pos_tol,
+                rot_tolerance=self.s.ik_rot_tol,
+                early_stopping_any_converged=True,
+                lm_damping=self.s.ik_damping,
+                enforce_joint_limits=False,
+                clamp_to_limits=True,
+            )
+            ik.initial_config = torch.tensor(q_all[active])
+            with torch.no_grad():
+                sol = ik.solve(pk.Transform3d(matrix=targets_t[active]))
+            q = sol.solutions.numpy()
+            inside = ((q >= self.arm.lower - 1e-9) & (q <= self.arm.upper + 1e-9)).all(axis=2)
+            good = sol.converged.numpy() & inside
+            q_all[active] = q
+            good_all[active] = good
+            active = active[~good.any(axis=1)]
+            done += it
+        ref = np.zeros(J) if prefer is None else prefer
+        cost = np.where(good_all, np.linalg.norm(q_all - ref, axis=2), np.inf)
         best = np.argmin(cost, axis=1)
-        return q[np.arange(B), best], good.any(axis=1)
+        return q_all[np.arange(B), best], good_all.any(axis=1)

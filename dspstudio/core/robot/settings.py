@@ -33,7 +33,8 @@ class RobotSettings:
     pre_contact: float = 0.08  # pre-contact stand-off along the approach, m
     # IK
     ik_seeds: int = 8
-    ik_iterations: int = 20
+    ik_iterations: int = 30
+    ik_round: int = 5  # iterations per round; converged targets leave after each round
     ik_pos_tol: float = 0.002  # m
     ik_rot_tol: float = 0.03  # rad
     ik_damping: float = 0.05
