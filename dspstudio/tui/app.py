@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import threading
 from collections.abc import Iterable
 from functools import partial
 from pathlib import Path
@@ -71,6 +72,9 @@ class DspApp(App):
         super().__init__()
         self.projects_dir = projects_dir
         self.settings = settings
+        # set when the app closes: every running stage stops at its next progress step, so
+        # quitting never waits for a long run (its worker thread would keep the process alive)
+        self.stopping = threading.Event()
         self.store: Store | None = store
         if store is not None:
             self.sub_title = store.name
@@ -112,7 +116,12 @@ class DspApp(App):
             )
         return self.store
 
+    async def action_quit(self) -> None:
+        self.stopping.set()
+        await super().action_quit()
+
     def on_unmount(self) -> None:
+        self.stopping.set()
         if self.store is not None:
             self.store.close()
 

@@ -1,6 +1,9 @@
 """Runs screen: analyze and plan the demo product to completion, cancel leaves the store as it
 was, and the review screen shows the plan, alternatives, comparison and stale flag."""
 
+import asyncio
+import time
+
 import pytest
 from textual.widgets import DataTable, Input, Static
 
@@ -8,6 +11,10 @@ from dspstudio.store import Store
 from dspstudio.tui.app import DspApp
 from dspstudio.tui.widgets.runs.chart import GenerationChart
 from tests.tui.conftest import PLAN_FORM, SIZE, sync, wait_until
+
+# a search that runs for minutes unless stopped: a broken cancel fails the test (slowly), it does
+# not hang it
+LONG_RUN = "3000"
 
 
 def store_state(name: str) -> tuple:
@@ -72,7 +79,7 @@ async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
         screen = app.screen
-        fill_plan_form(screen, generations="100000", iterations="5")
+        fill_plan_form(screen, generations=LONG_RUN, iterations="1")
         await pilot.press("p")
         await wait_until(
             pilot,
@@ -183,3 +190,26 @@ async def test_a_plan_that_is_not_available_is_explained(projects):
         head = str(app.screen.query_one("#review-head", Static).render())
         assert "NOT available" in head and "body is blocked" in head, head
         assert app.screen.query_one("#steps", DataTable).row_count == 8
+
+
+async def quit_during_a_plan(planned_demo: str) -> tuple[float, tuple]:
+    before = store_state(planned_demo)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen, generations=LONG_RUN, iterations="1")
+        await pilot.press("p")
+        chart = screen.query_one(GenerationChart)
+        await wait_until(pilot, lambda: len(chart.generations) >= 1, timeout=60)
+        await pilot.press("ctrl+q")
+        quit_at = time.monotonic()
+    return quit_at, before
+
+
+def test_quitting_during_a_plan_stops_it_and_leaves_the_store_unchanged(projects, planned_demo):
+    quit_at, before = asyncio.run(quit_during_a_plan(planned_demo))
+    # asyncio.run joins the worker thread on its way out: it returns soon only if the search
+    # stopped at once (a full run takes minutes)
+    assert time.monotonic() - quit_at < 20
+    assert store_state(planned_demo) == before

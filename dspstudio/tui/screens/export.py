@@ -13,6 +13,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Input, Label, ProgressBar, Static
 
 from dspstudio.errors import DspError
+from dspstudio.progress import Cancelled
 from dspstudio.store import Store
 from dspstudio.tui.messages import RunFailed, RunFinished, RunProgressed
 
@@ -61,7 +62,11 @@ class ExportScreen(ModalScreen[str | None]):
         """Render and write in a thread; posts plain-data messages."""
         from dspstudio.pipeline.export import export_plan
 
+        stopping = self.app.stopping
+
         def progress(done: int, total: int, message: str = "") -> None:
+            if stopping.is_set():
+                raise Cancelled()
             self.post_message(RunProgressed("export", int(done), int(total), str(message)))
 
         try:

@@ -270,10 +270,10 @@ class RunsScreen(Screen):
         """Run a stage in a thread on its own store connection; posts only plain data."""
         interval = self.app.settings.progress_interval_s
         last = [0.0]
-        cancel = self.cancel_event
+        cancel, stopping = self.cancel_event, self.app.stopping
 
         def progress(done: int, total: int, message: str = "") -> None:
-            if cancel.is_set():
+            if cancel.is_set() or stopping.is_set():
                 raise Cancelled()
             now = time.monotonic()
             if now - last[0] >= interval or done >= total:
@@ -281,7 +281,7 @@ class RunsScreen(Screen):
                 self.post_message(RunProgressed(kind, int(done), int(total), str(message)))
 
         def on_generation(iteration: int, generation: int, rates, means) -> None:
-            if cancel.is_set():
+            if cancel.is_set() or stopping.is_set():
                 raise Cancelled()
             self.post_message(
                 GenerationCompleted(
