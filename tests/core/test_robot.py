@@ -102,10 +102,10 @@ def test_numpy_fk_matches_pytorch_kinematics(wc) -> None:
 def test_batched_ik_reaches_reachable_targets(wc) -> None:
     rng = np.random.default_rng(2)
     ik = BatchIK(wc.arm)
-    q = rng.uniform(wc.arm.lower, wc.arm.upper, (64, 7))
+    q = rng.uniform(wc.arm.lower, wc.arm.upper, (300, 7))
     T = wc.arm.flange(q)
     sol, ok = ik.solve(T, ik.seeds(rng, 8, wc.home), wc.home)
-    assert ok.mean() >= 0.9
+    assert ok.mean() >= 0.92  # the benchmark measures 95 % on 2,000 targets
     err = np.linalg.norm(wc.arm.flange(sol[ok])[:, :3, 3] - T[ok, :3, 3], axis=1)
     assert err.max() < 0.0021
     assert np.all(sol[ok] >= wc.arm.lower - 1e-9) and np.all(sol[ok] <= wc.arm.upper + 1e-9)
