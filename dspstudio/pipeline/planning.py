@@ -73,6 +73,18 @@ def load_plan_input(store: Store) -> PlanContext:
                 f"the robot motions of {name} are stale (geometry or labels changed); run the "
                 f"robot simulation again (`dspstudio simulate -p {name}`)"
             )
+        stored = mres.meta.get("tools", {})
+        changed = [
+            p.name
+            for p, c in zip(parts, choices, strict=True)
+            if stored.get(str(p.id), c.tool) != c.tool
+        ]
+        if changed:
+            raise DspError(
+                f"the robot motions of {name} were simulated with other tools for "
+                f"{', '.join(changed)} (a tool changed since); run `dspstudio simulate -p "
+                f"{name}` again"
+            )
         ctx_motion, motion = _motion_in_order(mres.arrays, ids)
         joint_names = list(mres.meta.get("joint_names", []))
     inp = PlanInput(

@@ -299,6 +299,17 @@ def test_show_adds_robot_motions(cli, projects):
     assert "trajectory" not in steps["cover"]  # manual
 
 
+def test_motions_of_other_tools_are_refused(cli, projects):
+    store = make_product(projects)
+    save_motions(store)
+    m = store.load_result("motion")
+    ids = ids_of(store)
+    meta = {**m.meta, "tools": {str(ids["bolt"]): "E5", str(ids["bracket"]): "E7"}}
+    store.save_result("motion", m.arrays, meta, m.input_hash)
+    r = cli("plan", "-p", "five", ok=False)
+    assert r.exit_code == 1 and "other tools for bracket" in r.output and "simulate" in r.output
+
+
 def test_no_clear_motion_is_explained(cli, projects):
     store = make_product(projects)
     save_motions(store, bracket_clear=False)
