@@ -7,16 +7,23 @@ sits in share their vertices: touching faces are coincident, not merely close.
 
 Layout (millimetres while building, metres in the Assembly; z up, base plate top at z = 10):
 
-* base plate 220 x 100 x 10; two side panels standing on it along y = 0..8 and y = 92..100,
-  each held by two M4 screws from below into blind tapped holes;
-* a pancake motor (42 x 42) at (50, 50) standing on the plate, held by four M3 screws from below
-  into blind tapped holes; its shaft points up and carries the motor pulley (on a spacer);
+* base plate 220 x 100 x 10; two side panels standing on it along the edges y = 0 and y = 100,
+  each an L: a foot 6 thick (a strip with two screw tabs) and a wall 8 thick on it, each held by
+  two M4 screws from above through the tabs into the tapped base plate;
+* a pancake motor (42 x 42 body on a 68 x 46 x 4 flange) at (50, 50) standing on the plate,
+  held by four M3 screws from above through the flange into the tapped base plate; its shaft
+  points up and carries the motor pulley (on a spacer);
 * a bearing housing at (160, 50) held by four M4 screws from above into the tapped base plate;
   the output shaft stands in its bore on the plate; the output pulley sits on a washer on the
-  housing and is held by an M3 screw and washer in the shaft's tapped end;
+  housing and with the web at the top of its hub on the shaft's end, held by an M3 screw
+  through the web (and a washer) into the shaft's tapped end;
 * a flat belt around both pulley grooves (its inner surface shares the groove vertices);
 * an idler roller on a spacer tube, on an M6 shoulder bolt from below through the plate, with a
   washer and a hex nut on top; the idler touches the belt's outer face along a line.
+
+Every fastened part is clamped by its fastener's head (or nut), even with the ignored washers
+left out of the analysis: the head overlaps the part's material seen along the fastener's axis,
+so the part can only leave after its fasteners.
 
 Threads are modelled as CAD does without thread geometry: the M3 motor screws, the M4 panel and
 housing screws and the M3 shaft screw reach 0.3 mm radially into their tapped holes (the tapped
@@ -182,17 +189,39 @@ def _belt_ring(c1: tuple[float, float], c2: tuple[float, float], r: float) -> np
     return np.concatenate([left, right])
 
 
-def _pulley(cx: float, cy: float, bore: float, z0: float) -> trimesh.Trimesh:
-    """Flange r19 (2) + groove r15 (10) + flange r19 (2) + hub r8 (6), bore through."""
+def _pulley(
+    cx: float, cy: float, bore: float, z0: float, web_bore: float | None = None
+) -> trimesh.Trimesh:
+    """Flange r19 (2) + groove r15 (10) + flange r19 (2) + hub r8 (6), bore through.
+
+    With web_bore the top 2 mm of the hub is a web with that smaller bore: the pulley sits on
+    the end of its shaft and a screw through the web into the shaft's end clamps it.
+    """
     b = [ring(cx, cy, bore)]
-    return stack(
-        [
-            (_disc(cx, cy, 19.0, b), z0, z0 + 2),
-            (_disc(cx, cy, 15.0, b), z0 + 2, z0 + 12),
-            (_disc(cx, cy, 19.0, b), z0 + 12, z0 + 14),
-            (_disc(cx, cy, 8.0, b), z0 + 14, z0 + 20),
-        ]
-    )
+    layers = [
+        (_disc(cx, cy, 19.0, b), z0, z0 + 2),
+        (_disc(cx, cy, 15.0, b), z0 + 2, z0 + 12),
+        (_disc(cx, cy, 19.0, b), z0 + 12, z0 + 14),
+    ]
+    if web_bore is None:
+        layers.append((_disc(cx, cy, 8.0, b), z0 + 14, z0 + 20))
+    else:
+        layers.append((_disc(cx, cy, 8.0, b), z0 + 14, z0 + 18))
+        layers.append((_disc(cx, cy, 8.0, [ring(cx, cy, web_bore)]), z0 + 18, z0 + 20))
+    return stack(layers)
+
+
+def _panel_foot(y_edge: float, inward: float) -> np.ndarray:
+    """(12, 2) float: the foot of a side panel seen from above.
+
+    A strip x 10..210 from the plate edge y_edge 12 mm inward (the wall stands on it, 1 mm in
+    from its ends and the edge) with two screw tabs, x 20..40 and 180..200, reaching 24 mm
+    inward; inward is +1 or -1. No vertex is collinear with its neighbours, so the step faces
+    stay watertight.
+    """
+    xs = (10.0, 210.0, 210.0, 200.0, 200.0, 180.0, 180.0, 40.0, 40.0, 20.0, 20.0, 10.0)
+    ds = (0.0, 0.0, 12.0, 12.0, 24.0, 24.0, 12.0, 12.0, 24.0, 24.0, 12.0, 12.0)
+    return np.column_stack([xs, [y_edge + inward * d for d in ds]])
 
 
 def demo_meshes() -> dict[str, trimesh.Trimesh]:
@@ -200,32 +229,30 @@ def demo_meshes() -> dict[str, trimesh.Trimesh]:
     ov = DEMO.thread_overlap
     m: dict[str, trimesh.Trimesh] = {}
 
-    motor_xy = [(50 + sx * 15.5, 50 + sy * 15.5) for sy in (-1, 1) for sx in (-1, 1)]
-    panel_xy = [(30.0, 4.0), (190.0, 4.0), (30.0, 96.0), (190.0, 96.0)]
+    motor_xy = [(50 + sx * 28.0, 50 + sy * 15.5) for sy in (-1, 1) for sx in (-1, 1)]
+    panel_xy = [(30.0, 17.0), (190.0, 17.0), (30.0, 83.0), (190.0, 83.0)]
     house_xy = [(160 + sx * 14.0, 50 + sy * 14.0) for sy in (-1, 1) for sx in (-1, 1)]
     r3, r4, r6 = 1.5, 2.0, 3.0  # thread radii M3, M4, M6
 
     plate_holes = (
-        [ring(x, y, r3) for x, y in motor_xy]  # M3 clearance = thread diameter
-        + [ring(x, y, r4) for x, y in panel_xy]  # M4 clearance
+        [ring(x, y, r3 - ov) for x, y in motor_xy]  # M3 tapped
+        + [ring(x, y, r4 - ov) for x, y in panel_xy]  # M4 tapped
         + [ring(x, y, r4 - ov) for x, y in house_xy]  # M4 tapped
         + [ring(105.0, 75.0, r6)]  # M6 idler bolt
     )
     m["P01_baseplate_base"] = stack([(region(rect(0, 0, 220, 100), plate_holes), 0.0, 10.0)])
 
-    for name, y0, xy in (
-        ("P02_sidepanel_plate", 0.0, panel_xy[:2]),
-        ("P03_sidepanel_plate", 92.0, panel_xy[2:]),
+    for name, outline, wall, xy in (
+        ("P02_sidepanel_plate", _panel_foot(0.0, 1.0), rect(11, 1, 209, 9), panel_xy[:2]),
+        ("P03_sidepanel_plate", _panel_foot(100.0, -1.0), rect(11, 91, 209, 99), panel_xy[2:]),
     ):
-        outline = rect(10, y0, 210, y0 + 8)
-        tapped = [ring(x, y, r4 - ov) for x, y in xy]
-        m[name] = stack([(region(outline, tapped), 10.0, 22.0), (region(outline), 22.0, 80.0)])
+        clearance = [ring(x, y, r4) for x, y in xy]
+        m[name] = stack([(region(outline, clearance), 10.0, 16.0), (region(wall), 16.0, 80.0)])
 
-    sq = rect(29, 29, 71, 71)
     m["P04_motor_manual_value"] = stack(
         [
-            (region(sq, [ring(x, y, r3 - ov) for x, y in motor_xy]), 10.0, 16.0),
-            (region(sq), 16.0, 37.0),
+            (region(rect(16, 27, 84, 73), [ring(x, y, r3) for x, y in motor_xy]), 10.0, 14.0),
+            (region(rect(29, 29, 71, 71)), 14.0, 37.0),
             (_disc(50, 50, 11.0), 37.0, 39.0),
             (_disc(50, 50, 2.5), 39.0, 70.0),
         ]
@@ -250,22 +277,22 @@ def demo_meshes() -> dict[str, trimesh.Trimesh]:
     )
     m["P08_shaft"] = stack(
         [
-            (_disc(160, 50, 4.0), 10.0, 51.0),
-            (_disc(160, 50, 4.0, [ring(160, 50, r3 - ov)]), 51.0, 61.0),
+            (_disc(160, 50, 4.0), 10.0, 49.0),
+            (_disc(160, 50, 4.0, [ring(160, 50, r3 - ov)]), 49.0, 59.0),
         ]
     )
-    m["P09_outputpulley"] = _pulley(160, 50, 4.0, 41.0)
+    m["P09_outputpulley"] = _pulley(160, 50, 4.0, 41.0, web_bore=r3)
     m["P10_idler"] = _ring_part(105, 75, r6, 8.0, 43.0, 53.0)
     m["P11_idlerpin_bolt"] = _screw(105, 75, r6, 5.0, (-4.0, 0.0), 62.0)
     hexagon = ring(105, 75, 5.0 / np.cos(np.pi / 6), 6)  # 10 mm across flats
     m["P12_nut"] = stack([(region(hexagon, [ring(105, 75, r6)]), 54.0, 59.0)])
     for k, (x, y) in enumerate(motor_xy):
-        m[f"P{13 + k}_screw_M3"] = _screw(x, y, r3, 2.75, (-3.0, 0.0), 15.0)
+        m[f"P{13 + k}_screw_M3"] = _screw(x, y, r3, 2.75, (14.0, 17.0), 3.0)
     for k, (x, y) in enumerate(panel_xy):
-        m[f"P{17 + k}_screw_M4"] = _screw(x, y, r4, 3.5, (-4.0, 0.0), 20.0)
+        m[f"P{17 + k}_screw_M4"] = _screw(x, y, r4, 3.5, (16.0, 20.0), 2.0)
     for k, (x, y) in enumerate(house_xy):
         m[f"P{21 + k}_screw_M4"] = _screw(x, y, r4, 3.5, (18.0, 22.0), 2.0)
-    m["P25_screw_M3"] = _screw(160, 50, r3, 2.75, (62.0, 65.0), 53.0)
+    m["P25_screw_M3"] = _screw(160, 50, r3, 2.75, (62.0, 65.0), 51.0)
     m["P26_spacer_ignore"] = _ring_part(50, 50, 2.5, 5.0, 39.0, 41.0)
     m["P27_washer_ignore"] = _ring_part(160, 50, 4.0, 7.0, 40.0, 41.0)
     m["P28_spacer_ignore"] = _ring_part(105, 75, r6, 5.0, 10.0, 43.0)
@@ -276,12 +303,7 @@ def demo_meshes() -> dict[str, trimesh.Trimesh]:
 
 # Pairs whose solids overlap by design (threads in tapped holes), by name prefix.
 DESIGNED_OVERLAPS: tuple[tuple[str, str], ...] = (
-    *((f"P{13 + k}", "P04") for k in range(4)),
-    ("P17", "P02"),
-    ("P18", "P02"),
-    ("P19", "P03"),
-    ("P20", "P03"),
-    *((f"P{21 + k}", "P01") for k in range(4)),
+    *((f"P{13 + k}", "P01") for k in range(12)),
     ("P25", "P08"),
 )
 

@@ -1,4 +1,4 @@
-"""The demo product: part count, labels in names, closed solids, and only the designed overlaps."""
+"""The demo product: part count, labels, closed solids, designed overlaps, clamped fastenings."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dspstudio.core.demo import DESIGNED_OVERLAPS, build_demo
+from dspstudio.core.relations import DIRECTIONS, part_geometry, relations
 
 SHRINK = 0.05e-3  # metres each surface moves inward: touching pairs part, 0.3 mm overlaps stay
 
@@ -90,10 +91,50 @@ def test_no_part_inside_another(demo):
                 assert not _inside(q.mesh, point), (p.name, q.name)
 
 
-def test_screw_in_hole_shares_vertices(demo):
-    # the M4 housing screw shank and the clearance hole in the housing flange coincide exactly
+@pytest.mark.parametrize(
+    "screw, part, z",
+    [("P21", "P07", 0.018), ("P13", "P04", 0.014), ("P17", "P02", 0.016)],
+)
+def test_screw_in_hole_shares_vertices(demo, screw, part, z):
+    # a screw shank and the clearance hole it passes through (housing flange, motor flange, panel
+    # foot) coincide exactly where the head sits
     by = {p.name[:3]: p for p in demo.parts}
-    screw, housing = by["P21"].vertices, by["P07"].vertices
-    on_flange = screw[np.isclose(screw[:, 2], 0.018)]
-    shared = (on_flange[:, None, :] == housing[None, :, :]).all(axis=2).any(axis=1)
+    screw_v, part_v = by[screw].vertices, by[part].vertices
+    on_face = screw_v[np.isclose(screw_v[:, 2], z)]
+    shared = (on_face[:, None, :] == part_v[None, :, :]).all(axis=2).any(axis=1)
     assert shared.sum() >= 24
+
+
+# Each fastened part: (fasteners, parts it is held against, way the fasteners come out).
+CLAMPS = {
+    "P04": (("P13", "P14", "P15", "P16"), ("P01",), "+z"),  # motor flange, M3 from above
+    "P02": (("P17", "P18"), ("P01",), "+z"),  # side panel foot tabs, M4 from above
+    "P03": (("P19", "P20"), ("P01",), "+z"),
+    "P07": (("P21", "P22", "P23", "P24"), ("P01",), "+z"),  # housing flange
+    "P09": (("P25",), ("P08",), "+z"),  # output pulley web on the shaft end
+    "P10": (("P12",), ("P11", "P01"), "+z"),  # idler under the nut on its bolt
+}
+
+
+@pytest.fixture(scope="module")
+def demo_relations(demo):
+    parts = [p for p in demo.parts if "ignore" not in p.name]
+    R = relations([part_geometry(p.vertices, p.faces) for p in parts])
+    return {p.name[:3]: j for j, p in enumerate(parts)}, R
+
+
+@pytest.mark.parametrize("part", sorted(CLAMPS))
+def test_fastened_parts_are_clamped_by_their_fasteners(demo_relations, part):
+    # no fastened part can leave in any direction while its fasteners are in, and each fastener
+    # itself slides out of what it holds along its way out: the fastener comes out first
+    ix, R = demo_relations
+    fasteners, holders, out = CLAMPS[part]
+    k = ix[part]
+    for j, d in enumerate(DIRECTIONS):
+        assert not all(R.IF[j, ix[i], k] for i in fasteners + holders), (part, d)
+    o = DIRECTIONS.index(out)
+    for f in fasteners:
+        assert not R.IF[o, ix[f], k], (f, part)
+        assert all(R.IF[o, ix[i], ix[f]] for i in (part, *holders)), f
+    # with its fasteners out, the part is free along their way out from what it is held against
+    assert all(R.IF[o, ix[i], k] for i in holders), part

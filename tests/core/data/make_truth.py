@@ -275,8 +275,8 @@ def as1_parts() -> tuple[list[Part], list[tuple[str, str]]]:
 
 
 def demo_parts() -> tuple[list[Part], list[tuple[str, str]]]:
-    motor_xy = [(50 + sx * 15.5, 50 + sy * 15.5) for sy in (-1, 1) for sx in (-1, 1)]
-    panel_xy = [(30.0, 4.0), (190.0, 4.0), (30.0, 96.0), (190.0, 96.0)]
+    motor_xy = [(50 + sx * 28.0, 50 + sy * 15.5) for sy in (-1, 1) for sx in (-1, 1)]
+    panel_xy = [(30.0, 17.0), (190.0, 17.0), (30.0, 83.0), (190.0, 83.0)]
     house_xy = [(160 + sx * 14.0, 50 + sy * 14.0) for sy in (-1, 1) for sx in (-1, 1)]
 
     def zc(x, y, r, lo, hi):
@@ -289,38 +289,55 @@ def demo_parts() -> tuple[list[Part], list[tuple[str, str]]]:
         P(
             "P01",
             [box((0, 0, 0), (220, 100, 10))],
-            [zc(x, y, 1.5, -1, 11) for x, y in motor_xy]
-            + [zc(x, y, 2.0, -1, 11) for x, y in panel_xy]
+            [zc(x, y, 1.2, -1, 11) for x, y in motor_xy]
+            + [zc(x, y, 1.7, -1, 11) for x, y in panel_xy]
             + [zc(x, y, 1.7, -1, 11) for x, y in house_xy]
             + [zc(105, 75, 3, -1, 11)],
             (0, 0, 0),
             (220, 100, 10),
         ),
         P(
-            "P02",
-            [box((10, 0, 10), (210, 8, 80))],
-            [zc(x, y, 1.7, 9, 22) for x, y in panel_xy[:2]],
+            "P02",  # side panel: foot strip with two screw tabs (M4 clearance), wall on it
+            [
+                box((10, 0, 10), (210, 12, 16)),
+                box((20, 0, 10), (40, 24, 16)),
+                box((180, 0, 10), (200, 24, 16)),
+                box((11, 1, 16), (209, 9, 80)),
+            ],
+            [zc(x, y, 2.0, 9, 17) for x, y in panel_xy[:2]],
             (10, 0, 10),
-            (210, 8, 80),
+            (210, 24, 80),
         ),
         P(
             "P03",
-            [box((10, 92, 10), (210, 100, 80))],
-            [zc(x, y, 1.7, 9, 22) for x, y in panel_xy[2:]],
-            (10, 92, 10),
+            [
+                box((10, 88, 10), (210, 100, 16)),
+                box((20, 76, 10), (40, 100, 16)),
+                box((180, 76, 10), (200, 100, 16)),
+                box((11, 91, 16), (209, 99, 80)),
+            ],
+            [zc(x, y, 2.0, 9, 17) for x, y in panel_xy[2:]],
+            (10, 76, 10),
             (210, 100, 80),
         ),
         P(
-            "P04",  # motor: body with blind tapped holes, boss, shaft
-            [box((29, 29, 10), (71, 71, 37)), zc(50, 50, 11, 37, 39), zc(50, 50, 2.5, 39, 70)],
-            [zc(x, y, 1.2, 9, 16) for x, y in motor_xy],
-            (29, 29, 10),
-            (71, 71, 70),
+            "P04",  # motor: flange with M3 clearance holes, body, boss, shaft
+            [
+                box((16, 27, 10), (84, 73, 14)),
+                box((29, 29, 14), (71, 71, 37)),
+                zc(50, 50, 11, 37, 39),
+                zc(50, 50, 2.5, 39, 70),
+            ],
+            [zc(x, y, 1.5, 9, 15) for x, y in motor_xy],
+            (16, 27, 10),
+            (84, 73, 70),
         ),
     ]
 
-    def pulley(name, cx, bore):
-        z0 = 41
+    def pulley(name, cx, bore, web_bore=None):
+        z0 = 41  # with web_bore, the top 2 mm of the hub is a web with that smaller bore
+        top = z0 + 21 if web_bore is None else z0 + 18
+        webs = [] if web_bore is None else [zc(cx, 50, web_bore, z0 - 1, z0 + 21)]
         return P(
             name,
             [
@@ -329,7 +346,7 @@ def demo_parts() -> tuple[list[Part], list[tuple[str, str]]]:
                 zc(cx, 50, 19, z0 + 12, z0 + 14),
                 zc(cx, 50, 8, z0 + 14, z0 + 20),
             ],
-            [zc(cx, 50, bore, z0 - 1, z0 + 21)],
+            [zc(cx, 50, bore, z0 - 1, top), *webs],
             (cx - 19, 31, z0),
             (cx + 19, 69, z0 + 20),
         )
@@ -354,9 +371,9 @@ def demo_parts() -> tuple[list[Part], list[tuple[str, str]]]:
         )
     )
     parts.append(
-        P("P08", [zc(160, 50, 4, 10, 61)], [zc(160, 50, 1.2, 51, 62)], (156, 46, 10), (164, 54, 61))
+        P("P08", [zc(160, 50, 4, 10, 59)], [zc(160, 50, 1.2, 49, 60)], (156, 46, 10), (164, 54, 59))
     )
-    parts.append(pulley("P09", 160, 4.0))
+    parts.append(pulley("P09", 160, 4.0, web_bore=1.5))
     parts.append(
         P("P10", [zc(105, 75, 8, 43, 53)], [zc(105, 75, 3, 42, 54)], (97, 67, 43), (113, 83, 53))
     )
@@ -384,24 +401,27 @@ def demo_parts() -> tuple[list[Part], list[tuple[str, str]]]:
         return P(name, solids, [], (x - head_r, y - head_r, lo), (x + head_r, y + head_r, hi))
 
     for k, (x, y) in enumerate(motor_xy):
-        parts.append(screw(f"P{13 + k}", x, y, 1.5, 2.75, -3, 0, 15))
+        parts.append(screw(f"P{13 + k}", x, y, 1.5, 2.75, 14, 17, 3))
     for k, (x, y) in enumerate(panel_xy):
-        parts.append(screw(f"P{17 + k}", x, y, 2.0, 3.5, -4, 0, 20))
+        parts.append(screw(f"P{17 + k}", x, y, 2.0, 3.5, 16, 20, 2))
     for k, (x, y) in enumerate(house_xy):
         parts.append(screw(f"P{21 + k}", x, y, 2.0, 3.5, 18, 22, 2))
-    parts.append(screw("P25", 160, 50, 1.5, 2.75, 62, 65, 53))
+    parts.append(screw("P25", 160, 50, 1.5, 2.75, 62, 65, 51))
     # Touching pairs of the design (ignored spacers and washers are not parts of the analysis,
     # so contacts through them do not count): every screw touches the part its head bears on
-    # and the part it is threaded into (or passes through); panels, motor, housing and shaft
-    # stand on the base plate; the pulleys sit on their shafts (bores); the belt lies in both
-    # pulley grooves and touches the idler along a line; the idler turns on its bolt; the nut
-    # sits on the idler bolt.
+    # and the part it is threaded into (or passes through): the motor, panel and housing screws
+    # go from above through the motor flange, the panel feet and the housing flange into the
+    # base plate, the shaft screw through the output pulley's web into the shaft's end (its
+    # head bears on an ignored washer); panels, motor, housing and shaft stand on the base
+    # plate; the pulleys sit on their shafts (bores; the output pulley's web also rests on the
+    # shaft's end); the belt lies in both pulley grooves and touches the idler along a line; the
+    # idler turns on its bolt; the nut sits on the idler bolt.
     touching = [("P01", p) for p in ("P02", "P03", "P04", "P07", "P08", "P11")]
     touching += [(f"P{13 + k}", p) for k in range(4) for p in ("P01", "P04")]
     touching += [("P17", "P01"), ("P17", "P02"), ("P18", "P01"), ("P18", "P02")]
     touching += [("P19", "P01"), ("P19", "P03"), ("P20", "P01"), ("P20", "P03")]
     touching += [(f"P{21 + k}", p) for k in range(4) for p in ("P01", "P07")]
-    touching += [("P25", "P08"), ("P04", "P05"), ("P07", "P08"), ("P08", "P09")]
+    touching += [("P25", "P08"), ("P25", "P09"), ("P04", "P05"), ("P07", "P08"), ("P08", "P09")]
     touching += [("P06", "P05"), ("P06", "P09"), ("P06", "P10"), ("P10", "P11"), ("P11", "P12")]
     return parts, touching
 
