@@ -120,9 +120,9 @@ def test_demo_thread_overlap_slides_out_blocked_sideways(demo):
     for d in ("+x", "-x", "+y", "-y"):
         assert not R.IF[DIRECTIONS.index(d), plate, screw]
     assert cf_word(R, plate, screw) == "000011000011"
-    # P13: M3 screw from below into the motor's blind tapped hole: out is -z
-    assert R.IF[DIRECTIONS.index("-z"), ix["P04"], ix["P13"]]
-    assert not R.IF[DIRECTIONS.index("+z"), ix["P04"], ix["P13"]]
+    # P13: M3 screw from above through the motor flange into the tapped base plate: out is +z
+    assert R.IF[DIRECTIONS.index("+z"), plate, ix["P13"]]
+    assert not R.IF[DIRECTIONS.index("-z"), plate, ix["P13"]]
     # the idler rolls on the belt: only pressing into it (-y) and tipping about x are blocked
     assert cf_word(R, ix["P06"], ix["P10"]) == "111011001111"
     assert R.CS[ix["P06"], ix["P10"]] == 3
