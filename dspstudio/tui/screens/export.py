@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from rich.markup import escape
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -87,12 +88,12 @@ class ExportScreen(ModalScreen[str | None]):
 
     def on_run_finished(self, message: RunFinished) -> None:
         self.busy = False
-        self.query_one("#export-status", Static).update(f"[green]{message.summary}[/]")
+        self.query_one("#export-status", Static).update(f"[green]{escape(message.summary)}[/]")
         self.notify(message.summary.split("\n")[0], title="exported")
 
     def on_run_failed(self, message: RunFailed) -> None:
         self.busy = False
-        self.query_one("#export-status", Static).update(f"[red]{message.error}[/]")
+        self.query_one("#export-status", Static).update(f"[red]{escape(message.error)}[/]")
 
     def action_close(self) -> None:
         self.dismiss(None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from rich.markup import escape
 from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
@@ -203,7 +204,7 @@ class PartsScreen(Screen):
         size = " x ".join(f"{1000 * s:.1f}" for s in hi - lo)
         sources = ", ".join(f"{k}: {v}" for k, v in sorted(r["label_source"].items()))
         info.update(
-            f"[b]{r['name']}[/] (id {r['id']})\nsize {size} mm, volume "
+            f"[b]{escape(r['name'])}[/] (id {r['id']})\nsize {size} mm, volume "
             f"{1e6 * r['volume']:.2f} cm³\nlabels from {sources}"
         )
 

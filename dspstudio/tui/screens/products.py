@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from rich.markup import escape
+from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -81,14 +83,14 @@ class ProductsScreen(Screen):
                 with Store.open(name, folder) as store:
                     info = store.info()
                 row = (
-                    name,
+                    Text(name),
                     str(info["parts"]),
                     ", ".join(info["results"]) or "-",
                     str(info["runs"]),
-                    info["source"],
+                    Text(info["source"]),
                 )
             except DspError as exc:
-                row = (name, "-", "-", "-", f"[red]{exc}[/]")
+                row = (Text(name), "-", "-", "-", Text(str(exc), style="red"))
             table.add_row(*row, key=name)
         current = self.app.store.path.stem if self.app.store else None
         target = select or current
@@ -150,7 +152,7 @@ class ProductsScreen(Screen):
         problem = check_cad_path(path)
         status = self.query_one("#import-status", Static)
         if problem:
-            status.update(f"[red]{problem}[/]")
+            status.update(f"[red]{escape(problem)}[/]")
             return
         name = self.query_one("#import-name", Input).value.strip() or None
         force = self.query_one("#import-force", Checkbox).value
@@ -163,7 +165,7 @@ class ProductsScreen(Screen):
         if event.validation_result is None or not event.value:
             status.update("")
         elif not event.validation_result.is_valid:
-            status.update(f"[yellow]{event.validation_result.failure_descriptions[0]}[/]")
+            status.update(f"[yellow]{escape(event.validation_result.failure_descriptions[0])}[/]")
         else:
             status.update("[green]press enter to import[/]")
 
@@ -180,7 +182,7 @@ class ProductsScreen(Screen):
         self.post_message(ProductImported(summary.name, str(summary.path), summary.describe()))
 
     def on_product_imported(self, message: ProductImported) -> None:
-        self.query_one("#import-status", Static).update(f"[green]{message.description}[/]")
+        self.query_one("#import-status", Static).update(f"[green]{escape(message.description)}[/]")
         self.query_one("#import-path", Input).value = ""
         self.query_one("#import-name", Input).value = ""
         self.refresh_products(select=Path(message.path).stem)
@@ -188,5 +190,5 @@ class ProductsScreen(Screen):
         self.open(message.path)
 
     def on_import_failed(self, message: ImportFailed) -> None:
-        self.query_one("#import-status", Static).update(f"[red]{message.error}[/]")
+        self.query_one("#import-status", Static).update(f"[red]{escape(message.error)}[/]")
         self.notify(message.error, title="import failed", severity="error", timeout=10)

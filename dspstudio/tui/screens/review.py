@@ -161,7 +161,7 @@ class ReviewScreen(Screen):
             self.run = store.load_run(run_id, kind=PLAN_KIND)
             plan = show(store, self.run.id)
         except DspError as exc:
-            head.update(f"[red]{exc}[/]")
+            head.update(f"[red]{escape(str(exc))}[/]")
             self.clear_plan()
             return
         self.show_plan(plan, f"best plan of run {self.run.id}")
@@ -203,7 +203,7 @@ class ReviewScreen(Screen):
             table.add_row(
                 str(i),
                 str(st["part"]),
-                st["name"],
+                Text(st["name"]),
                 agent,
                 st["tool"],
                 st["direction"] or "-",
@@ -286,7 +286,7 @@ class ReviewScreen(Screen):
         )
 
     def on_run_failed(self, message: RunFailed) -> None:
-        self.query_one("#review-head", Static).update(f"[red]{message.error}[/]")
+        self.query_one("#review-head", Static).update(f"[red]{escape(message.error)}[/]")
         self.notify(message.error, severity="error", timeout=10)
 
     def action_mark_run(self) -> None:

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from rich.markup import escape
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -35,28 +36,31 @@ class StageOutcome:
     run_id: int | None = None
 
 
-def _describe(result, fallback: str) -> str:
-    describe = getattr(result, "describe", None)
-    return describe() if callable(describe) else fallback
+# on_generation(iteration, generation, rates (3,), means (4,)), both counted from 0
+Observer = Callable[[int, int, np.ndarray, np.ndarray], None]
 
 
-def run_analyze(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
-    """The analysis stage: relation matrices into the store."""
+def run_analyze(
+    store: Store, settings: dict, progress: Progress, on_generation: Observer
+) -> StageOutcome:
+    """The analysis stage with its default settings: relation matrices into the store."""
     from dspstudio.pipeline.analysis import analyze
 
-    result = analyze(store, progress=progress)
-    return StageOutcome(_describe(result, f"relation matrices of {store.name} stored"))
+    return StageOutcome(analyze(store, progress=progress).describe())
 
 
-def run_simulate(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
-    """The robot stage: motions and motion feasibility into the store."""
+def run_simulate(
+    store: Store, settings: dict, progress: Progress, on_generation: Observer
+) -> StageOutcome:
+    """The robot stage with its default workcell: motions and motion feasibility into the store."""
     from dspstudio.pipeline.robot import simulate
 
-    result = simulate(store, progress=progress)
-    return StageOutcome(_describe(result, f"robot motions of {store.name} stored"))
+    return StageOutcome(simulate(store, progress=progress).describe())
 
 
-def run_plan(store: Store, settings: dict, progress: Progress, on_generation) -> StageOutcome:
+def run_plan(
+    store: Store, settings: dict, progress: Progress, on_generation: Observer
+) -> StageOutcome:
     """The search stage with the form's settings; the run is stored with its statistics."""
     from dspstudio.pipeline.planning import plan
 
@@ -338,14 +342,14 @@ class RunsScreen(Screen):
     def on_run_finished(self, message: RunFinished) -> None:
         bar = self.query_one("#run-progress", ProgressBar)
         bar.update(total=bar.total or 1, progress=bar.total or 1)
-        self.finish(f"[green]{message.summary}[/]")
+        self.finish(f"[green]{escape(message.summary)}[/]")
         if message.kind == "plan" and message.run_id is not None:
             self.chart_from_run(message.run_id)
         self.notify(message.summary, title=f"{KINDS[message.kind]} done")
 
     def on_run_failed(self, message: RunFailed) -> None:
         colour = "yellow" if message.cancelled else "red"
-        self.finish(f"[{colour}]{KINDS[message.kind]}: {message.error}[/]")
+        self.finish(f"[{colour}]{KINDS[message.kind]}: {escape(message.error)}[/]")
         self.notify(
             message.error,
             title=f"{KINDS[message.kind]} stopped",
