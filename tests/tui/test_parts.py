@@ -137,3 +137,21 @@ def test_top_view_draws_boxes_in_proportion_and_highlights_one():
     assert len(lines) == 11 and all(len(line) == 31 for line in lines)
     assert "░" in text.plain and text.plain.count("+") == 2
     assert "░" not in "".join(line[: c1 + 1] for line in lines)  # only the selected is filled
+
+
+@sync
+async def test_names_with_brackets_are_shown_as_typed(projects):
+    from dspstudio.core.demo import build_demo
+    from dspstudio.pipeline.product import import_assembly
+
+    assembly = build_demo()
+    assembly.name = "odd"
+    assembly.parts[1].name = "panel [red]x[/red] [1]"
+    import_assembly(assembly, projects_dir=projects)
+    app = DspApp(product="odd")
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#parts", DataTable)
+        await pilot.press("down")
+        assert cursor_name(table) == "panel [red]x[/red] [1]"
+        info = str(app.screen.query_one("#part-info").render())
+        assert "panel [red]x[/red] [1]" in info
