@@ -155,3 +155,20 @@ async def test_names_with_brackets_are_shown_as_typed(projects):
         assert cursor_name(table) == "panel [red]x[/red] [1]"
         info = str(app.screen.query_one("#part-info").render())
         assert "panel [red]x[/red] [1]" in info
+
+
+@sync
+async def test_tool_override_cycles_and_clears(projects, demo):
+    app = DspApp(product=demo)
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        name = cursor_name(table)
+        await pilot.press("o")
+        row = by_name(demo)[name]
+        assert row["tool"] == "E1" and row["label_source"]["tool"] == "operator"
+        assert str(table.get_row_at(table.cursor_row)[7]) == "E1"
+        await pilot.press(*["o"] * 7)
+        assert by_name(demo)[name]["tool"] == "human"
+        await pilot.press("o")
+        assert by_name(demo)[name]["tool"] is None  # back to the rule
+        await wait_until(pilot, lambda: table.get_row_at(table.cursor_row)[7] not in ("…", "E1"))

@@ -13,6 +13,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Input, Label, Static
 
 from dspstudio.core.assembly import TASKS
+from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.errors import DspError
 from dspstudio.store import Store
 from dspstudio.tui.messages import ToolsAssigned
@@ -41,8 +42,9 @@ class PartsScreen(Screen):
         "The parts of the open product. Keys change the labels of the marked rows (`space` marks "
         "a row), or of the highlighted row when none is marked; each edit is saved at once as an "
         "operator edit, which wins over the name and inference. Only one part can be base. "
-        "Type in the filter (`/`) to show only parts whose name contains the text. The top view "
-        "shows the product from above (+x right, +y up) with the highlighted part filled."
+        "`o` cycles the tool override (bold in the table; the robot simulation must then run "
+        "again). Type in the filter (`/`) to show only parts whose name contains the text. The "
+        "top view shows the product from above (+x right, +y up) with the highlighted part filled."
     )
     BINDINGS = [
         Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
@@ -50,6 +52,12 @@ class PartsScreen(Screen):
         Binding("b", "toggle_base", "Base", tooltip="Make the part the base (root), or clear it"),
         Binding("i", "toggle('ignore')", "Ignore", tooltip="Toggle ignore (left out of the plan)"),
         Binding("f", "toggle('flexible')", "Flexible", tooltip="Toggle flexible (deformable)"),
+        Binding(
+            "o",
+            "cycle_tool",
+            "Tool",
+            tooltip="Cycle the tool override: by rule, E1 .. E7, human (bold = override)",
+        ),
         Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
         Binding(
@@ -135,7 +143,7 @@ class PartsScreen(Screen):
         return [r for r in self.rows if text in r["name"].lower()]
 
     def cells(self, r: dict) -> tuple:
-        tool = r["tool"] or self.tools.get(r["id"], "…")
+        tool = Text(r["tool"], style="bold") if r["tool"] else self.tools.get(r["id"], "…")
         name = Text(("● " if r["id"] in self.marked else "") + r["name"])
         task = Text(r["task"], style="magenta" if r["task"] == "manual" else "")
         return (
@@ -278,6 +286,18 @@ class PartsScreen(Screen):
         value = not row[flag]
         if self.edit(ids, **{flag: value}):
             self.notify(f"{flag} {'on' if value else 'off'} for {len(ids)} part(s)", timeout=2)
+
+    def action_cycle_tool(self) -> None:
+        ids = self.targets()
+        if not ids:
+            return
+        row = next(r for r in self.rows if r["id"] == ids[0])
+        choices = (None, *TOOL_NAMES, HUMAN)
+        current = row["tool"] if row["tool"] in choices else None
+        tool = choices[(choices.index(current) + 1) % len(choices)]
+        if self.edit(ids, tool=tool or ""):  # "" clears the override
+            what = f"tool override {tool}" if tool else "tool by rule"
+            self.notify(f"{what} on {len(ids)} part(s)", timeout=2)
 
     def action_toggle_base(self) -> None:
         current = self.current_id()
