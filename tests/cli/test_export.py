@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -10,33 +11,43 @@ import pytest
 from dspstudio.core.demo import build_demo
 from dspstudio.core.export.guide import GuideSettings
 from dspstudio.core.export.render import RenderSettings
+from dspstudio.pipeline import planning
+from dspstudio.pipeline.analysis import analyze
 from dspstudio.pipeline.export import export_plan, run_export_for_demo
-from dspstudio.pipeline.planning import PLAN_KIND
 from dspstudio.pipeline.product import import_assembly
 from dspstudio.progress import Cancelled
 from dspstudio.store import Store
-from tests.core.test_guide import Sections, demo_plan
+from tests.core.test_guide import QUICK_PLAN, Sections, plan_demo
 
 
-def store_plan(store: Store) -> int:
-    """Store the checked demo sequence as a plan run, as `plan` stores its summary."""
-    plan = demo_plan(store)
-    summary = {k: plan[k] for k in ("sequence", "names", "objectives", "available", "feasible",
-                                    "stable", "steps")}  # fmt: skip
-    summary["explanation"] = []
-    return store.save_run(PLAN_KIND, {"exact": False}, summary, {}, store.assembly_hash())
+def replan(projects: Path) -> int:
+    """The real analysis and a short search on the stored demo (after label changes); run id."""
+    with Store.open("demo", projects) as store:
+        analyze(store, workers=1)
+        outcome = planning.plan(store, QUICK_PLAN)
+    assert outcome.available, outcome.explanation
+    return outcome.run_id
+
+
+@pytest.fixture(scope="module")
+def template(tmp_path_factory) -> tuple[Path, int]:
+    """One analysed and planned demo store for the module; tests get copies of it."""
+    folder = tmp_path_factory.mktemp("template")
+    return folder / "demo.dsp", plan_demo(folder)
 
 
 @pytest.fixture
 def demo(projects) -> Path:
+    """The demo imported, not analysed, not planned."""
     import_assembly(build_demo(), projects_dir=projects)
     return projects
 
 
 @pytest.fixture
-def planned(demo) -> int:
-    with Store.open("demo", demo) as store:
-        return store_plan(store)
+def planned(projects, template) -> int:
+    """A copy of the planned demo store in `projects`; the plan's run id."""
+    shutil.copy(template[0], projects / "demo.dsp")
+    return template[1]
 
 
 def leftovers(folder: Path) -> list[str]:
@@ -65,7 +76,7 @@ def test_export_writes_json_and_a_self_contained_html_guide(cli, demo, tmp_path)
     assert leftovers(tmp_path) == []
 
 
-def test_markdown_guide_writes_its_pictures_beside_it(cli, demo, planned, tmp_path):
+def test_markdown_guide_writes_its_pictures_beside_it(cli, projects, planned, tmp_path):
     guide = tmp_path / "guide.md"
     cli("export", "-p", "demo", "--run", planned, "--guide", guide)
     text = guide.read_text()
@@ -78,7 +89,7 @@ def test_markdown_guide_writes_its_pictures_beside_it(cli, demo, planned, tmp_pa
     # exporting again replaces the folder as a whole (no stale pictures survive)
     (tmp_path / "guide_images" / "step-99.png").write_bytes(b"old")
     small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
-    with Store.open("demo", demo) as store:
+    with Store.open("demo", projects) as store:
         export_plan(store, guide_path=guide, settings=small)
     assert not (tmp_path / "guide_images" / "step-99.png").exists()
     assert len(list((tmp_path / "guide_images").iterdir())) == 25
@@ -89,11 +100,6 @@ def test_export_errors_are_one_clear_line(cli, demo, tmp_path):
     assert r.exit_code == 1 and "nothing to export" in r.output and "--guide" in r.output
     r = cli("export", "-p", "demo", "--json", tmp_path / "p.json", ok=False)
     assert r.exit_code == 1 and "dspstudio plan -p demo" in r.output
-    with Store.open("demo", demo) as store:
-        run = store_plan(store)
-    r = cli("export", "-p", "demo", "--run", run + 7, "--json", tmp_path / "p.json", ok=False)
-    assert r.exit_code == 1 and f"no plan run {run + 7}" in r.output
-    assert "dspstudio plan -p demo" in r.output
     r = cli("export", "-p", "demo", "--guide", tmp_path / "guide.pdf", ok=False)
     assert r.exit_code == 1 and "FILE.html" in r.output and "FILE.md" in r.output
     r = cli("export", "-p", "demo", "--json", tmp_path / "missing" / "p.json", ok=False)
@@ -106,7 +112,14 @@ def test_export_errors_are_one_clear_line(cli, demo, tmp_path):
     assert list(tmp_path.glob("*.json")) == [] and leftovers(tmp_path) == []
 
 
-def test_a_cancelled_export_leaves_old_files_untouched(demo, planned, tmp_path):
+def test_an_unknown_run_is_named(cli, planned, tmp_path):
+    r = cli("export", "-p", "demo", "--run", planned + 7, "--json", tmp_path / "p.json", ok=False)
+    assert r.exit_code == 1 and f"no plan run {planned + 7}" in r.output
+    assert f"plan runs: {planned}" in r.output and "dspstudio plan -p demo" in r.output
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_a_cancelled_export_leaves_old_files_untouched(projects, planned, tmp_path):
     old_json, old_guide = tmp_path / "plan.json", tmp_path / "guide.html"
     old_json.write_text("old json")
     old_guide.write_text("old guide")
@@ -115,36 +128,36 @@ def test_a_cancelled_export_leaves_old_files_untouched(demo, planned, tmp_path):
         if done == 3:
             raise Cancelled()
 
-    with Store.open("demo", demo) as store, pytest.raises(Cancelled):
+    with Store.open("demo", projects) as store, pytest.raises(Cancelled):
         export_plan(store, planned, json_path=old_json, guide_path=old_guide,
                     progress=cancel_at_third_picture)  # fmt: skip
     assert old_json.read_text() == "old json" and old_guide.read_text() == "old guide"
     assert leftovers(tmp_path) == []
 
 
-def test_demo_export_stage_writes_beside_the_store(cli, demo, planned):
+def test_demo_export_stage_writes_beside_the_store(cli, projects, planned):
     lines = []
     small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
-    with Store.open("demo", demo) as store:
+    with Store.open("demo", projects) as store:
         summary = run_export_for_demo(store, echo=lines.append, settings=small)
-    assert (demo / "demo-guide.html").exists() and (demo / "demo-plan.json").exists()
+    assert (projects / "demo-guide.html").exists() and (projects / "demo-plan.json").exists()
     assert summary.run == planned and lines[0] == summary.describe()
-    assert json.loads((demo / "demo-plan.json").read_text())["run"] == planned
+    assert json.loads((projects / "demo-plan.json").read_text())["run"] == planned
     # robot steps without trajectories (no simulation): the MCAP is skipped, saying why
     assert "MCAP skipped" in lines[1] and "dspstudio simulate -p demo" in lines[1]
-    assert not (demo / "demo.mcap").exists()
+    assert not (projects / "demo.mcap").exists()
     # with no robot step at all there is nothing to simulate: the MCAP is written
     cli("label", "-p", "demo", "*", "--task", "manual")
-    with Store.open("demo", demo) as store:
-        store_plan(store)
+    replan(projects)
+    with Store.open("demo", projects) as store:
         run_export_for_demo(store, echo=lines.append, settings=small)
-    assert (demo / "demo.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+    assert (projects / "demo.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
 
 
-def test_a_stale_plan_is_exported_with_a_warning(cli, demo, planned, tmp_path):
+def test_a_stale_plan_is_exported_with_a_warning(cli, projects, planned, tmp_path):
     cli("label", "-p", "demo", "P05_motorpulley", "--value")
     small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
-    with Store.open("demo", demo) as store:
+    with Store.open("demo", projects) as store:
         summary = export_plan(store, guide_path=tmp_path / "g.html", settings=small)
     assert summary.warnings and "stale" in summary.warnings[0]
     assert "dspstudio plan -p demo" in summary.warnings[0]
@@ -154,13 +167,12 @@ def test_a_stale_plan_is_exported_with_a_warning(cli, demo, planned, tmp_path):
     assert json.loads((tmp_path / "p.json").read_text())["stale"] is True
 
 
-def test_mcap_export_of_an_all_human_plan_carries_the_plan(cli, demo, tmp_path):
+def test_mcap_export_of_an_all_human_plan_carries_the_plan(cli, projects, planned, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     cli("label", "-p", "demo", "*", "--task", "manual")
-    with Store.open("demo", demo) as store:
-        run = store_plan(store)
+    run = replan(projects)
     cli("export", "-p", "demo", "--mcap", tmp_path / "plan.mcap")
     with open(tmp_path / "plan.mcap", "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import base64
 import io
+import sqlite3
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,49 +28,29 @@ from dspstudio.core.export.render import (
     rasterize,
     render_step,
 )
-from dspstudio.core.robot.tools import assign_tool
+from dspstudio.core.sequence import PlanSettings
+from dspstudio.pipeline import planning
+from dspstudio.pipeline.analysis import analyze
 from dspstudio.pipeline.product import import_assembly
 from dspstudio.store import Store
 
-# A removal order of the demo checked step by step against its relation matrices (every step has
-# a free straight withdrawal, or is the flexible belt, and touches the rest), with the preferred
-# free direction of each step; the base plate comes last.
-DEMO_ORDER = [
-    ("P06", None), ("P25", "+z"), ("P09", "+z"), ("P12", "+z"), ("P10", "+z"), ("P11", "-z"),
-    ("P05", "+z"), ("P08", "+z"), ("P21", "+z"), ("P22", "+z"), ("P23", "+z"), ("P24", "+z"),
-    ("P07", "+z"), ("P13", "-z"), ("P14", "-z"), ("P15", "-z"), ("P16", "-z"), ("P04", "+z"),
-    ("P17", "-z"), ("P18", "-z"), ("P19", "-z"), ("P20", "-z"), ("P02", "+z"), ("P03", "+z"),
-    ("P01", None),
-]  # fmt: skip
+QUICK_PLAN = PlanSettings(generations=5, iterations=1, population=30, init="ccgi-feasible")
 
 
-def demo_plan(store: Store, run: int = 1) -> dict:
-    """The plan dict of `dspstudio show --json` for DEMO_ORDER, tools by the real tool rules."""
-    parts = {p.name[:3]: p for p in store.load_assembly().active()}
-    steps = []
-    for prefix, direction in DEMO_ORDER:
-        p = parts[prefix]
-        tool = assign_tool(p).tool
-        steps.append(
-            {
-                "part": p.id,
-                "name": p.name,
-                "agent": "human" if tool == "human" else "robot",
-                "tool": tool,
-                "direction": direction,
-                "ok": True,
-                "reasons": [],
-            }
-        )
-    return {
-        "run": run,
-        "sequence": [s["part"] for s in steps],
-        "names": [s["name"] for s in steps],
-        "objectives": {"difficulty": 0.1, "efficiency": 0.3, "prioritization": 0.25,
-                       "allocability": 0.7},
-        "available": True, "feasible": True, "stable": True,
-        "steps": steps,
-    }  # fmt: skip
+def plan_demo(folder: Path) -> int:
+    """Import the demo into `folder`, run the real analysis and a short search; the run id.
+
+    The store's WAL is folded into the file, so the .dsp file can be copied as a template.
+    """
+    import_assembly(build_demo(), projects_dir=folder, force=True)
+    with Store.open("demo", folder) as store:
+        analyze(store, workers=1)
+        outcome = planning.plan(store, QUICK_PLAN)
+        assert outcome.available, outcome.explanation
+    con = sqlite3.connect(folder / "demo.dsp")
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    return outcome.run_id
 
 
 def orange(image: np.ndarray) -> np.ndarray:
@@ -119,10 +101,10 @@ class Sections(HTMLParser):
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     folder = tmp_path_factory.mktemp("projects")
-    import_assembly(build_demo(), projects_dir=folder)
+    run = plan_demo(folder)
     with Store.open("demo", folder) as store:
         assembly = store.load_assembly()
-        plan = demo_plan(store)
+        plan = planning.show(store, run)
     steps = guide_steps(assembly, plan)
     return assembly, plan, steps, step_pictures(assembly, steps)
 
@@ -169,8 +151,8 @@ def test_notes_follow_agent_and_labels(demo):
     assert not any("Value part" in n or "Flexible" in n for n in screw.notes)
     # the spacer under the motor pulley stays in the pictures while the motor is there
     spacer = next(p.id for p in assembly.parts if p.name == "P26_spacer_ignore")
-    assert spacer in by_name["P05_motorpulley"].context
-    assert spacer not in by_name["P17_screw_M4"].context
+    assert spacer in by_name["P05_motorpulley"].context  # the motor comes out after its pulley
+    assert spacer not in steps[-1].context  # it does not touch the base plate
 
 
 def test_markdown_links_every_picture(demo):
@@ -180,7 +162,8 @@ def test_markdown_links_every_picture(demo):
     assert text.count("\n## Step ") == len(steps)
     for image in images:
         assert f"]({image})" in text
-    assert "| 1 | P06\\_belt\\_manual\\_flexible | human | by hand | - |" in text
+    belt = next(s for s in steps if s.name.startswith("P06"))
+    assert f"| {belt.number} | P06\\_belt\\_manual\\_flexible | human | by hand |" in text
 
 
 def test_highlight_and_arrow_come_from_the_step_alone(demo):
@@ -295,3 +278,24 @@ def test_a_small_part_gets_a_ring_and_a_magnified_inset(demo):
     big_plain = render_step(scene, everything, pulley, "+z", plain)
     big = render_step(scene, everything, pulley, "+z", settings)
     assert np.array_equal(big, big_plain)  # a big part needs neither
+
+
+def test_a_part_deep_in_a_well_is_seen_from_along_its_withdrawal():
+    import trimesh
+
+    from dspstudio.core.assembly import Part
+
+    # a 2 mm cube at the bottom of a 20 mm deep well of 5 mm radius: the oblique views look at
+    # the well's wall; only a view close to +z (its free withdrawal) sees into it
+    well = trimesh.creation.annulus(r_min=0.005, r_max=0.008, height=0.02)
+    well.apply_translation([0, 0, 0.01])
+    cube = trimesh.creation.box([0.002] * 3)
+    cube.apply_translation([0, 0, 0.001])
+    parts = [Part(name, name, np.asarray(m.vertices), np.asarray(m.faces), id=k + 1)
+             for k, (name, m) in enumerate((("well", well), ("cube", cube)))]  # fmt: skip
+    scene = build_scene(parts)
+    seen = render_step(scene, [1, 2], 2, "+z", RenderSettings(width=160, height=110))
+    assert orange(seen).sum() > 20
+    oblique_only = RenderSettings(width=160, height=110, fallback_bias=0.55)
+    hidden = render_step(scene, [1, 2], 2, "+z", oblique_only)
+    assert orange(hidden).sum() < orange(seen).sum() / 4

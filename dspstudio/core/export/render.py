@@ -52,6 +52,7 @@ class RenderSettings:
     inset: float = 0.34  # a small target also gets a magnified inset this wide (0 = none)
     inset_fill: float = 0.4  # the target's share of the inset width
     inset_zoom: float = 8.0  # largest magnification of the inset
+    fallback_bias: float = 0.15  # lean of the last-resort view, nearly along the withdrawal
     probe: int = 5  # candidate views are tried at 1/probe of the size; 0 = default view only
     max_faces: int = 400_000  # above this the smallest triangles are dropped (decimation)
 
@@ -136,13 +137,20 @@ def facing(scene: Scene, mask: np.ndarray, cam: np.ndarray) -> np.ndarray:
     return mask & ~(scene.closed & (scene.normals @ cam[2] < 0))
 
 
-def camera_for(direction: np.ndarray | None, settings: RenderSettings, turn: int = 0) -> np.ndarray:
+def camera_for(
+    direction: np.ndarray | None,
+    settings: RenderSettings,
+    turn: int = 0,
+    bias: float | None = None,
+) -> np.ndarray:
     """(3, 3) float rows right, up, towards-camera: an oblique view back along `direction`.
 
     `turn` (0..7) picks one of the candidate views: the default leans towards `settings.view`,
     turns 1-3 lean the same amount to the other three sides (rotated about the direction);
     without a direction, turns 0-3 are the four upper octants and 4-7 the lower ones.
+    `bias` overrides settings.view_bias (how far the camera leans off the direction).
     """
+    bias = settings.view_bias if bias is None else bias
     view = np.asarray(settings.view, dtype=float)
     view /= np.linalg.norm(view)
     if direction is None:
@@ -161,7 +169,7 @@ def camera_for(direction: np.ndarray | None, settings: RenderSettings, turn: int
         side /= np.linalg.norm(side)
         angle = np.pi / 2 * (turn % 4)
         side = side * np.cos(angle) + np.cross(d, side) * np.sin(angle)
-        towards = d + settings.view_bias * side * np.sqrt(2.0)
+        towards = d + bias * side * np.sqrt(2.0)
         towards /= np.linalg.norm(towards)
     world_up = np.array([0.0, 0.0, 1.0])
     if abs(towards @ world_up) > 0.95:
@@ -206,13 +214,18 @@ def best_camera(
     """(3, 3) float: the candidate view (`camera_for` turns) that shows most of the target.
 
     Each candidate is rasterised small (1 / settings.probe of the size); ties keep the default.
+    When no oblique view shows the target, a view nearly along the withdrawal direction is
+    taken: that direction is free of the remaining parts, so nothing hides the part from there.
     """
-    turns = range(4 if direction is not None else 8)
+    cams = [camera_for(direction, settings, t) for t in range(4 if direction is not None else 8)]
+    if direction is not None:
+        cams.append(camera_for(direction, settings, 0, bias=settings.fallback_bias))
     width = max(settings.width // settings.probe, 8)
     height = max(settings.height // settings.probe, 8)
     best, best_count = None, -1
-    for turn in turns:
-        cam = camera_for(direction, settings, turn)
+    for k, cam in enumerate(cams):
+        if k == 4 and best_count > 0:
+            break  # the fallback only when no oblique view shows the target
         front = facing(scene, tri_mask, cam)
         tri = scene.triangles[front]
         mine = scene.ids[scene.part[front]] == target
