@@ -59,17 +59,21 @@ class PartResult:
     plan_times: list[float] = field(default_factory=list)  # seconds per RRT-Connect query
 
 
-def free_directions(IF: np.ndarray | None, k: int, allowed: np.ndarray) -> list[int]:
+def free_directions(IF: np.ndarray | None, k: int, allowed: np.ndarray,
+                    root: int | None = None) -> list[int]:  # fmt: skip
     """Directions to withdraw part k along, best first: the most parts cleared, +z on ties.
 
     IF : (6, N, N) uint8 with IF[j, i, k] = 1 when k clears i along d_j, or None (then +-z)
     allowed : (6,) bool, directions that do not point into the table in some slot
+    root : the root part, which is always there: a direction it blocks ranks last
     """
     if IF is None:
         return [j for j in (4, 5) if allowed[j]]
     N = IF.shape[1]
     others = np.arange(N) != k
     score = IF[:, others, k].sum(axis=1).astype(float) if N > 1 else np.zeros(6)
+    if root is not None and root != k:
+        score = score + N * IF[:, root, k]
     score = np.where(allowed, score, -1.0) + 0.1 * (np.arange(6) == 4)
     best = score.max()
     return [int(j) for j in np.argsort(-score) if score[j] >= best - 0.5 and allowed[j]][:2]
@@ -92,6 +96,7 @@ def simulate_part(
     ik: BatchIK,
     rng: np.random.Generator,
     s: RobotSettings = DEFAULT_SETTINGS,
+    root: int | None = None,
 ) -> PartResult:
     """Contacts, IK over contacts x slots x seeds, RRT-Connect trajectories and MF rows of part k.
 
@@ -143,7 +148,7 @@ def simulate_part(
     # withdrawal directions per slot: never into the table
     world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTIONS)[..., 2]  # (S, 6)
     allowed = world_z > -0.5
-    dirs = free_directions(IF, k, allowed.any(axis=0))
+    dirs = free_directions(IF, k, allowed.any(axis=0), root)
     wd = []
     for j in dirs:
         R = poses[:, :3, :3]  # (S, 3, 3)
@@ -151,7 +156,7 @@ def simulate_part(
         out_w[..., :3, 3] += (R @ DIRECTIONS[j] * s.withdraw)[:, None, :]
         slot_ok = np.repeat(allowed[:, j], C)
         q_w, ok_w = from_contact(out_w, ok & slot_ok)
-        wd.append((j, q_w, ok_w & ok & slot_ok))
+        wd.append((j, q_w, ok_w & ok & slot_ok, out_w))
     # the drop pose: TCP over the drop bin pointing down, from the home seed
     drop = np.eye(4)
     drop[:3, :3] = np.diag([1.0, -1.0, -1.0])
@@ -163,7 +168,8 @@ def simulate_part(
     # candidates (slot, contact, direction) with every IK solved, ranked by neighbour hits at the
     # contact and joint travel
     ranked = []
-    for j, q_w, okw in wd:
+    outs = {j: out_w for j, _, _, out_w in wd}
+    for j, q_w, okw, _ in wd:
         for b in np.flatnonzero(okw):
             si, c = divmod(int(b), C)
             w = worlds[si]
@@ -211,7 +217,10 @@ def simulate_part(
         w.set_carried(None)
         if p4 is None:
             continue
-        path = np.concatenate([p1, q_c[b][None], q_w[b][None], p4])
+        si_, c_ = divmod(int(b), C)
+        approach = cartesian_line(ik, pre_w[si_, c_], contact_w[si_, c_], q_p[b], q_c[b], ft_inv, s)
+        out = cartesian_line(ik, contact_w[si_, c_], outs[j][si_, c_], q_c[b], q_w[b], ft_inv, s)
+        path = np.concatenate([p1, approach[1:], out[1:], p4])
         times, points = time_parameterise(
             path, wc.arm.velocity * s.velocity_scale, s.acceleration, s.time_step
         )
@@ -226,6 +235,27 @@ def simulate_part(
     if not res.motions:
         res.reason = "no collision-free trajectory was found for any reachable contact"
     return res
+
+
+def cartesian_line(ik: BatchIK, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.ndarray,
+                   ft_inv: np.ndarray, s: RobotSettings = DEFAULT_SETTINGS) -> np.ndarray:  # fmt: skip
+    """Joint waypoints (K, J) that keep the TCP on the straight line from pose a to pose b.
+
+    a, b : (4, 4) TCP world poses (same orientation) with IK solutions qa, qb (J,). Every
+    intermediate pose is solved in one batch, each seeded by the joint interpolation; where one
+    fails or jumps, the plain joint interpolation stands in.
+    """
+    n = max(1, int(np.ceil(np.linalg.norm(b[:3, 3] - a[:3, 3]) / s.line_step)))
+    f = np.linspace(0, 1, n + 1)[1:-1]
+    if len(f) == 0:
+        return np.stack([qa, qb])
+    T = np.repeat(a[None], len(f), axis=0)
+    T[:, :3, 3] = a[:3, 3] + f[:, None] * (b[:3, 3] - a[:3, 3])
+    guess = qa + f[:, None] * (qb - qa)
+    q, ok = ik.solve(T @ ft_inv, guess[:, None, :], guess[0])
+    jump = np.abs(q - guess).max(axis=1) > 0.3
+    q = np.where((ok & ~jump)[:, None], q, guess)
+    return np.concatenate([qa[None], q, qb[None]])
 
 
 def sweep_states(path: np.ndarray, wc: Workcell, world: CollisionWorld, tool,
@@ -255,6 +285,7 @@ class SimJob:
     IF: np.ndarray | None
     workcell: str | None
     settings: dict
+    root: int | None = None
     token: str = field(default_factory=lambda: uuid.uuid4().hex)  # names the job in caches
 
 
@@ -295,7 +326,7 @@ def simulate_chunk(job: SimJob, indices: list[int]) -> list[PartResult]:
     out = []
     for k in indices:
         rng = np.random.default_rng([s.seed, k])  # per part, so chunking does not change results
-        out.append(simulate_part(k, parts, job.IF, wc, worlds, ik, rng, s))
+        out.append(simulate_part(k, parts, job.IF, wc, worlds, ik, rng, s, job.root))
     return out
 
 
@@ -320,6 +351,7 @@ def simulate(
         IF,
         None if workcell is None else str(workcell),
         settings.as_dict(),
+        root,
     )
     n = len(parts)
     chunks = [[k] for k in range(n) if k != root]

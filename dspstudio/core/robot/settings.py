@@ -43,6 +43,7 @@ class RobotSettings:
     plan_range: float = 0.3  # rad, RRT step
     check_resolution: float = 0.02  # rad, joint-space segment check step
     withdraw: float = 0.12  # straight withdrawal distance, m
+    line_step: float = 0.01  # m between IK waypoints of the straight approach and withdrawal
     withdraw_steps: int = 8
     velocity_scale: float = 0.5  # fraction of URDF velocity limits
     acceleration: float = 3.0  # rad/s^2 per joint (the URDF has none)
