@@ -237,8 +237,15 @@ def simulate_part(
     return res
 
 
-def cartesian_line(ik: BatchIK, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.ndarray,
-                   ft_inv: np.ndarray, s: RobotSettings = DEFAULT_SETTINGS) -> np.ndarray:  # fmt: skip
+def cartesian_line(
+    ik: BatchIK,
+    a: np.ndarray,
+    b: np.ndarray,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    ft_inv: np.ndarray,
+    s: RobotSettings = DEFAULT_SETTINGS,
+) -> np.ndarray:
     """Joint waypoints (K, J) that keep the TCP on the straight line from pose a to pose b.
 
     a, b : (4, 4) TCP world poses (same orientation) with IK solutions qa, qb (J,). Every
