@@ -70,3 +70,11 @@ class RunFailed(Message):
     kind: str
     error: str
     cancelled: bool = False
+
+
+@dataclass
+class MotionToolsChecked(Message):
+    """Whether the stored robot motions used other tools than the parts have now."""
+
+    path: str
+    stale: bool

@@ -21,7 +21,13 @@ from dspstudio.core.sequence import PlanSettings
 from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled, Progress
 from dspstudio.store import Store
-from dspstudio.tui.messages import GenerationCompleted, RunFailed, RunFinished, RunProgressed
+from dspstudio.tui.messages import (
+    GenerationCompleted,
+    MotionToolsChecked,
+    RunFailed,
+    RunFinished,
+    RunProgressed,
+)
 from dspstudio.tui.widgets.runs.chart import GenerationChart
 
 KINDS = {"analyze": "analysis", "simulate": "robot simulation", "plan": "plan search"}
@@ -113,6 +119,7 @@ class RunsScreen(Screen):
         self.cancel_event = threading.Event()
         self.last_outcome: str = ""
         self.live_generations = 0  # generations the live chart received in the latest run
+        self.result_lines: list[str] = []
 
     def compose(self) -> ComposeResult:
         from dspstudio.core.ccg import INITIALISERS
@@ -206,7 +213,29 @@ class RunsScreen(Screen):
             )
         if len(lines) == 1:
             lines.append("no results yet: press a to analyze")
+        self.result_lines = lines
         panel.update("\n".join(lines))
+        if "motion" in store.info()["results"]:
+            self.check_motion_tools(str(store.path))
+
+    @work(thread=True, exclusive=True, group="motion-tools")
+    def check_motion_tools(self, path: str) -> None:
+        """Whether the motions were simulated with other tools (assigns tools: in a thread)."""
+        from dspstudio.pipeline.robot import motion_tools_stale
+
+        try:
+            with Store.open(path) as store:
+                stale = motion_tools_stale(store)
+        except DspError:
+            return
+        self.post_message(MotionToolsChecked(path, stale))
+
+    def on_motion_tools_checked(self, message: MotionToolsChecked) -> None:
+        store = self.app.store
+        if not message.stale or store is None or str(store.path) != message.path:
+            return
+        line = "[red]motion: tools changed since the simulation; press s to simulate again[/]"
+        self.query_one("#run-results", Static).update("\n".join([*self.result_lines, line]))
 
     # -- the form ----------------------------------------------------------------------------------
 
