@@ -116,3 +116,18 @@ async def test_directory_browser_fills_the_import_path(projects):
         await pilot.press("enter")
         assert type(app.screen).__name__ == "ProductsScreen"
         assert field.value == str(AS1) and app.focused is field
+
+
+@sync
+async def test_a_damaged_store_is_listed_with_its_problem_and_not_opened(projects):
+    (projects / "broken.dsp").write_bytes(b"not a database at all")
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#products", DataTable)
+        assert table.row_count == 1
+        assert "not a dspstudio store" in str(table.get_row_at(0)[4])
+        await pilot.press("enter")
+        assert app.current_mode == "products" and app.store is None
+        assert any("not a dspstudio store" in n for n in notifications(app))
+        await pilot.press("2", "t", "b")  # no product: the keys tell what to do, nothing breaks
+        assert any("no product open" in n for n in notifications(app))
