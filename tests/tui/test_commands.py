@@ -50,3 +50,23 @@ async def test_export_the_guide_from_the_review_screen(projects, planned_demo, t
         assert type(app.screen).__name__ == "ReviewScreen"
     html = guide.read_text()
     assert html.count("<section") >= 25 and "<img" in html
+
+
+@sync
+async def test_an_action_run_from_the_command_palette(projects, demo):
+    from dspstudio.store import Store
+
+    app = DspApp(product=demo)
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#parts")
+        part_id = int(table.get_row_at(table.cursor_row)[0])
+        await pilot.press("ctrl+p")
+        assert type(app.screen).__name__ == "CommandPalette"
+        await pilot.press(*"Parts: Value")
+        await pilot.pause(0.5)
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: type(app.screen).__name__ == "PartsScreen")
+        await pilot.pause()
+        with Store.open(demo) as store:
+            row = next(r for r in store.part_table() if r["id"] == part_id)
+        assert row["label_source"]["value"] == "operator"
