@@ -1,0 +1,69 @@
+"""`dspstudio tui` as an operator starts it: the real command in a pseudo-terminal."""
+
+import os
+import pty
+import select
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from tests.conftest import ROOT
+
+
+def test_tui_command_is_registered_with_its_options():
+    from dspstudio.cli import app
+
+    result = CliRunner().invoke(app, ["tui", "--help"])
+    assert result.exit_code == 0, result.output
+    assert "--product" in result.output and "--projects" in result.output
+
+
+def read_until(fd: int, needle: bytes, timeout: float) -> bytes:
+    """Everything the terminal shows until `needle` appears (AssertionError on timeout)."""
+    seen = b""
+    end = time.monotonic() + timeout
+    while needle not in seen:
+        left = end - time.monotonic()
+        if left <= 0:
+            raise AssertionError(f"{needle!r} not shown within {timeout} s; got {seen[-400:]!r}")
+        ready, _, _ = select.select([fd], [], [], left)
+        if ready:
+            try:
+                seen += os.read(fd, 65536)
+            except OSError:  # the child closed the terminal
+                break
+    return seen
+
+
+def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo):
+    exe = Path(sys.executable).with_name("dspstudio")
+    primary, secondary = pty.openpty()
+    env = {
+        **os.environ,
+        "DSP_PROJECTS": str(projects),
+        "TERM": "xterm-256color",
+        "COLUMNS": "120",
+        "LINES": "40",
+    }
+    child = subprocess.Popen(
+        [str(exe), "tui", "-p", demo],
+        cwd=ROOT,
+        env=env,
+        stdin=secondary,
+        stdout=secondary,
+        stderr=secondary,
+        close_fds=True,
+    )
+    os.close(secondary)
+    try:
+        screen = read_until(primary, b"source", timeout=60)  # the parts table's last column
+        assert b"Parts" in screen and demo.encode() in screen
+        os.write(primary, b"\x11")  # ctrl+q
+        assert child.wait(timeout=30) == 0
+    finally:
+        if child.poll() is None:
+            child.kill()
+        os.close(primary)
