@@ -102,7 +102,7 @@ def test_primitives_real_dimensions() -> None:
     assert gap == pytest.approx(0.04)
     for t in DEFAULT_TOOLS.values():
         zmin = min(
-            p.T[2, 3] - (p.size[2] if p.kind == "box" else p.size[1]) / 2
+            p.T[2, 3] - (p.size[2] if p.kind in ("box", "tube") else p.size[1]) / 2
             for p in tool_primitives(t)
         )
         assert zmin == pytest.approx(-t.tcp_length)

@@ -16,6 +16,11 @@ def _geometry(kind: str, size: tuple[float, ...]):
         return fcl.Cylinder(size[0], size[1])
     if kind == "capsule":
         return fcl.Capsule(size[0], size[1])
+    if kind == "tube":
+        import trimesh
+
+        m = trimesh.creation.annulus(size[0], size[1], size[2], sections=24)
+        return mesh_model(np.asarray(m.vertices), np.asarray(m.faces))
     return fcl.Box(*size)
 
 

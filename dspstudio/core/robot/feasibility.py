@@ -176,7 +176,9 @@ def simulate_part(
             w.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
             if not (w.valid(q_c[b], check_parts=False) and w.valid(q_p[b], check_parts=False)):
                 continue
-            hits = len((w.part_hits(q_p[b]) | w.part_hits(q_c[b])) - {k})
+            touched = (w.part_hits(q_p[b]) | w.part_hits(q_c[b])) - {k}
+            # a motion that meets the root can never run: the root stays to the end
+            hits = (root in touched, len(touched))
             travel = np.abs(q_p[b] - wc.home).sum() + np.abs(q_d[0] - q_w[b]).sum()
             ranked.append((hits, travel, si, c, j, b, q_w))
     if not ranked:

@@ -25,7 +25,7 @@ class RobotSettings:
     grasp_samples: int = 24  # antipodal pairs sampled per part
     suction_samples: int = 8  # cup centres per flat patch
     wrench_samples: int = 4  # wrench rotations about the screw axis
-    wrench_engagement: float = 0.003  # depth the bit or socket reaches past the head top, m
+    wrench_engagement: float = 0.0015  # depth the bit or socket reaches past the head top, m
     grasp_approaches: int = 4  # approach directions about the closing axis per finger pair
     antipodal_cos: float = 0.94  # |n1 . n2| at least this for an antipodal pair
     friction_cone: float = 30.0  # deg, finger force off the surface normal that still holds

@@ -51,7 +51,8 @@ class Tool:
 class Primitive:
     """A collision primitive in the TCP frame.
 
-    kind    : "box" (size = full x y z) or "cylinder" (size = radius, length; axis z)
+    kind    : "box" (size = full x y z), "cylinder" (radius, length; axis z) or "tube"
+              (inner radius, outer radius, length; axis z)
     T       : (4, 4) float, primitive centre pose in the TCP frame
     engages : True for the piece that is meant to touch its own part (bit, socket, cup, pads)
     """
@@ -172,12 +173,13 @@ def tool_primitives(tool: Tool, opening: float | None = None) -> list[Primitive]
         )
         return fingers + [body]
     if tool.kind in ("hex", "socket"):
-        bit = Primitive(
-            "cylinder",
-            (tool.bit_diameter / 2, tool.bit_length),
-            _at(0.0, 0.0, -tool.bit_length / 2),
-            engages=True,
-        )
+        if tool.kind == "socket":  # a deep socket: hollow, the bolt's end goes into its bore
+            bore = tool.key_size / np.cos(np.pi / 6) / 2
+            size: tuple[float, ...] = (bore, tool.bit_diameter / 2, tool.bit_length)
+            bit = Primitive("tube", size, _at(0.0, 0.0, -tool.bit_length / 2), engages=True)
+        else:
+            size = (tool.bit_diameter / 2, tool.bit_length)
+            bit = Primitive("cylinder", size, _at(0.0, 0.0, -tool.bit_length / 2), engages=True)
         rest = tool.tcp_length - tool.bit_length
         body = Primitive("box", (bx, by, rest), _at(0.0, 0.0, -tool.bit_length - rest / 2))
         return [bit, body]
