@@ -2,6 +2,7 @@
 
 import os
 import pty
+import re
 import select
 import subprocess
 import sys
@@ -21,21 +22,30 @@ def test_tui_command_is_registered_with_its_options():
     assert "--product" in result.output and "--projects" in result.output
 
 
+ESCAPES = re.compile(rb"\x1b(\[[0-9;?<>=]*[ -/]*[@-~]|\][^\x07]*\x07|[()][0-9A-Za-z]|[=>78])")
+
+
+def shown(raw: bytes) -> bytes:
+    """The characters a terminal would print, without its control sequences."""
+    return ESCAPES.sub(b"", raw)
+
+
 def read_until(fd: int, needle: bytes, timeout: float) -> bytes:
-    """Everything the terminal shows until `needle` appears (AssertionError on timeout)."""
+    """What the terminal shows (control sequences removed) until `needle` appears."""
     seen = b""
     end = time.monotonic() + timeout
-    while needle not in seen:
+    while needle not in shown(seen):
         left = end - time.monotonic()
         if left <= 0:
-            raise AssertionError(f"{needle!r} not shown within {timeout} s; got {seen[-400:]!r}")
+            got = shown(seen)[-400:]
+            raise AssertionError(f"{needle!r} not shown within {timeout} s; got {got!r}")
         ready, _, _ = select.select([fd], [], [], left)
         if ready:
             try:
                 seen += os.read(fd, 65536)
             except OSError:  # the child closed the terminal
                 break
-    return seen
+    return shown(seen)
 
 
 def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo):
@@ -59,7 +69,7 @@ def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo)
     )
     os.close(secondary)
     try:
-        screen = read_until(primary, b"source", timeout=60)  # the parts table's last column
+        screen = read_until(primary, b"labels from", timeout=60)  # the highlighted part's info
         assert b"Parts" in screen and demo.encode() in screen
         os.write(primary, b"\x11")  # ctrl+q
         assert child.wait(timeout=30) == 0
