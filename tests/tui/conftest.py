@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import pytest
 
 from dspstudio.core.demo import build_demo
@@ -48,33 +51,63 @@ def sync(test):
 PLAN_FORM = {"generations": "12", "iterations": "1", "population": "24", "seed": "3"}
 
 
-@pytest.fixture(scope="session")
-def planned_demo_file(tmp_path_factory):
-    """A demo store analysed and planned once per session (small search), to copy from."""
+def _planned_store(folder: Path, name: str, seeds: tuple[int, ...]) -> Path:
+    """Analyse the product `name` in `folder` and plan it once per seed (small search)."""
+    import sqlite3
+
     from dspstudio.core.sequence import PlanSettings
     from dspstudio.pipeline.analysis import analyze
     from dspstudio.pipeline.planning import plan
     from dspstudio.store import Store
 
-    folder = tmp_path_factory.mktemp("planned")
-    import_assembly(build_demo(), projects_dir=folder)
-    with Store.open("demo", folder) as store:
+    with Store.open(name, folder) as store:
         analyze(store, workers=1)
-        for seed in (3, 4):
+        for seed in seeds:
             plan(store, PlanSettings(**{k: int(v) for k, v in PLAN_FORM.items()} | {"seed": seed}))
         store.engine.dispose()
-    import sqlite3
-
-    con = sqlite3.connect(folder / "demo.dsp")
+    path = folder / f"{name}.dsp"
+    con = sqlite3.connect(path)  # fold the WAL in, so the file can be copied alone
     con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
     con.close()
-    return folder / "demo.dsp"
+    return path
+
+
+@pytest.fixture(scope="session")
+def planned_demo_file(tmp_path_factory) -> Path:
+    """A demo store analysed and planned with seeds 3 and 4, once per session, to copy from."""
+    folder = tmp_path_factory.mktemp("planned")
+    import_assembly(build_demo(), projects_dir=folder)
+    return _planned_store(folder, "demo", (3, 4))
 
 
 @pytest.fixture
 def planned_demo(projects, planned_demo_file):
     """The analysed and planned demo store in the temp projects folder; returns its name."""
-    import shutil
-
     shutil.copy(planned_demo_file, projects / "demo.dsp")
     return "demo"
+
+
+@pytest.fixture(scope="session")
+def planned_as1_file(tmp_path_factory) -> Path:
+    """The shared AS1 assembly analysed and planned once per session. The snapshots use it:
+    a real CAD file that does not change, unlike the demo product, which evolves."""
+    from dspstudio.pipeline.product import import_file
+    from tests.conftest import AS1
+
+    from dspstudio.pipeline.product import label_parts
+    from dspstudio.store import Store
+
+    folder = tmp_path_factory.mktemp("planned-as1")
+    import_file(AS1, name="as1", projects_dir=folder)
+    with Store.open("as1", folder) as store:  # operator edits: a human step, a valued part
+        label_parts(store, ["rod"], task="manual")
+        label_parts(store, ["l-bracket_1"], value=True)
+        label_parts(store, ["plate"], base=True)
+    return _planned_store(folder, "as1", (3,))
+
+
+@pytest.fixture
+def planned_as1(projects, planned_as1_file):
+    """The analysed and planned AS1 store in the temp projects folder; returns its name."""
+    shutil.copy(planned_as1_file, projects / "as1.dsp")
+    return "as1"

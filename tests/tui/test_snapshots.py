@@ -8,7 +8,7 @@ from tests.tui.conftest import wait_until
 SNAP_SIZE = (130, 40)
 
 
-def test_parts_table_snapshot(projects, demo, snap_compare):
+def test_parts_table_snapshot(projects, planned_as1, snap_compare):
     async def run_before(pilot):
         app = pilot.app
         await pilot.press("enter")
@@ -21,7 +21,7 @@ def test_parts_table_snapshot(projects, demo, snap_compare):
     assert snap_compare(DspApp(), terminal_size=SNAP_SIZE, run_before=run_before)
 
 
-def test_review_screen_snapshot(projects, planned_demo, snap_compare):
+def test_review_screen_snapshot(projects, planned_as1, snap_compare):
     async def run_before(pilot):
         app = pilot.app
         await pilot.press("4")
@@ -29,6 +29,4 @@ def test_review_screen_snapshot(projects, planned_demo, snap_compare):
         app.clear_notifications()
         await pilot.pause()
 
-    assert snap_compare(
-        DspApp(product=planned_demo), terminal_size=SNAP_SIZE, run_before=run_before
-    )
+    assert snap_compare(DspApp(product=planned_as1), terminal_size=SNAP_SIZE, run_before=run_before)
