@@ -221,9 +221,45 @@ def wrench_contacts(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS)
     return Contacts(T, np.zeros(len(T)))
 
 
+def fastener_grips(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:
+    """A gripper on a fastener no wrench fits: across the head (screw, bolt) or the flats (nut),
+    closing square to the axis at several turns about it, approached along the axis, with the
+    fingertips at mid-head so the fingers stay clear of the seat."""
+    v = part.vertices
+    if part.labels.task == "nut":
+        axes, ext, centre = oriented_box(v)
+        ax = axes[0] / np.linalg.norm(axes[0])
+        starts = [(centre, ax), (centre, -ax)]
+    else:
+        g = screw_geometry(part, s)
+        t = (v - g.head_point) @ g.axis
+        radial = np.linalg.norm((v - g.head_point) - np.outer(t, g.axis), axis=1)
+        in_head = radial > 0.55 * g.thread
+        h = float(t[in_head].max()) if np.any(in_head) else float(t.max()) / 4
+        starts = [(g.head_point + g.axis * h / 2, g.axis)]
+    Ts, opening = [], []
+    for centre, ax in starts:
+        R0 = frames_from_z(ax[None], np.array([[1.0, 0.0, 0.0]]))[0]
+        for a in np.linspace(0, np.pi, 2 * s.wrench_samples, endpoint=False):
+            R = R0 @ _about(np.array([0.0, 0.0, 1.0]), a)
+            width = float(np.ptp(v @ R[:, 0]))
+            if width + s.grip_clearance <= tool.stroke:
+                Ts.append(_poses(R[None], centre[None])[0])
+                opening.append(width + s.grip_clearance)
+    if not Ts:
+        return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
+    return Contacts(np.stack(Ts), np.array(opening))
+
+
 def tool_contacts(part: Part, tool: Tool, rng: np.random.Generator,
                   s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
     """Candidate contacts of `tool` on `part` by the tool's kind (before the own-part check)."""
+    if tool.is_gripper and part.labels.task in ("screw", "bolt", "nut"):
+        heads = fastener_grips(part, tool, s)
+        more = gripper_contacts(part, tool, rng, s)
+        return Contacts(
+            np.concatenate([heads.T, more.T]), np.concatenate([heads.opening, more.opening])
+        )
     if tool.is_gripper:
         return gripper_contacts(part, tool, rng, s)
     if tool.kind == "suction":

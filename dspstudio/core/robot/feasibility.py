@@ -189,9 +189,12 @@ def simulate_part(
         return res
     ranked.sort(key=lambda r: (r[0], r[1]))
     best: dict[tuple[int, int], Motion] = {}
+    stuck: list[Motion] = []  # motions that meet the root: kept only when nothing else exists
+    tries = 0
     for _hits, _travel, si, c, j, b, q_w in ranked:
-        if len(best) >= s.max_motions_per_part:
+        if len(best) >= s.max_motions_per_part or tries >= s.max_tries_per_part:
             break
+        tries += 1
         w = worlds[si]
         w.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
         lo, hi = wc.arm.lower, wc.arm.upper
@@ -230,10 +233,14 @@ def simulate_part(
         for i in w.path_hits(sweep_states(path, wc, w, tool, s), skip={k}):
             mf[i] = 0
         m = Motion(k, si, cands.T[c], j, mf, points, times)
+        if root is not None and root != k and not mf[root]:
+            stuck.append(m)
+            continue
         key = (c, si)
         if key not in best or m.duration < best[key].duration:
             best[key] = m
-    res.motions = sorted(best.values(), key=lambda m: (-int(m.mf.sum()), m.duration))
+    found = list(best.values()) or stuck[: s.max_motions_per_part]
+    res.motions = sorted(found, key=lambda m: (-int(m.mf.sum()), m.duration))
     if not res.motions:
         res.reason = "no collision-free trajectory was found for any reachable contact"
     return res

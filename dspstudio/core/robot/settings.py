@@ -49,6 +49,7 @@ class RobotSettings:
     acceleration: float = 3.0  # rad/s^2 per joint (the URDF has none)
     time_step: float = 0.05  # s, sampling of the time-parameterised trajectory
     max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
+    max_tries_per_part: int = 18  # candidates planned at most per part
     sweep_step: float = 0.004  # rad, joint step of the MF sweep near the product (4 mm at 1 m)
     sweep_coarse: float = 0.03  # rad, joint step of the MF sweep away from the product
     sweep_near: float = 0.25  # m, TCP distance from the product's box where the fine step applies
