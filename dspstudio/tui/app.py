@@ -94,10 +94,6 @@ class DspApp(App):
 
     # -- the open product -----------------------------------------------------------------------
 
-    @property
-    def product_path(self) -> Path | None:
-        return self.store.path if self.store else None
-
     def open_product(self, name_or_path: str | Path) -> Store:
         """Open a product's store (closing the one open); DspError if it is not a store."""
         store = Store.open(name_or_path, self.projects_dir)
