@@ -91,11 +91,9 @@ def planned_demo(projects, planned_demo_file):
 def planned_as1_file(tmp_path_factory) -> Path:
     """The shared AS1 assembly analysed and planned once per session. The snapshots use it:
     a real CAD file that does not change, unlike the demo product, which evolves."""
-    from dspstudio.pipeline.product import import_file
-    from tests.conftest import AS1
-
-    from dspstudio.pipeline.product import label_parts
+    from dspstudio.pipeline.product import import_file, label_parts
     from dspstudio.store import Store
+    from tests.conftest import AS1
 
     folder = tmp_path_factory.mktemp("planned-as1")
     import_file(AS1, name="as1", projects_dir=folder)

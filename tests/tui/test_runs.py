@@ -213,3 +213,18 @@ def test_quitting_during_a_plan_stops_it_and_leaves_the_store_unchanged(projects
     # stopped at once (a full run takes minutes)
     assert time.monotonic() - quit_at < 20
     assert store_state(planned_demo) == before
+
+
+def test_motion_cell_summarises_a_stored_trajectory():
+    from dspstudio.tui.screens.review import motion_cell
+
+    step = {
+        "slot": 2,
+        "trajectory": {
+            "joint_names": ["j1"],
+            "points": [[0.0]] * 40,
+            "times": [0.1 * i for i in range(40)],
+        },
+    }
+    assert motion_cell(step) == "slot 2, 40 pts"
+    assert motion_cell({"agent": "human"}) == "-"

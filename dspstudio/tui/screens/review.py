@@ -25,6 +25,14 @@ def objectives_line(objectives: dict[str, float]) -> str:
     return "  ".join(f"{name} [b]{value:.3f}[/]" for name, value in objectives.items())
 
 
+def motion_cell(step: dict) -> str:
+    """The robot motion of a step in short: jig slot and waypoints, "-" when none is stored."""
+    trajectory = step.get("trajectory")
+    if trajectory is None:
+        return "-"
+    return f"slot {step.get('slot', '?')}, {len(trajectory['points'])} pts"
+
+
 def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
     """Distinct non-dominated sequences of a plan run's final populations, best sum first.
 
@@ -113,7 +121,7 @@ class ReviewScreen(Screen):
 
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)
-        for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
+        for col in ("step", "id", "part", "agent", "tool", "direction", "motion", "problem"):
             steps.add_column(col, key=col)
         alts = self.query_one("#alternatives", DataTable)
         for col in ("#", *(SHORT[n] for n in OBJECTIVES), "sum"):
@@ -207,6 +215,7 @@ class ReviewScreen(Screen):
                 agent,
                 st["tool"],
                 st["direction"] or "-",
+                motion_cell(st),
                 problem,
             )
 
