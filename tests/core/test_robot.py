@@ -75,7 +75,7 @@ def test_default_workcell(wc) -> None:
     assert wc.arm.joint_names[0] == "panda_joint1"
     assert np.all(wc.arm.velocity > 2.0)  # from the URDF
     assert {s.kind for s in wc.arm.shapes} == {"sphere", "cylinder"}  # primitive collision model
-    assert [(s.roll, s.yaw) for s in wc.slots] == [(0, 0), (180, 0), (90, 0), (0, 180)]
+    assert [(s.roll, s.yaw) for s in wc.slots] == [(0, 0), (180, 180), (90, 0), (-90, 0)]
 
 
 def test_bad_workcell_file(tmp_path) -> None:
