@@ -85,7 +85,8 @@ class ReviewScreen(Screen):
     HELP = (
         "The best plan of the latest plan run: one row per step with the agent (human or "
         "robot), the tool and the withdrawal direction, and its four objectives (all minimised). "
-        "Below, the non-dominated alternatives of the run: `enter` on one shows its steps. "
+        "Below, the non-dominated alternatives of the run: `enter` on one shows its steps "
+        "(`tab` moves between the tables). "
         "On the right the plan runs: `enter` opens one, `m` marks up to two and `c` compares "
         "them. A plan computed before labels or geometry changed is flagged STALE. `e` writes "
         "the human-worker guide."
