@@ -137,6 +137,7 @@ async def test_review_alternatives_compare_and_stale_flag(projects, planned_demo
         await pilot.press("m", "down", "m", "c")
         text = str(review.query_one("#compare", Static).render())
         assert "run 1" in text and "run 2" in text and "seed: 3 -> 4" in text
+        assert "same sequence" in text or "sequences differ at" in text
         # open run 1 with enter
         runs.move_cursor(row=0)
         await pilot.press("enter")

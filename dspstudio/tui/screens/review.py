@@ -67,6 +67,15 @@ def compare_runs(a: Run, b: Run) -> str:
             colour = "green" if delta < 0 else ("red" if delta > 0 else "")
             change = f"[{colour}]{delta:+.3f}[/]" if colour else "±0"
             lines.append(f"  {name}: {oa[name]:.3f} -> {ob[name]:.3f} ({change})")
+    sa, sb = a.summary.get("sequence"), b.summary.get("sequence")
+    if sa and sb and len(sa) == len(sb):
+        differ = [i for i, (x, y) in enumerate(zip(sa, sb)) if x != y]
+        lines.append(
+            f"  sequences differ at {len(differ)} of {len(sa)} steps (first at step "
+            f"{differ[0] + 1})"
+            if differ
+            else "  same sequence"
+        )
     for run in (a, b):
         s = run.summary
         lines.append(
