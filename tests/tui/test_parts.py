@@ -122,6 +122,26 @@ async def test_filter_by_name_and_top_view_follows_the_cursor(projects, demo):
         assert view.selected == ids.index(int(table.get_row_at(table.cursor_row)[0]))
         await pilot.press("escape")
         assert table.row_count == 30
+        title = app.screen.query_one("#view-title")
+        before = view.render().plain
+        await pilot.press("w")
+        assert view.view == "front" and "+z up" in str(title.render())
+        assert view.render().plain != before
+        await pilot.press("w", "w")
+        assert view.view == "top" and view.render().plain == before
+
+
+def test_front_view_puts_z_up():
+    # a flat plate (z 0..1) under a tall post (z 1..5): in the front view the post is above
+    bbox = np.array([[[0, 0, 0], [4, 4, 1]], [[1, 1, 1], [2, 2, 5]]], dtype=float)
+    (_, plate_top, _, plate_bottom), (_, post_top, _, post_bottom) = layout_boxes(
+        bbox, 41, 21, axes=(0, 2)
+    )
+    assert post_top < plate_top and post_bottom <= plate_top + 1
+    assert (post_bottom - post_top) > (plate_bottom - plate_top)  # 4 tall against 1
+    # seen from above the post sits inside the plate
+    (c0, r0, c1, r1), (d0, s0, d1, s1) = layout_boxes(bbox, 41, 21)
+    assert c0 <= d0 and d1 <= c1 and r0 <= s0 and s1 <= r1
 
 
 def test_top_view_draws_boxes_in_proportion_and_highlights_one():

@@ -17,7 +17,7 @@ from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.errors import DspError
 from dspstudio.store import Store
 from dspstudio.tui.messages import ToolsAssigned
-from dspstudio.tui.widgets.parts.top_view import TopView
+from dspstudio.tui.widgets.parts.top_view import VIEWS, TopView
 
 COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "source")
 
@@ -44,7 +44,8 @@ class PartsScreen(Screen):
         "operator edit, which wins over the name and inference. Only one part can be base. "
         "`o` cycles the tool override (bold in the table; the robot simulation must then run "
         "again). Type in the filter (`/`) to show only parts whose name contains the text. The "
-        "top view shows the product from above (+x right, +y up) with the highlighted part filled."
+        "view shows the product from above (`w` switches to the front and the side) with the "
+        "highlighted part filled."
     )
     BINDINGS = [
         Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
@@ -59,6 +60,7 @@ class PartsScreen(Screen):
             tooltip="Cycle the tool override: by rule, E1 .. E7, human (bold = override)",
         ),
         Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
+        Binding("w", "next_view", "View", tooltip="Switch the view: top, front, side"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
         Binding(
             "escape",
@@ -84,7 +86,7 @@ class PartsScreen(Screen):
                 yield Input(placeholder="filter by name (/)", id="parts-filter")
                 yield DataTable(id="parts", cursor_type="row", zebra_stripes=True)
             with Vertical(id="parts-right"):
-                yield Label("Top view (+x right, +y up)", classes="section-title")
+                yield Label(VIEWS["top"][2], id="view-title", classes="section-title")
                 yield TopView(id="top-view")
                 yield Static("", id="part-info")
         yield Footer(compact=True)
@@ -328,6 +330,10 @@ class PartsScreen(Screen):
         self.query_one("#parts", DataTable).update_cell(str(current), "name", self.cells(row)[1])
         table = self.query_one("#parts", DataTable)
         table.move_cursor(row=min(table.cursor_row + 1, table.row_count - 1))
+
+    def action_next_view(self) -> None:
+        caption = self.query_one(TopView).next_view()
+        self.query_one("#view-title", Label).update(caption)
 
     def action_filter(self) -> None:
         self.query_one("#parts-filter", Input).focus()

@@ -1,4 +1,5 @@
-"""A top view of the product in the terminal: part outlines from bounding boxes, one highlighted."""
+"""Views of the product in the terminal (top, front, side): part outlines from bounding boxes,
+the selected part highlighted."""
 
 from __future__ import annotations
 
@@ -9,11 +10,23 @@ from textual.widget import Widget
 
 CELL_ASPECT = 2.0  # a terminal cell is about twice as tall as it is wide
 
+# view name -> (axis to the right, axis up, caption)
+VIEWS: dict[str, tuple[int, int, str]] = {
+    "top": (0, 1, "Top view (+x right, +y up)"),
+    "front": (0, 2, "Front view (+x right, +z up)"),
+    "side": (1, 2, "Side view (+y right, +z up)"),
+}
+
 
 def layout_boxes(
-    bbox: np.ndarray, width: int, height: int, aspect: float = CELL_ASPECT
+    bbox: np.ndarray,
+    width: int,
+    height: int,
+    axes: tuple[int, int] = (0, 1),
+    aspect: float = CELL_ASPECT,
 ) -> np.ndarray:
-    """Cell rectangles of parts seen from above (+z), +x to the right and +y up.
+    """Cell rectangles of parts projected on two axes: axes[0] to the right, axes[1] up
+    (the default (0, 1) is the view from above, +x right and +y up).
 
     bbox : (n, 2, 3) float, min and max corners in metres
     returns (n, 4) int: column0, row0, column1, row1 (inclusive, row 0 at the top)
@@ -21,8 +34,9 @@ def layout_boxes(
     bbox = np.asarray(bbox, dtype=float).reshape(-1, 2, 3)
     if len(bbox) == 0 or width < 2 or height < 2:
         return np.zeros((0, 4), dtype=int)
-    lo = bbox[:, 0, :2].min(0)
-    hi = bbox[:, 1, :2].max(0)
+    bbox = bbox[:, :, list(axes)]
+    lo = bbox[:, 0].min(0)
+    hi = bbox[:, 1].max(0)
     span = np.maximum(hi - lo, 1e-12)
     # one scale for both axes (cells per metre), rows count `aspect` times more per metre
     scale = min((width - 1) / span[0], (height - 1) * aspect / span[1])
@@ -30,7 +44,7 @@ def layout_boxes(
     offset = (np.array([width - 1, height - 1]) - used) / 2
     x0 = offset[0] + (bbox[:, 0, 0] - lo[0]) * scale
     x1 = offset[0] + (bbox[:, 1, 0] - lo[0]) * scale
-    # rows grow downwards: +y is up
+    # rows grow downwards: the second axis points up
     y0 = offset[1] + (hi[1] - bbox[:, 1, 1]) * scale / aspect
     y1 = offset[1] + (hi[1] - bbox[:, 0, 1]) * scale / aspect
     cells = np.stack([x0, y0, x1, y1], axis=1).round().astype(int)
@@ -45,8 +59,9 @@ def draw_top_view(
     height: int,
     selected: int | None = None,
     dim: np.ndarray | None = None,
+    axes: tuple[int, int] = (0, 1),
 ) -> Text:
-    """The top view as rich Text of `height` lines of `width` cells.
+    """The view on `axes` (see layout_boxes) as rich Text of `height` lines of `width` cells.
 
     bbox : (n, 2, 3) float; selected : row index of the highlighted part or None;
     dim : (n,) bool, parts drawn faint (ignored ones). Larger parts are drawn first so small
@@ -54,7 +69,7 @@ def draw_top_view(
     """
     chars = np.full((height, width), " ", dtype="<U1")
     style = np.zeros((height, width), dtype=np.int8)  # 0 plain, 1 dim, 2 part, 3 selected
-    cells = layout_boxes(bbox, width, height)
+    cells = layout_boxes(bbox, width, height, axes)
     n = len(cells)
     dim = np.zeros(n, dtype=bool) if dim is None else np.asarray(dim, dtype=bool)
     area = (cells[:, 2] - cells[:, 0] + 1) * (cells[:, 3] - cells[:, 1] + 1)
@@ -89,13 +104,15 @@ def draw_top_view(
 
 
 class TopView(Widget):
-    """The product seen from above; `selected` (a row index) is highlighted."""
+    """The product seen from above (or, with `view`, from the front or the side); `selected`
+    (a row index) is highlighted."""
 
     DEFAULT_CSS = """
     TopView { height: 1fr; min-height: 8; }
     """
 
     selected: reactive[int | None] = reactive(None)
+    view: reactive[str] = reactive("top")
 
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         super().__init__(id=id, classes=classes)
@@ -112,4 +129,13 @@ class TopView(Widget):
         width, height = self.content_size
         if len(self.bbox) == 0:
             return Text("no parts", style="grey42")
-        return draw_top_view(self.bbox, max(width, 2), max(height, 2), self.selected, self.dim)
+        right, up, _ = VIEWS[self.view]
+        return draw_top_view(
+            self.bbox, max(width, 2), max(height, 2), self.selected, self.dim, (right, up)
+        )
+
+    def next_view(self) -> str:
+        """Switch to the next of VIEWS; returns its caption."""
+        names = list(VIEWS)
+        self.view = names[(names.index(self.view) + 1) % len(names)]
+        return VIEWS[self.view][2]
