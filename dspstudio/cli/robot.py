@@ -12,6 +12,7 @@ from dspstudio.cli.common import (
     app,
     console,
     echo_json,
+    err_console,
     fail_on_error,
     json_option,
     open_store,
@@ -49,7 +50,7 @@ def simulate(
     projects: projects_option = None,
 ) -> None:
     """Simulate the robot: contacts, IK, RRT-Connect trajectories and motion feasibility (MF)."""
-    from dspstudio.cli.planning import progress_bar
+    from dspstudio.cli.common import progress_bar
 
     settings = ops.settings_with(seed=seed)
     with open_store(product, projects) as store, progress_bar("simulate") as progress:
@@ -92,6 +93,12 @@ def tools(
             if tool is None:
                 raise typer.BadParameter("give --tool E1..E7 (or human) to override a part's tool")
             row = ops.set_tool(store, part, tool)
+            if ops.motion_tools_stale(store):
+                err_console.print(
+                    f"warning: the stored robot motions used the old tool; run `dspstudio "
+                    f"simulate -p {product}` again",
+                    highlight=False,
+                )
             if json:
                 echo_json(row)
             else:

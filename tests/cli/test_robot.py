@@ -87,6 +87,10 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
     block = list(a["parts"]).index(ids["block"])
     cap = list(a["parts"]).index(ids["cap"])
     assert np.all(a["mf"][a["motion_part"] == block, cap] == 0)  # the cap is in the way
+    out = cli("tools", "-p", "capped", "cap", "--tool", "E3")
+    assert "the stored robot motions used the old tool" in out.output
+    cli("tools", "-p", "capped", "cap", "--tool", "")
+    assert "old tool" not in cli("tools", "-p", "capped", "cap", "--tool", "").output
     cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
     plan = load_plan(store, None)
     names = [st["name"] for st in plan["steps"]]

@@ -210,3 +210,20 @@ def test_slot_out_of_reach_yields_no_motion(tmp_path) -> None:
     out = simulate(parts, None, str(far), FAST)
     assert out[1].motions == [] and "reachable" in out[1].reason
     assert out[0].motions == [] or out[0].tool != "human"
+
+
+@pytest.mark.slow
+def test_worker_processes_give_the_same_motions(tmp_path) -> None:
+    from dspstudio.core.parallel import run_chunks
+
+    parts = capped_product()
+    cell = str(workcell_file(tmp_path, [(0.45, 0.0, 0.0)]))
+
+    def runner(fn, chunks, shared, progress):
+        return run_chunks(fn, chunks, shared=shared, workers=2, progress=progress)
+
+    here = motion_arrays(simulate(parts, None, cell, FAST, root=0), 3, 7)
+    pool = motion_arrays(simulate(parts, None, cell, FAST, runner=runner, root=0), 3, 7)
+    assert len(here["motion_part"]) > 0
+    for key, value in here.items():
+        assert np.array_equal(value, pool[key]), key
