@@ -79,6 +79,9 @@ async def test_open_product_with_enter_and_switch_screens(projects, demo):
         for key, mode in (("3", "runs"), ("4", "review"), ("1", "products"), ("2", "parts")):
             await pilot.press(key)
             assert app.current_mode == mode
+            if mode == "products":  # the open product is marked
+                table = app.screen.query_one("#products", DataTable)
+                assert str(table.get_row_at(0)[0]) == f"● {demo}"
         await pilot.press("question_mark")
         assert type(app.screen).__name__ == "HelpScreen"
         await pilot.press("escape")

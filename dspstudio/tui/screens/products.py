@@ -78,21 +78,22 @@ class ProductsScreen(Screen):
         folder = self.app.projects_dir
         table.clear()
         names = list_products(folder)
+        current = self.app.store.path.stem if self.app.store else None
         for name in names:
+            label = Text(f"● {name}" if name == current else name)
             try:
                 with Store.open(name, folder) as store:
                     info = store.info()
                 row = (
-                    Text(name),
+                    label,
                     str(info["parts"]),
                     ", ".join(info["results"]) or "-",
                     str(info["runs"]),
                     Text(info["source"]),
                 )
             except DspError as exc:
-                row = (Text(name), "-", "-", "-", Text(str(exc), style="red"))
+                row = (label, "-", "-", "-", Text(str(exc), style="red"))
             table.add_row(*row, key=name)
-        current = self.app.store.path.stem if self.app.store else None
         target = select or current
         if target in names:
             table.move_cursor(row=names.index(target))
