@@ -42,7 +42,7 @@ def analyze(
     projects: projects_option = None,
 ) -> None:
     """Compute the relation matrices (IF, CF, CS, CT) and store them with the product."""
-    from dspstudio.cli.planning import progress_bar
+    from dspstudio.cli.common import progress_bar
 
     settings = replace(RelationSettings(), clearance=ops.parse_length(clearance))
     with open_store(product, projects) as store, progress_bar("analyze") as progress:

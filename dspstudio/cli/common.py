@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from dspstudio.errors import DspError
 from dspstudio.store import Store
@@ -67,3 +69,22 @@ def echo_json(data) -> None:
 
     sys.stdout.write(json.dumps(data, indent=2) + "\n")
     sys.stdout.flush()
+
+
+@contextmanager
+def progress_bar(label: str) -> Iterator:
+    """A rich progress bar on stderr, as a Progress callback."""
+    with Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("", total=None)
+
+        def callback(done: int, total: int, message: str = "") -> None:
+            bar.update(task, completed=done, total=total, description=message)
+
+        yield callback

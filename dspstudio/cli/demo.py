@@ -23,7 +23,7 @@ def demo(
     projects: projects_option = None,
 ) -> None:
     """Import the built-in demo product (a belt drive unit) and run every stage on it."""
-    from dspstudio.cli.planning import progress_bar
+    from dspstudio.cli.common import progress_bar
     from dspstudio.core.demo import build_demo
     from dspstudio.core.sequence import PlanSettings
     from dspstudio.pipeline.analysis import run_analysis_for_demo

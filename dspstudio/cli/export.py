@@ -50,7 +50,7 @@ def export_cmd(
     projects: projects_option = None,
 ) -> None:
     """Export a plan: JSON, the human-worker guide, MCAP (any combination, at least one)."""
-    from dspstudio.cli.planning import progress_bar
+    from dspstudio.cli.common import progress_bar
 
     with open_store(product, projects) as store:
         with progress_bar("export") as progress:

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich import box
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from dspstudio.cli.common import (
@@ -21,6 +18,7 @@ from dspstudio.cli.common import (
     json_option,
     open_store,
     product_option,
+    progress_bar,
     projects_option,
 )
 from dspstudio.core.sequence import PlanSettings
@@ -33,25 +31,6 @@ experiment_app = typer.Typer(
 app.add_typer(experiment_app, name="experiment")
 
 _D = PlanSettings()
-
-
-@contextmanager
-def progress_bar(label: str) -> Iterator:
-    """A rich progress bar on stderr, as a Progress callback."""
-    with Progress(
-        TextColumn(label),
-        BarColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-    ) as bar:
-        task = bar.add_task("", total=None)
-
-        def callback(done: int, total: int, message: str = "") -> None:
-            bar.update(task, completed=done, total=total, description=message)
-
-        yield callback
 
 
 def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers):
