@@ -15,7 +15,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
+from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Static
 
 from dspstudio.core.sequence import PlanSettings
 from dspstudio.errors import DspError
@@ -61,7 +61,10 @@ def run_simulate(
     """The robot stage with its default workcell: motions and motion feasibility into the store."""
     from dspstudio.pipeline.robot import simulate
 
-    return StageOutcome(simulate(store, progress=progress).describe())
+    summary = simulate(
+        store, progress=progress, allow_unreachable=settings.get("allow_unreachable", False)
+    )
+    return StageOutcome(summary.describe())
 
 
 def run_plan(
@@ -153,6 +156,14 @@ class RunsScreen(Screen):
                     allow_blank=False,
                     compact=True,
                     id="plan-algorithm",
+                )
+                yield Label("Robot simulation", classes="section-title")
+                yield Checkbox(
+                    "allow unreachable parts",
+                    value=s.robot_allow_unreachable,
+                    tooltip="List parts without a robot motion instead of stopping at the first",
+                    compact=True,
+                    id="robot-allow-unreachable",
                 )
             with Vertical(id="run-panel"):
                 yield Static("", id="run-state")
@@ -272,6 +283,8 @@ class RunsScreen(Screen):
             )
             return
         settings = {}
+        if kind == "simulate":
+            settings["allow_unreachable"] = self.query_one("#robot-allow-unreachable").value
         if kind == "plan":
             try:
                 settings = self.plan_settings()
