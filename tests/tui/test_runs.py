@@ -229,3 +229,24 @@ def test_motion_cell_summarises_a_stored_trajectory():
     }
     assert motion_cell(step) == "slot 2, 40 pts"
     assert motion_cell({"agent": "human"}) == "-"
+
+
+@sync
+async def test_review_follows_the_open_product(projects, planned_demo, planned_as1):
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        runs = review.query_one("#runs", DataTable)
+        runs.focus()
+        runs.move_cursor(row=0)
+        await pilot.press("m", "down", "m")
+        assert review.marked == [1, 2]
+        await pilot.press("1")  # open the other product
+        table = app.screen.query_one("#products", DataTable)
+        table.move_cursor(row=[k.value for k in table.rows].index(planned_as1))
+        await pilot.press("enter", "4")
+        assert app.screen is review and review.marked == [] and runs.row_count == 1
+        assert review.run.id == 1 and "as1" in app.sub_title
+        await pilot.press("c")  # nothing marked for this product: a warning, no crash
+        assert review.query_one("#steps", DataTable).row_count == 18

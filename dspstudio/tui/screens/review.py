@@ -112,6 +112,7 @@ class ReviewScreen(Screen):
         self.run: Run | None = None
         self.alt_X = np.zeros((0, 0), dtype=np.int64)
         self.marked: list[int] = []
+        self.loaded_path = None
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -165,6 +166,10 @@ class ReviewScreen(Screen):
         from dspstudio.pipeline.planning import PLAN_KIND, show
 
         store: Store | None = self.app.store
+        if store is not None and store.path != self.loaded_path:  # another product: start over
+            self.loaded_path, self.marked = store.path, []
+            self.query_one("#compare", Static).update("")
+            run_id = None
         head = self.query_one("#review-head", Static)
         self.fill_runs(store)
         if store is None:
@@ -326,7 +331,11 @@ class ReviewScreen(Screen):
         if store is None or len(self.marked) != 2:
             self.notify("mark two plan runs with m first", severity="warning")
             return
-        a, b = (store.load_run(i) for i in sorted(self.marked))
+        try:
+            a, b = (store.load_run(i) for i in sorted(self.marked))
+        except DspError as exc:
+            self.notify(str(exc), severity="error")
+            return
         self.query_one("#compare", Static).update(compare_runs(a, b))
 
     def action_export(self) -> None:

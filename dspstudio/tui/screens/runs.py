@@ -123,6 +123,7 @@ class RunsScreen(Screen):
         self.last_outcome: str = ""
         self.live_generations = 0  # generations the live chart received in the latest run
         self.result_lines: list[str] = []
+        self.run_path = None  # the store of the running (or last) run
 
     def compose(self) -> ComposeResult:
         from dspstudio.core.ccg import INITIALISERS
@@ -294,6 +295,7 @@ class RunsScreen(Screen):
             self.query_one(GenerationChart).reset()
             self.live_generations = 0
         self.running = kind
+        self.run_path = store.path
         self.started = time.monotonic()
         self.cancel_event.clear()
         self.query_one("#run-progress", ProgressBar).update(total=None, progress=0)
@@ -385,7 +387,9 @@ class RunsScreen(Screen):
         bar = self.query_one("#run-progress", ProgressBar)
         bar.update(total=bar.total or 1, progress=bar.total or 1)
         self.finish(f"[green]{escape(message.summary)}[/]")
-        if message.kind == "plan" and message.run_id is not None:
+        store = self.app.store
+        same_product = store is not None and store.path == self.run_path
+        if message.kind == "plan" and message.run_id is not None and same_product:
             self.chart_from_run(message.run_id)
         self.notify(message.summary, title=f"{KINDS[message.kind]} done")
 
