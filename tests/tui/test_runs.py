@@ -250,3 +250,24 @@ async def test_review_follows_the_open_product(projects, planned_demo, planned_a
         assert review.run.id == 1 and "as1" in app.sub_title
         await pilot.press("c")  # nothing marked for this product: a warning, no crash
         assert review.query_one("#steps", DataTable).row_count == 18
+
+
+@sync
+async def test_runs_screen_forgets_the_last_run_of_another_product(
+    projects, planned_demo, planned_as1
+):
+    app = DspApp(product=planned_as1)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen, generations="2", population="8")
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=60)
+        state = screen.query_one("#run-state", Static)
+        assert "plan run 2" in str(state.render())
+        await pilot.press("1")
+        table = app.screen.query_one("#products", DataTable)
+        table.move_cursor(row=[k.value for k in table.rows].index(planned_demo))
+        await pilot.press("enter", "3")
+        assert "idle" in str(state.render()) and not screen.query_one(GenerationChart).generations
+        assert "demo" in str(screen.query_one("#run-results", Static).render())

@@ -182,6 +182,16 @@ class RunsScreen(Screen):
         self.show_state()
 
     def on_screen_resume(self) -> None:
+        store = self.app.store
+        if (
+            not self.running
+            and self.run_path is not None
+            and (store is None or store.path != self.run_path)
+        ):  # another product is open: the last run's outcome and chart were not about it
+            self.last_outcome, self.run_path = "", None
+            self.query_one(GenerationChart).reset()
+            self.query_one("#run-message", Static).update("")
+            self.show_state()
         self.show_results()
 
     # -- display -----------------------------------------------------------------------------------
