@@ -118,12 +118,12 @@ class PartsScreen(Screen):
             )
             self.query_one(TopView).set_parts(np.zeros((0, 2, 3)), np.zeros(0, bool))
             return
+        rows = store.part_table()
+        if store.path == self.loaded_path and rows == self.rows and table.row_count:
+            return  # nothing changed while the screen was away
         if store.path != self.loaded_path:
             self.tools, self.marked, self.tool_inputs = {}, set(), {}
             self.loaded_path = store.path
-        rows = store.part_table()
-        if rows == self.rows and table.row_count:
-            return  # nothing changed while the screen was away
         self.rows = rows
         self.query_one(TopView).set_parts(
             np.array([r["bbox"] for r in self.rows], dtype=float).reshape(-1, 2, 3),
