@@ -134,7 +134,7 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     # half of them the widest whole-part grips (across a cap), the rest at random
     a = rng.permutation(whole)
     wide = a[np.argsort(-np.round(t2[a], 3), kind="stable")][: (half + 1) // 2]
-    a = np.concatenate([wide, [i for i in a if i not in set(wide)]])[:half].astype(int)
+    a = np.concatenate([wide, a[~np.isin(a, wide)]])[:half].astype(int)
     b = rng.permutation(wall)[: s.grasp_samples - len(a)]
     pts = np.concatenate([pts[a], pts[b]])
     nrm = np.concatenate([dirs[a], dirs[b]])

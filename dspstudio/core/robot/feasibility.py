@@ -222,9 +222,8 @@ def simulate_part(
         w.set_carried(None)
         if p4 is None:
             continue
-        si_, c_ = divmod(int(b), C)
-        approach = cartesian_line(ik, pre_w[si_, c_], contact_w[si_, c_], q_p[b], q_c[b], ft_inv, s)
-        out = cartesian_line(ik, contact_w[si_, c_], outs[j][si_, c_], q_c[b], q_w[b], ft_inv, s)
+        approach = cartesian_line(ik, pre_w[si, c], contact_w[si, c], q_p[b], q_c[b], ft_inv, s)
+        out = cartesian_line(ik, contact_w[si, c], outs[j][si, c], q_c[b], q_w[b], ft_inv, s)
         path = np.concatenate([p1, approach[1:], out[1:], p4])
         times, points = time_parameterise(
             path, wc.arm.velocity * s.velocity_scale, s.acceleration, s.time_step

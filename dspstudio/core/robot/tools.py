@@ -196,7 +196,7 @@ def tool_primitives(tool: Tool, opening: float | None = None) -> list[Primitive]
 
 @dataclass
 class Shape:
-    """What the tool rules need to know about one part's geometry (metres).
+    """A fastener's geometry as the tool rules and wrench contacts need it (metres).
 
     axes    : (3, 3) float, rows = oriented-box axes, sorted by extent ascending
     extents : (3,) float, oriented-box extents, ascending
@@ -210,9 +210,6 @@ class Shape:
     head: float = 0.0  # screw / bolt head diameter
     axis: np.ndarray = field(default_factory=lambda: np.zeros(3))  # screw axis, head -> tip
     head_point: np.ndarray = field(default_factory=lambda: np.zeros(3))  # top of the head
-    flat_area: float = 0.0  # largest planar patch, m^2
-    flat_span: float = 0.0  # smallest in-plane extent of that patch, m
-    flat_normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 def oriented_box(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
