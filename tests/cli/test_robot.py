@@ -106,3 +106,22 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
     robot_steps = [st for st in plan["steps"][:-1] if st["agent"] == "robot"]
     trajs = [n for t, n in topics if t == "/dsp/trajectory"]
     assert len(trajs) == len(robot_steps) and all(n > 1 for n in trajs)
+
+
+def test_cancel_leaves_the_store_unchanged(cli, projects) -> None:
+    import pytest
+
+    from dspstudio.pipeline.robot import simulate
+    from dspstudio.progress import Cancelled
+
+    store = make_capped(projects, cli)
+    seen = []
+
+    def progress(done: int, total: int, message: str = "") -> None:
+        seen.append(done)
+        if done >= 1:
+            raise Cancelled()
+
+    with pytest.raises(Cancelled):
+        simulate(store, workers=1, progress=progress)
+    assert seen and store.load_result("motion") is None
