@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -109,8 +110,6 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
 
 
 def test_cancel_leaves_the_store_unchanged(cli, projects) -> None:
-    import pytest
-
     from dspstudio.pipeline.robot import simulate
     from dspstudio.progress import Cancelled
 
