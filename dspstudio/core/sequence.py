@@ -72,6 +72,23 @@ class MotionTable:
     length: np.ndarray
     direction: np.ndarray
 
+    def with_withdrawal(self, if_: np.ndarray, flexible: np.ndarray) -> MotionTable:
+        """The table with each motion also blocked by the parts its part's withdrawal hits.
+
+        A motion carries its part out along `direction`; METHOD section 6 takes it out along a
+        free withdrawal direction, so motion m of part k is clear of part i only where
+        `IF[direction[m], i, k] = 1` too (a flexible part needs no free direction).
+
+        if_      : (6, N, N) 0/1, `[j][i][k]` = part k moving along d_j clears part i
+        flexible : (N,) bool
+        """
+        if len(self.part) == 0:
+            return self
+        carried = np.asarray(if_, dtype=bool)[self.direction, :, self.part]  # (M, N)
+        carried[np.arange(len(self.part)), self.part] = True  # a part never blocks itself
+        carried |= np.asarray(flexible, dtype=bool)[self.part][:, None]
+        return MotionTable(self.part, self.mf & carried, self.length, self.direction)
+
 
 @dataclass
 class PlanInput:

@@ -86,6 +86,8 @@ def load_plan_input(store: Store) -> PlanContext:
                 f"{name}` again"
             )
         ctx_motion, motion = _motion_in_order(mres.arrays, ids)
+        flexible = np.array([p.labels.flexible for p in parts], dtype=bool)
+        motion = motion.with_withdrawal(a["if"], flexible)
         joint_names = list(mres.meta.get("joint_names", []))
     inp = PlanInput(
         ids=ids,

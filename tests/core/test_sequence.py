@@ -171,6 +171,24 @@ def test_motion_feasibility_from_motion_table():
     assert steps[0].motion is None  # the cable is manual
 
 
+def test_a_motion_carries_its_part_out_only_along_a_free_withdrawal():
+    # The bracket's robot motion withdraws it +x, clear of every part for the arm and tool.
+    # The bracket itself leaves +x freely from the base, but the cable (while there) and the
+    # bolt block it in +x: the motion counts only once they are gone.
+    mf = np.ones((1, 5), dtype=bool)
+    motion = MotionTable(part=np.array([1]), mf=mf, length=np.array([1.0]),
+                         direction=np.array([D.index("+x")]))
+    IF, _, _ = hand_made_matrices()
+    carried = motion.with_withdrawal(IF, np.zeros(5, bool))
+    assert list(carried.mf[0]) == [True, True, False, True, False]  # bolt 2, cable 4 block
+    flexible = motion.with_withdrawal(IF, np.array([0, 1, 0, 0, 0], bool))
+    assert flexible.mf.all()  # a flexible part needs no free direction
+    # withdrawing +z instead, the bracket is held by the bolt through it and the cover on it
+    up = MotionTable(motion.part, mf, motion.length, np.array([D.index("+z")]))
+    assert list(up.with_withdrawal(IF, np.zeros(5, bool)).mf[0]) == [True, True, False, False,
+                                                                      True]
+
+
 def test_check_rejects_bad_sequences():
     inp = hand_made()
     with pytest.raises(DspError, match="exactly once"):
