@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dspstudio.core.assembly import Assembly
-from dspstudio.core.cad import load_cad
 from dspstudio.core.labels import labels_from_name
 from dspstudio.errors import DspError
 from dspstudio.store import Store, list_products
@@ -39,6 +38,8 @@ def import_file(
     units: str | None = None,
 ) -> ImportSummary:
     """Import a CAD file (or a folder of OBJ/STL) as product `name` (default: the file's stem)."""
+    from dspstudio.core.cad import load_cad  # trimesh is heavy: load it when importing only
+
     assembly = load_cad(path, name=name, units=units)
     return import_assembly(assembly, projects_dir=projects_dir, force=force)
 
