@@ -78,3 +78,11 @@ class MotionToolsChecked(Message):
 
     path: str
     stale: bool
+
+
+@dataclass
+class PlanChoices(Message):
+    """The initialisers and algorithms the search stage offers, for the plan form."""
+
+    inits: list[str]
+    algorithms: list[str]

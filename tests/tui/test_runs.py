@@ -104,6 +104,12 @@ async def test_plan_form_errors_are_shown(projects, planned_demo):
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
         screen = app.screen
+        from dspstudio.core.ccg import INITIALISERS
+
+        select = screen.query_one("#plan-init")
+        await wait_until(pilot, lambda: len(select._options) == len(INITIALISERS))
+        select.value = "ri"  # a choice the search stage offers besides the default
+        assert select.value == "ri"
         fill_plan_form(screen, population="2")
         await pilot.press("p")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)

@@ -24,6 +24,7 @@ from dspstudio.store import Store
 from dspstudio.tui.messages import (
     GenerationCompleted,
     MotionToolsChecked,
+    PlanChoices,
     RunFailed,
     RunFinished,
     RunProgressed,
@@ -126,9 +127,6 @@ class RunsScreen(Screen):
         self.run_path = None  # the store of the running (or last) run
 
     def compose(self) -> ComposeResult:
-        from dspstudio.core.ccg import INITIALISERS
-        from dspstudio.core.search import ALGORITHMS
-
         s = self.app.settings
         yield Header()
         with Horizontal(id="runs-body"):
@@ -143,8 +141,8 @@ class RunsScreen(Screen):
                         compact=True,
                     )
                 yield Label("init")
-                yield Select(
-                    [(m, m) for m in INITIALISERS],
+                yield Select(  # the other choices come from the search stage, in a worker
+                    [(s.plan_init, s.plan_init)],
                     value=s.plan_init,
                     allow_blank=False,
                     compact=True,
@@ -152,7 +150,7 @@ class RunsScreen(Screen):
                 )
                 yield Label("algorithm")
                 yield Select(
-                    [(a, a) for a in ALGORITHMS],
+                    [(s.plan_algorithm, s.plan_algorithm)],
                     value=s.plan_algorithm,
                     allow_blank=False,
                     compact=True,
@@ -177,6 +175,7 @@ class RunsScreen(Screen):
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
+        self.load_choices()
         self.set_interval(self.app.settings.elapsed_interval_s, self.tick)
         self.show_results()
         self.show_state()
@@ -193,6 +192,22 @@ class RunsScreen(Screen):
             self.query_one("#run-message", Static).update("")
             self.show_state()
         self.show_results()
+
+    @work(thread=True, group="choices")
+    def load_choices(self) -> None:
+        """The initialisers and algorithms of the search stage (importing it takes a moment)."""
+        from dspstudio.core.ccg import INITIALISERS
+        from dspstudio.core.search import ALGORITHMS
+
+        self.post_message(PlanChoices(list(INITIALISERS), list(ALGORITHMS)))
+
+    def on_plan_choices(self, message: PlanChoices) -> None:
+        for name, choices in (("init", message.inits), ("algorithm", message.algorithms)):
+            select = self.query_one(f"#plan-{name}", Select)
+            value = select.value
+            select.set_options([(c, c) for c in choices])
+            if value in choices:
+                select.value = value
 
     # -- display -----------------------------------------------------------------------------------
 
