@@ -14,6 +14,7 @@ from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES, assign_tool
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
+from dspstudio.pipeline.analysis import load_relations
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -55,21 +56,6 @@ class SimulationSummary:
         return s
 
 
-def _relations(store: Store):
-    rel = store.load_result("relations")
-    if rel is None:
-        raise DspError(
-            f"{store.name} has no relation matrices yet; run `dspstudio analyze -p {store.name}` "
-            "first (the robot withdraws parts along their free directions)"
-        )
-    if store.is_stale(rel):
-        raise DspError(
-            f"the relation matrices of {store.name} are stale; run `dspstudio analyze -p "
-            f"{store.name}` again"
-        )
-    return rel
-
-
 def simulate(
     store: Store,
     workcell: str | Path | None = None,
@@ -89,7 +75,7 @@ def simulate(
 
     s = settings or RobotSettings()
     t0 = time.perf_counter()
-    rel = _relations(store)
+    rel = load_relations(store)  # DspError when missing or stale
     wc = load_workcell(workcell)  # fail early on a bad file
     input_hash = store.assembly_hash()
     ids = np.asarray(rel.arrays["parts"], dtype=np.int64)
