@@ -13,7 +13,9 @@ import hashlib
 import io
 import json
 import os
+import re
 import sqlite3
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -41,11 +43,31 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, rela
 from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part
 from dspstudio.errors import DspError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: parts.permanent
 APPLICATION_ID = 0x44535031  # "DSP1", written in the SQLite header
 SUFFIX = ".dsp"
 BUSY_TIMEOUT_MS = 30_000
 LABEL_KINDS = ("task", *FLAGS, "tool")
+NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,79}")
+NAME_HELP = "1 to 80 ASCII letters, digits, - and _, starting with a letter or digit"
+# how to bring a store of an older schema version up to this one: version -> SQL statements
+MIGRATIONS = {
+    1: ["ALTER TABLE parts ADD COLUMN permanent BOOLEAN NOT NULL DEFAULT 0"],
+}
+
+
+def check_name(name: str) -> str:
+    """`name` if it is a valid product name (it becomes a file name), else DspError."""
+    if not NAME_RULE.fullmatch(name or ""):
+        shown = name if len(name) <= 40 else name[:40] + "..."
+        raise DspError(f"invalid product name {shown!r}: use {NAME_HELP}")
+    return name
+
+
+def name_from_file(stem: str) -> str:
+    """A valid product name made from a file name: other characters become `-`."""
+    name = re.sub(r"[^A-Za-z0-9_-]+", "-", stem).strip("-_")[:80]
+    return name or "product"
 
 
 def default_projects_dir() -> Path:
@@ -107,6 +129,7 @@ class PartRow(Base):
     base: Mapped[bool] = mapped_column(Boolean, default=False)
     ignore: Mapped[bool] = mapped_column(Boolean, default=False)
     flexible: Mapped[bool] = mapped_column(Boolean, default=False)
+    permanent: Mapped[bool] = mapped_column(Boolean, default=False)
     tool: Mapped[str | None] = mapped_column(String(20), nullable=True)
     label_source: Mapped[str] = mapped_column(Text)  # JSON: label kind -> source
     product: Mapped[ProductRow] = relationship()
@@ -167,6 +190,7 @@ def _part_from_row(row: PartRow) -> Part:
         base=row.base,
         ignore=row.ignore,
         flexible=row.flexible,
+        permanent=row.permanent,
         tool=row.tool,
         source=json.loads(row.label_source),
     )
@@ -181,11 +205,27 @@ def _part_from_row(row: PartRow) -> Part:
     )
 
 
-def _row_from_part(part: Part, product_id: int) -> PartRow:
+def _mass_properties(part: Part) -> tuple[float, np.ndarray, bool]:
+    """(volume m^3, centre of mass, watertight); open or flat: hull volume or 0, bbox centre."""
+    vertices = np.asarray(part.vertices, dtype=float)
+    if vertices.size == 0 or not np.isfinite(vertices).all():
+        raise DspError(f"part {part.name!r} has no finite vertices; export it again from the CAD "
+                       "system")
     mesh = part.mesh
-    watertight = bool(mesh.is_watertight)
-    volume = float(abs(mesh.volume)) if watertight else float(mesh.convex_hull.volume)
-    com = mesh.center_mass if watertight else mesh.bounds.mean(axis=0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        watertight = bool(mesh.is_watertight)
+        if watertight and abs(mesh.volume) > 0:
+            return float(abs(mesh.volume)), np.asarray(mesh.center_mass, float), True
+        try:
+            volume = float(mesh.convex_hull.volume)
+        except Exception:  # a flat or degenerate body has no hull: qhull raises its own errors
+            volume = 0.0
+    return (volume if np.isfinite(volume) else 0.0), mesh.bounds.mean(axis=0), watertight
+
+
+def _row_from_part(part: Part, product_id: int) -> PartRow:
+    volume, com, watertight = _mass_properties(part)
     labels = part.labels
     return PartRow(
         product_id=product_id,
@@ -203,6 +243,7 @@ def _row_from_part(part: Part, product_id: int) -> PartRow:
         base=labels.base,
         ignore=labels.ignore,
         flexible=labels.flexible,
+        permanent=labels.permanent,
         tool=labels.tool,
         label_source=json.dumps(labels.source),
     )
@@ -218,16 +259,16 @@ def _set_pragmas(dbapi_connection, _record) -> None:
 
 
 def _check_is_store(path: Path) -> None:
-    """Raise DspError unless `path` is a dspstudio store (never modifies the file)."""
+    """Raise DspError unless `path` is a dspstudio store (never modifies the file).
+
+    The file is read through SQLite only: a plain open() and close() of a database file would
+    release every POSIX lock this process holds on it (SQLite's "locks cancelled by close()"
+    case), and another process could then checkpoint and delete the WAL under a live connection.
+    """
     problem = f"{path} is not a dspstudio store"
     fix = "pass a .dsp file made by `dspstudio import`, or import the product again"
-    try:
-        with open(path, "rb") as f:
-            header = f.read(16)
-    except OSError as exc:
-        raise DspError(f"cannot read {path}: {exc.strerror}") from None
-    if header != b"SQLite format 3\x00":
-        raise DspError(f"{problem} (not an SQLite file); {fix}")
+    if not os.access(path, os.R_OK):
+        raise DspError(f"cannot read {path}: permission denied; check the file's permissions")
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
         try:
@@ -236,9 +277,43 @@ def _check_is_store(path: Path) -> None:
         finally:
             con.close()
     except sqlite3.DatabaseError as exc:
-        raise DspError(f"{problem} ({exc}); {fix}") from None
+        message = str(exc)
+        if "not a database" in message:
+            raise DspError(f"{problem} (not an SQLite file); {fix}") from None
+        if _read_only_place(path):
+            raise DspError(
+                f"cannot open {path}: it is on a read-only file system or folder and SQLite needs "
+                "to write its -shm/-wal files beside it; copy the store to a writable folder"
+            ) from None
+        raise DspError(damaged_message(path, message)) from None
     if app_id != APPLICATION_ID or "schema_version" not in tables:
         raise DspError(f"{problem} (an SQLite file of another program); {fix}")
+
+
+def _read_only_place(path: Path) -> bool:
+    return not os.access(path.parent, os.W_OK) or not os.access(path, os.W_OK)
+
+
+def damaged_message(path: Path, detail: str) -> str:
+    """The message for a store SQLite cannot read, with what to do."""
+    return (
+        f"{path} is damaged ({detail}); nothing was changed. Restore it from a backup, or import "
+        f"the product again with `dspstudio import FILE --name {path.stem} --force` (the damaged "
+        "file is kept beside the new one as .damaged)"
+    )
+
+
+def integrity_problem(path: Path) -> str | None:
+    """None when SQLite's integrity check passes on `path`, else its first complaint."""
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
+        try:
+            rows = [r[0] for r in con.execute("PRAGMA integrity_check")]
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as exc:
+        return str(exc)
+    return None if rows == ["ok"] else "; ".join(rows[:3])
 
 
 class Store:
@@ -253,12 +328,14 @@ class Store:
 
     @staticmethod
     def path_for(name_or_path: str | Path, projects_dir: Path | str | None = None) -> Path:
-        """The file of a product: a path as given if it looks like one, else `<dir>/<name>.dsp`."""
+        """The file of a product: a path as given if it looks like one, else `<dir>/<name>.dsp`.
+
+        A name must follow NAME_RULE (it becomes a file name in the projects folder).
+        """
         text = str(name_or_path)
         if text.endswith(SUFFIX) or os.sep in text or "/" in text:
             return Path(text)
-        if not text or text.startswith("."):
-            raise DspError(f"invalid product name {text!r}; use letters, digits, - and _")
+        check_name(text)
         directory = Path(projects_dir) if projects_dir else default_projects_dir()
         return directory / f"{text}{SUFFIX}"
 
@@ -292,13 +369,36 @@ class Store:
         return store
 
     def _check_version(self) -> None:
-        with Session(self.engine) as s:
+        """Bring an older store up to SCHEMA_VERSION (one transaction), refuse a newer one."""
+        with self._reading() as s:
             version = s.scalar(select(func.max(SchemaRow.version)))
-        if version != SCHEMA_VERSION:
+        if version == SCHEMA_VERSION:
+            return
+        if version is None or version > SCHEMA_VERSION or version not in MIGRATIONS:
             raise DspError(
                 f"{self.path} has store schema version {version}, this dspstudio reads "
-                f"{SCHEMA_VERSION}; re-import the product with `dspstudio import --force`"
+                f"{SCHEMA_VERSION}; use a matching dspstudio, or re-import the product with "
+                "`dspstudio import FILE --force`"
             )
+        try:
+            con = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None)
+            try:
+                con.execute("BEGIN IMMEDIATE")  # the write lock first, then look again
+                (current,) = con.execute("SELECT max(version) FROM schema_version").fetchone()
+                while current < SCHEMA_VERSION:
+                    for statement in MIGRATIONS[current]:
+                        con.execute(statement)
+                    current += 1
+                    con.execute("INSERT INTO schema_version (version, created) VALUES (?, ?)",
+                                (current, _now().isoformat(sep=" ")))
+                con.execute("COMMIT")
+            finally:
+                con.close()
+        except sqlite3.DatabaseError as exc:
+            raise DspError(
+                f"cannot upgrade {self.path} from store schema version {version} to "
+                f"{SCHEMA_VERSION} ({exc}); the store is unchanged"
+            ) from None
 
     def close(self) -> None:
         self.engine.dispose()
@@ -315,23 +415,44 @@ class Store:
         try:
             with Session(self.engine) as s, s.begin():
                 yield s
-        except OperationalError as exc:
-            raise DspError(f"cannot write {self.path}: {exc.orig}; is the disk full or the "
-                           "file locked by a crashed process?") from None
         except DatabaseError as exc:
-            raise DspError(f"{self.path} is damaged ({exc.orig}); re-import the product") from None
+            raise DspError(self._problem(exc, writing=True)) from None
+
+    @contextmanager
+    def _reading(self) -> Iterator[Session]:
+        """A session for reads; SQLite's errors become DspError naming the problem."""
+        try:
+            with Session(self.engine) as s:
+                yield s
+        except DatabaseError as exc:
+            raise DspError(self._problem(exc, writing=False)) from None
+
+    def _problem(self, exc: DatabaseError, writing: bool) -> str:
+        detail = str(exc.orig)
+        verb = "write" if writing else "read"
+        if "readonly" in detail or "read-only" in detail or _read_only_place(self.path):
+            return (f"cannot {verb} {self.path}: the file or its folder is read-only; make it "
+                    "writable or copy the store to a writable folder")
+        if "locked" in detail or "busy" in detail:
+            return (f"cannot {verb} {self.path}: another process has held it locked for "
+                    f"{BUSY_TIMEOUT_MS // 1000} s; wait for it to finish, or stop it")
+        if "full" in detail:
+            return f"cannot {verb} {self.path}: the disk is full; free some space and try again"
+        if isinstance(exc, OperationalError) and "malformed" not in detail:
+            return f"cannot {verb} {self.path}: {detail}; nothing was changed"
+        return damaged_message(self.path, detail)
 
     # -- product and parts ----------------------------------------------------------------------
 
     @property
     def name(self) -> str:
-        with Session(self.engine) as s:
+        with self._reading() as s:
             row = s.scalar(select(ProductRow))
             return row.name if row else self.path.stem
 
     def info(self) -> dict:
         """Name, source, dates and counts, for listings."""
-        with Session(self.engine) as s:
+        with self._reading() as s:
             row = s.scalar(select(ProductRow))
             n_parts = s.scalar(select(func.count(PartRow.id))) or 0
             kinds = list(s.scalars(select(ResultRow.kind)))
@@ -384,7 +505,7 @@ class Store:
 
     def load_assembly(self) -> Assembly:
         """The product with all its parts (ids set), in store order."""
-        with Session(self.engine) as s:
+        with self._reading() as s:
             product = s.scalar(select(ProductRow))
             rows = list(s.scalars(select(PartRow).order_by(PartRow.id)))
             parts = [_part_from_row(r) for r in rows]
@@ -395,10 +516,10 @@ class Store:
     def part_table(self) -> list[dict]:
         """Every part's labels and mass properties, without meshes (fast, for listings)."""
         cols = [PartRow.id, PartRow.name, PartRow.path, PartRow.task, PartRow.value,
-                PartRow.base, PartRow.ignore, PartRow.flexible, PartRow.tool,
+                PartRow.base, PartRow.ignore, PartRow.flexible, PartRow.permanent, PartRow.tool,
                 PartRow.label_source, PartRow.volume, PartRow.com, PartRow.bbox,
                 PartRow.watertight]
-        with Session(self.engine) as s:
+        with self._reading() as s:
             rows = s.execute(select(*cols).order_by(PartRow.id)).all()
         return [
             {
@@ -410,6 +531,7 @@ class Store:
                 "base": r.base,
                 "ignore": r.ignore,
                 "flexible": r.flexible,
+                "permanent": r.permanent,
                 "tool": r.tool,
                 "label_source": json.loads(r.label_source),
                 "volume": r.volume,
@@ -468,16 +590,19 @@ class Store:
         Results store it; a result whose hash differs from the current one is stale.
         """
         h = hashlib.sha256()
-        with Session(self.engine) as s:
+        with self._reading() as s:
             rows = s.execute(
                 select(PartRow.id, PartRow.vertices, PartRow.faces, PartRow.task, PartRow.value,
-                       PartRow.base, PartRow.ignore, PartRow.flexible).order_by(PartRow.id)
+                       PartRow.base, PartRow.ignore, PartRow.flexible, PartRow.permanent)
+                .order_by(PartRow.id)
             ).all()
         for r in rows:
             h.update(str(r.id).encode())
             h.update(r.vertices)
             h.update(r.faces)
             h.update(f"{r.task}|{r.value}|{r.base}|{r.ignore}|{r.flexible}".encode())
+            if r.permanent:  # only when set, so hashes of stores without permanent parts hold
+                h.update(b"|permanent")
         return h.hexdigest()
 
     # -- results and runs -------------------------------------------------------------------------
@@ -498,7 +623,7 @@ class Store:
             row.arrays = blob
 
     def load_result(self, kind: str) -> Result | None:
-        with Session(self.engine) as s:
+        with self._reading() as s:
             row = s.get(ResultRow, kind)
             if row is None:
                 return None
@@ -537,14 +662,14 @@ class Store:
                        RunRow.created).order_by(RunRow.id)
         if kind is not None:
             query = query.where(RunRow.kind == kind)
-        with Session(self.engine) as s:
+        with self._reading() as s:
             rows = s.execute(query).all()
         return [Run(r.id, r.kind, json.loads(r.settings), json.loads(r.summary), {},
                     r.input_hash, r.created) for r in rows]
 
     def load_run(self, run_id: int | None = None, kind: str | None = None) -> Run:
         """A run by id, or the latest run (of `kind`) when `run_id` is None."""
-        with Session(self.engine) as s:
+        with self._reading() as s:
             if run_id is None:
                 query = select(RunRow).order_by(RunRow.id.desc())
                 if kind is not None:
@@ -587,6 +712,36 @@ def _resolve_bases(rows: list[PartRow]) -> None:
         source = json.loads(r.label_source)
         source["base"] = "default"
         r.label_source = json.dumps(source)
+
+
+class StoreWatcher:
+    """Tells when another connection (any process) committed to a store since the last look.
+
+    Holds one read-only SQLite connection and compares `PRAGMA data_version`, which changes
+    exactly when another connection commits; a look costs microseconds, so a UI can poll it.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._con = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True,
+                                    check_same_thread=False, timeout=BUSY_TIMEOUT_MS / 1000)
+        self._version = self._read()
+
+    def _read(self) -> int | None:
+        try:
+            return self._con.execute("PRAGMA data_version").fetchone()[0]
+        except sqlite3.DatabaseError:
+            return None
+
+    def changed(self) -> bool:
+        version = self._read()
+        if version == self._version:
+            return False
+        self._version = version
+        return True
+
+    def close(self) -> None:
+        self._con.close()
 
 
 def list_products(projects_dir: Path | str | None = None) -> list[str]:

@@ -7,13 +7,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 TASKS = ("screw", "bolt", "nut", "plate", "graspable", "manual")
-FLAGS = ("value", "base", "ignore", "flexible")
+FLAGS = ("value", "base", "ignore", "flexible", "permanent")
 LABEL_SOURCES = ("name", "inferred", "operator", "default")
 
 
 @dataclass
 class Labels:
-    """One task label and four flags, with where each came from.
+    """One task label and five flags, with where each came from.
+
+    `permanent` marks a part set for good in another (a rivet, a heat-set insert, a glued magnet):
+    it stays with its host and is never removed on its own, like an ignored part.
 
     `source` maps "task" and each flag name to one of LABEL_SOURCES.
     """
@@ -23,6 +26,7 @@ class Labels:
     base: bool = False
     ignore: bool = False
     flexible: bool = False
+    permanent: bool = False
     tool: str | None = None  # the operator's tool override (E1..E7), None = assigned by rule
     source: dict[str, str] = field(default_factory=dict)
 
@@ -33,6 +37,7 @@ class Labels:
             "base": self.base,
             "ignore": self.ignore,
             "flexible": self.flexible,
+            "permanent": self.permanent,
             "tool": self.tool,
             "source": dict(self.source),
         }
@@ -76,5 +81,5 @@ class Assembly:
     source: str = ""
 
     def active(self) -> list[Part]:
-        """Parts that take part in the plan (not ignored), in store order."""
-        return [p for p in self.parts if not p.labels.ignore]
+        """Parts that take part in the plan (neither ignored nor permanent), in store order."""
+        return [p for p in self.parts if not (p.labels.ignore or p.labels.permanent)]

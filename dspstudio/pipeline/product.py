@@ -10,7 +10,7 @@ from pathlib import Path
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.labels import labels_from_name
 from dspstudio.errors import DspError
-from dspstudio.store import Store, list_products
+from dspstudio.store import Store, check_name, integrity_problem, list_products, name_from_file
 
 __all__ = ["ImportSummary", "import_assembly", "import_file", "label_parts", "list_products",
            "select_parts"]
@@ -23,11 +23,14 @@ class ImportSummary:
     parts: int
     kept_edits: int
     replaced: bool
+    damaged_kept: Path | None = None  # where a damaged store that was replaced now lies
 
     def describe(self) -> str:
         what = "re-imported" if self.replaced else "imported"
         kept = f", kept {self.kept_edits} operator label edit(s)" if self.kept_edits else ""
-        return f"{what} {self.name}: {self.parts} parts into {self.path}{kept}"
+        damaged = (f"; the damaged store it replaced is kept as {self.damaged_kept}"
+                   if self.damaged_kept else "")
+        return f"{what} {self.name}: {self.parts} parts into {self.path}{kept}{damaged}"
 
 
 def import_file(
@@ -40,6 +43,8 @@ def import_file(
     """Import a CAD file (or a folder of OBJ/STL) as product `name` (default: the file's stem)."""
     from dspstudio.core.cad import load_cad  # trimesh is heavy: load it when importing only
 
+    name = check_name(name) if name is not None else name_from_file(Path(path).stem)
+    Store.path_for(name, projects_dir)  # a bad name or folder fails before the long read
     assembly = load_cad(path, name=name, units=units)
     return import_assembly(assembly, projects_dir=projects_dir, force=force)
 
@@ -58,29 +63,72 @@ def import_assembly(
     for part in assembly.parts:
         if not part.labels.source:  # not labelled yet: read the labels from the name
             part.labels = labels_from_name(part.name)
+    check_name(assembly.name)
     target = Store.path_for(assembly.name, projects_dir)
+    damaged_kept = None
     if target.exists():
         if not force:
             raise DspError(
                 f"product {assembly.name!r} already exists ({target}); pass --force to re-import "
                 "it (operator label edits are kept) or --name to import under another name"
             )
-        with Store.open(target) as store:
-            kept = store.replace_assembly(assembly, keep_operator_labels=True)
-        return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
-    target.parent.mkdir(parents=True, exist_ok=True)
+        problem = integrity_problem(target)
+        if problem is None:
+            # in place, in one transaction: a TUI or CLI job may have the file open, and a live
+            # SQLite file must never be replaced or deleted under its connections
+            with Store.open(target) as store:
+                kept = store.replace_assembly(assembly, keep_operator_labels=True)
+            return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
+        damaged_kept = _set_damaged_aside(target, problem)
+    _make_directory(target.parent)
     temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
         with Store.create(temporary) as store:
             store.replace_assembly(assembly)
             store.engine.dispose()
         _checkpoint(temporary)
-        os.replace(temporary, target)
+        try:
+            os.link(temporary, target)  # never replaces a store made meanwhile by another import
+        except FileExistsError:
+            raise DspError(
+                f"product {assembly.name!r} was created by another import meanwhile ({target}); "
+                "pass --force to replace it or --name to import under another name"
+            ) from None
     finally:
         for leftover in (temporary, *_wal_files(temporary)):
             if leftover.exists():
                 leftover.unlink()
-    return ImportSummary(assembly.name, target, len(assembly.parts), 0, False)
+    return ImportSummary(assembly.name, target, len(assembly.parts), 0,
+                         replaced=damaged_kept is not None, damaged_kept=damaged_kept)
+
+
+def _make_directory(directory: Path) -> None:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DspError(f"cannot create the projects folder {directory}: {exc.strerror}; choose "
+                       "another with --projects") from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise DspError(f"cannot write to the projects folder {directory} (read-only); choose "
+                       "another with --projects or make it writable")
+
+
+def _set_damaged_aside(target: Path, problem: str) -> Path:
+    """Move a damaged store (and its -wal/-shm) to `<name>.dsp.damaged[-N]`: nothing is lost."""
+    aside = target.with_name(target.name + ".damaged")
+    n = 1
+    while aside.exists():
+        n += 1
+        aside = target.with_name(f"{target.name}.damaged-{n}")
+    try:
+        os.replace(target, aside)
+        for wal, wal_aside in zip(_wal_files(target), _wal_files(aside)):
+            if wal.exists():
+                os.replace(wal, wal_aside)
+    except OSError as exc:
+        raise DspError(f"{target} is damaged ({problem}) and cannot be moved aside "
+                       f"({exc.strerror}); move or delete it yourself, then import again") from None
+    return aside
 
 
 def _wal_files(path: Path) -> list[Path]:

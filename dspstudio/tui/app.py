@@ -14,7 +14,7 @@ from textual.binding import Binding
 from textual.screen import Screen
 
 from dspstudio.errors import DspError
-from dspstudio.store import Store, default_projects_dir
+from dspstudio.store import Store, StoreWatcher, default_projects_dir
 from dspstudio.tui.screens.help import HelpScreen
 from dspstudio.tui.screens.parts import PartsScreen
 from dspstudio.tui.screens.products import ProductsScreen
@@ -76,11 +76,28 @@ class DspApp(App):
         # quitting never waits for a long run (its worker thread would keep the process alive)
         self.stopping = threading.Event()
         self.store: Store | None = store
+        self.watcher: StoreWatcher | None = None
         if store is not None:
             self.sub_title = store.name
 
     def on_ready(self) -> None:
         self.preload()
+        self._watch(self.store)
+        self.set_interval(self.settings.store_watch_interval_s, self.check_store)
+
+    def _watch(self, store: Store | None) -> None:
+        if self.watcher is not None:
+            self.watcher.close()
+        self.watcher = StoreWatcher(store.path) if store is not None else None
+
+    def check_store(self) -> None:
+        """When another process (or a worker) committed to the open store, the screen reloads."""
+        if self.watcher is None or not self.watcher.changed():
+            return
+        for screen in self.screen_stack:
+            changed = getattr(screen, "store_changed", None)
+            if changed is not None:
+                changed()
 
     @work(thread=True, group="preload")
     def preload(self) -> None:
@@ -101,6 +118,7 @@ class DspApp(App):
             self.store.close()
         self.store = store
         self.sub_title = store.name
+        self._watch(store)
         return store
 
     def require_store(self) -> Store | None:
@@ -118,6 +136,8 @@ class DspApp(App):
 
     def on_unmount(self) -> None:
         self.stopping.set()
+        if self.watcher is not None:
+            self.watcher.close()
         if self.store is not None:
             self.store.close()
 

@@ -11,6 +11,7 @@ class TuiSettings:
 
     progress_interval_s: float = 0.05  # least time between two progress messages of a worker
     elapsed_interval_s: float = 0.5  # how often the elapsed-time label of a run ticks
+    store_watch_interval_s: float = 0.3  # how often the app looks for commits of other processes
     path_suggestions: int = 200  # most directory entries read for one path completion
     top_view_min_width: int = 24
     top_view_min_height: int = 8

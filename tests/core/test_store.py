@@ -57,7 +57,7 @@ def test_failed_reimport_leaves_store_as_it_was(as1_store):
     digest = file_digest(path)
     broken = load_cad(AS1, name="as1")
     broken.parts[5].vertices = None  # fails half way through writing the parts
-    with pytest.raises((AttributeError, ValueError)):
+    with pytest.raises(DspError, match="no finite vertices"):
         import_assembly(broken, projects_dir=path.parent, force=True)
     with Store.open(path) as store:
         assert len(store.part_table()) == 18

@@ -100,6 +100,13 @@ class PartsScreen(Screen):
     def on_screen_resume(self) -> None:
         self.reload()
 
+    def store_changed(self) -> None:
+        """Another process (the CLI, another TUI) or a worker wrote to the store."""
+        try:
+            self.reload()
+        except DspError as exc:
+            self.notify(str(exc), title="cannot read the product", severity="error", timeout=10)
+
     @property
     def store(self) -> Store | None:
         return self.app.store

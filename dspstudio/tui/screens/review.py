@@ -159,6 +159,27 @@ class ReviewScreen(Screen):
     def action_reload(self) -> None:
         self.load()
 
+    def store_changed(self) -> None:
+        """Another process or a worker wrote to the store: follow a new run, refresh flags."""
+        from dspstudio.pipeline.planning import PLAN_KIND
+
+        store: Store | None = self.app.store
+        if store is None:
+            return
+        try:
+            ids = [r.id for r in store.list_runs(PLAN_KIND)]
+        except DspError as exc:
+            self.query_one("#review-head", Static).update(f"[red]{escape(str(exc))}[/]")
+            return
+        shown = {int(k.value) for k in self.query_one("#runs", DataTable).rows}
+        following = self.run is None or not shown or self.run.id == max(shown)
+        if following and ids and (self.run is None or ids[-1] != self.run.id):
+            self.load()  # the newest run, as the operator was looking at the newest
+        elif self.run is not None and self.run.id not in ids:
+            self.load()  # the run shown is gone (its product was re-imported)
+        else:
+            self.fill_runs(store)
+
     # -- loading -----------------------------------------------------------------------------------
 
     def load(self, run_id: int | None = None) -> None:

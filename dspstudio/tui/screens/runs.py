@@ -193,6 +193,13 @@ class RunsScreen(Screen):
             self.show_state()
         self.show_results()
 
+    def store_changed(self) -> None:
+        """Another process or a worker wrote to the store: show what it holds now."""
+        try:
+            self.show_results()
+        except DspError as exc:
+            self.query_one("#run-results", Static).update(f"[red]{escape(str(exc))}[/]")
+
     @work(thread=True, group="choices")
     def load_choices(self) -> None:
         """The initialisers and algorithms of the search stage (importing it takes a moment)."""
