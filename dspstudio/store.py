@@ -296,6 +296,13 @@ def _read_only_place(path: Path) -> bool:
 
 def damaged_message(path: Path, detail: str) -> str:
     """The message for a store SQLite cannot read, with what to do."""
+    where = integrity_problem(path) if "malformed" in detail else None
+    if where and where != detail:
+        lines = [x for x in where.replace("; ", "\n").splitlines() if "never used" not in x]
+        pages = sorted({int(n) for n in re.findall(r"[Pp]age (\d+)", "\n".join(lines))})
+        if pages:
+            shown = ", ".join(map(str, pages[:8])) + (" ..." if len(pages) > 8 else "")
+            detail = f"{detail}, at page {shown}"
     return (
         f"{path} is damaged ({detail}); nothing was changed. Restore it from a backup, or import "
         f"the product again with `dspstudio import FILE --name {path.stem} --force` (the damaged "
@@ -446,9 +453,8 @@ class Store:
 
     @property
     def name(self) -> str:
-        with self._reading() as s:
-            row = s.scalar(select(ProductRow))
-            return row.name if row else self.path.stem
+        """The name `-p` takes: the file's (a store renamed by hand keeps working)."""
+        return self.path.stem
 
     def info(self) -> dict:
         """Name, source, dates and counts, for listings."""
@@ -458,7 +464,7 @@ class Store:
             kinds = list(s.scalars(select(ResultRow.kind)))
             n_runs = s.scalar(select(func.count(RunRow.id))) or 0
         return {
-            "name": row.name if row else self.path.stem,
+            "name": self.path.stem,
             "path": str(self.path),
             "source": row.source if row else "",
             "imported": row.imported.isoformat() if row else None,

@@ -40,7 +40,7 @@ def import_(
 ) -> None:
     """Import a product's assembly into its store (projects/<name>.dsp)."""
     summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units)
-    console.print(summary.describe(), highlight=False)
+    console.print(summary.describe(), highlight=False, soft_wrap=True)
 
 
 @app.command()
