@@ -21,4 +21,6 @@ def tui(
     """Open the terminal UI: products, parts and labels, runs, review (keyboard only)."""
     from dspstudio.tui.app import run_app
 
-    run_app(product=product, projects_dir=projects)
+    code = run_app(product=product, projects_dir=projects)
+    if code:
+        raise typer.Exit(code)

@@ -181,6 +181,8 @@ def _review_screen() -> Screen:
     return ReviewScreen()
 
 
-def run_app(product: str | None = None, projects_dir: Path | None = None) -> None:
-    """Run the app in this terminal until the operator quits."""
-    DspApp(product=product, projects_dir=projects_dir).run()
+def run_app(product: str | None = None, projects_dir: Path | None = None) -> int:
+    """Run the app in this terminal until the operator quits; the exit status (1 on a crash)."""
+    app = DspApp(product=product, projects_dir=projects_dir)
+    app.run()
+    return app.return_code or 0

@@ -98,7 +98,7 @@ class PartsScreen(Screen):
         self.reload()
 
     def on_screen_resume(self) -> None:
-        self.reload()
+        self.store_changed()
 
     def store_changed(self) -> None:
         """Another process (the CLI, another TUI) or a worker wrote to the store."""

@@ -184,6 +184,13 @@ class ReviewScreen(Screen):
 
     def load(self, run_id: int | None = None) -> None:
         """Show a plan run (the latest when run_id is None) and the list of runs."""
+        try:
+            self._load(run_id)
+        except DspError as exc:  # a damaged or vanished store: say so, keep the app up
+            self.query_one("#review-head", Static).update(f"[red]{escape(str(exc))}[/]")
+            self.clear_plan()
+
+    def _load(self, run_id: int | None) -> None:
         from dspstudio.pipeline.planning import PLAN_KIND, show
 
         store: Store | None = self.app.store

@@ -191,7 +191,7 @@ class RunsScreen(Screen):
             self.query_one(GenerationChart).reset()
             self.query_one("#run-message", Static).update("")
             self.show_state()
-        self.show_results()
+        self.store_changed()
 
     def store_changed(self) -> None:
         """Another process or a worker wrote to the store: show what it holds now."""
