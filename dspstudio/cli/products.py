@@ -36,10 +36,16 @@ def import_(
     units: Annotated[
         str | None, typer.Option(help="Units of OBJ/STL coordinates: m, mm, cm, in (default mm).")
     ] = None,
+    patterns: Annotated[
+        list[Path] | None,
+        typer.Option(help="Your label pattern file (TOML, as dspstudio/core/data/hardware.toml), "
+                          "read before the built-in one; repeat for several."),
+    ] = None,
     projects: projects_option = None,
 ) -> None:
     """Import a product's assembly into its store (projects/<name>.dsp)."""
-    summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units)
+    summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units,
+                              patterns=patterns or ())
     console.print(summary.describe(), highlight=False, soft_wrap=True)
 
 
@@ -73,7 +79,11 @@ def products(projects: projects_option = None, json: json_option = False) -> Non
 
 def part_json(row: dict) -> dict:
     return {k: row[k] for k in ("id", "name", "task", "value", "base", "ignore", "flexible",
-                                "label_source", "volume", "com", "bbox")} | {"tool": row["tool"]}
+                                "permanent", "label_source", "volume", "com", "bbox")} | {
+        "tool": row["tool"]}
+
+
+FLAG_NAMES = ("value", "base", "ignore", "flexible", "permanent")
 
 
 def source_summary(sources: dict) -> str:
@@ -81,6 +91,13 @@ def source_summary(sources: dict) -> str:
     if "operator" in sources.values():
         return "operator"
     return sources.get("task", "default")
+
+
+def task_reason(sources: dict) -> str:
+    """The rule or pattern that gave the task, when it was inferred ("" otherwise)."""
+    if sources.get("task") != "inferred":
+        return ""
+    return sources.get("reasons", {}).get("task", "")
 
 
 @app.command()
@@ -94,13 +111,13 @@ def parts(product: product_option, projects: projects_option = None,
         echo_json([part_json(r) for r in rows])
         return
     table = Table(title=f"{product}: {len(rows)} parts", box=box.SIMPLE_HEAD, pad_edge=False)
-    for column in ("id", "name", "task", "flags", "source", "cm³", "com mm"):
-        table.add_column(column, no_wrap=True)
+    for column in ("id", "name", "task", "flags", "source", "cm³", "com mm", "why"):
+        table.add_column(column, no_wrap=column != "why")
     for r in rows:
-        flags = ",".join(f for f in ("value", "base", "ignore", "flexible") if r[f])
+        flags = ",".join(f for f in FLAG_NAMES if r.get(f))
         com = " ".join(f"{c * 1000:.0f}" for c in r["com"])
         table.add_row(str(r["id"]), r["name"], r["task"], flags, source_summary(r["label_source"]),
-                      f"{r['volume'] * 1e6:.2f}", com)
+                      f"{r['volume'] * 1e6:.2f}", com, task_reason(r["label_source"]))
     console.print(table)
 
 
@@ -122,17 +139,22 @@ def label(
     flexible: Annotated[
         bool | None, typer.Option("--flexible/--no-flexible", help="Deformable part.")
     ] = None,
+    permanent: Annotated[
+        bool | None,
+        typer.Option("--permanent/--no-permanent",
+                     help="Set in its host for good (rivet, insert, glued magnet): left in it."),
+    ] = None,
     projects: projects_option = None,
     json: json_option = False,
 ) -> None:
     """Change part labels (saved as operator edits, which win over names and inference)."""
     with open_store(product, projects) as store:
         rows = ops.label_parts(store, part, task=task, value=value, base=base, ignore=ignore,
-                               flexible=flexible)
+                               flexible=flexible, permanent=permanent)
     if json:
         echo_json([part_json(r) for r in rows])
         return
     for r in rows:
-        flags = [f for f in ("value", "base", "ignore", "flexible") if r[f]]
+        flags = [f for f in FLAG_NAMES if r.get(f)]
         console.print(f"{r['id']} {r['name']}: task {r['task']}"
                       + (f", {', '.join(flags)}" if flags else ""), highlight=False)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import fnmatch
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from dspstudio.core.assembly import Assembly
-from dspstudio.core.labels import labels_from_name
+from dspstudio.core.labels import label_parts_of, pattern_table
 from dspstudio.errors import DspError
 from dspstudio.store import Store, check_name, integrity_problem, list_products, name_from_file
 
@@ -24,6 +24,7 @@ class ImportSummary:
     kept_edits: int
     replaced: bool
     damaged_kept: Path | None = None  # where a damaged store that was replaced now lies
+    warnings: list[str] = field(default_factory=list)  # about the file read, one line each
 
     def describe(self) -> str:
         what = "re-imported" if self.replaced else "imported"
@@ -39,18 +40,26 @@ def import_file(
     projects_dir: str | Path | None = None,
     force: bool = False,
     units: str | None = None,
+    patterns: list[str | Path] | tuple = (),
 ) -> ImportSummary:
-    """Import a CAD file (or a folder of OBJ/STL) as product `name` (default: the file's stem)."""
-    from dspstudio.core.cad import load_cad  # trimesh is heavy: load it when importing only
+    """Import a CAD file (or a folder of OBJ/STL) as product `name` (default: the file's stem).
+
+    patterns : the user's label pattern files, read before the built-in hardware patterns
+    """
+    from dspstudio.core.cad import read_cad  # trimesh is heavy: load it when importing only
 
     name = check_name(name) if name is not None else name_from_file(Path(path).stem)
     Store.path_for(name, projects_dir)  # a bad name or folder fails before the long read
-    assembly = load_cad(path, name=name, units=units)
-    return import_assembly(assembly, projects_dir=projects_dir, force=force)
+    pattern_table(patterns)  # so does a pattern file that does not parse
+    assembly, warnings = read_cad(path, name=name, units=units)
+    summary = import_assembly(assembly, projects_dir=projects_dir, force=force, patterns=patterns)
+    summary.warnings = warnings
+    return summary
 
 
 def import_assembly(
-    assembly: Assembly, projects_dir: str | Path | None = None, force: bool = False
+    assembly: Assembly, projects_dir: str | Path | None = None, force: bool = False,
+    patterns: list[str | Path] | tuple = (),
 ) -> ImportSummary:
     """Store `assembly` as a product; an existing one is replaced only with `force`.
 
@@ -60,9 +69,7 @@ def import_assembly(
     """
     if not assembly.parts:
         raise DspError(f"{assembly.name} has no parts to import")
-    for part in assembly.parts:
-        if not part.labels.source:  # not labelled yet: read the labels from the name
-            part.labels = labels_from_name(part.name)
+    label_parts_of(assembly.parts, patterns)  # names, then shapes; operator edits kept
     check_name(assembly.name)
     target = Store.path_for(assembly.name, projects_dir)
     damaged_kept = None
@@ -170,6 +177,7 @@ def select_parts(store: Store, selectors: list[str]) -> list[int]:
 def label_parts(store: Store, selectors: list[str], **changes) -> list[dict]:
     """Apply label changes (operator edits) to the selected parts; returns their new rows."""
     if not any(v is not None for v in changes.values()):
-        raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible")
+        raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible, "
+                       "--permanent")
     ids = select_parts(store, selectors)
     return store.set_labels(ids, **changes)

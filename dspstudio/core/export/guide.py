@@ -113,10 +113,11 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
 
 
 def ignored_hosts(assembly: Assembly, gap: float) -> dict[int, list[int]]:
-    """Ignored part id -> ids of the active parts whose bounding boxes it touches (within gap).
+    """Ignored or permanent part id -> ids of the active parts whose bounding boxes it touches
+    (within gap).
 
-    An ignored part comes off with the others: the guide shows it while a part it touches is
-    still in the product.
+    An ignored part comes off with the others, a permanent one stays set in its host: the guide
+    shows it while a part it touches is still in the product.
     """
     active = assembly.active()
     if not active:
@@ -124,12 +125,32 @@ def ignored_hosts(assembly: Assembly, gap: float) -> dict[int, list[int]]:
     boxes = np.stack([p.bbox for p in active])  # (n, 2, 3)
     out = {}
     for p in assembly.parts:
-        if not p.labels.ignore:
+        if not (p.labels.ignore or p.labels.permanent):
             continue
         box = p.bbox
         touch = np.all((boxes[:, 0] <= box[1] + gap) & (boxes[:, 1] >= box[0] - gap), axis=1)
         out[p.id] = [active[k].id for k in np.flatnonzero(touch)]
     return out
+
+
+def permanent_notes(assembly: Assembly, hosts: dict[int, list[int]]) -> dict[int, str]:
+    """Host part id -> a note naming the permanent parts set in it.
+
+    The host of a permanent part (an insert, a rivet, a glued magnet) is the largest active part
+    it touches: it stays set in that part and leaves with it.
+    """
+    by_id = {p.id: p for p in assembly.parts}
+    held: dict[int, list[str]] = {}
+    for pid, touching in hosts.items():
+        if not by_id[pid].labels.permanent or not touching:
+            continue
+        host = max(touching, key=lambda i: abs(by_id[i].mesh.volume))
+        held.setdefault(host, []).append(by_id[pid].name)
+    return {
+        host: f"Permanent: {', '.join(names)} set in {by_id[host].name} for good; leave in "
+        "place, it comes off with its host."
+        for host, names in held.items()
+    }
 
 
 def guide_steps(
@@ -139,6 +160,7 @@ def guide_steps(
     settings = settings or GuideSettings()
     labels = {p.id: p.labels for p in assembly.parts}
     hosts = ignored_hosts(assembly, settings.touch_gap)
+    held = permanent_notes(assembly, hosts)
     sequence = [int(i) for i in plan["sequence"]]
     out = []
     for t, step in enumerate(plan["steps"]):
@@ -160,7 +182,7 @@ def guide_steps(
                 labels=lab,
                 remaining=sequence[t + 1 :],
                 context=context,
-                notes=step_notes(step, lab, last),
+                notes=step_notes(step, lab, last) + ([held[part]] if part in held else []),
                 robot=robot,
             )
         )

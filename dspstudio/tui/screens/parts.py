@@ -19,7 +19,7 @@ from dspstudio.store import Store
 from dspstudio.tui.messages import ToolsAssigned
 from dspstudio.tui.widgets.parts.top_view import VIEWS, TopView
 
-COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "source")
+COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "source", "perm")
 
 
 def source_word(sources: dict) -> str:
@@ -53,6 +53,8 @@ class PartsScreen(Screen):
         Binding("b", "toggle_base", "Base", tooltip="Make the part the base (root), or clear it"),
         Binding("i", "toggle('ignore')", "Ignore", tooltip="Toggle ignore (left out of the plan)"),
         Binding("f", "toggle('flexible')", "Flexible", tooltip="Toggle flexible (deformable)"),
+        Binding("p", "toggle('permanent')", "Permanent",
+                tooltip="Toggle permanent (set in its host for good: an insert, a rivet)"),
         Binding(
             "o",
             "cycle_tool",
@@ -165,6 +167,7 @@ class PartsScreen(Screen):
             mark(r["flexible"]),
             tool,
             source_word(r["label_source"]),
+            mark(r.get("permanent", False)),
         )
 
     def fill_table(self) -> None:
@@ -219,35 +222,37 @@ class PartsScreen(Screen):
         r = self.rows[index]
         lo, hi = np.array(r["bbox"])
         size = " x ".join(f"{1000 * s:.1f}" for s in hi - lo)
-        sources = ", ".join(f"{k}: {v}" for k, v in sorted(r["label_source"].items()))
+        source = r["label_source"]
+        sources = ", ".join(f"{k}: {v}" for k, v in sorted(source.items()) if k != "reasons")
+        why = "; ".join(f"{k}: {v}" for k, v in sorted(source.get("reasons", {}).items())
+                        if source.get(k) == "inferred")
         info.update(
             f"[b]{escape(r['name'])}[/] (id {r['id']})\nsize {size} mm, volume "
             f"{1e6 * r['volume']:.2f} cm³\nlabels from {sources}"
+            + (f"\nwhy: {escape(why)}" if why else "")
         )
 
     @on(DataTable.RowHighlighted, "#parts")
     def _highlighted(self) -> None:
         self.show_selected()
 
-    @work(thread=True, group="tools")
+    @work(thread=True, exclusive=True, group="tools")
     def assign_tools(self, path: str, ids: list[int]) -> None:
-        """The tools of parts `ids` by the METHOD rules (needs meshes, so in a thread)."""
-        from dspstudio.core.robot.tools import assign_tool
+        """The tools of the parts as the pipeline decided them (deciding again, which needs the
+        meshes, when labels changed): in a thread."""
+        from dspstudio.pipeline.tools import load_tools
 
-        wanted = set(ids)
         try:
             with Store.open(path) as store:
-                parts = [p for p in store.load_assembly().parts if p.id in wanted]
-        except DspError:
+                assignment = load_tools(store)
+                rows = store.part_table()
+        except DspError as exc:
+            tools = dict.fromkeys(ids, "?")
+            self.log.warning(f"tools not decided: {exc}")
+            self.post_message(ToolsAssigned(path, tools, {}))
             return
-        tools, inputs = {}, {}
-        for p in parts:
-            try:
-                tools[p.id] = assign_tool(p).tool
-            except DspError:
-                tools[p.id] = "?"
-            inputs[p.id] = (p.labels.task, p.labels.tool)
-        self.post_message(ToolsAssigned(path, tools, inputs))
+        inputs = {r["id"]: (r["task"], r["tool"]) for r in rows}
+        self.post_message(ToolsAssigned(path, assignment.tools, inputs))
 
     def on_tools_assigned(self, message: ToolsAssigned) -> None:
         if self.store is None or str(self.store.path) != message.path:

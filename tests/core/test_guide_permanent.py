@@ -1,0 +1,31 @@
+"""The guide says a permanent part stays set in its host (issue 10)."""
+
+import numpy as np
+import trimesh
+
+from dspstudio.core.assembly import Assembly, Part
+from dspstudio.core.export.guide import guide_steps
+
+
+def _part(pid, name, mesh, permanent=False):
+    part = Part(name, f"/{name}", np.asarray(mesh.vertices), np.asarray(mesh.faces), id=pid)
+    part.labels.permanent = permanent
+    return part
+
+
+def test_a_permanent_part_is_named_in_the_step_of_its_host():
+    frame = trimesh.creation.box(extents=[0.06, 0.04, 0.01])
+    lid = trimesh.creation.box(extents=[0.06, 0.04, 0.004])
+    lid.apply_translation([0, 0, 0.007])
+    insert = trimesh.creation.cylinder(radius=0.0025, height=0.004)
+    insert.apply_translation([0.02, 0, 0.003])  # in the frame's top face, under the lid
+    parts = [_part(1, "frame", frame), _part(2, "lid", lid),
+             _part(3, "M3 insert", insert, permanent=True)]
+    assembly = Assembly("boxed", parts)
+    assert [p.id for p in assembly.active()] == [1, 2]
+    plan = {"sequence": [2, 1], "steps": [{"part": 2, "name": "lid", "agent": "human"},
+                                          {"part": 1, "name": "frame", "agent": "human"}]}
+    lid_step, frame_step = guide_steps(assembly, plan)
+    assert not any("Permanent" in n for n in lid_step.notes)
+    assert any("M3 insert set in frame" in n for n in frame_step.notes)
+    assert 3 in lid_step.context  # shown while its host is still there
