@@ -43,17 +43,14 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, rela
 from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part
 from dspstudio.errors import DspError
 
-SCHEMA_VERSION = 2  # 2: parts.permanent
+SCHEMA_VERSION = 3  # 2: parts.permanent, 3: overrides
 APPLICATION_ID = 0x44535031  # "DSP1", written in the SQLite header
 SUFFIX = ".dsp"
 BUSY_TIMEOUT_MS = 30_000
 LABEL_KINDS = ("task", *FLAGS, "tool")
 NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,79}")
 NAME_HELP = "1 to 80 ASCII letters, digits, - and _, starting with a letter or digit"
-# how to bring a store of an older schema version up to this one: version -> SQL statements
-MIGRATIONS = {
-    1: ["ALTER TABLE parts ADD COLUMN permanent BOOLEAN NOT NULL DEFAULT 0"],
-}
+DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # the order of the IF matrices' axis 0
 
 
 def check_name(name: str) -> str:
@@ -153,6 +150,56 @@ class RunRow(Base):
     settings: Mapped[str] = mapped_column(Text)
     summary: Mapped[str] = mapped_column(Text)
     arrays: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class OverrideRow(Base):
+    """An operator's override of one IF entry: PART moving along DIRECTION relative to OTHER is
+    free or blocked. Parts are named (ids change on re-import); the geometry hashes say which
+    geometry the operator judged, and the override holds only while both are unchanged."""
+
+    __tablename__ = "overrides"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    part: Mapped[str] = mapped_column(String(300))
+    other: Mapped[str] = mapped_column(String(300))
+    direction: Mapped[str] = mapped_column(String(4))
+    free: Mapped[bool] = mapped_column(Boolean)
+    reason: Mapped[str] = mapped_column(Text, default="")
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    part_geometry: Mapped[str] = mapped_column(String(64))
+    other_geometry: Mapped[str] = mapped_column(String(64))
+
+
+def _create_sql(table) -> str:
+    from sqlalchemy.dialects import sqlite
+    from sqlalchemy.schema import CreateTable
+
+    return str(CreateTable(table).compile(dialect=sqlite.dialect())).strip()
+
+
+# how to bring a store of an older schema version up to this one: version -> SQL statements
+MIGRATIONS = {
+    1: ["ALTER TABLE parts ADD COLUMN permanent BOOLEAN NOT NULL DEFAULT 0"],
+    2: [_create_sql(OverrideRow.__table__)],
+}
+
+
+@dataclass
+class Override:
+    """An operator override as listings and the planner read it."""
+
+    id: int
+    part: str
+    other: str
+    direction: str
+    free: bool
+    reason: str
+    created: datetime
+    active: bool  # False once either part's geometry changed (or a part is gone)
+
+    def as_dict(self) -> dict:
+        return {"id": self.id, "part": self.part, "other": self.other,
+                "direction": self.direction, "free": self.free, "reason": self.reason,
+                "created": self.created.isoformat(), "active": self.active}
 
 
 @dataclass
@@ -502,6 +549,11 @@ class Store:
                 if keep_operator_labels and previous is not None:
                     kept += _copy_operator_labels(previous, row)
                 new_rows.append(row)
+            geometry = {row.name: _geometry_hash(row.vertices, row.faces) for row in new_rows}
+            for o in s.scalars(select(OverrideRow)):
+                if (geometry.get(o.part) != o.part_geometry
+                        or geometry.get(o.other) != o.other_geometry):
+                    s.delete(o)  # judged on geometry that is no more
             for r in old.values():
                 s.delete(r)
             s.flush()
@@ -611,6 +663,82 @@ class Store:
                 h.update(b"|permanent")
         return h.hexdigest()
 
+    def plan_hash(self) -> str:
+        """The hash a plan depends on: geometry and labels, tool overrides and matrix overrides.
+
+        Equal to `assembly_hash()` while there are no overrides, so older runs stay fresh.
+        """
+        base = self.assembly_hash()
+        with self._reading() as s:
+            tools = s.execute(select(PartRow.id, PartRow.tool).where(PartRow.tool.is_not(None))
+                              .order_by(PartRow.id)).all()
+        extra = [f"tool|{r.id}|{r.tool}" for r in tools]
+        extra += [f"override|{o.part}|{o.other}|{o.direction}|{o.free}"
+                  for o in self.list_overrides() if o.active]
+        if not extra:
+            return base
+        return hashlib.sha256("\n".join([base, *extra]).encode()).hexdigest()
+
+    # -- operator overrides of the matrices -------------------------------------------------------
+
+    def _geometry_by_name(self, s: Session) -> dict[str, str]:
+        rows = s.execute(select(PartRow.name, PartRow.vertices, PartRow.faces)).all()
+        return {r.name: _geometry_hash(r.vertices, r.faces) for r in rows}
+
+    def set_override(self, part: str, other: str, direction: str, free: bool,
+                     reason: str = "") -> Override:
+        """Record (or replace) the operator's override of one entry; parts by name."""
+        if direction not in DIRECTION_NAMES:
+            raise DspError(f"unknown direction {direction!r}; use one of "
+                           f"{', '.join(DIRECTION_NAMES)}")
+        if part == other:
+            raise DspError(f"a part does not block itself; give another part than {part!r}")
+        with self.session() as s:
+            geometry = self._geometry_by_name(s)
+            for name in (part, other):
+                if name not in geometry:
+                    raise DspError(f"unknown part {name!r} in {self.name}; list parts with "
+                                   f"`dspstudio parts -p {self.name}`")
+            row = s.scalar(select(OverrideRow).where(
+                OverrideRow.part == part, OverrideRow.other == other,
+                OverrideRow.direction == direction))
+            if row is None:
+                row = OverrideRow(part=part, other=other, direction=direction)
+                s.add(row)
+            row.free, row.reason, row.created = free, reason, _now()
+            row.part_geometry, row.other_geometry = geometry[part], geometry[other]
+            s.flush()
+            row_id = row.id
+        return next(o for o in self.list_overrides() if o.id == row_id)
+
+    def clear_overrides(self, part: str, other: str | None = None,
+                        direction: str | None = None) -> int:
+        """Delete the overrides of `part` (from `other`, along `direction` when given)."""
+        with self.session() as s:
+            query = select(OverrideRow).where(OverrideRow.part == part)
+            if other is not None:
+                query = query.where(OverrideRow.other == other)
+            if direction is not None:
+                query = query.where(OverrideRow.direction == direction)
+            rows = list(s.scalars(query))
+            for row in rows:
+                s.delete(row)
+        return len(rows)
+
+    def list_overrides(self) -> list[Override]:
+        """Every override, oldest first, each marked active while its parts are unchanged."""
+        with self._reading() as s:
+            rows = list(s.scalars(select(OverrideRow).order_by(OverrideRow.id)))
+            if not rows:
+                return []
+            geometry = self._geometry_by_name(s)
+            return [
+                Override(o.id, o.part, o.other, o.direction, o.free, o.reason, o.created,
+                         geometry.get(o.part) == o.part_geometry
+                         and geometry.get(o.other) == o.other_geometry)
+                for o in rows
+            ]
+
     # -- results and runs -------------------------------------------------------------------------
 
     def save_result(
@@ -643,8 +771,10 @@ class Store:
                 s.delete(row)
 
     def is_stale(self, result: Result | Run) -> bool:
-        """True when the geometry or labels changed since `result` was computed."""
-        return result.input_hash != self.assembly_hash()
+        """True when what `result` was computed from changed since: geometry and labels for an
+        analysis result, and also tool and matrix overrides for a run (`plan_hash`)."""
+        current = self.plan_hash() if isinstance(result, Run) else self.assembly_hash()
+        return result.input_hash != current
 
     def save_run(
         self,
@@ -691,6 +821,10 @@ class Store:
                                    f"`dspstudio runs -p {self.name}`")
             return Run(row.id, row.kind, json.loads(row.settings), json.loads(row.summary),
                        unpack_arrays(row.arrays), row.input_hash, row.created)
+
+
+def _geometry_hash(vertices: bytes, faces: bytes) -> str:
+    return hashlib.sha256(vertices + b"|" + faces).hexdigest()
 
 
 def _copy_operator_labels(previous: PartRow, row: PartRow) -> int:

@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from dspstudio.cli import analysis, demo, export, planning, products, robot, tui  # noqa: F401
+from dspstudio.cli import (  # noqa: F401
+    analysis,
+    demo,
+    export,
+    overrides,
+    planning,
+    products,
+    robot,
+    tui,
+)
 from dspstudio.cli.common import app
 
 __all__ = ["app", "main"]

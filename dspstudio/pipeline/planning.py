@@ -24,7 +24,7 @@ from dspstudio.core.sequence import (
     evaluate,
 )
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import load_relations
+from dspstudio.pipeline.analysis import apply_overrides, load_relations
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -36,7 +36,7 @@ class PlanContext:
     """A PlanInput with what the pipeline needs around it."""
 
     inp: PlanInput
-    input_hash: str
+    input_hash: str  # the store's plan_hash: geometry, labels, tool and matrix overrides
     motion: dict[str, np.ndarray] | None  # the motion result's arrays, remapped to matrix order
     joint_names: list[str]
     tool_reasons: list[str]
@@ -48,8 +48,9 @@ def load_plan_input(store: Store) -> PlanContext:
 
     rel = load_relations(store)  # DspError when missing or stale
     name = store.name
-    input_hash = store.assembly_hash()
-    a = rel.arrays
+    input_hash = store.plan_hash()
+    if_, _ = apply_overrides(store, rel)
+    a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
     ids = np.asarray(a["parts"], dtype=np.int64)
     assembly = store.load_assembly()
     by_id = {p.id: p for p in assembly.parts}
@@ -410,7 +411,7 @@ def _add_motions(store: Store, run, out: dict) -> None:
     if not steps:
         return
     m = store.load_result("motion")
-    if m is None or m.input_hash != run.input_hash:
+    if m is None or m.input_hash != store.assembly_hash() or store.is_stale(run):
         return
     a = m.arrays
     joints = list(m.meta.get("joint_names", []))

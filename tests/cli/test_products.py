@@ -149,4 +149,4 @@ def test_store_file_is_sqlite_with_schema_version(cli, projects):
         assert store.info()["parts"] == 18
         version = store.engine.connect().exec_driver_sql(
             "SELECT version FROM schema_version").scalar()
-        assert version == 2
+        assert version == 3

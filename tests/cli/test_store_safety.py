@@ -137,7 +137,7 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
         assert len(rows) == 30 and not any(r["permanent"] for r in rows)
     cli("label", "-p", "demo", rows[0]["name"], "--ignore")  # and it is writable as before
     version = sqlite3.connect(path).execute("SELECT max(version) FROM schema_version").fetchone()
-    assert version == (2,)
+    assert version == (3,)
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")

@@ -285,7 +285,7 @@ class ReviewScreen(Screen):
         table.clear()
         if store is None:
             return
-        current = store.assembly_hash()  # once, not per run: it reads every part's geometry
+        current = store.plan_hash()  # once, not per run: it reads every part's geometry
         for r in store.list_runs(PLAN_KIND):
             s, o = r.settings, r.summary.get("objectives") or {}
             mark = "● " if r.id in self.marked else ""

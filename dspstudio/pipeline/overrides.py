@@ -1,0 +1,125 @@
+"""Operator overrides of the relation matrices, and what blocks a part (the view they start from).
+
+An operator who knows better ("that boss leaves its hole along +z; the overlap is a facet
+artefact") records it as an override of one IF entry. Overrides are stored by part name with
+the geometry the operator judged; they hold across re-analysis while both parts are unchanged,
+are applied before search and check, and are shown as overrides, not computed values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.sequence import DIRECTIONS
+from dspstudio.errors import DspError
+from dspstudio.pipeline.analysis import apply_overrides, load_relations
+from dspstudio.pipeline.product import select_parts
+from dspstudio.store import Override, Store
+
+
+def _one_part(store: Store, selector: str, role: str) -> str:
+    ids = select_parts(store, [selector])
+    names = {r["id"]: r["name"] for r in store.part_table()}
+    if len(ids) != 1:
+        shown = ", ".join(names[i] for i in ids[:5])
+        raise DspError(f"{role} {selector!r} matches {len(ids)} parts ({shown}); give one id or "
+                       "name")
+    return names[ids[0]]
+
+
+def _direction(text: str) -> str:
+    d = text.strip().lower()
+    if d in ("x", "y", "z"):
+        d = "+" + d
+    if d not in DIRECTIONS:
+        raise DspError(f"unknown direction {text!r}; use one of {', '.join(DIRECTIONS)}")
+    return d
+
+
+def set_override(store: Store, part: str, other: str, direction: str, free: bool,
+                 reason: str = "") -> Override:
+    """Record that `part` moving along `direction` relative to `other` is free (or blocked)."""
+    return store.set_override(_one_part(store, part, "part"), _one_part(store, other, "--from"),
+                              _direction(direction), free, reason)
+
+
+def clear_overrides(store: Store, part: str, other: str | None = None,
+                    direction: str | None = None) -> int:
+    """Delete overrides of `part` (from `other`, along `direction`); DspError when none match."""
+    name = _one_part(store, part, "part")
+    other_name = _one_part(store, other, "--from") if other else None
+    n = store.clear_overrides(name, other_name, _direction(direction) if direction else None)
+    if n == 0:
+        raise DspError(f"{name} has no such override; list them with "
+                       f"`dspstudio overrides -p {store.name}`")
+    return n
+
+
+@dataclass
+class Blocker:
+    """One part that blocks (or, by override, does not block) a direction of the chosen part."""
+
+    id: int
+    name: str
+    computed_free: bool
+    free: bool  # after overrides
+    override: dict | None
+
+
+@dataclass
+class Blocks:
+    """What keeps a part in place: per direction, the parts in its way (computed and overridden).
+
+    `free_directions` are those no remaining part blocks (the whole product present).
+    """
+
+    part_id: int
+    name: str
+    directions: dict[str, list[Blocker]]
+    stale: bool
+
+    @property
+    def free_directions(self) -> list[str]:
+        return [d for d, bs in self.directions.items() if all(b.free for b in bs)]
+
+    def as_dict(self) -> dict:
+        return {
+            "part": self.part_id,
+            "name": self.name,
+            "stale": self.stale,
+            "free_directions": self.free_directions,
+            "directions": {
+                d: [{"id": b.id, "name": b.name, "computed_free": b.computed_free,
+                     "free": b.free, "override": b.override} for b in bs]
+                for d, bs in self.directions.items()
+            },
+        }
+
+
+def blocks(store: Store, part: str) -> Blocks:
+    """For each direction, the parts that block `part` (those an override frees included)."""
+    result = load_relations(store, allow_stale=True)
+    name = _one_part(store, part, "part")
+    names = list(result.meta.get("names", []))
+    if name not in names:
+        raise DspError(f"{name} is not in the relation matrices (ignored or permanent, or added "
+                       f"since); run `dspstudio analyze -p {store.name}`")
+    ids = [int(i) for i in result.arrays["parts"]]
+    computed = np.asarray(result.arrays["if"], dtype=bool)
+    if_, applied = apply_overrides(store, result)
+    by_key = {(o["part"], o["other"], o["direction"]): o for o in applied}
+    k = names.index(name)
+    directions = {}
+    for j, d in enumerate(DIRECTIONS):
+        listed = []
+        for i, other in enumerate(names):
+            if i == k:
+                continue
+            o = by_key.get((name, other, d)) or by_key.get((other, name, DIRECTIONS[j ^ 1]))
+            if computed[j, i, k] and o is None:
+                continue
+            listed.append(Blocker(ids[i], other, bool(computed[j, i, k]), bool(if_[j, i, k]), o))
+        directions[d] = listed
+    return Blocks(ids[k], name, directions, store.is_stale(result))
