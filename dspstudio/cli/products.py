@@ -7,12 +7,14 @@ from typing import Annotated
 
 import typer
 from rich import box
+from rich.markup import escape
 from rich.table import Table
 
 from dspstudio.cli.common import (
     app,
     console,
     echo_json,
+    err_console,
     fail_on_error,
     json_option,
     open_store,
@@ -47,6 +49,9 @@ def import_(
     summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units,
                               patterns=patterns or ())
     console.print(summary.describe(), highlight=False, soft_wrap=True)
+    for warning in summary.warnings:
+        err_console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False,
+                          soft_wrap=True)
 
 
 @app.command()

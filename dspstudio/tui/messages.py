@@ -14,6 +14,7 @@ class ProductImported(Message):
     name: str
     path: str
     description: str
+    warnings: tuple[str, ...] = ()  # about the file read, one line each
 
 
 @dataclass

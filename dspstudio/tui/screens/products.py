@@ -180,7 +180,8 @@ class ProductsScreen(Screen):
         except DspError as exc:
             self.post_message(ImportFailed(str(exc)))
             return
-        self.post_message(ProductImported(summary.name, str(summary.path), summary.describe()))
+        self.post_message(ProductImported(summary.name, str(summary.path), summary.describe(),
+                                          tuple(summary.warnings)))
 
     def on_product_imported(self, message: ProductImported) -> None:
         self.query_one("#import-status", Static).update(f"[green]{escape(message.description)}[/]")
@@ -188,6 +189,8 @@ class ProductsScreen(Screen):
         self.query_one("#import-name", Input).value = ""
         self.refresh_products(select=Path(message.path).stem)
         self.notify(message.description)
+        for warning in message.warnings:
+            self.notify(escape(warning), title="import warning", severity="warning", timeout=15)
         self.open(message.path)
 
     def on_import_failed(self, message: ImportFailed) -> None:
