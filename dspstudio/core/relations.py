@@ -12,6 +12,12 @@ the overlap grows: where no other face of either part lies between the two along
 (a screw pressed sideways into its thread), not where one does (stacked thin parts, a screw
 sliding out of its tapped hole). No sampled steps: a thin part cannot be jumped over.
 
+Tolerances follow the meshes: each face carries the chord error of the curved surface it
+tessellates (`chord_errors`, from the angles between neighbouring facets and their widths), and
+an overlap between two facets no wider than their summed errors is tessellation, not material
+(a 24-gon boss in a 26-gon hole overlaps it by the chord error along its facets, and more
+where an exporter twisted the tessellation). Flat faces away from curved ones are exact.
+
 Constraint-free (CF), 12 small moves of size `clearance`. Contacts are face pairs with opposing
 normals whose projections onto the plane of k's face overlap where the gap between them is
 within [-overlap_depth, clearance]. A move blocks when at a vertex of such a contact polygon the
@@ -59,6 +65,14 @@ class RelationSettings:
     depth_eps     : depths closer than this are equal (coplanar faces touch; float noise of CAD)
     vertex_merge  : vertices that round to one point of this grid are one corner (split meshes)
     chunk_pairs   : triangle pairs handled in one vectorised batch (memory bound)
+    mesh_tolerance: tolerances follow each mesh's own chord error (below); False gives the fixed
+                    tolerances alone (the analysis before per-mesh errors, kept for comparison)
+    chord_angle   : degrees; faces meeting at a smaller angle are facets of one curved surface
+                    for the chord error (above the crease angle: a coarse 12-gon tessellated with
+                    a twist meets at up to 45 degrees; a hexagon's 60 degree edges are real)
+    chord_share   : a CF move may push one tessellated curved surface into another by their
+                    chord errors, but by at most this share of the clearance (a pin tipping or
+                    moving sideways in its bore pushes by more and still blocks)
     """
 
     clearance: float = 1e-4
@@ -72,6 +86,9 @@ class RelationSettings:
     depth_eps: float = 1e-9
     vertex_merge: float = 1e-9
     chunk_pairs: int = 200_000
+    mesh_tolerance: bool = True
+    chord_angle: float = 50.0
+    chord_share: float = 0.2
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -88,6 +105,9 @@ class PartGeometry:
     rmax   : (3,) float, largest distance of a vertex from the axis through com parallel to x/y/z
     corner_normal : (m, 3, 3) float, the surface normal at each corner of each face, averaged over
                     the faces around the vertex that meet it within the crease angle
+    chord  : (m,) float, each face's chord error: how far it may lie from the curved surface it
+             tessellates, or from the curved edge that bounds it (see `chord_errors`); 0 on flat
+             faces away from curved surfaces
     """
 
     tri: np.ndarray
@@ -97,13 +117,14 @@ class PartGeometry:
     com: np.ndarray
     rmax: np.ndarray
     corner_normal: np.ndarray
+    chord: np.ndarray
     cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def part_geometry(
     vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings | None = None
 ) -> PartGeometry:
-    """Triangles, normals, box, centre of mass and rotation radii of one closed mesh.
+    """Triangles, normals, box, centre of mass, rotation radii and chord errors of one mesh.
 
     vertices : (n, 3) float, faces : (m, 3) int. Zero-area faces are dropped.
     """
@@ -117,12 +138,17 @@ def part_geometry(
     normal = cr / area2[:, None]
     # corners meet by position, not by index: meshes with split vertices still share normals
     _, same = np.unique(np.round(v / VERTEX_MERGE), axis=0, return_inverse=True)
-    corner = corner_normals(
-        same.reshape(-1)[f],
-        normal,
-        _corner_angles(tri),
-        (settings or RelationSettings()).crease_angle,
-    )
+    s = settings or RelationSettings()
+    corners = same.reshape(-1)[f]
+    corner = corner_normals(corners, normal, _corner_angles(tri), s.crease_angle)
+    chord = np.zeros(len(tri))
+    if s.mesh_tolerance:
+        # a face is as far off as the worst curved surface at its corners: a flat face bounded
+        # by a tessellated circle (a plate around its hole) is off by that circle's error
+        at_vertex = np.zeros(int(corners.max()) + 1 if len(corners) else 0)
+        own = chord_errors(tri, normal, corners, s.chord_angle)
+        np.maximum.at(at_vertex, corners.reshape(-1), np.repeat(own, 3))
+        chord = at_vertex[corners].max(axis=1)
     # centre of mass of the solid: signed tetrahedra against the centroid of the vertices
     ref = v.mean(axis=0)
     t = tri - ref
@@ -140,7 +166,53 @@ def part_geometry(
             np.sqrt((d[:, 0] ** 2 + d[:, 1] ** 2).max()),
         ]
     )
-    return PartGeometry(tri, normal, v.min(axis=0), v.max(axis=0), com, rmax, corner)
+    return PartGeometry(tri, normal, v.min(axis=0), v.max(axis=0), com, rmax, corner, chord)
+
+
+def chord_errors(
+    tri: np.ndarray, normal: np.ndarray, corners: np.ndarray, chord_angle: float
+) -> np.ndarray:
+    """(m,) float: the chord error of each face of a tessellated surface, from its own mesh.
+
+    Two faces meeting along an edge at an angle theta below `chord_angle` are facets of one
+    curved surface; seen across the edge they are chords of an arc that turns by theta, so the
+    narrower of the two (height h over the edge) lies inside the arc by its sagitta
+    r (1 - cos(theta / 2)) = (h / 2) tan(theta / 4). A face's error is the largest of its edges';
+    faces between flat neighbours get 0. A regular n-gon prism of circumradius r gives
+    r (1 - cos(pi / n)) on its side faces; a long flat face tangent to an arc gets the arc's.
+
+    tri : (m, 3, 3) float, normal : (m, 3) float unit, corners : (m, 3) int vertex ids (merged
+    by position).
+    """
+    m = len(tri)
+    out = np.zeros(m)
+    if m == 0:
+        return out
+    a, b = corners, np.roll(corners, -1, axis=1)  # edge c runs from corner c to corner c + 1
+    key = np.sort(np.stack([a, b], axis=2).reshape(-1, 2), axis=1)
+    length = np.linalg.norm(np.roll(tri, -1, axis=1) - tri, axis=2).reshape(-1)
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    height = np.divide(np.repeat(area2, 3), length, out=np.zeros(3 * m), where=length > 0)
+    face = np.repeat(np.arange(m), 3)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    ks = key[order]
+    pair = np.nonzero((ks[1:] == ks[:-1]).all(axis=1))[0]  # consecutive equal edges: neighbours
+    e0, e1 = order[pair], order[pair + 1]
+    f0, f1 = face[e0], face[e1]
+    cosang = np.clip(np.einsum("ij,ij->i", normal[f0], normal[f1]), -1.0, 1.0)
+    theta = np.arccos(cosang)
+    curved = (theta > 0) & (theta < np.radians(chord_angle))
+    sag = np.where(curved, 0.5 * np.minimum(height[e0], height[e1]) * np.tan(theta / 4), 0.0)
+    np.maximum.at(out, f0, sag)
+    np.maximum.at(out, f1, sag)
+    return out
+
+
+def pair_tolerance(chord_a: np.ndarray, chord_b: np.ndarray) -> np.ndarray:
+    """(n,) float: how far two facets may overlap by tessellation alone: the sum of their chord
+    errors where both tessellate curved surfaces, else 0 (a flat face is exact, so an overlap
+    with it is real)."""
+    return np.where(np.minimum(chord_a, chord_b) > 0, chord_a + chord_b, 0.0)
 
 
 def _corner_angles(tri: np.ndarray) -> np.ndarray:
@@ -323,8 +395,8 @@ def blocked_translation(
     """
     s = settings
     uv = [a for a in range(3) if a != axis]
-    tk, dk, lo_k2, hi_k2 = _facing(k, axis, sign, s.normal_eps)  # forward-looking faces of k
-    ti, di, lo_i2, hi_i2 = _facing(i, axis, -sign, s.normal_eps)  # backward-looking faces of i
+    tk, dk, lo_k2, hi_k2, ck = _facing(k, axis, sign, s.normal_eps)  # forward faces of k
+    ti, di, lo_i2, hi_i2, ci = _facing(i, axis, -sign, s.normal_eps)  # backward faces of i
     if len(tk) == 0 or len(ti) == 0:
         return False, 0
     di = -di  # depth along the motion (the faces were taken looking the other way)
@@ -355,7 +427,9 @@ def blocked_translation(
         Ta, Tb = tk[a], ti[b]
         P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
         w = polygon_width(P, cnt)
-        ok = w > s.lateral_tol
+        # an overlap no wider than the two facets' chord errors is tessellation, not material
+        tol = pair_tolerance(ck[a], ci[b])
+        ok = w > np.maximum(s.lateral_tol, tol)
         if not ok.any():
             continue
         P, cnt, Ta, Tb, w = P[ok], cnt[ok], Ta[ok], Tb[ok], w[ok]
@@ -449,16 +523,19 @@ def _face_between(part, axis, sign, uv, pts, lo, hi, s) -> np.ndarray:
 
 def _facing(part: PartGeometry, axis: int, sign: int, eps: float):
     """Faces of `part` looking along sign * e_axis, cached: triangles (m, 3, 3), their depths
-    along it (m, 3), and their boxes in the plane orthogonal to it (m, 2) lo and hi."""
+    along it (m, 3), their boxes in the plane orthogonal to it (m, 2) lo and hi, and their
+    chord errors (m,)."""
     key = ("facing", axis, sign, eps)
     if key not in part.cache:
         uv = [a for a in range(3) if a != axis]
-        t = part.tri[part.normal[:, axis] * sign > eps]
+        sel = part.normal[:, axis] * sign > eps
+        t = part.tri[sel]
         part.cache[key] = (
             t,
             t[:, :, axis] * sign,
             t[:, :, uv].min(axis=1),
             t[:, :, uv].max(axis=1),
+            part.chord[sel],
         )
     return part.cache[key]
 
@@ -586,6 +663,13 @@ def contact_moves(
             # i's surface point over the same spot lies `raw` further along k's normal
             pts_i = pts + raw[:, None] * np.repeat(f_n, Mq, axis=0)[valid]
             fa, fb = a[okq], b[okq]
+            # facets of two tessellated curved surfaces may push into each other by their
+            # chord errors (a twisted facet's normal leans along the axis), up to a share of
+            # the move
+            slack = np.minimum(
+                pair_tolerance(k.chord[fa], i.chord[fb]), s.chord_share * s.clearance
+            )
+            slack = np.repeat(slack, Mq)[valid][:, None]
             for part, face, T2, p3, blk in (
                 (k, fa, Tf[ok][okq], pts, blk_k),
                 (i, fb, Tg[ok][okq], pts_i, blk_i),
@@ -594,7 +678,7 @@ def contact_moves(
                 nrm = np.einsum("nmc,ncd->nmd", bc, part.corner_normal[face]).reshape(-1, 3)[valid]
                 nrm /= np.linalg.norm(nrm, axis=1)[:, None]
                 rate = _move_rates(p3, nrm, part, s.clearance)
-                blk |= (rate - gap[:, None] > s.move_tol).any(axis=0)
+                blk |= (rate - gap[:, None] - slack > s.move_tol).any(axis=0)
     return touching, blk_k, blk_i, tested
 
 
@@ -745,6 +829,19 @@ def relations(
         message="relations",
     )
     return assemble(len(geoms), [r for p in parts for r in p])
+
+
+def tolerances(geoms: list[PartGeometry]) -> dict[str, np.ndarray]:
+    """The tolerances the analysis derived from the meshes (metres).
+
+    chord_error    : (N,) float, each part's largest face chord error
+    pair_tolerance : (N, N) float, the most two parts' facets may overlap by tessellation alone
+                     (`pair_tolerance` of their largest errors; each face pair uses its own)
+    """
+    chord = np.array([float(g.chord.max()) if len(g.chord) else 0.0 for g in geoms])
+    pair = pair_tolerance(chord[:, None], chord[None, :])
+    np.fill_diagonal(pair, 0.0)
+    return {"chord_error": chord, "pair_tolerance": pair}
 
 
 def interference_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):

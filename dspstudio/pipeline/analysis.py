@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -15,6 +15,7 @@ from dspstudio.core.relations import (
     RelationSettings,
     part_geometry,
     relations,
+    tolerances,
 )
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
@@ -45,13 +46,18 @@ class AnalysisSummary:
     narrow_pairs: int
     triangle_pairs: int
     workers: str
+    largest_chord: list[tuple[str, float]] = field(default_factory=list)  # (part, metres)
 
     def describe(self) -> str:
-        return (
+        text = (
             f"relation matrices of {self.product}: {self.parts} parts, {self.touching_pairs} pairs "
             f"in contact, {self.narrow_pairs} narrow-phase pair tests "
             f"({self.triangle_pairs} triangle pairs) in {self.seconds:.2f} s on {self.workers}"
         )
+        if self.largest_chord:
+            worst = ", ".join(f"{n} {e * 1e3:.3f} mm" for n, e in self.largest_chord)
+            text += f"; largest chord errors (tessellation tolerance): {worst}"
+        return text
 
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
@@ -101,6 +107,7 @@ def analyze(
     progress(0, 1, "geometry")
     geoms = [part_geometry(p.vertices, p.faces, s) for p in parts]
     rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
+    tol = tolerances(geoms)
     seconds = time.perf_counter() - t0
     n = workers or default_workers()
     where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
@@ -113,6 +120,7 @@ def analyze(
         "narrow_pairs": rel.narrow_pairs,
         "triangle_pairs": rel.triangle_pairs,
         "workers": where,
+        "tolerances": {"chord_error": tol["chord_error"].tolist()},
     }
     arrays = {
         "parts": np.array([p.id for p in parts], dtype=np.int64),
@@ -130,6 +138,11 @@ def analyze(
         narrow_pairs=rel.narrow_pairs,
         triangle_pairs=rel.triangle_pairs,
         workers=where,
+        largest_chord=[
+            (parts[k].name, float(tol["chord_error"][k]))
+            for k in np.argsort(-tol["chord_error"], kind="stable")[:3]
+            if tol["chord_error"][k] > 0
+        ],
     )
 
 
@@ -149,26 +162,6 @@ def load_relations(store: Store, allow_stale: bool = False) -> Result:
     return result
 
 
-def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict]]:
-    """IF with the operator's active overrides applied, and the overrides that applied.
-
-    An override says part k moving along d relative to part i is free (or blocked); by
-    METHOD's identity `IF[-d, k, i] = IF[+d, i, k]`, the opposite entry is set with it.
-    """
-    if_ = np.array(result.arrays["if"], dtype=np.uint8)
-    names = list(result.meta.get("names", []))
-    index = {name: k for k, name in enumerate(names)}
-    applied = []
-    for o in store.list_overrides():
-        if not o.active or o.part not in index or o.other not in index:
-            continue
-        j = DIRECTIONS.index(o.direction)
-        k, i = index[o.part], index[o.other]
-        if_[j, i, k] = if_[j ^ 1, k, i] = int(o.free)
-        applied.append(o.as_dict())
-    return if_, applied
-
-
 def matrices_json(store: Store) -> tuple[dict, bool]:
     """The matrices as plain JSON data (0/1 integers, [j][i][k]) and whether they are stale."""
     result = load_relations(store, allow_stale=True)
@@ -176,21 +169,27 @@ def matrices_json(store: Store) -> tuple[dict, bool]:
     a, meta = result.arrays, result.meta
     settings = dict(meta.get("settings", {}))
     settings["stale"] = stale
-    if_, applied = apply_overrides(store, result)
     data = {
         "parts": [int(x) for x in a["parts"]],
         "names": list(meta.get("names", [])),
         "directions": list(meta.get("directions", DIRECTIONS)),
         "moves": list(meta.get("moves", MOVES)),
-        "if": if_.astype(int).tolist(),
+        "if": np.asarray(a["if"]).astype(int).tolist(),
         "cf": np.asarray(a["cf"]).astype(int).tolist(),
         "cs": np.asarray(a["cs"]).astype(int).tolist(),
         "ct": np.asarray(a["ct"]).astype(int).tolist(),
         "settings": settings,
-        # entries of "if" set by the operator, not computed (`dspstudio overrides`)
-        "overrides": applied,
+        "tolerances": _tolerances_json(meta),
     }
     return data, stale
+
+
+def _tolerances_json(meta: dict) -> dict:
+    """Per-part chord errors and the pair tolerances they give (metres), from a result's meta."""
+    chord = np.asarray(meta.get("tolerances", {}).get("chord_error", []), dtype=float)
+    pair = np.where(np.minimum.outer(chord, chord) > 0, np.add.outer(chord, chord), 0.0)
+    np.fill_diagonal(pair, 0.0)
+    return {"chord_error": chord.tolist(), "pair_tolerance": pair.tolist()}
 
 
 def run_analysis_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:

@@ -23,9 +23,10 @@ def as1(cli, projects):
 def test_analyze_then_matrices_json(cli, as1):
     out = cli("analyze", "-p", "as1", "--workers", "1").stdout
     assert "18 parts, 32 pairs in contact" in out
+    assert "largest chord errors" in out
     res = cli("matrices", "-p", "as1", "--json")
     data = json.loads(res.stdout)
-    assert set(data) == {
+    assert set(data) >= {
         "parts",
         "names",
         "directions",
@@ -35,8 +36,15 @@ def test_analyze_then_matrices_json(cli, as1):
         "cs",
         "ct",
         "settings",
+        "tolerances",
     }
     n = len(data["parts"])
+    # the tolerances the analysis took from the meshes: chord error per part, pair sums
+    chord = np.array(data["tolerances"]["chord_error"])
+    pair = np.array(data["tolerances"]["pair_tolerance"])
+    assert chord.shape == (n,) and pair.shape == (n, n) and (chord > 0).all()
+    assert pair[0, 1] == pytest.approx(chord[0] + chord[1]) and pair[0, 0] == 0
+    assert data["settings"]["mesh_tolerance"] is True
     assert n == 18 and len(data["names"]) == 18
     assert data["directions"] == ["+x", "-x", "+y", "-y", "+z", "-z"]
     assert len(data["moves"]) == 12
