@@ -162,6 +162,26 @@ def load_relations(store: Store, allow_stale: bool = False) -> Result:
     return result
 
 
+def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict]]:
+    """IF with the operator's active overrides applied, and the overrides that applied.
+
+    An override says part k moving along d relative to part i is free (or blocked); by
+    METHOD's identity `IF[-d, k, i] = IF[+d, i, k]`, the opposite entry is set with it.
+    """
+    if_ = np.array(result.arrays["if"], dtype=np.uint8)
+    names = list(result.meta.get("names", []))
+    index = {name: k for k, name in enumerate(names)}
+    applied = []
+    for o in store.list_overrides():
+        if not o.active or o.part not in index or o.other not in index:
+            continue
+        j = DIRECTIONS.index(o.direction)
+        k, i = index[o.part], index[o.other]
+        if_[j, i, k] = if_[j ^ 1, k, i] = int(o.free)
+        applied.append(o.as_dict())
+    return if_, applied
+
+
 def matrices_json(store: Store) -> tuple[dict, bool]:
     """The matrices as plain JSON data (0/1 integers, [j][i][k]) and whether they are stale."""
     result = load_relations(store, allow_stale=True)
@@ -169,16 +189,19 @@ def matrices_json(store: Store) -> tuple[dict, bool]:
     a, meta = result.arrays, result.meta
     settings = dict(meta.get("settings", {}))
     settings["stale"] = stale
+    if_, applied = apply_overrides(store, result)
     data = {
         "parts": [int(x) for x in a["parts"]],
         "names": list(meta.get("names", [])),
         "directions": list(meta.get("directions", DIRECTIONS)),
         "moves": list(meta.get("moves", MOVES)),
-        "if": np.asarray(a["if"]).astype(int).tolist(),
+        "if": if_.astype(int).tolist(),
         "cf": np.asarray(a["cf"]).astype(int).tolist(),
         "cs": np.asarray(a["cs"]).astype(int).tolist(),
         "ct": np.asarray(a["ct"]).astype(int).tolist(),
         "settings": settings,
+        # entries of "if" set by the operator, not computed (`dspstudio overrides`)
+        "overrides": applied,
         "tolerances": _tolerances_json(meta),
     }
     return data, stale
