@@ -205,19 +205,22 @@ def simulate_part(
         def v_cell(q, w=w):
             return w.valid(q, check_parts=False)
 
+        # each query seeded by its identity: the same motion whichever process plans it, after
+        # whatever it planned before
+        key = (k, si, c, j)
         t0 = time.perf_counter()
-        p1 = rrt_connect(v_all, wc.home, q_p[b], lo, hi, s)
+        p1 = rrt_connect(v_all, wc.home, q_p[b], lo, hi, s, (*key, 1, 0))
         if p1 is None:
-            p1 = rrt_connect(v_cell, wc.home, q_p[b], lo, hi, s)
+            p1 = rrt_connect(v_cell, wc.home, q_p[b], lo, hi, s, (*key, 1, 1))
         res.plan_times.append(time.perf_counter() - t0)
         if p1 is None:
             continue
         tcp_part = cands.T[c]
         w.set_carried(k, tcp_part)
         t0 = time.perf_counter()
-        p4 = rrt_connect(v_all, q_w[b], q_d[0], lo, hi, s)
+        p4 = rrt_connect(v_all, q_w[b], q_d[0], lo, hi, s, (*key, 4, 0))
         if p4 is None:
-            p4 = rrt_connect(v_cell, q_w[b], q_d[0], lo, hi, s)
+            p4 = rrt_connect(v_cell, q_w[b], q_d[0], lo, hi, s, (*key, 4, 1))
         res.plan_times.append(time.perf_counter() - t0)
         w.set_carried(None)
         if p4 is None:
@@ -235,9 +238,8 @@ def simulate_part(
         if root is not None and root != k and not mf[root]:
             stuck.append(m)
             continue
-        key = (c, si)
-        if key not in best or m.duration < best[key].duration:
-            best[key] = m
+        if (c, si) not in best or m.duration < best[c, si].duration:
+            best[c, si] = m
     found = list(best.values()) or stuck[: s.max_motions_per_part]
     res.motions = sorted(found, key=lambda m: (-int(m.mf.sum()), m.duration))
     if not res.motions:

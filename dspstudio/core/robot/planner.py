@@ -8,8 +8,6 @@ import numpy as np
 
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 
-_SEEDED: list[int] = []
-
 
 def _ompl():
     from ompl import base as ob
@@ -19,26 +17,52 @@ def _ompl():
     return ob, og, ou
 
 
+def query_seed(seed: int, key: tuple[int, ...]) -> int:
+    """OMPL's seed for one planning query: derived from the run seed and the query's identity.
+
+    Never 0, which OMPL reads as "pick one at random".
+    """
+    return int(np.random.SeedSequence([int(seed), *map(int, key)]).generate_state(1)[0]) or 1
+
+
 def seed_ompl(seed: int) -> None:
-    """Seed OMPL's process-wide generator (possible once per process, before any planning)."""
+    """Restart OMPL's process-wide seed generator, so the planner, sampler and simplifier made
+    next draw the same numbers whatever ran before in this process (another part, another chunk).
+    """
     _, _, ou = _ompl()
-    if not _SEEDED:
-        ou.setLogLevel(ou.LogLevel.LOG_WARN)
-        ou.RNG.setSeed(int(seed) + 1)  # OMPL reads seed 0 as "pick one at random"
-        _SEEDED.append(seed)
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)  # a re-seed is reported as an error; it is intended
+    ou.RNG.setSeed(seed)
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+
+
+def _steps(n: int):
+    """A termination condition that stops after n checks: a step budget, not a clock, so the
+    same query finds the same path however loaded the machine is."""
+    ob, _, _ = _ompl()
+    left = [int(n)]
+
+    def stop() -> bool:
+        left[0] -= 1
+        return left[0] < 0
+
+    return ob.PlannerTerminationCondition(stop)
 
 
 def rrt_connect(valid: Callable[[np.ndarray], bool], start: np.ndarray, goal: np.ndarray,
                 lower: np.ndarray, upper: np.ndarray,
-                settings: RobotSettings = DEFAULT_SETTINGS) -> np.ndarray | None:  # fmt: skip
-    """A simplified collision-free joint path start -> goal, or None when none was found in time.
+                settings: RobotSettings = DEFAULT_SETTINGS,
+                key: tuple[int, ...] = ()) -> np.ndarray | None:  # fmt: skip
+    """A simplified collision-free joint path start -> goal, or None when none was found within
+    `settings.plan_steps` RRT-Connect iterations.
+
+    Repeatable: OMPL is seeded from `settings.seed` and `key`, the query's identity (e.g. part,
+    slot, contact, leg), so the same query gives the same path in any process, in any order.
 
     valid : the state-validity checker, q (J,) -> bool
     start, goal, lower, upper : (J,) float
     returns (K, J) float waypoints, start and goal included
     """
     ob, og, _ = _ompl()
-    seed_ompl(settings.seed)
     J = len(start)
     if np.linalg.norm(goal - start) < 1e-9:
         return np.stack([start, goal])
@@ -46,6 +70,7 @@ def rrt_connect(valid: Callable[[np.ndarray], bool], start: np.ndarray, goal: np
         return None
     if straight_valid(valid, start, goal, settings.check_resolution):
         return np.stack([start, goal])
+    seed_ompl(query_seed(settings.seed, key))  # before any OMPL object of this query exists
     space = ob.RealVectorStateSpace(J)
     b = ob.RealVectorBounds(J)
     for i in range(J):
@@ -71,9 +96,9 @@ def rrt_connect(valid: Callable[[np.ndarray], bool], start: np.ndarray, goal: np
     planner = og.RRTConnect(si)
     planner.setRange(settings.plan_range)
     ss.setPlanner(planner)
-    if not ss.solve(settings.plan_time) or not ss.haveExactSolutionPath():
+    if not ss.solve(_steps(settings.plan_steps)) or not ss.haveExactSolutionPath():
         return None
-    ss.simplifySolution(settings.plan_time / 4)
+    ss.simplifySolution(_steps(settings.simplify_steps))
     path = ss.getSolutionPath()
     return np.array([[path.getState(k)[i] for i in range(J)] for k in range(path.getStateCount())])
 

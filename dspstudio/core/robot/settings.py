@@ -39,7 +39,10 @@ class RobotSettings:
     ik_rot_tol: float = 0.03  # rad
     ik_damping: float = 0.05
     # planning
-    plan_time: float = 0.5  # s of RRT-Connect per query
+    # RRT-Connect and path simplification stop after a number of steps, never after a time: a
+    # clock makes the result depend on the machine's load
+    plan_steps: int = 400  # RRT-Connect iterations per query (AS1 needs up to ~270)
+    simplify_steps: int = 100  # checks of the path simplifier per query (AS1 converges in <80)
     plan_range: float = 0.3  # rad, RRT step
     check_resolution: float = 0.02  # rad, joint-space segment check step
     withdraw: float = 0.12  # straight withdrawal distance, m
