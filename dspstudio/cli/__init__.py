@@ -2,20 +2,39 @@
 
 from __future__ import annotations
 
-from dspstudio.cli import (  # noqa: F401
-    analysis,
-    demo,
-    export,
-    overrides,
-    planning,
-    products,
-    robot,
-    tui,
-)
-from dspstudio.cli.common import app
+import signal
+import sys
+
+_INTERRUPTED = "interrupted; the store is unchanged\n"
+
+try:
+    from dspstudio.cli import (  # noqa: F401
+        analysis,
+        demo,
+        export,
+        joints,
+        overrides,
+        planning,
+        products,
+        report,
+        robot,
+        tui,
+    )
+    from dspstudio.cli.common import app
+except KeyboardInterrupt:  # Ctrl-C while the command line loads: nothing has started
+    sys.stderr.write(_INTERRUPTED)
+    raise SystemExit(130) from None
 
 __all__ = ["app", "main"]
 
 
 def main() -> None:
-    app()
+    try:
+        app()
+    except KeyboardInterrupt:  # before the command started (typer builds its commands first)
+        sys.stderr.write(_INTERRUPTED)
+        raise SystemExit(130) from None
+    finally:
+        # the command is over: a late Ctrl-C has nothing left to stop and must not trip the
+        # interpreter's exit
+        signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -12,6 +12,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from sqlalchemy import event
+from sqlalchemy.orm import Session
 
 from dspstudio.errors import DspError
 from dspstudio.store import Store
@@ -46,18 +48,43 @@ def open_store(product: str, projects: Path | None) -> Store:
     return Store.open(product, projects)
 
 
+_saves = [0]  # transactions this process committed that wrote something
+
+
+@event.listens_for(Session, "after_flush")
+def _wrote(session: Session, _flush_context) -> None:
+    session.info["wrote"] = True
+
+
+@event.listens_for(Session, "after_commit")
+def _committed(session: Session) -> None:
+    if session.info.pop("wrote", False):
+        _saves[0] += 1
+
+
+INTERRUPTED = "interrupted; the store is unchanged"
+INTERRUPTED_AFTER_SAVE = "interrupted after the result was saved; the store holds the new result"
+
+
 def fail_on_error(command: Callable) -> Callable:
-    """Turn DspError into one line on stderr and exit 1; Ctrl-C into exit 130, store unchanged."""
+    """Turn DspError into one line on stderr and exit 1; Ctrl-C into one line and exit 130.
+
+    The Ctrl-C line says whether the command had already saved its result (a Ctrl-C that lands
+    after the commit, e.g. while the summary prints): it is then kept, and the exit is still 130,
+    so a script chaining commands stops as the user asked.
+    """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        saves = _saves[0]
         try:
             return command(*args, **kwargs)
         except DspError as exc:
             err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
-            err_console.print("interrupted; the store is unchanged", highlight=False)
+            said = INTERRUPTED if _saves[0] == saves else INTERRUPTED_AFTER_SAVE
+            err_console.print(said, highlight=False)
             raise typer.Exit(130) from None
 
     return wrapper

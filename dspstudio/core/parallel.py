@@ -17,15 +17,24 @@ of the local pool (default: the platform's, fork on Linux; "spawn" or "forkserve
 parent holds threads that do not survive a fork, e.g. an initialised torch thread pool).
 `progress(done, total, message)` is called as chunks finish; a `Cancelled` raised there cancels
 the pending chunks and propagates.
+
+Local workers die with the process that started them (even by kill -9), ignore Ctrl-C (the parent
+handles it: it kills the workers and joins the pool before the KeyboardInterrupt goes on, so the
+interpreter's exit finds no pool thread to trip over).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Sequence
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from typing import Any
 
 from dspstudio.errors import DspError
@@ -34,11 +43,53 @@ from dspstudio.progress import Progress
 _SHARED: Any = None
 
 
-def _init(shared: Any) -> None:
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _init(shared: Any, parent: int) -> None:
     global _SHARED
     _SHARED = shared
     # Ctrl-C is the parent's business: it cancels the pool and stops the workers
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this worker as soon as `parent` ends, however it ends: an orphan would go on
+    computing and keep the store's files open."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    else:  # elsewhere a watchdog notices the new parent (the parent's death re-parents us)
+
+        def watch(ppid: int = os.getppid()) -> None:
+            while os.getppid() == ppid:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent:  # forkserver's child, or the parent died before we were set up
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
+
+
+@contextmanager
+def _holding_ctrl_c() -> Iterator[None]:
+    """Hold a Ctrl-C back while the block runs and raise it after: workers forked meanwhile must
+    not inherit Python's KeyboardInterrupt handler (each would print a traceback), and the pool's
+    clean-up must not be cut short. Only the main thread receives signals; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if held:
+        raise KeyboardInterrupt
 
 
 def _call(fn: Callable, chunk: Any) -> Any:
@@ -88,12 +139,15 @@ def run_chunks(
         return out
     results: list = [None] * total
     ctx = multiprocessing.get_context(start_method) if start_method else None
-    ex = ProcessPoolExecutor(
-        max_workers=min(n, total), mp_context=ctx, initializer=_init, initargs=(shared,)
-    )
     finished = False
+    ex = None
     try:
-        futs = {ex.submit(_call, fn, chunk): c for c, chunk in enumerate(chunks)}
+        with _holding_ctrl_c():  # the workers start at the first submit
+            ex = ProcessPoolExecutor(
+                max_workers=min(n, total), mp_context=ctx, initializer=_init,
+                initargs=(shared, os.getpid()),
+            )  # fmt: skip
+            futs = {ex.submit(_call, fn, chunk): c for c, chunk in enumerate(chunks)}
         pending = set(futs)
         done_n = 0
         while pending:
@@ -104,11 +158,20 @@ def run_chunks(
             report(done_n, total, message)
         finished = True
     finally:
-        if not finished:  # cancelled, interrupted or failed: stop the workers now
-            for proc in list(getattr(ex, "_processes", {}).values()):
-                proc.terminate()
-        ex.shutdown(wait=finished, cancel_futures=True)
+        if ex is not None:
+            _stop(ex, kill=not finished)
     return results
+
+
+def _stop(ex: ProcessPoolExecutor, kill: bool) -> None:
+    """Shut the pool down, killing its workers first when the work was cancelled, interrupted or
+    failed. Always waits: a pool thread left running races the interpreter's exit (Python 3.11
+    then prints a threading._shutdown traceback after Ctrl-C)."""
+    with _holding_ctrl_c():
+        if kill:
+            for proc in list(getattr(ex, "_processes", {}).values()):
+                proc.kill()
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_dask(fn, chunks, shared, scheduler, report, message, timeout) -> list:

@@ -1,0 +1,176 @@
+"""Ctrl-C and kill -9 of real `dspstudio` processes: one line, no orphan worker, a sound store."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+
+from dspstudio.cli.common import INTERRUPTED, INTERRUPTED_AFTER_SAVE, fail_on_error
+from dspstudio.store import Store
+from tests.cli.test_robot import make_capped
+from tests.conftest import AS1
+from tests.core.test_robot import workcell_file
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+
+
+def _procs() -> list[tuple[int, int, int]]:
+    """(pid, parent pid, process group) of every live process; zombies left out."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        state, ppid, pgrp = stat.rsplit(")", 1)[1].split()[:3]
+        if state != "Z":
+            out.append((int(d.name), int(ppid), int(pgrp)))
+    return out
+
+
+def _group(pgid: int) -> list[int]:
+    return [pid for pid, _, g in _procs() if g == pgid]
+
+
+def _start(projects: Path, *args: str) -> subprocess.Popen:
+    """The real command line in its own session (process group), as a shell job would run."""
+    return subprocess.Popen(
+        [sys.executable, "-c", "from dspstudio.cli import main; main()", *args],
+        env={**os.environ, "DSP_PROJECTS": str(projects)},
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+
+
+def _wait_for_workers(p: subprocess.Popen, timeout: float = 120.0) -> None:
+    """Until the process has started child processes (its pool)."""
+    end = time.monotonic() + timeout
+    while not any(ppid == p.pid for _, ppid, _ in _procs()):
+        assert p.poll() is None, f"exited {p.returncode} before its workers started"
+        assert time.monotonic() < end, "no worker process started"
+        time.sleep(0.02)
+
+
+def _none_left(pgid: int, within: float = 2.0) -> None:
+    end = time.monotonic() + within
+    while (left := _group(pgid)) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not left, f"processes of the killed command still alive: {left}"
+
+
+def _integrity(path: Path) -> str:
+    con = sqlite3.connect(path)
+    try:
+        return con.execute("PRAGMA integrity_check").fetchone()[0]
+    finally:
+        con.close()
+
+
+@pytest.fixture
+def as1(cli, projects) -> Path:
+    cli("import", AS1, "--name", "as1")
+    cli("analyze", "-p", "as1", "--workers", "1")
+    return projects / "as1.dsp"
+
+
+def _relations(path: Path):
+    with Store.open(path) as store:
+        return store.load_result("relations")
+
+
+@pytest.mark.slow
+def test_kill_9_of_analyze_leaves_no_worker_and_a_sound_store(projects, as1) -> None:
+    before = _relations(as1)
+    p = _start(projects, "analyze", "-p", "as1", "--workers", "2")
+    _wait_for_workers(p)
+    p.kill()
+    p.wait()
+    _none_left(p.pid)
+    assert _integrity(as1) == "ok"
+    after = _relations(as1)
+    for key, value in before.arrays.items():  # killed before or after its commit: whole either way
+        assert np.array_equal(value, after.arrays[key]), key
+
+
+@pytest.mark.slow
+def test_kill_9_of_simulate_leaves_no_worker_and_a_sound_store(cli, projects, tmp_path) -> None:
+    make_capped(projects, cli).close()
+    cell = workcell_file(tmp_path, [(0.45, 0.0, 0.0), (0.45, 0.25, 180.0)])
+    p = _start(projects, "simulate", "-p", "capped", "--workers", "2", "--workcell", str(cell))
+    _wait_for_workers(p)
+    p.kill()
+    p.wait()
+    _none_left(p.pid)
+    path = projects / "capped.dsp"
+    assert _integrity(path) == "ok"
+    with Store.open(path) as store:
+        assert store.load_result("relations") is not None  # the previous result is intact
+    cli("simulate", "-p", "capped", "--workers", "1", "--workcell", cell)  # a re-run works
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_analyze_ends_in_one_line(projects, as1) -> None:
+    """Ctrl-C (SIGINT to the whole job, as a terminal sends it) at seeded moments: while the
+    command line loads, and at random moments after the workers started (computing, saving,
+    printing, exiting). Always one line and 130, or a normal finish; never a traceback."""
+    rng = random.Random(11)
+    moments = [(False, rng.uniform(0.2, 0.6))] + [(True, rng.uniform(0.0, 1.0)) for _ in range(5)]
+    previous = _relations(as1)
+    for after_workers, delay in moments:
+        p = _start(projects, "analyze", "-p", "as1", "--workers", "2")
+        if after_workers:
+            _wait_for_workers(p)
+        time.sleep(delay)
+        os.killpg(p.pid, signal.SIGINT)
+        out, err = p.communicate(timeout=120)
+        lines = err.strip().splitlines()
+        where = f"SIGINT {delay:.2f} s after {'the workers' if after_workers else 'the start'}"
+        if p.returncode == 0:  # it had finished; the late Ctrl-C changes nothing
+            assert "relation matrices of as1" in out and not lines, (where, err)
+        else:
+            assert p.returncode == 130 and lines in ([INTERRUPTED], [INTERRUPTED_AFTER_SAVE]), (
+                where, p.returncode, err,
+            )  # fmt: skip
+        _none_left(p.pid)
+        assert _integrity(as1) == "ok", where
+        now = _relations(as1)
+        if lines == [INTERRUPTED]:
+            assert now.created == previous.created, where
+        else:
+            assert now.created > previous.created, where
+        previous = now
+
+
+def test_ctrl_c_after_the_save_says_the_result_was_saved(projects, capsys) -> None:
+    from dspstudio.core.assembly import Assembly
+    from dspstudio.pipeline.product import import_assembly
+    from tests.core.test_robot import capped_product
+
+    import_assembly(Assembly(name="capped", parts=capped_product()), projects_dir=projects)
+
+    @fail_on_error
+    def command(save: bool) -> None:
+        with Store.open("capped", projects) as store:
+            store.part_table()  # a read is no save
+            if save:
+                store.set_labels([store.part_table()[0]["id"]], value=True)
+            raise KeyboardInterrupt
+
+    for save, said in ((False, INTERRUPTED), (True, INTERRUPTED_AFTER_SAVE), (False, INTERRUPTED)):
+        with pytest.raises(typer.Exit) as exc:
+            command(save)
+        assert exc.value.exit_code == 130
+        assert capsys.readouterr().err.strip() == said
+    with Store.open("capped", projects) as store:
+        assert store.part_table()[0]["value"]  # the edit before the Ctrl-C was kept
