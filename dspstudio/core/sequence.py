@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dspstudio.core.joints import held_by
 from dspstudio.errors import DspError
 
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -99,10 +100,12 @@ class PlanInput:
     cs    : (N, N) int, constraint degree CS[i, k]
     ct    : (N, N) bool, contact
     com   : (N, 3) float, centres of mass, metres
-    tools, tasks : N strings each; manual parts have tool "human"
+    tools, tasks : N strings each; manual parts have tool "human", and a part with tool
+            "human" (an operator override) is a human step like a manual one
     value, flexible : (N,) bool flags
     root  : index of the root (base) part
     motion : robot motions, or None when robot simulation has not run (all feasible)
+    joints : threaded joints (core.joints.Joint), already applied to if_; kept to explain steps
     """
 
     ids: np.ndarray
@@ -117,6 +120,7 @@ class PlanInput:
     flexible: np.ndarray
     root: int
     motion: MotionTable | None = None
+    joints: list = field(default_factory=list)
     # derived
     manual: np.ndarray = field(init=False)
     fixing: np.ndarray = field(init=False)
@@ -135,7 +139,11 @@ class PlanInput:
         self.flexible = np.asarray(self.flexible, dtype=bool)
         if self.if_.shape != (6, n, n) or self.cs.shape != (n, n) or self.ct.shape != (n, n):
             raise DspError("relation matrices do not match the parts; run `dspstudio analyze`")
-        self.manual = np.array([t == "manual" for t in self.tasks], dtype=bool)
+        # a human step: the manual task, or a tool override of "human" (no robot motion needed)
+        self.manual = np.array(
+            [t == "manual" or tool == HUMAN_TOOL for t, tool in zip(self.tasks, self.tools)],
+            dtype=bool,
+        )
         self.fixing = np.array([t in FIXING_TASKS for t in self.tasks], dtype=bool)
         _, self.tool_code = np.unique(np.asarray(self.tools, dtype=object), return_inverse=True)
         self.tool_code = self.tool_code.astype(np.int64)
@@ -378,6 +386,7 @@ class StepCheck:
     stable_ok: bool
     motion_ok: bool
     motion: int | None  # index of the shortest clear motion, None when none / no motion data
+    held: list[tuple[int, str]] = field(default_factory=list)  # (part, "nut" / "washer") holding
 
     @property
     def ok(self) -> bool:
@@ -387,7 +396,13 @@ class StepCheck:
         """One line per failed condition, naming the parts involved."""
         out = []
         name = inp.names[self.part]
-        if not self.order_ok:
+        for other, kind in self.held if not self.order_ok else []:
+            held = "is held by" if kind == "nut" else "sits under"
+            out.append(
+                f"{name} {held} {inp.names[other]} (threaded joint): take {inp.names[other]} "
+                "off first"
+            )
+        if not self.order_ok and not self.held:
             parts = [
                 f"{d} by {', '.join(inp.names[i] for i in ids)}" for d, ids in self.blockers.items()
             ]
@@ -427,6 +442,7 @@ def check_sequence(
             clear = mine[inp.motion.mf[np.ix_(mine, remaining)].all(1)] if len(mine) else mine
             if len(clear):
                 motion = int(clear[np.argmin(inp.motion.length[clear])])
+        held = held_by(inp.joints, k, remaining, inp.manual) if inp.joints else []
         steps.append(
             StepCheck(
                 t,
@@ -437,6 +453,7 @@ def check_sequence(
                 bool(ev.stable_ok[0, t]),
                 bool(ev.motion_ok[0, t]),
                 motion,
+                held,
             )
         )
     return steps

@@ -165,8 +165,12 @@ def export_plan(
     mcap_path: Path | str | None = None,
     settings: GuideSettings | None = None,
     progress: Progress = null_progress,
+    sequence: list[int] | None = None,
 ) -> ExportSummary:
     """Write the requested exports of one plan run; all of them or none.
+
+    sequence   : part ids in removal order, another sequence of the run (an alternative the
+                 operator chose) instead of its best plan
 
     json_path  : the plan dict (as `show --json`) with the product name and parts
     guide_path : FILE.html (self-contained) or FILE.md (+ FILE_images/step-NN.png)
@@ -187,8 +191,27 @@ def export_plan(
     targets = list(paths.values())
     folders = (images_folder(paths["guide"]),) if kind == "md" else ()
     _check_targets(targets, folders)
-    plan = load_plan(store, run_id)
+    if sequence is None:
+        plan = load_plan(store, run_id)
+    else:
+        from dspstudio.pipeline.planning import show_sequence
+
+        load_plan(store, run_id)  # the same refusals for a missing run
+        plan = show_sequence(store, run_id, list(sequence))
     summary = ExportSummary(store.name, int(plan["run"]), len(plan["steps"]))
+    if not plan["available"]:
+        why = (plan.get("explanation") or [""])[0]
+        summary.warnings.append(
+            f"this plan is NOT available: a step is blocked, unstable or has no clear robot "
+            f"motion, so following it will fail{': ' + why if why else ''}"
+        )
+    if plan.get("robot_simulated") is False and any(
+        st["agent"] == "robot" for st in plan["steps"]
+    ):
+        summary.warnings.append(
+            "the plan was made without robot simulation: its robot steps were not checked for "
+            f"reach or collisions; run `dspstudio simulate -p {store.name}`, then plan again"
+        )
     if plan.get("stale"):
         summary.warnings.append(
             f"plan run {plan['run']} is stale: the geometry or labels changed since it was made; "

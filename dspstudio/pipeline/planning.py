@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +11,7 @@ import numpy as np
 from dspstudio.core.ccg import INITIALISERS, removable
 from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
+from dspstudio.core.joints import apply_joints
 from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
 from dspstudio.core.sequence import (
     DIRECTIONS,
@@ -25,6 +26,7 @@ from dspstudio.core.sequence import (
 )
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import apply_overrides, load_relations
+from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -44,11 +46,12 @@ class PlanContext:
 
 def load_plan_input(store: Store) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale."""
-    from dspstudio.core.robot.tools import assign_tool
+    from dspstudio.pipeline.tools import load_tools
 
     rel = load_relations(store)  # DspError when missing or stale
     name = store.name
     input_hash = store.plan_hash()
+    assignment = load_tools(store)  # the one decision of every part's tool
     if_, _ = apply_overrides(store, rel)
     a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
     ids = np.asarray(a["parts"], dtype=np.int64)
@@ -63,9 +66,13 @@ def load_plan_input(store: Store) -> PlanContext:
             f"run `dspstudio analyze -p {name}` again"
         )
     parts = [by_id[int(i)] for i in ids]
-    choices = [assign_tool(p) for p in parts]
+    tools = [assignment.tools[p.id] for p in parts]
     bases = [k for k, p in enumerate(parts) if p.labels.base]
     root = bases[0] if bases else int(np.argmax([table[p.id]["volume"] for p in parts]))
+    # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
+    joints = stored_joints(rel)
+    manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
+    a["if"] = apply_joints(a["if"], joints, manual)
     ctx_motion, joint_names, motion = None, [], None
     mres = store.load_result("motion")
     if mres is not None:
@@ -77,8 +84,8 @@ def load_plan_input(store: Store) -> PlanContext:
         stored = mres.meta.get("tools", {})
         changed = [
             p.name
-            for p, c in zip(parts, choices, strict=True)
-            if stored.get(str(p.id), c.tool) != c.tool
+            for p, tool in zip(parts, tools, strict=True)
+            if stored.get(str(p.id), tool) != tool
         ]
         if changed:
             raise DspError(
@@ -98,13 +105,15 @@ def load_plan_input(store: Store) -> PlanContext:
         ct=a["ct"],
         com=np.array([table[p.id]["com"] for p in parts], dtype=float),
         tasks=[p.labels.task for p in parts],
-        tools=[c.tool for c in choices],
+        tools=tools,
         value=np.array([p.labels.value for p in parts]),
         flexible=np.array([p.labels.flexible for p in parts]),
         root=root,
         motion=motion,
+        joints=joints,
     )
-    return PlanContext(inp, input_hash, ctx_motion, joint_names, [c.reason for c in choices])
+    reasons = [assignment.reasons[p.id] for p in parts]
+    return PlanContext(inp, input_hash, ctx_motion, joint_names, reasons)
 
 
 def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray):
@@ -154,31 +163,43 @@ def locked_parts(inp: PlanInput) -> list[int]:
 
 
 def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
-    """Why each locked part cannot leave: the locked parts (and the root) in each direction."""
+    """Why each locked part cannot leave: the locked parts (and the root) in each direction,
+    and, for a part free along some direction, that no robot motion of it is clear."""
     stay = locked + [inp.root]
     details = []
     involved = set(locked)
+    no_motion = []
     for k in locked:
-        parts = []
+        parts, free = [], []
         for j, d in enumerate(DIRECTIONS):
             b = [i for i in stay if i != k and not inp.if_[j, i, k]]
             involved.update(b)
             if b:
                 parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}")
-        if inp.motion is not None and not inp.manual[k] and len(parts) < 6:
-            parts.append("and no robot motion is clear of them")
-        details.append(f"{inp.names[k]} is blocked " + "; ".join(parts))
-    names = [inp.names[k] for k in sorted(involved, key=lambda k: (k == inp.root, k))]
+            else:
+                free.append(d)
+        text = f"{inp.names[k]} is blocked " + "; ".join(parts)
+        if inp.motion is not None and not inp.manual[k] and free:
+            no_motion.append(k)
+            text += (
+                f"; free along {', '.join(free)}, but no robot motion ({inp.tools[k]}) is clear "
+                "of the parts that stay"
+            )
+        details.append(text)
+    names = [inp.names[k] for k in locked]  # the root is named on its own, not counted
     root = f" (with the root {inp.names[inp.root]})" if inp.root in involved else ""
-    if all(not d.endswith("clear of them") for d in details):
+    if not no_motion:
         head = (
-            f"no available sequence with straight withdrawals: {len(names)} parts lock each "
+            f"no available sequence with straight withdrawals: {len(locked)} part(s) lock each "
             f"other{root}: {', '.join(names)}"
         )
     else:
+        blocked = len(locked) - len(no_motion)
         head = (
-            f"no available sequence: {len(locked)} part(s) can never be taken out (blocked, or "
-            f"no robot motion clear of the parts that stay){root}: {', '.join(names)}"
+            f"no available sequence: {len(locked)} part(s) can never be taken out{root}: "
+            f"{', '.join(names)} ({blocked} blocked in every direction, {len(no_motion)} "
+            f"without a robot motion clear of the parts that stay: "
+            f"{', '.join(inp.names[k] for k in no_motion)})"
         )
     return [head, *details]
 
@@ -225,6 +246,8 @@ def _plan_summary(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> 
         "feasible": bool(ev.feasible[0]),
         "stable": bool(ev.stable[0]),
         "steps": _steps(ctx, seq, settings),
+        # False: made from the matrices alone, robot steps unchecked for reach and collisions
+        "robot_simulated": ctx.inp.motion is not None,
     }
 
 
@@ -400,8 +423,33 @@ def show(store: Store, run_id: int | None = None) -> dict:
         "explanation": s.get("explanation", []),
         "stale": store.is_stale(run),
         "exact": bool(run.settings.get("exact", False)),
+        "robot_simulated": s.get("robot_simulated"),  # None: a run from before it was kept
     }
     _add_motions(store, run, out)
+    return out
+
+
+def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
+    """Another sequence of a plan run (one of its alternatives) as the JSON of `show`: checked
+    step by step on the store's present matrices, with its robot motions."""
+    run = store.load_run(run_id, kind=PLAN_KIND)
+    known = {f.name for f in fields(PlanSettings)}
+    settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
+    checked = check(store, part_ids, settings)
+    out = {
+        "run": run.id,
+        **{k: checked[k] for k in ("sequence", "names", "objectives", "available", "feasible",
+                                   "stable", "robot_simulated")},
+        "steps": [
+            {k: st[k] for k in ("part", "name", "agent", "tool", "direction", "ok", "reasons")}
+            for st in checked["steps"]
+        ],
+        "explanation": [] if checked["available"] else _explain_steps(checked),
+        "stale": store.is_stale(run),
+        "exact": False,
+        "alternative": True,
+    }  # fmt: skip
+    _add_motions(store, replace(run, summary={"steps": checked["steps"]}), out)
     return out
 
 

@@ -11,10 +11,11 @@ import numpy as np
 from dspstudio.core.robot.feasibility import motion_arrays
 from dspstudio.core.robot.feasibility import simulate as simulate_parts
 from dspstudio.core.robot.settings import RobotSettings
-from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES, assign_tool
+from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import load_relations
+from dspstudio.pipeline.tools import decide_tools, load_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -78,9 +79,16 @@ def simulate(
     rel = load_relations(store)  # DspError when missing or stale
     wc = load_workcell(workcell)  # fail early on a bad file
     input_hash = store.assembly_hash()
+    # the one decision of the tools, with this workcell's library; the simulation takes each
+    # part's decided tool as given (as if overridden), so it cannot decide otherwise
+    assignment = decide_tools(store, workcell, s)
     ids = np.asarray(rel.arrays["parts"], dtype=np.int64)
     by_id = {p.id: p for p in store.load_assembly().parts}
-    parts = [by_id[int(i)] for i in ids]
+    parts = [
+        replace(by_id[int(i)], labels=replace(by_id[int(i)].labels,
+                                              tool=assignment.tools[int(i)]))
+        for i in ids
+    ]  # fmt: skip
 
     def runner(fn, chunks, shared, prog):
         return run_chunks(fn, chunks, shared=shared, workers=workers, scheduler=scheduler,
@@ -162,7 +170,7 @@ def motion_tools_stale(store: Store) -> bool:
     if m is None:
         return False
     stored = m.meta.get("tools", {})
-    now = {str(p.id): assign_tool(p).tool for p in store.load_assembly().active()}
+    now = {str(i): tool for i, tool in load_tools(store).tools.items()}
     return any(stored.get(k) != v for k, v in now.items() if k in stored)
 
 
@@ -181,16 +189,18 @@ def _find_part(store: Store, ref: str):
 def tool_table(store: Store) -> list[dict]:
     """Each non-ignored part's tool and why (operator overrides marked)."""
     out = []
-    for p in store.load_assembly().active():
-        c = assign_tool(p)
+    assignment = load_tools(store)
+    for r in store.part_table():
+        if r["ignore"] or r.get("permanent"):
+            continue
         out.append(
             {
-                "id": p.id,
-                "name": p.name,
-                "task": p.labels.task,
-                "tool": c.tool,
-                "reason": c.reason,
-                "override": p.labels.tool,
+                "id": r["id"],
+                "name": r["name"],
+                "task": r["task"],
+                "tool": assignment.tools[r["id"]],
+                "reason": assignment.reasons[r["id"]],
+                "override": r["tool"],
             }
         )
     return out
@@ -205,9 +215,13 @@ def set_tool(store: Store, part: str, tool: str | None) -> dict:
         if value != HUMAN and value not in TOOL_NAMES:
             raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)} or human")
     store.set_labels([p.id], tool=value)
-    p = _find_part(store, str(p.id))
-    c = assign_tool(p)
-    return {"id": p.id, "name": p.name, "tool": c.tool, "reason": c.reason}
+    assignment = load_tools(store)
+    return {
+        "id": p.id,
+        "name": p.name,
+        "tool": assignment.tools[p.id],
+        "reason": assignment.reasons[p.id],
+    }
 
 
 def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:

@@ -208,7 +208,7 @@ def test_no_priority_and_single_manual_give_zero():
         ct=inp.ct,
         com=inp.com,
         tasks=["plate", "graspable", "bolt", "manual", "graspable"],
-        tools=TOOLS,
+        tools=["E7", "E1", "E5", "human", "E1"],  # one human step (a "human" tool is one too)
         value=np.zeros(5, bool),
         flexible=inp.flexible,
         root=0,

@@ -244,12 +244,10 @@ class PartsScreen(Screen):
 
         try:
             with Store.open(path) as store:
+                rows = store.part_table()  # before deciding: a later edit is then never masked
                 assignment = load_tools(store)
-                rows = store.part_table()
-        except DspError as exc:
-            tools = dict.fromkeys(ids, "?")
+        except DspError as exc:  # a tool override that is no tool, a vanished store
             self.log.warning(f"tools not decided: {exc}")
-            self.post_message(ToolsAssigned(path, tools, {}))
             return
         inputs = {r["id"]: (r["task"], r["tool"]) for r in rows}
         self.post_message(ToolsAssigned(path, assignment.tools, inputs))
@@ -262,7 +260,7 @@ class PartsScreen(Screen):
         fresh = {
             i: tool
             for i, tool in message.tools.items()
-            if i in rows and (rows[i]["task"], rows[i]["tool"]) == message.inputs[i]
+            if i in rows and (rows[i]["task"], rows[i]["tool"]) == message.inputs.get(i)
         }
         self.tools.update(fresh)
         self.update_rows([rows[i] for i in fresh])
