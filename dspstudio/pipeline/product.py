@@ -53,8 +53,16 @@ def import_file(
     pattern_table(patterns)  # so does a pattern file that does not parse
     assembly, warnings = read_cad(path, name=name, units=units)
     summary = import_assembly(assembly, projects_dir=projects_dir, force=force, patterns=patterns)
-    summary.warnings = warnings
+    summary.warnings = warnings + import_report(summary.path)
     return summary
+
+
+def import_report(path: Path) -> list[str]:
+    """Compute the import report of a stored product (its label edits made): a line per defect."""
+    from dspstudio.pipeline.report import make_report, warning_lines
+
+    with Store.open(path) as store:
+        return warning_lines(make_report(store))
 
 
 def import_assembly(
