@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from dspstudio.core.joints import JointSettings, detect_joints, joints_to_json
 from dspstudio.core.parallel import default_workers
 from dspstudio.core.relations import (
     DIRECTIONS,
@@ -18,6 +19,7 @@ from dspstudio.core.relations import (
     tolerances,
 )
 from dspstudio.errors import DspError
+from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Store
 
@@ -108,6 +110,18 @@ def analyze(
     geoms = [part_geometry(p.vertices, p.faces, s) for p in parts]
     rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
+    ids = np.array([p.id for p in parts], dtype=np.int64)
+    names = [p.name for p in parts]
+    args = (
+        names,
+        [p.labels.task for p in parts],
+        [p.vertices for p in parts],
+        np.array([g.com for g in geoms]).reshape(-1, 3),
+        rel.CF,
+        rel.CT,
+    )
+    detected = detect_joints(*args)
+    joints = apply_edits(detected, joint_edits(store), names, args[2], args[3], JointSettings())
     seconds = time.perf_counter() - t0
     n = workers or default_workers()
     where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
@@ -121,6 +135,9 @@ def analyze(
         "triangle_pairs": rel.triangle_pairs,
         "workers": where,
         "tolerances": {"chord_error": tol["chord_error"].tolist()},
+        "joint_settings": JointSettings().as_dict(),
+        "detected_joints": joints_to_json(detected, ids, names),
+        "joints": joints_to_json(joints, ids, names),
     }
     arrays = {
         "parts": np.array([p.id for p in parts], dtype=np.int64),
@@ -128,6 +145,7 @@ def analyze(
         "cf": rel.CF.astype(np.uint8),
         "cs": rel.CS.astype(np.int64),
         "ct": rel.CT.astype(np.uint8),
+        "joints": joints_arrays(joints, ids),
     }
     store.save_result(KIND, arrays, meta, input_hash)
     return AnalysisSummary(
