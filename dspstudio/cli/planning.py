@@ -54,7 +54,7 @@ def _print_explanation(lines: list[str]) -> None:
 Gen = Annotated[int, typer.Option(help="Generations per iteration (T_g).")]
 Iters = Annotated[int, typer.Option(help="Independent iterations (T_i), each with its own seed.")]
 Pop = Annotated[int, typer.Option(help="Population size.")]
-Seed = Annotated[int, typer.Option(help="Seed; the same seed repeats a run exactly.")]
+Seed = Annotated[int, typer.Option(help="Seed; the same seed repeats a run exactly.", min=0)]
 Workers = Annotated[
     int | None,
     typer.Option(help="Processes for the iterations (default 1; 0 = all cores); same result."),

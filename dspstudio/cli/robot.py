@@ -41,7 +41,9 @@ def simulate(
             dir_okay=False,
         ),
     ] = None,  # fmt: skip
-    seed: Annotated[int, typer.Option(help="Seed of contact sampling, IK seeds and planning.")] = 0,
+    seed: Annotated[
+        int, typer.Option(help="Seed of contact sampling, IK seeds and planning.", min=0)
+    ] = 0,
     allow_unreachable: Annotated[
         bool,
         typer.Option(help="Store the motions even when a robot part has none (it stays locked)."),

@@ -399,3 +399,12 @@ def test_ignored_parts_are_left_out(cli, projects):
         ok=False,
     )
     assert "unknown or ignored part" in r.output
+
+
+def test_negative_seed_is_a_usage_error(cli, projects):
+    make_product(projects)
+    for args in (("plan", "-p", "five"), ("experiment", "init", "-p", "five")):
+        out = cli(*args, "--seed", "-1", ok=False)
+        assert out.exit_code == 2 and "--seed" in out.output, args
+        assert out.exception is None or isinstance(out.exception, SystemExit)
+    assert Store.open("five", projects).list_runs() == []

@@ -124,3 +124,32 @@ def test_cancel_leaves_the_store_unchanged(cli, projects) -> None:
     with pytest.raises(Cancelled):
         simulate(store, workers=1, progress=progress)
     assert seen and store.load_result("motion") is None
+
+
+def test_negative_seed_is_a_usage_error(cli, projects) -> None:
+    make_capped(projects, cli)
+    out = cli("simulate", "-p", "capped", "--seed", "-1", ok=False)
+    assert out.exit_code == 2 and "--seed" in out.output
+    assert isinstance(out.exception, SystemExit)  # a usage error, no traceback
+
+
+@pytest.mark.slow
+def test_same_seed_simulate_stores_identical_arrays_with_any_workers(cli, projects) -> None:
+    """AS1 with one robot part whose motions need RRT-Connect around its neighbours (bolt_2), the
+    others by hand: inline, on 2 workers (forked after the inline run planned) and inline again,
+    the same seed stores the same motion arrays, bit for bit."""
+    from tests.conftest import AS1
+
+    cli("import", AS1, "--name", "as1")
+    names = [r["name"] for r in Store.open("as1", projects).part_table()]
+    cli("label", "-p", "as1", *[n for n in names if n != "bolt_2"],
+        "--task", "manual")  # fmt: skip
+    cli("analyze", "-p", "as1", "--workers", "1")
+    runs = []
+    for workers in ("1", "2", "1"):
+        cli("simulate", "-p", "as1", "--workers", workers, "--seed", "3")
+        runs.append(Store.open("as1", projects).load_result("motion").arrays)
+    assert set(runs[0]) == MOTION_ARRAYS and len(runs[0]["motion_part"]) > 0
+    for run in runs[1:]:
+        for key, value in runs[0].items():
+            assert value.dtype == run[key].dtype and np.array_equal(value, run[key]), key

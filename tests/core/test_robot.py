@@ -133,6 +133,20 @@ def test_rrt_connect_avoids_obstacle_and_time_parameterisation() -> None:
     assert rrt_connect(valid, np.zeros(3), np.ones(3), lo, hi) is None  # start inside the ball
 
 
+def test_rrt_connect_repeats_a_query_whatever_ran_before() -> None:
+    lo, hi = -np.full(3, 2.0), np.full(3, 2.0)
+
+    def valid(q):
+        return np.linalg.norm(q) > 0.8
+
+    a, b = np.array([-1.5, 0, 0]), np.array([1.5, 0.2, 0])
+    first = rrt_connect(valid, a, b, lo, hi, key=(7, 1))
+    others = [rrt_connect(valid, b, a, lo, hi, key=(k,)) for k in range(3)]
+    again = rrt_connect(valid, a, b, lo, hi, key=(7, 1))
+    assert np.array_equal(first, again)  # the same query, after other planning in this process
+    assert not all(np.array_equal(first[::-1], o) for o in others)  # the key seeds the query
+
+
 def test_ray_cast_and_contacts(wc) -> None:
     b = box([0.04, 0.02, 0.01], [0, 0, 0])
     tri = np.asarray(b.vertices)[np.asarray(b.faces)]
