@@ -603,9 +603,28 @@ class Store:
     def set_labels(self, part_ids: list[int], **changes) -> list[dict]:
         """Set labels on parts as operator edits, in one transaction; returns the changed rows.
 
-        `changes` keys: task, value, base, ignore, flexible, tool (None values are skipped,
-        except `tool=""` which clears an override). Refuses an unknown task and a second base.
+        `changes` keys: task, value, base, ignore, flexible, permanent, tool (None values are
+        skipped, except `tool=""` which clears an override). Refuses an unknown task and a
+        second base.
         """
+        with self.session() as s:
+            changed = self._set_labels(s, part_ids, changes)
+        return [r for r in self.part_table() if r["id"] in changed]
+
+    def apply_edits(self, labels: list[tuple[list[int], dict]],
+                    overrides: list[tuple[str, str, str, bool, str]]) -> None:
+        """Several operator edits in one transaction: all of them land, or none does.
+
+        labels    : (part ids, changes as for `set_labels`) each
+        overrides : (part, other, direction, free, reason) each, as for `set_override`
+        """
+        with self.session() as s:
+            for ids, changes in labels:
+                self._set_labels(s, ids, changes)
+            for part, other, direction, free, reason in overrides:
+                self._set_override(s, part, other, direction, free, reason)
+
+    def _set_labels(self, s: Session, part_ids: list[int], changes: dict) -> set[int]:
         changes = {k: v for k, v in changes.items() if v is not None}
         unknown = set(changes) - set(LABEL_KINDS)
         if unknown:
@@ -616,31 +635,30 @@ class Store:
             )
         if changes.get("base") and len(part_ids) > 1:
             raise DspError("only one part can be base; select a single part for --base")
-        with self.session() as s:
-            rows = {r.id: r for r in s.scalars(select(PartRow).where(PartRow.id.in_(part_ids)))}
-            missing = [i for i in part_ids if i not in rows]
-            if missing:
-                raise DspError(f"unknown part id(s) {missing}; list parts with `dspstudio parts`")
-            if changes.get("base"):
-                (target,) = rows.values()
-                other = s.scalar(select(PartRow).where(PartRow.base, PartRow.id != target.id))
-                if other is not None:
-                    raise DspError(
-                        f"part {other.id} ({other.name}) is already the base part; only one "
-                        f"part can be base: clear it first with `dspstudio label -p "
-                        f"{self.name} {other.id} --no-base`"
-                    )
-            for row in rows.values():
-                source = json.loads(row.label_source)
-                for key, value in changes.items():
-                    if key == "tool":
-                        value = value or None
-                    setattr(row, key, value)
-                    source[key] = "operator"
-                row.label_source = json.dumps(source)
-            product = s.scalar(select(ProductRow))
-            product.updated = _now()
-        return [r for r in self.part_table() if r["id"] in rows]
+        rows = {r.id: r for r in s.scalars(select(PartRow).where(PartRow.id.in_(part_ids)))}
+        missing = [i for i in part_ids if i not in rows]
+        if missing:
+            raise DspError(f"unknown part id(s) {missing}; list parts with `dspstudio parts`")
+        if changes.get("base"):
+            (target,) = rows.values()
+            other = s.scalar(select(PartRow).where(PartRow.base, PartRow.id != target.id))
+            if other is not None:
+                raise DspError(
+                    f"part {other.id} ({other.name}) is already the base part; only one "
+                    f"part can be base: clear it first with `dspstudio label -p "
+                    f"{self.name} {other.id} --no-base`"
+                )
+        for row in rows.values():
+            source = json.loads(row.label_source)
+            for key, value in changes.items():
+                if key == "tool":
+                    value = value or None
+                setattr(row, key, value)
+                source[key] = "operator"
+            row.label_source = json.dumps(source)
+        product = s.scalar(select(ProductRow))
+        product.updated = _now()
+        return set(rows)
 
     def assembly_hash(self) -> str:
         """SHA-256 of every part's geometry and labels (not the tool override).
@@ -688,28 +706,32 @@ class Store:
     def set_override(self, part: str, other: str, direction: str, free: bool,
                      reason: str = "") -> Override:
         """Record (or replace) the operator's override of one entry; parts by name."""
+        with self.session() as s:
+            row_id = self._set_override(s, part, other, direction, free, reason)
+        return next(o for o in self.list_overrides() if o.id == row_id)
+
+    def _set_override(self, s: Session, part: str, other: str, direction: str, free: bool,
+                      reason: str) -> int:
         if direction not in DIRECTION_NAMES:
             raise DspError(f"unknown direction {direction!r}; use one of "
                            f"{', '.join(DIRECTION_NAMES)}")
         if part == other:
             raise DspError(f"a part does not block itself; give another part than {part!r}")
-        with self.session() as s:
-            geometry = self._geometry_by_name(s)
-            for name in (part, other):
-                if name not in geometry:
-                    raise DspError(f"unknown part {name!r} in {self.name}; list parts with "
-                                   f"`dspstudio parts -p {self.name}`")
-            row = s.scalar(select(OverrideRow).where(
-                OverrideRow.part == part, OverrideRow.other == other,
-                OverrideRow.direction == direction))
-            if row is None:
-                row = OverrideRow(part=part, other=other, direction=direction)
-                s.add(row)
-            row.free, row.reason, row.created = free, reason, _now()
-            row.part_geometry, row.other_geometry = geometry[part], geometry[other]
-            s.flush()
-            row_id = row.id
-        return next(o for o in self.list_overrides() if o.id == row_id)
+        geometry = self._geometry_by_name(s)
+        for name in (part, other):
+            if name not in geometry:
+                raise DspError(f"unknown part {name!r} in {self.name}; list parts with "
+                               f"`dspstudio parts -p {self.name}`")
+        row = s.scalar(select(OverrideRow).where(
+            OverrideRow.part == part, OverrideRow.other == other,
+            OverrideRow.direction == direction))
+        if row is None:
+            row = OverrideRow(part=part, other=other, direction=direction)
+            s.add(row)
+        row.free, row.reason, row.created = free, reason, _now()
+        row.part_geometry, row.other_geometry = geometry[part], geometry[other]
+        s.flush()
+        return row.id
 
     def clear_overrides(self, part: str, other: str | None = None,
                         direction: str | None = None) -> int:

@@ -18,6 +18,7 @@ try:
         products,
         report,
         robot,
+        suggest,
         tui,
     )
     from dspstudio.cli.common import app

@@ -187,6 +187,7 @@ def check_cmd(
         for i, st in enumerate(result["steps"], start=1):
             for r in st["reasons"]:
                 err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)
+        _print_explanation(result.get("unlock", []))
     if not result["available"]:
         raise typer.Exit(1)
 

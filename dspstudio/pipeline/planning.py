@@ -291,11 +291,15 @@ def plan(
     inp = ctx.inp
     locked = locked_parts(inp)
     if locked:
+        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
+
         seq = _attempt(inp, locked)
-        explanation = _lock_explanation(inp, locked)
+        views = suggestions_for(store, inp)
+        explanation = _lock_explanation(inp, locked) + unlock_lines(views, store.name)
         summary = _plan_summary(ctx, seq, settings)
         summary.update(
-            explanation=explanation, locked=[int(inp.ids[k]) for k in locked], searched=False
+            explanation=explanation, locked=[int(inp.ids[k]) for k in locked], searched=False,
+            suggestions=[v.as_dict() for v in views],
         )
         ids = inp.ids
         run_id = store.save_run(
@@ -517,7 +521,15 @@ def check(store: Store, part_ids: list[int], settings: PlanSettings | None = Non
             f"repeated: {sorted({i for i in part_ids if part_ids.count(i) > 1})})"
         )
     seq = np.array([pos[i] for i in part_ids], dtype=np.int64)
-    return _plan_summary(ctx, seq, settings)
+    summary = _plan_summary(ctx, seq, settings)
+    if not summary["available"] and locked_parts(inp):  # no order works: say how to unlock it
+        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
+
+        views = suggestions_for(store, inp)
+        summary["suggestions"] = [v.as_dict() for v in views]
+        summary["unlock"] = _lock_explanation(inp, locked_parts(inp)) + unlock_lines(
+            views, store.name)
+    return summary
 
 
 def experiment_init(

@@ -1,0 +1,299 @@
+"""A way out of a deadlock: the fewest operator actions that make an available sequence exist.
+
+When no order can take a product apart, a mechanic knows what to do: the belt comes off by hand
+(it deforms), the set screw is loosened and leaves with its pulley, a human tilts that bracket
+out, or the CAD model is wrong about one contact. Each of those is an ordinary operator edit:
+
+  flexible  the part deforms off (no free straight withdrawal needed)
+  human     a human takes the part out (task manual, and flexible: tilted or wiggled out)
+  ignore    the part is not removed on its own (it leaves with its host)
+  free      one entry of IF overridden: part k does leave part i along d_j
+
+A suggestion is only shown with a witness: an available sequence of the changed product, found
+and checked by `evaluate`, so `check` confirms it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.ccg import ccgi, removable
+from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
+
+KINDS = ("flexible", "free", "human", "ignore")  # preference order among equally small fixes
+
+
+@dataclass(frozen=True)
+class Action:
+    """One operator edit: `kind` on part index `part` (`other`, `direction` for "free")."""
+
+    kind: str
+    part: int
+    other: int | None = None
+    direction: int | None = None
+
+    def parts(self) -> set[int]:
+        return {self.part} if self.other is None else {self.part, self.other}
+
+
+@dataclass
+class Suggestion:
+    """Actions that together make the product available, and a sequence that proves it.
+
+    sequence : (N',) int, part indices of the original PlanInput, root last (parts an "ignore"
+               action left out are not in it)
+    """
+
+    actions: tuple[Action, ...]
+    sequence: np.ndarray
+
+    @property
+    def touched(self) -> int:
+        return len(set().union(*(a.parts() for a in self.actions)))
+
+
+@dataclass(frozen=True)
+class SuggestSettings:
+    """Limits of the search for a way out; `seed` makes the witnesses reproducible."""
+
+    seed: int = 0
+    witnesses: int = 64  # CCGI sequences tried per candidate (the witness search)
+    max_actions: int = 4  # the most actions in one suggestion
+    max_suggestions: int = 5
+    beam: int = 3  # partial fixes extended at each step when one action is not enough
+    flexible_share: float = 0.2  # of the largest part's volume, the most a bendable part has
+    human_share: float = 0.5  # the most a part a human tilts out has
+    ignore_share: float = 0.1  # the most a part that leaves with its host has
+
+
+def locked(inp: PlanInput) -> list[int]:
+    """Parts that no order takes out with the root present (empty when none is locked)."""
+    alive = np.ones(inp.n, dtype=bool)
+    while True:
+        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
+        if not ok.any():
+            break
+        alive &= ~ok
+    alive[inp.root] = False
+    return np.flatnonzero(alive).tolist()
+
+
+def subset(inp: PlanInput, keep: np.ndarray) -> PlanInput:
+    """The PlanInput of the parts `keep` (sorted indices) only, motions remapped."""
+    keep = np.asarray(keep, dtype=np.int64)
+    n = inp.n
+    new_index = -np.ones(n, dtype=np.int64)
+    new_index[keep] = np.arange(len(keep))
+    values = {}
+    for f in dataclasses.fields(inp):
+        if not f.init:
+            continue
+        v = getattr(inp, f.name)
+        if f.name == "root":
+            values[f.name] = int(new_index[v])
+        elif f.name == "motion":
+            values[f.name] = None if v is None else _motion_subset(v, keep, new_index)
+        elif isinstance(v, list) and len(v) == n:
+            values[f.name] = [v[k] for k in keep]
+        elif isinstance(v, np.ndarray):
+            a = v
+            for axis, size in enumerate(a.shape):
+                if size == n and (axis > 0 or a.ndim == 1 or a.shape[0] == n):
+                    a = np.take(a, keep, axis=axis)
+            values[f.name] = a
+        else:
+            values[f.name] = v
+    return PlanInput(**values)
+
+
+def _motion_subset(m: MotionTable, keep: np.ndarray, new_index: np.ndarray) -> MotionTable:
+    mine = np.flatnonzero(new_index[m.part] >= 0)
+    return MotionTable(new_index[m.part[mine]], m.mf[np.ix_(mine, keep)], m.length[mine],
+                       m.direction[mine])
+
+
+def apply(inp: PlanInput, actions: tuple[Action, ...]) -> tuple[PlanInput, np.ndarray]:
+    """The product after `actions`, and the original indices of its parts."""
+    flexible = inp.flexible.copy()
+    tasks, tools = list(inp.tasks), list(inp.tools)
+    if_ = inp.if_.copy()
+    drop = set()
+    for a in actions:
+        if a.kind == "flexible":
+            flexible[a.part] = True
+        elif a.kind == "human":
+            flexible[a.part] = True
+            tasks[a.part], tools[a.part] = "manual", HUMAN_TOOL
+        elif a.kind == "ignore":
+            drop.add(a.part)
+        elif a.kind == "free":
+            if_[a.direction, a.other, a.part] = True
+            if_[a.direction ^ 1, a.part, a.other] = True
+        else:
+            raise ValueError(f"unknown action kind {a.kind!r}")
+    changed = dataclasses.replace(inp, flexible=flexible, tasks=tasks, tools=tools, if_=if_)
+    keep = np.array([k for k in range(inp.n) if k not in drop], dtype=np.int64)
+    if drop:
+        changed = subset(changed, keep)
+    return changed, keep
+
+
+def witness(inp: PlanInput, rng: np.random.Generator, tries: int,
+            budget: int = 5_000) -> tuple[np.ndarray | None, np.ndarray]:
+    """An available sequence (indices of `inp`) or None, and the parts (N,) bool the deepest
+    try could not remove (how far the product is from available; all False when found).
+
+    Depth-first over removal states (each step a part that is removable now: free withdrawal,
+    clear motion, touching the rest), remembering dead states, within `budget` expansions;
+    then CCGI samples. Whatever is found is confirmed by `evaluate`.
+    """
+    stuck = locked(inp)
+    if stuck:
+        left = np.zeros(inp.n, dtype=bool)
+        left[stuck] = True
+        return None, left
+    found, left = _depth_first(inp, rng, budget)
+    if found is not None:
+        X = found[None, :]
+    else:
+        X = np.vstack([ccgi(inp, tries, rng, feasible=True), ccgi(inp, tries, rng)])
+    ev = evaluate(inp, X)
+    good = np.flatnonzero(ev.available)
+    if not len(good):
+        left[inp.root] = False
+        return None, left
+    return X[good[np.argmin(ev.F[good].sum(1))]], np.zeros(inp.n, dtype=bool)
+
+
+def _depth_first(inp: PlanInput, rng: np.random.Generator,
+                 budget: int) -> tuple[np.ndarray | None, np.ndarray]:
+    """A sequence found depth first, or None and the parts left in the deepest state reached."""
+    n = inp.n
+    dead: set[bytes] = set()
+    alive = np.ones(n, dtype=bool)
+    order: list[int] = []
+    deepest = alive.copy()
+    stack = [_next_parts(inp, alive, rng)]
+    while stack and budget > 0:
+        if alive.sum() < deepest.sum():
+            deepest = alive.copy()
+        if len(order) == n - 1:
+            return np.array([*order, inp.root], dtype=np.int64), ~alive
+        options = stack[-1]
+        if not options:  # a dead end: remember it, step back
+            dead.add(np.packbits(alive).tobytes())
+            stack.pop()
+            if order:
+                alive[order.pop()] = True
+            continue
+        k = options.pop()
+        alive[k] = False
+        if np.packbits(alive).tobytes() in dead:
+            alive[k] = True
+            continue
+        budget -= 1
+        order.append(k)
+        stack.append(_next_parts(inp, alive, rng))
+    if len(order) == n - 1:
+        return np.array([*order, inp.root], dtype=np.int64), ~alive
+    return None, deepest
+
+
+def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> list[int]:
+    ok = removable(inp, alive[None, :], order=True, stable=True, motion=True)[0]
+    options = np.flatnonzero(ok)
+    return rng.permutation(options).tolist()
+
+
+def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
+               s: SuggestSettings) -> list[Action]:
+    """The single actions worth trying on the stuck parts and the parts that hold them.
+
+    A main body does not bend, nor leaves with another part: flexible and ignore are offered
+    for parts up to a share of the largest part's volume, human up to a larger share.
+    """
+    stay = set(stuck) | {inp.root}
+    holders = set()
+    out: list[Action] = []
+    for k in stuck:
+        for j in range(len(DIRECTIONS)):
+            b = [i for i in stay if i != k and not inp.if_[j, i, k]]
+            holders.update(b)
+            if len(b) == 1:
+                out.append(Action("free", k, other=b[0], direction=j))
+    share = volume / max(float(volume.max()), 1e-30)
+    for k in sorted(set(stuck) | (holders - {inp.root})):
+        if not inp.fixing[k] and not inp.flexible[k] and share[k] <= s.flexible_share:
+            out.append(Action("flexible", k))
+        if not (inp.manual[k] and inp.flexible[k]) and share[k] <= s.human_share:
+            out.append(Action("human", k))
+        if share[k] <= s.ignore_share:
+            out.append(Action("ignore", k))
+    return out
+
+
+def suggest(inp: PlanInput, volume: np.ndarray | None = None,
+            settings: SuggestSettings | None = None) -> list[Suggestion]:
+    """The smallest sets of actions that make `inp` available, fewest parts touched first.
+
+    volume : (N,) float, the parts' volumes (all equal when not given)
+
+    Empty when `inp` has no locked parts (nothing to unlock) or when nothing within
+    `max_actions` helps.
+    """
+    s = settings or SuggestSettings()
+    rng = np.random.default_rng(s.seed)
+    stuck = locked(inp)
+    if not stuck:
+        return []
+    volume = np.ones(inp.n) if volume is None else np.asarray(volume, dtype=float)
+    pool = candidates(inp, stuck, volume, s)
+    found: list[Suggestion] = []
+
+    def attempt(actions: tuple[Action, ...]) -> tuple[int, list[int]]:
+        """Try `actions`: how many parts are still stuck after them, and which (indices of
+        `inp`), stuck meaning locked, or left over by the deepest try at a stable order."""
+        changed, keep = apply(inp, actions)
+        seq, left = witness(changed, rng, s.witnesses)
+        if seq is not None:
+            found.append(Suggestion(actions, keep[seq]))
+        return int(left.sum()), keep[np.flatnonzero(left)].tolist()
+
+    tried = {(a,): attempt((a,)) for a in pool}  # one action
+    beam = _diverse(sorted(tried, key=lambda t: (tried[t][0], _rank(t))), s.beam)
+    for _ in range(s.max_actions - 1):  # the closest, extended on the parts still stuck
+        if found or not beam:
+            break
+        grown = []
+        for chosen in beam:
+            left = [k for k in tried[chosen][1] if k != inp.root]
+            for a in candidates(inp, left, volume, s):
+                key = (*chosen, a)
+                if a.part in {c.part for c in chosen} or key in tried:
+                    continue
+                tried[key] = attempt(key)
+                grown.append(key)
+        beam = _diverse(sorted(grown, key=lambda t: (tried[t][0], _rank(t))), s.beam)
+    found.sort(key=lambda x: (x.touched, len(x.actions), _rank(x.actions)))
+    chosen = _diverse([x.actions for x in found], s.max_suggestions)
+    return [next(x for x in found if x.actions == c) for c in chosen]
+
+
+def _rank(actions: tuple[Action, ...]) -> list[int]:
+    return sorted(KINDS.index(a.kind) for a in actions)
+
+
+def _diverse(options: list[tuple[Action, ...]], limit: int) -> list[tuple[Action, ...]]:
+    """The first `limit` options that differ in more than an override's direction."""
+    out, seen = [], set()
+    for actions in options:
+        key = frozenset((a.kind, a.part, a.other) for a in actions)
+        if key not in seen:
+            seen.add(key)
+            out.append(actions)
+        if len(out) == limit:
+            break
+    return out

@@ -1,0 +1,141 @@
+"""Suggestions out of a deadlock, as operator edits: list them, apply one in one transaction."""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.sequence import DIRECTIONS, PlanInput
+from dspstudio.core.suggest import Action, SuggestSettings, suggest
+from dspstudio.errors import DspError
+from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.store import Store
+
+WHY = {
+    "flexible": "it deforms off (a belt, a spring, a ring): no straight withdrawal needed",
+    "human": "a human tilts or wiggles it out",
+    "ignore": "it is not removed on its own: it leaves with the part it sits in",
+    "free": "the model is wrong about this contact (a facet overlap, a modelling error)",
+}
+
+
+@dataclass
+class SuggestionView:
+    """One suggestion as the operator reads it: what to do, why, the commands, and proof."""
+
+    number: int
+    actions: list[dict]
+    sequence: list[int]  # an available sequence after the edits (part ids)
+    names: list[str]
+
+    def as_dict(self) -> dict:
+        return {"number": self.number, "actions": self.actions, "sequence": self.sequence,
+                "names": self.names}
+
+
+def _describe(inp: PlanInput, a: Action, product: str) -> dict:
+    name = inp.names[a.part]
+    quoted = shlex.quote(name)
+    if a.kind == "free":
+        other, d = inp.names[a.other], DIRECTIONS[a.direction]
+        text = f"override: {name} leaves {other} along {d}"
+        command = (f"dspstudio override -p {product} {quoted} --from {shlex.quote(other)} "
+                   f"--dir {d} --free --reason 'suggested'")
+        return {"kind": a.kind, "part": int(inp.ids[a.part]), "name": name,
+                "other": int(inp.ids[a.other]), "other_name": other, "direction": d,
+                "text": text, "why": WHY[a.kind], "command": command}
+    flags = {"flexible": "--flexible", "human": "--task manual --flexible",
+             "ignore": "--ignore"}[a.kind]
+    text = {"flexible": f"make {name} flexible", "human": f"a human takes {name} out",
+            "ignore": f"ignore {name}"}[a.kind]
+    return {"kind": a.kind, "part": int(inp.ids[a.part]), "name": name, "text": text,
+            "why": WHY[a.kind], "command": f"dspstudio label -p {product} {quoted} {flags}"}
+
+
+def suggestions(store: Store, settings: SuggestSettings | None = None) -> list[SuggestionView]:
+    """The smallest sets of operator edits that make the product available (empty when it
+    has no locked parts); DspError when the matrices are missing or stale."""
+    return suggestions_for(store, load_plan_input(store).inp, settings)
+
+
+def suggestions_for(store: Store, inp: PlanInput,
+                    settings: SuggestSettings | None = None) -> list[SuggestionView]:
+    """`suggestions` for a PlanInput already loaded from `store`."""
+    volume = {r["id"]: r["volume"] for r in store.part_table()}
+    found = suggest(inp, np.array([volume[int(i)] for i in inp.ids]), settings)
+    return [
+        SuggestionView(
+            n,
+            [_describe(inp, a, store.name) for a in x.actions],
+            [int(inp.ids[k]) for k in x.sequence],
+            [inp.names[k] for k in x.sequence],
+        )
+        for n, x in enumerate(found, start=1)
+    ]
+
+
+def apply_suggestion(store: Store, number: int,
+                     settings: SuggestSettings | None = None) -> SuggestionView:
+    """Apply suggestion `number` (as listed now) as operator edits, in one transaction."""
+    views = suggestions(store, settings)
+    if not views:
+        raise DspError(f"{store.name} has no locked parts, so there is nothing to suggest; plan "
+                       f"it with `dspstudio plan -p {store.name}`")
+    if not 1 <= number <= len(views):
+        raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
+                       f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")
+    view = views[number - 1]
+    labels, overrides = [], []
+    for a in view.actions:
+        if a["kind"] == "free":
+            overrides.append((a["name"], a["other_name"], a["direction"], True,
+                              f"suggestion {number}: {a['why']}"))
+        else:
+            changes = {"flexible": {"flexible": True},
+                       "human": {"task": "manual", "flexible": True},
+                       "ignore": {"ignore": True}}[a["kind"]]
+            labels.append(([a["part"]], changes))
+    store.apply_edits(labels, overrides)
+    return view
+
+
+def after_apply(store: Store, view: SuggestionView) -> dict:
+    """After the edits: analyse again where labels changed, then `check` the suggested sequence.
+
+    Returns {"available", "checked", "lines"}; `checked` is False when the robot motions must be
+    simulated again first (a check needs fresh motions).
+    """
+    from dspstudio.pipeline.analysis import analyze, load_relations, settings_from_dict
+    from dspstudio.pipeline.planning import check
+
+    lines = []
+    rel = load_relations(store, allow_stale=True)
+    if store.is_stale(rel):
+        summary = analyze(store, settings_from_dict(rel.meta.get("settings", {})))
+        lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
+    motion = store.load_result("motion")
+    if motion is not None and store.is_stale(motion):
+        lines.append(f"the robot motions are stale now (labels changed): run `dspstudio "
+                     f"simulate -p {store.name}`, then `dspstudio plan -p {store.name}`")
+        return {"available": False, "checked": False, "lines": lines}
+    result = check(store, view.sequence)
+    if result["available"]:
+        lines.append(f"checked: {', '.join(view.names)} is available; plan it with "
+                     f"`dspstudio plan -p {store.name}`")
+    else:
+        failing = [r for st in result["steps"] for r in st["reasons"]]
+        lines.append("the suggested sequence is not available after all: " + "; ".join(failing))
+    return {"available": bool(result["available"]), "checked": True, "lines": lines}
+
+
+def unlock_lines(views: list[SuggestionView], product: str, limit: int = 3) -> list[str]:
+    """Lines for a no-plan explanation: how to unlock the product (empty when nothing helps)."""
+    if not views:
+        return []
+    lines = ["to unlock it (each checked: an available sequence exists after it):"]
+    for v in views[:limit]:
+        lines.append(f"  {v.number}. " + "; ".join(a["text"] for a in v.actions)
+                     + f": `dspstudio suggest -p {product} --apply {v.number}`")
+    return lines

@@ -1,0 +1,102 @@
+"""`dspstudio suggest` on ToolPost (the shared file that deadlocks): plan and check say why it is
+locked and how to unlock it; applying a suggestion makes it available, as check confirms; bad
+input is a one-line error with the store unchanged."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from dspstudio.store import Store
+from tests.conftest import TOOLPOST
+
+
+def edits(projects, name: str) -> tuple:
+    """Every operator-visible input of a plan: labels, tool and matrix overrides, results."""
+    with Store.open(name, projects) as store:
+        results = {k: store.load_result(k).created for k in store.info()["results"]}
+        return (store.part_table(), [o.as_dict() for o in store.list_overrides()],
+                store.plan_hash(), results.get("relations"))
+
+
+@pytest.fixture(scope="module")
+def toolpost_store(tmp_path_factory):
+    """ToolPost imported and analysed once; each test copies the store file."""
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.product import import_file
+
+    folder = tmp_path_factory.mktemp("tp")
+    import_file(TOOLPOST, name="tp", projects_dir=folder)
+    with Store.open("tp", folder) as store:
+        analyze(store, workers=1)
+    return folder / "tp.dsp"
+
+
+@pytest.fixture
+def tp(projects, toolpost_store):
+    (projects / "tp.dsp").write_bytes(toolpost_store.read_bytes())
+    return "tp"
+
+
+def test_plan_says_why_toolpost_is_locked_and_how_to_unlock_it(cli, tp):
+    out = cli("plan", "-p", tp, "--generations", "5", "--iterations", "1", ok=False)
+    assert out.exit_code == 1
+    assert "lock each other" in out.output and "to unlock it" in out.output
+    assert f"dspstudio suggest -p {tp} --apply 1" in out.output
+    ids = [r["id"] for r in json.loads(cli("parts", "-p", tp, "--json").output)]
+    root = next(r["id"] for r in json.loads(cli("parts", "-p", tp, "--json").output)
+                if r["name"] == "block")
+    order = [i for i in ids if i != root] + [root]
+    checked = cli("check", "-p", tp, "--sequence", ",".join(map(str, order)), ok=False)
+    assert checked.exit_code == 1 and "to unlock it" in checked.output
+
+
+def test_applying_a_suggestion_makes_toolpost_available(cli, projects, tp):
+    listed = json.loads(cli("suggest", "-p", tp, "--json").output)
+    assert listed and listed[0]["number"] == 1
+    assert all(len(s["actions"]) <= 4 for s in listed)
+    touched = [len({a["part"] for a in s["actions"]} | {a.get("other") for a in s["actions"]
+                                                        if a.get("other")}) for s in listed]
+    assert touched == sorted(touched)
+    for number in range(1, len(listed) + 1):
+        (projects / "try.dsp").write_bytes((projects / f"{tp}.dsp").read_bytes())
+        out = cli("suggest", "-p", "try", "--apply", str(number))
+        assert f"applied suggestion {number}" in out.output and "is available" in out.output
+        sequence = ",".join(map(str, listed[number - 1]["sequence"]))
+        checked = json.loads(cli("check", "-p", "try", "--sequence", sequence, "--json").output)
+        assert checked["available"]  # check confirms what the suggestion claimed
+        plan = cli("plan", "-p", "try", "--generations", "30", "--iterations", "1")
+        assert "run 1 stored" in plan.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--apply", "99"], "there is no suggestion 99"),
+    (["--apply", "0"], "there is no suggestion 0"),
+])
+def test_a_suggestion_that_does_not_exist_changes_nothing(cli, projects, tp, args, message):
+    before = edits(projects, tp)
+    result = cli("suggest", "-p", tp, *args, ok=False)
+    assert result.exit_code == 1 and result.output.startswith("error: ")
+    assert message in result.output and "Traceback" not in result.output
+    assert edits(projects, tp) == before
+
+
+def test_apply_on_stale_matrices_is_refused(cli, projects, tp):
+    cli("label", "-p", tp, "wedge", "--value")  # the matrices are stale now
+    before = edits(projects, tp)
+    result = cli("suggest", "-p", tp, "--apply", "1", ok=False)
+    assert result.exit_code == 1 and "stale" in result.output
+    assert "dspstudio analyze" in result.output
+    assert edits(projects, tp) == before
+
+
+def test_a_product_without_locked_parts_needs_nothing(cli, projects):
+    from dspstudio.core.demo import build_demo
+    from dspstudio.pipeline.product import import_assembly
+
+    import_assembly(build_demo(), projects_dir=projects)
+    cli("analyze", "-p", "demo", "--workers", "1")
+    assert "nothing to unlock" in cli("suggest", "-p", "demo").output
+    result = cli("suggest", "-p", "demo", "--apply", "1", ok=False)
+    assert result.exit_code == 1 and "nothing to suggest" in result.output
