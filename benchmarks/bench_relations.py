@@ -3,8 +3,10 @@
     .venv/bin/python benchmarks/bench_relations.py [--workers N] [--sizes 25,50,100,200]
                                                    [--baseline-step 1.0]
 
-Prints, per product: parts, seconds (geometry + narrow phase, all four matrices), narrow-phase
-pair tests and triangle pairs clipped; the growth exponent fitted to time ~ N^p over the generated
+Prints, per product: parts, seconds (geometry + narrow phase, all four matrices, and the threaded
+joints), the seconds of the analysis before per-mesh tolerances and joints in the same run
+(`RelationSettings(mesh_tolerance=False)`, no joint detection), narrow-phase pair tests and
+triangle pairs clipped; the growth exponent fitted to time ~ N^p over the generated
 products; and, on AS1 and the 25-part product, the ratio against a naive baseline run in the same
 process: every ordered pair, every direction, python-fcl collision checks of the moved mesh at
 sampled steps (`--baseline-step` mm) along the sweep.
@@ -21,7 +23,8 @@ import numpy as np
 
 from dspstudio.core.cad import load_cad
 from dspstudio.core.demo import build_demo, rect, region, ring, stack
-from dspstudio.core.relations import part_geometry, relations
+from dspstudio.core.joints import detect_joints
+from dspstudio.core.relations import RelationSettings, part_geometry, relations
 
 AS1 = "../shared/assemblies/as1-oc-214.stp"
 
@@ -51,11 +54,24 @@ def generated_product(n_parts: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def timed(meshes, workers) -> tuple[float, object]:
+def timed(meshes, workers, tasks=None) -> tuple[float, object]:
+    """Seconds of today's analysis: per-mesh tolerances, all four matrices, threaded joints."""
     t = time.perf_counter()
     geoms = [part_geometry(v, f) for v, f in meshes]
     rel = relations(geoms, workers=workers)
+    tasks = tasks or ["bolt" if len(v) else "graspable" for v, _ in meshes]
+    com = np.array([g.com for g in geoms])
+    names = [str(k) for k in range(len(meshes))]
+    detect_joints(names, tasks, [v for v, _ in meshes], com, rel.CF, rel.CT)
     return time.perf_counter() - t, rel
+
+
+def timed_before(meshes, workers) -> float:
+    """Seconds of the analysis before per-mesh tolerances and joints (the fixed tolerances)."""
+    s = RelationSettings(mesh_tolerance=False)
+    t = time.perf_counter()
+    relations([part_geometry(v, f, s) for v, f in meshes], s, workers=workers)
+    return time.perf_counter() - t
 
 
 def naive_baseline(meshes, step_mm: float, tol_mm: float = 0.01) -> float:
@@ -108,14 +124,22 @@ def main() -> None:
     ap.add_argument("--baseline-step", type=float, default=1.0, help="mm between fcl checks")
     args = ap.parse_args()
 
-    as1 = [(p.vertices, p.faces) for p in load_cad(AS1).parts]
-    demo = [(p.vertices, p.faces) for p in build_demo().parts if "ignore" not in p.name]
+    as1_parts = load_cad(AS1).parts
+    as1 = [(p.vertices, p.faces) for p in as1_parts]
+    demo_parts = [p for p in build_demo().parts if "ignore" not in p.name]
+    demo = [(p.vertices, p.faces) for p in demo_parts]
     print(f"workers: {args.workers or 'all cores'}")
-    print(f"{'product':>12} {'parts':>6} {'seconds':>8} {'narrow':>7} {'tri pairs':>10}")
-    for name, meshes, target in (("AS1", as1, 3.0), ("demo", demo, 5.0)):
-        sec, rel = timed(meshes, args.workers)
+    print(
+        f"{'product':>12} {'parts':>6} {'seconds':>8} {'before':>7} {'narrow':>7} {'tri pairs':>10}"
+    )
+    for name, meshes, parts, target in (
+        ("AS1", as1, as1_parts, 3.0),
+        ("demo", demo, demo_parts, 5.0),
+    ):
+        sec, rel = timed(meshes, args.workers, [p.labels.task for p in parts])
+        before = timed_before(meshes, args.workers)
         print(
-            f"{name:>12} {len(meshes):>6} {sec:8.2f} {rel.narrow_pairs:7d} "
+            f"{name:>12} {len(meshes):>6} {sec:8.2f} {before:7.2f} {rel.narrow_pairs:7d} "
             f"{rel.triangle_pairs:10d}   target < {target:.0f} s, "
             f"touching pairs {int(np.triu(rel.CT, 1).sum())}"
         )
@@ -124,11 +148,13 @@ def main() -> None:
     for n in (int(x) for x in args.sizes.split(",")):
         meshes = generated_product(n)
         gen[n] = meshes
-        sec, rel = timed(meshes, args.workers)
+        tasks = ["graspable", "plate", "bolt", "nut"] * (len(meshes) // 4)
+        sec, rel = timed(meshes, args.workers, tasks)
+        before = timed_before(meshes, args.workers)
         sizes.append(len(meshes))
         times.append(sec)
         print(
-            f"{'generated':>12} {len(meshes):>6} {sec:8.2f} {rel.narrow_pairs:7d} "
+            f"{'generated':>12} {len(meshes):>6} {sec:8.2f} {before:7.2f} {rel.narrow_pairs:7d} "
             f"{rel.triangle_pairs:10d}" + ("   target < 120 s" if n >= 200 else "")
         )
     if len(sizes) >= 2:
