@@ -64,6 +64,8 @@ class PartsScreen(Screen):
         Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
         Binding("w", "next_view", "View", tooltip="Switch the view: top, front, side"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
+        Binding("d", "report", "Defects", show=False,
+                tooltip="The import report: the CAD file's defects and what was done about them"),
         Binding(
             "escape",
             "clear_filter",
@@ -344,6 +346,12 @@ class PartsScreen(Screen):
     def action_next_view(self) -> None:
         caption = self.query_one(TopView).next_view()
         self.query_one("#view-title", Label).update(caption)
+
+    def action_report(self) -> None:
+        from dspstudio.tui.screens.report import ReportScreen
+
+        if self.app.store is not None:
+            self.app.push_screen(ReportScreen(self.app.store.path))
 
     def action_filter(self) -> None:
         self.query_one("#parts-filter", Input).focus()
