@@ -63,6 +63,8 @@ class PartsScreen(Screen):
         ),
         Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
         Binding("w", "next_view", "View", tooltip="Switch the view: top, front, side"),
+        Binding("x", "blocks", "Blocks",
+                tooltip="What blocks the part, per direction; override an entry there"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
         Binding("d", "report", "Defects", show=False,
                 tooltip="The import report: the CAD file's defects and what was done about them"),
@@ -342,6 +344,15 @@ class PartsScreen(Screen):
         self.query_one("#parts", DataTable).update_cell(str(current), "name", self.cells(row)[1])
         table = self.query_one("#parts", DataTable)
         table.move_cursor(row=min(table.cursor_row + 1, table.row_count - 1))
+
+    def action_blocks(self) -> None:
+        from dspstudio.tui.screens.blocks import BlocksScreen
+
+        current = self.current_id()
+        if self.store is None or current is None:
+            self.app.require_store()
+            return
+        self.app.push_screen(BlocksScreen(str(self.store.path), current))
 
     def action_next_view(self) -> None:
         caption = self.query_one(TopView).next_view()

@@ -107,6 +107,8 @@ class RunsScreen(Screen):
         Binding("s", "start('simulate')", "Simulate", tooltip="Simulate the robot's motions"),
         Binding("p", "start('plan')", "Plan", tooltip="Search the plan with the form's settings"),
         Binding("c", "cancel", "Cancel", tooltip="Stop the running stage; nothing is stored"),
+        Binding("u", "unlock", "Unlock",
+                tooltip="When nothing is available: the fewest edits that unlock the product"),
         Binding(
             "escape",
             "leave_form",
@@ -335,6 +337,14 @@ class RunsScreen(Screen):
         self.query_one("#run-message", Static).update("")
         self.show_state()
         self.run_stage(kind, str(store.path), settings)
+
+    def action_unlock(self) -> None:
+        from dspstudio.tui.screens.suggest import SuggestScreen
+
+        store = self.app.require_store()
+        if store is None or self.running:
+            return
+        self.app.push_screen(SuggestScreen(str(store.path)), lambda _applied: self.store_changed())
 
     def action_cancel(self) -> None:
         if not self.running:

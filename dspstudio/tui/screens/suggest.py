@@ -1,0 +1,125 @@
+"""A way out of a deadlock: the suggestions of `dspstudio suggest`, one key to apply one."""
+
+from __future__ import annotations
+
+from rich.markup import escape
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import DataTable, Static
+
+from dspstudio.errors import DspError
+from dspstudio.store import Store
+
+
+class SuggestScreen(ModalScreen[bool]):
+    """Lists the verified suggestions; enter applies the highlighted one (then analyses again and
+    checks it). Dismissed with True when one was applied."""
+
+    BINDINGS = [
+        Binding("escape", "close", "Close"),
+        Binding("y", "apply", "Apply", tooltip="Apply the highlighted suggestion; also enter"),
+    ]
+
+    def __init__(self, path: str) -> None:
+        super().__init__()
+        self.path = path
+        self.views: list[dict] = []
+        self.applied = False
+        self.busy = False
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="suggest-box"):
+            yield Static("looking for the fewest edits that unlock the product ...",
+                         id="suggest-head")
+            yield DataTable(id="suggestions", cursor_type="row", zebra_stripes=True)
+            yield Static("", id="suggest-detail")
+            yield Static("enter or y: apply the highlighted suggestion, escape: close",
+                         id="suggest-keys")
+
+    def on_mount(self) -> None:
+        table = self.query_one("#suggestions", DataTable)
+        for col in ("#", "what to do", "parts"):
+            table.add_column(col, key=col)
+        self.busy = True
+        self.load()
+
+    @work(thread=True, exclusive=True, group="suggest")
+    def load(self) -> None:
+        from dspstudio.pipeline.suggest import suggestions
+
+        try:
+            with Store.open(self.path) as store:
+                views = [v.as_dict() for v in suggestions(store)]
+        except DspError as exc:
+            self.app.call_from_thread(self.show_text, f"[red]{escape(str(exc))}[/]")
+            return
+        self.app.call_from_thread(self.show, views)
+
+    def show_text(self, text: str) -> None:
+        self.busy = False
+        self.query_one("#suggest-head", Static).update(text)
+
+    def show(self, views: list[dict]) -> None:
+        self.busy = False
+        self.views = views
+        table = self.query_one("#suggestions", DataTable)
+        table.clear()
+        head = self.query_one("#suggest-head", Static)
+        if not views:
+            head.update("no locked parts: nothing to unlock (or nothing within four edits "
+                        "helps)")
+            return
+        head.update(f"{len(views)} way(s) out, each checked (an available sequence exists "
+                    "after it); fewest parts first")
+        for v in views:
+            parts = {a["name"] for a in v["actions"]} | {a.get("other_name") for a in
+                                                         v["actions"] if a.get("other_name")}
+            table.add_row(str(v["number"]), escape("; ".join(a["text"] for a in v["actions"])),
+                          str(len(parts)), key=str(v["number"]))
+        self.show_detail()
+
+    @on(DataTable.RowHighlighted, "#suggestions")
+    def show_detail(self) -> None:
+        table = self.query_one("#suggestions", DataTable)
+        if not self.views or table.cursor_row >= len(self.views):
+            return
+        v = self.views[table.cursor_row]
+        lines = [f"{escape(a['text'])}: {escape(a['why'])}" for a in v["actions"]]
+        lines.append(f"then available, e.g. {escape(', '.join(v['names']))}")
+        self.query_one("#suggest-detail", Static).update("\n".join(lines))
+
+    @on(DataTable.RowSelected, "#suggestions")
+    def _selected(self) -> None:
+        self.action_apply()
+
+    def action_apply(self) -> None:
+        table = self.query_one("#suggestions", DataTable)
+        if self.busy or not self.views or table.cursor_row >= len(self.views):
+            return
+        self.busy = True
+        number = self.views[table.cursor_row]["number"]
+        self.query_one("#suggest-head", Static).update(
+            f"applying suggestion {number}, analysing again and checking ...")
+        self.apply(number)
+
+    @work(thread=True, exclusive=True, group="suggest")
+    def apply(self, number: int) -> None:
+        from dspstudio.pipeline.suggest import after_apply, apply_suggestion
+
+        try:
+            with Store.open(self.path) as store:
+                view = apply_suggestion(store, number)
+                outcome = after_apply(store, view)
+        except DspError as exc:
+            self.app.call_from_thread(self.show_text, f"[red]{escape(str(exc))}[/]")
+            return
+        self.applied = True
+        text = f"applied suggestion {number}\n" + "\n".join(
+            escape(line) for line in outcome["lines"]) + "\npress escape, then p to plan"
+        self.app.call_from_thread(self.show_text, text)
+
+    def action_close(self) -> None:
+        self.dismiss(self.applied)

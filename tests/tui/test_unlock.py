@@ -1,0 +1,79 @@
+"""The TUI's way out of a deadlock on ToolPost: `x` shows what blocks a part and overrides an
+entry, `u` on the runs screen lists the verified suggestions and applies one."""
+
+from __future__ import annotations
+
+from textual.widgets import DataTable, Static
+
+from dspstudio.pipeline.analysis import analyze
+from dspstudio.pipeline.planning import check
+from dspstudio.pipeline.product import import_file
+from dspstudio.store import Store
+from dspstudio.tui.app import DspApp
+from dspstudio.tui.screens.blocks import BlocksScreen
+from dspstudio.tui.screens.suggest import SuggestScreen
+from tests.conftest import TOOLPOST
+from tests.tui.conftest import SIZE, sync, wait_until
+
+
+def toolpost(projects) -> str:
+    import_file(TOOLPOST, name="tp", projects_dir=projects)
+    with Store.open("tp", projects) as store:
+        analyze(store, workers=1)
+    return "tp"
+
+
+@sync
+async def test_x_shows_what_blocks_a_part_and_o_overrides_an_entry(projects):
+    name = toolpost(projects)
+    app = DspApp(product=name)
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#parts", DataTable)
+        await wait_until(pilot, lambda: table.row_count == 8)
+        while str(table.get_row_at(table.cursor_row)[1]) != "body":
+            await pilot.press("down")
+        await pilot.press("x")
+        await wait_until(pilot, lambda: isinstance(app.screen, BlocksScreen))
+        blocks = app.screen
+        await wait_until(pilot, lambda: blocks.rows)
+        head = str(blocks.query_one("#blocks-head", Static).render())
+        assert "body" in head and "no direction" in head
+        target = next(i for i, r in enumerate(blocks.rows)
+                      if r.get("name") == "Ring" and r["direction"] == "+x")
+        grid = blocks.query_one("#blockers", DataTable)
+        grid.move_cursor(row=target)
+        await pilot.press("o")
+        with Store.open(name, projects) as store:
+            await wait_until(pilot, lambda: store.list_overrides())
+            (o,) = store.list_overrides()
+        assert (o.part, o.other, o.direction, o.free) == ("body", "Ring", "+x", True)
+        await wait_until(pilot, lambda: blocks.rows[target].get("free"))  # shown as free now
+        assert str(grid.get_row_at(target)[3]) == "free" and str(grid.get_row_at(target)[4])
+        await pilot.press("o")  # again: the override is cleared
+        with Store.open(name, projects) as store:
+            await wait_until(pilot, lambda: not store.list_overrides())
+        await pilot.press("escape")
+        assert not isinstance(app.screen, BlocksScreen)
+
+
+@sync
+async def test_u_lists_the_suggestions_and_enter_applies_one(projects):
+    name = toolpost(projects)
+    app = DspApp(product=name)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        await pilot.press("u")
+        await wait_until(pilot, lambda: isinstance(app.screen, SuggestScreen))
+        screen = app.screen
+        await wait_until(pilot, lambda: screen.views, timeout=60)
+        first = screen.views[0]
+        grid = screen.query_one("#suggestions", DataTable)
+        assert grid.row_count == len(screen.views)
+        grid.focus()
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: screen.applied, timeout=60)
+        await wait_until(pilot, lambda: not screen.busy)
+        assert "is available" in str(screen.query_one("#suggest-head", Static).render())
+        await pilot.press("escape")
+    with Store.open(name, projects) as store:
+        assert check(store, first["sequence"])["available"]
