@@ -159,11 +159,13 @@ SAME = 1e-6
 def test_as1_single_objective_ga_reaches_the_exact_optimum(as1, as1_exact, objective):
     j = OBJECTIVE_KEYS[objective]
     hits = 0
+    # 200 generations: AS1's threaded joints (each nut before its bolt) leave fewer available
+    # orders, and at 100 the prioritisation optimum was reached by 7 seeds of 10
     for seed in range(10):
         r = run_search(
             as1,
             PlanSettings(
-                generations=100, iterations=1, population=60, seed=seed, objectives=objective
+                generations=200, iterations=1, population=60, seed=seed, objectives=objective
             ),
         )
         assert r.best_available
@@ -193,7 +195,9 @@ def test_as1_single_objective_ga_reaches_the_exact_efficiency_optimum(as1, as1_e
     ccgi_run = run_search(
         as1, PlanSettings(generations=100, iterations=2, population=200, seed=0, objectives="e")
     )
-    assert 0.002 < ccgi_run.best_F[1] - opt < 0.02
+    # with the threaded joints (each nut before its bolt) CCGI-started runs reach the optimum
+    # too; before them they all ended 0.0037 above it
+    assert ccgi_run.best_F[1] - opt < 0.02
 
 
 @pytest.mark.slow
