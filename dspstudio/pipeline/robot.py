@@ -15,7 +15,7 @@ from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import load_relations
-from dspstudio.pipeline.tools import decide_tools, load_tools
+from dspstudio.pipeline.tools import decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -81,7 +81,7 @@ def simulate(
     input_hash = store.assembly_hash()
     # the one decision of the tools, with this workcell's library; the simulation takes each
     # part's decided tool as given (as if overridden), so it cannot decide otherwise
-    assignment = decide_tools(store, workcell, s)
+    assignment = decide_tools(store, workcell, s, save=False)  # kept with the motions
     ids = np.asarray(rel.arrays["parts"], dtype=np.int64)
     by_id = {p.id: p for p in store.load_assembly().parts}
     parts = [
@@ -126,6 +126,7 @@ def simulate(
         "workers": where,
         "root": int(parts[root].id),
     }
+    save_tools(store, assignment)
     store.save_result(KIND, arrays, meta, input_hash)
     per_part = [
         {

@@ -9,7 +9,7 @@ it (`load_tools`), so they never disagree on a tool.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +46,7 @@ class ToolAssignment:
     reasons: dict[int, str]
     rules: dict
     input_hash: str
+    meta: dict = field(default_factory=dict, repr=False)  # as stored
 
     def human(self, part_id: int) -> bool:
         return self.tools.get(part_id) == HUMAN
@@ -104,6 +105,7 @@ def decide_tools(
     workcell: str | Path | None = None,
     settings: RobotSettings | None = None,
     rules: dict | None = None,
+    save: bool = True,
 ) -> ToolAssignment:
     """Decide every part's tool and store the assignment (result "tools") with its hash.
 
@@ -143,11 +145,19 @@ def decide_tools(
         "rules": rules,
         "overrides": overrides,
     }
+    assignment = ToolAssignment(out_tools, reasons, rules, input_hash, meta)
+    if save:
+        save_tools(store, assignment)
+    return assignment
+
+
+def save_tools(store: Store, assignment: ToolAssignment) -> None:
+    """Store an assignment (result "tools"); a read-only store keeps none, which only costs a
+    new decision next time."""
     try:
-        store.save_result(KIND, {}, meta, input_hash)
+        store.save_result(KIND, {}, assignment.meta, assignment.input_hash)
     except DspError:
-        pass  # a read-only store: the assignment still holds, it is only not kept
-    return ToolAssignment(out_tools, reasons, rules, input_hash)
+        pass
 
 
 def current(store: Store, result: Result | None) -> bool:
@@ -171,5 +181,6 @@ def load_tools(store: Store) -> ToolAssignment:
             {int(k): v for k, v in m["reasons"].items()},
             rules,
             res.input_hash,
+            m,
         )
     return decide_tools(store, rules=rules)

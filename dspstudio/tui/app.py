@@ -45,6 +45,8 @@ class DspApp(App):
         "review": lambda: _review_screen(),
     }
     DEFAULT_MODE = "products"
+    # screens lay themselves out for narrow terminals (80 columns) with the class -narrow
+    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (100, "-wide")]
     BINDINGS = [
         Binding("question_mark", "help", "Help", key_display="?", tooltip="Keys of this screen"),
         Binding("1", "show('products')", "Products", tooltip="List, open and import products"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from textual.message import Message
 
@@ -32,6 +32,7 @@ class ToolsAssigned(Message):
     path: str
     tools: dict[int, str]
     inputs: dict[int, tuple[str, str | None]]
+    reasons: dict[int, str] = field(default_factory=dict)
 
 
 @dataclass

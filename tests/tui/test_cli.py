@@ -69,7 +69,7 @@ def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo)
     )
     os.close(secondary)
     try:
-        screen = read_until(primary, b"labels from", timeout=60)  # the highlighted part's info
+        screen = read_until(primary, b"labels:", timeout=60)  # the highlighted part's info
         assert b"Parts" in screen and demo.encode() in screen
         os.write(primary, b"\x11")  # ctrl+q
         assert child.wait(timeout=30) == 0

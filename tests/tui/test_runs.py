@@ -113,7 +113,8 @@ async def test_plan_form_errors_are_shown(projects, planned_demo):
         fill_plan_form(screen, population="2")
         await pilot.press("p")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)
-        assert "--population >= 4" in str(screen.query_one("#run-state", Static).render())
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "the population field >= 4" in state
         fill_plan_form(screen, generations="")
         await pilot.press("p")
         assert screen.running is None
@@ -233,7 +234,7 @@ def test_motion_cell_summarises_a_stored_trajectory():
             "times": [0.1 * i for i in range(40)],
         },
     }
-    assert motion_cell(step) == "slot 2, 40 pts"
+    assert motion_cell(step) == "jig 3, 40 waypoints"
     assert motion_cell({"agent": "human"}) == "-"
 
 

@@ -1,14 +1,16 @@
-"""Snapshots (pytest-textual-snapshot) of the parts table and the review screen."""
+"""Snapshots (pytest-textual-snapshot) of Parts, Runs and Review at 80x24 and 120x40 on AS1."""
 
+import pytest
 from textual.widgets import DataTable
 
 from dspstudio.tui.app import DspApp
 from tests.tui.conftest import wait_until
 
-SNAP_SIZE = (130, 40)
+SIZES = {"80x24": (80, 24), "120x40": (120, 40)}
 
 
-def test_parts_table_snapshot(projects, planned_as1, snap_compare):
+@pytest.mark.parametrize("size", SIZES)
+def test_parts_snapshot(projects, planned_as1, snap_compare, size):
     async def run_before(pilot):
         app = pilot.app
         await pilot.press("enter")
@@ -18,10 +20,39 @@ def test_parts_table_snapshot(projects, planned_as1, snap_compare):
         app.clear_notifications()
         await pilot.pause()
 
-    assert snap_compare(DspApp(), terminal_size=SNAP_SIZE, run_before=run_before)
+    assert snap_compare(DspApp(), terminal_size=SIZES[size], run_before=run_before)
 
 
-def test_review_screen_snapshot(projects, planned_as1, snap_compare):
+def pin_times(path) -> None:
+    """Give the stored results and runs one fixed time, so the snapshot does not show today."""
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    with con:
+        con.execute("UPDATE results SET created = '2025-01-02 03:04:05.000000'")
+        con.execute("UPDATE runs SET created = '2025-01-02 03:04:05.000000'")
+    con.close()
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_runs_snapshot(projects, planned_as1, snap_compare, size):
+    pin_times(projects / f"{planned_as1}.dsp")
+
+    async def run_before(pilot):
+        app = pilot.app
+        await pilot.press("3")
+        await wait_until(pilot, lambda: len(app.screen.query_one("#plan-init")._options) > 2)
+        await wait_until(pilot, lambda: app.screen.result_lines)
+        app.clear_notifications()
+        await pilot.pause()
+
+    assert snap_compare(
+        DspApp(product=planned_as1), terminal_size=SIZES[size], run_before=run_before
+    )
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_review_snapshot(projects, planned_as1, snap_compare, size):
     async def run_before(pilot):
         app = pilot.app
         await pilot.press("4")
@@ -29,4 +60,6 @@ def test_review_screen_snapshot(projects, planned_as1, snap_compare):
         app.clear_notifications()
         await pilot.pause()
 
-    assert snap_compare(DspApp(product=planned_as1), terminal_size=SNAP_SIZE, run_before=run_before)
+    assert snap_compare(
+        DspApp(product=planned_as1), terminal_size=SIZES[size], run_before=run_before
+    )

@@ -17,6 +17,7 @@ from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled
 from dspstudio.store import Store
 from dspstudio.tui.messages import RunFailed, RunFinished, RunProgressed
+from dspstudio.tui.words import tui_words
 
 
 class ExportScreen(ModalScreen[str | None]):
@@ -24,42 +25,58 @@ class ExportScreen(ModalScreen[str | None]):
 
     BINDINGS = [Binding("escape", "close", "Close")]
 
-    def __init__(self, store_path: Path, run_id: int | None) -> None:
+    def __init__(
+        self,
+        store_path: Path,
+        run_id: int | None,
+        sequence: list[int] | None = None,
+        title: str | None = None,
+    ) -> None:
         super().__init__()
         self.store_path = Path(store_path)
         self.run_id = run_id
+        self.sequence = sequence  # an alternative of the run, instead of its best plan
+        self.title = title
         self.busy = False
 
     def compose(self) -> ComposeResult:
         stem = self.store_path.stem
-        which = f"plan run {self.run_id}" if self.run_id else "the latest plan run"
+        which = self.title or (
+            f"the best plan of run {self.run_id}" if self.run_id else "the latest plan run"
+        )
         with Vertical(id="export-box"):
             yield Label(f"Export {which} of {stem}", classes="section-title")
-            yield Label("guide (FILE.html, or FILE.md with images beside it)")
+            yield Label("guide (FILE.html, or FILE.md with images beside it; empty: none)")
             yield Input(str(Path.cwd() / f"{stem}-guide.html"), id="export-guide")
             yield Label("plan JSON (optional)")
             yield Input("", placeholder="FILE.json", id="export-json")
-            yield ProgressBar(id="export-progress", show_eta=False)
+            yield Label("robot trajectories as ROS 2 messages, MCAP (optional)")
+            yield Input("", placeholder="FILE.mcap", id="export-mcap")
+            yield ProgressBar(total=1, id="export-progress", show_eta=False)
             yield Static("enter writes the files; escape closes", id="export-status")
 
     @on(Input.Submitted)
     def _submitted(self) -> None:
         if self.busy:
             return
-        guide = self.query_one("#export-guide", Input).value.strip()
-        json_path = self.query_one("#export-json", Input).value.strip()
-        if not guide and not json_path:
-            self.query_one("#export-status", Static).update("[red]give a guide or JSON path[/]")
+        paths = [
+            os.path.expanduser(v) if v else None
+            for v in (
+                self.query_one(f"#export-{k}", Input).value.strip()
+                for k in ("guide", "json", "mcap")
+            )
+        ]
+        if not any(paths):
+            self.query_one("#export-status", Static).update(
+                "[red]give a guide, JSON or MCAP path[/]"
+            )
             return
         self.busy = True
         self.query_one("#export-status", Static).update("writing ...")
-        self.export(
-            os.path.expanduser(guide) if guide else None,
-            os.path.expanduser(json_path) if json_path else None,
-        )
+        self.export(*paths)
 
     @work(thread=True, exclusive=True, group="export")
-    def export(self, guide: str | None, json_path: str | None) -> None:
+    def export(self, guide: str | None, json_path: str | None, mcap: str | None = None) -> None:
         """Render and write in a thread; posts plain-data messages."""
         from dspstudio.pipeline.export import export_plan
 
@@ -73,12 +90,20 @@ class ExportScreen(ModalScreen[str | None]):
         try:
             with Store.open(self.store_path) as store:
                 summary = export_plan(
-                    store, self.run_id, json_path=json_path, guide_path=guide, progress=progress
+                    store,
+                    self.run_id,
+                    json_path=json_path,
+                    guide_path=guide,
+                    mcap_path=mcap,
+                    progress=progress,
+                    sequence=self.sequence,
                 )
         except DspError as exc:
-            self.post_message(RunFailed("export", str(exc)))
+            self.post_message(RunFailed("export", tui_words(str(exc))))
             return
-        text = summary.describe() + "".join(f"\n[yellow]{w}[/]" for w in summary.warnings)
+        text = escape(summary.describe()) + "".join(
+            f"\n[yellow]warning: {escape(tui_words(w))}[/]" for w in summary.warnings
+        )
         self.post_message(RunFinished("export", text, summary.run))
 
     def on_run_progressed(self, message: RunProgressed) -> None:
@@ -88,8 +113,13 @@ class ExportScreen(ModalScreen[str | None]):
 
     def on_run_finished(self, message: RunFinished) -> None:
         self.busy = False
-        self.query_one("#export-status", Static).update(f"[green]{escape(message.summary)}[/]")
-        self.notify(message.summary.split("\n")[0], title="exported")
+        self.query_one("#export-status", Static).update(f"[green]{message.summary}[/]")
+        warned = "warning:" in message.summary
+        self.notify(
+            message.summary.split("\n")[0] + (" (with warnings: see the dialog)" if warned else ""),
+            title="exported",
+            severity="warning" if warned else "information",
+        )
 
     def on_run_failed(self, message: RunFailed) -> None:
         self.busy = False

@@ -10,16 +10,28 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Input, Label, Static
+from textual.widgets import DataTable, Header, Input, Label, Static
 
 from dspstudio.core.assembly import TASKS
-from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
+from dspstudio.core.robot.tools import DEFAULT_TOOLS, HUMAN, TOOL_NAMES
 from dspstudio.errors import DspError
 from dspstudio.store import Store
 from dspstudio.tui.messages import ToolsAssigned
+from dspstudio.tui.widgets.common import KeyBar, RowTable
 from dspstudio.tui.widgets.parts.top_view import VIEWS, TopView
 
 COLUMNS = ("id", "name", "task", "value", "base", "ignore", "flex", "tool", "source", "perm")
+# short headers, so the table fits 80 columns; the legend is in the help (?) and below the table
+HEADERS = {"value": "val", "ignore": "ign", "source": "from"}
+LEGEND = "val value, ign ignore, flex flexible, perm permanent; from: where labels came from"
+
+
+def tool_words(tool: str) -> str:
+    """A tool in words: "E3 two-finger gripper, long fingers", "human worker"."""
+    if tool == HUMAN:
+        return "human worker"
+    t = DEFAULT_TOOLS.get(tool)
+    return f"{tool} {t.description}" if t else tool
 
 
 def source_word(sources: dict) -> str:
@@ -45,7 +57,11 @@ class PartsScreen(Screen):
         "`o` cycles the tool override (bold in the table; the robot simulation must then run "
         "again). Type in the filter (`/`) to show only parts whose name contains the text. The "
         "view shows the product from above (`w` switches to the front and the side) with the "
-        "highlighted part filled."
+        "highlighted part filled. Columns: val value (remove early), ign ignore (left out), flex "
+        "flexible, perm permanent, from where the labels came from (name, inferred, operator, "
+        "default). Tools: E1 gripper 85 mm, E2 gripper 50 mm, E3 gripper with long fingers, "
+        "E4-E6 hex and socket wrenches (M3, M4, M6), E7 suction cup, human a worker. `home` and "
+        "`end` go to the first and the last part."
     )
     BINDINGS = [
         Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
@@ -83,6 +99,8 @@ class PartsScreen(Screen):
         self.tools: dict[int, str] = {}
         self.marked: set[int] = set()
         self.tool_inputs: dict[int, tuple] = {}
+        self.tool_reasons: dict[int, str] = {}
+        self.ready = False  # composed and mounted: store changes may reload it
         self.loaded_path = None
 
     def compose(self) -> ComposeResult:
@@ -90,17 +108,19 @@ class PartsScreen(Screen):
         with Horizontal(id="parts-body"):
             with Vertical(id="parts-left"):
                 yield Input(placeholder="filter by name (/)", id="parts-filter")
-                yield DataTable(id="parts", cursor_type="row", zebra_stripes=True)
+                yield RowTable(id="parts", cursor_type="row", zebra_stripes=True)
+                yield Static(LEGEND, id="parts-legend")
             with Vertical(id="parts-right"):
                 yield Label(VIEWS["top"][2], id="view-title", classes="section-title")
                 yield TopView(id="top-view")
                 yield Static("", id="part-info")
-        yield Footer(compact=True)
+        yield KeyBar()
 
     def on_mount(self) -> None:
         table = self.query_one("#parts", DataTable)
         for key in COLUMNS:
-            table.add_column(key, key=key)
+            table.add_column(HEADERS.get(key, key), key=key)
+        self.ready = True
         self.reload()
 
     def on_screen_resume(self) -> None:
@@ -108,6 +128,8 @@ class PartsScreen(Screen):
 
     def store_changed(self) -> None:
         """Another process (the CLI, another TUI) or a worker wrote to the store."""
+        if not self.ready:
+            return  # not composed yet: on_mount loads
         try:
             self.reload()
         except DspError as exc:
@@ -195,7 +217,7 @@ class PartsScreen(Screen):
         for r in changed:
             if r["id"] in shown:
                 for key, value in zip(COLUMNS, self.cells(r)):
-                    table.update_cell(str(r["id"]), key, value)
+                    table.update_cell(str(r["id"]), key, value, update_width=True)
         self.query_one(TopView).set_parts(
             np.array([r["bbox"] for r in self.rows], dtype=float).reshape(-1, 2, 3),
             np.array([r["ignore"] for r in self.rows], dtype=bool),
@@ -227,13 +249,25 @@ class PartsScreen(Screen):
         lo, hi = np.array(r["bbox"])
         size = " x ".join(f"{1000 * s:.1f}" for s in hi - lo)
         source = r["label_source"]
-        sources = ", ".join(f"{k}: {v}" for k, v in sorted(source.items()) if k != "reasons")
-        why = "; ".join(f"{k}: {v}" for k, v in sorted(source.get("reasons", {}).items())
-                        if source.get(k) == "inferred")
+        reasons = source.get("reasons", {})
+        said = []  # only the labels that did not come by default, each with where from
+        for k, v in source.items():
+            if k == "reasons" or v == "default":
+                continue
+            what = f"task {r['task']}" if k == "task" else (k if r.get(k) else f"not {k}")
+            if k == "tool":
+                what = f"tool {r['tool']}" if r["tool"] else "tool by rule"
+            how = {"operator": "your edit", "name": "from the name", "inferred": "guessed"}
+            said.append(f"{what} ({how.get(v, v)}"
+                        + (f": {reasons[k]})" if v == "inferred" and k in reasons else ")"))
+        tool = r["tool"] or self.tools.get(r["id"])
+        why_tool = self.tool_reasons.get(r["id"], "")
         info.update(
-            f"[b]{escape(r['name'])}[/] (id {r['id']})\nsize {size} mm, volume "
-            f"{1e6 * r['volume']:.2f} cm³\nlabels from {sources}"
-            + (f"\nwhy: {escape(why)}" if why else "")
+            f"[b]{escape(r['name'])}[/] (id {r['id']}), {size} mm, "
+            f"{1e6 * r['volume']:.2f} cm³\n"
+            + (f"tool {escape(tool_words(tool))}" if tool else "tool …")
+            + (f": {escape(why_tool)}" if why_tool and not r["tool"] else "")
+            + "\nlabels: " + (escape("; ".join(said)) if said else "all by default")
         )
 
     @on(DataTable.RowHighlighted, "#parts")
@@ -254,7 +288,7 @@ class PartsScreen(Screen):
             self.log.warning(f"tools not decided: {exc}")
             return
         inputs = {r["id"]: (r["task"], r["tool"]) for r in rows}
-        self.post_message(ToolsAssigned(path, assignment.tools, inputs))
+        self.post_message(ToolsAssigned(path, assignment.tools, inputs, assignment.reasons))
 
     def on_tools_assigned(self, message: ToolsAssigned) -> None:
         if self.store is None or str(self.store.path) != message.path:
@@ -267,6 +301,7 @@ class PartsScreen(Screen):
             if i in rows and (rows[i]["task"], rows[i]["tool"]) == message.inputs.get(i)
         }
         self.tools.update(fresh)
+        self.tool_reasons.update({i: message.reasons.get(i, "") for i in fresh})
         self.update_rows([rows[i] for i in fresh])
 
     # -- edits -------------------------------------------------------------------------------------

@@ -12,17 +12,19 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Checkbox, DataTable, Footer, Header, Input, Label, Static
+from textual.widgets import Checkbox, DataTable, Header, Input, Label, Static
 
 from dspstudio.errors import DspError
 from dspstudio.store import Store, list_products
 from dspstudio.tui.messages import ImportFailed, ProductImported
 from dspstudio.tui.screens.browse import BrowseScreen
+from dspstudio.tui.widgets.common import KeyBar
 from dspstudio.tui.widgets.products.path_input import (
     CadPathValidator,
     PathSuggester,
     check_cad_path,
 )
+from dspstudio.tui.words import tui_words
 
 
 class ProductsScreen(Screen):
@@ -41,7 +43,16 @@ class ProductsScreen(Screen):
         Binding("n", "new", "Import", tooltip="Type the path of a CAD file to import"),
         Binding("o", "browse", "Browse", tooltip="Pick the CAD file to import in a browser"),
         Binding("r", "refresh", "Refresh", tooltip="Read the projects folder again"),
+        Binding(
+            "escape",
+            "leave_field",
+            "Leave field",
+            show=False,
+            tooltip="Leave the import fields so the keys work",
+        ),
     ]
+
+    browsing = False  # the directory browser is open over this screen
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -60,7 +71,7 @@ class ProductsScreen(Screen):
                 yield Input(placeholder="name (default: file name)", id="import-name")
                 yield Checkbox("replace existing", id="import-force")
             yield Static("", id="import-status")
-        yield Footer(compact=True)
+        yield KeyBar()
 
     def on_mount(self) -> None:
         table = self.query_one("#products", DataTable)
@@ -71,6 +82,14 @@ class ProductsScreen(Screen):
 
     def on_screen_resume(self) -> None:
         self.refresh_products()
+        # back from another screen the keys work at once: no field keeps the focus (a `4`
+        # pressed next would be typed into the path); back from the browser, the path has it
+        if not self.browsing:
+            self.query_one("#products", DataTable).focus()
+        self.browsing = False
+
+    def action_leave_field(self) -> None:
+        self.query_one("#products", DataTable).focus()
 
     def refresh_products(self, select: str | None = None) -> None:
         """Fill the table from the projects folder (reads each store's info, no meshes)."""
@@ -131,6 +150,7 @@ class ProductsScreen(Screen):
         self.refresh_products()
 
     def action_browse(self) -> None:
+        self.browsing = True
         typed = self.query_one("#import-path", Input).value.strip()
         start = Path(os.path.expanduser(typed)) if typed else Path.cwd()
         if start.is_file():
@@ -188,11 +208,13 @@ class ProductsScreen(Screen):
         self.query_one("#import-path", Input).value = ""
         self.query_one("#import-name", Input).value = ""
         self.refresh_products(select=Path(message.path).stem)
+        self.query_one("#products", DataTable).focus()
         self.notify(message.description)
         for warning in message.warnings:
             self.notify(escape(warning), title="import warning", severity="warning", timeout=15)
         self.open(message.path)
 
     def on_import_failed(self, message: ImportFailed) -> None:
-        self.query_one("#import-status", Static).update(f"[red]{escape(message.error)}[/]")
-        self.notify(message.error, title="import failed", severity="error", timeout=10)
+        error = tui_words(message.error)
+        self.query_one("#import-status", Static).update(f"[red]{escape(error)}[/]")
+        self.notify(escape(error), title="import failed", severity="error", timeout=10)

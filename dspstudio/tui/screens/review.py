@@ -10,15 +10,17 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Label, Static
+from textual.widgets import DataTable, Header, Label, Static
 
 from dspstudio.core.sequence import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
 from dspstudio.tui.messages import RunFailed
+from dspstudio.tui.widgets.common import KeyBar, RowTable
+from dspstudio.tui.words import tui_words
 
 AGENT_STYLE = {"human": "bold magenta", "robot": "bold cyan"}
-SHORT = {name: name[:4] for name in OBJECTIVES}
+SHORT = {name: name for name in OBJECTIVES}  # the objectives by their names, not 4 letters
 
 
 def objectives_line(objectives: dict[str, float]) -> str:
@@ -30,7 +32,9 @@ def motion_cell(step: dict) -> str:
     trajectory = step.get("trajectory")
     if trajectory is None:
         return "-"
-    return f"slot {step.get('slot', '?')}, {len(trajectory['points'])} pts"
+    slot = step.get("slot")
+    jig = f"jig {slot + 1}" if isinstance(slot, int) else "jig ?"
+    return f"{jig}, {len(trajectory['points'])} waypoints"
 
 
 def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
@@ -96,7 +100,8 @@ class ReviewScreen(Screen):
         "robot), the tool and the withdrawal direction, and its four objectives (all minimised). "
         "Below, the non-dominated alternatives of the run: `enter` on one shows its steps "
         "(`tab` moves between the tables). "
-        "On the right the plan runs: `enter` opens one, `m` marks up to two and `c` compares "
+        "On the right the plan runs (search: algorithm, generations x iterations, p population, "
+        "s seed, init): `enter` opens one, `m` marks up to two and `c` compares "
         "them. A plan computed before labels or geometry changed is flagged STALE. `e` writes "
         "the human-worker guide."
     )
@@ -104,7 +109,12 @@ class ReviewScreen(Screen):
         Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
         Binding("m", "mark_run", "Mark run", tooltip="Mark the highlighted run for comparison"),
         Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
-        Binding("e", "export", "Export guide", tooltip="Write the human-worker guide (HTML)"),
+        Binding(
+            "e",
+            "export",
+            "Export",
+            tooltip="Write the plan shown (best or alternative): guide, JSON, MCAP",
+        ),
     ]
 
     def __init__(self) -> None:
@@ -113,48 +123,43 @@ class ReviewScreen(Screen):
         self.alt_X = np.zeros((0, 0), dtype=np.int64)
         self.marked: list[int] = []
         self.loaded_path = None
+        self.ready = False  # composed and mounted: store changes may reload it
+        self.following = True  # the run shown is the newest: a newer one replaces it
+        self.shown: tuple[int, list[int]] | None = None  # (k, sequence) of the alternative shown
 
     def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="review-body"):
             with Vertical(id="review-left"):
                 yield Static("", id="review-head")
-                yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
+                yield RowTable(id="steps", cursor_type="row", zebra_stripes=True)
                 yield Label(
                     "Non-dominated alternatives", id="alternatives-title", classes="section-title"
                 )
-                yield DataTable(id="alternatives", cursor_type="row", zebra_stripes=True)
+                yield RowTable(id="alternatives", cursor_type="row", zebra_stripes=True)
             with Vertical(id="review-right"):
                 yield Label("Plan runs (enter opens, m marks, c compares)", classes="section-title")
-                yield DataTable(id="runs", cursor_type="row", zebra_stripes=True)
+                yield RowTable(id="runs", cursor_type="row", zebra_stripes=True)
                 yield Static("", id="compare")
-        yield Footer(compact=True)
+        yield KeyBar()
 
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)
-        for col in ("step", "id", "part", "agent", "tool", "direction", "motion", "problem"):
+        for col in ("step", "id", "part", "agent", "tool", "direction", "robot motion",
+                    "problem"):  # fmt: skip
             steps.add_column(col, key=col)
         alts = self.query_one("#alternatives", DataTable)
         for col in ("#", *(SHORT[n] for n in OBJECTIVES), "sum"):
             alts.add_column(col, key=col)
         runs = self.query_one("#runs", DataTable)
-        for col in (
-            "run",
-            "alg",
-            "gen",
-            "it",
-            "pop",
-            "seed",
-            "init",
-            "avail",
-            "sum",
-            "stale",
-        ):
+        for col in ("run", "search", "avail", "sum", "stale"):
             runs.add_column(col, key=col)
+        self.ready = True
         self.load()
 
     def on_screen_resume(self) -> None:
-        self.load(self.run.id if self.run else None)
+        # the newest run while the operator followed the newest (a plan made on Runs shows)
+        self.load(None if self.following or self.run is None else self.run.id)
 
     def action_reload(self) -> None:
         self.load()
@@ -164,15 +169,14 @@ class ReviewScreen(Screen):
         from dspstudio.pipeline.planning import PLAN_KIND
 
         store: Store | None = self.app.store
-        if store is None:
-            return
+        if store is None or not self.ready:
+            return  # not composed yet: on_mount loads
         try:
             ids = [r.id for r in store.list_runs(PLAN_KIND)]
         except DspError as exc:
             self.query_one("#review-head", Static).update(f"[red]{escape(str(exc))}[/]")
             return
-        shown = {int(k.value) for k in self.query_one("#runs", DataTable).rows}
-        following = self.run is None or not shown or self.run.id == max(shown)
+        following = self.run is None or self.following
         if following and ids and (self.run is None or ids[-1] != self.run.id):
             self.load()  # the newest run, as the operator was looking at the newest
         elif self.run is not None and self.run.id not in ids:
@@ -212,9 +216,11 @@ class ReviewScreen(Screen):
             self.run = store.load_run(run_id, kind=PLAN_KIND)
             plan = show(store, self.run.id)
         except DspError as exc:
-            head.update(f"[red]{escape(str(exc))}[/]")
+            head.update(f"[red]{escape(tui_words(str(exc)))}[/]")
             self.clear_plan()
             return
+        self.following = self.run.id == store.list_runs(PLAN_KIND)[-1].id
+        self.shown = None
         self.show_plan(plan, f"best plan of run {self.run.id}")
         self.fill_alternatives()
 
@@ -228,19 +234,18 @@ class ReviewScreen(Screen):
         store = self.app.store
         stale = self.run is not None and store is not None and store.is_stale(self.run)
         state = "[green]available[/]" if plan["available"] else "[red]NOT available[/]"
-        flag = (
-            (
-                "\n[b red]STALE[/][red]: labels or geometry changed since this plan; "
-                "analyze and plan again[/]"
+        flag = f"\n[b red]STALE[/][red]: {self.stale_advice(store)}[/]" if stale else ""
+        robot = any(st["agent"] == "robot" for st in plan["steps"])
+        if plan.get("robot_simulated") is False and robot:
+            flag += (
+                "\n[yellow]made without robot simulation: robot steps are not checked for "
+                "reach or collisions (press 3, s, then p)[/]"
             )
-            if stale
-            else ""
-        )
         why = plan.get("explanation") or []
         limit = self.app.settings.review_explanation_lines
         if why:
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
-            flag += "\n[red]" + escape("\n".join(why[:limit])) + more + "[/]"
+            flag += "\n[red]" + escape(tui_words("\n".join(why[:limit]))) + more + "[/]"
         humans = sum(st["agent"] == "human" for st in plan["steps"])
         self.query_one("#review-head", Static).update(
             f"[b]{title}[/] ({len(plan['steps'])} steps, {humans} human): {state}\n"
@@ -270,10 +275,9 @@ class ReviewScreen(Screen):
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
         label = self.query_one("#alternatives-title", Label)
         label.update(
-            f"Non-dominated alternatives: {len(F)} (enter shows one)"
+            f"Alternatives (non-dominated): {len(F)}, enter shows one"
             if len(F)
-            else "Non-dominated alternatives: none (no available sequence in the final "
-            "populations; plan with more generations or a larger population)"
+            else "Alternatives: none available; plan with more generations or population"
         )
         for k, f in enumerate(F):
             table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
@@ -289,14 +293,16 @@ class ReviewScreen(Screen):
         for r in store.list_runs(PLAN_KIND):
             s, o = r.settings, r.summary.get("objectives") or {}
             mark = "● " if r.id in self.marked else ""
+            search = (
+                f"exact {s.get('objective', '')}"
+                if s.get("exact")
+                else f"{s.get('algorithm', '')} {s.get('generations', '')}x"
+                f"{s.get('iterations', '')} p{s.get('population', '')} s{s.get('seed', '')} "
+                f"{s.get('init', '')}"
+            )
             table.add_row(
                 f"{mark}{r.id}",
-                "exact" if s.get("exact") else str(s.get("algorithm", "")),
-                str(s.get("generations", "")),
-                str(s.get("iterations", "")),
-                str(s.get("population", "")),
-                str(s.get("seed", "")),
-                str(s.get("init", "")),
+                search,
                 "yes" if r.summary.get("available") else "no",
                 f"{sum(o.values()):.3f}" if o else "-",
                 Text("STALE", style="red") if r.input_hash != current else "",
@@ -320,26 +326,56 @@ class ReviewScreen(Screen):
         if store is None or k >= len(self.alt_X):
             return
         self.query_one("#review-head", Static).update(f"checking alternative {k + 1} ...")
-        self.check_alternative(str(store.path), k, self.alt_X[k].tolist())
+        run_id = self.run.id if self.run else None
+        self.check_alternative(str(store.path), run_id, k, self.alt_X[k].tolist())
 
     @work(thread=True, exclusive=True, group="review")
-    def check_alternative(self, path: str, k: int, ids: list[int]) -> None:
-        """The steps of an alternative (needs the matrices and tools, so in a thread)."""
-        from dspstudio.pipeline.planning import check
+    def check_alternative(self, path: str, run_id: int | None, k: int, ids: list[int]) -> None:
+        """The steps of an alternative with their robot motions (needs the matrices and tools,
+        so in a thread)."""
+        from dspstudio.pipeline.planning import show_sequence
 
         try:
             with Store.open(path) as store:
-                plan = check(store, ids)
+                plan = show_sequence(store, run_id, ids)
         except DspError as exc:
             self.post_message(RunFailed("review", str(exc)))
             return
-        self.app.call_from_thread(
-            self.show_plan, plan, f"alternative {k + 1} of run {self.run.id if self.run else '?'}"
-        )
+        self.app.call_from_thread(self._alternative_shown, plan, k, ids)
+
+    def _alternative_shown(self, plan: dict, k: int, ids: list[int]) -> None:
+        if self.run is None or plan["run"] != self.run.id:
+            return  # another run was opened meanwhile
+        self.shown = (k, ids)
+        self.show_plan(plan, f"alternative {k + 1} of run {self.run.id} (e exports it)")
 
     def on_run_failed(self, message: RunFailed) -> None:
-        self.query_one("#review-head", Static).update(f"[red]{escape(message.error)}[/]")
-        self.notify(message.error, severity="error", timeout=10)
+        error = tui_words(message.error)
+        self.query_one("#review-head", Static).update(f"[red]{escape(error)}[/]")
+        self.notify(error, severity="error", timeout=10)
+
+    def stale_advice(self, store: Store | None) -> str:
+        """What to run again for a stale plan: the stages whose results are stale, then plan."""
+        keys = []
+        if store is not None:
+            relations, motion = store.load_result("relations"), store.load_result("motion")
+            if relations is not None and store.is_stale(relations):
+                keys.append("a")
+            if motion is not None:
+                # stale by its hash (labels, geometry), or simulated with a tool since overridden
+                tools = motion.meta.get("tools", {})
+                moved = any(
+                    r["tool"] and tools.get(str(r["id"]), r["tool"]) != r["tool"]
+                    for r in store.part_table()
+                )
+                if store.is_stale(motion) or moved:
+                    keys.append("s")
+        keys.append("p")
+        names = {"a": "a (analyze)", "s": "s (simulate)", "p": "p (plan)"}
+        return (
+            "labels, tools or geometry changed since this plan; on the Runs screen (3) press "
+            + ", then ".join(names[k] for k in keys)
+        )
 
     def action_mark_run(self) -> None:
         table = self.query_one("#runs", DataTable)
@@ -370,5 +406,13 @@ class ReviewScreen(Screen):
         from dspstudio.tui.screens.export import ExportScreen
 
         store = self.app.require_store()
-        if store is not None:
-            self.app.push_screen(ExportScreen(store.path, self.run.id if self.run else None))
+        if store is None:
+            return
+        run_id = self.run.id if self.run else None
+        if self.shown is not None and run_id is not None:
+            k, ids = self.shown
+            self.app.push_screen(
+                ExportScreen(store.path, run_id, ids, f"alternative {k + 1} of plan run {run_id}")
+            )
+        else:
+            self.app.push_screen(ExportScreen(store.path, run_id))

@@ -15,7 +15,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Static
+from textual.widgets import Checkbox, Header, Input, Label, ProgressBar, Select, Static
 
 from dspstudio.core.sequence import PlanSettings
 from dspstudio.errors import DspError
@@ -29,7 +29,9 @@ from dspstudio.tui.messages import (
     RunFinished,
     RunProgressed,
 )
+from dspstudio.tui.widgets.common import KeyBar
 from dspstudio.tui.widgets.runs.chart import GenerationChart
+from dspstudio.tui.words import ALGORITHMS, INITS, tui_words
 
 KINDS = {"analyze": "analysis", "simulate": "robot simulation", "plan": "plan search"}
 PLAN_FIELDS = ("generations", "iterations", "population", "seed")
@@ -53,17 +55,23 @@ def run_analyze(
     """The analysis stage with its default settings: relation matrices into the store."""
     from dspstudio.pipeline.analysis import analyze
 
-    return StageOutcome(analyze(store, progress=progress).describe())
+    progress(0, 1, "analysis: reading the parts' geometry")
+    return StageOutcome(analyze(store, workers=ui_workers(), progress=progress).describe())
 
 
 def run_simulate(
     store: Store, settings: dict, progress: Progress, on_generation: Observer
 ) -> StageOutcome:
     """The robot stage with its default workcell: motions and motion feasibility into the store."""
+    progress(0, 1, "robot simulation: loading the robot model and the workcell")
     from dspstudio.pipeline.robot import simulate
 
+    progress(0, 1, "robot simulation: starting the workers (each loads the robot model)")
     summary = simulate(
-        store, progress=progress, allow_unreachable=settings.get("allow_unreachable", False)
+        store,
+        progress=progress,
+        workers=ui_workers(),
+        allow_unreachable=settings.get("allow_unreachable", False),
     )
     return StageOutcome(summary.describe())
 
@@ -83,6 +91,15 @@ def run_plan(
     return StageOutcome(f"plan run {outcome.run_id}: best plan {state}  {values}", outcome.run_id)
 
 
+def ui_workers() -> int:
+    """Worker processes of a stage started from the TUI: all cores but one, which stays with
+    the app so keys are handled at once while the stage runs; at least two, so the work runs
+    in processes, never in the app's own (one worker would share its interpreter lock)."""
+    import os
+
+    return max(2, (os.cpu_count() or 2) - 1)
+
+
 RUNNERS: dict[str, Callable[..., StageOutcome]] = {
     "analyze": run_analyze,
     "simulate": run_simulate,
@@ -100,7 +117,10 @@ class RunsScreen(Screen):
         "`s` simulates the robot (motions), `p` searches for the plan with the settings in the "
         "form (`enter` in a field starts it too). One run at a time; it works in the "
         "background, so the app stays responsive. `c` cancels it: nothing is stored. While a "
-        "plan runs, the chart shows the available rate and the mean objectives per generation."
+        "plan runs, the chart shows the available rate and the mean objectives per generation. "
+        "init is how the first sequences are made: ccgi follows the contact graph of the parts "
+        "(the method's own), ri is random, fr / sr / sfr random then rearranged to be feasible, "
+        "stable or both. algorithm: nsga3 (NSGA-III, made for the four objectives) or nsga2."
     )
     BINDINGS = [
         Binding("a", "start('analyze')", "Analyze", tooltip="Compute the relation matrices"),
@@ -144,7 +164,7 @@ class RunsScreen(Screen):
                     )
                 yield Label("init")
                 yield Select(  # the other choices come from the search stage, in a worker
-                    [(s.plan_init, s.plan_init)],
+                    [(INITS.get(s.plan_init, s.plan_init), s.plan_init)],
                     value=s.plan_init,
                     allow_blank=False,
                     compact=True,
@@ -152,7 +172,7 @@ class RunsScreen(Screen):
                 )
                 yield Label("algorithm")
                 yield Select(
-                    [(s.plan_algorithm, s.plan_algorithm)],
+                    [(ALGORITHMS.get(s.plan_algorithm, s.plan_algorithm), s.plan_algorithm)],
                     value=s.plan_algorithm,
                     allow_blank=False,
                     compact=True,
@@ -160,7 +180,7 @@ class RunsScreen(Screen):
                 )
                 yield Label("Robot simulation", classes="section-title")
                 yield Checkbox(
-                    "allow unreachable parts",
+                    "allow unreachable",
                     value=s.robot_allow_unreachable,
                     tooltip="List parts without a robot motion instead of stopping at the first",
                     compact=True,
@@ -169,14 +189,17 @@ class RunsScreen(Screen):
             with Vertical(id="run-panel"):
                 yield Static("", id="run-state")
                 with Horizontal(id="run-progress-row"):
-                    yield ProgressBar(id="run-progress", show_eta=False)
+                    yield ProgressBar(total=1, id="run-progress", show_eta=False)
                     yield Label("", id="run-elapsed")
                 yield Static("", id="run-message")
                 yield GenerationChart(id="run-chart")
                 yield Static("", id="run-results")
-        yield Footer(compact=True)
+        yield KeyBar()
+
+    ready = False  # composed and mounted
 
     def on_mount(self) -> None:
+        self.ready = True
         self.load_choices()
         self.set_interval(self.app.settings.elapsed_interval_s, self.tick)
         self.show_results()
@@ -197,6 +220,8 @@ class RunsScreen(Screen):
 
     def store_changed(self) -> None:
         """Another process or a worker wrote to the store: show what it holds now."""
+        if not self.ready:
+            return  # not composed yet: on_mount shows it
         try:
             self.show_results()
         except DspError as exc:
@@ -211,10 +236,13 @@ class RunsScreen(Screen):
         self.post_message(PlanChoices(list(INITIALISERS), list(ALGORITHMS)))
 
     def on_plan_choices(self, message: PlanChoices) -> None:
-        for name, choices in (("init", message.inits), ("algorithm", message.algorithms)):
+        for name, choices, words in (
+            ("init", message.inits, INITS),
+            ("algorithm", message.algorithms, ALGORITHMS),
+        ):
             select = self.query_one(f"#plan-{name}", Select)
             value = select.value
-            select.set_options([(c, c) for c in choices])
+            select.set_options([(words.get(c, c), c) for c in choices])
             if value in choices:
                 select.value = value
 
@@ -240,11 +268,14 @@ class RunsScreen(Screen):
             return
         lines = [f"[b]{store.name}[/]"]
         for kind in store.info()["results"]:
+            if kind not in ("relations", "motion"):
+                continue  # the tool assignment and reports are not stages of this screen
             result = store.load_result(kind)
             if result is None:
                 continue
             stale = (
-                "  [red]STALE: labels or geometry changed, run it again[/]"
+                f"  [red]STALE: labels or geometry changed; press "
+                f"{'a' if kind == 'relations' else 's'} to run it again[/]"
                 if store.is_stale(result)
                 else ""
             )
@@ -252,7 +283,7 @@ class RunsScreen(Screen):
         plans = store.list_runs("plan")
         if plans:
             last = plans[-1]
-            stale = "  [red]STALE[/]" if store.is_stale(last) else ""
+            stale = "  [red]STALE: press p to plan again[/]" if store.is_stale(last) else ""
             lines.append(
                 f"plan runs: {len(plans)}, latest run {last.id} "
                 f"({last.created:%Y-%m-%d %H:%M}){stale}"
@@ -336,6 +367,7 @@ class RunsScreen(Screen):
         self.query_one("#run-elapsed", Label).update("0.0 s")
         self.query_one("#run-message", Static).update("")
         self.show_state()
+        self.set_focus(None)  # out of a form field, so c cancels instead of typing a letter
         self.run_stage(kind, str(store.path), settings)
 
     def action_unlock(self) -> None:
@@ -421,6 +453,9 @@ class RunsScreen(Screen):
         elapsed = time.monotonic() - self.started
         self.running = None
         self.last_outcome = f"{text}  ({elapsed:.1f} s)"
+        bar = self.query_one("#run-progress", ProgressBar)
+        if bar.total is None:  # never started counting: show it still, not pulsing
+            bar.update(total=1, progress=0)
         self.query_one("#run-elapsed", Label).update(f"{elapsed:.1f} s")
         self.show_state()
         self.show_results()
@@ -437,9 +472,10 @@ class RunsScreen(Screen):
 
     def on_run_failed(self, message: RunFailed) -> None:
         colour = "yellow" if message.cancelled else "red"
-        self.finish(f"[{colour}]{KINDS[message.kind]}: {escape(message.error)}[/]")
+        error = tui_words(message.error)
+        self.finish(f"[{colour}]{KINDS[message.kind]}: {escape(error)}[/]")
         self.notify(
-            message.error,
+            error,
             title=f"{KINDS[message.kind]} stopped",
             severity="warning" if message.cancelled else "error",
             timeout=10,

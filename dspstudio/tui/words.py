@@ -1,0 +1,43 @@
+"""What the TUI says instead of the CLI's words: keys to press, not commands to type."""
+
+from __future__ import annotations
+
+import re
+
+# a CLI command in a message, and the keys that do the same in the TUI
+_COMMANDS = {
+    "analyze": "press a on the Runs screen (3)",
+    "simulate": "press s on the Runs screen (3)",
+    "plan": "press p on the Runs screen (3)",
+    "import": "import it on the Products screen (1)",
+    "label": "change it on the Parts screen (2)",
+    "tools": "press o on the Parts screen (2)",
+    "parts": "see the Parts screen (2)",
+    "runs": "see the runs on the Review screen (4)",
+    "products": "see the Products screen (1)",
+    "show": "see the Review screen (4)",
+}
+_CLI = re.compile(r"(?:run |with |use )?`dspstudio (\w+)[^`]*`(?: again| first)?")
+
+INITS = {
+    "ccgi": "ccgi: contact graph",
+    "ccgi-feasible": "ccgi, feasible only",
+    "ri": "ri: random",
+    "fr": "fr: random, feasible",
+    "sr": "sr: random, stable",
+    "sfr": "sfr: random, both",
+}
+ALGORITHMS = {"nsga3": "nsga3: NSGA-III", "nsga2": "nsga2: NSGA-II"}
+
+
+def tui_words(text: str) -> str:
+    """A pipeline message with each `dspstudio CMD ...` replaced by the keys that do it here,
+    and the CLI's options by the form's fields."""
+
+    def key(m: re.Match) -> str:
+        return _COMMANDS.get(m.group(1), f"use `dspstudio {m.group(1)}`")
+
+    text = _CLI.sub(key, text)
+    text = re.sub(r"\b(?:pass |with |use )?--force\b", "tick replace", text)
+    text = re.sub(r"--(generations|iterations|population|seed)\b", r"the \1 field", text)
+    return text
