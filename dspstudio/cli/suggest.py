@@ -41,8 +41,9 @@ def suggest(
                 echo_json([v.as_dict() for v in views])
                 return
             if not views:
-                console.print(f"{store.name} has no locked parts: nothing to unlock; plan it "
-                              f"with `dspstudio plan -p {store.name}`", highlight=False)
+                console.print(f"{store.name} needs no edit: an available sequence exists (or "
+                              "no set of up to four edits makes one); plan it with "
+                              f"`dspstudio plan -p {store.name}`", highlight=False)
                 return
             for v in views:
                 console.print(f"[b]{v.number}.[/] " + "; ".join(a["text"] for a in v.actions),

@@ -8,6 +8,8 @@ out, or the CAD model is wrong about one contact. Each of those is an ordinary o
   human     a human takes the part out (task manual, and flexible: tilted or wiggled out)
   ignore    the part is not removed on its own (it leaves with its host)
   free      one entry of IF overridden: part k does leave part i along d_j
+  base      another part is the base (fixed in the jig, removed last): the largest part by
+            volume is the root by default, and a cover is often larger than the frame under it
 
 A suggestion is only shown with a witness: an available sequence of the changed product, found
 and checked by `evaluate`, so `check` confirms it.
@@ -20,10 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dspstudio.core.ccg import ccgi, removable
+from dspstudio.core.ccg import bfs_distance, ccgi, removable
 from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
 
-KINDS = ("flexible", "free", "human", "ignore")  # preference order among equally small fixes
+# preference order among equally small fixes
+KINDS = ("flexible", "free", "base", "human", "ignore")
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,8 @@ class SuggestSettings:
     flexible_share: float = 0.2  # of the largest part's volume, the most a bendable part has
     human_share: float = 0.5  # the most a part a human tilts out has
     ignore_share: float = 0.1  # the most a part that leaves with its host has
+    bases: int = 3  # the largest parts offered as another base
+    base_share: float = 0.3  # the least a base part has
 
 
 def locked(inp: PlanInput) -> list[int]:
@@ -82,31 +87,31 @@ def locked(inp: PlanInput) -> list[int]:
 
 
 def subset(inp: PlanInput, keep: np.ndarray) -> PlanInput:
-    """The PlanInput of the parts `keep` (sorted indices) only, motions remapped."""
+    """The PlanInput of the parts `keep` (sorted indices) only, motions and joints remapped."""
     keep = np.asarray(keep, dtype=np.int64)
-    n = inp.n
-    new_index = -np.ones(n, dtype=np.int64)
+    new_index = -np.ones(inp.n, dtype=np.int64)
     new_index[keep] = np.arange(len(keep))
-    values = {}
-    for f in dataclasses.fields(inp):
-        if not f.init:
-            continue
-        v = getattr(inp, f.name)
-        if f.name == "root":
-            values[f.name] = int(new_index[v])
-        elif f.name == "motion":
-            values[f.name] = None if v is None else _motion_subset(v, keep, new_index)
-        elif isinstance(v, list) and len(v) == n:
-            values[f.name] = [v[k] for k in keep]
-        elif isinstance(v, np.ndarray):
-            a = v
-            for axis, size in enumerate(a.shape):
-                if size == n and (axis > 0 or a.ndim == 1 or a.shape[0] == n):
-                    a = np.take(a, keep, axis=axis)
-            values[f.name] = a
-        else:
-            values[f.name] = v
-    return PlanInput(**values)
+    joints = [
+        dataclasses.replace(j, fastener=int(new_index[j.fastener]), other=int(new_index[j.other]),
+                            under=int(new_index[j.under]) if j.under >= 0 else -1)
+        for j in inp.joints
+        if new_index[j.fastener] >= 0 and new_index[j.other] >= 0
+    ]
+    return PlanInput(
+        ids=inp.ids[keep],
+        names=[inp.names[k] for k in keep],
+        if_=inp.if_[:, keep][:, :, keep],
+        cs=inp.cs[np.ix_(keep, keep)],
+        ct=inp.ct[np.ix_(keep, keep)],
+        com=inp.com[keep],
+        tasks=[inp.tasks[k] for k in keep],
+        tools=[inp.tools[k] for k in keep],
+        value=inp.value[keep],
+        flexible=inp.flexible[keep],
+        root=int(new_index[inp.root]),
+        motion=None if inp.motion is None else _motion_subset(inp.motion, keep, new_index),
+        joints=joints,
+    )
 
 
 def _motion_subset(m: MotionTable, keep: np.ndarray, new_index: np.ndarray) -> MotionTable:
@@ -119,6 +124,7 @@ def apply(inp: PlanInput, actions: tuple[Action, ...]) -> tuple[PlanInput, np.nd
     """The product after `actions`, and the original indices of its parts."""
     flexible = inp.flexible.copy()
     tasks, tools = list(inp.tasks), list(inp.tools)
+    root = inp.root
     if_ = inp.if_.copy()
     drop = set()
     for a in actions:
@@ -132,9 +138,12 @@ def apply(inp: PlanInput, actions: tuple[Action, ...]) -> tuple[PlanInput, np.nd
         elif a.kind == "free":
             if_[a.direction, a.other, a.part] = True
             if_[a.direction ^ 1, a.part, a.other] = True
+        elif a.kind == "base":
+            root = a.part
         else:
             raise ValueError(f"unknown action kind {a.kind!r}")
-    changed = dataclasses.replace(inp, flexible=flexible, tasks=tasks, tools=tools, if_=if_)
+    changed = dataclasses.replace(inp, flexible=flexible, tasks=tasks, tools=tools, if_=if_,
+                                  root=root)
     keep = np.array([k for k in range(inp.n) if k not in drop], dtype=np.int64)
     if drop:
         changed = subset(changed, keep)
@@ -203,9 +212,16 @@ def _depth_first(inp: PlanInput, rng: np.random.Generator,
 
 
 def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> list[int]:
+    """The parts removable now, the one to try first last (popped first): farthest from the
+    root through the contacts, as CCGI picks, so the rest stays connected."""
     ok = removable(inp, alive[None, :], order=True, stable=True, motion=True)[0]
     options = np.flatnonzero(ok)
-    return rng.permutation(options).tolist()
+    if not len(options):
+        return []
+    dist = bfs_distance(inp._adj, alive[None, :], inp.root)[0]
+    dist = np.where(dist < 0, inp.n + 1, dist)[options]
+    key = dist + rng.random(len(options)) * 0.5  # random among equally far
+    return options[np.argsort(key, kind="stable")].tolist()
 
 
 def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
@@ -225,13 +241,18 @@ def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
             if len(b) == 1:
                 out.append(Action("free", k, other=b[0], direction=j))
     share = volume / max(float(volume.max()), 1e-30)
+    touches = (inp.ct & ~np.eye(inp.n, dtype=bool)).any(0)
     for k in sorted(set(stuck) | (holders - {inp.root})):
         if not inp.fixing[k] and not inp.flexible[k] and share[k] <= s.flexible_share:
             out.append(Action("flexible", k))
         if not (inp.manual[k] and inp.flexible[k]) and share[k] <= s.human_share:
             out.append(Action("human", k))
-        if share[k] <= s.ignore_share:
+        if share[k] <= s.ignore_share or not touches[k]:  # a part touching nothing floats
             out.append(Action("ignore", k))
+    # another base: the largest parts, where one of them holds the stuck ones
+    for k in np.argsort(-share, kind="stable")[: s.bases + 1]:
+        if k != inp.root and k in holders | set(stuck) and share[k] >= s.base_share:
+            out.append(Action("base", int(k)))
     return out
 
 
@@ -241,14 +262,20 @@ def suggest(inp: PlanInput, volume: np.ndarray | None = None,
 
     volume : (N,) float, the parts' volumes (all equal when not given)
 
-    Empty when `inp` has no locked parts (nothing to unlock) or when nothing within
-    `max_actions` helps.
+    Empty when `inp` is available as it is (nothing to unlock) or when nothing within
+    `max_actions` helps. Stuck parts are the locked ones, or, when none is locked, those no
+    order found could take out while touching the rest.
     """
     s = settings or SuggestSettings()
     rng = np.random.default_rng(s.seed)
     stuck = locked(inp)
-    if not stuck:
-        return []
+    if not stuck:  # no part is locked; is there an order that keeps every step touching?
+        seq, left = witness(inp, rng, s.witnesses)
+        if seq is not None:
+            return []
+        stuck = [k for k in np.flatnonzero(left).tolist() if k != inp.root]
+        if not stuck:
+            return []
     volume = np.ones(inp.n) if volume is None else np.asarray(volume, dtype=float)
     pool = candidates(inp, stuck, volume, s)
     found: list[Suggestion] = []

@@ -312,18 +312,38 @@ def plan(
         return PlanOutcome(run_id, False, explanation, summary)
     t0 = time.perf_counter()
     res = run_search(inp, settings, progress, on_generation)
+    best, found_by = res.best, "search"
+    summary = _plan_summary(ctx, best, settings)
+    suggestions = []
+    if not summary["available"]:
+        # the search found none: a depth-first walk over removal states may (it also tells
+        # when none is within reach, and then the way out of the deadlock is suggested)
+        from dspstudio.core.suggest import witness
+        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
+
+        walked, _ = witness(inp, np.random.default_rng(settings.seed), 32)
+        if walked is not None:
+            best, found_by = walked, "depth-first walk over removal states"
+            summary = _plan_summary(ctx, best, settings)
+        else:
+            views = suggestions_for(store, inp)
+            suggestions = [v.as_dict() for v in views]
     seconds = time.perf_counter() - t0
-    summary = _plan_summary(ctx, res.best, settings)
     explanation = [] if summary["available"] else _explain_steps(summary)
+    if suggestions:
+        explanation += unlock_lines(views, store.name)
     summary.update(
         seconds=seconds,
         algorithm=algorithm_name(settings),
         best_iteration=res.best_iteration,
         explanation=explanation,
         searched=True,
+        found_by=found_by,
+        suggestions=suggestions,
         final_available_rate=float(res.final_available.mean()),
     )
     arrays = res.arrays()
+    arrays["best"] = best
     for key in ("final_X", "iter_best", "best"):
         arrays[key] = inp.ids[arrays[key]]
     arrays["parts"] = inp.ids
@@ -522,13 +542,14 @@ def check(store: Store, part_ids: list[int], settings: PlanSettings | None = Non
         )
     seq = np.array([pos[i] for i in part_ids], dtype=np.int64)
     summary = _plan_summary(ctx, seq, settings)
-    if not summary["available"] and locked_parts(inp):  # no order works: say how to unlock it
+    if not summary["available"]:  # when no order works, say how to unlock the product
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
         views = suggestions_for(store, inp)
         summary["suggestions"] = [v.as_dict() for v in views]
-        summary["unlock"] = _lock_explanation(inp, locked_parts(inp)) + unlock_lines(
-            views, store.name)
+        locked = locked_parts(inp)
+        summary["unlock"] = (_lock_explanation(inp, locked) if locked and views else []) + (
+            unlock_lines(views, store.name))
     return summary
 
 

@@ -18,6 +18,7 @@ WHY = {
     "human": "a human tilts or wiggles it out",
     "ignore": "it is not removed on its own: it leaves with the part it sits in",
     "free": "the model is wrong about this contact (a facet overlap, a modelling error)",
+    "base": "it is the part fixed in the jig and removed last (not the largest part)",
 }
 
 
@@ -47,9 +48,9 @@ def _describe(inp: PlanInput, a: Action, product: str) -> dict:
                 "other": int(inp.ids[a.other]), "other_name": other, "direction": d,
                 "text": text, "why": WHY[a.kind], "command": command}
     flags = {"flexible": "--flexible", "human": "--task manual --flexible",
-             "ignore": "--ignore"}[a.kind]
+             "ignore": "--ignore", "base": "--base"}[a.kind]
     text = {"flexible": f"make {name} flexible", "human": f"a human takes {name} out",
-            "ignore": f"ignore {name}"}[a.kind]
+            "ignore": f"ignore {name}", "base": f"make {name} the base"}[a.kind]
     return {"kind": a.kind, "part": int(inp.ids[a.part]), "name": name, "text": text,
             "why": WHY[a.kind], "command": f"dspstudio label -p {product} {quoted} {flags}"}
 
@@ -81,8 +82,9 @@ def apply_suggestion(store: Store, number: int,
     """Apply suggestion `number` (as listed now) as operator edits, in one transaction."""
     views = suggestions(store, settings)
     if not views:
-        raise DspError(f"{store.name} has no locked parts, so there is nothing to suggest; plan "
-                       f"it with `dspstudio plan -p {store.name}`")
+        raise DspError(f"nothing to suggest for {store.name}: an available sequence exists (or "
+                       f"no set of up to four edits makes one); plan it with `dspstudio plan -p "
+                       f"{store.name}`")
     if not 1 <= number <= len(views):
         raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
                        f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")
@@ -95,7 +97,10 @@ def apply_suggestion(store: Store, number: int,
         else:
             changes = {"flexible": {"flexible": True},
                        "human": {"task": "manual", "flexible": True},
-                       "ignore": {"ignore": True}}[a["kind"]]
+                       "ignore": {"ignore": True}, "base": {"base": True}}[a["kind"]]
+            if a["kind"] == "base":  # one base: the current one, if any, is cleared first
+                labels += [([r["id"]], {"base": False}) for r in store.part_table()
+                           if r["base"] and r["id"] != a["part"]]
             labels.append(([a["part"]], changes))
     store.apply_edits(labels, overrides)
     return view

@@ -97,6 +97,6 @@ def test_a_product_without_locked_parts_needs_nothing(cli, projects):
 
     import_assembly(build_demo(), projects_dir=projects)
     cli("analyze", "-p", "demo", "--workers", "1")
-    assert "nothing to unlock" in cli("suggest", "-p", "demo").output
+    assert "needs no edit" in cli("suggest", "-p", "demo").output
     result = cli("suggest", "-p", "demo", "--apply", "1", ok=False)
     assert result.exit_code == 1 and "nothing to suggest" in result.output

@@ -84,3 +84,12 @@ def test_ignore_leaves_the_part_out_of_the_sequence():
     changed, keep = apply(inp, (Action("ignore", k),))
     assert changed.n == inp.n - 1 and k not in keep.tolist()
     assert changed.names == [inp.names[i] for i in keep]
+
+
+def test_subset_knows_every_field_of_the_plan_input():
+    import dataclasses
+
+    # a field added to PlanInput must be carried by subset (else an "ignore" suggestion drops it)
+    fields = {f.name for f in dataclasses.fields(PlanInput) if f.init}
+    assert fields == {"ids", "names", "if_", "cs", "ct", "com", "tasks", "tools", "value",
+                      "flexible", "root", "motion", "joints"}
