@@ -682,7 +682,8 @@ class Store:
         return h.hexdigest()
 
     def plan_hash(self) -> str:
-        """The hash a plan depends on: geometry and labels, tool overrides and matrix overrides.
+        """The hash a plan depends on: geometry and labels, tool overrides, matrix overrides and
+        the operator's joint edits.
 
         Equal to `assembly_hash()` while there are no overrides, so older runs stay fresh.
         """
@@ -693,6 +694,9 @@ class Store:
         extra = [f"tool|{r.id}|{r.tool}" for r in tools]
         extra += [f"override|{o.part}|{o.other}|{o.direction}|{o.free}"
                   for o in self.list_overrides() if o.active]
+        joints = self.load_result("joint_edits")  # the operator's threaded-joint edits
+        if joints is not None and joints.meta.get("edits"):
+            extra.append("joints|" + json.dumps(joints.meta["edits"], sort_keys=True))
         if not extra:
             return base
         return hashlib.sha256("\n".join([base, *extra]).encode()).hexdigest()

@@ -140,3 +140,16 @@ def test_apply_joints_semantics():
     assert captive[:, 1, 0].tolist() == [False, False, False, False, True, False]
     manual[0] = True
     assert apply_joints(if_, [nut], manual)[4, 1, 0]  # a manual step: the human holds the nut
+
+
+def test_a_joint_edit_makes_earlier_plans_stale(cli, as1_store):
+    cli("plan", "-p", "as1", "--generations", "5", "--iterations", "1", "--population", "20",
+        ok=False)
+    with Store.open("as1", as1_store) as store:
+        run = store.load_run(kind="plan")
+        assert not store.is_stale(run)
+    joints = json.loads(cli("joints", "-p", "as1", "--json").stdout)
+    cli("joints", "-p", "as1", "--captive", joints[0]["other_name"])
+    with Store.open("as1", as1_store) as store:
+        assert store.is_stale(store.load_run(run.id))  # the plan did not know the edit
+    cli("joints", "-p", "as1", "--not-captive", joints[0]["other_name"])
