@@ -121,7 +121,8 @@ def test_html_guide_has_one_section_with_one_picture_per_step(demo):
     assert orange(np.asarray(Image.open(io.BytesIO(overview)).convert("RGB"))).sum() == 0
     for k, (section, step) in enumerate(zip(parser.sections, plan["steps"])):
         assert section["id"] == f"step-{k + 1:02d}"
-        assert step["name"] in section["text"] and step["agent"] in section["text"]
+        agent = "human" if k == len(steps) - 1 else step["agent"]  # the base: unclamped by hand
+        assert step["name"] in section["text"] and agent in section["text"]
         (src,) = section["images"]
         prefix = "data:image/png;base64,"
         assert src.startswith(prefix)
@@ -299,3 +300,65 @@ def test_a_part_deep_in_a_well_is_seen_from_along_its_withdrawal():
     oblique_only = RenderSettings(width=160, height=110, fallback_bias=0.55)
     hidden = render_step(scene, [1, 2], 2, "+z", oblique_only)
     assert orange(hidden).sum() < orange(seen).sum() / 4
+
+
+def test_the_base_step_is_unclamped_by_hand(demo):
+    assembly, plan, steps, pictures = demo
+    base = steps[-1]
+    assert plan["steps"][-1]["part"] == base.part
+    assert base.agent == "human" and base.tool_text == "by hand" and base.robot == {}
+    assert any(n.startswith("Base part:") and "unclamp it by hand" in n for n in base.notes)
+    assert not any("Robot step" in n for n in base.notes)
+    parser = Sections()
+    parser.feed(guide_html("demo", plan, steps, pictures))
+    last = parser.sections[-1]["text"]
+    assert "unclamp" in last and "robot" not in last.lower() and "E7" not in last
+
+
+def test_the_ring_is_mentioned_only_where_a_part_is_ringed(demo):
+    assembly, plan, steps, pictures = demo
+    assert any(s.ringed for s in steps) and not all(s.ringed for s in steps)
+    parser = Sections()
+    parser.feed(guide_html("demo", plan, steps, pictures))
+    for step, section in zip(steps, parser.sections):
+        assert ("ringed" in section["text"]) == step.ringed, step.name
+    text = guide_markdown("demo", plan, steps, ["x.png"] * len(steps))
+    assert text.count("ringed") == sum(s.ringed for s in steps)
+
+
+def test_the_guide_says_when_the_camera_looks_from_below(demo):
+    import dataclasses
+
+    from dspstudio.core.export.guide import caption
+    from dspstudio.core.export.render import render_view
+
+    assembly, _, steps, _ = demo
+    scene = build_scene(assembly.parts)
+    everything = [p.id for p in assembly.parts]
+    small = RenderSettings(width=160, height=110, probe=0)
+    screw = next(p.id for p in assembly.parts if p.name == "P25_screw_M3")
+    assert render_view(scene, everything, screw, "-z", small)[1].from_below
+    assert not render_view(scene, everything, screw, "+z", small)[1].from_below
+    above = dataclasses.replace(steps[0], from_below=False)
+    below = dataclasses.replace(steps[1], from_below=True)
+    assert "The view switches: Seen from below" in caption(below, above)
+    assert "The view switches" not in caption(below, below)
+    assert "Seen from below" in caption(below, below)
+    assert "from above again" in caption(above, below)
+    assert "below" not in caption(above, above) and "below" not in caption(above, None)
+    page = guide_html("demo", {"sequence": [], "steps": []}, [above, below], [b"", b""])
+    assert page.count("view from below</span>") == 1
+
+
+def test_two_to_four_steps_fit_an_a4_page():
+    import re
+
+    settings = GuideSettings()
+    page = guide_html("demo", {"sequence": [], "steps": []}, [], [], settings)
+    css = page.replace(" ", "")
+    assert f"grid-template-columns:{settings.image_width_mm}mm1fr" in css  # text beside picture
+    printed = float(re.search(r"figureimg\{width:(\d+)mm", css).group(1))
+    picture_mm = printed * settings.render.height / settings.render.width
+    usable_mm = 297 - 2 * settings.page_margin_mm
+    per_page = usable_mm // (picture_mm + settings.step_text_mm)
+    assert 2 <= per_page <= 4

@@ -10,7 +10,13 @@ from datetime import UTC, datetime
 import numpy as np
 
 from dspstudio.core.assembly import Assembly, Labels
-from dspstudio.core.export.render import RenderSettings, build_scene, png_bytes, render_step
+from dspstudio.core.export.render import (
+    RenderSettings,
+    build_scene,
+    png_bytes,
+    render_step,
+    render_view,
+)
 from dspstudio.progress import Progress, null_progress
 
 OBJECTIVE_LABELS = {
@@ -36,7 +42,9 @@ class GuideSettings:
     render: RenderSettings = field(default_factory=RenderSettings)
     title: str = "Disassembly guide"
     page_margin_mm: int = 14
-    image_width_mm: int = 150  # printed width of a step picture on A4
+    # printed width of a step picture on A4; the text goes beside it, so 2 to 4 steps fit a page
+    image_width_mm: int = 82
+    step_text_mm: int = 30  # printed height of a step's heading and caption, picture aside
     touch_gap: float = 5e-4  # metres: an ignored part within this of a part sits on it
 
 
@@ -46,6 +54,7 @@ class GuideStep:
 
     remaining : ids of the parts still in the product after this step
     context   : ids of ignored parts still shown (they sit on a part that is still there)
+    from_below, ringed : how its picture was taken (set by `step_pictures`)
     """
 
     number: int
@@ -60,6 +69,8 @@ class GuideStep:
     context: list[int]
     notes: list[str]
     robot: dict
+    from_below: bool = False
+    ringed: bool = False
 
 
 def tool_text(tool: str | None) -> str:
@@ -78,7 +89,10 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
     direction = step.get("direction")
     notes = []
     if last:
-        notes.append(f"{name} is the base part: unclamp it from the jig; the product is now apart.")
+        notes.append(
+            f"Base part: {name} stayed clamped in the jig; unclamp it by hand and lift it out. "
+            "The product is now apart."
+        )
     elif step.get("agent") == "human":
         how = DIRECTION_WORDS.get(direction, f"along {direction}") if direction else None
         if labels.task in ("screw", "bolt"):
@@ -170,6 +184,9 @@ def guide_steps(
         lab = labels.get(part, Labels())
         last = t == len(plan["steps"]) - 1
         robot = {k: v for k, v in step.items() if k in ("contact", "slot", "trajectory")}
+        if last:  # the base is not taken out with a tool: the worker unclamps the jig
+            step = {**step, "agent": "human", "tool": None}
+            robot = {}
         out.append(
             GuideStep(
                 number=t + 1,
@@ -195,14 +212,18 @@ def step_pictures(
     settings: GuideSettings | None = None,
     progress: Progress = null_progress,
 ) -> list[bytes]:
-    """One PNG (file bytes) per step: the remaining parts grey, the part to remove highlighted."""
+    """One PNG (file bytes) per step: the remaining parts grey, the part to remove highlighted.
+
+    Each step's `from_below` and `ringed` are set from how its picture was taken.
+    """
     settings = settings or GuideSettings()
     scene = build_scene(assembly.parts, settings.render)
     pictures = []
     for k, step in enumerate(steps):
         progress(k, len(steps), f"picture of step {step.number}")
         shown = step.remaining + step.context
-        image = render_step(scene, shown, step.part, step.direction, settings.render)
+        image, view = render_view(scene, shown, step.part, step.direction, settings.render)
+        step.from_below, step.ringed = view.from_below, view.ringed
         pictures.append(png_bytes(image))
     progress(len(steps), len(steps), "pictures done")
     return pictures
@@ -239,6 +260,21 @@ def _robot_lines(robot: dict) -> list[str]:
     return lines
 
 
+def caption(step: GuideStep, previous: GuideStep | None) -> str:
+    """What the picture of a step shows, and where the camera moved since the previous one."""
+    ring = " (small: ringed and magnified in a corner)" if step.ringed else ""
+    text = f"Grey: parts that stay. Orange: {step.name}{ring}."
+    if step.direction:
+        text += " Blue arrow: direction to take it out."
+    was_below = previous is not None and previous.from_below
+    if step.from_below:
+        turn = "" if was_below else "The view switches: "
+        text += f" {turn}Seen from below (the camera looks up at the underside)."
+    elif was_below:
+        text += " The view is from above again."
+    return text
+
+
 def _summary(plan: dict, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
     humans = sum(s.agent == "human" for s in steps)
     objectives = [
@@ -272,19 +308,19 @@ def guide_html(
         for s in steps
     )
     sections = []
-    for s, png in zip(steps, pictures):
+    for k, (s, png) in enumerate(zip(steps, pictures)):
+        below = '<span class="badge below">view from below</span>' if s.from_below else ""
         data = base64.b64encode(png).decode("ascii")
         flags = [f for f in ("value", "flexible") if getattr(s.labels, f)]
         badges = "".join(f'<span class="badge {f}">{f} part</span>' for f in flags)
         notes = "".join(f"<li>{esc(n)}</li>" for n in s.notes + _robot_lines(s.robot))
         sections.append(
             f'<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
-            f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}</h2>\n'
+            f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}{below}</h2>\n'
             f'<figure><img src="data:image/png;base64,{data}" '
             f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
-            f'height="{settings.render.height}"><figcaption>Grey: parts that stay. Orange: '
-            f"{esc(s.name)} (a small part is ringed and magnified in a corner). Blue arrow: "
-            "direction to take it out.</figcaption></figure>\n"
+            f'height="{settings.render.height}"><figcaption>'
+            f"{esc(caption(s, steps[k - 1] if k else None))}</figcaption></figure>\n"
             f'<dl><dt>Who</dt><dd class="agent {esc(s.agent)}">{esc(s.agent)}</dd>'
             f"<dt>Tool</dt><dd>{esc(s.tool_text)}</dd>"
             f"<dt>Direction</dt><dd>{esc(DIRECTION_WORDS.get(s.direction, s.direction or '-'))}"
@@ -336,6 +372,7 @@ section.step h2 {{ font-size: 1.2em; margin: 0.2em 0 0.5em; }}
          vertical-align: middle; }}
 .badge.value {{ background: #ffe08a; }}
 .badge.flexible {{ background: #c9e7c9; }}
+.badge.below {{ background: #d6e4f5; }}
 figure {{ margin: 0; }}
 figure img {{ max-width: 100%; height: auto; border: 1px solid #ddd; }}
 figcaption {{ font-size: 0.8em; color: #666; }}
@@ -346,9 +383,15 @@ dd {{ margin: 0; }}
 @page {{ size: A4; margin: {margin}mm; }}
 @media print {{
   body {{ margin: 0; max-width: none; font-size: 10.5pt; }}
-  section.step {{ break-inside: avoid; page-break-inside: avoid; }}
+  section.step {{ break-inside: avoid; page-break-inside: avoid; display: grid;
+                  grid-template-columns: {settings.image_width_mm}mm 1fr; column-gap: 5mm;
+                  align-items: start; padding: 2mm 0 3mm; font-size: 9pt; }}
+  section.step h2 {{ grid-column: 1 / -1; font-size: 11pt; margin: 0 0 1mm; }}
+  section.step figure {{ grid-column: 1; grid-row: 2 / span 2; }}
+  section.step dl, section.step ul.notes {{ grid-column: 2; margin: 0; }}
   table.steps {{ break-after: page; page-break-after: always; }}
   figure img {{ width: {settings.image_width_mm}mm; border: none; }}
+  figcaption {{ font-size: 7.5pt; }}
   a {{ color: inherit; text-decoration: none; }}
 }}
 </style>
@@ -403,13 +446,15 @@ def guide_markdown(
         f"| {s.number} | {_md(s.name)} | {s.agent} | {_md(s.tool_text)} | {s.direction or '-'} |"
         for s in steps
     ]
-    for s, image in zip(steps, images):
+    for k, (s, image) in enumerate(zip(steps, images)):
         flags = [f"{f} part" for f in ("value", "flexible") if getattr(s.labels, f)]
         lines += [
             "",
             f"## Step {s.number}: {_md(s.name)}" + (f" ({', '.join(flags)})" if flags else ""),
             "",
             f"![Step {s.number}: remove {_md(s.name)}]({image})",
+            "",
+            f"*{_md(caption(s, steps[k - 1] if k else None))}*",
             "",
             f"- **Who:** {s.agent}",
             f"- **Tool:** {_md(s.tool_text)}",

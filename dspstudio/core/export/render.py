@@ -54,6 +54,7 @@ class RenderSettings:
     inset_zoom: float = 8.0  # largest magnification of the inset
     fallback_bias: float = 0.15  # lean of the last-resort view, nearly along the withdrawal
     probe: int = 5  # candidate views are tried at 1/probe of the size; 0 = default view only
+    below: float = 0.1  # a camera this far below the horizon (z of its unit axis) looks from below
     max_faces: int = 400_000  # above this the smallest triangles are dropped (decimation)
 
     def __post_init__(self) -> None:
@@ -299,6 +300,20 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, width: int, height: int) -> np.
     return out.reshape(height, width)
 
 
+@dataclass(frozen=True)
+class StepView:
+    """How a step picture was taken, for the words beside it.
+
+    camera     : (3, 3) float rows right, up, towards-camera
+    from_below : the camera looks up at the product (towards-camera points below the horizon)
+    ringed     : the target was small, so it got a ring (and an inset when settings.inset > 0)
+    """
+
+    camera: np.ndarray
+    from_below: bool
+    ringed: bool
+
+
 def render_step(
     scene: Scene,
     remaining: np.ndarray | list[int],
@@ -313,6 +328,17 @@ def render_step(
     direction : withdrawal direction, (3,) float or "+x".."-z"; None for no arrow
     Returns (height, width, 3) uint8 RGB.
     """
+    return render_view(scene, remaining, target, direction, settings)[0]
+
+
+def render_view(
+    scene: Scene,
+    remaining: np.ndarray | list[int],
+    target: int | None,
+    direction: np.ndarray | str | None,
+    settings: RenderSettings | None = None,
+) -> tuple[np.ndarray, StepView]:
+    """`render_step`'s picture and how it was taken (camera, from below, ringed)."""
     settings = settings or RenderSettings()
     if isinstance(direction, str):
         direction = np.array(AXES[direction])
@@ -370,7 +396,10 @@ def render_step(
         for dx in range(s):
             small += image[dy::s, dx::s]
     small *= 1.0 / (s * s)
-    return np.clip(np.rint(small), 0, 255).astype(np.uint8)
+    view = StepView(
+        camera=cam, from_below=bool(cam[2][2] < -settings.below), ringed=bool(small_target)
+    )
+    return np.clip(np.rint(small), 0, 255).astype(np.uint8), view
 
 
 def _paint(ids: np.ndarray, part: np.ndarray, table: np.ndarray):
