@@ -79,7 +79,54 @@ class Assembly:
     name: str
     parts: list[Part]
     source: str = ""
+    # how the file was read (STEP: its SHA-256, the tessellation settings, whether the cache
+    # served it, the read time); stored by the import as result kind "import"
+    read: dict = field(default_factory=dict)
 
     def active(self) -> list[Part]:
         """Parts that take part in the plan (neither ignored nor permanent), in store order."""
         return [p for p in self.parts if not (p.labels.ignore or p.labels.permanent)]
+
+
+def host_of(part: Part, candidates: list[Part]) -> Part | None:
+    """The part a permanent part is set in: the candidate whose bounding box overlaps its own
+    the most (by the overlap's volume; the larger part on a tie), None when none overlaps."""
+    box = part.bbox
+    best, best_key = None, (0.0, 0.0)
+    for c in candidates:
+        lo = np.maximum(box[0], c.bbox[0])
+        hi = np.minimum(box[1], c.bbox[1])
+        if np.any(hi < lo):
+            continue
+        key = (float(np.prod(np.maximum(hi - lo, 0.0))), float(np.prod(np.ptp(c.bbox, axis=0))))
+        if best is None or key > best_key:
+            best, best_key = c, key
+    return best
+
+
+def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.ndarray],
+                                         dict[str, str]]:
+    """The planned parts as rigid bodies: each with the permanent parts set in it merged in.
+
+    A heat-set insert, a rivet or a glued magnet moves with its host, so its faces are the
+    host's: a screw in an insert is a screw in the host, and contacts through the insert are
+    the host's. Returns the active parts, each one's vertices (n, 3) and faces (m, 3) with its
+    permanent parts appended, and permanent part name -> host name (permanent parts that touch
+    no active part are left out, like ignored ones).
+    """
+    active = assembly.active()
+    vertices = [p.vertices for p in active]
+    faces = [p.faces for p in active]
+    hosts: dict[str, str] = {}
+    index = {id(p): k for k, p in enumerate(active)}
+    for p in assembly.parts:
+        if not p.labels.permanent or p.labels.ignore:
+            continue
+        host = host_of(p, active)
+        if host is None:
+            continue
+        k = index[id(host)]
+        faces[k] = np.vstack([faces[k], p.faces + len(vertices[k])])
+        vertices[k] = np.vstack([vertices[k], p.vertices])
+        hosts[p.name] = host.name
+    return active, vertices, faces, hosts

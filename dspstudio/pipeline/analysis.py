@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from dspstudio.core.assembly import bodies
 from dspstudio.core.joints import JointSettings, detect_joints, joints_to_json
 from dspstudio.core.parallel import default_workers
 from dspstudio.core.relations import (
@@ -99,7 +100,7 @@ def analyze(
     t0 = time.perf_counter()
     input_hash = store.assembly_hash()
     assembly = store.load_assembly()
-    parts = assembly.active()
+    parts, vertices, faces, hosts = bodies(assembly)  # permanent parts merged into hosts
     if len(parts) < 2:
         raise DspError(
             f"{store.name} has {len(parts)} part(s) that are not ignored; relations need at "
@@ -107,7 +108,7 @@ def analyze(
             "--no-ignore`)"
         )
     progress(0, 1, "geometry")
-    geoms = [part_geometry(p.vertices, p.faces, s) for p in parts]
+    geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
     rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
     ids = np.array([p.id for p in parts], dtype=np.int64)
@@ -115,7 +116,7 @@ def analyze(
     args = (
         names,
         [p.labels.task for p in parts],
-        [p.vertices for p in parts],
+        vertices,
         np.array([g.com for g in geoms]).reshape(-1, 3),
         rel.CF,
         rel.CT,
@@ -138,6 +139,7 @@ def analyze(
         "joint_settings": JointSettings().as_dict(),
         "detected_joints": joints_to_json(detected, ids, names),
         "joints": joints_to_json(joints, ids, names),
+        "set_in": hosts,  # permanent part -> the part it is merged into (one rigid body)
     }
     arrays = {
         "parts": np.array([p.id for p in parts], dtype=np.int64),
