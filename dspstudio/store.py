@@ -818,6 +818,15 @@ class Store:
             s.flush()
             return row.id
 
+    def set_run_summary(self, run_id: int, summary: dict) -> None:
+        """Replace a run's summary (its chosen plan), in one transaction; arrays stay."""
+        with self.session() as s:
+            row = s.get(RunRow, run_id)
+            if row is None:
+                raise DspError(f"unknown run {run_id}; list runs with "
+                               f"`dspstudio runs -p {self.name}`")
+            row.summary = json.dumps(summary)
+
     def list_runs(self, kind: str | None = None) -> list[Run]:
         """Runs, oldest first, without their arrays."""
         query = select(RunRow.id, RunRow.kind, RunRow.settings, RunRow.summary, RunRow.input_hash,

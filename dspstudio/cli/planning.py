@@ -192,6 +192,38 @@ def check_cmd(
         raise typer.Exit(1)
 
 
+@app.command("choose")
+@fail_on_error
+def choose_cmd(
+    product: product_option,
+    sequence: Annotated[str, typer.Option(help="Part ids in removal order, root last: 3,1,2")],
+    run: Annotated[int | None, typer.Option(help="Run id (default: the latest plan).")] = None,
+    projects: projects_option = None,
+    json: json_option = False,
+) -> None:
+    """Make a sequence (an alternative) the run's plan for show, export and MCAP; the search's
+    best sequence chosen again restores it."""
+    ids = _sequence_ids(sequence)
+    with open_store(product, projects) as store:
+        result = ops.choose(store, run, ids)
+    if json:
+        echo_json(result)
+        return
+    console.print(ops.plan_table(result))
+    back = result["search_best"] is None
+    console.print(f"run {result['run']}: " + ("the search's best is its plan again" if back else
+                  "this sequence is now its plan (the search's best is kept)"))  # fmt: skip
+
+
+def _sequence_ids(sequence: str) -> list[int]:
+    try:
+        return [int(x) for x in sequence.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise DspError(
+            f"--sequence must be part ids separated by commas, got {sequence!r}"
+        ) from None
+
+
 @experiment_app.command("init")
 @fail_on_error
 def experiment_init_cmd(

@@ -448,6 +448,8 @@ def show(store: Store, run_id: int | None = None) -> dict:
         "stale": store.is_stale(run),
         "exact": bool(run.settings.get("exact", False)),
         "robot_simulated": s.get("robot_simulated"),  # None: a run from before it was kept
+        # an alternative chosen as the plan (`choose`): the search's best sequence, else None
+        "search_best": (s.get("search_best") or {}).get("sequence"),
     }
     _add_motions(store, run, out)
     return out
@@ -475,6 +477,38 @@ def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> dict
     }  # fmt: skip
     _add_motions(store, replace(run, summary={"steps": checked["steps"]}), out)
     return out
+
+
+CHOSEN_KEYS = ("sequence", "names", "objectives", "available", "feasible", "stable", "steps",
+               "robot_simulated", "explanation")
+
+
+def choose(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
+    """Make another sequence (an alternative) the chosen plan of a run, for `show`, export and
+    MCAP; the search's best is kept under `search_best`, and choosing it again restores it.
+
+    Returns the plan as `show` gives it. A stale run is refused: its alternatives were scored
+    on matrices that changed since.
+    """
+    run = store.load_run(run_id, kind=PLAN_KIND)
+    if run.kind != PLAN_KIND or "sequence" not in run.summary:
+        raise DspError(f"run {run.id} has no plan to replace")
+    if store.is_stale(run):
+        raise DspError(f"run {run.id} is stale; plan again before choosing one of its sequences")
+    known = {f.name for f in fields(PlanSettings)}
+    settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
+    summary = dict(run.summary)
+    best = summary.pop("search_best", None) or {k: summary[k] for k in CHOSEN_KEYS
+                                                 if k in summary}  # fmt: skip
+    if [int(i) for i in part_ids] == best["sequence"]:
+        summary.update(best)  # back to the search's best
+    else:
+        checked = check(store, [int(i) for i in part_ids], settings)
+        summary.update({k: checked[k] for k in CHOSEN_KEYS if k in checked})
+        summary["explanation"] = [] if checked["available"] else _explain_steps(checked)
+        summary["search_best"] = best
+    store.set_run_summary(run.id, summary)
+    return show(store, run.id)
 
 
 def _add_motions(store: Store, run, out: dict) -> None:

@@ -118,6 +118,30 @@ def test_plan_show_runs(cli, projects):
     assert set(run.arrays["best"].tolist()) == set(ids.values())
 
 
+def test_choose_makes_another_sequence_the_runs_plan(cli, projects):
+    store = make_product(projects)
+    i = ids_of(store)
+    plan = json.loads(cli("plan", "-p", "five", "--generations", "4", "--iterations", "1",
+                          "--population", "8", "--json").stdout)  # fmt: skip
+    other = [i[n] for n in ("cable", "cover", "bolt", "bracket", "base")]
+    if other == plan["sequence"]:
+        other = [i[n] for n in ("cover", "cable", "bolt", "bracket", "base")]
+    seq = ",".join(map(str, other))
+    chosen = json.loads(cli("choose", "-p", "five", "--sequence", seq, "--json").stdout)
+    assert chosen["sequence"] == other and chosen["search_best"] == plan["sequence"]
+    shown = json.loads(cli("show", "-p", "five", "--json").stdout)
+    assert shown["sequence"] == other and shown["available"]
+    exported = projects / "plan.json"
+    cli("export", "-p", "five", "--json", str(exported))
+    assert json.loads(exported.read_text())["sequence"] == other
+    # choosing the search's best again restores the run as it was
+    best = ",".join(map(str, plan["sequence"]))
+    assert "search's best is its plan again" in cli("choose", "-p", "five", "--sequence",
+                                                    best).stdout  # fmt: skip
+    shown = json.loads(cli("show", "-p", "five", "--json").stdout)
+    assert shown["sequence"] == plan["sequence"] and shown["search_best"] is None
+
+
 def test_same_seed_repeats_a_run(cli, projects):
     store = make_product(projects)
     args = (

@@ -86,6 +86,18 @@ def test_runs_are_kept_in_order(as1_store):
         as1_store.load_run(9999)
 
 
+def test_a_run_summary_is_replaced_whole_and_its_arrays_stay(as1_store):
+    h = as1_store.assembly_hash()
+    run = as1_store.save_run("plan", {"seed": 0}, {"best": [1, 2]}, {"x": np.arange(3)}, h)
+    as1_store.set_run_summary(run, {"best": [2, 1], "searched": {"best": [1, 2]}})
+    again = as1_store.load_run(run)
+    assert again.summary == {"best": [2, 1], "searched": {"best": [1, 2]}}
+    np.testing.assert_array_equal(again.arrays["x"], np.arange(3))
+    assert again.input_hash == h and again.settings == {"seed": 0}
+    with pytest.raises(DspError, match="unknown run"):
+        as1_store.set_run_summary(9999, {})
+
+
 WRITER = textwrap.dedent(
     """
     import sys

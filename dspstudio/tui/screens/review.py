@@ -102,13 +102,20 @@ class ReviewScreen(Screen):
         "(`tab` moves between the tables). "
         "On the right the plan runs (search: algorithm, generations x iterations, p population, "
         "s seed, init): `enter` opens one, `m` marks up to two and `c` compares "
-        "them. A plan computed before labels or geometry changed is flagged STALE. `e` writes "
-        "the human-worker guide."
+        "them, `d` shows their steps side by side with the differing steps marked. A plan "
+        "computed before labels or geometry changed is flagged STALE. `k` keeps the alternative "
+        "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
+        "restores the search's best). `e` writes the human-worker guide."
     )
     BINDINGS = [
         Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
         Binding("m", "mark_run", "Mark run", tooltip="Mark the highlighted run for comparison"),
         Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
+        Binding("d", "diff_runs", "Diff steps",
+                tooltip="The steps of the two marked runs side by side, differences marked"),
+        Binding("k", "keep_plan", "Keep as plan",
+                tooltip="Make the alternative shown the run's plan (on a chosen plan: restore "
+                "the search's best)"),
         Binding(
             "e",
             "export",
@@ -126,6 +133,7 @@ class ReviewScreen(Screen):
         self.ready = False  # composed and mounted: store changes may reload it
         self.following = True  # the run shown is the newest: a newer one replaces it
         self.shown: tuple[int, list[int]] | None = None  # (k, sequence) of the alternative shown
+        self.search_best: list[int] | None = None  # the search's best when an alternative is kept
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -221,7 +229,11 @@ class ReviewScreen(Screen):
             return
         self.following = self.run.id == store.list_runs(PLAN_KIND)[-1].id
         self.shown = None
-        self.show_plan(plan, f"best plan of run {self.run.id}")
+        self.search_best = plan.get("search_best")
+        title = f"best plan of run {self.run.id}"
+        if self.search_best:
+            title = f"chosen plan of run {self.run.id} (an alternative; k restores the best)"
+        self.show_plan(plan, title)
         self.fill_alternatives()
 
     def clear_plan(self) -> None:
@@ -401,6 +413,52 @@ class ReviewScreen(Screen):
             self.notify(str(exc), severity="error")
             return
         self.query_one("#compare", Static).update(compare_runs(a, b))
+
+    def action_diff_runs(self) -> None:
+        from dspstudio.tui.screens.diff import RunDiffScreen
+
+        store = self.app.store
+        if store is None or len(self.marked) != 2:
+            self.notify("mark two plan runs with m first", severity="warning")
+            return
+        try:
+            a, b = (store.load_run(i) for i in sorted(self.marked))
+        except DspError as exc:
+            self.notify(str(exc), severity="error")
+            return
+        self.app.push_screen(RunDiffScreen(a, b))
+
+    def action_keep_plan(self) -> None:
+        store = self.app.store
+        if store is None or self.run is None:
+            self.notify("no plan run shown", severity="warning")
+            return
+        if self.shown is not None:
+            ids, what = self.shown[1], f"alternative {self.shown[0] + 1}"
+        elif self.search_best:
+            ids, what = self.search_best, "the search's best"
+        else:
+            self.notify("press enter on an alternative first, then k", severity="warning")
+            return
+        self.query_one("#review-head", Static).update(f"making {what} the plan ...")
+        self.keep_plan(str(store.path), self.run.id, list(ids), what)
+
+    @work(thread=True, exclusive=True, group="review")
+    def keep_plan(self, path: str, run_id: int, ids: list[int], what: str) -> None:
+        """Store the sequence as the run's chosen plan (it is checked again: in a thread)."""
+        from dspstudio.pipeline.planning import choose
+
+        try:
+            with Store.open(path) as store:
+                choose(store, run_id, ids)
+        except DspError as exc:
+            self.post_message(RunFailed("review", str(exc)))
+            return
+        self.app.call_from_thread(self._kept, run_id, what)
+
+    def _kept(self, run_id: int, what: str) -> None:
+        self.load(run_id)
+        self.notify(f"run {run_id}: {what} is now its plan (show, export and MCAP use it)")
 
     def action_export(self) -> None:
         from dspstudio.tui.screens.export import ExportScreen

@@ -1,0 +1,87 @@
+"""Issue 12's "what operators missed", each driven with its keys (real stores, no mocks)."""
+
+from textual.widgets import DataTable, Static
+
+from dspstudio.pipeline.planning import show
+from dspstudio.store import Store
+from dspstudio.tui.app import DspApp
+from dspstudio.tui.screens.diff import RunDiffScreen, step_diff
+from tests.tui.conftest import notifications, sync, wait_until
+
+WIDE = (120, 40)
+
+
+def head(app) -> str:
+    return str(app.screen.query_one("#review-head", Static).render())
+
+
+@sync
+async def test_k_keeps_the_alternative_shown_as_the_runs_plan_and_k_restores(
+    projects, planned_demo
+):
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("4")
+        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        screen = app.screen
+        runs = screen.query_one("#runs", DataTable)
+        runs.focus()
+        runs.move_cursor(row=0)
+        await pilot.press("enter")  # run 1: three alternatives
+        await wait_until(pilot, lambda: "best plan of run 1" in head(app))
+        with Store.open(planned_demo, projects) as store:
+            best = show(store, 1)["sequence"]
+        k = next(i for i, x in enumerate(screen.alt_X.tolist()) if x != best)
+        alts = screen.query_one("#alternatives", DataTable)
+        alts.focus()
+        alts.move_cursor(row=k)
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: f"alternative {k + 1}" in head(app))
+        chosen = screen.alt_X[k].tolist()
+        await pilot.press("k")
+        await wait_until(pilot, lambda: "chosen plan of run 1" in head(app))
+        assert any("is now its plan" in n for n in notifications(app))
+        with Store.open(planned_demo, projects) as store:
+            plan = show(store, 1)  # show, export and MCAP read this
+            assert plan["sequence"] == chosen and plan["search_best"] == best
+        await pilot.press("k")  # on the chosen plan: back to the search's best
+        await wait_until(pilot, lambda: "best plan of run 1" in head(app))
+        with Store.open(planned_demo, projects) as store:
+            assert show(store, 1)["sequence"] == best
+
+
+def test_step_diff_marks_moved_and_changed_steps():
+    a = [{"part": 1, "name": "a", "agent": "robot", "tool": "E1", "direction": "+z"},
+         {"part": 2, "name": "b", "agent": "human", "tool": "human", "direction": None}]
+    b = [{"part": 1, "name": "a", "agent": "robot", "tool": "E2", "direction": "+z"},
+         {"part": 3, "name": "c", "agent": "human", "tool": "human", "direction": None},
+         {"part": 2, "name": "b", "agent": "human", "tool": "human", "direction": None}]
+    rows = step_diff(a, b)
+    assert [r["differs"] for r in rows] == [["tool"], ["part"], ["step"]]
+    assert step_diff(a, a)[0]["differs"] == [] and rows[2]["a"] is None
+
+
+@sync
+async def test_d_shows_two_runs_step_by_step_side_by_side(projects, planned_demo):
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("4")
+        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        runs = app.screen.query_one("#runs", DataTable)
+        runs.focus()
+        runs.move_cursor(row=0)
+        await pilot.press("m", "down", "m", "d")
+        await wait_until(pilot, lambda: isinstance(app.screen, RunDiffScreen))
+        with Store.open(planned_demo, projects) as store:
+            sa, sb = (show(store, r)["sequence"] for r in (1, 2))
+        table = app.screen.query_one("#diff", DataTable)
+        assert table.row_count == len(sa)
+        marks = [str(c) for c in table.get_column("mark")]
+        assert [m == "≠" for m in marks] == [x != y for x, y in zip(sa, sb)]
+        text = str(app.screen.query_one("#diff-head", Static).render())
+        assert f"{marks.count('≠')} of {len(sa)} steps differ" in text
+        if "≠" in marks:
+            await pilot.press("n")
+            assert marks[table.cursor_row] == "≠"
+        await pilot.press("escape")
+        assert not isinstance(app.screen, RunDiffScreen)
