@@ -74,6 +74,14 @@ def plan_cmd(
     objectives: Annotated[str, typer.Option(help="Objectives searched, e.g. d,e,p,a.")] = "d,e,p,a",
     exact: Annotated[bool, typer.Option(help="Exact optimum of one objective (DP).")] = False,
     objective: Annotated[str, typer.Option(help="With --exact: d, e, p or a.")] = "d",
+    target: Annotated[
+        list[str] | None,
+        typer.Option(help="Selective plan: the fewest removals that free PART (an id, a name "
+                     "or a glob; repeat it for several)."),
+    ] = None,
+    selective: Annotated[
+        bool, typer.Option(help="Selective plan for the parts labelled value (see --target).")
+    ] = False,
     workers: Workers = 1,
     projects: projects_option = None,
     json: json_option = False,
@@ -84,7 +92,11 @@ def plan_cmd(
     )
     with open_store(product, projects) as store:
         with progress_bar("plan") as progress:
-            if exact:
+            if target or selective:
+                from dspstudio.pipeline.selective import plan_selective
+
+                outcome = plan_selective(store, target or None, settings, progress=progress)
+            elif exact:
                 outcome = ops.plan_exact(store, objective, settings, progress)
             else:
                 outcome = ops.plan(store, settings, progress)
@@ -98,6 +110,9 @@ def plan_cmd(
         console.print(ops.plan_table(result))
         s = outcome.summary
         extra = f"exact optimum {s['optimum']:.4f} " if s.get("exact") else ""
+        if s.get("partial"):
+            extra = (f"{len(s['sequence'])} removals ({s.get('found_by')}, {s.get('states')} "
+                     "removal states) ")
         console.print(
             f"run {outcome.run_id} stored; {extra}{s.get('seconds', 0.0):.1f} s", highlight=False
         )
@@ -146,6 +161,8 @@ def runs_cmd(
         brief = (
             f"exact {st.get('objective')}"
             if st.get("exact")
+            else f"selective {','.join(map(str, st.get('targets', [])))}"
+            if st.get("selective")
             else f"{st.get('algorithm', '')} {st.get('init', '')} {st.get('objectives', '')} "
             f"{st.get('generations', '')}x{st.get('iterations', '')}"
         )
@@ -168,6 +185,12 @@ def runs_cmd(
 def check_cmd(
     product: product_option,
     sequence: Annotated[str, typer.Option(help="Part ids in removal order, root last: 3,1,2")],
+    partial: Annotated[
+        bool, typer.Option(help="A partial sequence: the parts not listed stay assembled.")
+    ] = False,
+    target: Annotated[
+        list[str] | None, typer.Option(help="With --partial: a part the sequence must free.")
+    ] = None,
     projects: projects_option = None,
     json: json_option = False,
 ) -> None:
@@ -179,7 +202,12 @@ def check_cmd(
             f"--sequence must be part ids separated by commas, got {sequence!r}"
         ) from None
     with open_store(product, projects) as store:
-        result = ops.check(store, ids)
+        if partial or target:
+            from dspstudio.pipeline.selective import check_partial
+
+            result = check_partial(store, ids, target or None)
+        else:
+            result = ops.check(store, ids)
     if json:
         echo_json(result)
     else:
@@ -187,7 +215,7 @@ def check_cmd(
         for i, st in enumerate(result["steps"], start=1):
             for r in st["reasons"]:
                 err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)
-        _print_explanation(result.get("unlock", []))
+        _print_explanation(result.get("unlock", []) + result.get("explanation", []))
     if not result["available"]:
         raise typer.Exit(1)
 

@@ -451,8 +451,14 @@ def show(store: Store, run_id: int | None = None) -> dict:
         # an alternative chosen as the plan (`choose`): the search's best sequence, else None
         "search_best": (s.get("search_best") or {}).get("sequence"),
     }
+    if s.get("partial"):  # a selective plan: the targets it frees and the parts left assembled
+        out.update({k: s[k] for k in PARTIAL_KEYS if k in s})
     _add_motions(store, run, out)
     return out
+
+
+PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
+                "exact_search", "found_by", "states", "compared")
 
 
 def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
@@ -655,7 +661,14 @@ def plan_table(plan_json: dict):
         + "  "
         + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
     )
-    t = Table(title=title)
+    caption = None
+    if plan_json.get("partial"):
+        title = "partial " + title
+        frees = ", ".join(plan_json.get("target_names", []))
+        caption = ((f"frees {frees}; " if frees else "")
+                   + f"{len(plan_json.get('left', []))} parts left assembled: "
+                   f"{', '.join(plan_json.get('left_names', []))}")
+    t = Table(title=title, caption=caption)
     for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
         t.add_column(col)
     for i, st in enumerate(plan_json["steps"], start=1):

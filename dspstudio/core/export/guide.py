@@ -176,13 +176,15 @@ def guide_steps(
     hosts = ignored_hosts(assembly, settings.touch_gap)
     held = permanent_notes(assembly, hosts)
     sequence = [int(i) for i in plan["sequence"]]
+    # a selective plan stops once its targets are free: the parts left stay assembled
+    left = [int(i) for i in plan.get("left", [])] if plan.get("partial") else []
     out = []
     for t, step in enumerate(plan["steps"]):
         part = int(step["part"])
-        present = set(sequence[t:])
+        present = set(sequence[t:]) | set(left)
         context = [i for i, h in hosts.items() if present.intersection(h)]
         lab = labels.get(part, Labels())
-        last = t == len(plan["steps"]) - 1
+        last = t == len(plan["steps"]) - 1 and not left
         robot = {k: v for k, v in step.items() if k in ("contact", "slot", "trajectory")}
         if last:  # the base is not taken out with a tool: the worker unclamps the jig
             step = {**step, "agent": "human", "tool": None}
@@ -197,7 +199,7 @@ def guide_steps(
                 tool_text=tool_text(step.get("tool")),
                 direction=step.get("direction"),
                 labels=lab,
-                remaining=sequence[t + 1 :],
+                remaining=sequence[t + 1 :] + left,
                 context=context,
                 notes=step_notes(step, lab, last) + ([held[part]] if part in held else []),
                 robot=robot,
@@ -275,6 +277,15 @@ def caption(step: GuideStep, previous: GuideStep | None) -> str:
     return text
 
 
+def partial_text(plan: dict) -> str:
+    """The line a selective plan's guide opens with: what it frees, what stays assembled."""
+    if not plan.get("partial"):
+        return ""
+    left = plan.get("left_names", [])
+    return (f"Selective plan: it frees {', '.join(plan.get('target_names', []))}; "
+            f"the other {len(left)} parts stay assembled ({', '.join(left)}).")
+
+
 def _summary(plan: dict, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
     humans = sum(s.agent == "human" for s in steps)
     objectives = [
@@ -327,7 +338,9 @@ def guide_html(
             f"</dd><dt>Task label</dt><dd>{esc(s.labels.task)}</dd></dl>\n"
             f'<ul class="notes">{notes}</ul>\n</section>'
         )
-    warning = ""
+    warning = partial_text(plan)
+    if warning:
+        warning = f'<p class="meta">{esc(warning)}</p>'
     if not plan.get("available", True):
         warning = (
             '<p class="warning">This plan is not available (it breaks a feasibility or stability '
@@ -437,6 +450,8 @@ def guide_markdown(
     ]
     if objectives:
         lines += [", ".join(f"{k} {v}" for k, v in objectives) + ".", ""]
+    if partial_text(plan):
+        lines += [_md(partial_text(plan)), ""]
     if not plan.get("available", True):
         lines += ["**This plan is not available; check each step before following it.**", ""]
     if stale:
