@@ -14,9 +14,12 @@ named washer. Semantics, applied to IF before search and check (`apply_joints`):
 * washer joint (washer w under the head of b, or under nut n): w leaves after b (or n), along
   the same axis.
 
-Indices are positions in matrix order; `axis` is 0, 1, 2 (x, y, z), `out` the sign of the
-direction the fastener's head points (+1, -1; 0 for a headless rod), `side` the sign of the
-direction along the axis that the nut or washer leaves by.
+Indices are positions in matrix order; `axis` is 0, 1, 2 (x, y, z of the product frame) or
+3 (`OWN`: the fastener's own oblique axis, a unit vector per part in `axes`), `out` the sign of
+the direction the fastener's head points (+1, -1; 0 for a headless rod), `side` the sign of the
+direction along the axis that the nut or washer leaves by. IF may carry two more rows, 6 and 7:
+each part moving along its own axis, + and - (`relations.axis_free`); a joint on an own axis
+uses them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 KINDS = ("nut", "hole", "washer")
+OWN = 3  # a joint's axis: the fastener's own (oblique) axis, IF rows 6 (+) and 7 (-)
 FASTENER_TASKS = ("screw", "bolt")
 WASHER_WORDS = ("washer", "shim")
 
@@ -53,7 +57,7 @@ class Joint:
     kind: str  # "nut", "hole" or "washer"
     fastener: int  # the shank: bolt, screw or rod (for a washer: the bolt it sits on)
     other: int  # the nut, the part screwed into, or the washer
-    axis: int  # 0, 1, 2
+    axis: int  # 0, 1, 2, or OWN (3): the fastener's own axis
     out: int  # +1 / -1: the head points along sign * e_axis; 0: no head (a rod)
     side: int  # +1 / -1: the nut or washer leaves along sign * e_axis
     captive: bool = False
@@ -69,27 +73,41 @@ def _coaxial(cf: np.ndarray, ct: np.ndarray, i: int, k: int) -> int:
     -1. cf : (12, N, N) bool, ct : (N, N) bool."""
     if not ct[i, k]:
         return -1
+    return coaxial_moves(cf[:, i, k])
+
+
+def coaxial_moves(free: np.ndarray) -> int:
+    """The axis (0..2) about which free moves (12,) bool (`MOVES`) let a part turn with every
+    sideways move and tilt blocked, or -1."""
     for a in range(3):
         side = [2 * b + s for b in range(3) if b != a for s in (0, 1)]
         tilt = [6 + 2 * b + s for b in range(3) if b != a for s in (0, 1)]
-        if cf[6 + 2 * a, i, k] and cf[7 + 2 * a, i, k] and not cf[side + tilt, i, k].any():
+        if free[6 + 2 * a] and free[7 + 2 * a] and not free[side + tilt].any():
             return a
     return -1
 
 
-def head_side(vertices: np.ndarray, axis: int, settings: JointSettings) -> int:
-    """+1 / -1: the end along `axis` where the part is wider (its head), 0 when neither is.
+def _unit(axis: int, u: np.ndarray | None) -> np.ndarray:
+    """The unit vector of a joint axis: e_axis, or u for the own axis."""
+    return np.asarray(u, dtype=float) if axis == OWN else np.eye(3)[axis]
+
+
+def head_side(vertices: np.ndarray, axis: int, settings: JointSettings,
+              u: np.ndarray | None = None) -> int:
+    """+1 / -1: the end along `axis` (or the unit vector u for `OWN`) where the part is wider
+    (its head), 0 when neither is.
 
     vertices : (n, 3) float.
     """
     v = np.asarray(vertices, dtype=float)
     if len(v) == 0:
         return 0
-    t = v[:, axis]
+    e = _unit(axis, u)
+    t = v @ e
     lo, hi = t.min(), t.max()
-    uv = [a for a in range(3) if a != axis]
-    centre = (v[:, uv].min(axis=0) + v[:, uv].max(axis=0)) / 2
-    r = np.linalg.norm(v[:, uv] - centre, axis=1)
+    radial = v - np.outer(t, e)
+    centre = (radial.min(axis=0) + radial.max(axis=0)) / 2
+    r = np.linalg.norm(radial - centre, axis=1)
     cut = settings.head_share * (hi - lo)
     r_lo, r_hi = r[t <= lo + cut].max(), r[t >= hi - cut].max()
     if r_hi > settings.head_ratio * r_lo:
@@ -107,11 +125,16 @@ def detect_joints(
     cf: np.ndarray,
     ct: np.ndarray,
     settings: JointSettings | None = None,
+    axes: np.ndarray | None = None,
+    own_moves: dict[int, dict[int, np.ndarray]] | None = None,
 ) -> list[Joint]:
     """Threaded joints of an assembly from its CF/CT matrices, part shapes and labels.
 
     names, tasks : N strings; vertices : N arrays (n, 3) float (product frame); com : (N, 3)
     float; cf : (12, N, N) bool; ct : (N, N) bool, both indexed [j, i, k] (k relative to i).
+    axes : (N, 3) float, the own (oblique) axis of each part, 0 where none; own_moves : part k
+    with an own axis -> {touching part i: its free moves (12,) bool in a frame whose z is that
+    axis} (`relations.axis_moves`): a shank turning about z there forms an `OWN` joint.
     """
     s = settings or JointSettings()
     n = len(names)
@@ -132,26 +155,34 @@ def detect_joints(
             if a < 0 or (tasks[k] not in FASTENER_TASKS and not nut[i]):
                 continue
             bores.setdefault(k, []).append((i, a))
+    for k, moves in sorted((own_moves or {}).items()):
+        if nut[k] or washer[k] or k in bores:
+            continue
+        for i, free in sorted(moves.items()):
+            if i != k and coaxial_moves(np.asarray(free, dtype=bool)) == 2:
+                bores.setdefault(k, []).append((i, OWN))
     joints: list[Joint] = []
     for k, around in sorted(bores.items()):
         axis = max({a for _, a in around}, key=[a for _, a in around].count)
         around = [i for i, a in around if a == axis]
-        out = head_side(vertices[k], axis, s)
+        u = _unit(axis, None if axes is None else axes[k])
+        out = head_side(vertices[k], axis, s, u)
+        t = com @ u  # positions along the joint's axis
         nuts = [i for i in around if nut[i]]
         for i in nuts:
-            side = int(np.sign(com[i, axis] - com[k, axis])) or -out or 1
+            side = int(np.sign(t[i] - t[k])) or -out or 1
             joints.append(Joint("nut", k, i, axis, out, side))
         hosts = [i for i in around if not nut[i] and not washer[i]]
         if not nuts and hosts and out != 0 and tasks[k] in FASTENER_TASKS:
             # screwed into the part farthest from its head along the shank
-            far = min(hosts, key=lambda i: out * (com[i, axis] - com[k, axis]))
+            far = min(hosts, key=lambda i: out * (t[i] - t[k]))
             joints.append(Joint("hole", k, far, axis, out, out))
         for w in (i for i in around if washer[i]):
             # under the head (towards the head side) or under the nut the washer touches
             under_nut = [m for m in nuts if ct[w, m]]
             if under_nut:
                 m = under_nut[0]
-                side = int(np.sign(com[m, axis] - com[k, axis])) or 1
+                side = int(np.sign(t[m] - t[k])) or 1
             else:
                 m, side = k, out or 1
             joints.append(Joint("washer", k, w, axis, out, side, under=m))
@@ -159,22 +190,27 @@ def detect_joints(
 
 
 def _direction(axis: int, sign: int) -> int:
-    """Index into DIRECTIONS (+x, -x, +y, -y, +z, -z) of sign * e_axis."""
+    """Index into the IF rows (+x, -x, +y, -y, +z, -z, own axis +, own axis -) of sign * the
+    axis."""
     return 2 * axis + (0 if sign > 0 else 1)
 
 
 def apply_joints(if_: np.ndarray, joints: list[Joint], manual: np.ndarray) -> np.ndarray:
-    """(6, N, N) bool: IF with the joints' constraints (see the module text).
+    """(J, N, N) bool: IF (6 rows, or 8 with the own axes) with the joints' constraints (see
+    the module text).
 
-    if_ : (6, N, N) bool [j, i, k]; manual : (N,) bool, human steps.
+    if_ : (J, N, N) bool [j, i, k]; manual : (N,) bool, human steps.
     """
     out = np.asarray(if_, dtype=bool).copy()
-    every = np.ones(6, dtype=bool)
+    rows = len(out)
+    every = np.ones(rows, dtype=bool)
     for jt in joints:
         f, o, a = jt.fastener, jt.other, jt.axis
-        along = np.zeros(6, dtype=bool)
+        if 2 * a + 1 >= rows:
+            continue  # an own-axis joint without the own-axis rows: nothing to say
+        along = np.zeros(rows, dtype=bool)
         along[_direction(a, jt.side)] = True
-        head = np.zeros(6, dtype=bool)
+        head = np.zeros(rows, dtype=bool)
         if jt.out:
             head[_direction(a, jt.out)] = True
         else:
@@ -209,13 +245,16 @@ def held_by(joints: list[Joint], part: int, remaining, manual: np.ndarray) -> li
     return out
 
 
-def joints_to_json(joints: list[Joint], ids, names: list[str]) -> list[dict]:
-    """Joints as plain data with part ids and names (matrix indices replaced)."""
+def joints_to_json(joints: list[Joint], ids, names: list[str], axes=None) -> list[dict]:
+    """Joints as plain data with part ids and names (matrix indices replaced); an own-axis
+    joint also gives its axis as `vector` (product frame, from `axes` (N, 3))."""
     out = []
     for jt in joints:
         d = jt.as_dict()
         d["direction"] = _name(jt.axis, jt.side)
         d["head"] = _name(jt.axis, jt.out) if jt.out else None
+        if jt.axis == OWN and axes is not None:
+            d["vector"] = [float(x) for x in axes[jt.fastener]]
         for key in ("fastener", "other", "under"):
             k = d[key]
             d[key] = int(ids[k]) if k >= 0 else None
@@ -225,6 +264,8 @@ def joints_to_json(joints: list[Joint], ids, names: list[str]) -> list[dict]:
 
 
 def _name(axis: int, sign: int) -> str:
+    if axis == OWN:
+        return "axis" + ("+" if sign > 0 else "-")
     return ("+" if sign > 0 else "-") + "xyz"[axis]
 
 

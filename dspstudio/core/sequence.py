@@ -9,7 +9,8 @@ import numpy as np
 from dspstudio.core.joints import held_by
 from dspstudio.errors import DspError
 
-DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")  # the axes of the product's own frame
+AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7: along the part's own axis (`axes`)
 OBJECTIVES = ("difficulty", "efficiency", "prioritization", "allocability")
 OBJECTIVE_KEYS = {"d": 0, "e": 1, "p": 2, "a": 3}
 FIXING_TASKS = ("screw", "bolt", "nut")
@@ -96,7 +97,9 @@ class PlanInput:
     """Everything the search reads about one product, in matrix order (no store).
 
     ids   : (N,) int, store ids of the parts
-    if_   : (6, N, N) bool, IF[j, i, k] = part k can leave part i along direction j
+    if_   : (6, N, N) bool, IF[j, i, k] = part k can leave part i along direction j; or
+            (8, N, N) with rows 6, 7 along each part's own axis (+, -): a fastener's oblique
+            axis (METHOD section 3), blocked for parts without one
     cs    : (N, N) int, constraint degree CS[i, k]
     ct    : (N, N) bool, contact
     com   : (N, 3) float, centres of mass, metres
@@ -106,6 +109,7 @@ class PlanInput:
     root  : index of the root (base) part
     motion : robot motions, or None when robot simulation has not run (all feasible)
     joints : threaded joints (core.joints.Joint), already applied to if_; kept to explain steps
+    axes  : (N, 3) float, each part's own axis (product frame) for rows 6, 7; 0 where none
     """
 
     ids: np.ndarray
@@ -121,6 +125,7 @@ class PlanInput:
     root: int
     motion: MotionTable | None = None
     joints: list = field(default_factory=list)
+    axes: np.ndarray | None = None
     # derived
     manual: np.ndarray = field(init=False)
     fixing: np.ndarray = field(init=False)
@@ -137,8 +142,15 @@ class PlanInput:
         self.com = np.asarray(self.com, dtype=float).reshape(n, 3)
         self.value = np.asarray(self.value, dtype=bool)
         self.flexible = np.asarray(self.flexible, dtype=bool)
-        if self.if_.shape != (6, n, n) or self.cs.shape != (n, n) or self.ct.shape != (n, n):
+        if (
+            self.if_.shape not in ((6, n, n), (8, n, n))
+            or self.cs.shape != (n, n)
+            or self.ct.shape != (n, n)
+        ):
             raise DspError("relation matrices do not match the parts; run `dspstudio analyze`")
+        self.axes = (
+            np.zeros((n, 3)) if self.axes is None else np.asarray(self.axes, float).reshape(n, 3)
+        )
         # a human step: the manual task, or a tool override of "human" (no robot motion needed)
         self.manual = np.array(
             [t == "manual" or tool == HUMAN_TOOL for t, tool in zip(self.tasks, self.tools)],
@@ -181,6 +193,23 @@ class PlanInput:
     def n(self) -> int:
         return len(self.ids)
 
+    @property
+    def directions(self) -> tuple[str, ...]:
+        """Names of the IF rows: the frame's six, then "axis+", "axis-" when there."""
+        return DIRECTIONS + AXIS_DIRECTIONS[: len(self.if_) - 6]
+
+    def direction_label(self, d: str, k: int) -> str:
+        """A direction name for people: an own axis with its vector (product frame)."""
+        if d in AXIS_DIRECTIONS:
+            x, y, z = self.axes[k] * (1 if d == "axis+" else -1)
+            return f"{d} ({x:+.2f}, {y:+.2f}, {z:+.2f})"
+        return d
+
+    def rows_of(self, k: int) -> list[int]:
+        """The IF rows that are directions of part k: the six, and its own axis' if it has one."""
+        own = len(self.if_) > 6 and bool(np.any(self.axes[k]))
+        return list(range(len(self.if_) if own else 6))
+
 
 def pack_bits(a: np.ndarray) -> np.ndarray:
     """Pack the last axis into 64-bit words: (..., N) bool -> (..., ceil(N / 64)) uint64."""
@@ -217,9 +246,11 @@ class Evaluation:
     cv: np.ndarray
 
 
-def _direction_rank(settings: PlanSettings) -> np.ndarray:
-    """(6,) int, the preferred order of the direction indices."""
-    return np.array([DIRECTIONS.index(d) for d in settings.direction_order], dtype=np.int64)
+def _direction_rank(settings: PlanSettings, rows: int = 6) -> np.ndarray:
+    """(rows,) int, the preferred order of the direction indices; a part's own axis (rows 6, 7)
+    comes after the frame's six."""
+    rank = [DIRECTIONS.index(d) for d in settings.direction_order]
+    return np.array(rank + list(range(6, rows)), dtype=np.int64)
 
 
 def evaluate(inp: PlanInput, X: np.ndarray, settings: PlanSettings | None = None) -> Evaluation:
@@ -253,7 +284,7 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
 
     # order: a direction j with none of k's blockers along j remaining
     blocked = ((rem[:, :, None, :] & inp._block_bits[X]) != 0).any(-1)  # (n, N, 6)
-    rank = _direction_rank(settings)
+    rank = _direction_rank(settings, len(inp.if_))
     free_ranked = ~blocked[:, :, rank]
     has_free = free_ranked.any(-1)
     direction = np.where(has_free, rank[np.argmax(free_ranked, axis=-1)], -1)
@@ -346,7 +377,7 @@ def evaluate_one(inp: PlanInput, seq: list[int]) -> tuple[np.ndarray, bool, bool
         k = seq[t]
         remaining = seq[t + 1 :]
         if not inp.flexible[k]:
-            if not any(all(inp.if_[j, i, k] for i in remaining) for j in range(6)):
+            if not any(all(inp.if_[j, i, k] for i in remaining) for j in range(len(inp.if_))):
                 feasible = False
         if inp.motion is not None and not inp.manual[k]:
             mine = [m for m in range(len(inp.motion.part)) if inp.motion.part[m] == k]
@@ -404,7 +435,8 @@ class StepCheck:
             )
         if not self.order_ok and not self.held:
             parts = [
-                f"{d} by {', '.join(inp.names[i] for i in ids)}" for d, ids in self.blockers.items()
+                f"{inp.direction_label(d, self.part)} by {', '.join(inp.names[i] for i in ids)}"
+                for d, ids in self.blockers.items()
             ]
             out.append(f"{name} is blocked in every direction: " + "; ".join(parts))
         if not self.stable_ok:
@@ -431,11 +463,12 @@ def check_sequence(
     for t, k in enumerate(seq.tolist()):
         remaining = seq[t + 1 :]
         blockers = {}
-        for j, d in enumerate(DIRECTIONS):
+        names = [inp.directions[j] for j in inp.rows_of(k)]
+        for j, d in zip(inp.rows_of(k), names, strict=True):
             b = remaining[~inp.if_[j, remaining, k]]
             if len(b):
                 blockers[d] = b.tolist()
-        free = [d for j, d in enumerate(DIRECTIONS) if d not in blockers]
+        free = [d for d in names if d not in blockers]
         motion = None
         if inp.motion is not None and not inp.manual[k] and t < inp.n - 1:
             mine = np.flatnonzero(inp.motion.part == k)

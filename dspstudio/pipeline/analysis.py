@@ -9,12 +9,27 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from dspstudio.core.assembly import bodies
-from dspstudio.core.joints import JointSettings, detect_joints, joints_to_json
+from dspstudio.core.frame import (
+    FrameSettings,
+    axis_frame,
+    fastener_axis,
+    product_frame,
+    snap_axis,
+)
+from dspstudio.core.joints import (
+    FASTENER_TASKS,
+    OWN,
+    JointSettings,
+    detect_joints,
+    joints_to_json,
+)
 from dspstudio.core.parallel import default_workers
 from dspstudio.core.relations import (
     DIRECTIONS,
     MOVES,
     RelationSettings,
+    axis_free,
+    axis_moves,
     part_geometry,
     relations,
     tolerances,
@@ -25,12 +40,14 @@ from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Store
 
 KIND = "relations"
+AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7 in planning: along a part's own axis
 
 __all__ = [
     "KIND",
     "AnalysisSummary",
     "analyze",
     "load_relations",
+    "own_axes",
     "matrices_json",
     "parse_length",
     "run_analysis_for_demo",
@@ -108,27 +125,47 @@ def analyze(
             "--no-ignore`)"
         )
     progress(0, 1, "geometry")
+    fs = FrameSettings()
+    # the product's own frame: d1..d6 are its axes, whatever way the file is turned
+    frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
+    if not np.array_equal(frame, np.eye(3)):
+        vertices = [v @ frame.T for v in vertices]
     geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
     rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
     ids = np.array([p.id for p in parts], dtype=np.int64)
     names = [p.name for p in parts]
-    args = (
-        names,
-        [p.labels.task for p in parts],
-        vertices,
-        np.array([g.com for g in geoms]).reshape(-1, 3),
-        rel.CF,
-        rel.CT,
-    )
-    detected = detect_joints(*args)
-    joints = apply_edits(detected, joint_edits(store), names, args[2], args[3], JointSettings())
+    tasks = [p.labels.task for p in parts]
+    com = np.array([g.com for g in geoms]).reshape(-1, 3)
+    axes = own_axes(vertices, faces, tasks, fs)
+    oblique = np.flatnonzero(np.any(axes, axis=1)).tolist()
+    own_moves = {}
+    for k in oblique:  # how each oblique fastener sits in the parts it touches, along its axis
+        R = axis_frame(axes[k])
+        own_moves[k] = {}
+        for i in np.flatnonzero(rel.CT[:, k]).tolist():
+            touching, free = axis_moves(geoms[k], geoms[i], R, s)
+            if i != k and touching:
+                own_moves[k][i] = free
+    args = (names, tasks, vertices, com, rel.CF, rel.CT)
+    detected = detect_joints(*args, axes=axes, own_moves=own_moves)
+    joints = apply_edits(detected, joint_edits(store), names, vertices, com, JointSettings(), axes)
+    for jt in joints:  # a nut or washer on an oblique fastener leaves along the same axis
+        if jt.axis == OWN and jt.kind != "hole" and not np.any(axes[jt.other]):
+            axes[jt.other] = axes[jt.fastener]
+    frames = {k: axis_frame(axes[k]) for k in np.flatnonzero(np.any(axes, axis=1)).tolist()}
+    if_axis = axis_free(geoms, frames, s)
     seconds = time.perf_counter() - t0
     n = workers or default_workers()
     where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
     meta = {
         "settings": s.as_dict(),
         "directions": list(DIRECTIONS),
+        # the product's own frame: rows x, y, z in the file's coordinates; the directions
+        # and every vector of this result are in it (file vector = frame^T @ vector)
+        "frame": frame.tolist(),
+        "frame_settings": fs.as_dict(),
+        "axis_directions": list(AXIS_DIRECTIONS),
         "moves": list(MOVES),
         "names": [p.name for p in parts],
         "seconds": seconds,
@@ -137,8 +174,8 @@ def analyze(
         "workers": where,
         "tolerances": {"chord_error": tol["chord_error"].tolist()},
         "joint_settings": JointSettings().as_dict(),
-        "detected_joints": joints_to_json(detected, ids, names),
-        "joints": joints_to_json(joints, ids, names),
+        "detected_joints": joints_to_json(detected, ids, names, axes),
+        "joints": joints_to_json(joints, ids, names, axes),
         "set_in": hosts,  # permanent part -> the part it is merged into (one rigid body)
     }
     arrays = {
@@ -148,6 +185,9 @@ def analyze(
         "cs": rel.CS.astype(np.int64),
         "ct": rel.CT.astype(np.uint8),
         "joints": joints_arrays(joints, ids),
+        # own oblique axes (product frame, 0 where none) and IF along them, + and -
+        "axes": axes,
+        "if_axis": if_axis.astype(np.uint8),
     }
     store.save_result(KIND, arrays, meta, input_hash)
     return AnalysisSummary(
@@ -164,6 +204,21 @@ def analyze(
             if tol["chord_error"][k] > 0
         ],
     )
+
+
+def own_axes(
+    vertices: list[np.ndarray], faces: list[np.ndarray], tasks: list[str],
+    settings: FrameSettings | None = None,
+) -> np.ndarray:
+    """(N, 3) float: each screw's or bolt's own axis where it is oblique to the product frame
+    (within `axis_snap` of a frame axis the frame's directions cover it), 0 elsewhere."""
+    out = np.zeros((len(tasks), 3))
+    for k, task in enumerate(tasks):
+        if task in FASTENER_TASKS and len(faces[k]):
+            u = fastener_axis(vertices[k], faces[k], settings)
+            if snap_axis(u, settings) < 0:
+                out[k] = u
+    return out
 
 
 def load_relations(store: Store, allow_stale: bool = False) -> Result:
@@ -220,6 +275,14 @@ def matrices_json(store: Store) -> tuple[dict, bool]:
         "cs": np.asarray(a["cs"]).astype(int).tolist(),
         "ct": np.asarray(a["ct"]).astype(int).tolist(),
         "settings": settings,
+        # the product's own frame (rows x, y, z in the file's coordinates): "directions" are
+        # its axes; "axes" the own oblique axis of each part in it (0 where none) and
+        # "if_axis" [0 / 1][i][k] part k moving along +/- its own axis clears part i
+        "frame": meta.get("frame", np.eye(3).tolist()),
+        "axes": np.asarray(a.get("axes", np.zeros((len(a["parts"]), 3)))).tolist(),
+        "if_axis": np.asarray(
+            a.get("if_axis", np.zeros((2, len(a["parts"]), len(a["parts"]))))
+        ).astype(int).tolist(),
         # entries of "if" set by the operator, not computed (`dspstudio overrides`)
         "overrides": applied,
         "tolerances": _tolerances_json(meta),

@@ -12,6 +12,7 @@ import numpy as np
 
 from dspstudio.core.joints import (
     KINDS,
+    OWN,
     Joint,
     JointSettings,
     head_side,
@@ -38,9 +39,12 @@ def apply_edits(
     vertices: list[np.ndarray],
     com: np.ndarray,
     settings: JointSettings,
+    axes: np.ndarray | None = None,
 ) -> list[Joint]:
     """Detected joints with the operator's edits applied in order (edits naming parts that are
-    gone are skipped)."""
+    gone are skipped). An added joint runs along the fastener's own axis where `axes` (N, 3)
+    gives it one (and the nut too, so IF has its rows along it), else along its longest
+    extent."""
     index = {n: k for k, n in enumerate(names)}
     out = list(joints)
     for e in edits:
@@ -49,8 +53,11 @@ def apply_edits(
             out = [j for j in out if not (j.fastener == f and j.other == o)]
             ext = vertices[f].max(axis=0) - vertices[f].min(axis=0)
             axis = int(np.argmax(ext))
-            head = head_side(vertices[f], axis, settings)
-            side = int(np.sign(com[o, axis] - com[f, axis])) or -head or 1
+            u = np.eye(3)[axis]
+            if axes is not None and np.any(axes[f]) and np.any(axes[o]):
+                axis, u = OWN, np.asarray(axes[f], dtype=float)
+            head = head_side(vertices[f], axis, settings, u)
+            side = int(np.sign((com[o] - com[f]) @ u)) or -head or 1
             out.append(Joint("nut", f, o, axis, head, side, source="operator"))
         elif e["op"] == "remove" and f is not None and o is not None:
             out = [j for j in out if not (j.fastener == f and j.other == o)]
@@ -120,12 +127,14 @@ def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[
     assembly = store.load_assembly()
     by_id = {p.id: p for p in assembly.parts}
     parts = [by_id[int(i)] for i in ids]
-    verts = [p.vertices for p in parts]
+    frame = np.asarray(res.meta.get("frame", np.eye(3)), dtype=float)  # the analysis' frame
+    verts = [p.vertices @ frame.T for p in parts]
     table = {r["id"]: r for r in store.part_table()}
-    com = np.array([table[p.id]["com"] for p in parts], dtype=float).reshape(-1, 3)
+    com = np.array([table[p.id]["com"] for p in parts], dtype=float).reshape(-1, 3) @ frame.T
+    axes = res.arrays.get("axes")
     base = joints_from_json(res.meta.get("detected_joints", []), ids)
-    joints = apply_edits(base, edits, names, verts, com, JointSettings())
-    meta = {**res.meta, "joints": joints_to_json(joints, ids, names)}
+    joints = apply_edits(base, edits, names, verts, com, JointSettings(), axes)
+    meta = {**res.meta, "joints": joints_to_json(joints, ids, names, axes)}
     arrays = {**res.arrays, "joints": joints_arrays(joints, ids)}
     store.save_result(res.kind, arrays, meta, res.input_hash)
     return meta["joints"]
