@@ -72,6 +72,9 @@ def load_plan_input(store: Store) -> PlanContext:
     # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
     joints = stored_joints(rel)
     manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
+    axes = np.asarray(rel.arrays.get("axes", np.zeros((len(ids), 3))), dtype=float)
+    if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
+        a["if"] = np.concatenate([np.asarray(a["if"], bool), np.asarray(a["if_axis"], bool)])
     a["if"] = apply_joints(a["if"], joints, manual)
     ctx_motion, joint_names, motion = None, [], None
     mres = store.load_result("motion")
@@ -111,6 +114,7 @@ def load_plan_input(store: Store) -> PlanContext:
         root=root,
         motion=motion,
         joints=joints,
+        axes=axes,
     )
     reasons = [assignment.reasons[p.id] for p in parts]
     return PlanContext(inp, input_hash, ctx_motion, joint_names, reasons)
@@ -171,7 +175,8 @@ def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
     no_motion = []
     for k in locked:
         parts, free = [], []
-        for j, d in enumerate(DIRECTIONS):
+        for j in inp.rows_of(k):
+            d = inp.direction_label(inp.directions[j], k)
             b = [i for i in stay if i != k and not inp.if_[j, i, k]]
             involved.update(b)
             if b:
