@@ -87,3 +87,20 @@ def matrices(
     console.print(table)
     pairs = sum(ct[i][k] for i in range(n) for k in range(i + 1, n))
     console.print(f"{n} parts, {pairs} pairs in contact", highlight=False)
+
+
+@app.command("diff")
+@fail_on_error
+def diff_cmd(
+    product: product_option, projects: projects_option = None, json: json_option = False
+) -> None:
+    """Parts added, removed and changed since the last analysis, and what it means for the plan."""
+    from dspstudio.pipeline.revision import diff
+
+    with open_store(product, projects) as store:
+        result = diff(store)
+    if json:
+        echo_json(result)
+        return
+    for line in result["lines"]:
+        console.print(line, highlight=False, soft_wrap=True)

@@ -31,11 +31,12 @@ from dspstudio.core.relations import (
     axis_free,
     axis_moves,
     part_geometry,
-    relations,
     tolerances,
 )
+from dspstudio.core.revision import geometry_hash, relations_reusing
 from dspstudio.errors import DspError
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
+from dspstudio.pipeline.revision import part_hashes, previous_relations
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Store
 
@@ -67,6 +68,7 @@ class AnalysisSummary:
     triangle_pairs: int
     workers: str
     largest_chord: list[tuple[str, float]] = field(default_factory=list)  # (part, metres)
+    reuse: dict | None = None  # an incremental analysis: pairs reused, time saved
 
     def describe(self) -> str:
         text = (
@@ -74,6 +76,15 @@ class AnalysisSummary:
             f"in contact, {self.narrow_pairs} narrow-phase pair tests "
             f"({self.triangle_pairs} triangle pairs) in {self.seconds:.2f} s on {self.workers}"
         )
+        if self.reuse:
+            r = self.reuse
+            text += (f"; reused {r['pairs_reused']} of {r['pairs']} pairs from the last analysis "
+                     f"({r['changed']} part(s) changed or new, {r['tasks_skipped']} of "
+                     f"{r['tasks']} narrow-phase tests skipped)")
+            if r.get("full_seconds"):
+                text += (f"; the full analysis took {r['full_seconds']:.2f} s: "
+                         f"{r['full_seconds'] - self.seconds:.2f} s saved "
+                         f"({r['full_seconds'] / max(self.seconds, 1e-9):.1f}x)")
         if self.largest_chord:
             worst = ", ".join(f"{n} {e * 1e3:.3f} mm" for n, e in self.largest_chord)
             text += f"; largest chord errors (tessellation tolerance): {worst}"
@@ -131,7 +142,11 @@ def analyze(
     if not np.array_equal(frame, np.eye(3)):
         vertices = [v @ frame.T for v in vertices]
     geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
-    rel = relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress)
+    # a revision: only the pairs where a part changed are computed again (identical result)
+    hashes = [geometry_hash(g) for g in geoms]
+    previous, previous_meta = previous_relations(store, s)
+    rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
+                                   scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
     ids = np.array([p.id for p in parts], dtype=np.int64)
     names = [p.name for p in parts]
@@ -156,10 +171,20 @@ def analyze(
     frames = {k: axis_frame(axes[k]) for k in np.flatnonzero(np.any(axes, axis=1)).tolist()}
     if_axis = axis_free(geoms, frames, s)
     seconds = time.perf_counter() - t0
+    full_seconds = previous_meta.get("full_seconds") if reuse else seconds
+    reused = None
+    if reuse is not None:
+        reused = {"pairs_reused": reuse.pairs_reused, "pairs": reuse.pairs,
+                  "changed": len(reuse.changed), "tasks_skipped": reuse.tasks_skipped,
+                  "tasks": reuse.tasks, "full_seconds": full_seconds}
     n = workers or default_workers()
     where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
     meta = {
         "settings": s.as_dict(),
+        "body_hashes": hashes,  # per body in matrix order: what a revision's analysis reuses
+        "part_geometry": part_hashes(assembly),  # name -> geometry+pose hash, for `diff`
+        "full_seconds": full_seconds,
+        "reuse": reused,
         "directions": list(DIRECTIONS),
         # the product's own frame: rows x, y, z in the file's coordinates; the directions
         # and every vector of this result are in it (file vector = frame^T @ vector)
@@ -198,6 +223,7 @@ def analyze(
         narrow_pairs=rel.narrow_pairs,
         triangle_pairs=rel.triangle_pairs,
         workers=where,
+        reuse=reused,
         largest_chord=[
             (parts[k].name, float(tol["chord_error"][k]))
             for k in np.argsort(-tol["chord_error"], kind="stable")[:3]

@@ -92,7 +92,11 @@ def import_assembly(
             # in place, in one transaction: a TUI or CLI job may have the file open, and a live
             # SQLite file must never be replaced or deleted under its connections
             with Store.open(target) as store:
+                from dspstudio.pipeline.revision import keep_revision
+
+                previous = store.load_result("relations")  # a revision reuses its pairs
                 kept = store.replace_assembly(assembly, keep_operator_labels=True)
+                keep_revision(store, previous)
             return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
         damaged_kept = _set_damaged_aside(target, problem)
     _make_directory(target.parent)

@@ -1,0 +1,112 @@
+"""Design revisions on a product store: keep the last analysis across a re-import, reuse its
+unchanged pairs in the next one, and say what changed (`dspstudio diff`)."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from dspstudio.core.assembly import Assembly
+from dspstudio.core.relations import RelationSettings
+from dspstudio.core.revision import Previous
+from dspstudio.store import Result, Store
+
+REVISION_KIND = "revision"  # the relations of the revision before the last re-import
+
+
+def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """SHA-256 of one part's mesh in the product frame (so of its geometry and its pose)."""
+    h = hashlib.sha256(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(b"|")
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+def part_hashes(assembly: Assembly) -> dict[str, str]:
+    """Name -> geometry and pose hash of every part (ignored ones too)."""
+    return {p.name: part_hash(p.vertices, p.faces) for p in assembly.parts}
+
+
+def keep_revision(store: Store, previous: Result | None) -> None:
+    """After a re-import: keep the earlier revision's relations (result kind "revision"), so
+    the next analysis reuses its unchanged pairs and `diff` compares against it."""
+    if previous is None or "body_hashes" not in previous.meta:
+        return
+    meta = dict(previous.meta)
+    meta["revision"] = int(meta.get("revision", 1))
+    store.save_result(REVISION_KIND, dict(previous.arrays), meta, previous.input_hash)
+
+
+def _last_analysis(store: Store) -> Result | None:
+    """The relations result of the latest analysis: the current one, else the kept revision."""
+    for kind in ("relations", REVISION_KIND):
+        r = store.load_result(kind)
+        if r is not None and "body_hashes" in r.meta:
+            return r
+    return None
+
+
+def previous_relations(store: Store, settings: RelationSettings) -> tuple[Previous | None, dict]:
+    """The earlier matrices an analysis with `settings` may reuse (None when there are none, or
+    they were computed with other settings), and that analysis's meta."""
+    r = _last_analysis(store)
+    if r is None or r.meta.get("settings") != settings.as_dict():
+        return None, {}
+    a = r.arrays
+    prev = Previous(list(r.meta["body_hashes"]), np.asarray(a["if"], dtype=bool),
+                    np.asarray(a["cf"], dtype=bool), np.asarray(a["cs"], dtype=np.int64),
+                    np.asarray(a["ct"], dtype=bool))
+    return prev, r.meta
+
+
+def diff(store: Store) -> dict:
+    """Parts added, removed and changed (geometry or pose) since the last analysis, and what
+    that means for the latest plan."""
+    r = _last_analysis(store)
+    now = part_hashes(store.load_assembly())
+    name = store.name
+    if r is None:
+        return {"product": name, "since": None, "added": sorted(now), "removed": [],
+                "changed": [], "unchanged": 0,
+                "lines": [f"{name} has no analysis to compare with; run `dspstudio analyze -p "
+                          f"{name}`"]}
+    before = r.meta.get("part_geometry", {})
+    added = sorted(set(now) - set(before))
+    removed = sorted(set(before) - set(now))
+    changed = sorted(k for k in set(now) & set(before) if now[k] != before[k])
+    out = {"product": name, "since": r.kind, "revision": int(r.meta.get("revision", 1)),
+           "added": added, "removed": removed, "changed": changed,
+           "unchanged": len(set(now) & set(before)) - len(changed)}
+    lines = [f"since the last analysis ({'the earlier revision' if r.kind == REVISION_KIND else 'this revision'}): "  # noqa: E501
+             f"{len(added)} added, {len(removed)} removed, {len(changed)} changed, "
+             f"{out['unchanged']} unchanged"]
+    for word, names in (("added", added), ("removed", removed), ("changed", changed)):
+        if names:
+            lines.append(f"  {word}: {', '.join(names)}")
+    out["plan"] = _plan_change(store, set(removed) | set(changed), bool(added))
+    lines += out["plan"]["lines"]
+    out["lines"] = lines
+    return out
+
+
+def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
+    """How the latest plan changes: the steps on parts changed or removed, whether it still
+    holds on the present matrices."""
+    runs = store.list_runs(kind="plan")
+    if not runs:
+        return {"run": None, "lines": ["no plan yet"]}
+    run = next((x for x in reversed(runs) if "sequence" in x.summary), runs[-1])
+    names = run.summary.get("names", [])
+    hit = [n for n in names if n in touched]
+    lines = [f"latest plan: run {run.id}" + (" (stale)" if store.is_stale(run) else "")]
+    if hit:
+        lines.append(f"  its steps on changed or removed parts: {', '.join(hit)}")
+    if added:
+        lines.append("  new parts are in no step of it")
+    if hit or added or store.is_stale(run):
+        lines.append(f"  analyse and plan again: `dspstudio analyze -p {store.name}`, then "
+                     f"`dspstudio plan -p {store.name}`")
+    else:
+        lines.append("  it is unaffected")
+    return {"run": run.id, "steps_touched": hit, "stale": store.is_stale(run), "lines": lines}
