@@ -116,8 +116,11 @@ def parts(product: product_option, projects: projects_option = None,
         echo_json([part_json(r) for r in rows])
         return
     table = Table(title=f"{product}: {len(rows)} parts", box=box.SIMPLE_HEAD, pad_edge=False)
-    for column in ("id", "name", "task", "flags", "source", "cm³", "com mm", "why"):
-        table.add_column(column, no_wrap=column != "why")
+    for column in ("id", "name", "task", "flags", "source", "cm³", "com mm"):
+        table.add_column(column, no_wrap=True, min_width={"name": 12, "task": 9}.get(column))
+    # the reason is the first column to give way on a narrow terminal (`--json` has it whole)
+    table.add_column("why", no_wrap=True, overflow="ellipsis",
+                     max_width=max(12, min(48, console.width - 78)))
     for r in rows:
         flags = ",".join(f for f in FLAG_NAMES if r.get(f))
         com = " ".join(f"{c * 1000:.0f}" for c in r["com"])
