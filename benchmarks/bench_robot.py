@@ -1,8 +1,10 @@
-"""Robot stage speed: batched IK vs single-target solves, `simulate` on AS1 and the demo, RRT time.
+"""Robot stage speed: batched IK vs stock PseudoInverseIK, `simulate` on AS1 and the demo, RRT time.
 
-Targets: batched IK >= 2,000 solved targets/s with >= 95 % success on reachable targets (FK of
-random joint vectors), on this 2-core CPU; `simulate` on AS1 under 2 min and on the demo product
-under 5 min; the median RRT-Connect planning time per query is printed.
+Targets: batched IK >= 2,000 targets/s on one torch thread with >= 97 % success on reachable
+targets (FK of random joint vectors), success meaning position error <= 0.5 mm and orientation
+error <= 0.5 deg, printed beside stock pytorch-kinematics PseudoInverseIK on the same targets;
+`simulate` on AS1 under 2 min and on the demo product under 5 min; the median RRT-Connect
+planning time per query is printed.
 
 Run: .venv/bin/python benchmarks/bench_robot.py [--skip-simulate]
 """
@@ -28,10 +30,44 @@ from dspstudio.store import Store
 ROOT = Path(__file__).resolve().parents[1]
 AS1 = ROOT.parent / "shared" / "assemblies" / "as1-oc-214.stp"
 BATCH = 2000
-SINGLE = 100
+POS_MM, ROT_DEG = 0.5, 0.5
+
+
+def errors(arm, q: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (m) and orientation (deg) error of the flange at q against targets."""
+    F = arm.flange(q)
+    pos = np.linalg.norm(F[:, :3, 3] - targets[:, :3, 3], axis=1)
+    M = np.einsum("nij,nkj->nik", targets[:, :3, :3], F[:, :3, :3])
+    cos = np.clip((np.trace(M, axis1=1, axis2=2) - 1) / 2, -1, 1)
+    return pos, np.degrees(np.arccos(cos))
+
+
+def stock_ik(wc, s: RobotSettings, targets: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """pytorch-kinematics PseudoInverseIK as shipped, same targets, seeds, tolerances, damping
+    and iterations; the converged seed nearest home per target (as BatchIK picks)."""
+    import pytorch_kinematics as pk
+    import torch
+
+    chain = wc.arm.chain()
+    ik = pk.PseudoInverseIK(
+        chain, max_iterations=s.ik_iterations, num_retries=len(seeds),
+        retry_configs=torch.tensor(seeds), joint_limits=torch.tensor(
+            np.stack([wc.arm.lower, wc.arm.upper], axis=1)),
+        pos_tolerance=s.ik_pos_tol, rot_tolerance=s.ik_rot_tol,
+        early_stopping_any_converged=True, lm_damping=s.ik_damping,
+        enforce_joint_limits=False, clamp_to_limits=True,
+    )
+    with torch.no_grad():
+        sol = ik.solve(pk.Transform3d(matrix=torch.tensor(targets)))
+    q = sol.solutions.numpy()
+    good = sol.converged.numpy()
+    cost = np.where(good, np.linalg.norm(q - wc.home, axis=2), np.inf)
+    return q[np.arange(len(q)), np.argmin(cost, axis=1)]
 
 
 def bench_ik() -> None:
+    """Success = position error <= 0.5 mm and orientation error <= 0.5 deg, checked here by the
+    arm's own forward kinematics, for BatchIK and for stock PseudoInverseIK on the same targets."""
     import torch
 
     wc = load_workcell()
@@ -41,26 +77,27 @@ def bench_ik() -> None:
     q = rng.uniform(wc.arm.lower, wc.arm.upper, (BATCH, wc.arm.dof))
     targets = wc.arm.flange(q)  # reachable by construction
     seeds = ik.seeds(rng, s.ik_seeds, wc.home)
+    print(f"IK, {BATCH} reachable targets (FK of random joint vectors), {s.ik_seeds} seeds "
+          f"(home first), <= {s.ik_iterations} iterations; success = position error <= "
+          f"{POS_MM} mm and orientation error <= {ROT_DEG} deg")
+    print(f"{'solver':<34} {'threads':>7} {'targets/s':>10} {'success %':>9} "
+          f"{'max pos mm':>10} {'max rot deg':>11}")
     for threads in (1, 2):
         torch.set_num_threads(threads)
+        rows = []
         ik.solve(targets[:50], seeds)  # warm up
         t0 = time.perf_counter()
-        sol, ok = ik.solve(targets, seeds, wc.home)
-        batch_s = time.perf_counter() - t0
-        err = np.linalg.norm(wc.arm.flange(sol[ok])[:, :3, 3] - targets[ok, :3, 3], axis=1)
+        sol, _ = ik.solve(targets, seeds, wc.home)
+        rows.append(("BatchIK (DLS, warm starts)", time.perf_counter() - t0, sol))
+        stock_ik(wc, s, targets[:50], seeds)
         t0 = time.perf_counter()
-        single_ok = 0
-        for k in range(SINGLE):
-            single_ok += int(ik.solve(targets[k : k + 1], seeds, wc.home)[1][0])
-        single_s = time.perf_counter() - t0
-        rate, single_rate = BATCH / batch_s, SINGLE / single_s
-        print(
-            f"IK ({threads} torch thread(s), {s.ik_seeds} seeds x {s.ik_iterations} iterations): "
-            f"batched {BATCH} targets in {batch_s:.2f} s = {rate:,.0f} targets/s, success "
-            f"{ok.mean() * 100:.1f} % (max position error {err.max() * 1000:.2f} mm); "
-            f"single-target loop {single_rate:,.0f} targets/s ({single_ok}/{SINGLE} solved); "
-            f"batched / loop = {rate / single_rate:.0f}x"
-        )
+        sol = stock_ik(wc, s, targets, seeds)
+        rows.append(("stock pk PseudoInverseIK", time.perf_counter() - t0, sol))
+        for name, dt, sol in rows:
+            pos, rot = errors(wc.arm, sol, targets)
+            ok = (pos <= POS_MM / 1000) & (rot <= ROT_DEG)
+            print(f"{name:<34} {threads:>7} {BATCH / dt:>10,.0f} {ok.mean() * 100:>9.1f} "
+                  f"{pos[ok].max() * 1000:>10.3f} {rot[ok].max():>11.3f}", flush=True)
     torch.set_num_threads(1)
 
 

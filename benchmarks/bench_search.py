@@ -38,7 +38,7 @@ def demo_store(directory: str):
 
 
 def bench_demo(generations: int, iterations: int, workers: int) -> None:
-    from dspstudio.core.search import run_search
+    from dspstudio.core.search import run_pymoo_iteration, run_search
     from dspstudio.pipeline.planning import load_plan_input, locked_parts
 
     with tempfile.TemporaryDirectory() as d:
@@ -54,13 +54,24 @@ def bench_demo(generations: int, iterations: int, workers: int) -> None:
     dt = time.perf_counter() - t0
     print(
         f"demo product: N = {inp.n} parts, {generations} generations x {iterations} "
-        f"iterations, population 100, NSGA-III, {workers} worker process(es)"
+        f"iterations, population 100, NSGA-III, {workers} worker process(es); target < 10 s"
     )
     print(
         f"  search            {dt:8.1f} s   (reference system: {REFERENCE_SECONDS:.0f} s, "
         f"{REFERENCE_SECONDS / dt:.0f}x)"
     )
     print(f"  per generation    {1000 * dt / (generations * iterations):8.2f} ms")
+    # before: pymoo's own loop, the same populations; timed on a share of the iterations
+    seeds = np.random.default_rng(settings.seed).integers(0, 2**31 - 1, iterations)
+    n_before = max(1, iterations // 5)
+    t0 = time.perf_counter()
+    same = all(
+        np.array_equal(run_pymoo_iteration(inp, settings, int(x)).X, res.final_X[i])
+        for i, x in enumerate(seeds[:n_before])
+    )
+    before = (time.perf_counter() - t0) * iterations / n_before
+    print(f"  before (pymoo loop, {n_before} of {iterations} iterations, scaled) {before:8.1f} s"
+          f"   = {before / dt:.1f}x the time; same final populations: {same}")
     print(
         f"  best available: {res.best_available}; objectives {np.round(res.best_F, 4)}"
         + (f"; locked parts {locked}" if locked else "")
@@ -86,6 +97,21 @@ def bench_throughput(N: int, n_vec: int, n_loop: int, rng: np.random.Generator) 
     )
 
 
+def bench_generated(n: int, generations: int, iterations: int) -> None:
+    """NSGA-III on a generated product of n parts, population 100, one process."""
+    from dspstudio.core.search import run_search
+
+    inp = synthetic_input(n, np.random.default_rng(1))
+    settings = PlanSettings(generations=generations, iterations=iterations, population=100,
+                            workers=1)
+    t0 = time.perf_counter()
+    res = run_search(inp, settings)
+    dt = time.perf_counter() - t0
+    print(f"generated product: N = {n} parts, {generations} x {iterations}, population 100, "
+          f"NSGA-III, 1 process: {dt:8.1f} s (target < 60 s); best available "
+          f"{res.best_available}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="50 generations x 2 iterations")
@@ -97,6 +123,7 @@ def main() -> None:
     bench_throughput(30, 20_000, 300, rng)
     bench_throughput(100, 5_000, 50, rng)
     bench_demo(50 if a.quick else 500, 2 if a.quick else 10, a.workers)
+    bench_generated(100, 50 if a.quick else 500, 2 if a.quick else 10)
 
 
 if __name__ == "__main__":

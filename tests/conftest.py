@@ -52,3 +52,12 @@ def cli(projects) -> Cli:
 
 def file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@pytest.fixture(autouse=True)
+def step_cache(tmp_path_factory, monkeypatch) -> Path:
+    """A tessellation cache of each test's own, so no test reads another's STEP meshes (a test
+    of the reader's crash or timeout must run the reader)."""
+    folder = tmp_path_factory.mktemp("step-cache")
+    monkeypatch.setenv("DSP_STEP_CACHE", str(folder))
+    return folder

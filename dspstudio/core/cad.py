@@ -7,13 +7,15 @@ one-line warnings beside the Assembly.
 
 from __future__ import annotations
 
+import hashlib
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from dspstudio.core import step
+from dspstudio.core import step, step_cache
 from dspstudio.core.assembly import Assembly, Part
 from dspstudio.core.labels import labels_from_name
 from dspstudio.errors import DspError
@@ -47,12 +49,14 @@ def read_cad(
         raise DspError(f"unknown units {units!r}; use one of: {', '.join(UNITS)}")
     name = name or path.stem
     warnings: list[str] = []
+    read: dict = {}
+    start = time.perf_counter()
     if path.is_dir():
         parts = _load_mesh_folder(path, UNITS[units or "mm"], warnings)
     else:
         suffix = path.suffix.lower()
         if suffix in STEP_SUFFIXES:
-            parts = _load_step(path, warnings)
+            parts = _load_step(path, warnings, read)
         elif suffix in SCENE_SUFFIXES:
             parts = _load_scene_file(path, suffix)
         elif suffix in MESH_SUFFIXES:
@@ -66,7 +70,8 @@ def read_cad(
     for part in parts:
         part.labels = labels_from_name(part.name)
     warnings += _watertight_warnings(parts)
-    return Assembly(name=name, parts=parts, source=str(path.resolve())), warnings
+    read["read_s"] = round(time.perf_counter() - start, 4)
+    return Assembly(name=name, parts=parts, source=str(path.resolve()), read=read), warnings
 
 
 def _listing(names: list[str], limit: int = 10) -> str:
@@ -85,8 +90,9 @@ def _watertight_warnings(parts: list[Part]) -> list[str]:
             + _listing(open_parts)]
 
 
-def _load_step(path: Path, warnings: list[str]) -> list[Part]:
-    """The parts of a STEP file, tessellated in a child process; warns of declared parts missed."""
+def _load_step(path: Path, warnings: list[str], read: dict) -> list[Part]:
+    """The parts of a STEP file, tessellated in a child process or taken from the tessellation
+    cache (step_cache); warns of declared parts missed. `read` gets how it was read."""
     text = path.read_bytes()
     if not text[:64].lstrip().upper().startswith(b"ISO-10303-21"):
         raise DspError(
@@ -100,28 +106,48 @@ def _load_step(path: Path, warnings: list[str]) -> list[Part]:
         )
     if not _step_has_solids(text):
         raise DspError(f"{path.name} has no solids to import; export the solid bodies as STEP")
-    with tempfile.TemporaryDirectory(prefix="dspstudio-step-") as folder:
-        glb = Path(folder) / "meshes.glb"
-        child = step.start_reader(path, glb)
+    tessellation = step.TESSELLATION
+    digest = hashlib.sha256(text).hexdigest()
+    cache = step_cache.cache_dir()
+    key = step_cache.entry_key(digest, tessellation)
+    read.update(format="step", sha256=digest, tessellation=tessellation.as_dict())
+    hit = step_cache.lookup(cache, key)
+    scene = None
+    if hit is not None:
+        glb, declared = hit
         try:
-            declared = step.declared(text)  # read the text while the child tessellates
-        except BaseException:
-            child.kill()
-            child.wait()
-            raise
-        step.finish_reader(child, path)
-        try:
-            scene = trimesh.load(str(glb), force="scene", file_type="glb", merge_primitives=True)
-        except Exception as exc:  # the GLB reader's own errors are not ours to type
-            raise DspError(
-                f"{path.name} could not be read as STEP ({type(exc).__name__}); check it opens in "
-                "a CAD program and export it again"
-            ) from None
+            scene = _load_glb(glb, path)
+        except DspError:  # a damaged entry is a miss, written again below
+            scene = hit = None
+    if scene is None:
+        with tempfile.TemporaryDirectory(prefix="dspstudio-step-") as folder:
+            glb = Path(folder) / "meshes.glb"
+            child = step.start_reader(path, glb, tessellation)
+            try:
+                declared = step.declared(text)  # read the text while the child tessellates
+            except BaseException:
+                child.kill()
+                child.wait()
+                raise
+            step.finish_reader(child, path)
+            scene = _load_glb(glb, path)
+            step_cache.save(cache, key, glb, declared, str(path.resolve()))
+    read["cache"] = "off" if cache is None else ("hit" if hit is not None else "miss")
     parts = _parts_from_scene(scene, scale=1.0, name_from="geometry")
     if not parts:
         raise DspError(f"{path.name} has no solids to import; export the solid bodies as STEP")
     warnings += _step_warnings(path, declared, [p.name for p in parts])
     return parts
+
+
+def _load_glb(glb: Path, path: Path) -> trimesh.Scene:
+    try:
+        return trimesh.load(str(glb), force="scene", file_type="glb", merge_primitives=True)
+    except Exception as exc:  # the GLB reader's own errors are not ours to type
+        raise DspError(
+            f"{path.name} could not be read as STEP ({type(exc).__name__}); check it opens in "
+            "a CAD program and export it again"
+        ) from None
 
 
 def _step_warnings(path: Path, declared: step.Declared, names: list[str]) -> list[str]:

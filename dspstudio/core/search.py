@@ -8,7 +8,13 @@ from math import comb
 
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2
-from pymoo.algorithms.moo.nsga3 import NSGA3
+from pymoo.algorithms.moo.nsga3 import (
+    NSGA3,
+    HyperplaneNormalization,
+    associate_to_niches,
+    calc_niche_count,
+    niching,
+)
 from pymoo.core.population import Population
 from pymoo.core.problem import Problem
 from pymoo.core.sampling import Sampling
@@ -106,40 +112,109 @@ class ArrayMating:
         return np.where(pick_a, a, b)
 
     def _infill(self):
-        rng = self.random_state
         pop = self.pop
-        X = pop.get("X").astype(np.int64)
-        seen = set(_row_keys(X))
-        want = self.n_offsprings
-        out: list[np.ndarray] = []
-        n_out = 0
-        # like pymoo's mating: retry while duplicates leave it short
-        for _ in range(self.problem.settings.mating_retries):
-            n_mat = (want - n_out + 1) // 2 + 1
-            parents = self._tournament(pop, 2 * n_mat, rng).reshape(2, n_mat)
-            X2 = X[parents]  # (2, n_mat, N)
-            cross = rng.random(n_mat) < float(self.mating.crossover.prob.value)
-            Q = X2.copy()
-            if cross.any():
-                Q[:, cross] = self.mating.crossover._do(
-                    self.problem, X2[:, cross], random_state=rng
-                )
-            off = Q.reshape(-1, X.shape[1])
-            off = self.mating.mutation._do(self.problem, off, random_state=rng)
-            keep = []
-            for i, key in enumerate(_row_keys(off)):
-                if key not in seen:
-                    seen.add(key)
-                    keep.append(i)
-            out.append(off[keep])
-            n_out += len(keep)
-            if n_out >= want:
-                break
-        Xoff = np.concatenate(out)[:want]
+        Xoff = mate(
+            pop.get("X").astype(np.int64),
+            lambda n, rng: self._tournament(pop, n, rng),
+            self.n_offsprings,
+            self.mating.crossover,
+            self.mating.mutation,
+            self.problem,
+            self.random_state,
+        )
         if not len(Xoff):
             self.termination.force_termination = True
             return None
         return Population.new("X", Xoff)
+
+
+def mate(X: np.ndarray, pick, want: int, crossover, mutation, problem, rng) -> np.ndarray:
+    """Offspring of population X (n, N): parents by `pick(n, rng) -> (n,) indices`, crossover
+    and mutation at their rates, rows already in X or among the offspring dropped; like pymoo's
+    mating, it tries again while duplicates leave it short. Returns (<= want, N) int."""
+    seen = set(_row_keys(X))
+    out: list[np.ndarray] = []
+    n_out = 0
+    for _ in range(problem.settings.mating_retries):
+        n_mat = (want - n_out + 1) // 2 + 1
+        parents = pick(2 * n_mat, rng).reshape(2, n_mat)
+        X2 = X[parents]  # (2, n_mat, N)
+        cross = rng.random(n_mat) < float(crossover.prob.value)
+        Q = X2.copy()
+        if cross.any():
+            Q[:, cross] = crossover._do(problem, X2[:, cross], random_state=rng)
+        off = Q.reshape(-1, X.shape[1])
+        off = mutation._do(problem, off, random_state=rng)
+        keep = []
+        for i, key in enumerate(_row_keys(off)):
+            if key not in seen:
+                seen.add(key)
+                keep.append(i)
+        out.append(off[keep])
+        n_out += len(keep)
+        if n_out >= want:
+            break
+    return np.concatenate(out)[:want]
+
+
+def cv_random_tournament(cv: np.ndarray):
+    """pymoo NSGA-III's binary tournament as `pick`: lower violation wins, else a coin flip
+    (the draws in pymoo's order: pairs, then one key per individual, then the coins)."""
+
+    def pick(n: int, rng: np.random.Generator) -> np.ndarray:
+        P = rng.integers(0, len(cv), (n, 2))
+        a, b = P[:, 0], P[:, 1]
+        key = rng.random(len(cv))
+        pick_a = np.where(
+            (cv[a] > 0) | (cv[b] > 0),
+            np.where(cv[a] == cv[b], rng.random(n) < 0.5, cv[a] < cv[b]),
+            np.where(key[a] == key[b], rng.random(n) < 0.5, key[a] < key[b]),
+        )
+        return np.where(pick_a, a, b)
+
+    return pick
+
+
+def nsga3_survival(F: np.ndarray, cv: np.ndarray, n_survive: int, ref_dirs: np.ndarray,
+                   norm: HyperplaneNormalization, rng: np.random.Generator) -> np.ndarray:
+    """Indices of the survivors, in pymoo's order: its ReferenceDirectionSurvival on arrays
+    (feasible rows by non-dominated fronts and niching on the reference directions, then the
+    infeasible ones by violation), the same draws from `rng`. F : (n, n_obj), cv : (n,)."""
+    n_survive = min(n_survive, len(F))
+    feas = np.where(cv <= 0)[0]
+    infeas = np.where(~(cv <= 0))[0]
+    infeas = infeas[np.argsort(cv[infeas])]
+    survivors = np.zeros(0, dtype=np.int64)
+    if len(feas):
+        survivors = feas[_nsga3_feasible(F[feas], min(len(feas), n_survive), ref_dirs, norm, rng)]
+    n_remaining = n_survive - len(survivors)
+    if n_remaining > 0:
+        survivors = np.concatenate([survivors, infeas[:n_remaining]])
+    return survivors
+
+
+def _nsga3_feasible(F, n_survive, ref_dirs, norm, rng) -> np.ndarray:
+    fronts, _rank = NonDominatedSorting().do(F, return_rank=True, n_stop_if_ranked=n_survive)
+    norm.update(F, nds=fronts[0])
+    I = np.concatenate(fronts)  # noqa: E741
+    F = F[I]
+    starts = np.cumsum([0] + [len(f) for f in fronts])
+    fronts = [np.arange(starts[i], starts[i + 1]) for i in range(len(fronts))]
+    niche, dist, _ = associate_to_niches(F, ref_dirs, norm.ideal_point, norm.nadir_point)
+    if len(F) <= n_survive:
+        return I
+    last = fronts[-1]
+    if len(fronts) == 1:
+        until_last = np.array([], dtype=int)
+        count = np.zeros(len(ref_dirs), dtype=int)
+        n_remaining = n_survive
+    else:
+        until_last = np.concatenate(fronts[:-1])
+        count = calc_niche_count(len(ref_dirs), niche[until_last])
+        n_remaining = n_survive - len(until_last)
+    S = niching(np.empty(len(last)), n_remaining, count, niche[last], dist[last],
+                random_state=rng)
+    return I[np.concatenate((until_last, last[S])).astype(np.int64)]
 
 
 class SeqNSGA3(ArrayMating, NSGA3):
@@ -277,6 +352,19 @@ def run_iteration(
     means)` after generation g (1-based)."""
     if algorithm_name(settings) == "ga":
         return run_ga_iteration(inp, settings, seed, progress)
+    if settings.algorithm == "nsga3":
+        return run_nsga3_iteration(inp, settings, seed, progress)
+    return run_pymoo_iteration(inp, settings, seed, progress)
+
+
+def run_pymoo_iteration(
+    inp: PlanInput,
+    settings: PlanSettings,
+    seed: int,
+    progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+) -> IterationResult:
+    """One iteration on pymoo's own loop (NSGA-II; NSGA-III before run_nsga3_iteration, kept as
+    its reference in the tests and the benchmark)."""
     Tg, pop = settings.generations, settings.population
     rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
     alg = make_algorithm(inp, settings)
@@ -293,6 +381,52 @@ def run_iteration(
         rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
     X = alg.pop.get("X").astype(np.int64)
     ev = evaluate(inp, X, settings)
+    return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
+
+
+def run_nsga3_iteration(
+    inp: PlanInput,
+    settings: PlanSettings,
+    seed: int,
+    progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+) -> IterationResult:
+    """NSGA-III on whole arrays: pymoo's algorithm step for step (initialisation and its
+    survival as generation 1, then mating, evaluation and reference-direction survival), the
+    same draws from the same seeded generator, so the same populations as SeqNSGA3 (a test
+    pins it), without pymoo's per-individual objects, which cost 5 times the evaluation."""
+    Tg, pop = settings.generations, settings.population
+    rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
+    alg = make_algorithm(inp, settings)  # its operators and reference directions
+    problem = DisassemblyProblem(inp, settings)
+    obj = problem.obj
+    rng = np.random.default_rng(int(seed))
+    norm = HyperplaneNormalization(alg.ref_dirs.shape[1])
+    X = np.asarray(initialise(inp, settings.init, pop, rng, settings))
+    X = X[_unique_rows(X, set())]
+    ev = evaluate(inp, np.asarray(X, dtype=np.int64), settings)
+    cv = np.maximum(0.0, ev.cv.astype(float))
+    g = 0
+    while g < Tg:
+        if g:
+            Xoff = mate(X.astype(np.int64), cv_random_tournament(cv), alg.n_offsprings,
+                        alg.mating.crossover, alg.mating.mutation, problem, rng)
+            if len(Xoff):
+                ev_off = evaluate(inp, Xoff, settings)
+                X = np.concatenate([X, Xoff])
+                ev = _merge(ev, ev_off)
+                cv = np.concatenate([cv, np.maximum(0.0, ev_off.cv.astype(float))])
+        keep = nsga3_survival(ev.F[:, obj], cv, pop if g else len(X), alg.ref_dirs, norm, rng)
+        X, ev, cv = X[keep], _take(ev, keep), cv[keep]
+        rates[g] = [ev.feasible.mean(), ev.stable.mean(), ev.available.mean()]
+        mean[g], std[g] = ev.F.mean(0), ev.F.std(0)
+        g += 1
+        if progress is not None:
+            progress(g, rates[g - 1], mean[g - 1])
+        if g > 1 and not len(Xoff):  # no new offspring possible: the last state holds
+            break
+    if g < Tg:
+        rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
+    X = X.astype(np.int64)
     return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
 
 

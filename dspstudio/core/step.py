@@ -35,10 +35,38 @@ SOLIDS = {b"MANIFOLD_SOLID_BREP", b"BREP_WITH_VOIDS", b"FACETED_BREP",
           b"SHELL_BASED_SURFACE_MODEL", b"TESSELLATED_SOLID", b"TESSELLATED_SHELL"}
 
 
-def start_reader(source: Path, glb: Path) -> subprocess.Popen:
+@dataclass(frozen=True)
+class Tessellation:
+    """How OpenCASCADE turns the STEP surfaces into triangles (BRepMesh deflections).
+
+    linear   : chord error, the largest distance of a facet from its surface, in the file's
+               length unit after OpenCASCADE's conversion (mm); it is the error the relation
+               tolerances must absorb
+    angular  : largest angle between neighbouring facet normals, radians
+    relative : linear as a share of each edge's length instead of a distance
+    """
+
+    linear: float = 0.01
+    angular: float = 0.5
+    relative: bool = False
+
+    def as_dict(self) -> dict:
+        return {"linear": self.linear, "linear_unit": "mm", "angular": self.angular,
+                "angular_unit": "rad", "relative": self.relative}
+
+    def argv(self) -> list[str]:
+        return [repr(float(self.linear)), repr(float(self.angular)), str(int(self.relative))]
+
+
+# the settings of trimesh's own STEP loader (cascadio's defaults), so meshes are as they were
+TESSELLATION = Tessellation()
+
+
+def start_reader(source: Path, glb: Path,
+                 tessellation: Tessellation = TESSELLATION) -> subprocess.Popen:
     """Start the child that tessellates `source` into `glb` (its output is discarded)."""
     return subprocess.Popen(
-        [sys.executable, str(READER), str(source), str(glb)],
+        [sys.executable, str(READER), str(source), str(glb), *tessellation.argv()],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         start_new_session=True,  # Ctrl-C reaches us, and we stop the child; the TUI keeps its tty
     )

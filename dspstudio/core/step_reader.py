@@ -1,8 +1,10 @@
 """Child process of the STEP import: OpenCASCADE (cascadio) turns a STEP file into a GLB file.
 
-Run as `python step_reader.py IN.stp OUT.glb`, by path, so that it imports neither dspstudio nor
-trimesh (the cascadio package imports trimesh; its compiled core alone starts in a tenth of the
-time). A crash of the reader kills only this process. Exit status: 0 written, 2 the reader failed.
+Run as `python step_reader.py IN.stp OUT.glb [LINEAR ANGULAR RELATIVE]` (the tessellation
+settings of step.Tessellation; cascadio's defaults without them), by path, so that it imports
+neither dspstudio nor trimesh (the cascadio package imports trimesh; its compiled core alone
+starts in a tenth of the time). A crash of the reader kills only this process. Exit status: 0
+written, 2 the reader failed.
 """
 
 import importlib.machinery
@@ -27,12 +29,13 @@ def _cascadio_core():
     return module
 
 
-def main(source: str, target: str) -> int:
-    # the same settings as trimesh's own STEP loader, so the meshes are the same as before
-    status = _cascadio_core().step_to_glb(source, target, merge_primitives=True,
-                                          tol_relative=False)
+def main(source: str, target: str, linear: str = "0.01", angular: str = "0.5",
+         relative: str = "0") -> int:
+    status = _cascadio_core().step_to_glb(source, target, tol_linear=float(linear),
+                                          tol_angular=float(angular),
+                                          tol_relative=relative == "1", merge_primitives=True)
     return 0 if status == 0 and Path(target).exists() else 2
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], sys.argv[2]))
+    sys.exit(main(*sys.argv[1:6]))

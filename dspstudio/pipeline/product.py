@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +17,9 @@ __all__ = ["ImportSummary", "import_assembly", "import_file", "label_parts", "li
            "select_parts"]
 
 
+IMPORT_KIND = "import"  # result kind: how the file was read (tessellation settings, cache, times)
+
+
 @dataclass
 class ImportSummary:
     name: str
@@ -25,13 +29,19 @@ class ImportSummary:
     replaced: bool
     damaged_kept: Path | None = None  # where a damaged store that was replaced now lies
     warnings: list[str] = field(default_factory=list)  # about the file read, one line each
+    read: dict = field(default_factory=dict)  # how the file was read (Assembly.read), timings
 
     def describe(self) -> str:
         what = "re-imported" if self.replaced else "imported"
         kept = f", kept {self.kept_edits} operator label edit(s)" if self.kept_edits else ""
         damaged = (f"; the damaged store it replaced is kept as {self.damaged_kept}"
                    if self.damaged_kept else "")
-        return f"{what} {self.name}: {self.parts} parts into {self.path}{kept}{damaged}"
+        timing = ""
+        if "import_s" in self.read:
+            cached = {"hit": ", tessellation from the cache", "miss": ", tessellation cached"}
+            timing = (f" in {self.read['import_s']:.2f} s (file read {self.read['read_s']:.2f} s"
+                      f"{cached.get(self.read.get('cache'), '')})")
+        return f"{what} {self.name}: {self.parts} parts into {self.path}{timing}{kept}{damaged}"
 
 
 def import_file(
@@ -51,9 +61,13 @@ def import_file(
     name = check_name(name) if name is not None else name_from_file(Path(path).stem)
     Store.path_for(name, projects_dir)  # a bad name or folder fails before the long read
     pattern_table(patterns)  # so does a pattern file that does not parse
+    start = time.perf_counter()
     assembly, warnings = read_cad(path, name=name, units=units)
     summary = import_assembly(assembly, projects_dir=projects_dir, force=force, patterns=patterns)
     summary.warnings = warnings + import_report(summary.path)
+    summary.read = {**assembly.read, "import_s": round(time.perf_counter() - start, 4)}
+    with Store.open(summary.path) as store:
+        store.save_result(IMPORT_KIND, {}, summary.read, store.assembly_hash())
     return summary
 
 

@@ -8,7 +8,14 @@ import pytest
 from dspstudio.core.ccg import ccgi
 from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import ablation, ablation_methods, synthetic_input
-from dspstudio.core.search import best_index, das_dennis, nondominated, run_search
+from dspstudio.core.search import (
+    best_index,
+    das_dennis,
+    nondominated,
+    run_nsga3_iteration,
+    run_pymoo_iteration,
+    run_search,
+)
 from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanSettings, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled
@@ -31,6 +38,17 @@ def test_same_seed_same_run_and_other_seed_differs(product):
     for k in ("final_X", "rates", "obj_mean", "best"):
         assert np.array_equal(getattr(a, k), getattr(b, k))
     assert not np.array_equal(a.final_X, c.final_X)
+
+
+@pytest.mark.parametrize("init", ["ccgi", "ri"])
+def test_array_nsga3_is_pymoo_nsga3_step_for_step(product, init):
+    # the array loop replaced pymoo's for speed; same seed, same populations and statistics
+    s = small(generations=25, population=30, init=init)
+    for seed in (0, 7):
+        a = run_nsga3_iteration(product, s, seed)
+        b = run_pymoo_iteration(product, s, seed)
+        for k in ("X", "F", "available", "rates", "obj_mean", "obj_std"):
+            assert np.array_equal(getattr(a, k), getattr(b, k)), (seed, k)
 
 
 def test_parallel_iterations_give_the_same_result(product):

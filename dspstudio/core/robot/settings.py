@@ -35,9 +35,12 @@ class RobotSettings:
     ik_seeds: int = 8
     ik_iterations: int = 30
     ik_round: int = 5  # iterations per round; converged targets leave after each round
-    ik_pos_tol: float = 0.002  # m
-    ik_rot_tol: float = 0.03  # rad
-    ik_damping: float = 0.05
+    ik_pos_tol: float = 0.0005  # m: a grasp, not an approach
+    ik_rot_tol: float = 0.0087  # rad (0.5 deg)
+    ik_damping: float = 0.02  # lambda of the damped least-squares step
+    ik_max_step: float = 0.5  # rad, largest joint change of one step
+    ik_first_seeds: int = 2  # seeds every target starts from (the first is home)
+    ik_warm_seeds: int = 4  # then the solutions of the nearest solved targets of the batch
     # planning
     # RRT-Connect and path simplification stop after a number of steps, never after a time: a
     # clock makes the result depend on the machine's load
