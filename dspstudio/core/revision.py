@@ -96,9 +96,11 @@ def relations_reusing(
             w = 1  # a few pairs: starting processes would take longer (same result anywhere)
         chunks = task_chunks(geoms, tasks, max(8, 4 * w))
         parts = run_chunks(_chunk, chunks, shared=(geoms, s), workers=w, scheduler=scheduler,
-                           progress=progress, message="relations (changed pairs)")
+                           progress=progress, message="relations")
         rel = assemble(n, [r for p in parts for r in p])
     else:
+        if progress is not None:
+            progress(1, 1, "relations")  # nothing changed: every pair reused
         rel = assemble(n, [])
     u = np.flatnonzero(same)
     o = old[u]
