@@ -13,6 +13,7 @@ try:
         demo,
         export,
         joints,
+        manage,
         overrides,
         planning,
         products,

@@ -85,3 +85,56 @@ async def test_d_shows_two_runs_step_by_step_side_by_side(projects, planned_demo
             assert marks[table.cursor_row] == "≠"
         await pilot.press("escape")
         assert not isinstance(app.screen, RunDiffScreen)
+
+
+@sync
+async def test_products_copy_rename_delete_with_confirmation(projects, demo):
+    from textual.widgets import Input
+
+    from dspstudio.store import list_products
+    from dspstudio.tui.screens.confirm import ConfirmScreen, NameScreen
+    from tests.cli.test_manage import held
+
+    app = DspApp(product=demo)  # the product is open in this app: it lets go of it itself
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("1")
+        table = app.screen.query_one("#products", DataTable)
+        await pilot.press("c")
+        assert isinstance(app.screen, NameScreen)
+        assert app.screen.query_one("#confirm-name", Input).value == "demo-copy"
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: table.row_count == 2)
+        assert list_products(projects) == ["demo", "demo-copy"]
+        assert app.store is not None and app.store.name == "demo"  # still open
+        await pilot.press("e")
+        field = app.screen.query_one("#confirm-name", Input)
+        field.value = "belt drive"  # not a valid name: said, not done
+        await pilot.press("enter")
+        assert isinstance(app.screen, NameScreen)
+        field.value = "belt"
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: "belt" in list_products(projects))
+        assert list_products(projects) == ["belt", "demo-copy"]
+        assert app.store is not None and app.store.name == "belt"  # reopened under its new name
+        table.move_cursor(row=1)  # demo-copy
+        await pilot.press("d")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("n")  # no: nothing happens
+        assert list_products(projects) == ["belt", "demo-copy"]
+        child = held(projects / "demo-copy.dsp")
+        try:
+            table.move_cursor(row=1)  # back from a dialog the open product is highlighted
+            await pilot.press("d")
+            await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
+            await pilot.press("y")  # open in another process: refused, said why
+            await wait_until(pilot, lambda: any("another process" in n
+                                                for n in notifications(app)))  # fmt: skip
+            assert list_products(projects) == ["belt", "demo-copy"]
+        finally:
+            child.communicate("")
+        await pilot.pause()
+        await pilot.press("d")  # the open product itself: the app lets go of it first
+        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
+        await pilot.press("y")
+        await wait_until(pilot, lambda: list_products(projects) == ["demo-copy"])
+        assert table.row_count == 1 and app.store is None

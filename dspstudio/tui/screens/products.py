@@ -36,13 +36,18 @@ class ProductsScreen(Screen):
         "The products stored in the projects folder. Highlight one and press `enter` to open "
         "it. To import a CAD file (STEP, GLB/GLTF, OBJ/STL, or a folder of OBJ/STL), press `n`, "
         "type its path (the right arrow key accepts the completion shown) or press `o` to browse, "
-        "optionally a product name, and press `enter`."
+        "optionally a product name, and press `enter`. `d` deletes the highlighted product "
+        "(after a y), `e` renames it and `c` copies it under a new name (type it, `enter`); "
+        "a product open in another process is not deleted or renamed."
     )
     BINDINGS = [
         Binding("enter", "open", "Open", tooltip="Open the highlighted product"),
         Binding("n", "new", "Import", tooltip="Type the path of a CAD file to import"),
         Binding("o", "browse", "Browse", tooltip="Pick the CAD file to import in a browser"),
         Binding("r", "refresh", "Refresh", tooltip="Read the projects folder again"),
+        Binding("d", "delete", "Delete", tooltip="Delete the highlighted product (asks first)"),
+        Binding("e", "rename", "Rename", tooltip="Rename the highlighted product"),
+        Binding("c", "copy", "Copy", tooltip="Copy the highlighted product to a new name"),
         Binding(
             "escape",
             "leave_field",
@@ -145,6 +150,84 @@ class ProductsScreen(Screen):
 
     def action_new(self) -> None:
         self.query_one("#import-path", Input).focus()
+
+    # -- delete, rename, copy --------------------------------------------------------------------
+
+    def highlighted(self) -> str | None:
+        table = self.query_one("#products", DataTable)
+        if table.row_count == 0:
+            self.notify("no products yet; press n to import a CAD file", severity="warning")
+            return None
+        return table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+
+    def action_delete(self) -> None:
+        from dspstudio.tui.screens.confirm import ConfirmScreen
+
+        name = self.highlighted()
+        if name is None:
+            return
+        question = (f"Delete [b]{escape(name)}[/] with its labels, results and runs? It cannot "
+                    "be undone.")
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.manage("delete", name, None)
+
+        self.app.push_screen(ConfirmScreen(question), answered)
+
+    def action_rename(self) -> None:
+        self._ask_name("rename", "Rename [b]{}[/] to:", "")
+
+    def action_copy(self) -> None:
+        self._ask_name("copy", "Copy [b]{}[/] (labels, results and runs) to:", "-copy")
+
+    def _ask_name(self, op: str, question: str, suffix: str) -> None:
+        from dspstudio.tui.screens.confirm import NameScreen
+
+        name = self.highlighted()
+        if name is None:
+            return
+
+        def typed(new: str | None) -> None:
+            if new and new != name:
+                self.manage(op, name, new)
+
+        self.app.push_screen(NameScreen(question.format(escape(name)), name + suffix), typed)
+
+    def manage(self, op: str, name: str, new: str | None) -> None:
+        """Delete, rename or copy a product; the one open here is let go of first."""
+        from dspstudio.pipeline import manage
+
+        app = self.app
+        was_open = app.store is not None and app.store.path.stem == name and op != "copy"
+        if was_open:  # this app's own connections would block it
+            if app.watcher is not None:
+                app.watcher.close()
+                app.watcher = None
+            app.store.close()
+            app.store = None
+        try:
+            if op == "delete":
+                manage.delete_product(name, app.projects_dir)
+                done = f"deleted {name}"
+            elif op == "rename":
+                manage.rename_product(name, new, app.projects_dir)
+                done = f"renamed {name} to {new}"
+            else:
+                manage.copy_product(name, new, app.projects_dir)
+                done = f"copied {name} to {new}"
+        except DspError as exc:
+            self.notify(escape(str(exc)), title=f"{op} refused", severity="error", timeout=10)
+            if was_open:
+                app.open_product(name)
+            self.refresh_products()
+            return
+        if was_open and op == "rename":
+            app.open_product(new)
+        elif was_open:
+            app.sub_title = ""
+        self.notify(done)
+        self.refresh_products(select=new)
 
     def action_refresh(self) -> None:
         self.refresh_products()
