@@ -1,13 +1,45 @@
-"""Exact single-objective optima over all available sequences, by DP over subsets of parts."""
+"""Exact optima over the reachable removal states: a breadth-first search, then per-objective DP.
+
+A state is the set of parts still there (the root always). From the whole product, each step
+removes one part that is removable in that state under every constraint of METHOD section 3
+(a free straight withdrawal or flexible, a clear robot motion or manual, touching the rest; the
+threaded joints are in IF already), and the root is never removed: the states reached are the
+only ones an available sequence passes through, far fewer than all subsets on real products.
+States are bit keys over the parts, `(S, W)` uint64 per layer (layer t = t parts removed),
+sorted, so a child is found by binary search and nothing is a Python object per state.
+
+Recurrences, backwards from the state {root}:
+  d   best[s] = min_a max(load(s, a), best[s - a])            (minimax over steps)
+  p,a best[s] = min_a cost(s, a) + best[s - a]                 (additive)
+  e   best[s, l] = min_a pair(l, a) + best[s - a, a]           (l = part removed just before)
+and, for pairs of objectives, the exact Pareto front of each 2-objective projection by the
+same recursion over sets of non-dominated label pairs.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from itertools import combinations
 
 import numpy as np
 
 from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+
+MEMORY_BUDGET = 8 * 2**30  # bytes the default --max-states is sized for
+PARETO_MAX_LABELS = 20_000_000  # candidate labels per layer beyond which a front is skipped
+_CHUNK = 1 << 22  # array elements per vectorised block
+
+
+class ExactLimit(DspError):
+    """The reachable states (or a front's labels) are beyond the limit; nothing was computed."""
+
+    def __init__(self, message: str, states: int, complete: bool, needed: int) -> None:
+        super().__init__(message)
+        self.states = states  # counted so far (the whole count when complete)
+        self.complete = complete
+        self.needed = needed  # bytes the search would need (at least, when not complete)
 
 
 @dataclass
@@ -17,213 +49,520 @@ class ExactResult:
     objective: str
     value: float | None
     sequence: np.ndarray | None  # (N,) int, PlanInput order, root last
-    states: int  # subsets of non-root parts examined
+    states: int  # removal states examined
 
 
-def _bitcount(m: np.ndarray) -> np.ndarray:
-    return np.bitwise_count(m.astype(np.uint64)).astype(np.int64)
+@dataclass
+class States:
+    """The reachable removal states, layer by layer (layer t: t parts removed).
 
-
-def _masks_by_size(L: int) -> list[np.ndarray]:
-    """Masks over L bits grouped by popcount: list index = popcount, (C(L, k),) int64 each."""
-    allm = np.arange(1 << L, dtype=np.int64)
-    cnt = _bitcount(allm)
-    return [allm[cnt == k] for k in range(L + 1)]
-
-
-def _removal_table(inp: PlanInput, others: np.ndarray, masks: np.ndarray) -> np.ndarray:
-    """ok[s, a]: part others[a] (in mask s) can be removed, leaving mask s minus a plus the root.
-
-    masks : (S,) int64 over len(others) bits -> (S, L) bool (False where a is not in the mask)
+    keys  : per layer (S_t, W) uint64, the parts still there as bits (root included), sorted
+    moves : per layer (S_t, ceil(N / 8)) uint8, packed bits of the parts removable in the state
     """
-    L = len(others)
-    bit = np.int64(1) << np.arange(L, dtype=np.int64)
-    root = inp.root
-    ok = np.zeros((len(masks), L), dtype=bool)
-    for a in range(L):
-        k = others[a]
-        has = (masks & bit[a]) != 0
-        rest = masks & ~bit[a]  # remaining non-root parts after the removal
-        # order: a direction j free of every remaining part (root included)
-        order = np.zeros(len(masks), dtype=bool)
-        if inp.flexible[k]:
-            order[:] = True
+
+    n: int
+    keys: list[np.ndarray]
+    moves: list[np.ndarray]
+    seconds: float = 0.0
+    _views: list[np.ndarray] = field(default_factory=list, repr=False)
+
+    @property
+    def count(self) -> int:
+        return int(sum(len(k) for k in self.keys))
+
+    @property
+    def sizes(self) -> list[int]:
+        return [len(k) for k in self.keys]
+
+    @property
+    def complete(self) -> bool:
+        """Whether some available sequence exists (the state {root} was reached)."""
+        return len(self.keys) == self.n and len(self.keys[-1]) > 0
+
+    def removable(self, t: int) -> np.ndarray:
+        """(S_t, N) bool, the parts removable in each state of layer t."""
+        return np.unpackbits(self.moves[t], axis=1, count=self.n, bitorder="little").astype(bool)
+
+    def index(self, t: int, K: np.ndarray) -> np.ndarray:
+        """(n,) int64, positions in layer t of the keys K (n, W), which must be in it."""
+        while len(self._views) < len(self.keys):
+            self._views.append(_view(self.keys[len(self._views)]))
+        return np.searchsorted(self._views[t], _view(K)).astype(np.int64)
+
+
+def _view(K: np.ndarray) -> np.ndarray:
+    """A 1-D sortable view of keys (n, W): uint64 for one word, else one void item per row."""
+    K = np.ascontiguousarray(K)
+    if K.shape[1] == 1:
+        return K[:, 0]
+    return K.view(np.dtype((np.void, 8 * K.shape[1])))[:, 0]
+
+
+def _unique(K: np.ndarray) -> np.ndarray:
+    """The distinct keys of K (n, W), sorted as `_view` orders them (a plain sort: np.unique
+    hashes, which is many times slower on millions of keys)."""
+    W = K.shape[1]
+    v = np.sort(_view(K))
+    keep = np.ones(len(v), dtype=bool)
+    keep[1:] = v[1:] != v[:-1]
+    return np.ascontiguousarray(v[keep]).view(np.uint64).reshape(-1, W)
+
+
+def bytes_per_state(n: int, objectives: str = "d") -> int:
+    """Memory one reachable state needs (keys, moves, choices, two layers of values, and the
+    children before they are merged), for the objectives asked for."""
+    w = (n + 63) // 64
+    per = 8 * w + (n + 7) // 8 + 6 * 8 * w  # key, moves, children before np.unique
+    per += 25 * n if "e" in objectives else 17  # choice int8 + two layers of float64 values
+    return per
+
+
+def default_max_states(n: int, objectives: str = "depa") -> int:
+    """The most reachable states that fit in MEMORY_BUDGET for a product of n parts."""
+    return MEMORY_BUDGET // bytes_per_state(n, objectives)
+
+
+# -- the removal test, on bit keys -----------------------------------------------------------
+
+
+@dataclass
+class _Rules:
+    """Per part: blocker masks of its directions (None when flexible), parts touching it, and the
+    bad masks of its robot motions (None when none is needed), each (J, W) uint64."""
+
+    block: list[np.ndarray | None]
+    touch: np.ndarray  # (N, W)
+    motion: list[np.ndarray | None]
+
+
+def _rules(inp: PlanInput) -> _Rules:
+    block, motion = [], []
+    for k in range(inp.n):
+        # every direction the matrices carry (inp.if_.shape[0] of them), duplicates merged
+        block.append(None if inp.flexible[k] else np.unique(inp._block_bits[k], axis=0))
+        if inp.motion is None or inp.manual[k]:
+            motion.append(None)
         else:
-            for j in range(6):
-                if not inp.if_[j, root, k]:
-                    continue
-                blockers = int(np.sum(bit[~inp.if_[j, others, k]]))
-                order |= (rest & blockers) == 0
-        touch = int(np.sum(bit[inp.ct[others, k]]))
-        stable = ((rest & touch) != 0) | bool(inp.ct[root, k])
-        motion = np.ones(len(masks), dtype=bool)
-        if inp.motion is not None and not inp.manual[k]:
-            motion[:] = False
-            mine = np.flatnonzero(inp.motion.part == k)
-            bad_masks = set()
-            for m in mine:
-                if inp.motion.mf[m, root]:
-                    bad_masks.add(int(np.sum(bit[~inp.motion.mf[m, others].astype(bool)])))
-            for bm in bad_masks:
-                motion |= (rest & bm) == 0
-        ok[:, a] = has & order & stable & motion
+            own = np.flatnonzero(inp._own[k])
+            motion.append(np.unique(inp._mbad_bits[own], axis=0) if len(own) else
+                          np.zeros((0, inp._onehot.shape[1]), dtype=np.uint64))
+    return _Rules(block, inp._touch_bits, motion)
+
+
+def _clear_any(K: np.ndarray, masks: np.ndarray) -> np.ndarray:
+    """(S,) bool, whether some mask of masks (J, W) shares no bit with the state's key."""
+    out = np.zeros(len(K), dtype=bool)
+    if not len(masks):
+        return out
+    if K.shape[1] == 1:  # one word: a flat pass per mask
+        k = K[:, 0]
+        for m in masks[:, 0]:
+            out |= (k & m) == 0
+        return out
+    step = max(1, _CHUNK // (len(masks) * K.shape[1]))
+    for a in range(0, len(K), step):
+        sub = K[a : a + step]
+        out[a : a + step] = ((sub[:, None, :] & masks[None]) == 0).all(-1).any(-1)
+    return out
+
+
+def removal_table(inp: PlanInput, K: np.ndarray, rules: _Rules | None = None) -> np.ndarray:
+    """Which parts are removable in each state: K (S, W) uint64 keys -> (S, N) bool.
+
+    The same test as `evaluate` and `ccg.removable` (order, stability and motion together).
+    """
+    rules = rules or _rules(inp)
+    ok = np.zeros((len(K), inp.n), dtype=bool)
+    for k in range(inp.n):
+        if k == inp.root:
+            continue
+        w, b = divmod(k, 64)
+        idx = np.flatnonzero((K[:, w] >> np.uint64(b)) & np.uint64(1))
+        sub = K[idx]
+        good = ((sub & rules.touch[k]) != 0).any(1)
+        if rules.block[k] is not None:
+            good[good] = _clear_any(sub[good], rules.block[k])
+        if rules.motion[k] is not None:
+            good[good] = _clear_any(sub[good], rules.motion[k])
+        ok[idx[good], k] = True
     return ok
 
 
-def exact_optimum(
-    inp: PlanInput, objective: str, settings: PlanSettings | None = None
-) -> ExactResult:
-    """The minimum of one objective ("d", "e", "p" or "a") over every available sequence.
+def _bit(k: int, W: int) -> np.ndarray:
+    m = np.zeros(W, dtype=np.uint64)
+    m[k // 64] = np.uint64(1) << np.uint64(k % 64)
+    return m
 
-    Dynamic programming over the set of remaining non-root parts (2^(N-1) states; efficiency
-    also carries the last removed part). DspError above `settings.exact_max_parts`.
+
+def reachable_states(
+    inp: PlanInput,
+    max_states: int | None = None,
+    progress: Progress = null_progress,
+    objectives: str = "depa",
+) -> States:
+    """Every removal state some available prefix reaches, breadth first from the whole product.
+
+    ExactLimit (a DspError naming the count and the memory) when there are more than
+    `max_states` (default: as many as fit in MEMORY_BUDGET for `objectives`).
     """
-    settings = settings or PlanSettings()
+    import time
+
+    t0 = time.perf_counter()
+    N = inp.n
+    W = inp._onehot.shape[1]
+    limit = max_states if max_states is not None else default_max_states(N, objectives)
+    rules = _rules(inp)
+    K = np.bitwise_or.reduce(inp._onehot, axis=0)[None, :].copy()
+    keys, moves, count = [], [], 0
+    while len(K):
+        count += len(K)
+        if count > limit:
+            need = count * bytes_per_state(N, objectives)
+            raise ExactLimit(
+                f"more than {limit:,} reachable removal states (at least {count:,} within "
+                f"{len(keys) + 1} of {N - 1} removals), which would need at least "
+                f"{need / 2**30:.1f} GiB; raise --max-states (and memory) or use the genetic "
+                "search (`dspstudio plan` without --exact)",
+                count, False, need,
+            )
+        ok = removal_table(inp, K, rules)
+        keys.append(K)
+        moves.append(np.packbits(ok, axis=1, bitorder="little"))
+        progress(len(keys), N, f"{count:,} reachable removal states after {len(keys) - 1} "
+                 "removals")
+        if len(keys) == N:
+            break
+        children = [K[ok[:, a]] & ~_bit(a, W) for a in range(N) if ok[:, a].any()]
+        K = _unique(np.concatenate(children)) if children else np.zeros((0, W), np.uint64)
+    return States(N, keys, moves, time.perf_counter() - t0)
+
+
+# -- per-objective costs ---------------------------------------------------------------------
+
+
+def _popcount(K: np.ndarray) -> np.ndarray:
+    return np.bitwise_count(K).sum(1, dtype=np.int64)
+
+
+def _load(inp: PlanInput, K: np.ndarray, a: int) -> np.ndarray:
+    """(S,) int64, sum of CS[i, a] over the parts i still there (a itself excluded)."""
+    out = np.zeros(len(K), dtype=np.int64)
+    for b in range(len(inp._cs_bits)):
+        out += _popcount(K & inp._cs_bits[b][a]) << b
+    return out
+
+
+def _step_cost(inp: PlanInput, K: np.ndarray, a: int, objective: str) -> np.ndarray:
+    """Cost of removing part a from the states K (a in each), before normalisation."""
+    if objective == "d":
+        return _load(inp, K, a).astype(float)
+    if objective == "p":
+        return -_popcount(K).astype(float) if inp.value[a] else np.zeros(len(K))
+    # a: the step comes after the first manual removal while a manual part is still there
+    man = np.asarray(inp.manual, dtype=bool).copy()
+    all_man = _pack(man)
+    man[inp.root] = False
+    non_root = _pack(man)
+    present = ((K & all_man) != 0).any(1)
+    started = ((K & non_root) != non_root).any(1)
+    return (present & started).astype(float)
+
+
+def _pack(mask: np.ndarray) -> np.ndarray:
+    from dspstudio.core.sequence import pack_bits
+
+    return pack_bits(mask[None, :])[0]
+
+
+def _terminal(inp: PlanInput, objective: str) -> float:
+    # the root is the last manual part: its own step ends the span
+    return 1.0 if objective == "a" and inp.manual[inp.root] and inp.manual.sum() >= 2 else 0.0
+
+
+def _normalise(inp: PlanInput, objective: str, v: float) -> float:
+    N = inp.n
+    if objective == "d":
+        return v / (12.0 * (N - 1))
+    if objective == "p":
+        n_pp = int(inp.value.sum())
+        return 1.0 + v / sum(range(N - n_pp + 1, N + 1)) if n_pp else 0.0
+    if objective == "a":
+        return v / (N - 1) if inp.manual.sum() >= 2 else 0.0
+    return v
+
+
+def _pair(inp: PlanInput) -> np.ndarray:
+    """(N, N) the efficiency cost of removing q right after p: tool change and travel."""
+    N = inp.n
+    tc = inp.tool_code
+    pair = (tc[:, None] != tc[None, :]).astype(float) / (2 * (N - 1))
+    d_max = inp.dist.max()
+    if d_max > 0:
+        pair = pair + inp.dist / (2 * N * d_max)
+    return pair
+
+
+# -- single-objective DP ---------------------------------------------------------------------
+
+
+def _children(st: States, t: int, a: int, sel: np.ndarray) -> np.ndarray:
+    K = st.keys[t][sel] & ~_bit(a, st.keys[t].shape[1])
+    return st.index(t + 1, K)
+
+
+def _dp_scalar(inp: PlanInput, st: States, objective: str) -> tuple[float, np.ndarray] | None:
+    N = inp.n
+    nxt = np.full(len(st.keys[-1]), _terminal(inp, objective))
+    choice: list[np.ndarray] = [None] * (N - 1)  # type: ignore[list-item]
+    for t in range(N - 2, -1, -1):
+        K, R = st.keys[t], st.removable(t)
+        best = np.full(len(K), np.inf)
+        ch = np.full(len(K), -1, dtype=np.int16)
+        for a in range(N):
+            sel = np.flatnonzero(R[:, a])
+            if not len(sel):
+                continue
+            c = _step_cost(inp, K[sel], a, objective)
+            nb = nxt[_children(st, t, a, sel)]
+            v = np.maximum(c, nb) if objective == "d" else c + nb
+            better = v < best[sel]
+            best[sel[better]] = v[better]
+            ch[sel[better]] = a
+        choice[t] = ch
+        nxt = best
+    if not np.isfinite(nxt[0]):
+        return None
+    seq, i = [], 0
+    for t in range(N - 1):
+        a = int(choice[t][i])
+        seq.append(a)
+        if t < N - 2:
+            i = int(_children(st, t, a, np.array([i]))[0])
+    return _normalise(inp, objective, float(nxt[0])), np.array([*seq, inp.root], dtype=np.int64)
+
+
+def _dp_efficiency(inp: PlanInput, st: States) -> tuple[float, np.ndarray] | None:
+    N = inp.n
+    pair = _pair(inp)
+    nxt = np.tile(pair[:, inp.root], (len(st.keys[-1]), 1))  # [state, last]
+    choice: list[np.ndarray] = [None] * (N - 1)  # type: ignore[list-item]
+    first = None
+    for t in range(N - 2, -1, -1):
+        K, R = st.keys[t], st.removable(t)
+        if t == 0:  # the first removal has no predecessor
+            first = np.full(N, np.inf)
+            for a in np.flatnonzero(R[0]):
+                first[a] = nxt[_children(st, 0, int(a), np.array([0]))[0], a]
+            break
+        best = np.full((len(K), N), np.inf)
+        ch = np.full((len(K), N), -1, dtype=np.int16)
+        for a in range(N):
+            sel = np.flatnonzero(R[:, a])
+            if not len(sel):
+                continue
+            val = pair[:, a][None, :] + nxt[_children(st, t, a, sel), a][:, None]
+            cur = best[sel]
+            better = val < cur
+            best[sel] = np.where(better, val, cur)
+            ch[sel] = np.where(better, a, ch[sel])
+        choice[t] = ch
+        nxt = best
+    if first is None or not np.isfinite(first).any():
+        return None
+    a = int(np.argmin(first))
+    seq, i = [a], int(_children(st, 0, a, np.array([0]))[0])
+    for t in range(1, N - 1):
+        a2 = int(choice[t][i, a])
+        seq.append(a2)
+        if t < N - 2:
+            i = int(_children(st, t, a2, np.array([i]))[0])
+        a = a2
+    return float(first.min()), np.array([*seq, inp.root], dtype=np.int64)
+
+
+def optimum_over(
+    inp: PlanInput, st: States, objective: str, settings: PlanSettings | None = None
+) -> ExactResult:
+    """The minimum of one objective over the sequences through the reachable states `st`."""
     if objective not in OBJECTIVE_KEYS:
         raise DspError(f"unknown objective {objective!r}; use d, e, p or a")
-    N = inp.n
-    if N > settings.exact_max_parts:
-        raise DspError(
-            f"exact optimum is limited to {settings.exact_max_parts} non-ignored parts, the "
-            f"product has {N}; use the genetic search (`dspstudio plan` without --exact) or "
-            "mark parts as ignore"
-        )
-    others = np.array([k for k in range(N) if k != inp.root], dtype=np.int64)
-    L = N - 1
-    layers = _masks_by_size(L)
-    bit = np.int64(1) << np.arange(L, dtype=np.int64)
-    full = (1 << L) - 1
-    if objective == "e":
-        value, seq = _dp_efficiency(inp, others, layers, bit)
-    else:
-        value, seq = _dp_subset(inp, others, layers, bit, objective)
-    if seq is None:
-        return ExactResult(OBJECTIVES[OBJECTIVE_KEYS[objective]], None, None, full + 1)
+    name = OBJECTIVES[OBJECTIVE_KEYS[objective]]
+    if not st.complete:
+        return ExactResult(name, None, None, st.count)
+    found = _dp_efficiency(inp, st) if objective == "e" else _dp_scalar(inp, st, objective)
+    if found is None:
+        return ExactResult(name, None, None, st.count)
+    value, seq = found
     # the DP's own value must equal the objective's definition on its sequence
     ev = evaluate(inp, seq[None, :], settings)
     f = float(ev.F[0, OBJECTIVE_KEYS[objective]])
     if not ev.available[0] or abs(f - value) > 1e-9:
         raise AssertionError(f"exact DP disagrees with evaluate: {value} vs {f}")
-    return ExactResult(OBJECTIVES[OBJECTIVE_KEYS[objective]], f, seq, full + 1)
+    return ExactResult(name, f, seq, st.count)
 
 
-def _step_cost(
-    inp: PlanInput, others: np.ndarray, masks: np.ndarray, a: int, objective: str, bit: np.ndarray
-) -> np.ndarray:
-    """Cost of removing others[a] from the parts of `masks` (a in the mask, root remaining)."""
-    k = others[a]
-    rest = masks & ~bit[a]
-    if objective == "d":
-        w = inp.cs[others, k]
-        load = ((rest[:, None] & bit[None, :]) != 0) @ w + inp.cs[inp.root, k]
-        return load.astype(float)
-    if objective == "p":
-        pos = _bitcount(masks) + 1  # parts present before the removal, root included
-        return np.where(inp.value[k], -pos, 0).astype(float)
-    # a: the step lies after the first manual removal and a manual part is still present
-    man = int(np.sum(bit[inp.manual[others]]))
-    present = ((masks & man) != 0) | bool(inp.manual[inp.root])
-    started = (masks & man) != man
-    return (present & started).astype(float)
+def exact_optimum(
+    inp: PlanInput,
+    objective: str,
+    settings: PlanSettings | None = None,
+    max_states: int | None = None,
+    states: States | None = None,
+) -> ExactResult:
+    """The minimum of one objective ("d", "e", "p" or "a") over every available sequence.
 
-
-def _dp_subset(inp, others, layers, bit, objective):
-    """Bottleneck (d) or additive (p, a) DP: best[m] = optimum to dismantle mask m down to root."""
-    L = len(others)
-    N = inp.n
-    best = np.full(1 << L, np.inf)
-    choice = np.full(1 << L, -1, dtype=np.int64)
-    best[0] = 0.0
-    if objective == "a" and inp.manual[inp.root] and inp.manual.sum() >= 2:
-        best[0] = 1.0  # the root is the last manual part: its own step ends the span
-    for k in range(1, L + 1):
-        masks = layers[k]
-        ok = _removal_table(inp, others, masks)
-        cand = np.full((len(masks), L), np.inf)
-        for a in range(L):
-            sel = ok[:, a]
-            if not sel.any():
-                continue
-            m = masks[sel]
-            c = _step_cost(inp, others, m, a, objective, bit)
-            nxt = best[m & ~bit[a]]
-            cand[sel, a] = np.maximum(c, nxt) if objective == "d" else c + nxt
-        a_best = np.argmin(cand, axis=1)
-        best[masks] = cand[np.arange(len(masks)), a_best]
-        choice[masks] = np.where(np.isfinite(best[masks]), a_best, -1)
-    full = (1 << L) - 1
-    if not np.isfinite(best[full]):
-        return None, None
-    seq, m = [], full
-    while m:
-        a = int(choice[m])
-        seq.append(int(others[a]))
-        m &= ~int(bit[a])
-    seq.append(inp.root)
-    v = best[full]
-    if objective == "d":
-        value = v / (12.0 * (N - 1))
-    elif objective == "p":
-        n_pp = int(inp.value.sum())
-        r_max = sum(range(N - n_pp + 1, N + 1))
-        value = 1.0 + v / r_max if n_pp else 0.0
-    else:
-        value = v / (N - 1) if inp.manual.sum() >= 2 else 0.0
-    return float(value), np.array(seq, dtype=np.int64)
-
-
-def _dp_efficiency(inp, others, layers, bit):
-    """best[m, p] = least cost to dismantle mask m (plus root) when part p was removed just before.
-
-    Cost of consecutive (p, a): [tool change] / (2 (N-1)) + distance / (2 N D_max).
+    DP over the reachable removal states; ExactLimit (a DspError) beyond `max_states`.
     """
-    L = len(others)
+    if objective not in OBJECTIVE_KEYS:
+        raise DspError(f"unknown objective {objective!r}; use d, e, p or a")
+    st = states or reachable_states(inp, max_states, objectives=objective)
+    return optimum_over(inp, st, objective, settings)
+
+
+# -- exact Pareto fronts of 2-objective projections ------------------------------------------
+
+
+def _prune(key: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Indices of the labels not dominated within their key (equal labels kept once)."""
+    if not len(key):
+        return np.zeros(0, dtype=np.int64)
+    x, y = np.round(x, 12), np.round(y, 12)
+    order = np.lexsort((y, x, key))
+    k, yy = key[order], y[order]
+    _, ry = np.unique(yy, return_inverse=True)
+    _, rk = np.unique(k, return_inverse=True)
+    z = ry.astype(np.int64) - rk.astype(np.int64) * (int(ry.max()) + 2)  # groups never mix
+    prev = np.concatenate([[np.iinfo(np.int64).max], np.minimum.accumulate(z)[:-1]])
+    return order[z < prev]
+
+
+def _edge_cost(inp: PlanInput, K: np.ndarray, a: int, objective: str) -> np.ndarray:
+    if objective == "e":
+        return np.zeros(len(K))
+    return _step_cost(inp, K, a, objective)
+
+
+def pareto_front(inp: PlanInput, st: States, pair: str, max_labels: int = PARETO_MAX_LABELS
+                 ) -> np.ndarray:
+    """The exact Pareto front of two objectives (e.g. "dp") over every available sequence.
+
+    (n, 2) float, normalised objective values, sorted by the first. Labels are the
+    non-dominated (x, y) of the rest of the removal from each state (and, with efficiency,
+    each state and the part removed just before it). ExactLimit when a layer would hold more
+    than `max_labels` candidate labels.
+    """
+    x_o, y_o = pair[0], pair[1]
     N = inp.n
-    d_max = inp.dist.max()
-    idx = np.append(others, inp.root)  # column p in 0..L-1 = others, L = nothing yet
-    tc = inp.tool_code
-    pair = (tc[idx[:L], None] != tc[None, idx]).astype(float) / (2 * (N - 1))
-    if d_max > 0:
-        pair += inp.dist[np.ix_(idx[:L], idx)] / (2 * N * d_max)
-    # pair[p, q]: p in others, q in others (0..L-1) or root (L)
-    best = np.full((1 << L, L), np.inf)
-    choice = np.full((1 << L, L), -1, dtype=np.int8)
-    best[0, :] = pair[:, L]  # only the root is left: one last pair p -> root
-    for k in range(1, L + 1):
-        masks = layers[k]
-        ok = _removal_table(inp, others, masks)
-        b = np.full((len(masks), L), np.inf)  # [mask, p], running minimum over a
-        ch = np.full((len(masks), L), -1, dtype=np.int8)
-        for a in range(L):
-            sel = np.flatnonzero(ok[:, a])
-            if not len(sel):
-                continue
-            nxt = best[masks[sel] & ~bit[a], a]  # (S,)
-            val = pair[:, a][None, :] + nxt[:, None]
-            better = val < b[sel]
-            b[sel] = np.where(better, val, b[sel])
-            ch[sel] = np.where(better, a, ch[sel])
-        best[masks] = b
-        choice[masks] = ch
-    full = (1 << L) - 1
-    # the first removal has no predecessor
-    first = np.full(L, np.inf)
-    ok_full = _removal_table(inp, others, np.array([full], dtype=np.int64))[0]
-    for a in range(L):
-        if ok_full[a]:
-            first[a] = best[full & ~int(bit[a]), a]
-    if not np.isfinite(first).any():
-        return None, None
-    a = int(np.argmin(first))
-    seq = [int(others[a])]
-    m = full & ~int(bit[a])
-    while m:
-        a2 = int(choice[m, a])
-        seq.append(int(others[a2]))
-        m &= ~int(bit[a2])
-        a = a2
-    seq.append(inp.root)
-    return float(first.min()), np.array(seq, dtype=np.int64)
+    if not st.complete:
+        return np.zeros((0, 2))
+    with_last = "e" in pair
+    pe = _pair(inp)
+    comb = {o: (np.maximum if o == "d" else np.add) for o in pair}
+    # labels of the nodes of layer t + 1: node = state index (* N + last part, with e)
+    S_last = len(st.keys[-1])
+    if with_last:
+        nk = (np.arange(S_last)[:, None] * N + np.arange(N)[None, :]).ravel()
+        tx = pe[np.arange(N), inp.root] if x_o == "e" else np.full(N, _terminal(inp, x_o))
+        ty = pe[np.arange(N), inp.root] if y_o == "e" else np.full(N, _terminal(inp, y_o))
+        lk, lx, ly = nk, np.tile(tx, S_last), np.tile(ty, S_last)
+    else:
+        lk = np.arange(S_last)
+        lx = np.full(S_last, _terminal(inp, x_o))
+        ly = np.full(S_last, _terminal(inp, y_o))
+    for t in range(N - 2, -1, -1):
+        K, R = st.keys[t], st.removable(t)
+        # edges of layer t: (state, part, child node key)
+        es, ea, ec = [], [], []
+        for a in range(N):
+            sel = np.flatnonzero(R[:, a])
+            if len(sel):
+                es.append(sel)
+                ea.append(np.full(len(sel), a))
+                ec.append(_children(st, t, a, sel))
+        if not es:
+            return np.zeros((0, 2))
+        es, ea, ec = np.concatenate(es), np.concatenate(ea), np.concatenate(ec)
+        cx = np.concatenate([_edge_cost(inp, K[es[ea == a]], a, x_o) for a in np.unique(ea)])
+        cy = np.concatenate([_edge_cost(inp, K[es[ea == a]], a, y_o) for a in np.unique(ea)])
+        order = np.argsort(ea, kind="stable")  # costs came grouped by part
+        es, ea, ec = es[order], ea[order], ec[order]
+        ckey = ec * N + ea if with_last else ec
+        # the labels of each edge's child node (labels are sorted by node key)
+        lo = np.searchsorted(lk, ckey, side="left")
+        hi = np.searchsorted(lk, ckey, side="right")
+        cnt = hi - lo
+        # nodes of layer t: states, or (state, last part) pairs reached from layer t - 1
+        if with_last and t > 0:
+            Rp = st.removable(t - 1)
+            nodes = []
+            for a in range(N):
+                sel = np.flatnonzero(Rp[:, a])
+                if len(sel):
+                    nodes.append(_children(st, t - 1, a, sel) * N + a)
+            nodes = np.unique(np.concatenate(nodes))
+            n_state, n_last = nodes // N, nodes % N
+        else:
+            nodes = np.arange(len(K)) * (N if with_last else 1)
+            n_state, n_last = np.arange(len(K)), np.full(len(K), -1)
+        # node i x out edge j of its state: edges are grouped by part, so sort them by state
+        eo = np.argsort(es, kind="stable")
+        e_lo = np.searchsorted(es[eo], n_state, side="left")
+        e_hi = np.searchsorted(es[eo], n_state, side="right")
+        per_node = e_hi - e_lo
+        ni = np.repeat(np.arange(len(nodes)), per_node)
+        ej = eo[np.repeat(e_lo - np.cumsum(per_node) + per_node, per_node) + np.arange(len(ni))]
+        total = int(cnt[ej].sum())
+        if total > max_labels:
+            raise ExactLimit(
+                f"the {pair} Pareto front needs more than {max_labels:,} labels in one layer "
+                f"({total:,} at removal {t + 1})", st.count, False, total * 40)
+        # x node-edge pair x child label
+        pi = np.repeat(np.arange(len(ni)), cnt[ej])
+        li = np.repeat(lo[ej] - np.cumsum(cnt[ej]) + cnt[ej], cnt[ej]) + np.arange(total)
+        i_n, j_e = ni[pi], ej[pi]
+        last = n_last[i_n]
+        between = np.where(last >= 0, pe[np.maximum(last, 0), ea[j_e]], 0.0)
+        vx = comb[x_o](cx[j_e] + (between if x_o == "e" else 0.0), lx[li])
+        vy = comb[y_o](cy[j_e] + (between if y_o == "e" else 0.0), ly[li])
+        keep = _prune(nodes[i_n], vx, vy)
+        keep = keep[np.argsort(nodes[i_n][keep], kind="stable")]
+        lk, lx, ly = nodes[i_n][keep], vx[keep], vy[keep]
+    F = np.stack([[_normalise(inp, x_o, v) for v in lx], [_normalise(inp, y_o, v) for v in ly]],
+                 axis=1)
+    F = F[_prune(np.zeros(len(F), dtype=np.int64), F[:, 0], F[:, 1])]
+    return F[np.argsort(F[:, 0], kind="stable")]
+
+
+PAIRS = tuple("".join(p) for p in combinations("depa", 2))
+
+
+def nondominated_2d(F: np.ndarray) -> np.ndarray:
+    """(n, 2) -> the non-dominated rows (duplicates once), sorted by the first column."""
+    F = np.asarray(F, dtype=float).reshape(-1, 2)
+    G = F[_prune(np.zeros(len(F), dtype=np.int64), F[:, 0], F[:, 1])]
+    return G[np.argsort(G[:, 0], kind="stable")]
+
+
+def hypervolume_2d(F: np.ndarray, ref: tuple[float, float] = (1.0, 1.0)) -> float:
+    """Area dominated by the points F (n, 2) (minimised) up to the reference point."""
+    G = nondominated_2d(F)
+    G = G[(G[:, 0] < ref[0]) & (G[:, 1] < ref[1])]
+    if not len(G):
+        return 0.0
+    xs = np.append(G[1:, 0], ref[0])
+    return float(np.sum((xs - G[:, 0]) * (ref[1] - G[:, 1])))
+
+
+def score_front(exact: np.ndarray, found: np.ndarray, tol: float = 1e-9) -> dict:
+    """How a searched front (n, 2) compares with the exact one: hypervolume ratio (reference
+    point (1, 1)) and how many exact Pareto points it holds (within tol)."""
+    found = nondominated_2d(found)
+    hv_exact = hypervolume_2d(exact)
+    hits = sum(bool(len(found)) and bool((np.abs(found - p).max(1) <= tol).any()) for p in exact)
+    return {
+        "exact_points": len(exact),
+        "found_points": int(hits),
+        "hypervolume_ratio": hypervolume_2d(found) / hv_exact if hv_exact > 0 else 1.0,
+    }
 
 
 def all_available(inp: PlanInput, settings: PlanSettings | None = None) -> np.ndarray:

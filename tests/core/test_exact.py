@@ -1,11 +1,24 @@
-"""Exact optima by DP over subsets, checked against brute force, and as the GA's oracle."""
+"""Exact optima over reachable removal states, checked against brute force and the subset DP."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from dspstudio.core.exact import all_available, exact_optimum
+from dspstudio.core.ccg import removable
+from dspstudio.core.exact import (
+    PAIRS,
+    ExactLimit,
+    all_available,
+    exact_optimum,
+    hypervolume_2d,
+    nondominated_2d,
+    pareto_front,
+    reachable_states,
+    removal_table,
+    score_front,
+)
+from dspstudio.core.exact_subsets import subset_optimum
 from dspstudio.core.experiments import synthetic_input
 from dspstudio.core.sequence import OBJECTIVE_KEYS, MotionTable, PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
@@ -67,16 +80,79 @@ def test_manual_root_counts_in_allocability():
     assert exact_optimum(inp, "a").value == pytest.approx(brute_force_minimum(inp, "a"))
 
 
-def test_exact_refuses_large_products():
-    inp = synthetic_input(21, np.random.default_rng(0))
-    with pytest.raises(DspError, match="limited to 20"):
-        exact_optimum(inp, "d")
+def test_exact_refuses_beyond_max_states_naming_the_count():
+    inp = synthetic_input(16, np.random.default_rng(0))
+    full = reachable_states(inp)
+    with pytest.raises(ExactLimit, match="reachable removal states") as err:
+        exact_optimum(inp, "d", max_states=full.count // 3)
+    assert full.count // 3 < err.value.states <= full.count and err.value.needed > 0
+    assert "GiB" in str(err.value) and "--max-states" in str(err.value)
     with pytest.raises(DspError, match="unknown objective"):
         exact_optimum(hand_made(), "x")
 
 
-def test_exact_handles_twenty_parts():
-    inp = synthetic_input(20, np.random.default_rng(4))
+def _random_product(seed: int, n: int) -> PlanInput:
+    rng = np.random.default_rng(seed)
+    inp = synthetic_input(n, rng)
+    if seed % 2:  # half of them with a random motion table, flexible parts, manual parts
+        robot = np.flatnonzero(~inp.manual)
+        part = np.repeat(robot, 2)
+        mf = rng.random((len(part), inp.n)) > 0.05
+        inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
+        inp.flexible = rng.random(inp.n) < 0.2
+        inp.__post_init__()
+    return inp
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_reachable_states_give_the_subset_dp_results(seed):
+    # the same optima and the same sequences (ties broken alike) as DP over all subsets
+    inp = _random_product(seed, 13)
+    st = reachable_states(inp)
+    assert st.count < 2 ** (inp.n - 1)
     for objective in "depa":
-        res = exact_optimum(inp, objective, PlanSettings())
-        assert res.sequence is not None and res.states == 2**19
+        res, ref = exact_optimum(inp, objective, states=st), subset_optimum(inp, objective)
+        assert (res.value is None) == (ref.value is None)
+        if ref.value is not None:
+            assert res.value == ref.value and res.sequence.tolist() == ref.sequence.tolist()
+
+
+def test_removal_table_is_the_per_state_removal_test():
+    inp = _random_product(1, 12)
+    st = reachable_states(inp)
+    for t in (1, 4, 8):
+        K = st.keys[t]
+        alive = np.unpackbits(K.view(np.uint8), axis=1, count=inp.n, bitorder="little")
+        want = removable(inp, alive.astype(bool))
+        assert np.array_equal(removal_table(inp, K), want)
+        assert np.array_equal(st.removable(t), want)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_exact_pareto_fronts_equal_brute_force(seed):
+    inp = _random_product(seed, 8)
+    X = all_available(inp)
+    st = reachable_states(inp)
+    F = evaluate(inp, X).F
+    for pair in PAIRS:
+        exact = pareto_front(inp, st, pair)
+        want = nondominated_2d(F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
+        assert exact.shape == want.shape and np.allclose(exact, want), pair
+
+
+def test_front_scores():
+    exact = np.array([[0.1, 0.5], [0.3, 0.2]])
+    assert hypervolume_2d(exact) == pytest.approx(0.2 * 0.5 + 0.7 * 0.8)
+    s = score_front(exact, np.array([[0.1, 0.5], [0.4, 0.4], [0.9, 0.9]]))
+    assert s["exact_points"] == 2 and s["found_points"] == 1
+    assert s["hypervolume_ratio"] == pytest.approx((0.3 * 0.5 + 0.6 * 0.6) / 0.66)
+    assert score_front(exact, exact)["hypervolume_ratio"] == pytest.approx(1.0)
+
+
+def test_exact_handles_twenty_parts_and_more():
+    for n in (20, 22):
+        inp = synthetic_input(n, np.random.default_rng(4))
+        st = reachable_states(inp)
+        for objective in "depa":
+            res = exact_optimum(inp, objective, PlanSettings(), states=st)
+            assert res.sequence is not None and res.states == st.count

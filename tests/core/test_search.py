@@ -255,3 +255,16 @@ def test_demo_ccgi_feasible_and_best_available(demo):
             demo, PlanSettings(generations=40, iterations=2, population=60, init=init, seed=1)
         )
         assert r.best_available and r.iter_best_available.all(), init
+
+
+def test_as1_reachable_states_give_the_subset_dp_results(as1):
+    # the reachable-state search over AS1 (threaded joints included) against DP over all
+    # 2^17 subsets: the same optima, the same sequences
+    from dspstudio.core.exact import reachable_states
+    from dspstudio.core.exact_subsets import subset_optimum
+
+    st = reachable_states(as1)
+    assert st.complete and st.count < 2 ** (as1.n - 1) // 20
+    for objective in "depa":
+        res, ref = exact_optimum(as1, objective, states=st), subset_optimum(as1, objective)
+        assert res.value == ref.value and res.sequence.tolist() == ref.sequence.tolist()
