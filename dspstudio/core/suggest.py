@@ -8,6 +8,8 @@ out, or the CAD model is wrong about one contact. Each of those is an ordinary o
   human     a human takes the part out (task manual, and flexible: tilted or wiggled out)
   ignore    the part is not removed on its own (it leaves with its host)
   free      one entry of IF overridden: part k does leave part i along d_j
+  captive   a nut of a threaded joint is held in a pocket or a slot (a T-nut): its screw turns
+            out of it first, instead of waiting for the nut to come off
   base      another part is the base (fixed in the jig, removed last): the largest part by
             volume is the root by default, and a cover is often larger than the frame under it
 
@@ -18,6 +20,7 @@ and checked by `evaluate`, so `check` confirms it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +29,7 @@ from dspstudio.core.ccg import bfs_distance, ccgi, removable
 from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
 
 # preference order among equally small fixes
-KINDS = ("flexible", "free", "base", "human", "ignore")
+KINDS = ("captive", "flexible", "free", "base", "human", "ignore")
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,7 @@ def subset(inp: PlanInput, keep: np.ndarray) -> PlanInput:
         root=int(new_index[inp.root]),
         motion=None if inp.motion is None else _motion_subset(inp.motion, keep, new_index),
         joints=joints,
+        axes=inp.axes[keep],
     )
 
 
@@ -120,12 +124,25 @@ def _motion_subset(m: MotionTable, keep: np.ndarray, new_index: np.ndarray) -> M
                        m.direction[mine])
 
 
-def apply(inp: PlanInput, actions: tuple[Action, ...]) -> tuple[PlanInput, np.ndarray]:
-    """The product after `actions`, and the original indices of its parts."""
+Rejoint = Callable[[frozenset[int]], np.ndarray]  # captive nuts -> IF with the joints again
+
+
+def apply(inp: PlanInput, actions: tuple[Action, ...],
+          rejoint: Rejoint | None = None) -> tuple[PlanInput, np.ndarray]:
+    """The product after `actions`, and the original indices of its parts.
+
+    rejoint : IF with the threaded joints applied again with some nuts captive (needed by
+              "captive" actions; the joints are already applied to `inp.if_`)
+    """
     flexible = inp.flexible.copy()
     tasks, tools = list(inp.tasks), list(inp.tools)
     root = inp.root
-    if_ = inp.if_.copy()
+    captive = frozenset(a.part for a in actions if a.kind == "captive")
+    if captive and rejoint is None:
+        raise ValueError("captive actions need `rejoint`")
+    if_ = rejoint(captive) if captive else inp.if_.copy()
+    joints = [dataclasses.replace(j, captive=True) if j.kind == "nut" and j.other in captive
+              else j for j in inp.joints]
     drop = set()
     for a in actions:
         if a.kind == "flexible":
@@ -140,10 +157,12 @@ def apply(inp: PlanInput, actions: tuple[Action, ...]) -> tuple[PlanInput, np.nd
             if_[a.direction ^ 1, a.part, a.other] = True
         elif a.kind == "base":
             root = a.part
+        elif a.kind == "captive":
+            pass  # in if_ above
         else:
             raise ValueError(f"unknown action kind {a.kind!r}")
     changed = dataclasses.replace(inp, flexible=flexible, tasks=tasks, tools=tools, if_=if_,
-                                  root=root)
+                                  root=root, joints=joints)
     keep = np.array([k for k in range(inp.n) if k not in drop], dtype=np.int64)
     if drop:
         changed = subset(changed, keep)
@@ -225,7 +244,7 @@ def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> 
 
 
 def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
-               s: SuggestSettings) -> list[Action]:
+               s: SuggestSettings, captive_ok: bool = False) -> list[Action]:
     """The single actions worth trying on the stuck parts and the parts that hold them.
 
     A main body does not bend, nor leaves with another part: flexible and ignore are offered
@@ -249,6 +268,10 @@ def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
             out.append(Action("human", k))
         if share[k] <= s.ignore_share or not touches[k]:  # a part touching nothing floats
             out.append(Action("ignore", k))
+    if captive_ok:  # a nut that holds a stuck bolt, or is stuck itself, may sit in a slot
+        nuts = {j.other for j in inp.joints if j.kind == "nut" and not j.captive
+                and (j.fastener in stuck or j.other in stuck)}
+        out += [Action("captive", k) for k in sorted(nuts)]
     # another base: the largest parts, where one of them holds the stuck ones
     for k in np.argsort(-share, kind="stable")[: s.bases + 1]:
         if k != inp.root and k in holders | set(stuck) and share[k] >= s.base_share:
@@ -257,10 +280,13 @@ def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
 
 
 def suggest(inp: PlanInput, volume: np.ndarray | None = None,
-            settings: SuggestSettings | None = None) -> list[Suggestion]:
+            settings: SuggestSettings | None = None,
+            rejoint: Rejoint | None = None) -> list[Suggestion]:
     """The smallest sets of actions that make `inp` available, fewest parts touched first.
 
     volume : (N,) float, the parts' volumes (all equal when not given)
+    rejoint : re-applies the threaded joints with some nuts captive (no "captive" actions
+              without it)
 
     Empty when `inp` is available as it is (nothing to unlock) or when nothing within
     `max_actions` helps. Stuck parts are the locked ones, or, when none is locked, those no
@@ -277,13 +303,13 @@ def suggest(inp: PlanInput, volume: np.ndarray | None = None,
         if not stuck:
             return []
     volume = np.ones(inp.n) if volume is None else np.asarray(volume, dtype=float)
-    pool = candidates(inp, stuck, volume, s)
+    pool = candidates(inp, stuck, volume, s, rejoint is not None)
     found: list[Suggestion] = []
 
     def attempt(actions: tuple[Action, ...]) -> tuple[int, list[int]]:
         """Try `actions`: how many parts are still stuck after them, and which (indices of
         `inp`), stuck meaning locked, or left over by the deepest try at a stable order."""
-        changed, keep = apply(inp, actions)
+        changed, keep = apply(inp, actions, rejoint)
         seq, left = witness(changed, rng, s.witnesses)
         if seq is not None:
             found.append(Suggestion(actions, keep[seq]))
@@ -297,7 +323,7 @@ def suggest(inp: PlanInput, volume: np.ndarray | None = None,
         grown = []
         for chosen in beam:
             left = [k for k in tried[chosen][1] if k != inp.root]
-            for a in candidates(inp, left, volume, s):
+            for a in candidates(inp, left, volume, s, rejoint is not None):
                 key = (*chosen, a)
                 if a.part in {c.part for c in chosen} or key in tried:
                     continue

@@ -42,6 +42,14 @@ class PlanContext:
     motion: dict[str, np.ndarray] | None  # the motion result's arrays, remapped to matrix order
     joint_names: list[str]
     tool_reasons: list[str]
+    raw_if: np.ndarray | None = None  # IF with overrides, before the joints (to re-apply them)
+    manual: np.ndarray | None = None  # (N,) bool, human steps, as the joints were applied
+
+    def rejoint(self, captive: frozenset[int]) -> np.ndarray:
+        """IF with the joints applied again, the nuts `captive` (matrix indices) captive."""
+        joints = [replace(j, captive=True) if j.kind == "nut" and j.other in captive else j
+                  for j in self.inp.joints]
+        return apply_joints(self.raw_if, joints, self.manual)
 
 
 def load_plan_input(store: Store) -> PlanContext:
@@ -75,6 +83,7 @@ def load_plan_input(store: Store) -> PlanContext:
     axes = np.asarray(rel.arrays.get("axes", np.zeros((len(ids), 3))), dtype=float)
     if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
         a["if"] = np.concatenate([np.asarray(a["if"], bool), np.asarray(a["if_axis"], bool)])
+    raw_if = a["if"]
     a["if"] = apply_joints(a["if"], joints, manual)
     ctx_motion, joint_names, motion = None, [], None
     mres = store.load_result("motion")
@@ -117,7 +126,7 @@ def load_plan_input(store: Store) -> PlanContext:
         axes=axes,
     )
     reasons = [assignment.reasons[p.id] for p in parts]
-    return PlanContext(inp, input_hash, ctx_motion, joint_names, reasons)
+    return PlanContext(inp, input_hash, ctx_motion, joint_names, reasons, raw_if, manual)
 
 
 def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray):
@@ -299,7 +308,7 @@ def plan(
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
         seq = _attempt(inp, locked)
-        views = suggestions_for(store, inp)
+        views = suggestions_for(store, inp, rejoint=ctx.rejoint)
         explanation = _lock_explanation(inp, locked) + unlock_lines(views, store.name)
         summary = _plan_summary(ctx, seq, settings)
         summary.update(
@@ -331,7 +340,7 @@ def plan(
             best, found_by = walked, "depth-first walk over removal states"
             summary = _plan_summary(ctx, best, settings)
         else:
-            views = suggestions_for(store, inp)
+            views = suggestions_for(store, inp, rejoint=ctx.rejoint)
             suggestions = [v.as_dict() for v in views]
     seconds = time.perf_counter() - t0
     explanation = [] if summary["available"] else _explain_steps(summary)
@@ -590,7 +599,7 @@ def check(store: Store, part_ids: list[int], settings: PlanSettings | None = Non
     if not summary["available"]:  # when no order works, say how to unlock the product
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
-        views = suggestions_for(store, inp)
+        views = suggestions_for(store, inp, rejoint=ctx.rejoint)
         summary["suggestions"] = [v.as_dict() for v in views]
         locked = locked_parts(inp)
         summary["unlock"] = (_lock_explanation(inp, locked) if locked and views else []) + (

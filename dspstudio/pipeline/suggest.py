@@ -19,6 +19,7 @@ WHY = {
     "ignore": "it is not removed on its own: it leaves with the part it sits in",
     "free": "the model is wrong about this contact (a facet overlap, a modelling error)",
     "base": "it is the part fixed in the jig and removed last (not the largest part)",
+    "captive": "the nut sits in a pocket or slot (a T-nut): its screw turns out of it first",
 }
 
 
@@ -47,6 +48,10 @@ def _describe(inp: PlanInput, a: Action, product: str) -> dict:
         return {"kind": a.kind, "part": int(inp.ids[a.part]), "name": name,
                 "other": int(inp.ids[a.other]), "other_name": other, "direction": d,
                 "text": text, "why": WHY[a.kind], "command": command}
+    if a.kind == "captive":
+        return {"kind": a.kind, "part": int(inp.ids[a.part]), "name": name,
+                "text": f"mark the nut {name} captive", "why": WHY[a.kind],
+                "command": f"dspstudio joints -p {product} --captive {quoted}"}
     flags = {"flexible": "--flexible", "human": "--task manual --flexible",
              "ignore": "--ignore", "base": "--base"}[a.kind]
     text = {"flexible": f"make {name} flexible", "human": f"a human takes {name} out",
@@ -58,14 +63,15 @@ def _describe(inp: PlanInput, a: Action, product: str) -> dict:
 def suggestions(store: Store, settings: SuggestSettings | None = None) -> list[SuggestionView]:
     """The smallest sets of operator edits that make the product available (empty when it
     has no locked parts); DspError when the matrices are missing or stale."""
-    return suggestions_for(store, load_plan_input(store).inp, settings)
+    ctx = load_plan_input(store)
+    return suggestions_for(store, ctx.inp, settings, ctx.rejoint)
 
 
-def suggestions_for(store: Store, inp: PlanInput,
-                    settings: SuggestSettings | None = None) -> list[SuggestionView]:
-    """`suggestions` for a PlanInput already loaded from `store`."""
+def suggestions_for(store: Store, inp: PlanInput, settings: SuggestSettings | None = None,
+                    rejoint=None) -> list[SuggestionView]:
+    """`suggestions` for a PlanInput already loaded from `store` (`rejoint`: PlanContext's)."""
     volume = {r["id"]: r["volume"] for r in store.part_table()}
-    found = suggest(inp, np.array([volume[int(i)] for i in inp.ids]), settings)
+    found = suggest(inp, np.array([volume[int(i)] for i in inp.ids]), settings, rejoint)
     return [
         SuggestionView(
             n,
@@ -89,9 +95,11 @@ def apply_suggestion(store: Store, number: int,
         raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
                        f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")
     view = views[number - 1]
-    labels, overrides = [], []
+    labels, overrides, captive = [], [], []
     for a in view.actions:
-        if a["kind"] == "free":
+        if a["kind"] == "captive":
+            captive.append(str(a["part"]))
+        elif a["kind"] == "free":
             overrides.append((a["name"], a["other_name"], a["direction"], True,
                               f"suggestion {number}: {a['why']}"))
         else:
@@ -103,6 +111,11 @@ def apply_suggestion(store: Store, number: int,
                            if r["base"] and r["id"] != a["part"]]
             labels.append(([a["part"]], changes))
     store.apply_edits(labels, overrides)
+    if captive:
+        from dspstudio.pipeline.joints import edit_joint
+
+        for nut in captive:
+            edit_joint(store, "captive", None, nut)
     return view
 
 

@@ -128,9 +128,13 @@ def test_a_step_file_whose_parts_the_reader_drops_imports_with_a_warning_naming_
     damaged.write_bytes(b"\n".join(lines[:3537] + lines[3538:]))
     result = cli("import", damaged)
     assert "as1: 16 parts" in result.stdout, result.output
-    assert lines_of(result.stderr) == [
+    warnings = lines_of(result.stderr)
+    assert warnings[0] == (
         "warning: as1.stp declares 18 part instances, 16 were read: missing 'l-bracket' (2 of 2); "
-        "re-export the file from your CAD system if those parts matter"]
+        "re-export the file from your CAD system if those parts matter")
+    # without the brackets the rod and its nuts hang in the air: the import report says so
+    assert any("('rod', 'nut_1', 'nut') touch each other but nothing" in w for w in warnings)
+    assert all(w.startswith("warning: ") for w in warnings)
 
 
 def write_obj(path: Path, vertices, faces) -> Path:
