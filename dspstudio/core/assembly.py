@@ -9,6 +9,7 @@ import numpy as np
 TASKS = ("screw", "bolt", "nut", "plate", "graspable", "manual")
 FLAGS = ("value", "base", "ignore", "flexible", "permanent")
 LABEL_SOURCES = ("name", "inferred", "operator", "default")
+FASTENER_TASKS = ("screw", "bolt", "nut")
 
 
 @dataclass
@@ -89,19 +90,26 @@ class Assembly:
 
 
 def host_of(part: Part, candidates: list[Part]) -> Part | None:
-    """The part a permanent part is set in: the candidate whose bounding box overlaps its own
-    the most (by the overlap's volume; the larger part on a tie), None when none overlaps."""
+    """The part a permanent part is set in, None when no candidate's box overlaps its own.
+
+    Among the candidates whose bounding boxes overlap the part's (fasteners only when nothing
+    else does), the host is the one whose
+    vertices lie closest to the part's (the median over the part's vertices of the distance to
+    the candidate's nearest vertex): an insert's bore is tessellated around it, while a face it
+    merely touches (the other half of a housing, flush with the insert) is not.
+    """
+    from scipy.spatial import cKDTree
+
     box = part.bbox
-    best, best_key = None, (0.0, 0.0)
-    for c in candidates:
-        lo = np.maximum(box[0], c.bbox[0])
-        hi = np.minimum(box[1], c.bbox[1])
-        if np.any(hi < lo):
-            continue
-        key = (float(np.prod(np.maximum(hi - lo, 0.0))), float(np.prod(np.ptp(c.bbox, axis=0))))
-        if best is None or key > best_key:
-            best, best_key = c, key
-    return best
+    overlapping = [c for c in candidates
+                   if np.all(np.minimum(box[1], c.bbox[1]) >= np.maximum(box[0], c.bbox[0]))]
+    bodies_only = [c for c in overlapping if c.labels.task not in FASTENER_TASKS]
+    overlapping = bodies_only or overlapping  # an insert is set in a body, not in its screw
+    if len(overlapping) <= 1:
+        return overlapping[0] if overlapping else None
+    points = np.asarray(part.vertices, dtype=float)
+    scores = [float(np.median(cKDTree(c.vertices).query(points)[0])) for c in overlapping]
+    return overlapping[int(np.argmin(scores))]
 
 
 def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.ndarray],
