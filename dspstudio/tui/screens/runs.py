@@ -120,12 +120,17 @@ class RunsScreen(Screen):
         "plan runs, the chart shows the available rate and the mean objectives per generation. "
         "init is how the first sequences are made: ccgi follows the contact graph of the parts "
         "(the method's own), ri is random, fr / sr / sfr random then rearranged to be feasible, "
-        "stable or both. algorithm: nsga3 (NSGA-III, made for the four objectives) or nsga2."
+        "stable or both. algorithm: nsga3 (NSGA-III, made for the four objectives) or nsga2. "
+        "`r` runs all three in a row (analyze, simulate, plan) with an estimate of the time "
+        "left (from what each stage took last time); `c` cancels the stage running and the "
+        "ones after it."
     )
     BINDINGS = [
         Binding("a", "start('analyze')", "Analyze", tooltip="Compute the relation matrices"),
         Binding("s", "start('simulate')", "Simulate", tooltip="Simulate the robot's motions"),
         Binding("p", "start('plan')", "Plan", tooltip="Search the plan with the form's settings"),
+        Binding("r", "all_stages", "All",
+                tooltip="Analyze, simulate and plan in a row, with the time left"),
         Binding("c", "cancel", "Cancel", tooltip="Stop the running stage; nothing is stored"),
         Binding("u", "unlock", "Unlock",
                 tooltip="When nothing is available: the fewest edits that unlock the product"),
@@ -147,6 +152,8 @@ class RunsScreen(Screen):
         self.live_generations = 0  # generations the live chart received in the latest run
         self.result_lines: list[str] = []
         self.run_path = None  # the store of the running (or last) run
+        self.chain: list[str] = []  # stages still to run after this one (r: all stages)
+        self.chain_times: dict[str, float | None] = {}  # what each took last time
 
     def compose(self) -> ComposeResult:
         s = self.app.settings
@@ -251,10 +258,22 @@ class RunsScreen(Screen):
     def tick(self) -> None:
         if self.running:
             self.query_one("#run-elapsed", Label).update(f"{time.monotonic() - self.started:.1f} s")
+            if self.chain_times:
+                self.show_state()
 
     def show_state(self) -> None:
         state = self.query_one("#run-state", Static)
-        if self.running:
+        if self.running and self.chain_times:
+            from dspstudio.tui.screens.chain import CHAIN, chain_line, time_left
+
+            bar = self.query_one("#run-progress", ProgressBar)
+            fraction = bar.progress / bar.total if bar.total else None
+            left = time_left(time.monotonic() - self.started, fraction,
+                             {k: self.chain_times.get(k) for k in self.chain},
+                             self.chain_times.get(self.running))  # fmt: skip
+            step = CHAIN.index(self.running) + 1
+            state.update(chain_line(self.running, step, left, KINDS))
+        elif self.running:
             state.update(f"[b]{KINDS[self.running]}[/] running ... press c to cancel")
         else:
             state.update(self.last_outcome or "idle: press a (analyze), s (simulate) or p (plan)")
@@ -370,6 +389,32 @@ class RunsScreen(Screen):
         self.set_focus(None)  # out of a form field, so c cancels instead of typing a letter
         self.run_stage(kind, str(store.path), settings)
 
+    def action_all_stages(self) -> None:
+        """Analyze, simulate and plan, one after the other; each starts when the one before
+        finished, and a failure or c stops the rest."""
+        from dspstudio.tui.screens.chain import CHAIN, stage_seconds
+
+        store = self.app.require_store()
+        if store is None:
+            return
+        if self.running:
+            self.action_start(CHAIN[0])  # says what runs
+            return
+        self.chain_times = {k: stage_seconds(store, k) for k in CHAIN}
+        self.chain = list(CHAIN[1:])
+        self.action_start(CHAIN[0])
+        if not self.running:  # refused (a bad form value): nothing queued
+            self.chain, self.chain_times = [], {}
+
+    def _next_in_chain(self) -> None:
+        if not self.chain:
+            self.chain_times = {}
+            return
+        kind = self.chain.pop(0)
+        self.action_start(kind)
+        if not self.running:
+            self.chain, self.chain_times = [], {}
+
     def action_unlock(self) -> None:
         from dspstudio.tui.screens.suggest import SuggestScreen
 
@@ -469,8 +514,18 @@ class RunsScreen(Screen):
         if message.kind == "plan" and message.run_id is not None and same_product:
             self.chart_from_run(message.run_id)
         self.notify(message.summary, title=f"{KINDS[message.kind]} done")
+        if self.chain_times and self.cancel_event.is_set():  # c came as the stage ended
+            rest = ", ".join(KINDS[k] for k in self.chain)
+            self.chain, self.chain_times = [], {}
+            self.last_outcome += f"  [yellow]cancelled: {rest} not started[/]"
+            self.show_state()
+        elif self.chain_times:
+            self._next_in_chain()
 
     def on_run_failed(self, message: RunFailed) -> None:
+        if self.chain:  # the stages after it need its result: they do not start
+            message.error += f" (not started: {', '.join(KINDS[k] for k in self.chain)})"
+        self.chain, self.chain_times = [], {}
         colour = "yellow" if message.cancelled else "red"
         error = tui_words(message.error)
         self.finish(f"[{colour}]{KINDS[message.kind]}: {escape(error)}[/]")
