@@ -46,6 +46,28 @@ def _settings(generations, iterations, population, seed, init, algorithm, object
     )
 
 
+def _print_exact(s: dict) -> None:
+    """The exact optima and fronts of an exact run, or a search's gap to them."""
+    if s.get("exact") and s.get("objective") == "all":
+        console.print("exact optima: " + "  ".join(
+            f"{k[:4]} {v:.4f}" for k, v in s["optima"].items() if v is not None), highlight=False)
+        for pair, pts in (s.get("fronts") or {}).items():
+            console.print(f"exact Pareto front {pair}: {len(pts)} points "
+                          + " ".join(f"({x:.3f}, {y:.3f})" for x, y in pts[:8])
+                          + (" ..." if len(pts) > 8 else ""), highlight=False)
+        for pair, why in (s.get("fronts_skipped") or {}).items():
+            console.print(f"exact Pareto front {pair} skipped: {why}", highlight=False)
+    v = s.get("vs_exact")
+    if v:
+        console.print("gap to the exact optimum: " + "  ".join(
+            f"{k[:4]} {g:+.4f}" for k, g in v["gap"].items()) + f" ({v['source']})",
+            highlight=False)
+        for pair, sc in (v.get("fronts") or {}).items():
+            console.print(f"front {pair}: hypervolume {100 * sc['hypervolume_ratio']:.1f} % of "
+                          f"the exact, {sc['found_points']} of {sc['exact_points']} exact Pareto "
+                          "points found", highlight=False)
+
+
 def _print_explanation(lines: list[str]) -> None:
     for line in lines:
         err_console.print(line, highlight=False, soft_wrap=True)
@@ -72,8 +94,17 @@ def plan_cmd(
     init: Annotated[str, typer.Option(help="ccgi, ccgi-feasible, ri, fr, sr or sfr.")] = _D.init,
     algorithm: Annotated[str, typer.Option(help="nsga3 or nsga2.")] = _D.algorithm,
     objectives: Annotated[str, typer.Option(help="Objectives searched, e.g. d,e,p,a.")] = "d,e,p,a",
-    exact: Annotated[bool, typer.Option(help="Exact optimum of one objective (DP).")] = False,
-    objective: Annotated[str, typer.Option(help="With --exact: d, e, p or a.")] = "d",
+    exact: Annotated[
+        bool, typer.Option(help="Exact optimum by DP over the reachable removal states.")
+    ] = False,
+    objective: Annotated[
+        str, typer.Option(help="With --exact: d, e, p, a, or all (the four and Pareto fronts).")
+    ] = "d",
+    max_states: Annotated[
+        int | None,
+        typer.Option(help="With --exact: refuse beyond this many reachable states (default: "
+                     "what fits in 8 GiB).", min=1),
+    ] = None,
     target: Annotated[
         list[str] | None,
         typer.Option(help="Selective plan: the fewest removals that free PART (an id, a name "
@@ -97,7 +128,10 @@ def plan_cmd(
 
                 outcome = plan_selective(store, target or None, settings, progress=progress)
             elif exact:
-                outcome = ops.plan_exact(store, objective, settings, progress)
+                outcome = ops.plan_exact(
+                    store, objective, settings, progress, max_states,
+                    echo=lambda line: err_console.print(line, highlight=False),
+                )
             else:
                 outcome = ops.plan(store, settings, progress)
         result = ops.show(store, outcome.run_id) if "sequence" in outcome.summary else None
@@ -109,7 +143,10 @@ def plan_cmd(
     elif result is not None:
         console.print(ops.plan_table(result))
         s = outcome.summary
-        extra = f"exact optimum {s['optimum']:.4f} " if s.get("exact") else ""
+        extra = f"exact optimum {s['optimum']:.4f} " if s.get("optimum") is not None else ""
+        if s.get("exact"):
+            extra += f"over {s['states']:,} reachable removal states "
+        _print_exact(s)
         if s.get("partial"):
             extra = (f"{len(s['sequence'])} removals ({s.get('found_by')}, {s.get('states')} "
                      "removal states) ")
@@ -315,5 +352,15 @@ def experiment_ablation_cmd(
         cells = [f"{r['mean'][k]:.3f}±{r['std'][k]:.2f}" for k in r["mean"]]
         t.add_row(r["method"], *cells, f"{100 * r['available_rate']:.0f}", f"{r['sum']:.3f}")
     console.print(t)
+    gaps = [r for r in rows if r.get("gap")]
+    if gaps:
+        g = Table(title="gap of the mean best to the exact optimum", box=box.SIMPLE,
+                  pad_edge=False)
+        g.add_column("method", ratio=1)
+        for k in gaps[0]["gap"]:
+            g.add_column(f"Δ{k[:4]}", no_wrap=True)
+        for r in gaps:
+            g.add_row(r["method"], *(f"{v:+.4f}" for v in r["gap"].values()))
+        console.print(g)
     for p in paths:
         console.print(f"wrote {p}", highlight=False)

@@ -188,6 +188,10 @@ def removal_table(inp: PlanInput, K: np.ndarray, rules: _Rules | None = None) ->
     return ok
 
 
+def _size(n: int) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
+
+
 def _bit(k: int, W: int) -> np.ndarray:
     m = np.zeros(W, dtype=np.uint64)
     m[k // 64] = np.uint64(1) << np.uint64(k % 64)
@@ -221,7 +225,7 @@ def reachable_states(
             raise ExactLimit(
                 f"more than {limit:,} reachable removal states (at least {count:,} within "
                 f"{len(keys) + 1} of {N - 1} removals), which would need at least "
-                f"{need / 2**30:.1f} GiB; raise --max-states (and memory) or use the genetic "
+                f"{_size(need)}; raise --max-states (and memory) or use the genetic "
                 "search (`dspstudio plan` without --exact)",
                 count, False, need,
             )

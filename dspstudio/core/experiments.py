@@ -115,6 +115,68 @@ def synthetic_input(n_parts: int, rng: np.random.Generator, bolt_share: float = 
     )
 
 
+def chain_input(n_parts: int, rng: np.random.Generator, overlap: float = 0.85) -> PlanInput:
+    """A chain-like product: a root link in the middle, two arms of links along x, and bolts
+    clamping about every other joint (n_parts in all, a third of them bolts).
+
+    At an overlapping joint the outer link lies over the inner one (the inner cannot leave
+    while it is there; the outer leaves along +z); at the others the two links sit side by side
+    (free along +-z and +-y of each other). A bolt leaves along +z and holds both its links to
+    -z. For benchmarks of the exact search beyond the subset DP's reach.
+    """
+    n_bolts = n_parts // 3
+    n_links = n_parts - n_bolts
+    arm = (n_links - 1) // 2
+    order = list(range(arm, 0, -1)) + [0] + list(range(arm + 1, n_links))  # x order
+    x = {k: float(i) * 0.05 for i, k in enumerate(order)}
+    joints = [(0 if d == 1 else d - 1, d) for d in range(1, arm + 1)]
+    joints += [(0 if d == arm + 1 else d - 1, d) for d in range(arm + 1, n_links)]
+    N = n_parts
+    if_ = np.ones((6, N, N), dtype=bool)
+    ct = np.zeros((N, N), dtype=bool)
+    cs = np.zeros((N, N), dtype=np.int64)
+    only = lambda *js: np.isin(np.arange(6), js)  # noqa: E731
+    for inner, outer in joints:
+        ct[inner, outer] = ct[outer, inner] = True
+        cs[inner, outer] = cs[outer, inner] = 3
+        if rng.random() < overlap:
+            if_[:, outer, inner] = False  # the inner link waits for the outer one
+            if_[:, inner, outer] = only(4)  # the outer leaves along +z
+        else:
+            if_[:, outer, inner] = only(2, 3, 4, 5)
+            if_[:, inner, outer] = only(2, 3, 4, 5)
+    bolted = rng.choice(len(joints), size=n_bolts, replace=False)
+    com = np.zeros((N, 3))
+    for k in range(n_links):
+        com[k] = (x[k], 0.0, 0.01)
+    for b, j in zip(range(n_links, N), bolted):
+        inner, outer = joints[j]
+        for i in (inner, outer):
+            if_[:, i, b] = only(4)
+            if_[:, b, i] = only(5)
+            ct[i, b] = ct[b, i] = True
+            cs[i, b] = cs[b, i] = 10
+        com[b] = ((x[inner] + x[outer]) / 2, 0.0, 0.02)
+    for j in range(6):
+        np.fill_diagonal(if_[j], True)
+    tasks = ["graspable"] * N
+    for k in range(1, n_links):
+        u = rng.random()
+        tasks[k] = "manual" if u < 0.15 else ("plate" if u < 0.4 else "graspable")
+    for b in range(n_links, N):
+        tasks[b] = ("bolt", "screw")[b % 2]
+    tasks[0] = "plate"
+    value = np.zeros(N, dtype=bool)
+    value[1:n_links] = rng.random(n_links - 1) < 0.2
+    return PlanInput(
+        ids=np.arange(1, N + 1),
+        names=[f"C{k + 1}_{tasks[k]}" for k in range(N)],
+        if_=if_, cs=cs, ct=ct, com=com, tasks=tasks,
+        tools=[SYNTHETIC_TOOLS[t] for t in tasks],
+        value=value, flexible=np.zeros(N, dtype=bool), root=0,
+    )
+
+
 def init_rates(
     inp: PlanInput,
     trials: int,
@@ -174,6 +236,7 @@ class MethodSummary:
     rates_std: np.ndarray
     obj_mean: np.ndarray
     obj_std: np.ndarray
+    gap: dict[str, float] | None = None  # mean minus the exact optimum, per objective, if known
 
 
 def summarise(name: str, settings: PlanSettings, r: SearchResult) -> MethodSummary:

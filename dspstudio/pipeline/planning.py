@@ -9,14 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from dspstudio.core.ccg import INITIALISERS, removable
-from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.joints import apply_joints
 from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
 from dspstudio.core.sequence import (
     DIRECTIONS,
     HUMAN_TOOL,
-    OBJECTIVE_KEYS,
     OBJECTIVES,
     MotionTable,
     PlanInput,
@@ -356,6 +354,13 @@ def plan(
         suggestions=suggestions,
         final_available_rate=float(res.final_available.mean()),
     )
+    if summary["available"]:  # the gap to the exact optima, when they are known or cheap
+        from dspstudio.pipeline.exact import compare, reference
+
+        best_F = np.array(list(summary["objectives"].values()))
+        summary["vs_exact"] = compare(
+            reference(store, ctx), best_F, res.final_F, res.final_available
+        )
     arrays = res.arrays()
     arrays["best"] = best
     for key in ("final_X", "iter_best", "best"):
@@ -380,59 +385,15 @@ def plan_exact(
     objective: str = "d",
     settings: PlanSettings | None = None,
     progress: Progress = null_progress,
+    max_states: int | None = None,
+    echo=None,
 ) -> PlanOutcome:
-    """The exact optimum of one objective over all available sequences, stored as a plan run."""
-    settings = settings or PlanSettings()
-    if objective not in OBJECTIVE_KEYS:
-        raise DspError(f"unknown --objective {objective!r}; use d, e, p or a")
-    ctx = load_plan_input(store)
-    inp = ctx.inp
-    progress(0, 1, f"exact optimum of {OBJECTIVES[OBJECTIVE_KEYS[objective]]}")
-    t0 = time.perf_counter()
-    res = exact_optimum(inp, objective, settings)
-    seconds = time.perf_counter() - t0
-    progress(1, 1, "done")
-    run_settings = {**settings.as_dict(), "exact": True, "objective": objective}
-    if res.sequence is None:
-        locked = locked_parts(inp)
-        explanation = (
-            _lock_explanation(inp, locked)
-            if locked
-            else [
-                "no available sequence: every order leaves a step blocked, unstable or "
-                "without a clear robot motion"
-            ]
-        )
-        summary = {
-            "available": False,
-            "explanation": explanation,
-            "exact": True,
-            "objective": objective,
-            "seconds": seconds,
-            "states": res.states,
-        }
-        run_id = store.save_run(
-            PLAN_KIND, run_settings, summary, {"parts": inp.ids}, ctx.input_hash
-        )
-        return PlanOutcome(run_id, False, explanation, summary)
-    summary = _plan_summary(ctx, res.sequence, settings)
-    summary.update(
-        exact=True,
-        objective=objective,
-        optimum=res.value,
-        seconds=seconds,
-        states=res.states,
-        explanation=[],
-        searched=False,
-    )
-    run_id = store.save_run(
-        PLAN_KIND,
-        run_settings,
-        summary,
-        {"parts": inp.ids, "best": inp.ids[res.sequence]},
-        ctx.input_hash,
-    )
-    return PlanOutcome(run_id, True, [], summary)
+    """The exact optimum of one objective ("all": of each, and exact Pareto fronts) over every
+    available sequence, by DP over the reachable removal states; stored as a plan run
+    (pipeline/exact.py)."""
+    from dspstudio.pipeline.exact import plan_exact as run_exact
+
+    return run_exact(store, objective, settings, progress, max_states, echo)
 
 
 def show(store: Store, run_id: int | None = None) -> dict:
@@ -465,12 +426,17 @@ def show(store: Store, run_id: int | None = None) -> dict:
         # an alternative chosen as the plan (`choose`): the search's best sequence, else None
         "search_best": (s.get("search_best") or {}).get("sequence"),
     }
+    for key in EXACT_KEYS:  # exact runs: the optima and fronts; searches: their gap to them
+        if s.get(key) is not None:
+            out[key] = s[key]
     if s.get("partial"):  # a selective plan: the targets it frees and the parts left assembled
         out.update({k: s[k] for k in PARTIAL_KEYS if k in s})
     _add_motions(store, run, out)
     return out
 
 
+EXACT_KEYS = ("vs_exact", "optima", "optimal_sequences", "fronts", "fronts_skipped", "states",
+              "state_layers")
 PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
                 "exact_search", "found_by", "states", "compared")
 
@@ -630,6 +596,11 @@ def experiment_ablation(
     validate_settings(settings)
     ctx = load_plan_input(store)
     summaries = ablation(ctx.inp, settings, progress)
+    from dspstudio.pipeline.exact import method_gaps, reference
+
+    ref = reference(store, ctx)
+    for m in summaries:  # each method's gap to the exact optima, when known
+        m.gap = method_gaps(ref, m.mean)
     arrays = {}
     table = []
     for i, m in enumerate(summaries):
@@ -660,6 +631,7 @@ def method_row(m: MethodSummary) -> dict:
         "available_rate": m.available_rate,
         "final_available_rate": m.final_available_rate,
         "sum": m.total,
+        "gap": m.gap,
     }
 
 

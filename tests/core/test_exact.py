@@ -86,7 +86,7 @@ def test_exact_refuses_beyond_max_states_naming_the_count():
     with pytest.raises(ExactLimit, match="reachable removal states") as err:
         exact_optimum(inp, "d", max_states=full.count // 3)
     assert full.count // 3 < err.value.states <= full.count and err.value.needed > 0
-    assert "GiB" in str(err.value) and "--max-states" in str(err.value)
+    assert "MiB" in str(err.value) and "--max-states" in str(err.value)
     with pytest.raises(DspError, match="unknown objective"):
         exact_optimum(hand_made(), "x")
 

@@ -1,0 +1,141 @@
+"""Exact optima over the reachable removal states (issue 16), and the genetic search's gap to them.
+
+For the demo, AS1, every shared corpus assembly with an available plan (suggestion 1 applied up
+to three times where none is), and a generated 40-part chain-like product: the reachable state
+count and its breadth-first time, the four exact optima and their DP time (one process), the
+subset DP's time where it applies (N <= 20, same optima checked), exact Pareto fronts of the
+pairs without efficiency, and NSGA-III (all four objectives) against them: the gap per
+objective of its best sequence and, per front, its hypervolume ratio and exact points found.
+
+    .venv/bin/python benchmarks/bench_exact.py [--projects DIR] [--generations 200] [--only A,B]
+
+With --projects, stores of that folder are used as they are (import and analyse them first,
+e.g. `dspstudio import FILE --projects DIR; dspstudio analyze -p NAME --projects DIR`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dspstudio.core.exact import (  # noqa: E402
+    ExactLimit,
+    optimum_over,
+    pareto_front,
+    reachable_states,
+    score_front,
+)
+from dspstudio.core.exact_subsets import subset_optimum  # noqa: E402
+from dspstudio.core.experiments import chain_input  # noqa: E402
+from dspstudio.core.search import run_search  # noqa: E402
+from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanInput, PlanSettings  # noqa: E402
+
+SHARED = Path(os.environ.get("DSP_SHARED", ROOT.parent / "shared")) / "assemblies"
+
+
+def store_input(name: str, folder: Path, source: Path | None) -> PlanInput | None:
+    """The product's PlanInput, imported and analysed first when `source` is given."""
+    from dspstudio.core.suggest import witness
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.product import import_assembly, import_file
+    from dspstudio.pipeline.suggest import after_apply, apply_suggestion, suggestions
+    from dspstudio.store import Store
+
+    if source is not None:
+        if name == "demo":
+            from dspstudio.core.demo import build_demo
+
+            import_assembly(build_demo(), projects_dir=folder, force=True)
+        else:
+            import_file(source, name=name, projects_dir=folder)
+        with Store.open(name, folder) as store:
+            analyze(store, workers=1)
+    with Store.open(name, folder) as store:
+        for _ in range(3):
+            inp = load_plan_input(store).inp
+            if witness(inp, np.random.default_rng(0), 32)[0] is not None:
+                return inp
+            if source is None or not suggestions(store):
+                return None
+            after_apply(store, apply_suggestion(store, 1))
+        inp = load_plan_input(store).inp
+        return inp if witness(inp, np.random.default_rng(0), 32)[0] is not None else None
+
+
+def bench(name: str, inp: PlanInput, generations: int) -> list[str]:
+    out = [name, str(inp.n)]
+    t0 = time.perf_counter()
+    try:
+        st = reachable_states(inp)
+    except ExactLimit as exc:
+        return out + [f"refused: {exc}"]
+    out += [f"{st.count:,}", f"{st.seconds:.2f}"]
+    t1 = time.perf_counter()
+    res = {c: optimum_over(inp, st, c) for c in "depa"}
+    dp = time.perf_counter() - t1
+    out += [" ".join(f"{res[c].value:.4f}" for c in "depa"), f"{dp:.2f}",
+            f"{time.perf_counter() - t0:.1f}"]
+    if inp.n <= 20:
+        t1 = time.perf_counter()
+        ref = {c: subset_optimum(inp, c) for c in "depa"}
+        same = all(ref[c].value == res[c].value for c in "depa")
+        out.append(f"{time.perf_counter() - t1:.1f} ({'same' if same else 'DIFFERENT'})")
+    else:
+        out.append("-")
+    r = run_search(inp, PlanSettings(generations=generations, iterations=1, population=100))
+    out.append(" ".join(f"{r.best_F[OBJECTIVE_KEYS[c]] - res[c].value:+.4f}" for c in "depa"))
+    F = r.final_F.reshape(-1, 4)[r.final_available.reshape(-1)]
+    fronts = []
+    for pair in ("dp", "da", "pa"):
+        if st.count > 500_000:
+            break
+        exact = pareto_front(inp, st, pair)
+        sc = score_front(exact, F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
+        fronts.append(f"{pair} {100 * sc['hypervolume_ratio']:.0f}% "
+                      f"{sc['found_points']}/{sc['exact_points']}")
+    out.append(", ".join(fronts) or "-")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--projects", type=Path, default=None)
+    parser.add_argument("--generations", type=int, default=200)
+    parser.add_argument("--only", default="")
+    args = parser.parse_args()
+    sources = {"demo": None, "as1-oc-214": SHARED / "as1-oc-214.stp"}
+    sources.update({p.stem: p for p in sorted((SHARED / "corpus").glob("*.st*p"))})
+    cols = ["product", "N", "states", "BFS s", "exact d e p a", "DP s", "total s", "subset DP s",
+            "NSGA-III gap d e p a", "fronts: HV ratio, exact points found"]
+    print(" | ".join(cols), flush=True)
+    chosen = [n for n in [*sources, "chain-40"] if not args.only or n in args.only.split(",")]
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = args.projects or Path(tmp)
+        for name in chosen:
+            if name == "chain-40":
+                inp = chain_input(40, np.random.default_rng(0))
+            else:
+                src = None if args.projects else (sources[name] or Path("demo"))
+                try:
+                    inp = store_input(name, folder, src)
+                except Exception as exc:  # a product that does not import or analyse
+                    print(f"{name} | failed: {exc}", flush=True)
+                    continue
+                if inp is None:
+                    print(f"{name} | - | no available plan (after up to 3 suggestions)", flush=True)
+                    continue
+            print(" | ".join(bench(name, inp, args.generations)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+"""Exact optima on a product store: `plan --exact`, and the reference the searches are scored by."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from dspstudio.core.exact import (
+    PAIRS,
+    ExactLimit,
+    ExactResult,
+    optimum_over,
+    pareto_front,
+    reachable_states,
+    score_front,
+)
+from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings, evaluate
+from dspstudio.errors import DspError
+from dspstudio.progress import Progress, null_progress
+from dspstudio.store import Store
+
+# plan and the ablation compute the optima themselves when the reachable states are this few
+AUTO_STATES = 300_000
+# exact Pareto fronts of `--objective all`, by the states they take: pairs without efficiency
+# (labels per state) and with it (labels per state and last part, many more)
+FRONT_STATES = {"plain": 500_000, "efficiency": 20_000}
+
+
+def plan_exact(
+    store: Store,
+    objective: str = "d",
+    settings: PlanSettings | None = None,
+    progress: Progress = null_progress,
+    max_states: int | None = None,
+    echo: Callable[[str], None] | None = None,
+):
+    """The exact optimum of one objective ("all": of each, and the exact Pareto fronts of the
+    2-objective projections when the states are few enough) over every available sequence,
+    stored as a plan run. `echo` gets the reachable-state count before the DP starts; beyond
+    `max_states` a DspError (ExactLimit) names the count and the memory, and nothing is stored.
+    """
+    from dspstudio.pipeline.planning import (
+        PLAN_KIND,
+        PlanOutcome,
+        _lock_explanation,
+        _plan_summary,
+        load_plan_input,
+        locked_parts,
+    )
+
+    settings = settings or PlanSettings()
+    if objective not in (*OBJECTIVE_KEYS, "all"):
+        raise DspError(f"unknown --objective {objective!r}; use d, e, p, a or all")
+    letters = "depa" if objective == "all" else objective
+    ctx = load_plan_input(store)
+    inp = ctx.inp
+    t0 = time.perf_counter()
+    progress(0, inp.n, "reachable removal states, breadth first")
+    st = reachable_states(inp, max_states, progress, objectives=letters)
+    if echo is not None:
+        echo(f"{st.count:,} reachable removal states ({st.seconds:.1f} s); dynamic programming "
+             f"over them for {', '.join(OBJECTIVES[OBJECTIVE_KEYS[c]] for c in letters)}")
+    results: dict[str, ExactResult] = {}
+    for i, c in enumerate(letters):
+        progress(i, len(letters), f"exact optimum of {OBJECTIVES[OBJECTIVE_KEYS[c]]}")
+        results[c] = optimum_over(inp, st, c, settings)
+    fronts, skipped = {}, {}
+    if objective == "all" and st.complete:
+        for pair in PAIRS:
+            limit = FRONT_STATES["efficiency" if "e" in pair else "plain"]
+            if st.count > limit:
+                skipped[pair] = f"{st.count:,} states, more than {limit:,}"
+                continue
+            progress(0, 1, f"exact Pareto front of {pair}")
+            try:
+                fronts[pair] = pareto_front(inp, st, pair).tolist()
+            except ExactLimit as exc:
+                skipped[pair] = str(exc)
+    seconds = time.perf_counter() - t0
+    progress(1, 1, "done")
+    run_settings = {**settings.as_dict(), "exact": True, "objective": objective,
+                    "max_states": max_states}
+    common = {"exact": True, "objective": objective, "seconds": seconds, "states": st.count,
+              "state_layers": st.sizes, "states_seconds": st.seconds}
+    found = {c: r for c, r in results.items() if r.sequence is not None}
+    if not found:
+        locked = locked_parts(inp)
+        explanation = (
+            _lock_explanation(inp, locked)
+            if locked
+            else [
+                "no available sequence: every order leaves a step blocked, unstable or "
+                "without a clear robot motion"
+            ]
+        )
+        summary = {"available": False, "explanation": explanation, **common}
+        run_id = store.save_run(
+            PLAN_KIND, run_settings, summary, {"parts": inp.ids}, ctx.input_hash
+        )
+        return PlanOutcome(run_id, False, explanation, summary)
+    # the plan shown: the optimal sequence of least objective sum among those found
+    seqs = np.stack([r.sequence for r in found.values()])
+    F = evaluate(inp, seqs, settings).F
+    best = seqs[int(np.argmin(F.sum(1)))]
+    summary = _plan_summary(ctx, best, settings)
+    summary.update(
+        common,
+        optimum=results[letters[0]].value if objective != "all" else None,
+        optima={OBJECTIVES[OBJECTIVE_KEYS[c]]: r.value for c, r in results.items()},
+        optimal_sequences={OBJECTIVES[OBJECTIVE_KEYS[c]]: [int(inp.ids[k]) for k in r.sequence]
+                           for c, r in found.items()},
+        fronts=fronts,
+        fronts_skipped=skipped,
+        explanation=[],
+        searched=False,
+    )
+    run_id = store.save_run(
+        PLAN_KIND, run_settings, summary, {"parts": inp.ids, "best": inp.ids[best]},
+        ctx.input_hash,
+    )
+    return PlanOutcome(run_id, True, [], summary)
+
+
+def reference(store: Store, ctx, compute: bool = True) -> dict | None:
+    """The exact optima (and fronts) known for the product as it is now: from its exact runs
+    of the same input, else computed here when it has at most AUTO_STATES reachable states.
+
+    {"optima": {objective: value}, "fronts": {pair: [[x, y], ...]}, "source": str}, or None.
+    """
+    optima: dict[str, float] = {}
+    fronts: dict[str, list] = {}
+    source = None
+    for run in store.list_runs("plan"):
+        s = run.summary
+        if not run.settings.get("exact") or run.input_hash != ctx.input_hash:
+            continue
+        if not s.get("available"):
+            continue
+        if s.get("optima"):
+            optima.update({k: v for k, v in s["optima"].items() if v is not None})
+            fronts.update(s.get("fronts") or {})
+        elif s.get("optimum") is not None and s.get("objective") in OBJECTIVE_KEYS:
+            optima[OBJECTIVES[OBJECTIVE_KEYS[s["objective"]]]] = s["optimum"]
+        source = f"exact run {run.id}"
+    if len(optima) < 4 and compute:
+        inp = ctx.inp
+        try:
+            st = reachable_states(inp, AUTO_STATES)
+        except ExactLimit:
+            st = None
+        if st is not None and st.complete:
+            for c in "depa":
+                r = optimum_over(inp, st, c)
+                if r.value is not None:
+                    optima[OBJECTIVES[OBJECTIVE_KEYS[c]]] = r.value
+            source = f"computed over {st.count:,} reachable states"
+    if not optima:
+        return None
+    return {"optima": optima, "fronts": fronts, "source": source}
+
+
+def compare(ref: dict | None, best_F: np.ndarray, final_F: np.ndarray | None = None,
+            final_available: np.ndarray | None = None) -> dict | None:
+    """A searched plan against the exact reference: its gap per objective and, where an exact
+    front is known, how the search's final available sequences score against it.
+
+    best_F : (4,); final_F : (..., 4) and final_available : (...) of the final populations
+    """
+    if ref is None:
+        return None
+    out = {
+        "optima": ref["optima"],
+        "gap": {name: float(best_F[i]) - ref["optima"][name]
+                for i, name in enumerate(OBJECTIVES) if name in ref["optima"]},
+        "source": ref["source"],
+    }
+    if final_F is not None and ref.get("fronts"):
+        F = np.asarray(final_F).reshape(-1, 4)[np.asarray(final_available).reshape(-1)]
+        out["fronts"] = {
+            pair: score_front(np.asarray(pts, dtype=float).reshape(-1, 2),
+                              F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
+            for pair, pts in ref["fronts"].items()
+        }
+    return out
+
+
+def method_gaps(ref: dict | None, mean: np.ndarray) -> dict[str, float] | None:
+    """An ablation method's mean best objectives minus the exact optima (None: none known)."""
+    if ref is None:
+        return None
+    return {name: float(mean[i]) - ref["optima"][name]
+            for i, name in enumerate(OBJECTIVES) if name in ref["optima"]}
