@@ -432,3 +432,25 @@ def test_negative_seed_is_a_usage_error(cli, projects):
         assert out.exit_code == 2 and "--seed" in out.output, args
         assert out.exception is None or isinstance(out.exception, SystemExit)
     assert Store.open("five", projects).list_runs() == []
+
+
+def test_exact_all_and_the_gap_of_the_search(cli, projects):
+    make_product(projects)
+    r = cli("plan", "-p", "five", "--exact", "--objective", "all")
+    assert "reachable removal states" in r.output and "exact optima" in r.output
+    out = json.loads(cli("plan", "-p", "five", "--exact", "--objective", "all", "--json").stdout)
+    assert out["exact"] and out["states"] > 0 and set(out["optima"]) == {
+        "difficulty", "efficiency", "prioritization", "allocability"}
+    assert out["optima"]["efficiency"] == pytest.approx((0.75 + 11 / 30) / 2)
+    assert set(out["fronts"]) == {"de", "dp", "da", "ep", "ea", "pa"}
+    refused = cli("plan", "-p", "five", "--exact", "--max-states", "2", ok=False)
+    assert refused.exit_code != 0 and "reachable removal states" in refused.output
+    assert "--max-states" in refused.output
+    searched = json.loads(cli("plan", "-p", "five", "--generations", "5", "--iterations", "1",
+                              "--population", "12", "--json").stdout)
+    gap = searched["vs_exact"]["gap"]
+    assert set(gap) == set(out["optima"]) and min(gap.values()) >= -1e-12
+    assert searched["vs_exact"]["fronts"]["dp"]["exact_points"] >= 1
+    rows = json.loads(cli("experiment", "ablation", "-p", "five", "--generations", "3",
+                          "--iterations", "1", "--population", "12", "--json").stdout)["methods"]
+    assert all(r["gap"] is not None and min(r["gap"].values()) >= -1e-12 for r in rows)
