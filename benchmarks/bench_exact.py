@@ -42,8 +42,9 @@ from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanInput, PlanSettings  # n
 SHARED = Path(os.environ.get("DSP_SHARED", ROOT.parent / "shared")) / "assemblies"
 
 
-def store_input(name: str, folder: Path, source: Path | None) -> PlanInput | None:
-    """The product's PlanInput, imported and analysed first when `source` is given."""
+def store_input(name: str, folder: Path, source: Path | None) -> tuple[PlanInput, bool]:
+    """The product's PlanInput, imported and analysed first when `source` is given, and
+    whether it has an available plan."""
     from dspstudio.core.suggest import witness
     from dspstudio.pipeline.analysis import analyze
     from dspstudio.pipeline.planning import load_plan_input
@@ -64,12 +65,12 @@ def store_input(name: str, folder: Path, source: Path | None) -> PlanInput | Non
         for _ in range(3):
             inp = load_plan_input(store).inp
             if witness(inp, np.random.default_rng(0), 32)[0] is not None:
-                return inp
+                return inp, True
             if source is None or not suggestions(store):
-                return None
+                return inp, False
             after_apply(store, apply_suggestion(store, 1))
         inp = load_plan_input(store).inp
-        return inp if witness(inp, np.random.default_rng(0), 32)[0] is not None else None
+        return inp, witness(inp, np.random.default_rng(0), 32)[0] is not None
 
 
 def bench(name: str, inp: PlanInput, generations: int) -> list[str]:
@@ -80,6 +81,8 @@ def bench(name: str, inp: PlanInput, generations: int) -> list[str]:
     except ExactLimit as exc:
         return out + [f"refused: {exc}"]
     out += [f"{st.count:,}", f"{st.seconds:.2f}"]
+    if not st.complete:
+        return out + ["no available sequence (no reachable state leaves the root alone)"]
     t1 = time.perf_counter()
     res = {c: optimum_over(inp, st, c) for c in "depa"}
     dp = time.perf_counter() - t1
@@ -127,12 +130,9 @@ def main() -> None:
             else:
                 src = None if args.projects else (sources[name] or Path("demo"))
                 try:
-                    inp = store_input(name, folder, src)
+                    inp, _ = store_input(name, folder, src)
                 except Exception as exc:  # a product that does not import or analyse
                     print(f"{name} | failed: {exc}", flush=True)
-                    continue
-                if inp is None:
-                    print(f"{name} | - | no available plan (after up to 3 suggestions)", flush=True)
                     continue
             print(" | ".join(bench(name, inp, args.generations)), flush=True)
 
