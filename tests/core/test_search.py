@@ -248,13 +248,14 @@ def demo(tmp_path_factory):
 def test_demo_ccgi_feasible_and_best_available(demo):
     X = ccgi(demo, 1000, np.random.default_rng(0), feasible=True)
     assert evaluate(demo, X).available.mean() >= 0.99
-    with pytest.raises(DspError, match="limited to 20"):
-        exact_optimum(demo, "d")
+    # 25 parts, beyond the subset DP: the reachable states give every optimum
+    optima = np.array([exact_optimum(demo, o).value for o in "depa"])
     for init in ("ccgi", "ccgi-feasible", "fr"):
         r = run_search(
             demo, PlanSettings(generations=40, iterations=2, population=60, init=init, seed=1)
         )
         assert r.best_available and r.iter_best_available.all(), init
+        assert (r.best_F >= optima - 1e-12).all()
 
 
 def test_as1_reachable_states_give_the_subset_dp_results(as1):
