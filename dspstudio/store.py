@@ -43,7 +43,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, rela
 from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part
 from dspstudio.errors import DspError
 
-SCHEMA_VERSION = 3  # 2: parts.permanent, 3: overrides
+SCHEMA_VERSION = 4  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo)
 APPLICATION_ID = 0x44535031  # "DSP1", written in the SQLite header
 SUFFIX = ".dsp"
 BUSY_TIMEOUT_MS = 30_000
@@ -169,18 +169,34 @@ class OverrideRow(Base):
     other_geometry: Mapped[str] = mapped_column(String(64))
 
 
+class EditRow(Base):
+    """One operator action on labels or overrides, for undo and redo: per part and per override
+    entry its state before and after (JSON). Undone rows are the newest ones; a new edit drops
+    them (no redo after a new edit)."""
+
+    __tablename__ = "edits"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    what: Mapped[str] = mapped_column(Text, default="")
+    changes: Mapped[str] = mapped_column(Text)
+    undone: Mapped[bool] = mapped_column(Boolean, default=False)
+
+
 def _create_sql(table) -> str:
     from sqlalchemy.dialects import sqlite
     from sqlalchemy.schema import CreateTable
 
-    return str(CreateTable(table).compile(dialect=sqlite.dialect())).strip()
+    return str(CreateTable(table, if_not_exists=True).compile(dialect=sqlite.dialect())).strip()
 
 
 # how to bring a store of an older schema version up to this one: version -> SQL statements
 MIGRATIONS = {
     1: ["ALTER TABLE parts ADD COLUMN permanent BOOLEAN NOT NULL DEFAULT 0"],
     2: [_create_sql(OverrideRow.__table__)],
+    3: [_create_sql(EditRow.__table__)],
 }
+LABEL_STATE = ("task", "value", "base", "ignore", "flexible", "permanent", "tool", "label_source")
+OVERRIDE_STATE = ("free", "reason", "part_geometry", "other_geometry")
 
 
 @dataclass
@@ -608,7 +624,9 @@ class Store:
         second base.
         """
         with self.session() as s:
+            before = self._label_state(s, part_ids)
             changed = self._set_labels(s, part_ids, changes)
+            self._record(s, _describe_labels(changes), before, {})
         return [r for r in self.part_table() if r["id"] in changed]
 
     def apply_edits(self, labels: list[tuple[list[int], dict]],
@@ -619,10 +637,14 @@ class Store:
         overrides : (part, other, direction, free, reason) each, as for `set_override`
         """
         with self.session() as s:
+            before = self._label_state(s, [i for ids, _ in labels for i in ids])
+            keys = [(p, o, d) for p, o, d, _, _ in overrides]
+            before_o = self._override_state(s, keys)
             for ids, changes in labels:
                 self._set_labels(s, ids, changes)
             for part, other, direction, free, reason in overrides:
                 self._set_override(s, part, other, direction, free, reason)
+            self._record(s, "edits", before, before_o)
 
     def _set_labels(self, s: Session, part_ids: list[int], changes: dict) -> set[int]:
         changes = {k: v for k, v in changes.items() if v is not None}
@@ -711,7 +733,9 @@ class Store:
                      reason: str = "") -> Override:
         """Record (or replace) the operator's override of one entry; parts by name."""
         with self.session() as s:
+            before = self._override_state(s, [(part, other, direction)])
             row_id = self._set_override(s, part, other, direction, free, reason)
+            self._record(s, f"override {part} {direction} {other}", {}, before)
         return next(o for o in self.list_overrides() if o.id == row_id)
 
     def _set_override(self, s: Session, part: str, other: str, direction: str, free: bool,
@@ -747,9 +771,103 @@ class Store:
             if direction is not None:
                 query = query.where(OverrideRow.direction == direction)
             rows = list(s.scalars(query))
+            before = self._override_state(s, [(r.part, r.other, r.direction) for r in rows])
             for row in rows:
                 s.delete(row)
+            if rows:
+                s.flush()
+                self._record(s, f"clear overrides of {part}", {}, before)
         return len(rows)
+
+    # -- undo and redo of the operator's label and override edits ----------------------------------
+
+    def _label_state(self, s: Session, part_ids) -> dict[int, dict]:
+        rows = s.scalars(select(PartRow).where(PartRow.id.in_(list(part_ids))))
+        return {r.id: {k: getattr(r, k) for k in LABEL_STATE} for r in rows}
+
+    def _override_state(self, s: Session, keys) -> dict[tuple, dict | None]:
+        out = {}
+        for part, other, direction in keys:
+            row = s.scalar(select(OverrideRow).where(
+                OverrideRow.part == part, OverrideRow.other == other,
+                OverrideRow.direction == direction))
+            out[(part, other, direction)] = (None if row is None else
+                                             {k: getattr(row, k) for k in OVERRIDE_STATE})
+        return out
+
+    def _record(self, s: Session, what: str, labels: dict, overrides: dict) -> None:
+        """One history row: the states before (given) and after (read now) of what changed."""
+        s.flush()
+        after = self._label_state(s, labels)
+        after_o = self._override_state(s, overrides)
+        changes = {
+            "labels": [[i, labels[i], after[i]] for i in labels if labels[i] != after.get(i)],
+            "overrides": [[list(k), overrides[k], after_o[k]] for k in overrides
+                          if overrides[k] != after_o[k]],
+        }
+        if not changes["labels"] and not changes["overrides"]:
+            return  # nothing changed: nothing to undo
+        for row in s.scalars(select(EditRow).where(EditRow.undone)):
+            s.delete(row)  # a new edit ends the redo branch
+        s.add(EditRow(what=what, changes=json.dumps(changes), created=_now()))
+
+    def history(self) -> list[dict]:
+        """The operator's edits, oldest first: id, what, created, undone."""
+        with self._reading() as s:
+            rows = s.scalars(select(EditRow).order_by(EditRow.id))
+            return [{"id": r.id, "what": r.what, "created": r.created.isoformat(),
+                     "undone": r.undone} for r in rows]  # fmt: skip
+
+    def undo(self) -> str | None:
+        """Take back the newest edit not undone (one transaction); what it was, None if none."""
+        return self._step(undo=True)
+
+    def redo(self) -> str | None:
+        """Make the oldest undone edit again (one transaction); what it was, None if none."""
+        return self._step(undo=False)
+
+    def _step(self, undo: bool) -> str | None:
+        with self.session() as s:
+            query = select(EditRow).where(EditRow.undone != undo)
+            query = query.order_by(EditRow.id.desc() if undo else EditRow.id)
+            row = s.scalars(query).first()
+            if row is None:
+                return None
+            changes = json.loads(row.changes)
+            frm, to = (2, 1) if undo else (1, 2)
+            parts = {r.id: r for r in s.scalars(select(PartRow).where(
+                PartRow.id.in_([c[0] for c in changes["labels"]])))}
+            for entry in changes["labels"]:
+                part = parts.get(entry[0])
+                state = {k: getattr(part, k) for k in LABEL_STATE} if part else None
+                if state != entry[frm]:
+                    raise DspError(f"part {entry[0]} changed since that edit (a re-import or "
+                                   "another edit); nothing undone or redone")
+                for k, v in entry[to].items():
+                    setattr(part, k, v)
+            for key, *states in changes["overrides"]:
+                part, other, direction = key
+                row_o = s.scalar(select(OverrideRow).where(
+                    OverrideRow.part == part, OverrideRow.other == other,
+                    OverrideRow.direction == direction))
+                now = None if row_o is None else {k: getattr(row_o, k) for k in OVERRIDE_STATE}
+                if now != states[frm - 1]:
+                    raise DspError(f"the override of {part} {direction} {other} changed since "
+                                   "that edit; nothing undone or redone")
+                target = states[to - 1]
+                if target is None:
+                    s.delete(row_o)
+                    continue
+                if row_o is None:
+                    row_o = OverrideRow(part=part, other=other, direction=direction)
+                    s.add(row_o)
+                for k, v in target.items():
+                    setattr(row_o, k, v)
+                row_o.created = _now()
+            row.undone = undo
+            product = s.scalar(select(ProductRow))
+            product.updated = _now()
+            return row.what
 
     def list_overrides(self) -> list[Override]:
         """Every override, oldest first, each marked active while its parts are unchanged."""
@@ -856,6 +974,17 @@ class Store:
                                    f"`dspstudio runs -p {self.name}`")
             return Run(row.id, row.kind, json.loads(row.settings), json.loads(row.summary),
                        unpack_arrays(row.arrays), row.input_hash, row.created)
+
+
+def _describe_labels(changes: dict) -> str:
+    """'task manual, value' for a history row."""
+    words = []
+    for k, v in changes.items():
+        if v is None:
+            continue
+        words.append(f"{k} {v or 'cleared'}" if k in ("task", "tool") else
+                     (k if v else f"no {k}"))  # fmt: skip
+    return "labels: " + ", ".join(words)
 
 
 def _geometry_hash(vertices: bytes, faces: bytes) -> str:

@@ -1,4 +1,4 @@
-"""CLI commands that manage product stores: delete, rename, copy."""
+"""CLI commands that manage product stores: delete, rename, copy; undo and redo of edits."""
 
 from __future__ import annotations
 
@@ -6,7 +6,14 @@ from typing import Annotated
 
 import typer
 
-from dspstudio.cli.common import app, console, fail_on_error, projects_option
+from dspstudio.cli.common import (
+    app,
+    console,
+    fail_on_error,
+    open_store,
+    product_option,
+    projects_option,
+)
 from dspstudio.errors import DspError
 from dspstudio.pipeline import manage as ops
 
@@ -42,3 +49,21 @@ def copy(product: name_argument, new: new_argument, projects: projects_option = 
     """Copy a product to a new name, with its labels, results and runs (also while in use)."""
     path = ops.copy_product(product, new, projects)
     console.print(f"copied {product} to {new} ({path})")
+
+
+@app.command("undo")
+@fail_on_error
+def undo(product: product_option, projects: projects_option = None) -> None:
+    """Undo the latest label or override edit (the store keeps the history)."""
+    with open_store(product, projects) as store:
+        what = store.undo()
+    console.print(f"undone: {what}" if what else "nothing to undo")
+
+
+@app.command("redo")
+@fail_on_error
+def redo(product: product_option, projects: projects_option = None) -> None:
+    """Redo the edit undone last (until a new edit is made)."""
+    with open_store(product, projects) as store:
+        what = store.redo()
+    console.print(f"redone: {what}" if what else "nothing to redo")

@@ -64,3 +64,16 @@ def test_a_store_open_elsewhere_is_neither_deleted_nor_renamed(cli, projects):
     assert list_products(projects) == ["demo", "twin"]
     cli("delete", "demo", "--yes")
     assert list_products(projects) == ["twin"]
+
+
+def test_undo_and_redo_a_label_edit(cli, projects):
+    import_assembly(build_demo(), projects_dir=projects)
+    name = Store.open("demo", projects).part_table()[0]["name"]
+    cli("label", "-p", "demo", name, "--value")
+    assert "undone: labels: value" in cli("undo", "-p", "demo").stdout
+    with Store.open("demo", projects) as store:
+        assert not store.part_table()[0]["value"]
+    assert "nothing to undo" in cli("undo", "-p", "demo").stdout
+    assert "redone: labels: value" in cli("redo", "-p", "demo").stdout
+    with Store.open("demo", projects) as store:
+        assert store.part_table()[0]["value"]

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from dspstudio.store import Store
+from dspstudio.store import SCHEMA_VERSION, Store
 from tests.conftest import AS1, TOOLPOST, file_digest
 
 
@@ -149,4 +149,4 @@ def test_store_file_is_sqlite_with_schema_version(cli, projects):
         assert store.info()["parts"] == 18
         version = store.engine.connect().exec_driver_sql(
             "SELECT version FROM schema_version").scalar()
-        assert version == 3
+        assert version == SCHEMA_VERSION

@@ -19,7 +19,7 @@ import trimesh
 
 from dspstudio.core.demo import build_demo
 from dspstudio.pipeline.product import import_assembly
-from dspstudio.store import Store, integrity_problem
+from dspstudio.store import SCHEMA_VERSION, Store, integrity_problem
 from tests.conftest import AS1, file_digest
 
 DSP = str(Path(sys.executable).with_name("dspstudio"))
@@ -137,7 +137,7 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
         assert len(rows) == 30 and not any(r["permanent"] for r in rows)
     cli("label", "-p", "demo", rows[0]["name"], "--ignore")  # and it is writable as before
     version = sqlite3.connect(path).execute("SELECT max(version) FROM schema_version").fetchone()
-    assert version == (3,)
+    assert version == (SCHEMA_VERSION,)
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")

@@ -1,5 +1,6 @@
 """The product store: transactions, re-import, staleness, and two processes side by side."""
 
+import sqlite3
 import subprocess
 import sys
 import textwrap
@@ -128,3 +129,60 @@ def test_two_processes_work_side_by_side(as1_store):
     assert as1_store.load_result("writer").meta == {"n": 59}
     mode = as1_store.engine.connect().exec_driver_sql("PRAGMA journal_mode").scalar()
     assert mode == "wal"
+
+
+def test_label_and_override_edits_are_undone_and_redone(as1_store):
+    store = as1_store
+    rows = {r["name"]: r for r in store.part_table()}
+    rod, plate = rows["rod"]["id"], rows["plate"]["id"]
+    hash0 = store.plan_hash()
+    store.set_labels([rod], task="manual", value=True)
+    store.set_override("rod", "plate", "+z", True, "cut by hand")
+    store.apply_edits([([plate], {"base": True})], [("rod", "plate", "-z", True, "")])
+    assert [h["what"] for h in store.history()][:2] == ["labels: task manual, value",
+                                                        "override rod +z plate"]  # fmt: skip
+    assert store.undo() == "edits"  # one action, one step: the grouped edits together
+    assert not next(r for r in store.part_table() if r["id"] == plate)["base"]
+    assert [(o.direction) for o in store.list_overrides()] == ["+z"]
+    assert store.undo() == "override rod +z plate" and store.list_overrides() == []
+    assert store.redo() == "override rod +z plate" and len(store.list_overrides()) == 1
+    assert store.undo() and store.undo() == "labels: task manual, value"
+    again = next(r for r in store.part_table() if r["id"] == rod)
+    assert again["task"] == rows["rod"]["task"] and not again["value"]
+    assert again["label_source"] == rows["rod"]["label_source"]
+    assert store.plan_hash() == hash0 and store.undo() is None
+    assert store.redo() == "labels: task manual, value"
+    store.set_labels([rod], flexible=True)  # a new edit: the undone ones cannot come back
+    assert store.redo() is None
+    assert [h["undone"] for h in store.history()] == [False, False]
+
+
+def test_an_edit_changed_since_is_not_undone(as1_store, projects):
+    rod = next(r["id"] for r in as1_store.part_table() if r["name"] == "rod")
+    as1_store.set_labels([rod], value=True)
+    con = sqlite3.connect(projects / "as1.dsp")  # changed behind the history's back
+    con.execute("UPDATE parts SET value = 0 WHERE id = ?", (rod,))
+    con.commit()
+    con.close()
+    with pytest.raises(DspError, match="changed since"):
+        as1_store.undo()
+
+
+def test_a_store_of_schema_version_3_gets_the_history_table(projects):
+    from dspstudio.store import SCHEMA_VERSION
+
+    import_assembly(load_cad(AS1, name="as1"), projects_dir=projects)
+    path = projects / "as1.dsp"
+    con = sqlite3.connect(path)
+    con.execute("DROP TABLE edits")
+    con.execute("DELETE FROM schema_version")  # as version 3 had it
+    con.execute("INSERT INTO schema_version (version, created) VALUES (3, '2026-06-01')")
+    con.commit()
+    con.close()
+    with Store.open(path) as store:
+        rod = next(r["id"] for r in store.part_table() if r["name"] == "rod")
+        store.set_labels([rod], value=True)
+        assert store.undo() == "labels: value"
+    con = sqlite3.connect(path)
+    assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (SCHEMA_VERSION,)
+    assert SCHEMA_VERSION == 4

@@ -138,3 +138,40 @@ async def test_products_copy_rename_delete_with_confirmation(projects, demo):
         await pilot.press("y")
         await wait_until(pilot, lambda: list_products(projects) == ["demo-copy"])
         assert table.row_count == 1 and app.store is None
+
+
+@sync
+async def test_u_undoes_and_y_redoes_label_and_override_edits(projects, planned_as1):
+    from dspstudio.tui.screens.blocks import BlocksScreen
+
+    app = DspApp(product=planned_as1)
+    async with app.run_test(size=WIDE) as pilot:
+        table = app.screen.query_one("#parts", DataTable)
+        await wait_until(pilot, lambda: table.row_count > 0)
+        names = [str(table.get_row_at(k)[1]) for k in range(table.row_count)]
+        table.move_cursor(row=names.index("bolt_5"))
+        await pilot.pause()
+
+        def row():
+            return next(r for r in app.store.part_table() if r["name"] == "bolt_5")
+
+        before = row()
+        await pilot.press("v")
+        await wait_until(pilot, lambda: row()["value"] != before["value"])
+        await pilot.press("x")  # an override on the blocks screen is in the same history
+        await wait_until(pilot, lambda: isinstance(app.screen, BlocksScreen))
+        blockers = app.screen.query_one("#blockers", DataTable)
+        await wait_until(pilot, lambda: blockers.row_count > 0)
+        await pilot.press("o")
+        await wait_until(pilot, lambda: len(app.store.list_overrides()) == 1)
+        await pilot.press("escape")
+        await wait_until(pilot, lambda: not isinstance(app.screen, BlocksScreen))
+        await pilot.press("u")
+        await wait_until(pilot, lambda: app.store.list_overrides() == [])
+        await pilot.press("u")
+        await wait_until(pilot, lambda: row() == before)
+        assert any("undone: labels: value" in n for n in notifications(app))
+        await pilot.press("y")
+        await wait_until(pilot, lambda: row()["value"] != before["value"])
+        await pilot.press("u")
+        await wait_until(pilot, lambda: row() == before)

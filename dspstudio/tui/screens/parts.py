@@ -61,7 +61,9 @@ class PartsScreen(Screen):
         "flexible, perm permanent, from where the labels came from (name, inferred, operator, "
         "default). Tools: E1 gripper 85 mm, E2 gripper 50 mm, E3 gripper with long fingers, "
         "E4-E6 hex and socket wrenches (M3, M4, M6), E7 suction cup, human a worker. `home` and "
-        "`end` go to the first and the last part."
+        "`end` go to the first and the last part. `u` undoes the latest label or override "
+        "edit (also those made on the blocks screen or with the CLI: the store keeps the "
+        "history), `y` redoes it."
     )
     BINDINGS = [
         Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
@@ -82,6 +84,8 @@ class PartsScreen(Screen):
         Binding("x", "blocks", "Blocks",
                 tooltip="What blocks the part, per direction; override an entry there"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
+        Binding("u", "undo", "Undo", tooltip="Undo the latest label or override edit"),
+        Binding("y", "redo", "Redo", tooltip="Redo the edit undone last"),
         Binding("d", "report", "Defects", show=False,
                 tooltip="The import report: the CAD file's defects and what was done about them"),
         Binding(
@@ -319,6 +323,29 @@ class PartsScreen(Screen):
         self.update_rows(changed)
         self.refresh_tools()
         return True
+
+    def action_undo(self) -> None:
+        self._history_step(undo=True)
+
+    def action_redo(self) -> None:
+        self._history_step(undo=False)
+
+    def _history_step(self, undo: bool) -> None:
+        store = self.app.require_store()
+        if store is None:
+            return
+        try:
+            what = store.undo() if undo else store.redo()
+        except DspError as exc:
+            self.notify(str(exc), title="not undone" if undo else "not redone",
+                        severity="error", timeout=10)  # fmt: skip
+            return
+        if what is None:
+            self.notify("nothing to undo" if undo else "nothing to redo", severity="warning")
+            return
+        self.reload()
+        self.refresh_tools()
+        self.notify(f"{'undone' if undo else 'redone'}: {what}", timeout=3)
 
     def action_cycle_task(self) -> None:
         ids = self.targets()
