@@ -175,3 +175,31 @@ async def test_u_undoes_and_y_redoes_label_and_override_edits(projects, planned_
         await wait_until(pilot, lambda: row()["value"] != before["value"])
         await pilot.press("u")
         await wait_until(pilot, lambda: row() == before)
+
+
+@sync
+async def test_j_jumps_from_an_explanation_to_the_parts_it_names(projects, planned_demo):
+    from dspstudio.pipeline.planning import choose
+    from dspstudio.tui.screens.suggest import SuggestScreen
+
+    with Store.open(planned_demo, projects) as store:
+        best = show(store, 2)["sequence"]
+        plan = choose(store, 2, best[-2::-1] + best[-1:])  # backwards: not available
+        assert not plan["available"]
+        names = {r["id"]: r["name"] for r in store.part_table()}
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("4")
+        await wait_until(pilot, lambda: "chosen plan of run 2" in head(app))
+        steps = app.screen.query_one("#steps", DataTable)
+        k = next(i for i, st in enumerate(plan["steps"]) if st["reasons"])
+        steps.move_cursor(row=k)
+        await pilot.press("j")
+        await wait_until(pilot, lambda: app.current_mode == "parts")
+        parts = app.screen
+        await wait_until(pilot, lambda: parts.marked)
+        reason = " ".join(plan["steps"][k]["reasons"])
+        assert all(names[i] in reason for i in parts.marked)
+        assert parts.current_id() in parts.marked
+        await pilot.press("4", "u")  # the deadlock suggestions, from Review too
+        await wait_until(pilot, lambda: isinstance(app.screen, SuggestScreen))

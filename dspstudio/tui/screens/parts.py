@@ -129,6 +129,25 @@ class PartsScreen(Screen):
 
     def on_screen_resume(self) -> None:
         self.store_changed()
+        ids = getattr(self.app, "jump_to_parts", None)
+        if ids:  # Review's j: the parts an explanation names, marked, the first highlighted
+            self.app.jump_to_parts = None
+            self.show_parts(ids)
+
+    def show_parts(self, ids: list[int]) -> None:
+        """Mark these parts (a label edit then applies to all of them) and highlight the first."""
+        field = self.query_one("#parts-filter", Input)
+        if field.value:
+            field.value = ""  # a filter could hide them
+        self.marked = {i for i in ids if any(r["id"] == i for r in self.rows)}
+        self.fill_table()
+        table = self.query_one("#parts", DataTable)
+        keys = [int(k.value) for k in table.rows]
+        if ids and ids[0] in keys:
+            table.move_cursor(row=keys.index(ids[0]))
+        table.focus()
+        self.notify(f"{len(self.marked)} part(s) named there are marked; escape clears the marks",
+                    timeout=4)  # fmt: skip
 
     def store_changed(self) -> None:
         """Another process (the CLI, another TUI) or a worker wrote to the store."""

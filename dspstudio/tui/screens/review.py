@@ -105,7 +105,9 @@ class ReviewScreen(Screen):
         "them, `d` shows their steps side by side with the differing steps marked. A plan "
         "computed before labels or geometry changed is flagged STALE. `k` keeps the alternative "
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
-        "restores the search's best). `e` writes the human-worker guide."
+        "restores the search's best). `e` writes the human-worker guide. `j` jumps to the "
+        "Parts screen with the parts the explanation (or the highlighted step's problem) "
+        "names marked; `u` lists the verified edits that unlock a deadlock."
     )
     BINDINGS = [
         Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
@@ -113,6 +115,10 @@ class ReviewScreen(Screen):
         Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
         Binding("d", "diff_runs", "Diff steps",
                 tooltip="The steps of the two marked runs side by side, differences marked"),
+        Binding("j", "jump_to_parts", "Jump to parts",
+                tooltip="The parts the explanation or the step's problem names, on Parts"),
+        Binding("u", "unlock", "Unlock",
+                tooltip="When nothing is available: the fewest edits that unlock the product"),
         Binding("k", "keep_plan", "Keep as plan",
                 tooltip="Make the alternative shown the run's plan (on a chosen plan: restore "
                 "the search's best)"),
@@ -254,6 +260,8 @@ class ReviewScreen(Screen):
                 "reach or collisions (press 3, s, then p)[/]"
             )
         why = plan.get("explanation") or []
+        self.named_text = "\n".join(why)
+        self.step_reasons = [" ".join(st.get("reasons") or []) for st in plan["steps"]]
         limit = self.app.settings.review_explanation_lines
         if why:
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
@@ -413,6 +421,39 @@ class ReviewScreen(Screen):
             self.notify(str(exc), severity="error")
             return
         self.query_one("#compare", Static).update(compare_runs(a, b))
+
+    def action_jump_to_parts(self) -> None:
+        import re
+
+        store = self.app.store
+        if store is None:
+            self.app.require_store()
+            return
+        table = self.query_one("#steps", DataTable)
+        reasons = getattr(self, "step_reasons", [])
+        step = reasons[table.cursor_row] if table.row_count and table.cursor_row < len(reasons) \
+            else ""  # fmt: skip
+        text = step or getattr(self, "named_text", "")
+        if not text:
+            self.notify("no explanation or problem names parts here", severity="warning")
+            return
+        found = []
+        for r in store.part_table():
+            m = re.search(rf"(?<![\w.-]){re.escape(r['name'])}(?![\w-])", text)
+            if m:
+                found.append((m.start(), r["id"]))
+        if not found:
+            self.notify("the explanation names no part of this product", severity="warning")
+            return
+        self.app.jump_to_parts = [i for _, i in sorted(found)]
+        self.app.switch_mode("parts")
+
+    def action_unlock(self) -> None:
+        from dspstudio.tui.screens.suggest import SuggestScreen
+
+        store = self.app.require_store()
+        if store is not None:
+            self.app.push_screen(SuggestScreen(str(store.path)), lambda _applied: self.load())
 
     def action_diff_runs(self) -> None:
         from dspstudio.tui.screens.diff import RunDiffScreen
