@@ -203,3 +203,52 @@ async def test_j_jumps_from_an_explanation_to_the_parts_it_names(projects, plann
         assert parts.current_id() in parts.marked
         await pilot.press("4", "u")  # the deadlock suggestions, from Review too
         await wait_until(pilot, lambda: isinstance(app.screen, SuggestScreen))
+
+
+def test_a_picture_in_half_blocks_and_in_ascii():
+    import numpy as np
+
+    from dspstudio.tui.widgets.review.picture import ascii_art, half_blocks
+
+    image = np.full((4, 6, 3), 255, np.uint8)
+    image[0:2, 0:2] = (240, 96, 16)  # the part to remove
+    image[2:4, 4:6] = (178, 182, 188)  # a part that stays
+    image[0:2, 5] = (22, 110, 200)  # the arrow
+    art = ascii_art(image, (240, 96, 16), (22, 110, 200)).splitlines()
+    assert art[0].startswith("@@") and art[0].endswith(">") and art[1].strip()[0] in "=+*:-"
+    text = half_blocks(image)
+    assert text.plain.splitlines() == ["▀" * 6] * 2
+
+
+@sync
+async def test_v_draws_the_highlighted_step_in_the_terminal(projects, planned_demo, monkeypatch):
+    from dspstudio.tui.screens.picture import ASCII_ENV, StepPictureScreen
+
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("4")
+        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        steps = app.screen.query_one("#steps", DataTable)
+        steps.focus()
+        steps.move_cursor(row=2)
+        await pilot.press("v")
+        await wait_until(pilot, lambda: isinstance(app.screen, StepPictureScreen))
+        screen = app.screen
+        first = screen.ascii  # the headless test terminal has no true colour: ASCII
+        await wait_until(pilot, lambda: screen.shown == (2, first))
+        picture = screen.query_one("#picture", Static)
+        drawn = {first: str(picture.render())}
+        await pilot.press("a")  # the other view
+        await wait_until(pilot, lambda: screen.shown == (2, not first))
+        drawn[not first] = str(picture.render())
+        assert "@" in drawn[True] and "▀" not in drawn[True]  # the part to remove
+        assert "▀" in drawn[False]
+        if not screen.ascii:
+            await pilot.press("a")
+        await pilot.press("down")
+        await wait_until(pilot, lambda: screen.shown == (3, True))
+        assert "step 4 of" in str(screen.query_one("#picture-head", Static).render())
+        await pilot.press("escape")
+        assert not isinstance(app.screen, StepPictureScreen)
+    monkeypatch.setenv(ASCII_ENV, "1")  # a colour terminal can ask for the ASCII view
+    assert StepPictureScreen("x", {"steps": []}, 0).ascii

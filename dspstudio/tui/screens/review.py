@@ -107,7 +107,9 @@ class ReviewScreen(Screen):
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
         "restores the search's best). `e` writes the human-worker guide. `j` jumps to the "
         "Parts screen with the parts the explanation (or the highlighted step's problem) "
-        "names marked; `u` lists the verified edits that unlock a deadlock."
+        "names marked; `u` lists the verified edits that unlock a deadlock. `v` draws the "
+        "highlighted step as the guide does (colour blocks, or ASCII where the terminal has "
+        "no colours)."
     )
     BINDINGS = [
         Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
@@ -115,6 +117,8 @@ class ReviewScreen(Screen):
         Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
         Binding("d", "diff_runs", "Diff steps",
                 tooltip="The steps of the two marked runs side by side, differences marked"),
+        Binding("v", "picture", "Picture",
+                tooltip="The highlighted step's picture, as in the guide"),
         Binding("j", "jump_to_parts", "Jump to parts",
                 tooltip="The parts the explanation or the step's problem names, on Parts"),
         Binding("u", "unlock", "Unlock",
@@ -260,6 +264,7 @@ class ReviewScreen(Screen):
                 "reach or collisions (press 3, s, then p)[/]"
             )
         why = plan.get("explanation") or []
+        self.plan_shown = plan
         self.named_text = "\n".join(why)
         self.step_reasons = [" ".join(st.get("reasons") or []) for st in plan["steps"]]
         limit = self.app.settings.review_explanation_lines
@@ -421,6 +426,17 @@ class ReviewScreen(Screen):
             self.notify(str(exc), severity="error")
             return
         self.query_one("#compare", Static).update(compare_runs(a, b))
+
+    def action_picture(self) -> None:
+        from dspstudio.tui.screens.picture import StepPictureScreen
+
+        store = self.app.store
+        plan = getattr(self, "plan_shown", None)
+        if store is None or plan is None or self.run is None or not plan["steps"]:
+            self.notify("no plan shown", severity="warning")
+            return
+        table = self.query_one("#steps", DataTable)
+        self.app.push_screen(StepPictureScreen(str(store.path), plan, table.cursor_row))
 
     def action_jump_to_parts(self) -> None:
         import re
