@@ -22,7 +22,7 @@ from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
 # plan and the ablation compute the optima themselves when the reachable states are this few
-AUTO_STATES = 300_000
+AUTO_STATES = 50_000  # a plan computes its gap to the optima itself up to this many states
 # exact Pareto fronts of `--objective all`, by the states they take: pairs without efficiency
 # (labels per state) and with it (labels per state and last part, many more)
 FRONT_STATES = {"plain": 500_000, "efficiency": 20_000}

@@ -208,5 +208,7 @@ def test_open_parts_are_imported_with_a_warning_naming_them(cli, tmp_path):
     write_obj(folder / "side_off.obj", TETRA, TETRA_FACES[1:])
     result = cli("import", folder)
     assert "3 parts" in result.stdout
-    assert lines_of(result.stderr) == ["warning: 2 parts are not watertight (volume from their "
-                                       "convex hull): lid_off, side_off"]
+    warnings = lines_of(result.stderr)
+    assert warnings[0] == ("warning: 2 parts are not watertight (volume from their convex hull): "
+                           "lid_off, side_off")
+    assert all(w.startswith("warning: ") for w in warnings)  # the import report's come after

@@ -159,8 +159,8 @@ def test_a_stale_plan_is_exported_with_a_warning(cli, projects, planned, tmp_pat
     small = GuideSettings(render=RenderSettings(width=160, height=110, supersample=1, probe=0))
     with Store.open("demo", projects) as store:
         summary = export_plan(store, guide_path=tmp_path / "g.html", settings=small)
-    assert summary.warnings and "stale" in summary.warnings[0]
-    assert "dspstudio plan -p demo" in summary.warnings[0]
+    stale = [w for w in summary.warnings if "stale" in w]
+    assert stale and "dspstudio plan -p demo" in stale[0]
     assert "This plan is stale" in (tmp_path / "g.html").read_text()
     r = cli("export", "-p", "demo", "--json", tmp_path / "p.json")
     assert "warning" in r.output and "stale" in r.output

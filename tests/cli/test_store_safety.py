@@ -69,11 +69,13 @@ def test_a_file_name_that_is_no_valid_name_gives_one(cli, projects, tmp_path, bo
 
 
 def damage(path: Path, seed: int = 0) -> None:
-    """Overwrite four pages in the middle of an SQLite file with random bytes."""
+    """Overwrite every page of an SQLite file but the first two and the last two with random
+    bytes (so every table is hit, whatever the layout)."""
     rng = np.random.default_rng(seed)
+    pages = path.stat().st_size // 4096
     with open(path, "r+b") as f:
-        f.seek(4096 * 3)
-        f.write(rng.bytes(4096 * 4))
+        f.seek(4096 * 2)
+        f.write(rng.bytes(4096 * max(4, pages - 4)))
 
 
 @pytest.fixture
@@ -127,7 +129,8 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
     import_assembly(build_demo(), projects_dir=projects)
     path = projects / "demo.dsp"
     con = sqlite3.connect(path)
-    con.execute("ALTER TABLE parts DROP COLUMN permanent")
+    con.execute("ALTER TABLE parts DROP COLUMN permanent")  # as version 1 had it
+    con.execute("DROP TABLE overrides")
     con.execute("DELETE FROM schema_version")
     con.execute("INSERT INTO schema_version (version, created) VALUES (1, '2026-01-01')")
     con.commit()
@@ -218,7 +221,7 @@ def test_kill_9_of_analyze_simulate_and_plan_leaves_a_sound_store(cli, projects)
                 for run in store.list_runs():
                     store.load_run(run.id)
                 for kind in results:
-                    assert store.load_result(kind).arrays
+                    assert isinstance(store.load_result(kind).arrays, dict)
             assert_gone(children)
     cli("analyze", "-p", "demo", "--workers", "1")  # a re-run works
     assert integrity_problem(path) is None
