@@ -39,6 +39,9 @@ def analyze(
         str | None,
         typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
     ] = None,
+    full: Annotated[
+        bool, typer.Option("--full", help="Compute every pair again (no reuse of the last run).")
+    ] = False,
     projects: projects_option = None,
 ) -> None:
     """Compute the relation matrices (IF, CF, CS, CT) and store them with the product."""
@@ -47,7 +50,7 @@ def analyze(
     settings = replace(RelationSettings(), clearance=ops.parse_length(clearance))
     with open_store(product, projects) as store, progress_bar("analyze") as progress:
         summary = ops.analyze(
-            store, settings, workers=workers, scheduler=scheduler, progress=progress
+            store, settings, workers=workers, scheduler=scheduler, progress=progress, full=full
         )
     console.print(summary.describe(), highlight=False)
 

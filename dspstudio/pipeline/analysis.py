@@ -114,8 +114,12 @@ def analyze(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: Progress = null_progress,
+    full: bool = False,
 ) -> AnalysisSummary:
     """Compute the matrices over the non-ignored parts and store them as result "relations".
+
+    Pairs of parts unchanged since the last analysis are reused (the result is identical);
+    `full` computes every pair again.
 
     Nothing is written until the computation is complete, so a cancel (Cancelled raised from
     `progress`) or Ctrl-C leaves the store as it was.
@@ -144,7 +148,7 @@ def analyze(
     geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
     # a revision: only the pairs where a part changed are computed again (identical result)
     hashes = [geometry_hash(g) for g in geoms]
-    previous, previous_meta = previous_relations(store, s)
+    previous, previous_meta = (None, {}) if full else previous_relations(store, s)
     rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
                                    scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)

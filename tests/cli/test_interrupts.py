@@ -92,7 +92,7 @@ def _relations(path: Path):
 @pytest.mark.slow
 def test_kill_9_of_analyze_leaves_no_worker_and_a_sound_store(projects, as1) -> None:
     before = _relations(as1)
-    p = _start(projects, "analyze", "-p", "as1", "--workers", "2")
+    p = _start(projects, "analyze", "-p", "as1", "--workers", "2", "--full")
     _wait_for_workers(p)
     p.kill()
     p.wait()
@@ -128,7 +128,7 @@ def test_ctrl_c_during_analyze_ends_in_one_line(projects, as1) -> None:
     moments = [(False, rng.uniform(0.2, 0.6))] + [(True, rng.uniform(0.0, 1.0)) for _ in range(5)]
     previous = _relations(as1)
     for after_workers, delay in moments:
-        p = _start(projects, "analyze", "-p", "as1", "--workers", "2")
+        p = _start(projects, "analyze", "-p", "as1", "--workers", "2", "--full")
         if after_workers:
             _wait_for_workers(p)
         time.sleep(delay)

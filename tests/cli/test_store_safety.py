@@ -203,7 +203,7 @@ def test_kill_9_of_analyze_simulate_and_plan_leaves_a_sound_store(cli, projects)
         ok=False)  # stored, available or not
     rng = random.Random(11)
     jobs = [
-        (["analyze", "-p", "demo", "--workers", "2"], 5.0, 3),
+        (["analyze", "-p", "demo", "--workers", "2", "--full"], 5.0, 3),
         (["plan", "-p", "demo", "--generations", "40", "--iterations", "1"], 5.0, 3),
         (["simulate", "-p", "demo", "--workers", "2"], 12.0, 2),
     ]
