@@ -115,6 +115,12 @@ class ReviewScreen(Screen):
         Binding("r", "reload", "Reload", tooltip="Show the latest plan run again"),
         Binding("m", "mark_run", "Mark run", tooltip="Mark the highlighted run for comparison"),
         Binding("c", "compare", "Compare", tooltip="Compare the two marked runs"),
+        Binding(
+            "e",
+            "export",
+            "Export",
+            tooltip="Write the plan shown (best or alternative): guide, JSON, MCAP",
+        ),
         Binding("d", "diff_runs", "Diff steps",
                 tooltip="The steps of the two marked runs side by side, differences marked"),
         Binding("v", "picture", "Picture",
@@ -126,12 +132,6 @@ class ReviewScreen(Screen):
         Binding("k", "keep_plan", "Keep as plan",
                 tooltip="Make the alternative shown the run's plan (on a chosen plan: restore "
                 "the search's best)"),
-        Binding(
-            "e",
-            "export",
-            "Export",
-            tooltip="Write the plan shown (best or alternative): guide, JSON, MCAP",
-        ),
     ]
 
     def __init__(self) -> None:
