@@ -16,7 +16,7 @@ import os
 import re
 import sqlite3
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -437,6 +437,42 @@ class Store:
         with store.session() as s:
             s.add(SchemaRow(version=SCHEMA_VERSION))
         return store
+
+    @classmethod
+    def create_atomic(cls, path: Path, write: Callable[[Store], None]) -> None:
+        """Create a store at `path` whole or not at all: `write` fills a new store in a temporary
+        file beside it, which is then hard-linked into place.
+
+        The link never replaces a file made meanwhile (FileExistsError, and nothing is left), and
+        a failure or kill half way leaves at most a hidden temporary file that listings ignore.
+        """
+        path = Path(path)
+        temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            with cls.create(temporary) as store:
+                write(store)
+            _checkpoint(temporary)
+            os.link(temporary, path)
+        finally:
+            for leftover in (temporary, *wal_files(temporary)):
+                if leftover.exists():
+                    leftover.unlink()
+
+    @staticmethod
+    def set_aside(path: Path) -> Path:
+        """Move a store nobody can use (a damaged one) and its -wal/-shm to `<name>.damaged[-N]`,
+        so nothing is lost; returns where it lies. OSError when it cannot be moved."""
+        path = Path(path)
+        aside = path.with_name(path.name + ".damaged")
+        n = 1
+        while aside.exists():
+            n += 1
+            aside = path.with_name(f"{path.name}.damaged-{n}")
+        os.replace(path, aside)
+        for wal, wal_aside in zip(wal_files(path), wal_files(aside)):
+            if wal.exists():
+                os.replace(wal, wal_aside)
+        return aside
 
     def _check_version(self) -> None:
         """Bring an older store up to SCHEMA_VERSION (one transaction), refuse a newer one."""
@@ -1046,6 +1082,21 @@ class StoreWatcher:
 
     def close(self) -> None:
         self._con.close()
+
+
+def wal_files(path: Path) -> list[Path]:
+    """The -wal and -shm files SQLite keeps beside a store in WAL mode."""
+    return [path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")]
+
+
+def _checkpoint(path: Path) -> None:
+    """Fold the WAL into the main file and leave WAL mode, so the file can be linked alone."""
+    con = sqlite3.connect(path)
+    try:
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        con.execute("PRAGMA journal_mode = DELETE")
+    finally:
+        con.close()
 
 
 def list_products(projects_dir: Path | str | None = None) -> list[str]:

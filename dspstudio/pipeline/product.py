@@ -114,23 +114,13 @@ def import_assembly(
             return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
         damaged_kept = _set_damaged_aside(target, problem)
     _make_directory(target.parent)
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
-        with Store.create(temporary) as store:
-            store.replace_assembly(assembly)
-            store.engine.dispose()
-        _checkpoint(temporary)
-        try:
-            os.link(temporary, target)  # never replaces a store made meanwhile by another import
-        except FileExistsError:
-            raise DspError(
-                f"product {assembly.name!r} was created by another import meanwhile ({target}); "
-                "pass --force to replace it or --name to import under another name"
-            ) from None
-    finally:
-        for leftover in (temporary, *_wal_files(temporary)):
-            if leftover.exists():
-                leftover.unlink()
+        Store.create_atomic(target, lambda store: store.replace_assembly(assembly))
+    except FileExistsError:  # the link never replaces a store made meanwhile by another import
+        raise DspError(
+            f"product {assembly.name!r} was created by another import meanwhile ({target}); "
+            "pass --force to replace it or --name to import under another name"
+        ) from None
     return ImportSummary(assembly.name, target, len(assembly.parts), 0,
                          replaced=damaged_kept is not None, damaged_kept=damaged_kept)
 
@@ -148,36 +138,11 @@ def _make_directory(directory: Path) -> None:
 
 def _set_damaged_aside(target: Path, problem: str) -> Path:
     """Move a damaged store (and its -wal/-shm) to `<name>.dsp.damaged[-N]`: nothing is lost."""
-    aside = target.with_name(target.name + ".damaged")
-    n = 1
-    while aside.exists():
-        n += 1
-        aside = target.with_name(f"{target.name}.damaged-{n}")
     try:
-        os.replace(target, aside)
-        for wal, wal_aside in zip(_wal_files(target), _wal_files(aside)):
-            if wal.exists():
-                os.replace(wal, wal_aside)
+        return Store.set_aside(target)
     except OSError as exc:
         raise DspError(f"{target} is damaged ({problem}) and cannot be moved aside "
                        f"({exc.strerror}); move or delete it yourself, then import again") from None
-    return aside
-
-
-def _wal_files(path: Path) -> list[Path]:
-    return [path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")]
-
-
-def _checkpoint(path: Path) -> None:
-    """Fold the WAL into the main file so the file can be moved alone."""
-    import sqlite3
-
-    con = sqlite3.connect(path)
-    try:
-        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-        con.execute("PRAGMA journal_mode = DELETE")
-    finally:
-        con.close()
 
 
 def select_parts(store: Store, selectors: list[str]) -> list[int]:
