@@ -24,6 +24,7 @@ def demo(
 ) -> None:
     """Import the built-in demo product (a belt drive unit) and run every stage on it."""
     from dspstudio.cli.common import progress_bar
+    from dspstudio.cli.planning import plan_table
     from dspstudio.core.demo import build_demo
     from dspstudio.core.sequence import PlanSettings
     from dspstudio.pipeline.analysis import run_analysis_for_demo
@@ -55,7 +56,8 @@ def demo(
         echo("[bold]5. plan[/]     NSGA-III sequence search")
         with progress_bar("plan") as progress:
             settings = PlanSettings(generations=generations, iterations=iterations, seed=seed)
-            run_plan_for_demo(store, progress, echo, settings)
+            best = run_plan_for_demo(store, progress, settings)
+        echo(plan_table(best))
         echo("[bold]6. export[/]   plan JSON, human-worker guide, MCAP trajectories")
         with progress_bar("export") as progress:
             run_export_for_demo(store, progress, echo)

@@ -141,7 +141,7 @@ def plan_cmd(
             or {"run": outcome.run_id, "available": False, "explanation": outcome.explanation}
         )
     elif result is not None:
-        console.print(ops.plan_table(result))
+        console.print(plan_table(result))
         s = outcome.summary
         extra = f"exact optimum {s['optimum']:.4f} " if s.get("optimum") is not None else ""
         if s.get("exact"):
@@ -172,7 +172,7 @@ def show_cmd(
     if json:
         echo_json(result)
         return
-    console.print(ops.plan_table(result))
+    console.print(plan_table(result))
     if result["stale"]:
         err_console.print("note: the product changed since this run; plan again")
     _print_explanation(result["explanation"])
@@ -248,7 +248,7 @@ def check_cmd(
     if json:
         echo_json(result)
     else:
-        console.print(ops.plan_table(result))
+        console.print(plan_table(result))
         for i, st in enumerate(result["steps"], start=1):
             for r in st["reasons"]:
                 err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)
@@ -274,7 +274,7 @@ def choose_cmd(
     if json:
         echo_json(result)
         return
-    console.print(ops.plan_table(result))
+    console.print(plan_table(result))
     back = result["search_best"] is None
     console.print(f"run {result['run']}: " + ("the search's best is its plan again" if back else
                   "this sequence is now its plan (the search's best is kept)"))  # fmt: skip
@@ -364,3 +364,36 @@ def experiment_ablation_cmd(
         console.print(g)
     for p in paths:
         console.print(f"wrote {p}", highlight=False)
+
+
+def plan_table(plan_json: dict):
+    """The best plan as a rich Table: step, part, agent, tool, direction, and any problem."""
+    o = plan_json["objectives"]
+    run = plan_json.get("run")
+    title = (
+        (f"plan (run {run}): " if run is not None else "sequence: ")
+        + ("available" if plan_json["available"] else "NOT available")
+        + "  "
+        + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
+    )
+    caption = None
+    if plan_json.get("partial"):
+        title = "partial " + title
+        frees = ", ".join(plan_json.get("target_names", []))
+        caption = ((f"frees {frees}; " if frees else "")
+                   + f"{len(plan_json.get('left', []))} parts left assembled: "
+                   f"{', '.join(plan_json.get('left_names', []))}")
+    t = Table(title=title, caption=caption)
+    for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
+        t.add_column(col)
+    for i, st in enumerate(plan_json["steps"], start=1):
+        t.add_row(
+            str(i),
+            str(st["part"]),
+            st["name"],
+            st["agent"],
+            st["tool"],
+            st["direction"] or "-",
+            "; ".join(st["reasons"]),
+        )
+    return t

@@ -635,49 +635,12 @@ def method_row(m: MethodSummary) -> dict:
     }
 
 
-def plan_table(plan_json: dict):
-    """The best plan as a rich Table: step, part, agent, tool, direction, and any problem."""
-    from rich.table import Table
-
-    o = plan_json["objectives"]
-    run = plan_json.get("run")
-    title = (
-        (f"plan (run {run}): " if run is not None else "sequence: ")
-        + ("available" if plan_json["available"] else "NOT available")
-        + "  "
-        + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
-    )
-    caption = None
-    if plan_json.get("partial"):
-        title = "partial " + title
-        frees = ", ".join(plan_json.get("target_names", []))
-        caption = ((f"frees {frees}; " if frees else "")
-                   + f"{len(plan_json.get('left', []))} parts left assembled: "
-                   f"{', '.join(plan_json.get('left_names', []))}")
-    t = Table(title=title, caption=caption)
-    for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
-        t.add_column(col)
-    for i, st in enumerate(plan_json["steps"], start=1):
-        t.add_row(
-            str(i),
-            str(st["part"]),
-            st["name"],
-            st["agent"],
-            st["tool"],
-            st["direction"] or "-",
-            "; ".join(st["reasons"]),
-        )
-    return t
-
-
 def run_plan_for_demo(
     store: Store,
     progress: Progress = null_progress,
-    echo=print,
     settings: PlanSettings | None = None,
-) -> int:
-    """`dspstudio demo`'s planning stage: plan with defaults, echo the best plan as a table."""
+) -> dict:
+    """`dspstudio demo`'s planning stage: plan with defaults; the best plan as `show` gives it."""
     settings = settings or PlanSettings()
     outcome = plan(store, settings, progress)
-    echo(plan_table(show(store, outcome.run_id)))
-    return outcome.run_id
+    return show(store, outcome.run_id)

@@ -1,9 +1,15 @@
-"""The headless core (core, store, pipeline) never imports Textual."""
+"""The headless core (core, store, pipeline) never imports Textual or Rich, and core imports
+nothing above it (pipeline, cli, tui, store)."""
 
+import ast
 import subprocess
 import sys
 
 from tests.conftest import ROOT
+
+PACKAGE = ROOT / "dspstudio"
+UI = ("textual", "rich")  # the front ends' libraries: cli/ uses rich, tui/ textual
+ABOVE_CORE = ("dspstudio.pipeline", "dspstudio.cli", "dspstudio.tui", "dspstudio.store")
 
 SCRIPT = """
 import importlib, pkgutil, sys
@@ -13,19 +19,79 @@ for package in (dspstudio.core, dspstudio.pipeline):
     names += [m.name for m in pkgutil.walk_packages(package.__path__, package.__name__ + ".")]
 for name in names:
     importlib.import_module(name)
-bad = sorted(m for m in sys.modules if m == "textual" or m.startswith("textual."))
+bad = sorted(m for m in sys.modules if m.split(".")[0] in ("textual", "rich"))
 print(len(names), "modules imported")
 if bad:
-    raise SystemExit("textual imported by the headless core: " + ", ".join(bad[:5]))
+    raise SystemExit("textual or rich imported by the headless core: " + ", ".join(bad[:5]))
+"""
+
+CORE_SCRIPT = """
+import importlib, pkgutil, sys
+import dspstudio.core
+names = [m.name for m in pkgutil.walk_packages(dspstudio.core.__path__, "dspstudio.core.")]
+for name in names:
+    importlib.import_module(name)
+above = ("dspstudio.pipeline", "dspstudio.cli", "dspstudio.tui", "dspstudio.store")
+bad = sorted(m for m in sys.modules if m.startswith(above))
+print(len(names), "modules imported")
+if bad:
+    raise SystemExit("core imported modules above it: " + ", ".join(bad[:5]))
 """
 
 
-def test_core_store_and_pipeline_do_not_import_textual():
+def imports_of(path) -> list[tuple[int, str]]:
+    """Every module a source file imports, also inside functions (lazy imports): (line, name)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.lineno, node.module))
+    return found
+
+
+def sources(*parts: str) -> list:
+    files = []
+    for part in parts:
+        where = PACKAGE / part
+        files += sorted(where.rglob("*.py")) if where.is_dir() else [where]
+    return files
+
+
+def offending(files, prefixes) -> list[str]:
+    return [f"{path.relative_to(ROOT)}:{line} imports {name}"
+            for path in files for line, name in imports_of(path)
+            if name in prefixes or name.startswith(tuple(p + "." for p in prefixes))]
+
+
+def test_core_store_and_pipeline_do_not_import_textual_or_rich():
     done = subprocess.run(
         [sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr + done.stdout
     assert int(done.stdout.split()[0]) > 10
+
+
+def test_no_headless_source_imports_textual_or_rich_even_lazily():
+    files = sources("core", "pipeline", "store.py", "progress.py", "errors.py")
+    assert len(files) > 10
+    assert offending(files, UI) == []
+
+
+def test_core_imports_nothing_from_pipeline_cli_tui_or_store():
+    done = subprocess.run(
+        [sys.executable, "-c", CORE_SCRIPT], cwd=ROOT, capture_output=True, text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert int(done.stdout.split()[0]) > 10
+    assert offending(sources("core"), ABOVE_CORE) == []
+
+
+def test_the_static_check_sees_imports_inside_functions():
+    """The checks above can fail: the front ends import rich, also inside functions."""
+    assert offending(sources("cli"), UI)
+    assert offending(sources("tui"), ("dspstudio.pipeline",))
 
 
 def test_the_tui_does_import_textual():
