@@ -89,27 +89,54 @@ class Assembly:
         return [p for p in self.parts if not (p.labels.ignore or p.labels.permanent)]
 
 
-def host_of(part: Part, candidates: list[Part]) -> Part | None:
-    """The part a permanent part is set in, None when no candidate's box overlaps its own.
+def host_of(part: Part, candidates: list[Part], gap: float = 1e-3) -> Part | None:
+    """The part a permanent part is set in, None when no candidate's box comes within `gap`
+    (metres) of its own.
 
-    Among the candidates whose bounding boxes overlap the part's (fasteners only when nothing
-    else does), the host is the one whose
-    vertices lie closest to the part's (the median over the part's vertices of the distance to
-    the candidate's nearest vertex): an insert's bore is tessellated around it, while a face it
-    merely touches (the other half of a housing, flush with the insert) is not.
+    Among the candidates whose bounding boxes come that near (fasteners only when nothing
+    else does): first those of the deepest sub-assembly of the CAD tree it shares (a switch's
+    pins belong to the switch's body), then the one whose surface meets it over most triangle
+    pairs (an insert's bore wraps it, while the face of a lid it is flush with touches its rim).
     """
-    from scipy.spatial import cKDTree
-
     box = part.bbox
     overlapping = [c for c in candidates
-                   if np.all(np.minimum(box[1], c.bbox[1]) >= np.maximum(box[0], c.bbox[0]))]
+                   if np.all(np.minimum(box[1], c.bbox[1]) >= np.maximum(box[0], c.bbox[0]) - gap)]
     bodies_only = [c for c in overlapping if c.labels.task not in FASTENER_TASKS]
     overlapping = bodies_only or overlapping  # an insert is set in a body, not in its screw
     if len(overlapping) <= 1:
         return overlapping[0] if overlapping else None
-    points = np.asarray(part.vertices, dtype=float)
-    scores = [float(np.median(cKDTree(c.vertices).query(points)[0])) for c in overlapping]
-    return overlapping[int(np.argmin(scores))]
+    depth = [_shared_depth(part.path, c.path) for c in overlapping]
+    overlapping = [c for c, d in zip(overlapping, depth) if d == max(depth)]
+    if len(overlapping) == 1:
+        return overlapping[0]
+    touching = [_touching_pairs(part, c) for c in overlapping]
+    return overlapping[int(np.argmax(touching))]
+
+
+def _shared_depth(a: str, b: str) -> int:
+    """How many levels of the CAD tree two instance paths share above their own names."""
+    pa, pb = a.split("/")[:-1], b.split("/")[:-1]
+    n = 0
+    while n < min(len(pa), len(pb)) and pa[n] == pb[n]:
+        n += 1
+    return n
+
+
+def _touching_pairs(a: Part, b: Part, limit: int = 20_000) -> int:
+    """Triangle pairs of two meshes that touch or cross (python-fcl), up to `limit`."""
+    import fcl
+
+    objs = []
+    for p in (a, b):
+        m = fcl.BVHModel()
+        m.beginModel(len(p.vertices), len(p.faces))
+        m.addSubModel(np.ascontiguousarray(p.vertices, float),
+                      np.ascontiguousarray(p.faces, np.int32))
+        m.endModel()
+        objs.append(fcl.CollisionObject(m, fcl.Transform()))
+    request = fcl.CollisionRequest(num_max_contacts=limit, enable_contact=True)
+    result = fcl.CollisionResult()
+    return int(fcl.collide(objs[0], objs[1], request, result))
 
 
 def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.ndarray],
@@ -127,11 +154,16 @@ def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.nd
     faces = [p.faces for p in active]
     hosts: dict[str, str] = {}
     index = {id(p): k for k, p in enumerate(active)}
-    for p in assembly.parts:
-        if not p.labels.permanent or p.labels.ignore:
-            continue
-        host = host_of(p, active)
-        if host is None:
+    permanent = [p for p in assembly.parts if p.labels.permanent and not p.labels.ignore]
+    # a permanent part may sit in another (a switch's button in its cover, the cover in the
+    # switch's body): follow the chain to a part that is planned
+    direct = {id(p): host_of(p, active + [q for q in permanent if q is not p]) for p in permanent}
+    for p in permanent:
+        host, seen = direct[id(p)], {id(p)}
+        while host is not None and id(host) not in index and id(host) not in seen:
+            seen.add(id(host))
+            host = direct.get(id(host))
+        if host is None or id(host) not in index:
             continue
         k = index[id(host)]
         faces[k] = np.vstack([faces[k], p.faces + len(vertices[k])])
