@@ -18,7 +18,7 @@ from dspstudio.core.robot.feasibility import (
     simulate_part,
 )
 from dspstudio.core.robot.ik import BatchIK
-from dspstudio.core.robot.planner import densify, rrt_connect, time_parameterise
+from dspstudio.core.robot.planner import densify, merge_collinear, rrt_connect, time_parameterise
 from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.tools import DEFAULT_TOOLS
 from dspstudio.core.robot.workcell import DEFAULT_WORKCELL, load_workcell
@@ -123,13 +123,23 @@ def test_rrt_connect_avoids_obstacle_and_time_parameterisation() -> None:
     path = rrt_connect(valid, np.array([-1.5, 0, 0]), np.array([1.5, 0, 0]), lo, hi)
     assert path is not None
     assert all(valid(q) for q in densify(path, 0.01))
-    vmax = np.array([1.0, 0.5, 2.0])
-    t, pts = time_parameterise(path, vmax, 3.0, 0.02)
+    vmax, amax, jmax = np.array([1.0, 0.5, 2.0]), np.array([3.0, 2.0, 4.0]), np.full(3, 50.0)
+    t, pts, vel, acc = time_parameterise(path, vmax, amax, jmax, 0.02)
     assert (
         np.all(np.diff(t) > 0) and np.allclose(pts[-1], path[-1]) and np.allclose(pts[0], path[0])
     )
-    v = np.abs(np.diff(pts, axis=0) / np.diff(t)[:, None])
-    assert np.all(v <= vmax * 1.001)
+    dt = np.diff(t)[:, None]
+    assert np.all(np.abs(np.diff(pts, axis=0) / dt) <= vmax * (1 + 1e-6))
+    assert np.all(np.abs(vel) <= vmax * (1 + 1e-6)) and np.all(np.abs(acc) <= amax * (1 + 1e-6))
+    assert np.all(np.abs(np.diff(acc, axis=0) / dt) <= jmax * (1 + 1e-6))  # jerk-limited
+    # phase-synchronised: every sample lies on the straight segment between two waypoints
+    off = []
+    for q in pts:
+        d = [np.linalg.norm(np.cross(q - a, b - a)) / np.linalg.norm(b - a) if len(q) == 3 else 0
+             for a, b in zip(path[:-1], path[1:], strict=True)]  # fmt: skip
+        off.append(min(d))
+    assert max(off) < 1e-9
+    assert len(merge_collinear(densify(path, 0.01), 1e-9)) == len(path)
     assert rrt_connect(valid, np.zeros(3), np.ones(3), lo, hi) is None  # start inside the ball
 
 
@@ -241,3 +251,73 @@ def test_worker_processes_give_the_same_motions(tmp_path) -> None:
     assert len(here["motion_part"]) > 0
     for key, value in here.items():
         assert np.array_equal(value, pool[key]), key
+
+
+def _segment(m, parts, wc, removed=(), name="seg"):
+    from dspstudio.core.robot.verify import Segment
+
+    return Segment(name, "motion", m.points, m.times, m.velocities, m.accelerations,
+                   m.tool, m.slot, m.part, set(removed),
+                   tuple(m.phases), m.contact, m.opening)  # fmt: skip
+
+
+def test_self_collision_rejected_by_planner_and_verifier(wc) -> None:
+    from dspstudio.core.robot.collision import CollisionWorld
+    from dspstudio.core.robot.verify import Segment, verify
+
+    w = CollisionWorld(wc, [(np.eye(3) * 0.01, np.array([[0, 1, 2]]))], np.eye(4))
+    w.set_tool(wc.tools["E1"], 0.05)
+    assert wc.self_pairs() and ("panda_link0", "panda_link1") not in wc.self_pairs()  # SRDF
+    assert w.valid(wc.home)
+    rng = np.random.default_rng(0)
+    folded = None
+    for q in rng.uniform(wc.arm.lower, wc.arm.upper, (400, 7)):
+        w.place(q)
+        if w.self_collides() == "arm" and not w._any(w.fixed_mgr):
+            folded = q
+            break
+    assert folded is not None and not w.valid(folded)
+    assert rrt_connect(w.valid, wc.home, folded, wc.arm.lower, wc.arm.upper) is None
+    path = np.stack([wc.home, folded])
+    t, pts, v, a = time_parameterise(path, wc.vmax * 0.5, wc.amax * 0.3, wc.jmax * 0.1, 0.05)
+    seg = Segment("fold", "motion", pts, t, v, a, "E1", opening=0.05)
+    out = verify([seg], wc, [])
+    assert out == []  # without parts the verifier checks limits only
+    parts = capped_product()
+    out = verify([seg], wc, parts)
+    assert any("self-collision" in line for line in out), out
+    # limits: the jerk-limited timing passes, a plain finite-jerk-free ramp does not
+    from dspstudio.core.robot.verify import limit_violations
+
+    assert limit_violations(seg, wc) == []
+    step = Segment("ramp", "motion", pts[[0, -1]], np.array([0.0, 0.01]), np.zeros((0, 7)),
+                   np.zeros((0, 7)), "E1")  # fmt: skip
+    assert any("velocity" in line for line in limit_violations(step, wc))
+
+
+def test_carried_part_through_a_remaining_part_is_rejected(tmp_path) -> None:
+    from dspstudio.core.relations import part_geometry, relations
+    from dspstudio.core.robot.verify import limit_violations, verify
+
+    parts = capped_product()
+    wc = load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0)]))
+    rel = relations([part_geometry(p.vertices, p.faces) for p in parts], workers=1)
+    worlds = build_worlds(wc, parts)
+    ik = BatchIK(wc.arm, FAST)
+    block = simulate_part(1, parts, rel.IF, wc, worlds, ik, np.random.default_rng(1), FAST)
+    cap = simulate_part(2, parts, rel.IF, wc, worlds, ik, np.random.default_rng(2), FAST)
+    assert block.motions and cap.motions
+    for r in (block, cap):
+        for m in r.motions:
+            m.tool = r.tool
+    mb = block.motions[0]
+    assert mb.mf[2] == 0  # the block (carried, or the tool) runs into the cap
+    assert all(limit_violations(_segment(m, parts, wc), wc) == []
+               for r in (block, cap) for m in r.motions)  # fmt: skip
+    out = verify([_segment(mb, parts, wc, name="block")], wc, parts)
+    assert any("cap" in line for line in out), out
+    clean = [m for m in cap.motions if m.mf.all()]
+    assert clean
+    assert verify([_segment(clean[0], parts, wc, name="cap")], wc, parts) == []
+    # the block after the cap is gone: clear
+    assert verify([_segment(mb, parts, wc, removed={2}, name="block")], wc, parts) == []

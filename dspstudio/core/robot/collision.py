@@ -72,6 +72,21 @@ class CollisionWorld:
         ignore = {arm.link_names.index(n) for n in workcell.ignore_links if n in arm.link_names}
         self.arm_shapes = capsules([s for s in arm.shapes if s.link not in ignore])
         self.arm_objs = [fcl.CollisionObject(_geometry(s.kind, s.size)) for s in self.arm_shapes]
+        # self-collision: every link's shapes (the table-ignored ones too), the pairs the
+        # workcell's SRDF leaves enabled; the tool stands for the hand link
+        self.self_shapes = capsules([s for s in arm.shapes if s.link in ignore])
+        self.self_objs = [fcl.CollisionObject(_geometry(s.kind, s.size)) for s in self.self_shapes]
+        of = {n: [o for s, o in zip(self.self_shapes + self.arm_shapes,
+                                    self.self_objs + self.arm_objs, strict=True)
+                  if arm.link_names[s.link] == n] for n in arm.link_names}  # fmt: skip
+        self.self_arm_pairs = []  # (object, object) arm-arm
+        self.self_hand = []  # arm objects checked against the tool
+        for a, b in workcell.self_pairs():
+            if workcell.hand_link in (a, b):
+                self.self_hand += of.get(a if b == workcell.hand_link else b, [])
+            else:
+                self.self_arm_pairs += [(x, y) for x in of.get(a, []) for y in of.get(b, [])]
+        self.carried_against = [o for n in workcell.carried_links() for o in of.get(n, [])]
         self.fixed = [
             fcl.CollisionObject(fcl.Box(*b.size), _tf(np.block([[np.eye(3), b.center[:, None]],
                                                                 [np.zeros((1, 3)), 1.0]])))
@@ -134,6 +149,8 @@ class CollisionWorld:
             frames = self.wc.arm.link_frames(q[None])[0]
         for s, o in zip(self.arm_shapes, self.arm_objs, strict=True):
             o.setTransform(_tf(frames[s.link] @ s.T))
+        for s, o in zip(self.self_shapes, self.self_objs, strict=True):
+            o.setTransform(_tf(frames[s.link] @ s.T))
         flange = frames[-1] @ self.wc.arm.tail
         for T, o in zip(self.tool_T, self.tool_objs, strict=True):
             o.setTransform(_tf(flange @ T))
@@ -180,11 +197,32 @@ class CollisionWorld:
         self._mgr.collide(self.parts_mgr, fcl.CollisionData(), cb)
         return hits
 
+    def self_collides(self) -> str | None:
+        """After place(): what of the arm touches itself ("arm", "tool", "carried part"), or None.
+
+        Only the link pairs the workcell's SRDF leaves enabled; the carried part against the
+        links not adjacent to the hand.
+        """
+        req, collide = self._req1, fcl.collide
+        for x, y in self.self_arm_pairs:
+            if collide(x, y, req, fcl.CollisionResult()) > 0:
+                return "arm"
+        for x in self.self_hand:
+            for y in self.tool_objs:
+                if collide(x, y, req, fcl.CollisionResult()) > 0:
+                    return "tool"
+        if self.carried is not None:
+            for x in self.carried_against:
+                if collide(x, self.carried, req, fcl.CollisionResult()) > 0:
+                    return "carried part"
+        return None
+
     def valid(self, q: np.ndarray, skip_parts: set[int] | None = None,
               check_parts: bool = True) -> bool:  # fmt: skip
-        """True when arm and tool at q (J,) touch no workcell box and no part outside skip_parts."""
+        """True when arm and tool at q (J,) touch neither themselves (self-collision), nor a
+        workcell box, nor a part outside skip_parts."""
         self.place(q)
-        if self._any(self.fixed_mgr):
+        if self._any(self.fixed_mgr) or self.self_collides() is not None:
             return False
         return not (check_parts and self._any(self._parts_without(skip_parts)))
 
@@ -193,20 +231,73 @@ class CollisionWorld:
         self.place(q)
         return self._which()
 
-    def path_hits(self, Q: np.ndarray, skip: set[int] | None = None, batch: int = 256) -> set[int]:
-        """Indices of the parts outside `skip` that arm and tool touch at any state of Q (P, J).
+    def path_hits(self, Q: np.ndarray, skip: set[int] | None = None, batch: int = 256,
+                  carried_skip: set[int] | None = None) -> set[int]:  # fmt: skip
+        """Indices of the parts outside `skip` that arm, tool (and the carried part, outside
+        `carried_skip` too) touch at any state of Q (P, J).
 
         A cheap any-collision test first; the parts are named only where it finds one.
         """
         hits: set[int] = set()
         others = self._parts_without(skip)
+        cskip = set(skip or ()) | set(carried_skip or ())
+        carried = self.carried if carried_skip is not None else None
+        if carried is not None:  # the carried part on its own, against fewer parts
+            self.set_carried(None)
+            carried_others = self._parts_without(cskip)
         for a in range(0, len(Q), batch):
             F = self.wc.arm.link_frames(Q[a : a + batch])
             for q, frames in zip(Q[a : a + batch], F, strict=True):
-                self.place(q, frames)
+                tcp = self.place(q, frames)
                 if self._any(others):
                     hits |= self._which() - (skip or set())
+                if carried is not None:
+                    carried.setTransform(_tf(tcp @ self.carried_T))
+                    hits |= self.carried_hits(carried, carried_others) - cskip
+        if carried is not None:
+            self.carried = carried
+            self._rebuild()
         return hits
+
+    def carried_hits(self, obj: fcl.CollisionObject, mgr=None) -> set[int]:
+        """Indices of the parts (of `mgr`, default all) that the placed object `obj` touches."""
+        hits: set[int] = set()
+        req = self._req1
+
+        def cb(o1, o2, _data) -> bool:
+            res = fcl.CollisionResult()
+            if fcl.collide(o1, o2, req, res) > 0:
+                for g in (res.contacts[0].o1, res.contacts[0].o2):
+                    i = self.part_index.get(id(g))
+                    if i is not None:
+                        hits.add(i)
+            return False
+
+        (mgr or self.parts_mgr).collide(obj, fcl.CollisionData(), cb)
+        return hits
+
+    def _fixed_hit(self, obj: fcl.CollisionObject) -> bool:
+        """Whether the placed object `obj` touches a workcell box."""
+        data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=1))
+        self.fixed_mgr.collide(obj, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+    def carried_self_hit(self, obj: fcl.CollisionObject) -> bool:
+        """Whether the placed object `obj` (a carried part) touches the arm links it is checked
+        against."""
+        req = self._req1
+        return any(fcl.collide(x, obj, req, fcl.CollisionResult()) > 0
+                   for x in self.carried_against)  # fmt: skip
+
+    def cell_clear(self, Q: np.ndarray) -> bool:
+        """Whether arm, tool and carried part miss themselves and the workcell at every state of
+        Q (P, J)."""
+        F = self.wc.arm.link_frames(Q)
+        for q, frames in zip(Q, F, strict=True):
+            self.place(q, frames)
+            if self._any(self.fixed_mgr) or self.self_collides() is not None:
+                return False
+        return True
 
     def tool_hits_part(self, tcp_in_product: np.ndarray, part: int, engaging: bool) -> bool:
         """Whether the mounted tool with its TCP at `tcp_in_product` (4, 4) penetrates `part`.

@@ -13,7 +13,12 @@ from dspstudio.core.assembly import Labels, Part
 from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import tool_contacts
 from dspstudio.core.robot.ik import BatchIK
-from dspstudio.core.robot.planner import densify, rrt_connect, time_parameterise
+from dspstudio.core.robot.planner import (
+    densify,
+    merge_collinear,
+    rrt_connect,
+    time_parameterise,
+)
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.robot.tools import HUMAN, assign_tool
 from dspstudio.core.robot.workcell import Workcell, load_workcell
@@ -29,8 +34,10 @@ class Motion:
     """One robot motion of one part.
 
     contact : (4, 4) float TCP pose in the product frame
-    mf      : (N,) uint8, 1 where arm and tool along the whole trajectory miss part i
-    points  : (P, J) float joint positions; times : (P,) float seconds
+    mf      : (N,) uint8, 1 where arm, tool and (from grasp to drop) the carried part along the
+              whole trajectory miss part i
+    points, velocities, accelerations : (P, J) float; times : (P,) float seconds
+    phases  : (2,) float, times of the grasp and of the withdrawal's end
     """
 
     part: int
@@ -40,6 +47,10 @@ class Motion:
     mf: np.ndarray
     points: np.ndarray
     times: np.ndarray
+    velocities: np.ndarray | None = None
+    accelerations: np.ndarray | None = None
+    phases: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    opening: float = 0.0  # gripper opening, m (0 for other tools)
 
     @property
     def duration(self) -> float:
@@ -227,14 +238,34 @@ def simulate_part(
             continue
         approach = cartesian_line(ik, pre_w[si, c], contact_w[si, c], q_p[b], q_c[b], ft_inv, s)
         out = cartesian_line(ik, contact_w[si, c], outs[j][si, c], q_c[b], q_w[b], ft_inv, s)
-        path = np.concatenate([p1, approach[1:], out[1:], p4])
-        times, points = time_parameterise(
-            path, wc.arm.velocity * s.velocity_scale, s.acceleration, s.time_step
-        )
+        # three pieces, each timed on its own so the grasp and the withdrawal's end are waypoints
+        pieces = [merge_collinear(np.concatenate([p1, approach[1:]]), s.merge_tolerance),
+                  merge_collinear(out, s.merge_tolerance), merge_collinear(p4, s.merge_tolerance)]
+        sweeps = [sweep_states(p, wc, w, tool, s) for p in pieces]
+        # the straight lines were not planned: arm and tool (carrying the part on the way out)
+        # must miss themselves and the workcell there too
+        if not w.cell_clear(sweeps[0]):
+            continue
+        w.set_carried(k, tcp_part)
+        clear = w.cell_clear(sweeps[1])
+        w.set_carried(None)
+        if not clear:
+            continue
         mf = np.ones(len(parts), np.uint8)
-        for i in w.path_hits(sweep_states(path, wc, w, tool, s), skip={k}):
+        hits = w.path_hits(sweeps[0], skip={k})
+        w.set_carried(k, tcp_part)
+        # the parts the carried part rests against at the grasp: its straight withdrawal along
+        # a direction the interference analysis found free is what clears them, not a sweep
+        w.place(q_c[b])
+        touching = w.carried_hits(w.carried)
+        hits |= w.path_hits(sweeps[1], skip={k}, carried_skip=touching - {k})
+        hits |= w.path_hits(sweeps[2], skip={k})
+        w.set_carried(None)
+        for i in hits:
             mf[i] = 0
-        m = Motion(k, si, cands.T[c], j, mf, points, times)
+        times, points, vel, acc, phases = timed(pieces, wc, s)
+        m = Motion(k, si, cands.T[c], j, mf, points, times, vel, acc, phases,
+                   float(cands.opening[c]) if tool.is_gripper else 0.0)  # fmt: skip
         if root is not None and root != k and not mf[root]:
             stuck.append(m)
             continue
@@ -245,6 +276,29 @@ def simulate_part(
     if not res.motions:
         res.reason = "no collision-free trajectory was found for any reachable contact"
     return res
+
+
+def timed(pieces: list[np.ndarray], wc: Workcell, s: RobotSettings = DEFAULT_SETTINGS):
+    """Jerk-limited timing of consecutive joint paths (each (K, J), the next starting where the
+    last ends) within the settings' fractions of the workcell's limits.
+
+    returns times (P,), points, velocities, accelerations (P, J), and the end time of every
+    piece but the last (n - 1,)
+    """
+    lim = (wc.vmax * s.velocity_scale, wc.amax * s.acceleration_scale, wc.jmax * s.jerk_scale)
+    T, P, V, A, ends = [], [], [], [], []
+    t0 = 0.0
+    for i, p in enumerate(pieces):
+        t, q, v, a = time_parameterise(p, *lim, s.time_step)
+        first = 0 if i == 0 else 1
+        T.append(t[first:] + t0)
+        P.append(q[first:])
+        V.append(v[first:])
+        A.append(a[first:])
+        t0 += float(t[-1])
+        ends.append(t0)
+    return (np.concatenate(T), np.concatenate(P), np.concatenate(V), np.concatenate(A),
+            np.array(ends[:-1]))  # fmt: skip
 
 
 def cartesian_line(
@@ -391,8 +445,9 @@ def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.nda
     """The stored arrays of result kind "motion" (see the robot stage's documentation).
 
     motion_part (M,), mf (M, N) uint8, motion_slot (M,), motion_contact (M, 7) xyz + wxyz,
-    motion_direction (M,), motion_length (M,) seconds, traj_offsets (M + 1,), traj_points (P, J),
-    traj_times (P,)
+    motion_direction (M,), motion_length (M,) seconds, motion_phases (M, 2) times of the grasp
+    and of the withdrawal's end, motion_opening (M,) m, traj_offsets (M + 1,), traj_points,
+    traj_velocities, traj_accelerations (P, J), traj_times (P,)
     """
     ms = [m for r in results for m in r.motions]
     M = len(ms)
@@ -413,4 +468,9 @@ def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.nda
         "traj_offsets": offs,
         "traj_points": np.concatenate([m.points for m in ms]) if M else np.zeros((0, J)),
         "traj_times": np.concatenate([m.times for m in ms]) if M else np.zeros(0),
+        "traj_velocities": np.concatenate([m.velocities for m in ms]) if M else np.zeros((0, J)),
+        "traj_accelerations": (np.concatenate([m.accelerations for m in ms]) if M
+                               else np.zeros((0, J))),  # fmt: skip
+        "motion_phases": np.stack([m.phases for m in ms]) if M else np.zeros((0, 2)),
+        "motion_opening": np.array([m.opening for m in ms], float),
     }

@@ -1,4 +1,4 @@
-"""Joint-space planning: OMPL RRT-Connect with an fcl validity checker, time parameterisation."""
+"""Joint-space planning: OMPL RRT-Connect with an fcl validity checker; jerk-limited timing."""
 
 from __future__ import annotations
 
@@ -122,40 +122,61 @@ def straight_valid(valid: Callable[[np.ndarray], bool], a: np.ndarray, b: np.nda
     return all(valid(q) for q in densify(np.stack([a, b]), step)[1:])
 
 
-def time_parameterise(path: np.ndarray, vmax: np.ndarray, amax: float,
-                      dt: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Trapezoidal velocity profile along each segment, all joints synchronised, rest at waypoints.
+def merge_collinear(path: np.ndarray, tol: float) -> np.ndarray:
+    """The waypoints of a joint path without those within `tol` (rad, max norm) of the straight
+    segment between the kept ones (Ramer-Douglas-Peucker): fewer stops for a timing that rests
+    at each waypoint.
 
-    path : (K, J) float waypoints; vmax : (J,) rad/s; amax : rad/s^2; dt : sampling step, s
-    returns times (P,) float, strictly increasing from 0, and points (P, J) float
+    path : (K, J) float -> (L, J) float, first and last kept
     """
-    times, points = [np.zeros(1)], [path[:1]]
+    if len(path) <= 2:
+        return path
+    a, b = path[0], path[-1]
+    d = b - a
+    n2 = float(d @ d)
+    f = np.clip((path - a) @ d / n2, 0.0, 1.0) if n2 > 0 else np.zeros(len(path))
+    err = np.abs(path - (a + f[:, None] * d)).max(axis=1)
+    i = int(np.argmax(err))
+    if err[i] <= tol:
+        return path[[0, -1]]
+    left = merge_collinear(path[: i + 1], tol)
+    return np.concatenate([left[:-1], merge_collinear(path[i:], tol)])
+
+
+def time_parameterise(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, jmax: np.ndarray,
+                      dt: float) -> tuple[np.ndarray, ...]:  # fmt: skip
+    """Jerk-limited, time-optimal timing (ruckig) of a piecewise-linear joint path, at rest at
+    each waypoint. Each segment is timed as its progress s in [0, 1] under the tightest of the
+    joints' limits divided by their travel, so every sample lies on the straight segment (the
+    path that was checked for collisions) and every joint keeps within its own limits.
+
+    path : (K, J) float waypoints; vmax, amax, jmax : (J,) rad/s, rad/s^2, rad/s^3; dt : s
+    returns times (P,) strictly increasing from 0, points, velocities, accelerations (P, J)
+    """
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    J = path.shape[1]
+    otg, tr, inp = Ruckig(1), Trajectory(1), InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [1.0]
+    T, P, V, A = [np.zeros(1)], [path[:1]], [np.zeros((1, J))], [np.zeros((1, J))]
     t0 = 0.0
     for a, b in zip(path[:-1], path[1:], strict=True):
-        d = np.abs(b - a)
-        if d.max() < 1e-12:
+        d = b - a
+        m = np.abs(d) > 1e-12
+        if not m.any():
             continue
-        # one trapezoid on the segment's progress s in [0, 1]: its speed and acceleration limits
-        # are the tightest over the joints, so every joint keeps within its own
-        moving = d > 1e-12
-        sv = float(np.min(vmax[moving] / d[moving]))
-        sa = float(np.min(amax / d[moving]))
-        if sv * sv / sa >= 1.0:  # no cruise: a triangle profile
-            ta = np.sqrt(1.0 / sa)
-            sv = sa * ta
-            T = 2 * ta
-        else:
-            ta = sv / sa
-            T = 1.0 / sv + ta
-        n = max(1, int(np.ceil(T / dt)))
-        t = np.linspace(0, T, n + 1)[1:]
-        acc = 0.5 * sa * np.minimum(t, ta) ** 2
-        cruise = sv * np.clip(t - ta, 0, max(T - 2 * ta, 0))
-        dec_t = np.clip(t - (T - ta), 0, ta)
-        dec = sv * dec_t - 0.5 * sa * dec_t**2
-        prog = np.clip(acc + cruise + dec, 0, 1)
-        prog[-1] = 1.0
-        times.append(t0 + t)
-        points.append(a + prog[:, None] * (b - a))
-        t0 += T
-    return np.concatenate(times), np.concatenate(points)
+        inp.max_velocity = [float(np.min(vmax[m] / np.abs(d[m])))]
+        inp.max_acceleration = [float(np.min(amax[m] / np.abs(d[m])))]
+        inp.max_jerk = [float(np.min(jmax[m] / np.abs(d[m])))]
+        if otg.calculate(inp, tr) not in (Result.Working, Result.Finished):
+            raise ValueError(f"ruckig could not time the segment {a} -> {b}")
+        n = max(1, int(np.ceil(tr.duration / dt)))
+        ts = np.linspace(0.0, tr.duration, n + 1)[1:]
+        sva = np.array([[x[0] for x in tr.at_time(float(t))] for t in ts])  # (n, 3)
+        sva[-1] = [1.0, 0.0, 0.0]
+        T.append(t0 + ts)
+        P.append(a + sva[:, :1] * d)
+        V.append(sva[:, 1:2] * d)
+        A.append(sva[:, 2:3] * d)
+        t0 += tr.duration
+    return tuple(np.concatenate(x) for x in (T, P, V, A))

@@ -51,9 +51,16 @@ class RobotSettings:
     withdraw: float = 0.12  # straight withdrawal distance, m
     line_step: float = 0.01  # m between IK waypoints of the straight approach and withdrawal
     withdraw_steps: int = 8
-    velocity_scale: float = 0.5  # fraction of URDF velocity limits
-    acceleration: float = 3.0  # rad/s^2 per joint (the URDF has none)
+    # timing (ruckig, jerk-limited): fractions of the workcell's published joint limits
+    velocity_scale: float = 0.5
+    acceleration_scale: float = 0.3
+    jerk_scale: float = 0.1
     time_step: float = 0.05  # s, sampling of the time-parameterised trajectory
+    merge_tolerance: float = 0.002  # rad: waypoints this close to the chord of their neighbours go
+    # verification (and the sweeps of MF and the carried part): states at most this far apart
+    verify_tcp_step: float = 0.001  # m of tool travel
+    verify_joint_step: float = 0.01  # rad of joint motion
+    limit_tolerance: float = 1e-6  # relative excess over a limit that still passes
     max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
     max_tries_per_part: int = 18  # candidates planned at most per part
     sweep_step: float = 0.004  # rad, joint step of the MF sweep near the product (4 mm at 1 m)

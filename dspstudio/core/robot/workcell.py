@@ -26,6 +26,30 @@ def example_robot_data_dir() -> Path:
     raise DspError("example-robot-data is not installed; run `pip install example-robot-data`")
 
 
+def resolve_srdf(spec: str, relative_to: Path | None = None) -> Path:
+    """An SRDF path from "example-robot-data:NAME" (the Panda's SRDF files) or a file path."""
+    if spec.startswith(ERD_PREFIX):
+        name = spec[len(ERD_PREFIX) :]
+        path = example_robot_data_dir() / "panda_description" / "srdf" / f"{name}.srdf"
+    else:
+        path = Path(spec)
+        if not path.is_absolute() and relative_to is not None:
+            path = relative_to / path
+    if not path.is_file():
+        raise DspError(f"robot SRDF {spec!r} not found; fix [robot] srdf in the workcell file")
+    return path
+
+
+def disabled_pairs(srdf: Path) -> dict[frozenset[str], str]:
+    """The link pairs an SRDF excludes from self-collision, with the reason ("Adjacent", "Never",
+    "Default"), as MoveIt reads its <disable_collisions> entries."""
+    root = ET.parse(srdf).getroot()
+    return {
+        frozenset((d.get("link1"), d.get("link2"))): d.get("reason", "")
+        for d in root.iter("disable_collisions")
+    }
+
+
 def resolve_urdf(spec: str, relative_to: Path | None = None) -> Path:
     """A URDF path from "example-robot-data:NAME" (the Panda's URDF files) or a file path."""
     if spec.startswith(ERD_PREFIX):
@@ -276,6 +300,45 @@ class Workcell:
     drop_bin: Box
     tools: dict[str, Tool] = field(default_factory=lambda: dict(DEFAULT_TOOLS))
     source: str = ""
+    # the arm maker's per-joint limits (J,): rad/s, rad/s^2, rad/s^3
+    vmax: np.ndarray | None = None
+    amax: np.ndarray | None = None
+    jmax: np.ndarray | None = None
+    # link pairs never checked against each other (the SRDF's); the mounted tool counts as
+    # `hand_link`, the link the robot's own hand is
+    disabled: dict[frozenset[str], str] = field(default_factory=dict)
+    hand_link: str = "panda_hand"
+
+    def self_pairs(self) -> list[tuple[str, str]]:
+        """The link pairs of the arm and its tool (as `hand_link`) checked for self-collision."""
+        links = [*self.arm.link_names, self.hand_link]
+        return [
+            (a, b)
+            for i, a in enumerate(links)
+            for b in links[i + 1 :]
+            if frozenset((a, b)) not in self.disabled
+        ]
+
+    def carried_links(self) -> list[str]:
+        """Arm links a carried part is checked against: all but those adjacent to the hand."""
+        return [
+            n for n in self.arm.link_names
+            if self.disabled.get(frozenset((n, self.hand_link))) != "Adjacent"
+        ]  # fmt: skip
+
+    def rack_docks(self) -> dict[str, np.ndarray]:
+        """(3,) TCP-above-slot point per tool of the rack: the slots spread along the rack's
+        longer side on its top, in the order of the tool library."""
+        names = list(self.tools)
+        c, size = self.rack.center, self.rack.size
+        axis = 0 if size[0] >= size[1] else 1
+        out = {}
+        for i, name in enumerate(names):
+            p = c.copy()
+            p[axis] += size[axis] * ((i + 0.5) / len(names) - 0.5)
+            p[2] = c[2] + size[2] / 2
+            out[name] = p
+        return out
 
     def flange_to_tcp(self, tool: Tool) -> np.ndarray:
         """(4, 4) TCP pose of `tool` in the flange frame."""
@@ -303,6 +366,12 @@ class Workcell:
                 for s in self.slots
             ],
             "drop_tcp": self.drop_tcp.tolist(),
+            "limits": {
+                "velocity": self.vmax.tolist(),
+                "acceleration": self.amax.tolist(),
+                "jerk": self.jmax.tolist(),
+            },
+            "self_pairs": [list(p) for p in self.self_pairs()],
         }
 
 
@@ -347,6 +416,15 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
     if not slots:
         raise DspError("workcell file has no [[slot]]; add at least one jig slot")
     t, rk, dr = d.get("table", {}), d.get("rack", {}), d.get("drop", {})
+    lim = r.get("limits", {})
+    vmax = _vec(lim, "velocity", arm.dof, "robot.limits") if "velocity" in lim else arm.velocity
+    amax = _vec(lim, "acceleration", arm.dof, "robot.limits")
+    jmax = _vec(lim, "jerk", arm.dof, "robot.limits")
+    if np.any(vmax <= 0) or np.any(amax <= 0) or np.any(jmax <= 0):
+        raise DspError("workcell file: [robot.limits] must be positive; fix them")
+    srdf = r.get("srdf", ERD_PREFIX + "panda")
+    disabled = disabled_pairs(resolve_srdf(srdf, path.parent)) if srdf else {}
+    disabled |= {frozenset(p): "Workcell" for p in r.get("disable_collisions", [])}
     return Workcell(
         arm=arm,
         home=home,
@@ -361,4 +439,9 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
         ),
         tools=tools_from_dict(d.get("tools", {})),
         source=str(path),
+        vmax=vmax,
+        amax=amax,
+        jmax=jmax,
+        disabled=disabled,
+        hand_link=r.get("hand_link", "panda_hand"),
     )

@@ -1,0 +1,163 @@
+"""Re-check exported trajectories densely: self, carried part, remaining parts, workcell, limits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dspstudio.core.assembly import Part
+from dspstudio.core.robot.feasibility import build_worlds
+from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
+from dspstudio.core.robot.workcell import Workcell
+
+
+@dataclass
+class Segment:
+    """One exported trajectory and what it does.
+
+    points, velocities, accelerations : (P, J) float (velocities / accelerations may be (0, J):
+    derived from the positions then); times : (P,) float s
+    kind  : "motion" (a part from home to the drop) or "tool change"
+    part  : the part's index in the scene (matrix order); removed : indices of the parts taken
+            out before it; phases : times of the grasp and of the withdrawal's end
+    """
+
+    name: str
+    kind: str
+    points: np.ndarray
+    times: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    tool: str
+    slot: int = 0
+    part: int | None = None
+    removed: set[int] = field(default_factory=set)
+    phases: tuple[float, float] = (0.0, 0.0)
+    contact: np.ndarray | None = None  # (4, 4) TCP in the product frame at the grasp
+    opening: float = 0.0
+
+
+def limit_violations(seg: Segment, wc: Workcell,
+                     s: RobotSettings = DEFAULT_SETTINGS) -> list[str]:  # fmt: skip
+    """Position, velocity, acceleration and jerk limits of every sample and every interval:
+    interval means (differences over time) are bounded by the limits of what they average."""
+    out = []
+    q, t = seg.points, seg.times
+    tol = 1 + s.limit_tolerance
+    if len(t) < 2:
+        return out
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        out.append(f"{seg.name}: time does not increase at sample {int(np.argmin(dt)) + 1}")
+        return out
+    v = seg.velocities if len(seg.velocities) == len(t) else np.gradient(q, t, axis=0)
+    a = seg.accelerations if len(seg.accelerations) == len(t) else np.gradient(v, t, axis=0)
+    arm = wc.arm
+    checks = [
+        ("position", q, arm.lower, arm.upper),
+        ("velocity", v, -wc.vmax * tol, wc.vmax * tol),
+        ("velocity", np.diff(q, axis=0) / dt[:, None], -wc.vmax * tol, wc.vmax * tol),
+        ("acceleration", a, -wc.amax * tol, wc.amax * tol),
+        ("acceleration", np.diff(v, axis=0) / dt[:, None], -wc.amax * tol, wc.amax * tol),
+        ("jerk", np.diff(a, axis=0) / dt[:, None], -wc.jmax * tol, wc.jmax * tol),
+    ]
+    for what, x, lo, hi in checks:
+        if what == "position":
+            lo, hi = lo - 1e-9, hi + 1e-9
+        bad = (x < lo) | (x > hi)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            lim = hi[j] if x[i, j] > hi[j] else lo[j]
+            out.append(f"{seg.name}: {arm.joint_names[j]} {what} {x[i, j]:.4g} beyond the limit "
+                       f"{lim:.4g} at {t[min(i, len(t) - 1)]:.3f} s")  # fmt: skip
+    return out
+
+
+def dense(points: np.ndarray, times: np.ndarray, wc: Workcell, tool_tcp: np.ndarray,
+          s: RobotSettings = DEFAULT_SETTINGS) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """States between the samples (joint-linear) at most `verify_joint_step` rad and about
+    `verify_tcp_step` m of TCP travel apart, with their times: (Q (D, J), t (D,))."""
+    tcp = (wc.arm.flange(points) @ tool_tcp)[:, :3, 3]
+    gap = np.linalg.norm(np.diff(tcp, axis=0), axis=1)
+    jgap = np.abs(np.diff(points, axis=0)).max(axis=1)
+    # a joint-linear move's TCP path is no chord: the finer of the two steps, with a margin
+    n = np.maximum(np.ceil(1.5 * gap / s.verify_tcp_step), np.ceil(jgap / s.verify_joint_step))
+    Q, T = [points[:1]], [times[:1]]
+    for i, k in enumerate(n.astype(int)):
+        k = max(k, 1)
+        f = np.arange(1, k + 1)[:, None] / k
+        Q.append(points[i] + f * (points[i + 1] - points[i]))
+        T.append(times[i] + f[:, 0] * (times[i + 1] - times[i]))
+    return np.concatenate(Q), np.concatenate(T)
+
+
+def verify(segments: list[Segment], wc: Workcell, parts: list[Part],
+           s: RobotSettings = DEFAULT_SETTINGS) -> list[str]:  # fmt: skip
+    """One line per violation (first per segment and kind), empty when every segment is clear.
+
+    parts : the product's parts in matrix order (product frame), placed per slot as `simulate`
+            places them
+    """
+    worlds = build_worlds(wc, parts) if parts else []
+    out = []
+    for seg in segments:
+        out += limit_violations(seg, wc, s)
+        if seg.tool not in wc.tools or not worlds:
+            if seg.tool not in wc.tools and seg.tool:
+                out.append(f"{seg.name}: tool {seg.tool!r} is not in the workcell's library")
+            continue
+        w = worlds[min(seg.slot, len(worlds) - 1)]
+        tool = wc.tools[seg.tool]
+        w.set_tool(tool, seg.opening if tool.is_gripper and seg.opening > 0 else None)
+        Q, T = dense(seg.points, seg.times, wc, wc.flange_to_tcp(tool), s)
+        skip = set(seg.removed) | ({seg.part} if seg.part is not None else set())
+        stay = w._parts_without(skip)
+        grasp, withdrawn = seg.phases
+        carrying = seg.part is not None and seg.contact is not None
+        touching: set[int] = set()
+        seen: set[str] = set()
+        attached = False
+        F = wc.arm.link_frames(Q)
+        for q, t, frames in zip(Q, T, F, strict=True):
+            if carrying and not attached and t >= grasp - 1e-9:
+                w.set_carried(seg.part, seg.contact)
+                w.place(q, frames)
+                touching = w.carried_hits(w.carried) - skip
+                attached = True
+                # the arm and tool alone against the parts, the carried part on its own below
+                carried = w.carried
+                w.set_carried(None)
+            tcp = w.place(q, frames)
+            found = []
+            if w._any(w.fixed_mgr):
+                found.append("touches the workcell")
+            what = w.self_collides()
+            if what:
+                found.append(f"{what} touches the arm (self-collision)")
+            if w._any(stay):
+                names = sorted(w._which() - skip)
+                found.append("arm or tool touches remaining part(s) "
+                             + ", ".join(parts[i].name for i in names))  # fmt: skip
+            if attached:
+                from dspstudio.core.robot.collision import _tf
+
+                carried.setTransform(_tf(tcp @ w.carried_T))
+                hits = w.carried_hits(carried) - skip
+                if t <= withdrawn + 1e-9:
+                    hits -= touching  # the straight withdrawal along a free direction
+                if hits:
+                    found.append("carried part touches remaining part(s) "
+                                 + ", ".join(parts[i].name for i in sorted(hits)))  # fmt: skip
+                if w._fixed_hit(carried):
+                    found.append("carried part touches the workcell")
+                if w.carried_self_hit(carried):
+                    found.append("carried part touches the arm")
+            for f in found:
+                key = f.split(" touches")[0] + f.split("touches")[1][:12]
+                if key not in seen:
+                    seen.add(key)
+                    out.append(f"{seg.name} at {t:.3f} s: {f}")
+        if attached:
+            w.set_carried(None)
+    return out
