@@ -344,7 +344,117 @@ def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
     return np.where(cnt >= 3, w, 0.0)
 
 
+LEAF = 16  # faces per leaf of the box hierarchy of `_pair_chunks`
+
+
+def _leaves(lo: np.ndarray, hi: np.ndarray, normal: np.ndarray | None = None):
+    """Boxes (n, d) grouped into leaves of LEAF neighbours: a one-level box hierarchy.
+
+    Faces are ordered by the axis their normal leans most along (with `normal` (n, 3): faces of
+    one leaf face one way), by size class (a few large faces do not swell the boxes of many
+    small ones), then along a Morton curve through their centres over the finite coordinates.
+    Returns (faces (L, LEAF) int, -1 where a leaf is short; leaf boxes lo (L, d), hi (L, d);
+    normal cones (L, 3) unit axes and (L,) radii in radians, or None without `normal`).
+    """
+    n, d = lo.shape
+    fin = [c for c in range(d) if np.isfinite(lo[:, c]).all() and np.isfinite(hi[:, c]).all()]
+    cen = 0.5 * (lo[:, fin] + hi[:, fin])
+    ext = (hi[:, fin] - lo[:, fin]).max(axis=1)
+    span = np.maximum(cen.max(axis=0) - cen.min(axis=0), 1e-300)
+    bits = max(1, 30 // max(len(fin), 1))
+    q = ((cen - cen.min(axis=0)) / span * ((1 << bits) - 1)).astype(np.int64)
+    code = np.zeros(n, np.int64)
+    for b in range(bits - 1, -1, -1):
+        for c in range(len(fin)):
+            code = (code << 1) | ((q[:, c] >> b) & 1)
+    med = max(float(np.median(ext)), 1e-300)
+    cls = np.clip(np.floor(np.log2(np.maximum(ext, 1e-300) / med) / 2), 0, 3).astype(np.int64)
+    side = np.zeros(n, np.int64)
+    if normal is not None:
+        a = np.abs(normal).argmax(axis=1)
+        side = 2 * a + (normal[np.arange(n), a] < 0)
+    order = np.lexsort((code, cls, side))
+    start = np.arange(0, n, LEAF)
+    faces = np.full((len(start), LEAF), -1, np.int64)
+    r = np.arange(n)
+    faces[r // LEAF, r % LEAF] = order
+    llo = np.minimum.reduceat(lo[order], start, axis=0)
+    lhi = np.maximum.reduceat(hi[order], start, axis=0)
+    if normal is None:
+        return faces, llo, lhi, None
+    axis = np.add.reduceat(normal[order], start, axis=0)
+    size = np.linalg.norm(axis, axis=1)
+    axis = axis / np.where(size > 0, size, 1.0)[:, None]
+    cos = np.einsum("nk,nk->n", normal[order], np.repeat(axis, np.diff(np.r_[start, n]), axis=0))
+    radius = np.maximum.reduceat(np.arccos(np.clip(cos, -1.0, 1.0)), start)
+    radius = np.where(size > 0, radius, np.pi)
+    return faces, llo, lhi, (axis, radius)
+
+
+def _pair_chunks(
+    lo_a: np.ndarray,
+    hi_a: np.ndarray,
+    lo_b: np.ndarray,
+    hi_b: np.ndarray,
+    chunk: int,
+    normals: tuple[np.ndarray, np.ndarray, float] | None = None,
+    rank: int | None = None,
+):
+    """Chunks (ia, ib) of the index pairs of boxes that overlap: lo/hi (n, k), coordinate 0
+    finite. Every overlapping pair comes once, in some chunk.
+
+    The boxes of each side are grouped in leaves of neighbours (`_leaves`), the leaves paired by
+    `_sweep_pairs`, and the faces of paired leaves tested box against box: cost follows the
+    overlaps, not the products of the face counts. normals : (normal_a, normal_b, angle), only
+    pairs whose normals may be more than `angle` radians apart are wanted (leaf pairs whose
+    normal cones cannot be are dropped; the caller tests the pairs). rank : a coordinate; leaf
+    pairs come in decreasing hi_b - lo_a along it (the likeliest first), in chunks growing
+    from 1024 candidate pairs to `chunk`.
+    """
+    na, nb = len(lo_a), len(lo_b)
+    if na == 0 or nb == 0:
+        return
+    if na * nb <= 4 * LEAF * LEAF:
+        yield _sweep_pairs(lo_a, hi_a, lo_b, hi_b, chunk)
+        return
+    ga, la, ha, ca = _leaves(lo_a, hi_a, None if normals is None else normals[0])
+    gb, lb, hb, cb = _leaves(lo_b, hi_b, None if normals is None else normals[1])
+    pa, pb = _sweep_pairs(la, ha, lb, hb, max(1, chunk))
+    if normals is not None:
+        cos = np.clip(np.einsum("nk,nk->n", ca[0][pa], cb[0][pb]), -1.0, 1.0)
+        reach = np.arccos(cos) + ca[1][pa] + cb[1][pb]
+        keep = reach > normals[2] - 1e-6  # a safe margin over the rounding of the cones
+        pa, pb = pa[keep], pb[keep]
+    if rank is not None:
+        order = np.argsort(la[pa, rank] - hb[pb, rank], kind="stable")
+        pa, pb = pa[order], pb[order]
+    start, size = 0, 1024 if rank is not None else chunk
+    while start < len(pa):
+        step = max(1, size // (LEAF * LEAF))
+        fa = np.repeat(ga[pa[start : start + step]], LEAF, axis=1).reshape(-1)
+        fb = np.tile(gb[pb[start : start + step]], (1, LEAF)).reshape(-1)
+        start += step
+        size = min(size * 8, chunk)
+        ok = (fa >= 0) & (fb >= 0)
+        fa, fb = fa[ok], fb[ok]
+        ok = np.all((lo_a[fa] <= hi_b[fb]) & (lo_b[fb] <= hi_a[fa]), axis=1)
+        if ok.any():
+            yield fa[ok], fb[ok]
+
+
 def _tri_pairs(
+    lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray, chunk: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (ia, ib) of boxes that overlap (`_pair_chunks`), sorted by (ia, ib)."""
+    empty = np.zeros(0, np.int64)
+    parts = list(_pair_chunks(lo_a, hi_a, lo_b, hi_b, chunk))
+    ia = np.concatenate([empty, *(p[0] for p in parts)])
+    ib = np.concatenate([empty, *(p[1] for p in parts)])
+    order = np.lexsort((ib, ia))
+    return ia[order], ib[order]
+
+
+def _sweep_pairs(
     lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray, chunk: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (ia, ib) of boxes that overlap: lo/hi (n, k), coordinate 0 finite.
@@ -412,39 +522,38 @@ def blocked_translation(
     hi_a = np.column_stack([hi_k2[fk], np.full(len(fk), np.inf)])
     lo_b = np.column_stack([lo_i2[gi], np.full(len(gi), -np.inf)])
     hi_b = np.column_stack([hi_i2[gi], di[gi].max(axis=1)])
-    ia, ib = _tri_pairs(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs)
-    if len(ia) == 0:
-        return False, 0
-    # likeliest blockers first (i's face farthest ahead of k's), in growing batches: a blocked
-    # sweep usually ends in the first small batch
-    ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
-    order = np.argsort(-ahead, kind="stable")
-    A = fk[ia[order]]
-    B = gi[ib[order]]
+    # leaf pairs likeliest to block first (i's faces farthest ahead of k's), then face pairs
+    # in that order, in growing batches: a blocked sweep usually ends in the first small batch
     tested = 0
-    for a, b in _batches(A, B, s.chunk_pairs):
-        tested += len(a)
-        Ta, Tb = tk[a], ti[b]
-        P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
-        w = polygon_width(P, cnt)
-        # an overlap no wider than the two facets' chord errors is tessellation, not material
-        tol = pair_tolerance(ck[a], ci[b])
-        ok = w > np.maximum(s.lateral_tol, tol)
-        if not ok.any():
-            continue
-        P, cnt, Ta, Tb, w = P[ok], cnt[ok], Ta[ok], Tb[ok], w[ok]
-        depth_a = _plane_depth(Ta, _tri_normals(Ta), P, axis, uv) * sign
-        depth_b = _plane_depth(Tb, _tri_normals(Tb), P, axis, uv) * sign
-        valid = np.arange(P.shape[1])[None, :] < cnt[:, None]
-        diff = np.where(valid, depth_b - depth_a, -np.inf)
-        top = diff.max(axis=1)
-        if (top > -s.depth_eps).any():
-            return True, tested  # i's face ahead of (or touching) k's face: a collision ahead
-        near = (top > -s.overlap_depth) & (w > s.overlap_width)
-        if near.any() and _overlap_grows(
-            k, i, axis, sign, uv, P[near], cnt[near], diff[near], depth_a[near], depth_b[near], s
-        ):
-            return True, tested
+    for ia, ib in _pair_chunks(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs, rank=2):
+        ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
+        order = np.argsort(-ahead, kind="stable")
+        A = fk[ia[order]]
+        B = gi[ib[order]]
+        for a, b in _batches(A, B, s.chunk_pairs):
+            tested += len(a)
+            Ta, Tb = tk[a], ti[b]
+            P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
+            w = polygon_width(P, cnt)
+            # an overlap no wider than the two facets' chord errors is tessellation, not material
+            tol = pair_tolerance(ck[a], ci[b])
+            ok = w > np.maximum(s.lateral_tol, tol)
+            if not ok.any():
+                continue
+            P, cnt, Ta, Tb, w = P[ok], cnt[ok], Ta[ok], Tb[ok], w[ok]
+            depth_a = _plane_depth(Ta, _tri_normals(Ta), P, axis, uv) * sign
+            depth_b = _plane_depth(Tb, _tri_normals(Tb), P, axis, uv) * sign
+            valid = np.arange(P.shape[1])[None, :] < cnt[:, None]
+            diff = np.where(valid, depth_b - depth_a, -np.inf)
+            top = diff.max(axis=1)
+            if (top > -s.depth_eps).any():
+                return True, tested  # i's face ahead of (or touching) k's face: a collision ahead
+            near = (top > -s.overlap_depth) & (w > s.overlap_width)
+            if near.any() and _overlap_grows(
+                k, i, axis, sign, uv, P[near], cnt[near], diff[near], depth_a[near],
+                depth_b[near], s,
+            ):
+                return True, tested
     return False, tested
 
 
@@ -601,8 +710,14 @@ def contact_moves(
     lo_i, hi_i = i.tri.min(axis=1), i.tri.max(axis=1)
     fk = np.nonzero(np.all((lo_k <= i.hi + m) & (hi_k >= i.lo - m), axis=1))[0]
     gi = np.nonzero(np.all((lo_i <= k.hi + m) & (hi_i >= k.lo - m), axis=1))[0]
-    ia, ib = _tri_pairs(lo_k[fk] - m, hi_k[fk] + m, lo_i[gi], hi_i[gi], s.chunk_pairs)
-    A, B = fk[ia], gi[ib]
+    # only faces whose normals may oppose within the contact angle: leaf pairs whose normal
+    # cones cannot are dropped before their faces are paired
+    wide = np.pi - np.radians(s.contact_angle)
+    chunks = list(_pair_chunks(lo_k[fk] - m, hi_k[fk] + m, lo_i[gi], hi_i[gi], s.chunk_pairs,
+                               normals=(k.normal[fk], i.normal[gi], wide)))
+    empty = np.zeros(0, np.int64)
+    A = fk[np.concatenate([empty, *(c[0] for c in chunks)])]
+    B = gi[np.concatenate([empty, *(c[1] for c in chunks)])]
     cosmax = -np.cos(np.radians(s.contact_angle))
     keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
     A, B = A[keep], B[keep]
