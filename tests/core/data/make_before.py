@@ -1,0 +1,70 @@
+"""Record the relation matrices of the analysis before issue 14's speed-up (run by hand).
+
+    .venv/bin/python tests/core/data/make_before.py     # writes relations_before.npz
+
+The relation module of commit BEFORE (today's code when the speed-up began) is loaded from git
+under another name and run on AS1, the demo and one real-CAD corpus file; the test
+`test_relations_before.py` then asks the current code for the same matrices, bit for bit.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
+BEFORE = "4030271"  # the last commit before the box hierarchy of the narrow phase
+
+
+def module_at(rev: str, name: str = "relations_before"):
+    """dspstudio/core/relations.py as it was at git revision `rev`, imported as `name`."""
+    text = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{rev}:dspstudio/core/relations.py"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    path = Path(tempfile.mkdtemp()) / f"{name}.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def products() -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """(vertices, faces) of the non-ignored parts of each recorded product, as the test reads
+    them (file coordinates, no product frame)."""
+    sys.path.insert(0, str(ROOT))
+    from dspstudio.core.cad import load_cad
+    from dspstudio.core.demo import build_demo
+    from tests.conftest import AS1, ASSEMBLIES
+
+    corpus = ASSEMBLIES / "corpus" / "v0_adxl_mount_lis3dh.step"
+    out = {}
+    for name, parts in (
+        ("as1", load_cad(AS1).parts),
+        ("demo", build_demo().parts),
+        ("v0_adxl", load_cad(corpus).parts),
+    ):
+        out[name] = [(p.vertices, p.faces) for p in parts if "ignore" not in p.name]
+    return out
+
+
+def main() -> None:
+    old = module_at(BEFORE)
+    arrays = {}
+    for name, meshes in products().items():
+        rel = old.relations([old.part_geometry(v, f) for v, f in meshes])
+        for m in ("IF", "CF", "CS", "CT"):
+            arrays[f"{name}_{m}"] = getattr(rel, m)
+    np.savez_compressed(HERE / "relations_before.npz", **arrays)
+
+
+if __name__ == "__main__":
+    main()
