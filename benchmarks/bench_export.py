@@ -24,6 +24,7 @@ from dspstudio.core.demo import build_demo
 from dspstudio.core.export.guide import GuideSettings, guide_html, guide_steps, step_pictures
 from dspstudio.core.export.render import build_scene, png_bytes, render_step
 from dspstudio.core.labels import labels_from_name
+from dspstudio.core.plan import Plan
 from dspstudio.core.relations import part_geometry, relations
 from dspstudio.core.robot.tools import HUMAN, assign_tool
 from dspstudio.core.sequence import PlanInput, PlanSettings, check_sequence
@@ -41,8 +42,8 @@ def labelled(assembly: Assembly) -> Assembly:
     return assembly
 
 
-def demo_plan(assembly: Assembly) -> dict:
-    """A plan dict (as `show --json`) of the demo from its real relation matrices."""
+def demo_plan(assembly: Assembly) -> Plan:
+    """A plan (as `show` gives it) of the demo from its real relation matrices."""
     active = assembly.active()
     rel = relations([part_geometry(p.vertices, p.faces) for p in active])
     tools = [assign_tool(p).tool for p in active]
@@ -75,7 +76,8 @@ def demo_plan(assembly: Assembly) -> dict:
                 "direction": free[0] if free and not last else None,
             }
         )
-    return {"run": 0, "sequence": [s["part"] for s in steps], "steps": steps, "available": True}
+    return Plan.from_json({"run": 0, "sequence": [s["part"] for s in steps], "steps": steps,
+                           "available": True})
 
 
 def matplotlib_picture(assembly: Assembly, settings: GuideSettings) -> float:

@@ -134,7 +134,8 @@ def plan_cmd(
                 )
             else:
                 outcome = ops.plan(store, settings, progress)
-        result = ops.show(store, outcome.run_id) if "sequence" in outcome.summary else None
+        result = (ops.show(store, outcome.run_id).to_json() if "sequence" in outcome.summary
+                  else None)
     if json:
         echo_json(
             result
@@ -168,7 +169,7 @@ def show_cmd(
 ) -> None:
     """Print the best plan of a run."""
     with open_store(product, projects) as store:
-        result = ops.show(store, run)
+        result = ops.show(store, run).to_json()
     if json:
         echo_json(result)
         return
@@ -270,7 +271,7 @@ def choose_cmd(
     best sequence chosen again restores it."""
     ids = _sequence_ids(sequence)
     with open_store(product, projects) as store:
-        result = ops.choose(store, run, ids)
+        result = ops.choose(store, run, ids).to_json()
     if json:
         echo_json(result)
         return

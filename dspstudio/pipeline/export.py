@@ -24,6 +24,7 @@ from dspstudio.core.export.guide import (
     step_pictures,
 )
 from dspstudio.core.export.mcap import write_mcap
+from dspstudio.core.plan import Plan
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -48,8 +49,8 @@ class ExportSummary:
         return f"exported plan run {self.run} of {self.product} ({self.steps} steps): {files}"
 
 
-def load_plan(store: Store, run_id: int | None = None) -> dict:
-    """The plan dict of a run (latest plan by default), as `dspstudio show --json` prints it."""
+def load_plan(store: Store, run_id: int | None = None) -> Plan:
+    """The plan of a run (latest plan by default), as `dspstudio show` gives it."""
     from dspstudio.pipeline.planning import PLAN_KIND, show
 
     name = store.name
@@ -64,8 +65,8 @@ def load_plan(store: Store, run_id: int | None = None) -> dict:
     return show(store, run_id)
 
 
-def plan_document(store: Store, plan: dict) -> dict:
-    """The JSON export: the plan dict plus the product's name and its parts (no meshes)."""
+def plan_document(store: Store, plan: Plan) -> dict:
+    """The JSON export: the plan's JSON (`show --json`), the product's name and its parts."""
     parts = [
         {
             k: row[k]
@@ -85,7 +86,7 @@ def plan_document(store: Store, plan: dict) -> dict:
         }
         for row in store.part_table()
     ]
-    return {"format": JSON_FORMAT, "product": store.name, **plan, "parts": parts}
+    return {"format": JSON_FORMAT, "product": store.name, **plan.to_json(), "parts": parts}
 
 
 def guide_kind(path: Path) -> str:
@@ -198,23 +199,21 @@ def export_plan(
 
         load_plan(store, run_id)  # the same refusals for a missing run
         plan = show_sequence(store, run_id, list(sequence))
-    summary = ExportSummary(store.name, int(plan["run"]), len(plan["steps"]))
-    if not plan["available"]:
-        why = (plan.get("explanation") or [""])[0]
+    summary = ExportSummary(store.name, int(plan.run), len(plan.steps))
+    if not plan.available:
+        why = (plan.explanation or [""])[0]
         summary.warnings.append(
             f"this plan is NOT available: a step is blocked, unstable or has no clear robot "
             f"motion, so following it will fail{': ' + why if why else ''}"
         )
-    if plan.get("robot_simulated") is False and any(
-        st["agent"] == "robot" for st in plan["steps"]
-    ):
+    if plan.robot_simulated is False and any(st.robot for st in plan.steps):
         summary.warnings.append(
             "the plan was made without robot simulation: its robot steps were not checked for "
             f"reach or collisions; run `dspstudio simulate -p {store.name}`, then plan again"
         )
-    if plan.get("stale"):
+    if plan.stale:
         summary.warnings.append(
-            f"plan run {plan['run']} is stale: the geometry or labels changed since it was made; "
+            f"plan run {plan.run} is stale: the geometry or labels changed since it was made; "
             f"run `dspstudio plan -p {store.name}` for a current plan"
         )
     staging = _Staging()
@@ -240,7 +239,7 @@ def export_plan(
 
 def _stage_guide(
     store: Store,
-    plan: dict,
+    plan: Plan,
     path: Path,
     kind: str,
     staging: _Staging,
@@ -250,7 +249,7 @@ def _stage_guide(
     assembly = store.load_assembly()
     steps = guide_steps(assembly, plan, settings)
     pictures = step_pictures(assembly, steps, settings, progress)
-    stale = bool(plan.get("stale"))
+    stale = plan.stale
     if kind == "html":
         overview = overview_picture(assembly, settings)
         text = guide_html(store.name, plan, steps, pictures, settings, stale=stale,
@@ -283,15 +282,11 @@ def run_export_for_demo(
     """
     folder = store.path.parent
     plan = load_plan(store)
-    missing = [
-        st["name"]
-        for st in plan["steps"][:-1]
-        if st.get("agent") == "robot" and "trajectory" not in st
-    ]
+    missing = [st.name for st in plan.steps[:-1] if st.robot and st.trajectory is None]
     mcap = folder / f"{store.name}.mcap" if not missing else None
     summary = export_plan(
         store,
-        run_id=int(plan["run"]),
+        run_id=int(plan.run),
         json_path=folder / f"{store.name}-plan.json",
         guide_path=folder / f"{store.name}-guide.html",
         mcap_path=mcap,
@@ -301,7 +296,7 @@ def run_export_for_demo(
     echo(summary.describe())
     if missing:
         echo(
-            f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan['run']} have no "
+            f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan.run} have no "
             f"trajectory (first: {missing[0]}); run `dspstudio simulate -p {store.name}` and "
             f"`dspstudio plan -p {store.name}`, then `dspstudio export --mcap FILE`"
         )

@@ -11,6 +11,7 @@ import numpy as np
 from dspstudio.core.ccg import INITIALISERS, removable
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.joints import apply_joints
+from dspstudio.core.plan import STEP_KEYS, Plan, PlanStep, Trajectory
 from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
 from dspstudio.core.sequence import (
     DIRECTIONS,
@@ -216,7 +217,7 @@ def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
     return [head, *details]
 
 
-def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[dict]:
+def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[PlanStep]:
     """Per step: part, name, agent, tool, direction, ok and reasons (indices -> ids)."""
     inp = ctx.inp
     out = []
@@ -229,18 +230,16 @@ def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[di
             d = pref[0]
         if st.motion is not None:
             d = DIRECTIONS[int(inp.motion.direction[st.motion])]
-        step = {
-            "part": int(inp.ids[k]),
-            "name": inp.names[k],
-            "agent": "human" if human else "robot",
-            "tool": inp.tools[k],
-            "direction": d if st.step < inp.n - 1 else None,
-            "ok": st.ok,
-            "reasons": st.reasons(inp),
-        }
-        if st.motion is not None:
-            step["motion"] = int(st.motion)
-        out.append(step)
+        out.append(PlanStep(
+            part=int(inp.ids[k]),
+            name=inp.names[k],
+            agent="human" if human else "robot",
+            tool=inp.tools[k],
+            direction=d if st.step < inp.n - 1 else None,
+            ok=st.ok,
+            reasons=st.reasons(inp),
+            motion=None if st.motion is None else int(st.motion),
+        ))
     return out
 
 
@@ -257,7 +256,7 @@ def _plan_summary(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> 
         "available": bool(ev.available[0]),
         "feasible": bool(ev.feasible[0]),
         "stable": bool(ev.stable[0]),
-        "steps": _steps(ctx, seq, settings),
+        "steps": [st.to_json() for st in _steps(ctx, seq, settings)],
         # False: made from the matrices alone, robot steps unchecked for reach and collisions
         "robot_simulated": ctx.inp.motion is not None,
     }
@@ -396,8 +395,8 @@ def plan_exact(
     return run_exact(store, objective, settings, progress, max_states, echo)
 
 
-def show(store: Store, run_id: int | None = None) -> dict:
-    """The best plan of a run (the latest by default) as the JSON of `dspstudio show --json`."""
+def show(store: Store, run_id: int | None = None) -> Plan:
+    """The best plan of a run (the latest by default); its JSON is `dspstudio show --json`."""
     run = store.load_run(run_id, kind=PLAN_KIND)
     if run.kind != PLAN_KIND:
         raise DspError(
@@ -407,32 +406,35 @@ def show(store: Store, run_id: int | None = None) -> dict:
     s = run.summary
     if "sequence" not in s:
         raise DspError(f"run {run.id} found no sequence: " + " ".join(s.get("explanation", [])))
-    out = {
-        "run": run.id,
-        "sequence": s["sequence"],
-        "names": s["names"],
-        "objectives": s["objectives"],
-        "available": s["available"],
-        "feasible": s["feasible"],
-        "stable": s["stable"],
-        "steps": [
-            {k: st[k] for k in ("part", "name", "agent", "tool", "direction", "ok", "reasons")}
-            for st in s["steps"]
-        ],
-        "explanation": s.get("explanation", []),
-        "stale": store.is_stale(run),
-        "exact": bool(run.settings.get("exact", False)),
-        "robot_simulated": s.get("robot_simulated"),  # None: a run from before it was kept
-        # an alternative chosen as the plan (`choose`): the search's best sequence, else None
-        "search_best": (s.get("search_best") or {}).get("sequence"),
-    }
-    for key in EXACT_KEYS:  # exact runs: the optima and fronts; searches: their gap to them
-        if s.get(key) is not None:
-            out[key] = s[key]
+    extra = {k: s[k] for k in EXACT_KEYS if s.get(k) is not None}  # exact runs: the optima and
+    # fronts; searches: their gap to them
     if s.get("partial"):  # a selective plan: the targets it frees and the parts left assembled
-        out.update({k: s[k] for k in PARTIAL_KEYS if k in s})
-    _add_motions(store, run, out)
-    return out
+        extra.update({k: s[k] for k in PARTIAL_KEYS if k in s})
+    plan = Plan(
+        run=run.id,
+        sequence=s["sequence"],
+        names=s["names"],
+        objectives=s["objectives"],
+        available=s["available"],
+        feasible=s["feasible"],
+        stable=s["stable"],
+        steps=[_shown_step(st) for st in s["steps"]],
+        explanation=s.get("explanation", []),
+        stale=store.is_stale(run),
+        exact=bool(run.settings.get("exact", False)),
+        robot_simulated=s.get("robot_simulated"),  # None: a run from before it was kept
+        # an alternative chosen as the plan (`choose`): the search's best sequence, else None
+        search_best=(s.get("search_best") or {}).get("sequence"),
+        extra=extra,
+    )
+    _add_motions(store, run, plan)
+    return plan
+
+
+def _shown_step(stored: dict) -> PlanStep:
+    """A stored step as shown: its motion index stays in the store (contact, slot and
+    trajectory take its place)."""
+    return PlanStep(**{k: stored[k] for k in STEP_KEYS})
 
 
 EXACT_KEYS = ("vs_exact", "optima", "optimal_sequences", "fronts", "fronts_skipped", "states",
@@ -441,35 +443,32 @@ PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left
                 "exact_search", "found_by", "states", "compared")
 
 
-def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
+def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     """Another sequence of a plan run (one of its alternatives) as the JSON of `show`: checked
     step by step on the store's present matrices, with its robot motions."""
     run = store.load_run(run_id, kind=PLAN_KIND)
     known = {f.name for f in fields(PlanSettings)}
     settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
     checked = check(store, part_ids, settings)
-    out = {
-        "run": run.id,
+    plan = Plan(
+        run=run.id,
         **{k: checked[k] for k in ("sequence", "names", "objectives", "available", "feasible",
                                    "stable", "robot_simulated")},
-        "steps": [
-            {k: st[k] for k in ("part", "name", "agent", "tool", "direction", "ok", "reasons")}
-            for st in checked["steps"]
-        ],
-        "explanation": [] if checked["available"] else _explain_steps(checked),
-        "stale": store.is_stale(run),
-        "exact": False,
-        "alternative": True,
-    }  # fmt: skip
-    _add_motions(store, replace(run, summary={"steps": checked["steps"]}), out)
-    return out
+        steps=[_shown_step(st) for st in checked["steps"]],
+        explanation=[] if checked["available"] else _explain_steps(checked),
+        stale=store.is_stale(run),
+        exact=False,
+        alternative=True,
+    )  # fmt: skip
+    _add_motions(store, replace(run, summary={"steps": checked["steps"]}), plan)
+    return plan
 
 
 CHOSEN_KEYS = ("sequence", "names", "objectives", "available", "feasible", "stable", "steps",
                "robot_simulated", "explanation")
 
 
-def choose(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
+def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     """Make another sequence (an alternative) the chosen plan of a run, for `show`, export and
     MCAP; the search's best is kept under `search_best`, and choosing it again restores it.
 
@@ -497,7 +496,7 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> dict:
     return show(store, run.id)
 
 
-def _add_motions(store: Store, run, out: dict) -> None:
+def _add_motions(store: Store, run, plan: Plan) -> None:
     """Contact, slot and trajectory per robot step, when the run used motion data still stored."""
     steps = [st for st in run.summary["steps"] if "motion" in st]
     if not steps:
@@ -508,18 +507,15 @@ def _add_motions(store: Store, run, out: dict) -> None:
     a = m.arrays
     joints = list(m.meta.get("joint_names", []))
     by_part = {st["part"]: st["motion"] for st in steps}
-    for st in out["steps"]:
-        k = by_part.get(st["part"])
+    for st in plan.steps:
+        k = by_part.get(st.part)
         if k is None:
             continue
         lo, hi = int(a["traj_offsets"][k]), int(a["traj_offsets"][k + 1])
-        st["contact"] = [float(x) for x in a["motion_contact"][k]]
-        st["slot"] = int(a["motion_slot"][k])
-        st["trajectory"] = {
-            "joint_names": joints,
-            "points": a["traj_points"][lo:hi].tolist(),
-            "times": a["traj_times"][lo:hi].tolist(),
-        }
+        st.contact = [float(x) for x in a["motion_contact"][k]]
+        st.slot = int(a["motion_slot"][k])
+        st.trajectory = Trajectory(joints, a["traj_points"][lo:hi].tolist(),
+                                   a["traj_times"][lo:hi].tolist())
 
 
 def runs(store: Store) -> list[dict]:
@@ -643,4 +639,4 @@ def run_plan_for_demo(
     """`dspstudio demo`'s planning stage: plan with defaults; the best plan as `show` gives it."""
     settings = settings or PlanSettings()
     outcome = plan(store, settings, progress)
-    return show(store, outcome.run_id)
+    return show(store, outcome.run_id).to_json()

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.core.plan import Plan
 from dspstudio.core.robot.feasibility import motion_arrays
 from dspstudio.core.robot.feasibility import simulate as simulate_parts
 from dspstudio.core.robot.settings import RobotSettings
@@ -231,11 +232,10 @@ def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=pr
     echo(summary.describe())
 
 
-def export_mcap(store: Store, plan: dict, path: Path | str) -> None:
+def export_mcap(store: Store, plan: Plan, path: Path | str) -> None:
     """Write a plan's robot steps as MCAP (the call `dspstudio export --mcap` makes).
 
-    plan : the dict of `dspstudio show --json`; steps lacking a trajectory take it from the
-    stored motions.
+    plan : as `show` gives it; steps lacking a trajectory take it from the stored motions.
     """
     from dspstudio.core.export.mcap import write_mcap
 

@@ -72,7 +72,7 @@ def partial_summary(ctx: PlanContext, steps: np.ndarray, targets: list[int],
     steps = np.asarray(steps, dtype=np.int64)
     L = len(steps)
     full = padded(inp, steps)
-    checked = _steps(ctx, full, settings)[:L]
+    checked = [st.to_json() for st in _steps(ctx, full, settings)[:L]]
     ev = evaluate(inp, full[None, :], settings)
     feasible = bool((ev.order_ok & ev.motion_ok)[0, :L].all())
     stable = bool(ev.stable_ok[0, :L].all())

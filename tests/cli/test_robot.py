@@ -95,7 +95,7 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
     assert "old tool" not in cli("tools", "-p", "capped", "cap", "--tool", "").output
     cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
     plan = load_plan(store, None)
-    names = [st["name"] for st in plan["steps"]]
+    names = [st.name for st in plan.steps]
     assert names.index("cap") < names.index("block")  # the neighbour comes off first
     path = tmp_path / "capped.mcap"
     export_mcap(store, plan, path)
@@ -105,7 +105,7 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
             for _, c, _, d in make_reader(f, decoder_factories=[DecoderFactory()])
             .iter_decoded_messages()
         ]  # fmt: skip
-    robot_steps = [st for st in plan["steps"][:-1] if st["agent"] == "robot"]
+    robot_steps = [st for st in plan.steps[:-1] if st.robot]
     trajs = [n for t, n in topics if t == "/dsp/trajectory"]
     assert len(trajs) == len(robot_steps) and all(n > 1 for n in trajs)
 

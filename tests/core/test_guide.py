@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import io
 import sqlite3
+from dataclasses import replace
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from dspstudio.core.export.render import (
     rasterize,
     render_step,
 )
+from dspstudio.core.plan import Plan
 from dspstudio.core.sequence import PlanSettings
 from dspstudio.pipeline import planning
 from dspstudio.pipeline.analysis import analyze
@@ -115,14 +117,14 @@ def test_html_guide_has_one_section_with_one_picture_per_step(demo):
     page = guide_html("demo", plan, steps, pictures, overview=overview)
     parser = Sections()
     parser.feed(page)
-    assert len(parser.sections) == len(plan["steps"]) == 25
+    assert len(parser.sections) == len(plan.steps) == 25
     # the overview (whole product, nothing highlighted) sits in the header, outside the steps
     assert page.count("<img ") == 26
     assert orange(np.asarray(Image.open(io.BytesIO(overview)).convert("RGB"))).sum() == 0
-    for k, (section, step) in enumerate(zip(parser.sections, plan["steps"])):
+    for k, (section, step) in enumerate(zip(parser.sections, plan.steps)):
         assert section["id"] == f"step-{k + 1:02d}"
-        agent = "human" if k == len(steps) - 1 else step["agent"]  # the base: unclamped by hand
-        assert step["name"] in section["text"] and agent in section["text"]
+        agent = "human" if k == len(steps) - 1 else step.agent  # the base: unclamped by hand
+        assert step.name in section["text"] and agent in section["text"]
         (src,) = section["images"]
         prefix = "data:image/png;base64,"
         assert src.startswith(prefix)
@@ -131,7 +133,7 @@ def test_html_guide_has_one_section_with_one_picture_per_step(demo):
         image = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
         assert image.shape == (440, 640, 3)
         assert orange(image).sum() >= 20, f"step {k + 1}: the part to remove is not highlighted"
-        if step["direction"] is not None:
+        if step.direction is not None:
             assert blue(image).sum() >= 50, f"step {k + 1}: no withdrawal arrow"
     css = parser.css.replace(" ", "")
     assert "@page{size:A4" in css and "break-inside:avoid" in css
@@ -250,8 +252,9 @@ def test_big_meshes_are_decimated_to_their_largest_triangles(demo):
 
 def test_a_failing_step_carries_its_reasons(demo):
     assembly, plan, _, _ = demo
-    broken = {**plan, "available": False, "steps": [dict(s) for s in plan["steps"]]}
-    broken["steps"][3].update(ok=False, reasons=["P12_nut is blocked in every direction"])
+    broken = replace(plan, available=False, steps=list(plan.steps))
+    broken.steps[3] = replace(plan.steps[3], ok=False,
+                              reasons=["P12_nut is blocked in every direction"])
     steps = guide_steps(assembly, broken)
     assert any("not feasible as planned: P12_nut is blocked" in n for n in steps[3].notes)
     assert not any("not feasible" in n for s in steps[:3] for n in s.notes)
@@ -305,7 +308,7 @@ def test_a_part_deep_in_a_well_is_seen_from_along_its_withdrawal():
 def test_the_base_step_is_unclamped_by_hand(demo):
     assembly, plan, steps, pictures = demo
     base = steps[-1]
-    assert plan["steps"][-1]["part"] == base.part
+    assert plan.steps[-1].part == base.part
     assert base.agent == "human" and base.tool_text == "by hand" and base.robot == {}
     assert any(n.startswith("Base part:") and "unclamp it by hand" in n for n in base.notes)
     assert not any("Robot step" in n for n in base.notes)
@@ -346,7 +349,7 @@ def test_the_guide_says_when_the_camera_looks_from_below(demo):
     assert "Seen from below" in caption(below, below)
     assert "from above again" in caption(above, below)
     assert "below" not in caption(above, above) and "below" not in caption(above, None)
-    page = guide_html("demo", {"sequence": [], "steps": []}, [above, below], [b"", b""])
+    page = guide_html("demo", Plan([], []), [above, below], [b"", b""])
     assert page.count("view from below</span>") == 1
 
 
@@ -354,7 +357,7 @@ def test_two_to_four_steps_fit_an_a4_page():
     import re
 
     settings = GuideSettings()
-    page = guide_html("demo", {"sequence": [], "steps": []}, [], [], settings)
+    page = guide_html("demo", Plan([], []), [], [], settings)
     css = page.replace(" ", "")
     assert f"grid-template-columns:{settings.image_width_mm}mm1fr" in css  # text beside picture
     printed = float(re.search(r"figureimg\{width:(\d+)mm", css).group(1))

@@ -5,6 +5,7 @@ import trimesh
 
 from dspstudio.core.assembly import Assembly, Part
 from dspstudio.core.export.guide import guide_steps
+from dspstudio.core.plan import Plan, PlanStep
 
 
 def _part(pid, name, mesh, permanent=False):
@@ -23,8 +24,7 @@ def test_a_permanent_part_is_named_in_the_step_of_its_host():
              _part(3, "M3 insert", insert, permanent=True)]
     assembly = Assembly("boxed", parts)
     assert [p.id for p in assembly.active()] == [1, 2]
-    plan = {"sequence": [2, 1], "steps": [{"part": 2, "name": "lid", "agent": "human"},
-                                          {"part": 1, "name": "frame", "agent": "human"}]}
+    plan = Plan([2, 1], [PlanStep(2, "lid", "human"), PlanStep(1, "frame", "human")])
     lid_step, frame_step = guide_steps(assembly, plan)
     assert not any("Permanent" in n for n in lid_step.notes)
     assert any("M3 insert set in frame" in n for n in frame_step.notes)

@@ -10,6 +10,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from dspstudio.core.export.mcap import write_mcap
+from dspstudio.core.plan import Plan
 from dspstudio.errors import DspError
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -23,7 +24,7 @@ def _traj(n: int, seed: int) -> dict:
             "times": times.tolist()}  # fmt: skip
 
 
-def _plan() -> dict:
+def _plan() -> Plan:
     steps = [
         {"part": 3, "name": "screw", "agent": "robot", "tool": "E5", "slot": 1,
          "contact": [0.1, 0.2, 0.3, 1.0, 0.0, 0.0, 0.0], "trajectory": _traj(40, 1)},
@@ -33,7 +34,7 @@ def _plan() -> dict:
          "contact": [0.0, 0.0, 0.05, 0.0, 1.0, 0.0, 0.0], "trajectory": _traj(25, 2)},
         {"part": 1, "name": "base", "agent": "robot", "tool": "E1"},  # the root: no motion
     ]  # fmt: skip
-    return {"run": 1, "steps": steps, "objectives": {"difficulty": 0.1}}
+    return Plan.from_json({"run": 1, "steps": steps, "objectives": {"difficulty": 0.1}})
 
 
 def _motions() -> dict:
@@ -80,7 +81,7 @@ def test_mcap_round_trip(tmp_path) -> None:
         t = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in m[2].points]
         assert all(b > a for a, b in zip(t[:-1], t[1:], strict=True))
     first = trajs[0][2].points[3]
-    assert np.allclose(first.positions, plan["steps"][0]["trajectory"]["points"][3])
+    assert np.allclose(first.positions, plan.steps[0].trajectory.points[3])
     p0 = poses[0][2].pose
     assert (p0.position.x, p0.position.y, p0.position.z) == (0.1, 0.2, 0.3)
     assert (p0.orientation.w, p0.orientation.x) == (1.0, 0.0)

@@ -30,7 +30,7 @@ async def test_k_keeps_the_alternative_shown_as_the_runs_plan_and_k_restores(
         await pilot.press("enter")  # run 1: three alternatives
         await wait_until(pilot, lambda: "best plan of run 1" in head(app))
         with Store.open(planned_demo, projects) as store:
-            best = show(store, 1)["sequence"]
+            best = show(store, 1).sequence
         k = next(i for i, x in enumerate(screen.alt_X.tolist()) if x != best)
         alts = screen.query_one("#alternatives", DataTable)
         alts.focus()
@@ -43,11 +43,11 @@ async def test_k_keeps_the_alternative_shown_as_the_runs_plan_and_k_restores(
         assert any("is now its plan" in n for n in notifications(app))
         with Store.open(planned_demo, projects) as store:
             plan = show(store, 1)  # show, export and MCAP read this
-            assert plan["sequence"] == chosen and plan["search_best"] == best
+            assert plan.sequence == chosen and plan.search_best == best
         await pilot.press("k")  # on the chosen plan: back to the search's best
         await wait_until(pilot, lambda: "best plan of run 1" in head(app))
         with Store.open(planned_demo, projects) as store:
-            assert show(store, 1)["sequence"] == best
+            assert show(store, 1).sequence == best
 
 
 def test_step_diff_marks_moved_and_changed_steps():
@@ -73,7 +73,7 @@ async def test_d_shows_two_runs_step_by_step_side_by_side(projects, planned_demo
         await pilot.press("m", "down", "m", "d")
         await wait_until(pilot, lambda: isinstance(app.screen, RunDiffScreen))
         with Store.open(planned_demo, projects) as store:
-            sa, sb = (show(store, r)["sequence"] for r in (1, 2))
+            sa, sb = (show(store, r).sequence for r in (1, 2))
         table = app.screen.query_one("#diff", DataTable)
         assert table.row_count == len(sa)
         marks = [str(c) for c in table.get_column("mark")]
@@ -183,22 +183,22 @@ async def test_j_jumps_from_an_explanation_to_the_parts_it_names(projects, plann
     from dspstudio.tui.screens.suggest import SuggestScreen
 
     with Store.open(planned_demo, projects) as store:
-        best = show(store, 2)["sequence"]
+        best = show(store, 2).sequence
         plan = choose(store, 2, best[-2::-1] + best[-1:])  # backwards: not available
-        assert not plan["available"]
+        assert not plan.available
         names = {r["id"]: r["name"] for r in store.part_table()}
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
         await pilot.press("4")
         await wait_until(pilot, lambda: "chosen plan of run 2" in head(app))
         steps = app.screen.query_one("#steps", DataTable)
-        k = next(i for i, st in enumerate(plan["steps"]) if st["reasons"])
+        k = next(i for i, st in enumerate(plan.steps) if st.reasons)
         steps.move_cursor(row=k)
         await pilot.press("j")
         await wait_until(pilot, lambda: app.current_mode == "parts")
         parts = app.screen
         await wait_until(pilot, lambda: parts.marked)
-        reason = " ".join(plan["steps"][k]["reasons"])
+        reason = " ".join(plan.steps[k].reasons)
         assert all(names[i] in reason for i in parts.marked)
         assert parts.current_id() in parts.marked
         await pilot.press("4", "u")  # the deadlock suggestions, from Review too

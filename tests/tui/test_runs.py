@@ -224,18 +224,13 @@ def test_quitting_during_a_plan_stops_it_and_leaves_the_store_unchanged(projects
 
 
 def test_motion_cell_summarises_a_stored_trajectory():
+    from dspstudio.core.plan import PlanStep, Trajectory
     from dspstudio.tui.screens.review import motion_cell
 
-    step = {
-        "slot": 2,
-        "trajectory": {
-            "joint_names": ["j1"],
-            "points": [[0.0]] * 40,
-            "times": [0.1 * i for i in range(40)],
-        },
-    }
+    trajectory = Trajectory(["j1"], [[0.0]] * 40, [0.1 * i for i in range(40)])
+    step = PlanStep(7, "cover", "robot", "E1", slot=2, trajectory=trajectory)
     assert motion_cell(step) == "jig 3, 40 waypoints"
-    assert motion_cell({"agent": "human"}) == "-"
+    assert motion_cell(PlanStep(8, "bolt", "human")) == "-"
 
 
 @sync

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 
 import numpy as np
@@ -17,6 +17,7 @@ from dspstudio.core.export.render import (
     render_step,
     render_view,
 )
+from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.progress import Progress, null_progress
 
 OBJECTIVE_LABELS = {
@@ -83,17 +84,17 @@ def tool_text(tool: str | None) -> str:
     return f"{tool}: {known.description}" if known else str(tool)
 
 
-def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
+def step_notes(step: PlanStep, labels: Labels, last: bool) -> list[str]:
     """Instructions for one step, from who does it and what the part's labels say."""
-    name = step.get("name", "")
-    direction = step.get("direction")
+    name = step.name
+    direction = step.direction
     notes = []
     if last:
         notes.append(
             f"Base part: {name} stayed clamped in the jig; unclamp it by hand and lift it out. "
             "The product is now apart."
         )
-    elif step.get("agent") == "human":
+    elif step.agent == "human":
         how = DIRECTION_WORDS.get(direction, f"along {direction}") if direction else None
         if labels.task in ("screw", "bolt"):
             notes.append(f"Manual step: unscrew {name} and lift it out {how or 'by hand'}.")
@@ -105,7 +106,7 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
             notes.append(f"Manual step: take {name} out by hand.")
     else:
         notes.append(
-            f"Robot step: the robot removes {name} with {tool_text(step.get('tool'))}; "
+            f"Robot step: the robot removes {name} with {tool_text(step.tool)}; "
             "keep hands out of the workcell until it has finished."
         )
     if labels.flexible:
@@ -118,10 +119,10 @@ def step_notes(step: dict, labels: Labels, last: bool) -> list[str]:
             "Value part: it is kept for reuse; handle it with care and put it in the value bin, "
             "not with the scrap."
         )
-    if step.get("agent") == "human" and not direction and not labels.flexible and not last:
+    if step.agent == "human" and not direction and not labels.flexible and not last:
         notes.append("No straight withdrawal was found for this part; check before pulling.")
-    if not step.get("ok", True):
-        reasons = "; ".join(step.get("reasons") or []) or "it fails a feasibility check"
+    if not step.ok:
+        reasons = "; ".join(step.reasons) or "it fails a feasibility check"
         notes.append(f"Warning: this step is not feasible as planned: {reasons}.")
     return notes
 
@@ -168,36 +169,36 @@ def permanent_notes(assembly: Assembly, hosts: dict[int, list[int]]) -> dict[int
 
 
 def guide_steps(
-    assembly: Assembly, plan: dict, settings: GuideSettings | None = None
+    assembly: Assembly, plan: Plan, settings: GuideSettings | None = None
 ) -> list[GuideStep]:
-    """The sections of the guide from a plan dict (as `dspstudio show --json` prints it)."""
+    """The sections of the guide from a plan (as `show` gives it)."""
     settings = settings or GuideSettings()
     labels = {p.id: p.labels for p in assembly.parts}
     hosts = ignored_hosts(assembly, settings.touch_gap)
     held = permanent_notes(assembly, hosts)
-    sequence = [int(i) for i in plan["sequence"]]
+    sequence = plan.sequence
     # a selective plan stops once its targets are free: the parts left stay assembled
-    left = [int(i) for i in plan.get("left", [])] if plan.get("partial") else []
+    left = plan.left
     out = []
-    for t, step in enumerate(plan["steps"]):
-        part = int(step["part"])
+    for t, step in enumerate(plan.steps):
+        part = step.part
         present = set(sequence[t:]) | set(left)
         context = [i for i, h in hosts.items() if present.intersection(h)]
         lab = labels.get(part, Labels())
-        last = t == len(plan["steps"]) - 1 and not left
-        robot = {k: v for k, v in step.items() if k in ("contact", "slot", "trajectory")}
+        last = t == len(plan.steps) - 1 and not left
+        robot = {k: v for k, v in step.to_json().items() if k in ("contact", "slot", "trajectory")}
         if last:  # the base is not taken out with a tool: the worker unclamps the jig
-            step = {**step, "agent": "human", "tool": None}
+            step = replace(step, agent="human", tool=None)
             robot = {}
         out.append(
             GuideStep(
                 number=t + 1,
                 part=part,
-                name=str(step.get("name", part)),
-                agent=str(step.get("agent", "human")),
-                tool=str(step.get("tool") or "human"),
-                tool_text=tool_text(step.get("tool")),
-                direction=step.get("direction"),
+                name=step.name,
+                agent=step.agent,
+                tool=step.tool or "human",
+                tool_text=tool_text(step.tool),
+                direction=step.direction,
                 labels=lab,
                 remaining=sequence[t + 1 :] + left,
                 context=context,
@@ -277,27 +278,31 @@ def caption(step: GuideStep, previous: GuideStep | None) -> str:
     return text
 
 
-def partial_text(plan: dict) -> str:
+def partial_text(plan: Plan) -> str:
     """The line a selective plan's guide opens with: what it frees, what stays assembled."""
-    if not plan.get("partial"):
+    if not plan.partial:
         return ""
-    left = plan.get("left_names", [])
-    return (f"Selective plan: it frees {', '.join(plan.get('target_names', []))}; "
+    left = plan.left_names
+    return (f"Selective plan: it frees {', '.join(plan.target_names)}; "
             f"the other {len(left)} parts stay assembled ({', '.join(left)}).")
 
 
-def _summary(plan: dict, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
+def _run_text(plan: Plan) -> str:
+    return "-" if plan.run is None else str(plan.run)
+
+
+def _summary(plan: Plan, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
     humans = sum(s.agent == "human" for s in steps)
     objectives = [
         (OBJECTIVE_LABELS.get(k, k), f"{float(v):.3f}")
-        for k, v in (plan.get("objectives") or {}).items()
+        for k, v in plan.objectives.items()
     ]
     return humans, len(steps) - humans, objectives
 
 
 def guide_html(
     product: str,
-    plan: dict,
+    plan: Plan,
     steps: list[GuideStep],
     pictures: list[bytes],
     settings: GuideSettings | None = None,
@@ -341,7 +346,7 @@ def guide_html(
     warning = partial_text(plan)
     if warning:
         warning = f'<p class="meta">{esc(warning)}</p>'
-    if not plan.get("available", True):
+    if not plan.available:
         warning = (
             '<p class="warning">This plan is not available (it breaks a feasibility or stability '
             "condition); check each step before following it.</p>"
@@ -412,7 +417,7 @@ dd {{ margin: 0; }}
 <body>
 <header>
 <h1>{esc(title)}</h1>
-<p class="meta">Plan run {esc(str(plan.get("run", "-")))} &middot; {len(steps)} steps
+<p class="meta">Plan run {esc(_run_text(plan))} &middot; {len(steps)} steps
 ({humans} by a human, {robots} by the robot) &middot; generated {when}</p>
 <p class="meta">{objective_text}</p>
 {warning}
@@ -432,7 +437,7 @@ dd {{ margin: 0; }}
 
 def guide_markdown(
     product: str,
-    plan: dict,
+    plan: Plan,
     steps: list[GuideStep],
     images: list[str],
     stale: bool = False,
@@ -444,7 +449,7 @@ def guide_markdown(
     lines = [
         f"# {settings.title}: {product}",
         "",
-        f"Plan run {plan.get('run', '-')}, {len(steps)} steps ({humans} by a human, "
+        f"Plan run {_run_text(plan)}, {len(steps)} steps ({humans} by a human, "
         f"{robots} by the robot).",
         "",
     ]
@@ -452,7 +457,7 @@ def guide_markdown(
         lines += [", ".join(f"{k} {v}" for k, v in objectives) + ".", ""]
     if partial_text(plan):
         lines += [_md(partial_text(plan)), ""]
-    if not plan.get("available", True):
+    if not plan.available:
         lines += ["**This plan is not available; check each step before following it.**", ""]
     if stale:
         lines += ["**This plan is stale: the geometry or labels changed since it was made.**", ""]

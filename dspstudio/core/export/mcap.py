@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.errors import DspError
 
 SEP = "=" * 80 + "\n"
@@ -43,19 +44,19 @@ def _stamp(ns: int) -> dict:
     return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
 
 
-def _step_motion(step: dict, motions: dict | None) -> tuple[list[str], np.ndarray, np.ndarray,
+def _step_motion(step: PlanStep, motions: dict | None) -> tuple[list[str], np.ndarray, np.ndarray,
                                                               list[float], int] | None:  # fmt: skip
     """(joint names, points (P, J), times (P,), contact (7,), slot) of a robot step, or None."""
     names = []
-    if "trajectory" in step:
-        tr = step["trajectory"]
-        names = list(tr.get("joint_names", []))
-        pts = np.asarray(tr["points"], dtype=float)
-        times = np.asarray(tr["times"], dtype=float)
-        contact = list(step.get("contact", []))
-        slot = int(step.get("slot", 0))
-    elif motions is not None and "motion" in step:
-        k = int(step["motion"])
+    if step.trajectory is not None:
+        tr = step.trajectory
+        names = list(tr.joint_names)
+        pts = np.asarray(tr.points, dtype=float)
+        times = np.asarray(tr.times, dtype=float)
+        contact = list(step.contact or [])
+        slot = step.slot or 0
+    elif motions is not None and step.motion is not None:
+        k = step.motion
         lo, hi = int(motions["traj_offsets"][k]), int(motions["traj_offsets"][k + 1])
         names = list(motions.get("joint_names", []))
         pts = np.asarray(motions["traj_points"][lo:hi], dtype=float)
@@ -69,26 +70,26 @@ def _step_motion(step: dict, motions: dict | None) -> tuple[list[str], np.ndarra
     return names, pts, times, contact, slot
 
 
-def write_mcap(path: str | Path, plan: dict, motions: dict | None = None) -> int:
+def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int:
     """Write one MCAP file of a plan; returns the number of robot steps written.
 
-    plan    : the dict of `dspstudio show --json`; its robot steps carry "contact" (xyz + wxyz in
-              the product frame), "slot" and "trajectory" {"joint_names", "points", "times"}
+    plan    : as `show` gives it; its robot steps carry a contact (xyz + wxyz in the product
+              frame), a slot and a trajectory
     motions : stored motion arrays (result "motion", plus "joint_names") for robot steps that
-              carry only a "motion" index
+              carry only a motion index
     Topics: /dsp/plan (std_msgs/msg/String, the plan JSON), then per robot step, in plan order,
     /dsp/contact (geometry_msgs/msg/PoseStamped) and /dsp/trajectory
     (trajectory_msgs/msg/JointTrajectory); log times increase along the plan.
     """
     from mcap_ros2.writer import Writer
 
-    steps = plan.get("steps", [])
+    steps = plan.steps
     # the root stays on its jig at the last step: no robot motion takes it out
-    robot = [st for st in steps[:-1] if st.get("agent") == "robot"]
+    robot = [st for st in steps[:-1] if st.robot]
     for st in robot:
         if _step_motion(st, motions) is None:
             raise DspError(
-                f"robot step {st.get('name', st.get('part'))!r} has no trajectory; run "
+                f"robot step {st.name!r} has no trajectory; run "
                 "`dspstudio simulate` and then `dspstudio plan` again before exporting MCAP"
             )
     with open(path, "wb") as f:
@@ -97,12 +98,12 @@ def write_mcap(path: str | Path, plan: dict, motions: dict | None = None) -> int
         s_pose = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED)
         s_traj = w.register_msgdef("trajectory_msgs/msg/JointTrajectory", JOINT_TRAJECTORY)
         t = START_NS
-        w.write_message("/dsp/plan", s_plan, {"data": json.dumps(plan)}, log_time=t,
+        w.write_message("/dsp/plan", s_plan, {"data": json.dumps(plan.to_json())}, log_time=t,
                         publish_time=t, sequence=0)  # fmt: skip
         seq = 0
         for i, st in enumerate(steps):
             t += GAP_NS
-            robot_step = st.get("agent") == "robot" and i < len(steps) - 1
+            robot_step = st.robot and i < len(steps) - 1
             got = _step_motion(st, motions) if robot_step else None
             if got is None:
                 t += HUMAN_STEP_NS

@@ -12,6 +12,7 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
+from dspstudio.core.plan import Plan
 from dspstudio.errors import DspError
 from dspstudio.store import Store
 
@@ -28,7 +29,7 @@ class StepPictureScreen(ModalScreen[None]):
         Binding("a", "toggle_ascii", "ASCII", tooltip="Switch between colour blocks and ASCII"),
     ]
 
-    def __init__(self, path: str, plan: dict, step: int) -> None:
+    def __init__(self, path: str, plan: Plan, step: int) -> None:
         super().__init__()
         self.path, self.plan, self.step = path, plan, step
         self.scene = self.assembly = None
@@ -48,7 +49,7 @@ class StepPictureScreen(ModalScreen[None]):
         self.call_after_refresh(self.draw)  # once laid out: the picture fills its box
 
     def action_step(self, delta: int) -> None:
-        self.step = min(max(self.step + delta, 0), len(self.plan["steps"]) - 1)
+        self.step = min(max(self.step + delta, 0), len(self.plan.steps) - 1)
         self.draw()
 
     def action_toggle_ascii(self) -> None:
@@ -59,10 +60,10 @@ class StepPictureScreen(ModalScreen[None]):
         box = self.query_one("#picture", Static)
         width = max(box.size.width or self.app.size.width - 8, 20)
         height = max(box.size.height or self.app.size.height - 10, 6)
-        st = self.plan["steps"][self.step]
+        st = self.plan.steps[self.step]
         self.query_one("#picture-head", Static).update(
-            f"[b]step {self.step + 1} of {len(self.plan['steps'])}[/]: {escape(st['name'])} "
-            f"({st['agent']}, {st['tool']}, {st['direction'] or '-'})"
+            f"[b]step {self.step + 1} of {len(self.plan.steps)}[/]: {escape(st.name)} "
+            f"({st.agent}, {st.tool}, {st.direction or '-'})"
         )
         self.render_step(self.step, width, height, self.ascii)
 

@@ -12,6 +12,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Header, Label, Static
 
+from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.core.sequence import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
@@ -27,14 +28,12 @@ def objectives_line(objectives: dict[str, float]) -> str:
     return "  ".join(f"{name} [b]{value:.3f}[/]" for name, value in objectives.items())
 
 
-def motion_cell(step: dict) -> str:
+def motion_cell(step: PlanStep) -> str:
     """The robot motion of a step in short: jig slot and waypoints, "-" when none is stored."""
-    trajectory = step.get("trajectory")
-    if trajectory is None:
+    if step.trajectory is None:
         return "-"
-    slot = step.get("slot")
-    jig = f"jig {slot + 1}" if isinstance(slot, int) else "jig ?"
-    return f"{jig}, {len(trajectory['points'])} waypoints"
+    jig = f"jig {step.slot + 1}" if isinstance(step.slot, int) else "jig ?"
+    return f"{jig}, {len(step.trajectory.points)} waypoints"
 
 
 def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
@@ -239,7 +238,7 @@ class ReviewScreen(Screen):
             return
         self.following = self.run.id == store.list_runs(PLAN_KIND)[-1].id
         self.shown = None
-        self.search_best = plan.get("search_best")
+        self.search_best = plan.search_best
         title = f"best plan of run {self.run.id}"
         if self.search_best:
             title = f"chosen plan of run {self.run.id} (an alternative; k restores the best)"
@@ -251,43 +250,43 @@ class ReviewScreen(Screen):
         self.query_one("#steps", DataTable).clear()
         self.query_one("#alternatives", DataTable).clear()
 
-    def show_plan(self, plan: dict, title: str) -> None:
-        """plan: the JSON of `dspstudio show --json` (or of `check`)."""
+    def show_plan(self, plan: Plan, title: str) -> None:
+        """plan: as `show` (or `show_sequence`) gives it."""
         store = self.app.store
         stale = self.run is not None and store is not None and store.is_stale(self.run)
-        state = "[green]available[/]" if plan["available"] else "[red]NOT available[/]"
+        state = "[green]available[/]" if plan.available else "[red]NOT available[/]"
         flag = f"\n[b red]STALE[/][red]: {self.stale_advice(store)}[/]" if stale else ""
-        robot = any(st["agent"] == "robot" for st in plan["steps"])
-        if plan.get("robot_simulated") is False and robot:
+        robot = any(st.robot for st in plan.steps)
+        if plan.robot_simulated is False and robot:
             flag += (
                 "\n[yellow]made without robot simulation: robot steps are not checked for "
                 "reach or collisions (press 3, s, then p)[/]"
             )
-        why = plan.get("explanation") or []
+        why = plan.explanation
         self.plan_shown = plan
         self.named_text = "\n".join(why)
-        self.step_reasons = [" ".join(st.get("reasons") or []) for st in plan["steps"]]
+        self.step_reasons = [" ".join(st.reasons) for st in plan.steps]
         limit = self.app.settings.review_explanation_lines
         if why:
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
             flag += "\n[red]" + escape(tui_words("\n".join(why[:limit]))) + more + "[/]"
-        humans = sum(st["agent"] == "human" for st in plan["steps"])
+        humans = sum(st.agent == "human" for st in plan.steps)
         self.query_one("#review-head", Static).update(
-            f"[b]{title}[/] ({len(plan['steps'])} steps, {humans} human): {state}\n"
-            f"{objectives_line(plan['objectives'])}{flag}"
+            f"[b]{title}[/] ({len(plan.steps)} steps, {humans} human): {state}\n"
+            f"{objectives_line(plan.objectives)}{flag}"
         )
         table = self.query_one("#steps", DataTable)
         table.clear()
-        for i, st in enumerate(plan["steps"], start=1):
-            agent = Text(st["agent"], style=AGENT_STYLE.get(st["agent"], ""))
-            problem = Text("; ".join(st.get("reasons", [])), style="red")
+        for i, st in enumerate(plan.steps, start=1):
+            agent = Text(st.agent, style=AGENT_STYLE.get(st.agent, ""))
+            problem = Text("; ".join(st.reasons), style="red")
             table.add_row(
                 str(i),
-                str(st["part"]),
-                Text(st["name"]),
+                str(st.part),
+                Text(st.name),
                 agent,
-                st["tool"],
-                st["direction"] or "-",
+                st.tool,
+                st.direction or "-",
                 motion_cell(st),
                 problem,
             )
@@ -368,8 +367,8 @@ class ReviewScreen(Screen):
             return
         self.app.call_from_thread(self._alternative_shown, plan, k, ids)
 
-    def _alternative_shown(self, plan: dict, k: int, ids: list[int]) -> None:
-        if self.run is None or plan["run"] != self.run.id:
+    def _alternative_shown(self, plan: Plan, k: int, ids: list[int]) -> None:
+        if self.run is None or plan.run != self.run.id:
             return  # another run was opened meanwhile
         self.shown = (k, ids)
         self.show_plan(plan, f"alternative {k + 1} of run {self.run.id} (e exports it)")
@@ -432,7 +431,7 @@ class ReviewScreen(Screen):
 
         store = self.app.store
         plan = getattr(self, "plan_shown", None)
-        if store is None or plan is None or self.run is None or not plan["steps"]:
+        if store is None or plan is None or self.run is None or not plan.steps:
             self.notify("no plan shown", severity="warning")
             return
         table = self.query_one("#steps", DataTable)

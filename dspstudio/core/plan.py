@@ -1,0 +1,155 @@
+"""A removal plan and its steps: the one type that search results, show, export, the guide, MCAP
+and the TUI share, with its JSON (the shape `dspstudio show --json` prints)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+STEP_KEYS = ("part", "name", "agent", "tool", "direction", "ok", "reasons")
+
+
+@dataclass
+class Trajectory:
+    """A robot step's joint trajectory: points (P, J) joint positions at times (P,) seconds."""
+
+    joint_names: list[str]
+    points: list[list[float]]
+    times: list[float]
+
+    def to_json(self) -> dict:
+        return {"joint_names": self.joint_names, "points": self.points, "times": self.times}
+
+    @classmethod
+    def from_json(cls, d: dict) -> Trajectory:
+        return cls(list(d.get("joint_names", [])), d["points"], d["times"])
+
+
+@dataclass
+class PlanStep:
+    """One removal: which part, by whom (human or robot), with which tool, along which direction
+    (None for the root, which stays), whether it passes every check and why not."""
+
+    part: int
+    name: str
+    agent: str = "human"  # "human" or "robot"
+    tool: str | None = None  # an end-effector (E1-E7) or "human"
+    direction: str | None = None  # "+x" ... "-z"
+    ok: bool = True
+    reasons: list[str] = field(default_factory=list)
+    motion: int | None = None  # the stored motion this robot step uses (index in its result)
+    contact: list[float] | None = None  # (7,) xyz + quaternion wxyz, product frame
+    slot: int | None = None
+    trajectory: Trajectory | None = None
+
+    @property
+    def robot(self) -> bool:
+        return self.agent == "robot"
+
+    def to_json(self) -> dict:
+        out = {k: getattr(self, k) for k in STEP_KEYS}
+        if self.motion is not None:
+            out["motion"] = self.motion
+        if self.contact is not None:
+            out["contact"] = self.contact
+        if self.slot is not None:
+            out["slot"] = self.slot
+        if self.trajectory is not None:
+            out["trajectory"] = self.trajectory.to_json()
+        return out
+
+    @classmethod
+    def from_json(cls, d: dict) -> PlanStep:
+        part = int(d["part"])
+        traj = d.get("trajectory")
+        return cls(
+            part=part,
+            name=str(d.get("name", part)),
+            agent=str(d.get("agent", "human")),
+            tool=d.get("tool"),
+            direction=d.get("direction"),
+            ok=bool(d.get("ok", True)),
+            reasons=list(d.get("reasons") or []),
+            motion=None if d.get("motion") is None else int(d["motion"]),
+            contact=None if d.get("contact") is None else list(d["contact"]),
+            slot=None if d.get("slot") is None else int(d["slot"]),
+            trajectory=Trajectory.from_json(traj) if isinstance(traj, dict) else None,
+        )
+
+
+@dataclass
+class Plan:
+    """A removal sequence of part ids (root last), its objectives and checks, and its steps.
+
+    extra : what only some plans carry, as stored: an exact run's optima and fronts, a search's
+            gap to them (`vs_exact`), a selective plan's targets and the parts it leaves
+    """
+
+    sequence: list[int]
+    steps: list[PlanStep]
+    names: list[str] = field(default_factory=list)
+    objectives: dict[str, float] = field(default_factory=dict)
+    available: bool = True
+    feasible: bool = True
+    stable: bool = True
+    run: int | None = None
+    explanation: list[str] = field(default_factory=list)
+    stale: bool = False
+    exact: bool = False
+    robot_simulated: bool | None = None  # None: a run from before it was kept
+    search_best: list[int] | None = None  # a chosen alternative: the search's best sequence
+    alternative: bool = False  # another sequence of a run, not its plan
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def partial(self) -> bool:
+        """A selective plan: it frees some targets and leaves other parts assembled."""
+        return bool(self.extra.get("partial"))
+
+    @property
+    def left(self) -> list[int]:
+        return [int(i) for i in self.extra.get("left", [])] if self.partial else []
+
+    @property
+    def left_names(self) -> list[str]:
+        return list(self.extra.get("left_names", []))
+
+    @property
+    def target_names(self) -> list[str]:
+        return list(self.extra.get("target_names", []))
+
+    def to_json(self) -> dict:
+        """The JSON of `dspstudio show --json` (and of the plan part of `export --json`)."""
+        head = {"run": self.run, "sequence": self.sequence, "names": self.names,
+                "objectives": self.objectives, "available": self.available,
+                "feasible": self.feasible, "stable": self.stable}
+        steps = [st.to_json() for st in self.steps]
+        if self.alternative:
+            return {**head, "robot_simulated": self.robot_simulated, "steps": steps,
+                    "explanation": self.explanation, "stale": self.stale, "exact": self.exact,
+                    "alternative": True, **self.extra}
+        return {**head, "steps": steps, "explanation": self.explanation, "stale": self.stale,
+                "exact": self.exact, "robot_simulated": self.robot_simulated,
+                "search_best": self.search_best, **self.extra}
+
+    @classmethod
+    def from_json(cls, d: dict) -> Plan:
+        known = {"run", "sequence", "names", "objectives", "available", "feasible", "stable",
+                 "steps", "explanation", "stale", "exact", "robot_simulated", "search_best",
+                 "alternative"}
+        return cls(
+            sequence=[int(i) for i in d.get("sequence", [])],
+            steps=[PlanStep.from_json(st) for st in d.get("steps", [])],
+            names=list(d.get("names", [])),
+            objectives=dict(d.get("objectives") or {}),
+            available=bool(d.get("available", True)),
+            feasible=bool(d.get("feasible", True)),
+            stable=bool(d.get("stable", True)),
+            run=d.get("run"),
+            explanation=list(d.get("explanation") or []),
+            stale=bool(d.get("stale", False)),
+            exact=bool(d.get("exact", False)),
+            robot_simulated=d.get("robot_simulated"),
+            search_best=d.get("search_best"),
+            alternative=bool(d.get("alternative", False)),
+            extra={k: v for k, v in d.items() if k not in known},
+        )
