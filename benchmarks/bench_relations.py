@@ -1,7 +1,16 @@
-"""Time the relation analysis: AS1, the demo, generated products of 25..200 parts, naive baseline.
+"""Time the relation analysis: AS1, the demo, generated products of 25..200 parts, the shared
+real-CAD assemblies, real-mesh density, naive baseline.
 
     .venv/bin/python benchmarks/bench_relations.py [--workers N] [--sizes 25,50,100,200]
-                                                   [--baseline-step 1.0]
+                                                   [--baseline-step 1.0] [--dense 25,50,100,200]
+                                                   [--before 4030271] [--before-max 100]
+
+Real meshes (issue 14): every STEP file of ../shared/assemblies/ and its corpus, imported into a
+temporary store and analysed as `dspstudio analyze --full` does (`analyze` seconds, own-axis
+sweeps and joints included), and the relation matrices of the same parts by the code of git
+revision `--before` (the module loaded from git under another name) and by today's, in the same
+run, checked equal; then the generated series at real-mesh density (circles of 1250 sections:
+about 5k triangles a part), before and after up to `--before-max` parts.
 
 Prints, per product: parts, seconds (geometry + narrow phase, all four matrices, and the threaded
 joints), the seconds of the analysis before per-mesh tolerances and joints in the same run
@@ -16,37 +25,55 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import fcl
 import numpy as np
 
+import dspstudio.core.relations as relations_mod
+from dspstudio.core.assembly import bodies
 from dspstudio.core.cad import load_cad
 from dspstudio.core.demo import build_demo, rect, region, ring, stack
+from dspstudio.core.frame import FrameSettings, product_frame
 from dspstudio.core.joints import detect_joints
 from dspstudio.core.relations import RelationSettings, part_geometry, relations
+from dspstudio.pipeline.analysis import analyze
+from dspstudio.store import Store
 
 AS1 = "../shared/assemblies/as1-oc-214.stp"
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assemblies"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' recorder of "before"
+from tests.core.data.make_before import BEFORE, module_at  # noqa: E402
 
 
-def generated_product(n_parts: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def generated_product(
+    n_parts: int, sections: int | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """(vertices m, faces) of about n_parts parts: a grid of bolted cells, 4 parts each.
 
     A cell is a 30 x 30 mm base tile (touching its neighbours), a 20 x 20 mm block on it, an M6
-    bolt from above through both and a hex nut under the tile.
+    bolt from above through both and a hex nut under the tile. sections : of each circle (the
+    demo's by default; 1250 gives real-mesh density, about 5k triangles a part).
     """
+    kw = {} if sections is None else {"n": sections}
     cells = max(1, round(n_parts / 4))
     cols = math.ceil(math.sqrt(cells))
     out = []
     for c in range(cells):
         x0, y0 = 30.0 * (c % cols), 30.0 * (c // cols)
         cx, cy = x0 + 15.0, y0 + 15.0
-        hole = [ring(cx, cy, 3.0)]
+        hole = [ring(cx, cy, 3.0, **kw)]
         meshes = [
             stack([(region(rect(x0, y0, x0 + 30, y0 + 30), hole), 0.0, 10.0)]),
             stack([(region(rect(cx - 10, cy - 10, cx + 10, cy + 10), hole), 10.0, 20.0)]),
             stack(
-                [(region(ring(cx, cy, 3.0)), -4.0, 20.0), (region(ring(cx, cy, 5.0)), 20.0, 24.0)]
+                [
+                    (region(ring(cx, cy, 3.0, **kw)), -4.0, 20.0),
+                    (region(ring(cx, cy, 5.0, **kw)), 20.0, 24.0),
+                ]
             ),
             stack([(region(ring(cx, cy, 5.0 / math.cos(math.pi / 6), 6), hole), -4.0, 0.0)]),
         ]
@@ -117,12 +144,85 @@ def naive_baseline(meshes, step_mm: float, tol_mm: float = 0.01) -> float:
     return time.perf_counter() - t
 
 
+def shared_products(projects: Path):
+    """(name, store) of every STEP file of the shared assemblies, imported into `projects`."""
+    from dspstudio.pipeline.product import import_file
+
+    files = sorted(SHARED.glob("*.st*p")) + sorted((SHARED / "corpus").glob("*.st*p"))
+    for f in files:
+        name = import_file(f, projects_dir=projects).path.stem.removesuffix(".dsp")
+        yield name, Store.open(name, projects)
+
+
+def store_geometry(store: Store, mod) -> list:
+    """Part geometries of `mod` (a relations module) for a store, as `analyze` builds them."""
+    parts, vertices, faces, _ = bodies(store.load_assembly())
+    frame = product_frame(list(zip(vertices, faces, strict=True)), FrameSettings())
+    return [mod.part_geometry(v @ frame.T, f) for v, f in zip(vertices, faces, strict=True)]
+
+
+def timed_relations(geoms_of, mod, workers) -> tuple[float, object]:
+    t = time.perf_counter()
+    rel = mod.relations(geoms_of(mod), workers=workers)
+    return time.perf_counter() - t, rel
+
+
+def same(a, b) -> bool:
+    return all(np.array_equal(getattr(a, m), getattr(b, m)) for m in ("IF", "CF", "CS", "CT"))
+
+
+def real_meshes(args) -> None:
+    """The shared assemblies and the dense generated series, before and after."""
+    old = module_at(args.before)
+    print(f"real meshes: relations by the code of {args.before} (before) and today's (after); "
+          "analyze = today's `analyze --full`, all stages")
+    print(f"{'product':>22} {'parts':>6} {'tris':>8} {'before':>8} {'after':>7} {'ratio':>6} "
+          f"{'analyze':>8} same")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, store in shared_products(Path(tmp)):
+            with store:
+                sec_a = analyze(store, workers=args.workers, full=True).seconds
+
+                def geoms_of(m, store=store):
+                    return store_geometry(store, m)
+
+                before, rel_b = timed_relations(geoms_of, old, args.workers)
+                after, rel_a = timed_relations(geoms_of, relations_mod, args.workers)
+                tris = sum(len(g.tri) for g in store_geometry(store, relations_mod))
+            print(f"{name:>22} {rel_a.IF.shape[1]:>6} {tris:>8} {before:8.2f} {after:7.2f} "
+                  f"{before / after:5.1f}x {sec_a:8.2f} {same(rel_a, rel_b)}   target < 5 s",
+                  flush=True)
+        for n in (int(x) for x in args.dense.split(",") if x):
+            meshes = generated_product(n, sections=1250)
+            tris = sum(len(f) for _, f in meshes)
+
+            def geoms_of(m, meshes=meshes):
+                return [m.part_geometry(v, f) for v, f in meshes]
+
+            after, rel_a = timed_relations(geoms_of, relations_mod, args.workers)
+            if len(meshes) <= args.before_max:
+                before, rel_b = timed_relations(geoms_of, old, args.workers)
+                ratio = f"{before / after:5.1f}x"
+                cols = f"{before:8.2f} {after:7.2f} {ratio} {'':>8} {same(rel_a, rel_b)}"
+            else:
+                cols = f"{'-':>8} {after:7.2f} {'-':>6} {'':>8} -"
+            print(f"{'dense ' + str(len(meshes)):>22} {len(meshes):>6} {tris:>8} {cols}"
+                  + ("   target < 60 s" if n >= 200 else ""), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
     ap.add_argument("--sizes", default="25,50,100,200")
     ap.add_argument("--baseline-step", type=float, default=1.0, help="mm between fcl checks")
+    ap.add_argument("--dense", default="25,50,100,200", help="real-mesh density sizes ('' none)")
+    ap.add_argument("--before", default=BEFORE, help="git revision of the 'before' relations")
+    ap.add_argument("--before-max", type=int, default=100, help="largest dense 'before' run")
+    ap.add_argument("--real-only", action="store_true", help="only the real-mesh tables")
     args = ap.parse_args()
+    real_meshes(args)
+    if args.real_only:
+        return
 
     as1_parts = load_cad(AS1).parts
     as1 = [(p.vertices, p.faces) for p in as1_parts]
