@@ -393,6 +393,8 @@ class Store:
         self.path = Path(path)
         self.engine = create_engine(f"sqlite:///{self.path}", future=True)
         event.listen(self.engine, "connect", _set_pragmas)
+        self._writes = 0  # this store's own commits, which its connections' data_version misses
+        self._hashes: dict[str, tuple[tuple, str]] = {}  # kind -> (store state, hash)
 
     # -- opening -------------------------------------------------------------------------------
 
@@ -523,6 +525,26 @@ class Store:
                 yield s
         except DatabaseError as exc:
             raise DspError(self._problem(exc, writing=True)) from None
+        finally:
+            self._writes += 1
+
+    def _state(self) -> tuple:
+        """What identifies the store's content: unchanged while neither this store nor any other
+        connection committed (`PRAGMA data_version` of one connection, and own commits)."""
+        with self.engine.connect() as con:
+            version = con.exec_driver_sql("PRAGMA data_version").scalar()
+            return id(con.connection.dbapi_connection), version, self._writes
+
+    def _memo(self, kind: str, compute: Callable[[], str]) -> str:
+        """A hash computed once per store state (the state is read first, so a commit made
+        while it is computed only makes the next call compute it again)."""
+        state = self._state()
+        known = self._hashes.get(kind)
+        if known is not None and known[0] == state:
+            return known[1]
+        value = compute()
+        self._hashes[kind] = (state, value)
+        return value
 
     @contextmanager
     def _reading(self) -> Iterator[Session]:
@@ -721,8 +743,12 @@ class Store:
     def assembly_hash(self) -> str:
         """SHA-256 of every part's geometry and labels (not the tool override).
 
-        Results store it; a result whose hash differs from the current one is stale.
+        Results store it; a result whose hash differs from the current one is stale. Computed
+        once per store state: it reads every part's geometry.
         """
+        return self._memo("assembly", self._assembly_hash)
+
+    def _assembly_hash(self) -> str:
         h = hashlib.sha256()
         with self._reading() as s:
             rows = s.execute(
@@ -745,6 +771,9 @@ class Store:
 
         Equal to `assembly_hash()` while there are no overrides, so older runs stay fresh.
         """
+        return self._memo("plan", self._plan_hash)
+
+    def _plan_hash(self) -> str:
         base = self.assembly_hash()
         with self._reading() as s:
             tools = s.execute(select(PartRow.id, PartRow.tool).where(PartRow.tool.is_not(None))

@@ -186,3 +186,16 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
     con = sqlite3.connect(path)
     assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (SCHEMA_VERSION,)
     assert SCHEMA_VERSION == 4
+
+
+def test_hashes_are_kept_until_the_store_changes_here_or_elsewhere(as1_store):
+    first = as1_store.assembly_hash()
+    assert as1_store.assembly_hash() == first  # no change: the same, without recomputing
+    rod = next(r["id"] for r in as1_store.part_table() if r["name"] == "rod")
+    with Store.open(as1_store.path) as other:  # another connection (as another process)
+        other.set_labels([rod], value=True)
+    second = as1_store.assembly_hash()
+    assert second != first
+    as1_store.set_labels([rod], value=False)  # this store's own commit
+    assert as1_store.assembly_hash() == first
+    assert as1_store.plan_hash() == first  # no overrides: the plan hash is the assembly's
