@@ -38,7 +38,7 @@ def demo_store(directory: str):
 
 
 def bench_demo(generations: int, iterations: int, workers: int) -> None:
-    from dspstudio.core.search import run_pymoo_iteration, run_search
+    from dspstudio.core.search import polish_extremes, run_pymoo_iteration, run_search
     from dspstudio.pipeline.planning import load_plan_input, locked_parts
 
     with tempfile.TemporaryDirectory() as d:
@@ -61,17 +61,24 @@ def bench_demo(generations: int, iterations: int, workers: int) -> None:
         f"{REFERENCE_SECONDS / dt:.0f}x)"
     )
     print(f"  per generation    {1000 * dt / (generations * iterations):8.2f} ms")
-    # before: pymoo's own loop, the same populations; timed on a share of the iterations
+    # before: pymoo's own loop, the same populations; timed on a share of the iterations;
+    # the final local search (polish_extremes) timed on its own
     seeds = np.random.default_rng(settings.seed).integers(0, 2**31 - 1, iterations)
     n_before = max(1, iterations // 5)
-    t0 = time.perf_counter()
-    same = all(
-        np.array_equal(run_pymoo_iteration(inp, settings, int(x)).X, res.final_X[i])
-        for i, x in enumerate(seeds[:n_before])
-    )
-    before = (time.perf_counter() - t0) * iterations / n_before
+    before = polish = 0.0
+    same = True
+    for i, x in enumerate(seeds[:n_before]):
+        t0 = time.perf_counter()
+        raw = run_pymoo_iteration(inp, settings, int(x))
+        t1 = time.perf_counter()
+        same &= np.array_equal(polish_extremes(inp, settings, raw).X, res.final_X[i])
+        before += t1 - t0
+        polish += time.perf_counter() - t1
+    before *= iterations / n_before
+    polish *= iterations / n_before
     print(f"  before (pymoo loop, {n_before} of {iterations} iterations, scaled) {before:8.1f} s"
           f"   = {before / dt:.1f}x the time; same final populations: {same}")
+    print(f"  of the search, the final local search of each objective's best {polish:8.2f} s")
     print(
         f"  best available: {res.best_available}; objectives {np.round(res.best_F, 4)}"
         + (f"; locked parts {locked}" if locked else "")

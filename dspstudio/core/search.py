@@ -22,6 +22,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.ref_dirs import get_reference_directions
 
 from dspstudio.core.ccg import initialise
+from dspstudio.core.local import polish
 from dspstudio.core.operators import (
     BreakJoinMutation,
     ChainedMutation,
@@ -353,8 +354,40 @@ def run_iteration(
     if algorithm_name(settings) == "ga":
         return run_ga_iteration(inp, settings, seed, progress)
     if settings.algorithm == "nsga3":
-        return run_nsga3_iteration(inp, settings, seed, progress)
-    return run_pymoo_iteration(inp, settings, seed, progress)
+        res = run_nsga3_iteration(inp, settings, seed, progress)
+    else:
+        res = run_pymoo_iteration(inp, settings, seed, progress)
+    return polish_extremes(inp, settings, res)
+
+
+def polish_extremes(
+    inp: PlanInput, settings: PlanSettings, res: IterationResult
+) -> IterationResult:
+    """The final population with the best available sequence of each searched objective
+    improved by descent (core/local.py), unless `settings.polish` is "none". An improved
+    sequence new to the population replaces a dominated or unavailable one (the last in survival
+    order), else the sequence it came from; the per-generation statistics stay the search's."""
+    if settings.polish == "none" or not res.available.any():
+        return res
+    X, F, A = res.X.copy(), res.F.copy(), res.available.copy()
+    obj = settings.objective_indices()
+    seen = set(_row_keys(X))
+    fixed: set[int] = set()  # rows holding a polished sequence or the best of an objective
+    for j in obj:
+        i = int(np.flatnonzero(A)[np.argmin(F[A, j])])
+        fixed.add(i)
+        y, v, _ = polish(inp, X[i], j, settings, escape=False)
+        key = y.tobytes()
+        if v >= F[i, j] or key in seen:
+            continue
+        spare = np.flatnonzero(~nondominated(F, A, obj))
+        spare = [k for k in spare[::-1] if k not in fixed]
+        r = spare[0] if spare else i
+        ev = evaluate(inp, y[None], settings)
+        X[r], F[r], A[r] = y, ev.F[0], ev.available[0]
+        seen.add(key)
+        fixed.add(r)
+    return IterationResult(res.rates, res.obj_mean, res.obj_std, X, F, A)
 
 
 def run_pymoo_iteration(
@@ -491,6 +524,14 @@ def run_ga_iteration(
             ev = _merge(ev, ev_off)
         order = np.lexsort([ev.F[:, j], ev.cv])[:pop]
         X, ev = X[order], _take(ev, order)
+        if g == Tg - 1 and settings.polish != "none" and ev.available[0]:
+            # the best, improved by local search (core/local.py), takes the worst one's place
+            y, v, _ = polish(inp, X[0], j, settings, escape=settings.polish == "escape")
+            if v < ev.F[0, j] and y.tobytes() not in seen:
+                seen.add(y.tobytes())
+                keep = np.arange(min(len(X), pop - 1))
+                X = np.concatenate([y[None], X[keep]])
+                ev = _merge(evaluate(inp, y[None], settings), _take(ev, keep))
         rates[g] = [ev.feasible.mean(), ev.stable.mean(), ev.available.mean()]
         mean[g], std[g] = ev.F.mean(0), ev.F.std(0)
         if progress is not None:

@@ -44,6 +44,13 @@ class PlanSettings:
     init_max_passes: int = 3  # rearrangement passes of the FR / SR / SFR initialisers
     workers: int | None = 1  # processes for the iterations (None = all cores); same result
     mating_retries: int = 20  # new matings while duplicate elimination leaves offspring short
+    # local search at the end of each iteration (core/local.py): "escape" polishes the best
+    # single-objective sequence by descent and block escapes and, in a many-objective run, the
+    # best sequence of each searched objective by descent; "descent" never escapes; "none"
+    polish: str = "escape"
+    polish_moves: int = 20_000  # most segment moves per descent step (longer segments beyond)
+    escape_top: int = 16  # best other neighbours an escape descends from
+    escape_rounds: int = 3
 
     def objective_indices(self) -> list[int]:
         """Column indices into OBJECTIVES of the searched objectives, in OBJECTIVES order."""

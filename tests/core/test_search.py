@@ -172,59 +172,91 @@ def test_as1_ccgi_feasible_gives_available_sequences(as1):
 SAME = 1e-6
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("objective", list("dpa"))
-def test_as1_single_objective_ga_reaches_the_exact_optimum(as1, as1_exact, objective):
+def ccgi_single_objective_hits(inp, optima, objective, generations=30, population=60):
+    """Seeds of 10 whose single-objective run from CCGI ends on the exact optimum."""
     j = OBJECTIVE_KEYS[objective]
     hits = 0
-    # 200 generations: AS1's threaded joints (each nut before its bolt) leave fewer available
-    # orders, and at 100 the prioritisation optimum was reached by 7 seeds of 10
     for seed in range(10):
         r = run_search(
-            as1,
-            PlanSettings(
-                generations=200, iterations=1, population=60, seed=seed, objectives=objective
-            ),
+            inp,
+            PlanSettings(generations=generations, iterations=1, population=population,
+                         seed=seed, objectives=objective),
         )
         assert r.best_available
-        assert r.best_F[j] >= as1_exact[objective].value - 1e-12  # never below the optimum
-        hits += r.best_F[j] - as1_exact[objective].value < SAME
-    assert hits >= 9
+        assert r.best_F[j] >= optima[objective] - 1e-12  # never below the optimum
+        hits += r.best_F[j] - optima[objective] < SAME
+    return hits
 
 
-@pytest.mark.slow
-def test_as1_single_objective_ga_reaches_the_exact_efficiency_optimum(as1, as1_exact):
-    # f_e (tool changes + travel) has two basins on AS1 (the manual rod nuts right after the
-    # rod, or after the bolts and nuts with those in reverse order), one move apart only
-    # through much worse orders. CCGI always takes the rod nuts first, so CCGI-started runs
-    # all end 0.0037 above the optimum; random starts (RI) land in both basins.
-    opt = as1_exact["e"].value
-    hits = 0
-    for seed in range(10):
-        r = run_search(
-            as1,
-            PlanSettings(
-                generations=100, iterations=6, population=200, init="ri", seed=seed, objectives="e"
-            ),
-        )
-        assert r.best_F[1] >= opt - 1e-12
-        hits += r.best_F[1] - opt < SAME
-    assert hits >= 9
-    ccgi_run = run_search(
-        as1, PlanSettings(generations=100, iterations=2, population=200, seed=0, objectives="e")
+def nsga3_gaps(inp, optima, generations=500, iterations=2, seed=0):
+    """(4,) the largest gap, over the iterations, between each exact optimum and the best of its
+    objective in an NSGA-III final population."""
+    r = run_search(inp, PlanSettings(generations=generations, iterations=iterations,
+                                     population=100, seed=seed))
+    pops = list(zip(r.final_F, r.final_available))
+    return np.array(
+        [max(F[A][:, OBJECTIVE_KEYS[o]].min() - optima[o] for F, A in pops) for o in "depa"]
     )
-    # with the threaded joints (each nut before its bolt) CCGI-started runs reach the optimum
-    # too; before them they all ended 0.0037 above it
-    assert ccgi_run.best_F[1] - opt < 0.02
+
+
+@pytest.mark.parametrize(
+    "objective", [pytest.param(o, marks=pytest.mark.slow) if o != "e" else o for o in "depa"]
+)
+def test_as1_ccgi_single_objective_reaches_the_exact_optimum(as1, as1_exact, objective):
+    # issue 14 target 3. f_e has two basins on AS1 (the manual rod nuts first, or after every
+    # bolt with the bolts in reverse order), one block move apart only through much worse
+    # orders, and CCGI starts every run in the first: without the final local search and its
+    # block escapes (core/local.py) 1 seed of 10 ended on the optimum, 0.006 to 0.008 above it
+    optima = {o: res.value for o, res in as1_exact.items()}
+    assert ccgi_single_objective_hits(as1, optima, objective) >= 9
+
+
+def test_as1_nsga3_final_population_holds_every_exact_optimum(as1, as1_exact):
+    # each objective's best is polished by descent at the end of an iteration; before it the
+    # efficiency optimum was 0.007 away after 100 generations
+    optima = {o: res.value for o, res in as1_exact.items()}
+    assert (nsga3_gaps(as1, optima) <= 0.005).all()
+
+
+CORPUS_SMALL = {  # the corpus assemblies of at most 20 active parts, with the edits they need
+    "klicky_probe_v1": None,
+    "runout_unklicky": 1,  # `dspstudio suggest --apply 1`: no available sequence without it
+    "v0_adxl_mount_lis3dh": None,
+    "voron_m4nament": None,
+}
+
+
+@pytest.fixture(scope="module")
+def corpus_small(tmp_path_factory):
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.product import import_file
+    from dspstudio.pipeline.suggest import apply_suggestion
+    from dspstudio.store import Store
+    from tests.conftest import ASSEMBLIES
+
+    d = tmp_path_factory.mktemp("corpus")
+    out = {}
+    for name, suggestion in CORPUS_SMALL.items():
+        import_file(ASSEMBLIES / "corpus" / f"{name}.step", name=name, projects_dir=d)
+        with Store.open(name, d) as store:
+            analyze(store, workers=1)
+            if suggestion:
+                apply_suggestion(store, suggestion)
+                analyze(store, workers=1)
+            out[name] = load_plan_input(store).inp
+    return out
 
 
 @pytest.mark.slow
-def test_as1_nsga3_final_population_near_every_exact_optimum(as1, as1_exact):
-    r = run_search(as1, PlanSettings(generations=100, iterations=1, population=100, seed=0))
-    assert r.best_available
-    F = r.final_F[0][r.final_available[0]]
-    for o, res in as1_exact.items():
-        assert F[:, OBJECTIVE_KEYS[o]].min() <= res.value + 0.02, o
+@pytest.mark.parametrize("name", list(CORPUS_SMALL))
+def test_corpus_ccgi_searches_reach_the_exact_optima(corpus_small, name):
+    inp = corpus_small[name]
+    assert inp.n <= 20
+    optima = {o: exact_optimum(inp, o).value for o in "depa"}
+    for o in "depa":
+        assert ccgi_single_objective_hits(inp, optima, o) >= 9, o
+    assert (nsga3_gaps(inp, optima) <= 0.005).all()
 
 
 @pytest.fixture(scope="module")
