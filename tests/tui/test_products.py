@@ -1,5 +1,7 @@
 """Products screen: listing, opening, importing a shared CAD file by typed path, bad paths."""
 
+from pathlib import Path
+
 from textual.widgets import DataTable, Input, Static
 
 from dspstudio.store import Store
@@ -118,7 +120,8 @@ async def test_directory_browser_fills_the_import_path(projects):
         tree.move_cursor(tree.root.children[names.index(AS1.name)])
         await pilot.press("enter")
         assert type(app.screen).__name__ == "ProductsScreen"
-        assert field.value == str(AS1) and app.focused is field
+        # the browser walks real folders: compare resolved paths (../shared may be a link)
+        assert Path(field.value).resolve() == AS1.resolve() and app.focused is field
 
 
 @sync

@@ -16,8 +16,10 @@ def test_parts_snapshot(projects, planned_as1, snap_compare, size):
         await pilot.press("enter")
         table = app.screen.query_one("#parts", DataTable)
         await wait_until(pilot, lambda: "…" not in {str(c) for c in table.get_column("tool")})
+        await app.workers.wait_for_complete()  # the tool column settles (widths, late rows)
         await pilot.press("down", "down", "down")
         app.clear_notifications()
+        await pilot.pause()
         await pilot.pause()
 
     assert snap_compare(DspApp(), terminal_size=SIZES[size], run_before=run_before)
