@@ -33,6 +33,8 @@ class FrameSettings:
     axis_snap  : degrees; a fastener axis within this of a frame axis is that frame axis
     side_angle : degrees; facets whose normals lie within this of the plane orthogonal to a
                  fastener's rough axis are its shank's sides, which refine the axis
+    grid_decimals : vertices turned onto the frame are rounded to this many decimals of a metre
+                 (9: 1 nm), so the rotation's float noise cannot tip an exact contact
     """
 
     vote_faces: int = 20_000
@@ -40,6 +42,7 @@ class FrameSettings:
     snap_angle: float = 1e-4
     axis_snap: float = 0.5
     side_angle: float = 10.0
+    grid_decimals: int = 9
 
     def as_dict(self) -> dict:
         return asdict(self)

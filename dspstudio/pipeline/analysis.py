@@ -144,7 +144,9 @@ def analyze(
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
     frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
     if not np.array_equal(frame, np.eye(3)):
-        vertices = [v @ frame.T for v in vertices]
+        # turned back onto the product's axes, on a 1 nm grid: the rotation's float noise
+        # (1e-17 m) must not decide a contact that lies exactly on a face of another part
+        vertices = [np.round(v @ frame.T, fs.grid_decimals) for v in vertices]
     geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
     # a revision: only the pairs where a part changed are computed again (identical result)
     hashes = [geometry_hash(g) for g in geoms]

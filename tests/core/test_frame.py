@@ -51,18 +51,11 @@ def sources():
     return {"as1": load_cad(AS1), "demo": build_demo()}
 
 
-KNIFE_EDGE = pytest.mark.xfail(
-    strict=True,
-    reason="demo P09/P10 along x sit on a knife edge: 1e-17 m of rotation noise flips the "
-    "sweep of P09 -x against P10 (blocked_translation, fixed tolerances too); open",
-)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("product", "turn"),
     [("as1", "z30"), ("as1", "oblique20"), ("demo", "z30"),
-     pytest.param("demo", "oblique20", marks=KNIFE_EDGE)],
+     ("demo", "oblique20")],
 )
 def test_turned_files_give_the_same_matrices_and_plan(sources, product, turn, tmp_path):
     base, M = sources[product], TURNS[turn]
