@@ -77,3 +77,34 @@ async def test_u_lists_the_suggestions_and_enter_applies_one(projects):
         await pilot.press("escape")
     with Store.open(name, projects) as store:
         assert check(store, first["sequence"])["available"]
+
+
+@sync
+async def test_j_lists_the_joints_and_edits_them(projects):
+    from dspstudio.pipeline.joints import list_joints
+    from dspstudio.tui.screens.joints import JointsScreen
+    from tests.conftest import AS1
+
+    import_file(AS1, name="as1", projects_dir=projects)
+    with Store.open("as1", projects) as store:
+        analyze(store, workers=1)
+    app = DspApp(product="as1")
+    async with app.run_test(size=SIZE) as pilot:
+        table = app.screen.query_one("#parts", DataTable)
+        await wait_until(pilot, lambda: table.row_count == 18)
+        await pilot.press("j")
+        await wait_until(pilot, lambda: isinstance(app.screen, JointsScreen))
+        screen = app.screen
+        await wait_until(pilot, lambda: len(screen.joints) == 8)  # one per nut of AS1
+        first = screen.joints[0]
+        assert first["kind"] == "nut" and not first["captive"]
+        await pilot.press("c")
+        await wait_until(pilot, lambda: screen.joints and screen.joints[0]["captive"])
+        await pilot.press("r")
+        await wait_until(pilot, lambda: len(screen.joints) == 7)
+        await pilot.press("escape")
+    with Store.open("as1", projects) as store:
+        joints = list_joints(store)
+    assert len(joints) == 7
+    assert not any(j["fastener_name"] == first["fastener_name"]
+                   and j["other_name"] == first["other_name"] for j in joints)

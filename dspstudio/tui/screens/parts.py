@@ -83,6 +83,8 @@ class PartsScreen(Screen):
         Binding("w", "next_view", "View", tooltip="Switch the view: top, front, side"),
         Binding("x", "blocks", "Blocks",
                 tooltip="What blocks the part, per direction; override an entry there"),
+        Binding("j", "joints", "Joints",
+                tooltip="The threaded joints: mark a nut captive, remove a wrong joint"),
         Binding("slash", "filter", "Filter", key_display="/", tooltip="Filter parts by name"),
         Binding("u", "undo", "Undo", tooltip="Undo the latest label or override edit"),
         Binding("y", "redo", "Redo", tooltip="Redo the edit undone last"),
@@ -425,6 +427,14 @@ class PartsScreen(Screen):
         self.query_one("#parts", DataTable).update_cell(str(current), "name", self.cells(row)[1])
         table = self.query_one("#parts", DataTable)
         table.move_cursor(row=min(table.cursor_row + 1, table.row_count - 1))
+
+    def action_joints(self) -> None:
+        from dspstudio.tui.screens.joints import JointsScreen
+
+        if self.store is None:
+            self.app.require_store()
+            return
+        self.app.push_screen(JointsScreen(str(self.store.path)))
 
     def action_blocks(self) -> None:
         from dspstudio.tui.screens.blocks import BlocksScreen
