@@ -62,6 +62,8 @@ async def test_u_lists_the_suggestions_and_enter_applies_one(projects):
     app = DspApp(product=name)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
+        await wait_until(pilot, lambda: app.current_mode == "runs")
+        await pilot.pause()
         await pilot.press("u")
         await wait_until(pilot, lambda: isinstance(app.screen, SuggestScreen))
         screen = app.screen
