@@ -54,10 +54,22 @@ def file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+@pytest.fixture(scope="session")
+def shared_step_cache(tmp_path_factory) -> Path:
+    """One tessellation cache for the session: the shared STEP files are read by OpenCASCADE
+    once, as a user's re-imports are (a damaged copy has other bytes, so it is always read)."""
+    return tmp_path_factory.mktemp("step-cache-shared")
+
+
 @pytest.fixture(autouse=True)
+def _step_cache_env(shared_step_cache, monkeypatch) -> None:
+    monkeypatch.setenv("DSP_STEP_CACHE", str(shared_step_cache))
+
+
+@pytest.fixture
 def step_cache(tmp_path_factory, monkeypatch) -> Path:
-    """A tessellation cache of each test's own, so no test reads another's STEP meshes (a test
-    of the reader's crash or timeout must run the reader)."""
+    """A tessellation cache of this test's own: for tests of the cache itself, and of the reader
+    on an unchanged file (its timeout), which must run the reader."""
     folder = tmp_path_factory.mktemp("step-cache")
     monkeypatch.setenv("DSP_STEP_CACHE", str(folder))
     return folder

@@ -108,7 +108,7 @@ def test_a_step_file_that_crashes_the_reader_is_a_one_line_error(cli, projects, 
 
 
 def test_a_step_reader_past_its_time_is_stopped_with_a_one_line_error(cli, projects,
-                                                                     monkeypatch):
+                                                                     monkeypatch, step_cache):
     monkeypatch.setenv("DSP_STEP_TIMEOUT", "0.01")  # AS1 takes a few tenths of a second
     result = cli("import", AS1, ok=False)
     assert result.exit_code == 1 and "Traceback" not in result.output
