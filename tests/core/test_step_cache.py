@@ -61,7 +61,7 @@ def test_cache_off_and_other_tessellation_settings_miss(step_cache, monkeypatch)
     assert len(list(step_cache.glob("*.glb"))) == 2
 
 
-def test_import_stores_the_tessellation_and_its_times(tmp_path):
+def test_import_stores_the_tessellation_and_its_times(tmp_path, step_cache):
     summary = import_file(AS1, name="as1", projects_dir=tmp_path)
     assert "in " in summary.describe() and "tessellation cached" in summary.describe()
     with Store.open("as1", tmp_path) as store:

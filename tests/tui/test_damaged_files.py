@@ -1,5 +1,6 @@
 """Damaged STEP files through the TUI import form: an error shown, or warnings; the app lives on."""
 
+import pytest
 from textual.widgets import DataTable, Input, Static
 
 from dspstudio.tui.app import DspApp
@@ -44,6 +45,7 @@ async def import_in_form(projects, path, original, what) -> str:
     return outcome
 
 
+@pytest.mark.usefixtures("step_cache")  # every file read by the reader, as in a first import
 @sync
 async def test_damaged_step_files_through_the_import_form(projects, tmp_path):
     chosen = [m for k, m in enumerate(mutants(tmp_path, max(PICKED) + 1)) if k in PICKED]
