@@ -23,6 +23,7 @@ from dspstudio.core.sequence import (
     check_sequence,
     evaluate,
 )
+from dspstudio.core.suggest import locked
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import apply_overrides, load_relations
 from dspstudio.pipeline.joints import stored_joints
@@ -162,16 +163,8 @@ def validate_settings(settings: PlanSettings) -> None:
 
 
 def locked_parts(inp: PlanInput) -> list[int]:
-    """Parts that no order can take out with the root present: removal only frees others, so
-    removing every removable part in turn leaves exactly these (empty when none is locked)."""
-    alive = np.ones(inp.n, dtype=bool)
-    while True:
-        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
-        if not ok.any():
-            break
-        alive &= ~ok
-    alive[inp.root] = False
-    return np.flatnonzero(alive).tolist()
+    """Parts that no order can take out with the root present (core.suggest.locked)."""
+    return locked(inp)
 
 
 def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:

@@ -414,17 +414,22 @@ class ReviewScreen(Screen):
         self.fill_runs(self.app.store)
         table.move_cursor(row=[int(k.value) for k in table.rows].index(run_id))
 
-    def action_compare(self) -> None:
+    def marked_runs(self) -> tuple | None:
+        """The two runs marked with m (oldest first), or None after telling the operator why."""
         store = self.app.store
         if store is None or len(self.marked) != 2:
             self.notify("mark two plan runs with m first", severity="warning")
-            return
+            return None
         try:
-            a, b = (store.load_run(i) for i in sorted(self.marked))
+            return tuple(store.load_run(i) for i in sorted(self.marked))
         except DspError as exc:
             self.notify(str(exc), severity="error")
-            return
-        self.query_one("#compare", Static).update(compare_runs(a, b))
+            return None
+
+    def action_compare(self) -> None:
+        runs = self.marked_runs()
+        if runs is not None:
+            self.query_one("#compare", Static).update(compare_runs(*runs))
 
     def action_picture(self) -> None:
         from dspstudio.tui.screens.picture import StepPictureScreen
@@ -473,16 +478,9 @@ class ReviewScreen(Screen):
     def action_diff_runs(self) -> None:
         from dspstudio.tui.screens.diff import RunDiffScreen
 
-        store = self.app.store
-        if store is None or len(self.marked) != 2:
-            self.notify("mark two plan runs with m first", severity="warning")
-            return
-        try:
-            a, b = (store.load_run(i) for i in sorted(self.marked))
-        except DspError as exc:
-            self.notify(str(exc), severity="error")
-            return
-        self.app.push_screen(RunDiffScreen(a, b))
+        runs = self.marked_runs()
+        if runs is not None:
+            self.app.push_screen(RunDiffScreen(*runs))
 
     def action_keep_plan(self) -> None:
         store = self.app.store
