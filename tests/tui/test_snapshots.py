@@ -17,6 +17,9 @@ def test_parts_snapshot(projects, planned_as1, snap_compare, size):
         table = app.screen.query_one("#parts", DataTable)
         await wait_until(pilot, lambda: "…" not in {str(c) for c in table.get_column("tool")})
         await app.workers.wait_for_complete()  # the tool column settles (widths, late rows)
+        tool = table.columns[next(k for k in table.columns if k.value == "tool")]
+        await wait_until(pilot, lambda: tool.content_width
+                         >= max(len(str(c)) for c in table.get_column("tool")))
         await pilot.press("down", "down", "down")
         app.clear_notifications()
         await pilot.pause()
