@@ -14,8 +14,9 @@ import io
 import json
 import os
 import re
+import signal
 import sqlite3
-import warnings
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from sqlalchemy import (
 from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
-from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part
+from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part, mass_properties
 from dspstudio.errors import DspError
 
 SCHEMA_VERSION = 4  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo)
@@ -268,27 +269,8 @@ def _part_from_row(row: PartRow) -> Part:
     )
 
 
-def _mass_properties(part: Part) -> tuple[float, np.ndarray, bool]:
-    """(volume m^3, centre of mass, watertight); open or flat: hull volume or 0, bbox centre."""
-    vertices = np.asarray(part.vertices, dtype=float)
-    if vertices.size == 0 or not np.isfinite(vertices).all():
-        raise DspError(f"part {part.name!r} has no finite vertices; export it again from the CAD "
-                       "system")
-    mesh = part.mesh
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        watertight = bool(mesh.is_watertight)
-        if watertight and abs(mesh.volume) > 0:
-            return float(abs(mesh.volume)), np.asarray(mesh.center_mass, float), True
-        try:
-            volume = float(mesh.convex_hull.volume)
-        except Exception:  # a flat or degenerate body has no hull: qhull raises its own errors
-            volume = 0.0
-    return (volume if np.isfinite(volume) else 0.0), mesh.bounds.mean(axis=0), watertight
-
-
 def _row_from_part(part: Part, product_id: int) -> PartRow:
-    volume, com, watertight = _mass_properties(part)
+    volume, com, watertight = mass_properties(part)
     labels = part.labels
     return PartRow(
         product_id=product_id,
@@ -509,7 +491,16 @@ class Store:
             ) from None
 
     def close(self) -> None:
-        self.engine.dispose()
+        # Ctrl-C while SQLite closes its connections would be logged by the pool as a
+        # traceback: the signal waits until they are closed, then interrupts as usual
+        main = threading.current_thread() is threading.main_thread()
+        if main:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            self.engine.dispose()
+        finally:
+            if main:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
     def __enter__(self) -> Store:
         return self

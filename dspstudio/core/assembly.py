@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from dspstudio.errors import DspError
 
 TASKS = ("screw", "bolt", "nut", "plate", "graspable", "manual")
 FLAGS = ("value", "base", "ignore", "flexible", "permanent")
@@ -71,6 +74,25 @@ class Part:
     def bbox(self) -> np.ndarray:
         """(2, 3) min and max corner."""
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+def mass_properties(part: Part) -> tuple[float, np.ndarray, bool]:
+    """(volume m^3, centre of mass, watertight); open or flat: hull volume or 0, bbox centre."""
+    vertices = np.asarray(part.vertices, dtype=float)
+    if vertices.size == 0 or not np.isfinite(vertices).all():
+        raise DspError(f"part {part.name!r} has no finite vertices; export it again from the CAD "
+                       "system")
+    mesh = part.mesh
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        watertight = bool(mesh.is_watertight)
+        if watertight and abs(mesh.volume) > 0:
+            return float(abs(mesh.volume)), np.asarray(mesh.center_mass, float), True
+        try:
+            volume = float(mesh.convex_hull.volume)
+        except Exception:  # a flat or degenerate body has no hull: qhull raises its own errors
+            volume = 0.0
+    return (volume if np.isfinite(volume) else 0.0), mesh.bounds.mean(axis=0), watertight
 
 
 @dataclass
@@ -157,7 +179,11 @@ def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.nd
     permanent = [p for p in assembly.parts if p.labels.permanent and not p.labels.ignore]
     # a permanent part may sit in another (a switch's button in its cover, the cover in the
     # switch's body): follow the chain to a part that is planned
-    direct = {id(p): host_of(p, active + [q for q in permanent if q is not p]) for p in permanent}
+    # a host named with the label (source "host": a captive part is set in the part it is
+    # captive in) wins over the guess
+    by_name = {q.name: q for q in active + permanent}
+    direct = {id(p): by_name.get(p.labels.source.get("host"))
+              or host_of(p, active + [q for q in permanent if q is not p]) for p in permanent}
     for p in permanent:
         host, seen = direct[id(p)], {id(p)}
         while host is not None and id(host) not in index and id(host) not in seen:

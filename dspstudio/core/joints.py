@@ -10,7 +10,8 @@ named washer. Semantics, applied to IF before search and check (`apply_joints`):
 * nut joint (bolt b, nut n): n leaves b only along the common axis towards b's tip; b cannot
   leave while n is there, unless n is captive (held in a pocket) or b's step is manual;
 * hole joint (screw s into part p, when s has no nut): s leaves p only along its axis, head
-  first (it turns out);
+  first (it turns out); p cannot leave while s is screwed into it (lifting a lid off its
+  screws is the same relative motion, and the thread holds it);
 * washer joint (washer w under the head of b, or under nut n): w leaves after b (or n), along
   the same axis.
 
@@ -222,6 +223,7 @@ def apply_joints(if_: np.ndarray, joints: list[Joint], manual: np.ndarray) -> np
             out[~head, o, f] = False
         elif jt.kind == "hole":
             out[~head, o, f] = False  # the screw turns out of its hole, head first
+            out[every, f, o] = False  # the part screwed into waits for its screw
         else:
             out[every, jt.under, o] = False  # the washer comes after the head or nut on it
             out[~along, f, o] = False
@@ -232,7 +234,7 @@ def held_by(joints: list[Joint], part: int, remaining, manual: np.ndarray) -> li
     """(nut or head part, kind) pairs that still hold `part` with `remaining` parts there.
 
     A bolt is held by a non-captive nut of its joint (unless its step is manual); a washer by
-    the head or nut it sits under.
+    the head or nut it sits under; a part by a screw screwed into it.
     """
     rest = {int(i) for i in remaining}
     out = []
@@ -242,6 +244,8 @@ def held_by(joints: list[Joint], part: int, remaining, manual: np.ndarray) -> li
                 out.append((jt.other, "nut"))
         elif jt.kind == "washer" and jt.other == part and jt.under in rest:
             out.append((jt.under, "washer"))
+        elif jt.kind == "hole" and jt.other == part and jt.fastener in rest:
+            out.append((jt.fastener, "screw"))
     return out
 
 

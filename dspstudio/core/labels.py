@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from dspstudio.core.assembly import FLAGS, TASKS, Labels, Part
+from dspstudio.core.assembly import FLAGS, TASKS, Labels, Part, mass_properties
 from dspstudio.errors import DspError
 
 DEFAULT_TASK = "graspable"
@@ -196,3 +196,39 @@ def label_parts_of(parts: list[Part], patterns: list[str | Path] | tuple = ()) -
     for part in fresh:
         part.labels = labels_from_name(part.name, table)
     shape_labels([p for p in fresh if p.labels.source.get("task") == "default"], parts)
+    infer_base(parts)
+
+
+BASE_SHARE = 0.5  # the frame under a cover is at least this share of the cover's volume
+COVER_TASKS = ("plate",)
+LOOSE_TASKS = ("screw", "bolt", "nut", "manual")  # never the frame a product is built on
+
+
+def infer_base(parts: list[Part]) -> None:
+    """Flag as `base` the part the product is built on, where the largest part is a cover.
+
+    METHOD's root is the base part, else the part of largest volume. A cover (a `plate`: lid,
+    panel, cover) comes off, whatever its size: where the largest part is one, the largest part
+    that is not a cover, a fastener or a manual part and has at least `BASE_SHARE` of its volume
+    is the base (turtleneck: `Frame` under its `lid`). Nothing changes where any part has a base
+    label (name, operator edit, or one cleared by the operator) or no such part exists.
+    """
+    if any(p.labels.base or p.labels.source.get("base") in ("name", "operator") for p in parts):
+        return
+    active = [p for p in parts if not (p.labels.ignore or p.labels.permanent)]
+    if len(active) < 2:
+        return
+    volume = {id(p): mass_properties(p)[0] for p in active}
+    largest = max(active, key=lambda p: volume[id(p)])
+    if largest.labels.task not in COVER_TASKS or "base" in name_words(largest.name):
+        return
+    frames = [p for p in active if p.labels.task not in COVER_TASKS + LOOSE_TASKS
+              and not p.labels.flexible and volume[id(p)] >= BASE_SHARE * volume[id(largest)]]
+    if not frames:
+        return
+    base = max(frames, key=lambda p: volume[id(p)])
+    base.labels.base = True
+    base.labels.source["base"] = "inferred"
+    base.labels.source.setdefault("reasons", {})["base"] = (
+        f"the largest part that is not a cover ({largest.name!r}, a {largest.labels.task}, comes "
+        "off)")

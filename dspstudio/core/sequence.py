@@ -424,7 +424,7 @@ class StepCheck:
     stable_ok: bool
     motion_ok: bool
     motion: int | None  # index of the shortest clear motion, None when none / no motion data
-    held: list[tuple[int, str]] = field(default_factory=list)  # (part, "nut" / "washer") holding
+    held: list[tuple[int, str]] = field(default_factory=list)  # (part, "nut"/"washer"/"screw")
 
     @property
     def ok(self) -> bool:
@@ -435,10 +435,11 @@ class StepCheck:
         out = []
         name = inp.names[self.part]
         for other, kind in self.held if not self.order_ok else []:
-            held = "is held by" if kind == "nut" else "sits under"
+            held = {"nut": "is held by", "screw": "is screwed to"}.get(kind, "sits under")
+            verb = "out" if kind == "screw" else "off"
             out.append(
                 f"{name} {held} {inp.names[other]} (threaded joint): take {inp.names[other]} "
-                "off first"
+                f"{verb} first"
             )
         if not self.order_ok and not self.held:
             parts = [

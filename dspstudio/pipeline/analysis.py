@@ -33,8 +33,10 @@ from dspstudio.core.relations import (
     part_geometry,
     tolerances,
 )
-from dspstudio.core.revision import geometry_hash, relations_reusing
+from dspstudio.core.revision import Previous, geometry_hash, relations_reusing
+from dspstudio.core.threads import thread_free
 from dspstudio.errors import DspError
+from dspstudio.pipeline.captive import captive_lines, captive_marks, mark_captive, save_captive
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
 from dspstudio.pipeline.revision import part_hashes, previous_relations
 from dspstudio.progress import Progress, null_progress
@@ -69,6 +71,7 @@ class AnalysisSummary:
     workers: str
     largest_chord: list[tuple[str, float]] = field(default_factory=list)  # (part, metres)
     reuse: dict | None = None  # an incremental analysis: pairs reused, time saved
+    captive: list[str] = field(default_factory=list)  # parts set permanent: what and how to undo
 
     def describe(self) -> str:
         text = (
@@ -88,7 +91,7 @@ class AnalysisSummary:
         if self.largest_chord:
             worst = ", ".join(f"{n} {e * 1e3:.3f} mm" for n, e in self.largest_chord)
             text += f"; largest chord errors (tessellation tolerance): {worst}"
-        return text
+        return "\n".join([text, *self.captive])
 
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
@@ -108,30 +111,36 @@ def settings_from_dict(data: dict) -> RelationSettings:
     return RelationSettings(**{k: v for k, v in data.items() if k in names})
 
 
-def analyze(
-    store: Store,
-    settings: RelationSettings | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    progress: Progress = null_progress,
-    full: bool = False,
-) -> AnalysisSummary:
-    """Compute the matrices over the non-ignored parts and store them as result "relations".
+CAPTIVE_ROUNDS = 3  # a part captive in a host captive in another: a chain is found in rounds
 
-    Pairs of parts unchanged since the last analysis are reused (the result is identical);
-    `full` computes every pair again.
 
-    Nothing is written until the computation is complete, so a cancel (Cancelled raised from
-    `progress`) or Ctrl-C leaves the store as it was.
-    """
-    s = settings or RelationSettings()
-    if s.clearance <= 0 or s.clearance > 0.01:
-        raise DspError(
-            f"clearance {s.clearance} m is out of range; give a small positive length like 0.1mm"
-        )
-    t0 = time.perf_counter()
-    input_hash = store.assembly_hash()
-    assembly = store.load_assembly()
+@dataclass
+class _Computed:
+    """One pass of the analysis over the bodies (permanent parts merged into their hosts)."""
+
+    parts: list
+    vertices: list
+    faces: list
+    hosts: dict
+    frame: np.ndarray
+    geoms: list
+    hashes: list
+    rel: object
+    reuse: object
+    tol: dict
+    ids: np.ndarray
+    names: list
+    tasks: list
+    com: np.ndarray
+    detected: list
+    joints: list
+    axes: np.ndarray
+    if_axis: np.ndarray
+    threads: np.ndarray
+
+
+def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress) -> _Computed:
+    """The matrices, joints, own axes and thread passes of the assembly's current bodies."""
     parts, vertices, faces, hosts = bodies(assembly)  # permanent parts merged into hosts
     if len(parts) < 2:
         raise DspError(
@@ -140,7 +149,6 @@ def analyze(
             "--no-ignore`)"
         )
     progress(0, 1, "geometry")
-    fs = FrameSettings()
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
     frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
     if not np.array_equal(frame, np.eye(3)):
@@ -150,7 +158,6 @@ def analyze(
     geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
     # a revision: only the pairs where a part changed are computed again (identical result)
     hashes = [geometry_hash(g) for g in geoms]
-    previous, previous_meta = (None, {}) if full else previous_relations(store, s)
     rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
                                    scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
@@ -176,6 +183,57 @@ def analyze(
             axes[jt.other] = axes[jt.fastener]
     frames = {k: axis_frame(axes[k]) for k in np.flatnonzero(np.any(axes, axis=1)).tolist()}
     if_axis = axis_free(geoms, frames, s)
+    # a screw turns out through its thread: blocked only by the thread is not blocked
+    threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s, frame=fs)
+    return _Computed(parts, vertices, faces, hosts, frame, geoms, hashes, rel, reuse, tol, ids,
+                     names, tasks, com, detected, joints, axes, if_axis, threads)
+
+
+def analyze(
+    store: Store,
+    settings: RelationSettings | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Progress = null_progress,
+    full: bool = False,
+) -> AnalysisSummary:
+    """Compute the matrices over the non-ignored parts and store them as result "relations".
+
+    Pairs of parts unchanged since the last analysis are reused (the result is identical);
+    `full` computes every pair again.
+
+    Nothing is written until the computation is complete, so a cancel (Cancelled raised from
+    `progress`) or Ctrl-C leaves the store as it was.
+    """
+    s = settings or RelationSettings()
+    if s.clearance <= 0 or s.clearance > 0.01:
+        raise DspError(
+            f"clearance {s.clearance} m is out of range; give a small positive length like 0.1mm"
+        )
+    t0 = time.perf_counter()
+    assembly = store.load_assembly()
+    fs = FrameSettings()
+    previous, previous_meta = (None, {}) if full else previous_relations(store, s)
+    volume = {r["id"]: r["volume"] for r in store.part_table()}
+    captive: list[tuple[str, str]] = []  # (part, host): set permanent in the part it is held in
+    reuse = None
+    for round_ in range(CAPTIVE_ROUNDS):
+        c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress)
+        reuse = c.reuse if round_ == 0 else reuse
+        marks = captive_marks(c, volume)
+        if not marks:
+            break
+        by_name = {p.name: p for p in assembly.parts}
+        for part, host in marks:
+            mark_captive(by_name[part].labels, host)
+        captive += marks
+        # the next round computes only the pairs of the hosts that grew
+        previous = Previous(c.hashes, c.rel.IF, c.rel.CF, c.rel.CS, c.rel.CT)
+    if captive:
+        save_captive(store, captive)
+    input_hash = store.assembly_hash()
+    parts, hosts, rel, hashes, frame, tol = c.parts, c.hosts, c.rel, c.hashes, c.frame, c.tol
+    ids, names, detected, joints, axes = c.ids, c.names, c.detected, c.joints, c.axes
     seconds = time.perf_counter() - t0
     full_seconds = previous_meta.get("full_seconds") if reuse else seconds
     reused = None
@@ -218,7 +276,10 @@ def analyze(
         "joints": joints_arrays(joints, ids),
         # own oblique axes (product frame, 0 where none) and IF along them, + and -
         "axes": axes,
-        "if_axis": if_axis.astype(np.uint8),
+        "if_axis": c.if_axis.astype(np.uint8),
+        # (row, i, k): screw k turns out head first through part i's hole (core.threads);
+        # kept apart from "if" (the sweeps), which a revision reuses whatever the labels
+        "threads": c.threads,
     }
     store.save_result(KIND, arrays, meta, input_hash)
     return AnalysisSummary(
@@ -230,6 +291,7 @@ def analyze(
         triangle_pairs=rel.triangle_pairs,
         workers=where,
         reuse=reused,
+        captive=captive_lines(store.name, captive),
         largest_chord=[
             (parts[k].name, float(tol["chord_error"][k]))
             for k in np.argsort(-tol["chord_error"], kind="stable")[:3]
@@ -269,13 +331,28 @@ def load_relations(store: Store, allow_stale: bool = False) -> Result:
     return result
 
 
+def computed_if(result: Result) -> tuple[np.ndarray, np.ndarray]:
+    """IF (6, N, N) and IF along the own axes (2, N, N) as computed, uint8: the sweeps, with
+    the entries free where a screw turns out through its thread (`threads`)."""
+    a = result.arrays
+    n = len(a["parts"])
+    if_ = np.array(a["if"], dtype=np.uint8)
+    if_axis = np.array(a.get("if_axis", np.zeros((2, n, n))), dtype=np.uint8)
+    for row, i, k in np.asarray(a.get("threads", np.zeros((0, 3))), dtype=np.int64):
+        if row < 6:
+            if_[row, i, k] = if_[row ^ 1, k, i] = 1
+        else:
+            if_axis[row - 6, i, k] = 1
+    return if_, if_axis
+
+
 def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict]]:
     """IF with the operator's active overrides applied, and the overrides that applied.
 
     An override says part k moving along d relative to part i is free (or blocked); by
     METHOD's identity `IF[-d, k, i] = IF[+d, i, k]`, the opposite entry is set with it.
     """
-    if_ = np.array(result.arrays["if"], dtype=np.uint8)
+    if_, _ = computed_if(result)
     names = list(result.meta.get("names", []))
     index = {name: k for k, name in enumerate(names)}
     applied = []
@@ -312,9 +389,7 @@ def matrices_json(store: Store) -> tuple[dict, bool]:
         # "if_axis" [0 / 1][i][k] part k moving along +/- its own axis clears part i
         "frame": meta.get("frame", np.eye(3).tolist()),
         "axes": np.asarray(a.get("axes", np.zeros((len(a["parts"]), 3)))).tolist(),
-        "if_axis": np.asarray(
-            a.get("if_axis", np.zeros((2, len(a["parts"]), len(a["parts"]))))
-        ).astype(int).tolist(),
+        "if_axis": computed_if(result)[1].astype(int).tolist(),
         # entries of "if" set by the operator, not computed (`dspstudio overrides`)
         "overrides": applied,
         "tolerances": _tolerances_json(meta),

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import apply_overrides, load_relations
+from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
 from dspstudio.pipeline.product import select_parts
 from dspstudio.store import Override, Store
 
@@ -107,7 +105,7 @@ def blocks(store: Store, part: str) -> Blocks:
         raise DspError(f"{name} is not in the relation matrices (ignored or permanent, or added "
                        f"since); run `dspstudio analyze -p {store.name}`")
     ids = [int(i) for i in result.arrays["parts"]]
-    computed = np.asarray(result.arrays["if"], dtype=bool)
+    computed = computed_if(result)[0].astype(bool)
     if_, applied = apply_overrides(store, result)
     by_key = {(o["part"], o["other"], o["direction"]): o for o in applied}
     k = names.index(name)

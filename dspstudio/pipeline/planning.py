@@ -25,7 +25,7 @@ from dspstudio.core.sequence import (
 )
 from dspstudio.core.suggest import locked
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import apply_overrides, load_relations
+from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
 from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -82,7 +82,7 @@ def load_plan_input(store: Store) -> PlanContext:
     manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
     axes = np.asarray(rel.arrays.get("axes", np.zeros((len(ids), 3))), dtype=float)
     if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
-        a["if"] = np.concatenate([np.asarray(a["if"], bool), np.asarray(a["if_axis"], bool)])
+        a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
     raw_if = a["if"]
     a["if"] = apply_joints(a["if"], joints, manual)
     ctx_motion, joint_names, motion = None, [], None

@@ -15,7 +15,7 @@ from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import load_relations
+from dspstudio.pipeline.analysis import computed_if, load_relations
 from dspstudio.pipeline.tools import decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -97,7 +97,7 @@ def simulate(
 
     root = root_index(store, parts)
     results = simulate_parts(
-        parts, np.asarray(rel.arrays["if"]), None if workcell is None else str(workcell), s,
+        parts, computed_if(rel)[0], None if workcell is None else str(workcell), s,
         progress, runner, root,
     )  # fmt: skip
     unreachable = [r for r in results if r.tool != HUMAN and not r.motions and r.part != root]

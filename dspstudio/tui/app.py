@@ -11,6 +11,7 @@ from pathlib import Path
 from textual import work
 from textual.app import App, SystemCommand
 from textual.binding import Binding
+from textual.css.query import NoMatches
 from textual.screen import Screen
 
 from dspstudio.errors import DspError
@@ -96,10 +97,14 @@ class DspApp(App):
         """When another process (or a worker) committed to the open store, the screen reloads."""
         if self.watcher is None or not self.watcher.changed():
             return
-        for screen in self.screen_stack:
+        for screen in list(self.screen_stack):
             changed = getattr(screen, "store_changed", None)
-            if changed is not None:
+            if changed is None or not screen.is_attached:
+                continue
+            try:
                 changed()
+            except NoMatches:
+                pass  # a screen being taken down (the app closing) has no widgets to refresh
 
     @work(thread=True, group="preload")
     def preload(self) -> None:
