@@ -41,10 +41,13 @@ def suggest(
                 echo_json([v.as_dict() for v in views])
                 return
             if not views:
-                console.print(f"{store.name} needs no edit: an available sequence exists (or "
-                              "no set of up to four edits makes one); plan it with "
-                              f"`dspstudio plan -p {store.name}`", highlight=False)
-                return
+                why = ops.nothing_found(store)
+                if why.startswith("an available sequence exists"):
+                    console.print(f"{store.name} needs no edit: {why}", highlight=False)
+                    return
+                err_console.print(f"error: nothing to suggest for {store.name}: {why}",
+                                  highlight=False, soft_wrap=True)
+                raise typer.Exit(1)
             for v in views:
                 console.print(f"[b]{v.number}.[/] " + "; ".join(a["text"] for a in v.actions),
                               highlight=False, soft_wrap=True)

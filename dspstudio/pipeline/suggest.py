@@ -67,6 +67,22 @@ def suggestions(store: Store, settings: SuggestSettings | None = None) -> list[S
     return suggestions_for(store, ctx.inp, settings, ctx.rejoint)
 
 
+def nothing_found(store: Store) -> str:
+    """Why there is no suggestion: nothing is locked, or no small set of edits unlocks it."""
+    from dspstudio.core.suggest import locked
+
+    inp = load_plan_input(store).inp
+    stuck = locked(inp)
+    name = store.name
+    if not stuck:
+        return f"an available sequence exists; plan it with `dspstudio plan -p {name}`"
+    shown = ", ".join(inp.names[k] for k in stuck[:6]) + (" ..." if len(stuck) > 6 else "")
+    return (f"{len(stuck)} part(s) lock each other ({shown}) and no set of up to four edits "
+            f"unlocks them; see why with `dspstudio plan -p {name}` and `dspstudio blocks -p "
+            f"{name} PART`, then label parts (`dspstudio label`) or free single entries "
+            f"(`dspstudio override`) yourself")
+
+
 def suggestions_for(store: Store, inp: PlanInput, settings: SuggestSettings | None = None,
                     rejoint=None) -> list[SuggestionView]:
     """`suggestions` for a PlanInput already loaded from `store` (`rejoint`: PlanContext's)."""
@@ -88,9 +104,7 @@ def apply_suggestion(store: Store, number: int,
     """Apply suggestion `number` (as listed now) as operator edits, in one transaction."""
     views = suggestions(store, settings)
     if not views:
-        raise DspError(f"nothing to suggest for {store.name}: an available sequence exists (or "
-                       f"no set of up to four edits makes one); plan it with `dspstudio plan -p "
-                       f"{store.name}`")
+        raise DspError(f"nothing to suggest for {store.name}: {nothing_found(store)}")
     if not 1 <= number <= len(views):
         raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
                        f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")

@@ -142,6 +142,16 @@ def test_apply_joints_semantics():
     assert apply_joints(if_, [nut], manual)[4, 1, 0]  # a manual step: the human holds the nut
 
 
+def test_a_part_screwed_into_waits_for_its_screw():
+    # parts: 0 screw (head -z), 1 lid it is screwed into from below, 2 frame it passes through
+    if_ = np.ones((6, 3, 3), dtype=bool)
+    hole = Joint("hole", 0, 1, 2, -1, -1)
+    out = apply_joints(if_, [hole], np.zeros(3, dtype=bool))
+    assert out[:, 1, 0].tolist() == [False] * 5 + [True]  # the screw turns out head first
+    assert not out[:, 0, 1].any()  # the lid lifts off only once its screw is out
+    assert out[:, 2, 1].all() and out[:, 2, 0].all()  # nothing said about the frame
+
+
 def test_a_joint_edit_makes_earlier_plans_stale(cli, as1_store):
     cli("plan", "-p", "as1", "--generations", "5", "--iterations", "1", "--population", "20",
         ok=False)

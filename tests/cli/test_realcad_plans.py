@@ -1,0 +1,57 @@
+"""Real CAD planned as a new user meets it (default labels), judged as a mechanic would."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.conftest import ASSEMBLIES
+
+TURTLENECK = ASSEMBLIES / "corpus" / "turtleneck.step"
+PLAN = ("--generations", "30", "--iterations", "1", "--population", "40", "--seed", "0")
+
+
+@pytest.fixture
+def turtleneck(cli):
+    cli("import", TURTLENECK)
+    return "turtleneck"
+
+
+def _plan(cli, name: str) -> dict:
+    return json.loads(cli("plan", "-p", name, *PLAN, "--json", ok=False).stdout)
+
+
+@pytest.mark.slow
+def test_turtleneck_comes_apart_in_a_mechanics_order_with_default_labels(cli, turtleneck):
+    parts = {r["name"]: r for r in json.loads(cli("parts", "-p", turtleneck, "--json").stdout)}
+    # the frame under the lid is the base: the lid is a cover and comes off
+    assert parts["Frame"]["base"] and not parts["lid"]["base"]
+    assert "cover" in parts["Frame"]["label_source"]["reasons"]["base"]
+    out = cli("analyze", "-p", turtleneck).output
+    # each collet's release sleeve cannot leave its body: they come out as one piece
+    assert "'Plunger (1)' is captive in 'Collet Body (1)'" in " ".join(out.split())
+    plan = _plan(cli, turtleneck)
+    assert plan["available"], plan["explanation"]
+    order = {name: t for t, name in enumerate(plan["names"])}
+    lid_screws = [n for n in order if n.startswith("M3x8 SHCS")]
+    assert len(lid_screws) == 4 and all(order[s] < order["lid"] for s in lid_screws)
+    # each switch comes off after the two thread-forming screws through it
+    for switch, screws in (("D2F_Bottom^D2F-L_Left_Angled", ("_3", "_2")),
+                           ("D2F_Bottom^D2F-L_Right_Angled", ("_1", ""))):
+        for tail in screws:
+            assert order[f"M2x10 STS v1{tail}"] < order[switch]
+    assert plan["names"][-1] == "Frame"
+
+
+@pytest.mark.slow
+def test_an_undone_captive_label_stays_undone(cli, turtleneck):
+    cli("analyze", "-p", turtleneck)
+    cli("label", "-p", turtleneck, "Plunger (1)", "--no-permanent")
+    cli("analyze", "-p", turtleneck)
+    parts = {r["name"]: r for r in json.loads(cli("parts", "-p", turtleneck, "--json").stdout)}
+    assert not parts["Plunger (1)"]["permanent"]  # the operator's edit wins
+    assert parts["Plunger (1) (1)"]["permanent"]
+    plan = _plan(cli, turtleneck)
+    assert not plan["available"]
+    assert "Plunger (1)" in " ".join(plan["explanation"])
