@@ -273,3 +273,25 @@ async def test_runs_screen_forgets_the_last_run_of_another_product(
         await pilot.press("enter", "3")
         assert "idle" in str(state.render()) and not screen.query_one(GenerationChart).generations
         assert "demo" in str(screen.query_one("#run-results", Static).render())
+
+
+@sync
+async def test_a_selective_plan_from_the_form_frees_the_value_parts(projects, planned_demo):
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen)
+        screen.query_one("#plan-targets", Input).value = "value"
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=120)
+        state = str(screen.query_one("#run-state", Static).render())
+        assert "selective plan for" in state and "available" in state, state
+        with Store.open(planned_demo) as store:
+            run = store.load_run(kind="plan")
+            values = {r["id"] for r in store.part_table() if r["value"]}
+        assert run.settings["selective"] and set(run.settings["targets"]) == values
+        assert len(run.summary["sequence"]) < len(store.part_table())  # not taken apart fully
+        await pilot.press("4")
+        head = str(app.screen.query_one("#review-head", Static).render())
+        assert "Selective plan: it frees" in head and "stay assembled" in head, head

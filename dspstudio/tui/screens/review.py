@@ -271,6 +271,10 @@ class ReviewScreen(Screen):
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
             flag += "\n[red]" + escape(tui_words("\n".join(why[:limit]))) + more + "[/]"
         humans = sum(st.agent == "human" for st in plan.steps)
+        if plan.partial:  # a selective plan: what it frees and what stays assembled
+            from dspstudio.core.export.guide import partial_text
+
+            flag += "\n[cyan]" + escape(partial_text(plan)) + "[/]"
         self.query_one("#review-head", Static).update(
             f"[b]{title}[/] ({len(plan.steps)} steps, {humans} human): {state}\n"
             f"{objectives_line(plan.objectives)}{flag}"

@@ -79,9 +79,24 @@ def run_simulate(
 def run_plan(
     store: Store, settings: dict, progress: Progress, on_generation: Observer
 ) -> StageOutcome:
-    """The search stage with the form's settings; the run is stored with its statistics."""
+    """The search stage with the form's settings; the run is stored with its statistics. With
+    targets (the form's "targets": part ids, names or globs, or `value`), the shortest partial
+    plan that frees them (`plan --target`)."""
     from dspstudio.pipeline.planning import plan
 
+    settings = dict(settings)
+    targets = settings.pop("targets", None)
+    if targets is not None:
+        from dspstudio.pipeline.selective import plan_selective
+
+        outcome = plan_selective(store, targets or None, PlanSettings(**settings),
+                                 progress=progress)
+        frees = ", ".join(outcome.summary.get("target_names", []))
+        state = "available" if outcome.available else "NOT available"
+        text = f"plan run {outcome.run_id}: selective plan for {frees} {state}"
+        if outcome.explanation:
+            text += f"\n{outcome.explanation[0]}"
+        return StageOutcome(text, outcome.run_id)
     outcome = plan(store, PlanSettings(**settings), progress, on_generation=on_generation)
     objectives = outcome.summary.get("objectives") or {}
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
@@ -169,6 +184,15 @@ class RunsScreen(Screen):
                         id=f"plan-{name}",
                         compact=True,
                     )
+                yield Label("targets (blank: all parts; value; ids, names)")
+                yield Input(
+                    "",
+                    placeholder="all parts",
+                    id="plan-targets",
+                    compact=True,
+                    tooltip="A selective plan: the fewest removals that free these parts "
+                    "(ids, names or globs, comma-separated; `value`: the parts labelled value)",
+                )
                 yield Label("init")
                 yield Select(  # the other choices come from the search stage, in a worker
                     [(INITS.get(s.plan_init, s.plan_init), s.plan_init)],
@@ -344,6 +368,10 @@ class RunsScreen(Screen):
                 values[name] = int(text)
             except ValueError:
                 raise DspError(f"{name} must be a whole number, not {text!r}") from None
+        targets = self.query_one("#plan-targets", Input).value.strip()
+        if targets:  # `value`: the parts labelled value (plan --selective)
+            values["targets"] = [] if targets.lower() == "value" else [
+                t.strip() for t in targets.split(",") if t.strip()]
         values["init"] = self.query_one("#plan-init", Select).value
         values["algorithm"] = self.query_one("#plan-algorithm", Select).value
         return values
