@@ -184,10 +184,10 @@ class RunsScreen(Screen):
                         id=f"plan-{name}",
                         compact=True,
                     )
-                yield Label("targets (blank: all parts; value; ids, names)")
+                yield Label("targets")
                 yield Input(
                     "",
-                    placeholder="all parts",
+                    placeholder="all; value; ids",
                     id="plan-targets",
                     compact=True,
                     tooltip="A selective plan: the fewest removals that free these parts "
