@@ -21,6 +21,7 @@ try:
         robot,
         suggest,
         tui,
+        verify,
     )
     from dspstudio.cli.common import app
 except KeyboardInterrupt:  # Ctrl-C while the command line loads: nothing has started

@@ -47,9 +47,15 @@ def export_cmd(
             "--mcap", help="Write the robot steps as ROS 2 messages (MCAP).", dir_okay=False
         ),
     ] = None,
+    force: Annotated[
+        bool,
+        typer.Option(help="Write the MCAP even when it fails verification (`dspstudio verify`)."),
+    ] = False,
     projects: projects_option = None,
 ) -> None:
-    """Export a plan: JSON, the human-worker guide, MCAP (any combination, at least one)."""
+    """Export a plan: JSON, the human-worker guide, MCAP (any combination, at least one).
+
+    The MCAP is verified before it is written; one that fails is refused unless --force."""
     from dspstudio.cli.common import progress_bar
 
     with open_store(product, projects) as store:
@@ -61,6 +67,7 @@ def export_cmd(
                 guide_path=guide,
                 mcap_path=mcap,
                 progress=progress,
+                force=force,
             )
     for warning in summary.warnings:
         err_console.print(f"[bold yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)

@@ -167,6 +167,7 @@ def export_plan(
     settings: GuideSettings | None = None,
     progress: Progress = null_progress,
     sequence: list[int] | None = None,
+    force: bool = False,
 ) -> ExportSummary:
     """Write the requested exports of one plan run; all of them or none.
 
@@ -176,7 +177,10 @@ def export_plan(
     json_path  : the plan dict (as `show --json`) with the product name and parts
     guide_path : FILE.html (self-contained) or FILE.md (+ FILE_images/step-NN.png)
     mcap_path  : ROS 2 messages: the plan JSON, and per robot step its contact pose and joint
-                 trajectory (DspError when a robot step has no trajectory: run simulate, plan)
+                 trajectory (DspError when a robot step has no trajectory: run simulate, plan);
+                 the file is read back and verified (`dspstudio verify`) before it is moved
+                 into place, and one that fails is not written (DspError naming the first
+                 violation) unless `force`, which writes it with a warning
     """
     t0 = time.perf_counter()
     paths = {
@@ -224,17 +228,43 @@ def export_plan(
         if "guide" in paths:
             _stage_guide(store, plan, paths["guide"], kind, staging, settings, progress)
         if "mcap" in paths:
-            progress(0, 1, "writing MCAP")
+            progress(0, 2, "writing MCAP")
             temp = staging.temp_for(paths["mcap"])
-            # show() already put each robot step's contact, slot and trajectory into the plan
-            write_mcap(temp, plan)
-            progress(1, 1, "MCAP written")
+            _stage_mcap(store, plan, temp, paths["mcap"], force, summary, progress)
         staging.commit()
     finally:
         staging.discard()
     summary.written = [*targets, *folders]
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _stage_mcap(store: Store, plan: Plan, temp: Path, target: Path, force: bool,
+                summary: ExportSummary, progress: Progress) -> None:  # fmt: skip
+    """Write the MCAP to `temp`, read it back and verify it: a file that fails is refused (or,
+    with `force`, kept with a warning)."""
+    from dspstudio.core.export.mcap import read_segments
+    from dspstudio.pipeline.robot import stored_motions
+    from dspstudio.pipeline.verify import verify_segments, workcell_of
+
+    motions, workcell = stored_motions(store)
+    # show() already put each robot step's contact, slot and trajectory into the plan; the
+    # stored motions add what the verifier needs (velocities, grasp times, opening)
+    write_mcap(temp, plan, motions, store.name, workcell)
+    progress(1, 2, "verifying MCAP")
+    segments, _, head = read_segments(temp)
+    found = []
+    if segments:  # an all-human plan has no trajectory to verify
+        found = verify_segments(store, segments, workcell_of(head.get("workcell"), None))
+    progress(2, 2, "MCAP verified")
+    if not found:
+        return
+    more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+    if not force:
+        raise DspError(f"{target} not written, it fails verification: {found[0]}{more}; "
+                       "give --force to write it anyway")  # fmt: skip
+    summary.warnings.append(f"{target} fails verification (written with --force): "
+                            f"{found[0]}{more}")  # fmt: skip
 
 
 def _stage_guide(

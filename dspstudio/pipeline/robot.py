@@ -29,6 +29,7 @@ __all__ = [
     "run_robot_for_demo",
     "set_tool",
     "simulate",
+    "stored_motions",
     "tool_table",
 ]
 
@@ -232,16 +233,26 @@ def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=pr
     echo(summary.describe())
 
 
+def stored_motions(store: Store) -> tuple[dict | None, str]:
+    """The stored motion arrays (with "joint_names") when they are of the present geometry, and
+    the workcell file they were made in ("" when none is recorded): what the MCAP carries for
+    `dspstudio verify`."""
+    m = store.load_result(KIND)
+    if m is None or m.input_hash != store.assembly_hash():
+        return None, ""
+    motions = {**m.arrays, "joint_names": m.meta.get("joint_names", [])}
+    return motions, str(m.meta.get("workcell", {}).get("source", ""))
+
+
 def export_mcap(store: Store, plan: Plan, path: Path | str) -> None:
-    """Write a plan's robot steps as MCAP (the call `dspstudio export --mcap` makes).
+    """Write a plan's robot steps as MCAP, unverified (`dspstudio export --mcap` verifies).
 
     plan : as `show` gives it; steps lacking a trajectory take it from the stored motions.
     """
     from dspstudio.core.export.mcap import write_mcap
 
-    m = store.load_result(KIND)
-    motions = None if m is None else {**m.arrays, "joint_names": m.meta.get("joint_names", [])}
-    write_mcap(path, plan, motions)
+    motions, workcell = stored_motions(store)
+    write_mcap(path, plan, motions, store.name, workcell)
 
 
 def settings_with(**changes) -> RobotSettings:

@@ -93,3 +93,40 @@ def test_mcap_refuses_robot_step_without_trajectory(tmp_path) -> None:
     plan = _plan()
     with pytest.raises(DspError, match="panel"):
         write_mcap(tmp_path / "x.mcap", plan)  # step "panel" needs the stored motions
+
+
+def test_segments_read_back_as_written(tmp_path) -> None:
+    from dspstudio.core.export.mcap import pose_matrix, read_segments
+    from dspstudio.core.robot.feasibility import quat_wxyz
+
+    path = tmp_path / "plan.mcap"
+    plan = _plan()
+    motions = _motions()
+    motions["traj_velocities"] = np.full((36, 7), 0.5)
+    motions["traj_accelerations"] = np.full((36, 7), -0.25)
+    motions["motion_phases"] = np.array([[0.2, 0.4], [0.3, 0.9]])
+    motions["motion_opening"] = np.array([0.0, 0.04])
+    write_mcap(path, plan, motions, product="bench", workcell="/cells/a.toml")
+    segments, product, head = read_segments(path)
+    assert product == "bench" and head["workcell"] == "/cells/a.toml" and head["run"] == "1"
+    assert [s.name for s in segments] == ["step 1 (screw)", "step 3 (panel)", "step 4 (cover)"]
+    assert [s.part for s in segments] == [3, 5, 6]
+    assert [s.removed for s in segments] == [set(), {3, 4}, {3, 4, 5}]  # human steps too
+    assert [(s.tool, s.slot) for s in segments] == [("E5", 1), ("E1", 2), ("E7", 0)]
+    screw, panel, cover = segments
+    # a step with its own trajectory and no stored motion: velocities as differences, no
+    # accelerations, no grasp time (so no carried part to check)
+    assert np.allclose(screw.points, plan.steps[0].trajectory.points)
+    assert np.allclose(screw.times, plan.steps[0].trajectory.times, atol=1e-9)
+    assert np.allclose(screw.velocities, np.gradient(screw.points, screw.times, axis=0))
+    assert screw.accelerations.shape == (0, 7) and screw.contact is None
+    # the stored motion 1: its velocities, accelerations, grasp times, opening and contact
+    assert np.all(panel.velocities == 0.5) and np.all(panel.accelerations == -0.25)
+    assert panel.phases == (0.3, 0.9) and panel.opening == 0.04
+    T = panel.contact
+    assert np.allclose(T[:3, 3], [0.01, 0.02, 0.03]) and np.allclose(
+        T[:3, :3] @ T[:3, :3].T, np.eye(3)
+    )
+    assert np.allclose(quat_wxyz(T[:3, :3]), [0, 0, 1, 0])
+    R = pose_matrix([0, 0, 0, np.cos(0.3), 0, 0, np.sin(0.3)])[:3, :3]  # 0.6 rad about z
+    assert np.allclose(R[:2, :2], [[np.cos(0.6), -np.sin(0.6)], [np.sin(0.6), np.cos(0.6)]])

@@ -1,14 +1,19 @@
-"""MCAP export of a plan: ROS 2 (CDR) trajectories, contact poses and the plan JSON."""
+"""MCAP export of a plan: ROS 2 (CDR) trajectories, contact poses and the plan JSON; and the
+reader that rebuilds each trajectory's Segment from such a file, for the verifier."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.errors import DspError
+
+if TYPE_CHECKING:
+    from dspstudio.core.robot.verify import Segment
 
 SEP = "=" * 80 + "\n"
 TIME = "int32 sec\nuint32 nanosec\n"
@@ -38,16 +43,41 @@ STRING = "string data\n"
 START_NS = 1_000_000_000  # the plan starts 1 s after the epoch: stamps are relative, repeatable
 GAP_NS = 500_000_000  # pause between two steps (a tool change or a human step)
 HUMAN_STEP_NS = 5_000_000_000  # time a human step takes in the exported timeline
+SEGMENT_TOPIC = "/dspstudio/segments"  # one JSON String per trajectory: what the verifier needs
+SEGMENT_FORMAT = "dspstudio-segments/1"  # the metadata record "dspstudio" names it
 
 
 def _stamp(ns: int) -> dict:
     return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
 
 
-def _step_motion(step: PlanStep, motions: dict | None) -> tuple[list[str], np.ndarray, np.ndarray,
-                                                              list[float], int] | None:  # fmt: skip
-    """(joint names, points (P, J), times (P,), contact (7,), slot) of a robot step, or None."""
+def _motion_index(step: PlanStep, motions: dict | None) -> int | None:
+    """The stored motion a robot step uses: its own index, else the one whose part, slot,
+    contact and trajectory the step shows (`show` keeps the index in the store)."""
+    if motions is None:
+        return None
+    if step.motion is not None:
+        return step.motion
+    if step.trajectory is None or "motion_part" not in motions or "parts" not in motions:
+        return None
+    ids = np.asarray(motions["parts"])[np.asarray(motions["motion_part"], dtype=np.int64)]
+    pts = np.asarray(step.trajectory.points, dtype=float)
+    offs = motions["traj_offsets"]
+    for k in np.flatnonzero(ids == step.part):
+        lo, hi = int(offs[k]), int(offs[k + 1])
+        if (int(motions["motion_slot"][k]) == (step.slot or 0)
+                and np.array_equal(motions["motion_contact"][k], step.contact or [])
+                and np.array_equal(motions["traj_points"][lo:hi], pts)):  # fmt: skip
+            return int(k)
+    return None
+
+
+def _step_motion(step: PlanStep, motions: dict | None) -> dict | None:
+    """A robot step's motion, or None: joint names, points (P, J), times (P,), contact (7,),
+    slot; velocities and accelerations (P, J), phases (2,) and opening when the stored motion
+    is known (else None)."""
     names = []
+    k = _motion_index(step, motions)
     if step.trajectory is not None:
         tr = step.trajectory
         names = list(tr.joint_names)
@@ -55,8 +85,7 @@ def _step_motion(step: PlanStep, motions: dict | None) -> tuple[list[str], np.nd
         times = np.asarray(tr.times, dtype=float)
         contact = list(step.contact or [])
         slot = step.slot or 0
-    elif motions is not None and step.motion is not None:
-        k = step.motion
+    elif k is not None:
         lo, hi = int(motions["traj_offsets"][k]), int(motions["traj_offsets"][k + 1])
         names = list(motions.get("joint_names", []))
         pts = np.asarray(motions["traj_points"][lo:hi], dtype=float)
@@ -67,19 +96,37 @@ def _step_motion(step: PlanStep, motions: dict | None) -> tuple[list[str], np.nd
         return None
     if not names:
         names = [f"joint{i + 1}" for i in range(pts.shape[1] if pts.ndim == 2 else 0)]
-    return names, pts, times, contact, slot
+    out = {"names": names, "points": pts, "times": times, "contact": contact, "slot": slot,
+           "velocities": None, "accelerations": None, "phases": None, "opening": 0.0}  # fmt: skip
+    if k is not None:
+        lo, hi = int(motions["traj_offsets"][k]), int(motions["traj_offsets"][k + 1])
+        for key in ("velocities", "accelerations"):
+            if f"traj_{key}" in motions:
+                out[key] = np.asarray(motions[f"traj_{key}"][lo:hi], dtype=float)
+        if "motion_phases" in motions:
+            out["phases"] = [float(x) for x in motions["motion_phases"][k]]
+        if "motion_opening" in motions:
+            out["opening"] = float(motions["motion_opening"][k])
+    return out
 
 
-def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int:
+def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, product: str = "",
+               workcell: str = "") -> int:  # fmt: skip
     """Write one MCAP file of a plan; returns the number of robot steps written.
 
-    plan    : as `show` gives it; its robot steps carry a contact (xyz + wxyz in the product
-              frame), a slot and a trajectory
-    motions : stored motion arrays (result "motion", plus "joint_names") for robot steps that
-              carry only a motion index
+    plan     : as `show` gives it; its robot steps carry a contact (xyz + wxyz in the product
+               frame), a slot and a trajectory
+    motions  : stored motion arrays (result "motion", plus "joint_names") for robot steps that
+               carry only a motion index, and for every robot step's velocities,
+               accelerations, grasp and withdrawal times and gripper opening
+    product, workcell : the product's name and the workcell file the motions were made in,
+               kept in the metadata record "dspstudio" for `dspstudio verify`
     Topics: /dsp/plan (std_msgs/msg/String, the plan JSON), then per robot step, in plan order,
-    /dsp/contact (geometry_msgs/msg/PoseStamped) and /dsp/trajectory
-    (trajectory_msgs/msg/JointTrajectory); log times increase along the plan.
+    /dsp/contact (geometry_msgs/msg/PoseStamped), /dsp/trajectory
+    (trajectory_msgs/msg/JointTrajectory) and /dspstudio/segments (std_msgs/msg/String, JSON:
+    the step's part, the parts removed before it, tool, slot, contact, grasp and withdrawal
+    times, opening); log times increase along the plan. Existing readers of the /dsp topics
+    need not know the segment topic.
     """
     from mcap_ros2.writer import Writer
 
@@ -100,6 +147,8 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int
         t = START_NS
         w.write_message("/dsp/plan", s_plan, {"data": json.dumps(plan.to_json())}, log_time=t,
                         publish_time=t, sequence=0)  # fmt: skip
+        w.add_metadata("dspstudio", {"format": SEGMENT_FORMAT, "product": product,
+                                     "workcell": workcell, "run": str(plan.run)})  # fmt: skip
         seq = 0
         for i, st in enumerate(steps):
             t += GAP_NS
@@ -108,7 +157,8 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int
             if got is None:
                 t += HUMAN_STEP_NS
                 continue
-            names, pts, times, contact, slot = got
+            names, pts, times = got["names"], got["points"], got["times"]
+            contact, slot = got["contact"], got["slot"]
             frame = f"dsp_product_slot{slot}"
             c = (list(contact) + [0.0] * 7)[:7] if contact else [0, 0, 0, 1, 0, 0, 0]
             pose = {
@@ -121,12 +171,15 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int
             seq += 1
             w.write_message("/dsp/contact", s_pose, pose, log_time=t, publish_time=t,
                             sequence=seq)  # fmt: skip
-            vel = np.gradient(pts, times, axis=0) if len(times) > 1 else np.zeros_like(pts)
+            vel = got["velocities"]
+            if vel is None:
+                vel = np.gradient(pts, times, axis=0) if len(times) > 1 else np.zeros_like(pts)
+            acc = got["accelerations"]
             points = [
                 {
                     "positions": pts[i].tolist(),
                     "velocities": vel[i].tolist(),
-                    "accelerations": [],
+                    "accelerations": [] if acc is None else acc[i].tolist(),
                     "effort": [],
                     "time_from_start": _stamp(int(round(times[i] * 1e9))),
                 }
@@ -139,6 +192,105 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None) -> int
             }
             w.write_message("/dsp/trajectory", s_traj, traj, log_time=t + 1, publish_time=t + 1,
                             sequence=seq)  # fmt: skip
+            seg = {
+                "step": i + 1, "kind": "motion", "part": int(st.part), "name": st.name,
+                "removed": [int(x.part) for x in steps[:i]], "tool": st.tool or "",
+                "slot": int(slot), "contact": c, "phases": got["phases"],
+                "opening": got["opening"],
+            }  # fmt: skip
+            w.write_message(SEGMENT_TOPIC, s_plan, {"data": json.dumps(seg)}, log_time=t + 2,
+                            publish_time=t + 2, sequence=seq)  # fmt: skip
             t += int(round(float(times[-1]) * 1e9)) if len(times) else 0
         w.finish()
     return len(robot)
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def pose_matrix(c: list[float]) -> np.ndarray:
+    """(4, 4) pose of xyz + quaternion wxyz (the contact as exported)."""
+    x, y, z, qw, qx, qy, qz = (float(v) for v in c)
+    n = qw * qw + qx * qx + qy * qy + qz * qz
+    s = 2.0 / n if n > 0 else 0.0
+    T = np.eye(4)
+    T[:3, :3] = [
+        [1 - s * (qy * qy + qz * qz), s * (qx * qy - qz * qw), s * (qx * qz + qy * qw)],
+        [s * (qx * qy + qz * qw), 1 - s * (qx * qx + qz * qz), s * (qy * qz - qx * qw)],
+        [s * (qx * qz - qy * qw), s * (qy * qz + qx * qw), 1 - s * (qx * qx + qy * qy)],
+    ]
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
+    """The trajectories of an MCAP written by `write_mcap`, as the verifier's Segments.
+
+    Returns (segments in plan order, the product's name, the metadata record "dspstudio":
+    format, product, workcell, run). A segment's `part` and `removed` are part ids here (the
+    store's), not matrix indices; its contact is None when the file does not say when the part
+    is grasped (the carried part is then not checked). DspError, one line, for a file that is
+    missing, not MCAP, or without the segment record of this version.
+    """
+    from mcap.exceptions import InvalidMagic, McapError
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from dspstudio.core.robot.verify import Segment
+
+    path = Path(path)
+    again = "export it again with this version (`dspstudio export -p PRODUCT --mcap FILE`)"
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            topics = ["/dsp/trajectory", SEGMENT_TOPIC]
+            msgs = [(c.topic, d) for _, c, _, d in reader.iter_decoded_messages(topics=topics)]
+    except FileNotFoundError:
+        raise DspError(f"MCAP file {path} not found; give an exported .mcap file") from None
+    except IsADirectoryError:
+        raise DspError(f"{path} is a folder; give an exported .mcap file") from None
+    except InvalidMagic:
+        raise DspError(f"{path} is not an MCAP file (no MCAP header); {again}") from None
+    except (McapError, EOFError, ValueError, KeyError, IndexError) as e:
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise DspError(f"{path} is not a readable MCAP file ({why}); {again}") from None
+    head = meta.get("dspstudio", {})
+    if head.get("format") != SEGMENT_FORMAT:
+        raise DspError(f"{path} has no dspstudio segment record ({SEGMENT_FORMAT}, topic "
+                       f"{SEGMENT_TOPIC}): it was written by another tool or an older "
+                       f"dspstudio; {again}")  # fmt: skip
+    trajs = [d for t, d in msgs if t == "/dsp/trajectory"]
+    try:
+        info = [json.loads(d.data) for t, d in msgs if t == SEGMENT_TOPIC]
+    except ValueError as e:
+        raise DspError(f"{path} has a damaged segment record ({e}); {again}") from None
+    if len(trajs) != len(info):
+        raise DspError(f"{path} has {len(trajs)} trajectories but {len(info)} segment records "
+                       f"on {SEGMENT_TOPIC}; {again}")  # fmt: skip
+    out = []
+    for tr, g in zip(trajs, info, strict=True):
+        P = len(tr.points)
+        J = len(tr.joint_names) or (len(tr.points[0].positions) if P else 0)
+        q = np.array([p.positions for p in tr.points], dtype=float).reshape(P, J)
+        t = np.array([_seconds(p.time_from_start) for p in tr.points])
+        # velocities and accelerations as written; (0, J) where absent (derived then)
+        va = []
+        for rows in ([p.velocities for p in tr.points], [p.accelerations for p in tr.points]):
+            full = P and all(len(r) == J for r in rows)
+            va.append(np.array([list(r) for r in rows], dtype=float) if full else np.zeros((0, J)))
+        phases = g.get("phases")
+        part = g.get("part")
+        out.append(Segment(
+            name=f"step {g.get('step', len(out) + 1)} ({g.get('name', part)})",
+            kind=str(g.get("kind", "motion")), points=q, times=t,
+            velocities=va[0], accelerations=va[1],
+            tool=str(g.get("tool") or ""), slot=int(g.get("slot", 0)),
+            part=None if part is None else int(part),
+            removed={int(i) for i in g.get("removed", [])},
+            phases=(0.0, 0.0) if phases is None else (float(phases[0]), float(phases[1])),
+            contact=None if phases is None or part is None else pose_matrix(g["contact"]),
+            opening=float(g.get("opening", 0.0)),
+        ))  # fmt: skip
+    return out, head.get("product", ""), head
