@@ -7,7 +7,9 @@ the other is there, so no sequence of straight withdrawals ever separates them. 
 release sleeve held in the collet body by its collar, a barbed collet pressed into a printed
 frame: a mechanic takes such a pair out as one piece, or leaves the smaller in the larger. The
 analysis sets the smaller `permanent` in the larger (an inferred label the operator can undo)
-and merges them into one body (`assembly.bodies`).
+and merges them into one body (`assembly.bodies`). Parts that lock each other in a larger
+group may still leave together as one piece (`trapped_groups`): they are set in the group's
+largest part the same way.
 """
 
 from __future__ import annotations
@@ -31,3 +33,39 @@ def captive_pairs(if_: np.ndarray, if_axis: np.ndarray, axes: np.ndarray) -> lis
     np.fill_diagonal(locked, False)
     return [(int(k), int(i)) for k, i in zip(*np.nonzero(np.triu(locked, 1)), strict=True)
             if k < n and i < n]
+
+
+def trapped_groups(inp, volume: np.ndarray) -> list[tuple[list[int], int, list[str]]]:
+    """Groups of parts that no straight withdrawal takes out one by one but that leave together
+    as one piece: a carriage whose wheels run in the channel of its beam, its nuts under the
+    channel's roof, slides out of the beam's end once the end plate is off.
+
+    The parts still locked once every removable part is out (`suggest.locked`, the root there)
+    are split into groups that touch (CT). A group leaves as a rigid unit along d when every
+    part of it is free along d from every part outside it: a rigid translation sweeps the union
+    of its parts' sweeps, so the pairwise IF (joints applied) is exact for it. Returns
+    (group, host = its largest part, free directions) per such group of two or more parts,
+    matrix indices. inp : PlanInput; volume : (N,) float.
+    """
+    from dspstudio.core.sequence import DIRECTIONS
+    from dspstudio.core.suggest import locked
+
+    stuck = locked(inp)
+    alive = set(stuck) | {int(inp.root)}
+    todo, out = sorted(stuck), []
+    while todo:
+        group = {todo.pop(0)}
+        stack = list(group)
+        while stack:
+            x = stack.pop()
+            near = [y for y in todo if inp.ct[x, y] or inp.ct[y, x]]
+            todo = [y for y in todo if y not in near]
+            group.update(near)
+            stack += near
+        g, rest = sorted(group), sorted(alive - group)
+        if_ = np.asarray(inp.if_, dtype=bool)
+        free = [DIRECTIONS[j] for j in range(6) if if_[j][np.ix_(rest, g)].all()]
+        if free and len(g) > 1:
+            host = max(g, key=lambda k: (volume[k], inp.names[k]))
+            out.append((g, host, free))
+    return out

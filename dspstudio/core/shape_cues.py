@@ -48,6 +48,7 @@ class ShapeSettings:
     nema_tol: float = 0.015
     plate_min: float = 0.01
     washer: float = 0.5
+    concentric: float = 0.02
 
 
 SHAPE = ShapeSettings()
@@ -61,6 +62,8 @@ class ShapeFeatures:
     axis     : "short" (a disc, ring or nut), "long" (a rod or screw) or "" (no round axis)
     outline  : section area / circumscribed circle area at mid-axis (1 round, 0.83 hexagon)
     bore     : whether the mid section has a hole
+    bore_offset : distance of that hole's centre from the outline's centre / outline diameter
+                  (0 for a nut or washer; an eccentric spacer's bore is off its hex)
     head     : largest end-section radius / mid-section radius (elongated parts)
     """
 
@@ -69,6 +72,7 @@ class ShapeFeatures:
     outline: float
     bore: bool
     head: float
+    bore_offset: float = 0.0
 
 
 def shape_features(part: Part, s: ShapeSettings = SHAPE) -> ShapeFeatures:
@@ -96,14 +100,14 @@ def shape_features(part: Part, s: ShapeSettings = SHAPE) -> ShapeFeatures:
         """(outer polygon, number of holes in it) of the section at t in (-0.5, 0.5)."""
         cut = local.section(plane_origin=normal * (t * length), plane_normal=normal)
         if cut is None:
-            return None, 0
+            return None, []
         planar, _ = cut.to_2D()
         polygons = [p for p in planar.polygons_closed if p is not None and p.area > 0]
         if not polygons:
-            return None, 0
+            return None, []
         outer = max(polygons, key=lambda p: p.area)
         inside = [p for p in polygons if p is not outer]
-        holes = sum(1 for p in inside if outer.contains(p.representative_point()))
+        holes = [p for p in inside if outer.contains(p.representative_point())]
         return outer, holes
 
     def radius(t: float) -> float:
@@ -111,17 +115,21 @@ def shape_features(part: Part, s: ShapeSettings = SHAPE) -> ShapeFeatures:
         return 0.0 if outer is None else float(np.sqrt(outer.area / np.pi))
 
     outer, holes = section(0.0)
-    outline, bore = 0.0, holes > 0
+    outline, bore, offset = 0.0, len(holes) > 0, 0.0
     if outer is not None:
         ring = np.asarray(outer.exterior.coords)
         centre = np.asarray(outer.centroid.coords[0])
-        outline = outer.area / (np.pi * np.linalg.norm(ring - centre, axis=1).max() ** 2)
+        rad = np.linalg.norm(ring - centre, axis=1).max()
+        outline = outer.area / (np.pi * rad ** 2)
+        if holes:
+            hole = max(holes, key=lambda p: p.area)
+            offset = float(np.linalg.norm(np.asarray(hole.centroid.coords[0]) - centre) / (2 * rad))
     head = 1.0
     if axis == "long":
         mid = radius(0.0)
         if mid > 0:
             head = max(radius(t) for t in s.head_at) / mid
-    return ShapeFeatures(sides, axis, float(outline), bore, float(head))
+    return ShapeFeatures(sides, axis, float(outline), bore, float(head), offset)
 
 
 NEMA_FRAMES_MM = {8: 20.0, 11: 28.2, 14: 35.2, 17: 42.3, 23: 56.4, 24: 60.0, 34: 86.0}
@@ -141,7 +149,7 @@ def shape_cue(f: ShapeFeatures, size: float, s: ShapeSettings = SHAPE) -> tuple[
             return "graspable", "value", f"shape: NEMA {frame} square frame, a stepper motor"
     hexagonal = abs(f.outline - s.hexagon) <= s.hex_tol
     round_ = f.outline >= s.circle
-    if small and f.axis == "short" and hexagonal and f.bore:
+    if small and f.axis == "short" and hexagonal and f.bore and f.bore_offset <= s.concentric:
         return "nut", "", "shape: small hexagonal prism with a bore, a nut"
     if small and f.axis == "long" and round_ and not f.bore and f.head >= s.head \
             and c >= s.elongated * b:

@@ -36,7 +36,13 @@ from dspstudio.core.relations import (
 from dspstudio.core.revision import Previous, geometry_hash, relations_reusing
 from dspstudio.core.threads import thread_free
 from dspstudio.errors import DspError
-from dspstudio.pipeline.captive import captive_lines, captive_marks, mark_captive, save_captive
+from dspstudio.pipeline.captive import (
+    captive_lines,
+    captive_marks,
+    mark_captive,
+    save_captive,
+    trapped_marks,
+)
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
 from dspstudio.pipeline.revision import part_hashes, previous_relations
 from dspstudio.progress import Progress, null_progress
@@ -112,6 +118,7 @@ def settings_from_dict(data: dict) -> RelationSettings:
 
 
 CAPTIVE_ROUNDS = 3  # a part captive in a host captive in another: a chain is found in rounds
+TRAPPED_ROUNDS = 2  # a group set in its host may free another group
 
 
 @dataclass
@@ -196,6 +203,8 @@ def analyze(
     scheduler: str | None = None,
     progress: Progress = null_progress,
     full: bool = False,
+    _marked: tuple = (),
+    _round: int = 0,
 ) -> AnalysisSummary:
     """Compute the matrices over the non-ignored parts and store them as result "relations".
 
@@ -215,7 +224,7 @@ def analyze(
     fs = FrameSettings()
     previous, previous_meta = (None, {}) if full else previous_relations(store, s)
     volume = {r["id"]: r["volume"] for r in store.part_table()}
-    captive: list[tuple[str, str]] = []  # (part, host): set permanent in the part it is held in
+    captive: list = [*_marked]  # (part, host, why): set permanent in the part that holds it
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress)
@@ -224,13 +233,13 @@ def analyze(
         if not marks:
             break
         by_name = {p.name: p for p in assembly.parts}
-        for part, host in marks:
-            mark_captive(by_name[part].labels, host)
+        for part, host, why in marks:
+            mark_captive(by_name[part].labels, host, why)
         captive += marks
         # the next round computes only the pairs of the hosts that grew
         previous = Previous(c.hashes, c.rel.IF, c.rel.CF, c.rel.CS, c.rel.CT)
-    if captive:
-        save_captive(store, captive)
+    if len(captive) > len(_marked):
+        save_captive(store, captive[len(_marked):])
     input_hash = store.assembly_hash()
     parts, hosts, rel, hashes, frame, tol = c.parts, c.hosts, c.rel, c.hashes, c.frame, c.tol
     ids, names, detected, joints, axes = c.ids, c.names, c.detected, c.joints, c.axes
@@ -282,6 +291,13 @@ def analyze(
         "threads": c.threads,
     }
     store.save_result(KIND, arrays, meta, input_hash)
+    # parts locked one by one that leave together as one piece: set in their group's largest
+    # part, and the matrices computed again over the bodies that makes (few pairs change)
+    trapped = trapped_marks(store, volume) if _round < TRAPPED_ROUNDS else []
+    if trapped:
+        save_captive(store, trapped)
+        return analyze(store, settings, workers, scheduler, progress, full,
+                       _marked=(*captive, *trapped), _round=_round + 1)
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),

@@ -14,14 +14,17 @@ import numpy as np
 from sqlalchemy import select
 
 from dspstudio.core.assembly import Labels
-from dspstudio.core.captive import captive_pairs
+from dspstudio.core.captive import captive_pairs, trapped_groups
 from dspstudio.store import PartRow, ProductRow, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
 
 
-def captive_marks(c, volume: dict[int, float]) -> list[tuple[str, str]]:
-    """(part, host) for each captive pair of one analysis pass `c` (`_Computed`): the smaller
+Mark = tuple[str, str, str]  # (part, host, why): the part is set permanent in the host
+
+
+def captive_marks(c, volume: dict[int, float]) -> list[Mark]:
+    """(part, host, why) for each captive pair of one analysis pass `c` (`_Computed`): the smaller
     part (never the base) goes into the larger. Pairs with a flexible part (it deforms out), or
     whose part has a permanent label from its name or the operator, are left."""
     if_ = np.array(c.rel.IF, dtype=bool)
@@ -31,7 +34,7 @@ def captive_marks(c, volume: dict[int, float]) -> list[tuple[str, str]]:
             if_[row, i, k] = if_[row ^ 1, k, i] = True
         else:
             if_axis[row - 6, i, k] = True
-    out: list[tuple[str, str]] = []
+    out: list[Mark] = []
     taken: set[str] = set()
     for k, i in captive_pairs(if_, if_axis, c.axes):
         a, b = c.parts[k], c.parts[i]
@@ -43,43 +46,72 @@ def captive_marks(c, volume: dict[int, float]) -> list[tuple[str, str]]:
             small, big = sorted((a, b), key=lambda p: (volume.get(p.id, 0.0), p.name))
         if small.name in taken or small.labels.source.get("permanent") in KEPT:
             continue
-        out.append((small.name, big.name))
+        why = (f"captive in {big.name!r}: neither can leave the other along any direction, so "
+               "they come out as one piece")
+        out.append((small.name, big.name, why))
         taken.add(small.name)
     return out
 
 
-def reason(host: str) -> str:
-    return (f"captive in {host!r}: neither can leave the other along any direction, so they "
-            "come out as one piece")
+def trapped_marks(store: Store, volume: dict[int, float]) -> list[Mark]:
+    """(part, host, why) for every part of a trapped group (`core.captive.trapped_groups`) of
+    the stored analysis, host its largest part; parts whose permanent label the operator or
+    the name set are left, and so is a group any of whose parts is left."""
+    from dspstudio.pipeline.planning import load_plan_input  # planning reads analysis results
+
+    inp = load_plan_input(store).inp
+    vol = np.array([volume.get(int(i), 0.0) for i in inp.ids])
+    rows = {r["name"]: r for r in store.part_table()}
+    out: list[Mark] = []
+    for group, host, free in trapped_groups(inp, vol):
+        others = [k for k in group if k != host]
+        if any(rows[inp.names[k]]["label_source"].get("permanent") in KEPT for k in others):
+            continue
+        why = (f"trapped with {inp.names[host]!r}: the {len(group)} parts lock each other one "
+               f"by one but leave together along {' or '.join(free)}, so they come out as one "
+               "piece")
+        out += [(inp.names[k], inp.names[host], why) for k in others]
+    return out
 
 
-def mark_captive(labels: Labels, host: str) -> None:
+def mark_captive(labels: Labels, host: str, why: str) -> None:
     """Set `labels` permanent in `host`, inferred, with its reason (in memory)."""
     labels.permanent = True
     labels.source["permanent"] = "inferred"
     labels.source["host"] = host
-    labels.source.setdefault("reasons", {})["permanent"] = reason(host)
+    labels.source.setdefault("reasons", {})["permanent"] = why
 
 
-def save_captive(store: Store, marks: list[tuple[str, str]]) -> None:
-    """Write the captive parts' labels, one transaction."""
-    hosts = dict(marks)
+def save_captive(store: Store, marks: list[Mark]) -> None:
+    """Write the marked parts' labels, one transaction."""
+    by_part = {part: (host, why) for part, host, why in marks}
     with store.session() as s:
-        for row in s.scalars(select(PartRow).where(PartRow.name.in_(list(hosts)))):
+        for row in s.scalars(select(PartRow).where(PartRow.name.in_(list(by_part)))):
             source = json.loads(row.label_source)
             if source.get("permanent") in KEPT:
                 continue
+            host, why = by_part[row.name]
             row.permanent = True
             source["permanent"] = "inferred"
-            source["host"] = hosts[row.name]
-            source.setdefault("reasons", {})["permanent"] = reason(hosts[row.name])
+            source["host"] = host
+            source.setdefault("reasons", {})["permanent"] = why
             row.label_source = json.dumps(source)
         product = s.scalar(select(ProductRow))
         if product is not None:
             product.updated = datetime.now(UTC)
 
 
-def captive_lines(store_name: str, marks: list[tuple[str, str]]) -> list[str]:
-    """One line per captive part: what was done and how to undo it."""
-    return [f"{part!r} is {reason(host)}: set permanent in {host!r}; undo with `dspstudio label "
-            f"-p {store_name} {part!r} --no-permanent`" for part, host in marks]
+def captive_lines(store_name: str, marks: list[Mark]) -> list[str]:
+    """What was done and how to undo it: one line per captive part, one per trapped group."""
+    out, groups = [], {}
+    for part, host, why in marks:
+        if why.startswith("trapped"):
+            groups.setdefault((host, why), []).append(part)
+        else:
+            out.append(f"{part!r} is {why}: set permanent in {host!r}; undo with `dspstudio "
+                       f"label -p {store_name} {part!r} --no-permanent`")
+    for (host, why), parts in groups.items():
+        shown = ", ".join(parts[:6]) + (" ..." if len(parts) > 6 else "")
+        out.append(f"{len(parts)} part(s) ({shown}) are {why}: set permanent in {host!r}; undo "
+                   f"with `dspstudio label -p {store_name} PART... --no-permanent`")
+    return out

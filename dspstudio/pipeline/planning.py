@@ -279,6 +279,22 @@ def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
     return np.array(order + locked + [inp.root], dtype=np.int64)
 
 
+FALLBACK_STATES = 500_000  # removal states the fallback of a search that found nothing may visit
+
+
+def _exact_witness(inp: PlanInput, settings: PlanSettings) -> np.ndarray | None:
+    """The least difficult available sequence, by DP over every reachable removal state, when
+    there are at most FALLBACK_STATES of them (pushdevice: 88,528, a tenth of a second); None
+    when there are more, or no available sequence at all."""
+    from dspstudio.core.exact import ExactLimit, optimum_over, reachable_states
+
+    try:
+        states = reachable_states(inp, FALLBACK_STATES, objectives="d")
+    except ExactLimit:
+        return None
+    return optimum_over(inp, states, "d", settings).sequence
+
+
 def plan(
     store: Store,
     settings: PlanSettings | None = None,
@@ -325,9 +341,12 @@ def plan(
         from dspstudio.core.suggest import witness
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
-        walked, _ = witness(inp, np.random.default_rng(settings.seed), 32)
+        walked, found = _exact_witness(inp, settings), "breadth-first over removal states"
+        if walked is None:
+            walked, _ = witness(inp, np.random.default_rng(settings.seed), 32)
+            found = "depth-first walk over removal states"
         if walked is not None:
-            best, found_by = walked, "depth-first walk over removal states"
+            best, found_by = walked, found
             summary = _plan_summary(ctx, best, settings)
         else:
             views = suggestions_for(store, inp, rejoint=ctx.rejoint)

@@ -55,3 +55,26 @@ def test_an_undone_captive_label_stays_undone(cli, turtleneck):
     plan = _plan(cli, turtleneck)
     assert not plan["available"]
     assert "Plunger (1)" in " ".join(plan["explanation"])
+
+
+@pytest.mark.slow
+def test_pushdevice_carriage_slides_off_its_beam_as_one_piece(cli):
+    cli("import", ASSEMBLIES / "corpus" / "pushdevice.step")
+    parts = {r["name"]: r for r in json.loads(cli("parts", "-p", "pushdevice", "--json").stdout)}
+    # the eccentric spacers of two wheel stacks are hexagonal with a bore, but not nuts
+    assert parts["Document_61"]["task"] == parts["Document_22"]["task"] == "graspable"
+    out = " ".join(cli("analyze", "-p", "pushdevice").output.split())
+    assert "are trapped with 'Document_51'" in out and "leave together along +y or -y" in out
+    parts = {r["name"]: r for r in json.loads(cli("parts", "-p", "pushdevice", "--json").stdout)}
+    wheels = ["Document_28", "Document_25", "Document_5", "Document"]
+    assert all(parts[w]["permanent"] for w in wheels)  # they ride out with the carriage plate
+    assert not parts["Document_11"]["permanent"]  # the lead screw is not part of it
+    plan = _plan(cli, "pushdevice")
+    assert plan["available"], plan["explanation"]
+    order = {name: t for t, name in enumerate(plan["names"])}
+    carriage = order["Document_51"]
+    # it slides out along the beam once the lead screw and an end plate are out of its way
+    assert plan["steps"][carriage]["direction"] in ("+y", "-y")
+    assert order["Document_11"] < carriage
+    assert min(order["Document_43"], order["Document_57"]) < carriage
+    assert plan["names"][-1] == "Document_19"

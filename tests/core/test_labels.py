@@ -174,13 +174,17 @@ def test_shape_cues_for_silent_names():
         _part("NAUO3", washer),
         _part("=>[0:1:1:4]", plate),
         _part("Document", hex_outline),  # a hexagonal prism without a bore says nothing
+        # an eccentric spacer: a nut's hex, but its bore 0.8 mm off the centre
+        _part("Document_61", trimesh.creation.extrude_polygon(
+            hexagon.difference(Point(0.0008, 0).buffer(0.0025, 32)), 0.004)),
     ]
     for p in parts:
         p.vertices = p.vertices + [0.3, 0, 0]
     label_parts_of(parts)
     tasks = {p.name: p.labels.task for p in parts}
     assert tasks == {"Part1": "screw", "Body2": "nut", "NAUO3": "graspable",
-                     "=>[0:1:1:4]": "plate", "Document": "graspable"}
+                     "=>[0:1:1:4]": "plate", "Document": "graspable",
+                     "Document_61": "graspable"}
     assert parts[0].labels.source["task"] == "inferred"
     assert parts[0].labels.source["reasons"]["task"].startswith("shape: small elongated")
     assert parts[4].labels.source["task"] == "default"
