@@ -49,7 +49,7 @@ class PlanSettings:
     # best sequence of each searched objective by descent; "descent" never escapes; "none"
     polish: str = "escape"
     polish_moves: int = 20_000  # most segment moves per descent step (longer segments beyond)
-    escape_top: int = 16  # best other neighbours an escape descends from
+    escape_top: int = 32  # best other neighbours an escape descends from (16 missed v0 e twice)
     escape_rounds: int = 3
 
     def objective_indices(self) -> list[int]:
