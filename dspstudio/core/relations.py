@@ -40,9 +40,6 @@ from dspstudio.progress import Progress
 
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 MOVES = ("+x", "-x", "+y", "-y", "+z", "-z", "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
-VERTEX_MERGE = (
-    1e-9  # metres: vertices closer than this are one corner (a mesh representation detail)
-)
 
 
 @dataclass(frozen=True)
@@ -136,9 +133,9 @@ def part_geometry(
     keep = area2 > 0
     f, tri, cr, area2 = f[keep], tri[keep], cr[keep], area2[keep]
     normal = cr / area2[:, None]
-    # corners meet by position, not by index: meshes with split vertices still share normals
-    _, same = np.unique(np.round(v / VERTEX_MERGE), axis=0, return_inverse=True)
     s = settings or RelationSettings()
+    # corners meet by position, not by index: meshes with split vertices still share normals
+    _, same = np.unique(np.round(v / s.vertex_merge), axis=0, return_inverse=True)
     corners = same.reshape(-1)[f]
     corner = corner_normals(corners, normal, _corner_angles(tri), s.crease_angle)
     chord = np.zeros(len(tri))
@@ -957,16 +954,6 @@ def tolerances(geoms: list[PartGeometry]) -> dict[str, np.ndarray]:
     pair = pair_tolerance(chord[:, None], chord[None, :])
     np.fill_diagonal(pair, 0.0)
     return {"chord_error": chord, "pair_tolerance": pair}
-
-
-def interference_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):
-    """(6, N, N) bool IF matrix."""
-    return relations(geoms, settings).IF
-
-
-def constraint_free(geoms: list[PartGeometry], settings: RelationSettings | None = None):
-    """(12, N, N) bool CF matrix."""
-    return relations(geoms, settings).CF
 
 
 # ----------------------------------------------------------------------------------------------
