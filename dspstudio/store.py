@@ -42,6 +42,7 @@ from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
 from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part, mass_properties
+from dspstudio.core.relations import DIRECTIONS
 from dspstudio.errors import DspError
 
 SCHEMA_VERSION = 4  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo)
@@ -51,7 +52,6 @@ BUSY_TIMEOUT_MS = 30_000
 LABEL_KINDS = ("task", *FLAGS, "tool")
 NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,79}")
 NAME_HELP = "1 to 80 ASCII letters, digits, - and _, starting with a letter or digit"
-DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # the order of the IF matrices' axis 0
 
 
 def check_name(name: str) -> str:
@@ -796,9 +796,9 @@ class Store:
 
     def _set_override(self, s: Session, part: str, other: str, direction: str, free: bool,
                       reason: str) -> int:
-        if direction not in DIRECTION_NAMES:
+        if direction not in DIRECTIONS:
             raise DspError(f"unknown direction {direction!r}; use one of "
-                           f"{', '.join(DIRECTION_NAMES)}")
+                           f"{', '.join(DIRECTIONS)}")
         if part == other:
             raise DspError(f"a part does not block itself; give another part than {part!r}")
         geometry = self._geometry_by_name(s)

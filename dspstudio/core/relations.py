@@ -38,8 +38,11 @@ import numpy as np
 from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.progress import Progress
 
-DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
-MOVES = ("+x", "-x", "+y", "-y", "+z", "-z", "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")  # the axes of the product's frame: IF rows
+DIRECTION_VECTORS = np.array(  # (6, 3) float, the unit vector of each of DIRECTIONS
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
+)
+MOVES = (*DIRECTIONS, "+rx", "-rx", "+ry", "-ry", "+rz", "-rz")
 
 
 @dataclass(frozen=True)

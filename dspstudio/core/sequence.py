@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dspstudio.core.joints import held_by
+from dspstudio.core.relations import DIRECTIONS
 from dspstudio.errors import DspError
 
-DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")  # the axes of the product's own frame
 AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7: along the part's own axis (`axes`)
 OBJECTIVES = ("difficulty", "efficiency", "prioritization", "allocability")
 OBJECTIVE_KEYS = {"d": 0, "e": 1, "p": 2, "a": 3}

@@ -34,6 +34,7 @@ from dspstudio.core.relations import (
     tolerances,
 )
 from dspstudio.core.revision import Previous, geometry_hash, relations_reusing
+from dspstudio.core.sequence import AXIS_DIRECTIONS
 from dspstudio.core.threads import thread_free
 from dspstudio.errors import DspError
 from dspstudio.pipeline.captive import (
@@ -49,7 +50,6 @@ from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Store
 
 KIND = "relations"
-AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7 in planning: along a part's own axis
 
 __all__ = [
     "KIND",

@@ -8,15 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dspstudio.core.assembly import Part
+from dspstudio.core.relations import DIRECTION_VECTORS, DIRECTIONS
 
-AXES = {
-    "+x": (1.0, 0.0, 0.0),
-    "-x": (-1.0, 0.0, 0.0),
-    "+y": (0.0, 1.0, 0.0),
-    "-y": (0.0, -1.0, 0.0),
-    "+z": (0.0, 0.0, 1.0),
-    "-z": (0.0, 0.0, -1.0),
-}
+AXES = dict(zip(DIRECTIONS, DIRECTION_VECTORS))  # "+x": (1, 0, 0) ...
 
 _TRI_BITS = 20  # triangle index bits in a z-buffer key (max_faces must stay below 2**20)
 _DEPTH_BITS = 22  # quantised depth bits in a z-buffer key

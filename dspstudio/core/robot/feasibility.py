@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dspstudio.core.assembly import Labels, Part
+from dspstudio.core.relations import DIRECTION_VECTORS
 from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import tool_contacts
 from dspstudio.core.robot.ik import BatchIK
@@ -23,10 +24,6 @@ from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.robot.tools import HUMAN, assign_tool
 from dspstudio.core.robot.workcell import Workcell, load_workcell
 from dspstudio.progress import Progress, null_progress
-
-DIRECTIONS = np.array(
-    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
-)
 
 
 @dataclass
@@ -157,14 +154,14 @@ def simulate_part(
     q_p, ok_p = from_contact(pre_w, ok_c)
     ok = ok_c & ok_p
     # withdrawal directions per slot: never into the table
-    world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTIONS)[..., 2]  # (S, 6)
+    world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTION_VECTORS)[..., 2]  # (S, 6)
     allowed = world_z > -0.5
     dirs = free_directions(IF, k, allowed.any(axis=0), root)
     wd = []
     for j in dirs:
         R = poses[:, :3, :3]  # (S, 3, 3)
         out_w = contact_w.copy()
-        out_w[..., :3, 3] += (R @ DIRECTIONS[j] * s.withdraw)[:, None, :]
+        out_w[..., :3, 3] += (R @ DIRECTION_VECTORS[j] * s.withdraw)[:, None, :]
         slot_ok = np.repeat(allowed[:, j], C)
         q_w, ok_w = from_contact(out_w, ok & slot_ok)
         wd.append((j, q_w, ok_w & ok & slot_ok, out_w))

@@ -8,10 +8,10 @@ import numpy as np
 
 from dspstudio.core.assembly import Part
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
+from dspstudio.core.sequence import HUMAN_TOOL as HUMAN  # the tool name of a manual step
 from dspstudio.errors import DspError
 
 TOOL_NAMES = ("E1", "E2", "E3", "E4", "E5", "E6", "E7")
-HUMAN = "human"
 
 
 @dataclass(frozen=True)
