@@ -425,6 +425,7 @@ class StepCheck:
     motion_ok: bool
     motion: int | None  # index of the shortest clear motion, None when none / no motion data
     held: list[tuple[int, str]] = field(default_factory=list)  # (part, "nut"/"washer"/"screw")
+    direction: str | None = None  # the preferred free withdrawal (settings' direction order)
 
     @property
     def ok(self) -> bool:
@@ -484,6 +485,7 @@ def check_sequence(
             if len(clear):
                 motion = int(clear[np.argmin(inp.motion.length[clear])])
         held = held_by(inp.joints, k, remaining, inp.manual) if inp.joints else []
+        best = int(ev.direction[0, t])
         steps.append(
             StepCheck(
                 t,
@@ -495,6 +497,7 @@ def check_sequence(
                 bool(ev.motion_ok[0, t]),
                 motion,
                 held,
+                inp.directions[best] if best >= 0 else None,
             )
         )
     return steps

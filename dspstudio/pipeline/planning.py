@@ -39,9 +39,6 @@ class PlanContext:
 
     inp: PlanInput
     input_hash: str  # the store's plan_hash: geometry, labels, tool and matrix overrides
-    motion: dict[str, np.ndarray] | None  # the motion result's arrays, remapped to matrix order
-    joint_names: list[str]
-    tool_reasons: list[str]
     raw_if: np.ndarray | None = None  # IF with overrides, before the joints (to re-apply them)
     manual: np.ndarray | None = None  # (N,) bool, human steps, as the joints were applied
 
@@ -85,7 +82,7 @@ def load_plan_input(store: Store) -> PlanContext:
         a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
     raw_if = a["if"]
     a["if"] = apply_joints(a["if"], joints, manual)
-    ctx_motion, joint_names, motion = None, [], None
+    motion = None
     mres = store.load_result("motion")
     if mres is not None:
         if store.is_stale(mres):
@@ -105,10 +102,9 @@ def load_plan_input(store: Store) -> PlanContext:
                 f"{', '.join(changed)} (a tool changed since); run `dspstudio simulate -p "
                 f"{name}` again"
             )
-        ctx_motion, motion = _motion_in_order(mres.arrays, ids)
+        motion = _motion_in_order(mres.arrays, ids)
         flexible = np.array([p.labels.flexible for p in parts], dtype=bool)
         motion = motion.with_withdrawal(a["if"], flexible)
-        joint_names = list(mres.meta.get("joint_names", []))
     inp = PlanInput(
         ids=ids,
         names=[p.name for p in parts],
@@ -125,12 +121,11 @@ def load_plan_input(store: Store) -> PlanContext:
         joints=joints,
         axes=axes,
     )
-    reasons = [assignment.reasons[p.id] for p in parts]
-    return PlanContext(inp, input_hash, ctx_motion, joint_names, reasons, raw_if, manual)
+    return PlanContext(inp, input_hash, raw_if, manual)
 
 
-def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray):
-    """The motion arrays with parts and MF columns in relation-matrix order."""
+def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray) -> MotionTable:
+    """The motion table with parts and MF columns in relation-matrix order."""
     mids = np.asarray(m["parts"], dtype=np.int64)
     pos = {int(i): k for k, i in enumerate(ids)}
     if sorted(mids.tolist()) != sorted(ids.tolist()):
@@ -138,13 +133,12 @@ def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray):
     col = np.array([int(np.flatnonzero(mids == i)[0]) for i in ids])
     part = np.array([pos[int(mids[k])] for k in m["motion_part"]], dtype=np.int64)
     mf = np.asarray(m["mf"], dtype=bool)[:, col] if len(part) else np.zeros((0, len(ids)), bool)
-    table = MotionTable(
+    return MotionTable(
         part=part,
         mf=mf,
         length=np.asarray(m["motion_length"], dtype=float),
         direction=np.asarray(m["motion_direction"], dtype=np.int64),
     )
-    return dict(m), table
 
 
 def validate_settings(settings: PlanSettings) -> None:
@@ -217,10 +211,7 @@ def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[Pl
     for st in check_sequence(inp, seq, settings):
         k = st.part
         human = bool(inp.manual[k]) or inp.tools[k] == HUMAN_TOOL
-        d = st.free[0] if st.free else None
-        pref = [x for x in settings.direction_order if x in st.free]
-        if pref:
-            d = pref[0]
+        d = st.direction  # the preferred free one (evaluate's)
         if st.motion is not None:
             d = DIRECTIONS[int(inp.motion.direction[st.motion])]
         out.append(PlanStep(
