@@ -84,31 +84,22 @@ class ArrayMating:
     elimination on whole numpy arrays instead of per-individual objects (the per-generation
     overhead of pymoo's Population machinery dominated the run time). The tournament rules are
     pymoo's: NSGA-III compares by constraint violation, then at random; NSGA-II by violation,
-    then rank, then crowding; GA by violation, then fitness. Survival stays pymoo's."""
+    then rank, then crowding. Survival stays pymoo's."""
 
     tournament = "cv_random"
 
     def _tournament(self, pop: Population, n: int, rng: np.random.Generator) -> np.ndarray:
+        cv = pop.get("CV")[:, 0]
+        if self.tournament != "cv_rank_crowding":
+            return cv_random_tournament(cv)(n, rng)
         P = rng.integers(0, len(pop), (n, 2))
         a, b = P[:, 0], P[:, 1]
-        cv = pop.get("CV")[:, 0]
-        if self.tournament == "cv_fitness":
-            key = pop.get("F")[:, 0]
-            second = None
-        elif self.tournament == "cv_rank_crowding":
-            key = pop.get("rank").astype(float)
-            second = -pop.get("crowding").astype(float)
-        else:
-            key = rng.random(len(pop))
-            second = None
+        key = pop.get("rank").astype(float)
+        second = -pop.get("crowding").astype(float)
         pick_a = np.where(
             (cv[a] > 0) | (cv[b] > 0),
             np.where(cv[a] == cv[b], rng.random(n) < 0.5, cv[a] < cv[b]),
-            np.where(
-                key[a] == key[b],
-                (second[a] < second[b]) if second is not None else rng.random(n) < 0.5,
-                key[a] < key[b],
-            ),
+            np.where(key[a] == key[b], second[a] < second[b], key[a] < key[b]),
         )
         return np.where(pick_a, a, b)
 
@@ -146,11 +137,7 @@ def mate(X: np.ndarray, pick, want: int, crossover, mutation, problem, rng) -> n
             Q[:, cross] = crossover._do(problem, X2[:, cross], random_state=rng)
         off = Q.reshape(-1, X.shape[1])
         off = mutation._do(problem, off, random_state=rng)
-        keep = []
-        for i, key in enumerate(_row_keys(off)):
-            if key not in seen:
-                seen.add(key)
-                keep.append(i)
+        keep = _unique_rows(off, seen)
         out.append(off[keep])
         n_out += len(keep)
         if n_out >= want:
@@ -233,11 +220,10 @@ class PermutationDuplicates:
         X = pop.get("X").astype(np.int64)
         seen = {k for a in args if a is not None and len(a) for k in _row_keys(a.get("X"))}
         keep = np.zeros(len(pop), dtype=bool)
-        for i, key in enumerate(_row_keys(X)):
-            if key not in seen:
-                keep[i] = True
-                if to_itself:
-                    seen.add(key)
+        if to_itself:
+            keep[_unique_rows(X, seen)] = True
+        else:
+            keep[:] = [key not in seen for key in _row_keys(X)]
         if return_indices:
             return pop[keep], np.flatnonzero(keep), np.flatnonzero(~keep)
         return pop[keep]
