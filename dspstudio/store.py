@@ -45,7 +45,8 @@ from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part, mass_p
 from dspstudio.core.relations import DIRECTIONS
 from dspstudio.errors import DspError
 
-SCHEMA_VERSION = 4  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo)
+SCHEMA_VERSION = 5  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo),
+# 5: revisions (the geometry of each design revision) and runs.revision
 APPLICATION_ID = 0x44535031  # "DSP1", written in the SQLite header
 SUFFIX = ".dsp"
 BUSY_TIMEOUT_MS = 30_000
@@ -151,6 +152,19 @@ class RunRow(Base):
     settings: Mapped[str] = mapped_column(Text)
     summary: Mapped[str] = mapped_column(Text)
     arrays: Mapped[bytes] = mapped_column(LargeBinary)
+    revision: Mapped[int] = mapped_column(Integer, default=1)  # the product revision planned on
+
+
+class RevisionRow(Base):
+    """One design revision of the product: a re-import that changed a part's geometry or pose,
+    added or removed a part starts the next. Per part name the geometry hash at that revision,
+    so a run of an earlier revision says which parts changed since."""
+
+    __tablename__ = "revisions"
+    number: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    source: Mapped[str] = mapped_column(Text, default="")
+    parts: Mapped[str] = mapped_column(Text)  # JSON: part name -> geometry hash
 
 
 class OverrideRow(Base):
@@ -195,6 +209,8 @@ MIGRATIONS = {
     1: ["ALTER TABLE parts ADD COLUMN permanent BOOLEAN NOT NULL DEFAULT 0"],
     2: [_create_sql(OverrideRow.__table__)],
     3: [_create_sql(EditRow.__table__)],
+    4: [_create_sql(RevisionRow.__table__),  # none yet: the parts as they are are revision 1
+        "ALTER TABLE runs ADD COLUMN revision INTEGER NOT NULL DEFAULT 1"],
 }
 LABEL_STATE = ("task", "value", "base", "ignore", "flexible", "permanent", "tool", "label_source")
 OVERRIDE_STATE = ("free", "reason", "part_geometry", "other_geometry")
@@ -241,6 +257,29 @@ class Run:
     arrays: dict[str, np.ndarray]
     input_hash: str
     created: datetime
+    revision: int = 1  # the product revision it was planned on
+
+
+@dataclass
+class RevisionChange:
+    """What changed in the parts from one revision to another, by part name."""
+
+    since: int
+    now: int
+    added: list[str]
+    removed: list[str]
+    changed: list[str]
+
+    def describe(self) -> str:
+        """'revision 1 (the product is now at revision 2): parts changed since: ...'"""
+        words = [f"{w} {', '.join(n)}" for w, n in (("changed", self.changed),
+                 ("removed", self.removed), ("added", self.added)) if n]  # fmt: skip
+        return (f"revision {self.since} (the product is now at revision {self.now}): parts "
+                f"changed since: {'; '.join(words) or 'none'}")
+
+    def as_dict(self) -> dict:
+        return {"since": self.since, "now": self.now, "added": self.added,
+                "removed": self.removed, "changed": self.changed}
 
 
 def _array_bytes(a: np.ndarray, dtype) -> bytes:
@@ -590,12 +629,15 @@ class Store:
         """Write `assembly` as this store's product, replacing any earlier one, in one transaction.
 
         With `keep_operator_labels`, labels the operator set on a part of the same name are kept.
-        Old results and runs are dropped (they describe the old geometry). Returns kept edits.
+        Old results are dropped (they describe the old geometry); runs stay, each with the
+        revision it was planned on: a re-import that changes a part's geometry or pose, adds or
+        removes one starts the next revision. Returns kept edits.
         """
         kept = 0
         with self.session() as s:
             old = {r.name: r for r in s.scalars(select(PartRow))}
             product = s.scalar(select(ProductRow))
+            old_source = product.source if product is not None else ""
             if product is None:
                 product = ProductRow(name=assembly.name, source=assembly.source)
                 s.add(product)
@@ -605,8 +647,6 @@ class Store:
             product.imported = product.updated = _now()
             for r in s.scalars(select(ResultRow)):
                 s.delete(r)
-            for r in s.scalars(select(RunRow)):
-                s.delete(r)
             new_rows = []
             for part in assembly.parts:
                 row = _row_from_part(part, product.id)
@@ -615,6 +655,7 @@ class Store:
                     kept += _copy_operator_labels(previous, row)
                 new_rows.append(row)
             geometry = {row.name: _geometry_hash(row.vertices, row.faces) for row in new_rows}
+            self._next_revision(s, old, old_source, geometry, assembly.source)
             for o in s.scalars(select(OverrideRow)):
                 if (geometry.get(o.part) != o.part_geometry
                         or geometry.get(o.other) != o.other_geometry):
@@ -625,6 +666,53 @@ class Store:
             _resolve_bases(new_rows)
             s.add_all(new_rows)
         return kept
+
+    @staticmethod
+    def _next_revision(s: Session, old: dict[str, PartRow], old_source: str,
+                       geometry: dict[str, str], source: str) -> None:
+        """Record the revision of a (re-)import: the first, or the next when parts changed."""
+        latest = s.scalar(select(RevisionRow).order_by(RevisionRow.number.desc()))
+        if latest is None and old:  # a store from before revisions were kept: revision 1
+            before = {r.name: _geometry_hash(r.vertices, r.faces) for r in old.values()}
+            latest = RevisionRow(number=1, source=old_source, parts=json.dumps(before),
+                                 created=_now())
+            s.add(latest)
+        if latest is None:
+            s.add(RevisionRow(number=1, source=source, parts=json.dumps(geometry), created=_now()))
+        elif json.loads(latest.parts) != geometry:
+            s.add(RevisionRow(number=latest.number + 1, source=source,
+                              parts=json.dumps(geometry), created=_now()))
+
+    def revision(self) -> int:
+        """The product's design revision now (1 until a re-import changes a part)."""
+        with self._reading() as s:
+            return self._revision(s)
+
+    @staticmethod
+    def _revision(s: Session) -> int:
+        return int(s.scalar(select(func.max(RevisionRow.number))) or 1)
+
+    def revision_parts(self, number: int) -> dict[str, str] | None:
+        """Part name -> geometry hash at revision `number`; None when it is not recorded."""
+        with self._reading() as s:
+            row = s.get(RevisionRow, number)
+            if row is not None:
+                return json.loads(row.parts)
+            if number == self._revision(s):  # the present one of a store from before revisions
+                return self._geometry_by_name(s)
+        return None
+
+    def revision_change(self, number: int) -> RevisionChange | None:
+        """The parts added, removed and changed from revision `number` to the present one; None
+        when `number` is the present revision."""
+        now = self.revision()
+        if number == now:
+            return None
+        before = self.revision_parts(number) or {}
+        current = self.revision_parts(now) or {}
+        return RevisionChange(
+            number, now, sorted(set(current) - set(before)), sorted(set(before) - set(current)),
+            sorted(k for k in set(before) & set(current) if before[k] != current[k]))
 
     def load_assembly(self) -> Assembly:
         """The product with all its parts (ids set), in store order."""
@@ -984,10 +1072,11 @@ class Store:
         arrays: dict[str, np.ndarray],
         input_hash: str,
     ) -> int:
-        """Store a run and return its id."""
+        """Store a run, marked with the product's present revision, and return its id."""
         row = RunRow(kind=kind, settings=json.dumps(settings), summary=json.dumps(summary),
                      arrays=pack_arrays(arrays), input_hash=input_hash, created=_now())
         with self.session() as s:
+            row.revision = self._revision(s)
             s.add(row)
             s.flush()
             return row.id
@@ -1004,13 +1093,13 @@ class Store:
     def list_runs(self, kind: str | None = None) -> list[Run]:
         """Runs, oldest first, without their arrays."""
         query = select(RunRow.id, RunRow.kind, RunRow.settings, RunRow.summary, RunRow.input_hash,
-                       RunRow.created).order_by(RunRow.id)
+                       RunRow.created, RunRow.revision).order_by(RunRow.id)
         if kind is not None:
             query = query.where(RunRow.kind == kind)
         with self._reading() as s:
             rows = s.execute(query).all()
         return [Run(r.id, r.kind, json.loads(r.settings), json.loads(r.summary), {},
-                    r.input_hash, r.created) for r in rows]
+                    r.input_hash, r.created, r.revision) for r in rows]
 
     def load_run(self, run_id: int | None = None, kind: str | None = None) -> Run:
         """A run by id, or the latest run (of `kind`) when `run_id` is None."""
@@ -1029,7 +1118,7 @@ class Store:
                     raise DspError(f"unknown run {run_id}; list runs with "
                                    f"`dspstudio runs -p {self.name}`")
             return Run(row.id, row.kind, json.loads(row.settings), json.loads(row.summary),
-                       unpack_arrays(row.arrays), row.input_hash, row.created)
+                       unpack_arrays(row.arrays), row.input_hash, row.created, row.revision)
 
 
 def _describe_labels(changes: dict) -> str:

@@ -173,8 +173,11 @@ def show_cmd(
     if json:
         echo_json(result)
         return
+    change = result.get("revision_change")
+    if change:  # planned on an earlier revision: its steps by the names planned with
+        console.print(revision_flag(result["run"], change, product), highlight=False)
     console.print(plan_table(result))
-    if result["stale"]:
+    if result["stale"] and not change:
         err_console.print("note: the product changed since this run; plan again")
     _print_explanation(result["explanation"])
 
@@ -187,13 +190,16 @@ def runs_cmd(
     """List the stored runs of a product."""
     with open_store(product, projects) as store:
         rows = ops.runs(store)
+        now = store.revision()
     if json:
         echo_json(rows)
         return
     if not rows:
         console.print(f"no runs yet; run `dspstudio plan -p {product}`")
         return
-    t = Table("run", "kind", "created", "settings", "available", "objectives", "s", "stale")
+    revised = now > 1 or any(r.get("revision", 1) != now for r in rows)
+    t = Table("run", "kind", "created", "settings", "available", "objectives", "s", "stale",
+              *(["rev"] if revised else []))  # the revision, once the product has several
     for r in rows:
         st = r["settings"]
         brief = (
@@ -214,8 +220,18 @@ def runs_cmd(
             " ".join(f"{v:.3f}" for v in obj.values()) if obj else "-",
             f"{r['seconds']:.1f}" if r["seconds"] is not None else "-",
             "yes" if r["stale"] else "",
+            *([str(r.get("revision", 1)) + ("" if r.get("revision", 1) == now else " (old)")]
+              if revised else []),
         )
     console.print(t)
+    earlier = sorted({r["revision"] for r in rows if r.get("revision", 1) != now})
+    if earlier:
+        console.print(
+            f"rev: the product revision each run was planned on; {product} is now at revision "
+            f"{now}. Runs of revision {', '.join(map(str, earlier))} stay readable with "
+            f"`dspstudio show -p {product} --run N` (the part names they were planned with)",
+            highlight=False,
+        )
 
 
 @app.command("check")
@@ -367,6 +383,15 @@ def experiment_ablation_cmd(
         console.print(f"wrote {p}", highlight=False)
 
 
+def revision_flag(run: int, change: dict, product: str) -> str:
+    """The line over an earlier revision's plan: its revision, the present one, what changed."""
+    words = [f"{w} {', '.join(change[w])}" for w in ("changed", "removed", "added") if change[w]]
+    return (f"run {run}: revision {change['since']} (the product is now at revision "
+            f"{change['now']}): parts changed since: {'; '.join(words) or 'none'}. Its steps "
+            f"name the parts as planned; plan again for revision {change['now']}: "
+            f"`dspstudio analyze -p {product}`, then `dspstudio plan -p {product}`")
+
+
 def plan_table(plan_json: dict):
     """The best plan as a rich Table: step, part, agent, tool, direction, and any problem."""
     o = plan_json["objectives"]
@@ -385,7 +410,9 @@ def plan_table(plan_json: dict):
                    + f"{len(plan_json.get('left', []))} parts left assembled: "
                    f"{', '.join(plan_json.get('left_names', []))}")
     t = Table(title=title, caption=caption)
-    for col in ("step", "id", "part", "agent", "tool", "direction", "problem"):
+    change = plan_json.get("revision_change")  # an earlier revision's ids: of its parts
+    ids = f"id (rev {change['since']})" if change else "id"
+    for col in ("step", ids, "part", "agent", "tool", "direction", "problem"):
         t.add_column(col)
     for i, st in enumerate(plan_json["steps"], start=1):
         t.add_row(

@@ -256,6 +256,7 @@ def analyze(
         "settings": s.as_dict(),
         "body_hashes": hashes,  # per body in matrix order: what a revision's analysis reuses
         "part_geometry": part_hashes(assembly),  # name -> geometry+pose hash, for `diff`
+        "revision": store.revision(),  # the product revision analysed
         "full_seconds": full_seconds,
         "reuse": reused,
         "directions": list(DIRECTIONS),

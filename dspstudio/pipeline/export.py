@@ -51,10 +51,11 @@ class ExportSummary:
 
 def load_plan(store: Store, run_id: int | None = None) -> Plan:
     """The plan of a run (latest plan by default), as `dspstudio show` gives it."""
-    from dspstudio.pipeline.planning import PLAN_KIND, show
+    from dspstudio.pipeline.planning import PLAN_KIND, refuse_earlier_revision, show
 
     name = store.name
-    plans = [r.id for r in store.list_runs(kind=PLAN_KIND)]
+    runs = store.list_runs(kind=PLAN_KIND)
+    plans = [r.id for r in runs]
     if not plans:
         raise DspError(f"{name} has no plan yet; run `dspstudio plan -p {name}` first")
     if run_id is not None and run_id not in plans:
@@ -62,6 +63,9 @@ def load_plan(store: Store, run_id: int | None = None) -> Plan:
             f"{name} has no plan run {run_id} (plan runs: {', '.join(map(str, plans))}); "
             f"list them with `dspstudio runs -p {name}` or make one with `dspstudio plan -p {name}`"
         )
+    run = runs[-1] if run_id is None else runs[plans.index(run_id)]
+    refuse_earlier_revision(store, run, "exported (its pictures and motions would show the "
+                                        "present parts)")
     return show(store, run_id)
 
 

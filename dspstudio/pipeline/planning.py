@@ -28,7 +28,7 @@ from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
 from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
-from dspstudio.store import Store
+from dspstudio.store import Run, Store
 
 PLAN_KIND = "plan"
 
@@ -413,6 +413,10 @@ def show(store: Store, run_id: int | None = None) -> Plan:
     # fronts; searches: their gap to them
     if s.get("partial"):  # a selective plan: the targets it frees and the parts left assembled
         extra.update({k: s[k] for k in PARTIAL_KEYS if k in s})
+    extra["revision"] = run.revision  # the product revision it was planned on
+    change = store.revision_change(run.revision)
+    if change is not None:  # an earlier revision: its steps keep the names planned with
+        extra["revision_change"] = change.as_dict()
     plan = Plan(
         run=run.id,
         sequence=s["sequence"],
@@ -450,6 +454,7 @@ def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan
     """Another sequence of a plan run (one of its alternatives) as the JSON of `show`: checked
     step by step on the store's present matrices, with its robot motions."""
     run = store.load_run(run_id, kind=PLAN_KIND)
+    refuse_earlier_revision(store, run, "its alternatives checked on the present parts")
     known = {f.name for f in fields(PlanSettings)}
     settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
     checked = check(store, part_ids, settings)
@@ -481,6 +486,7 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     run = store.load_run(run_id, kind=PLAN_KIND)
     if run.kind != PLAN_KIND or "sequence" not in run.summary:
         raise DspError(f"run {run.id} has no plan to replace")
+    refuse_earlier_revision(store, run, "given another chosen sequence")
     if store.is_stale(run):
         raise DspError(f"run {run.id} is stale; plan again before choosing one of its sequences")
     known = {f.name for f in fields(PlanSettings)}
@@ -497,6 +503,20 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
         summary["search_best"] = best
     store.set_run_summary(run.id, summary)
     return show(store, run.id)
+
+
+def refuse_earlier_revision(store: Store, run: Run, what: str) -> None:
+    """DspError for a run planned on an earlier revision of the product: its part ids name the
+    parts of that revision, so nothing but reading it (`show`) makes sense any more."""
+    change = store.revision_change(run.revision)
+    if change is None:
+        return
+    raise DspError(
+        f"run {run.id} was planned on {change.describe()}; its part ids may name other parts "
+        f"now, so it can be read (`dspstudio show -p {store.name} --run {run.id}`) but not "
+        f"{what}: analyze and plan again (`dspstudio analyze -p {store.name}`, then "
+        f"`dspstudio plan -p {store.name}`)"
+    )
 
 
 def _add_motions(store: Store, run, plan: Plan) -> None:
@@ -532,6 +552,7 @@ def runs(store: Store) -> list[dict]:
                 "kind": r.kind,
                 "created": r.created.isoformat(),
                 "stale": store.is_stale(r),
+                "revision": r.revision,  # the product revision it was planned on
                 "settings": r.settings,
                 "available": s.get("available"),
                 "objectives": s.get("objectives"),

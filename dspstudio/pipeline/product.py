@@ -106,9 +106,9 @@ def import_assembly(
             # in place, in one transaction: a TUI or CLI job may have the file open, and a live
             # SQLite file must never be replaced or deleted under its connections
             with Store.open(target) as store:
-                from dspstudio.pipeline.revision import keep_revision
+                from dspstudio.pipeline.revision import keep_revision, last_analysis
 
-                previous = store.load_result("relations")  # a revision reuses its pairs
+                previous = last_analysis(store)  # a revision reuses its pairs
                 kept = store.replace_assembly(assembly, keep_operator_labels=True)
                 keep_revision(store, previous)
             return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)

@@ -38,8 +38,9 @@ def keep_revision(store: Store, previous: Result | None) -> None:
     store.save_result(REVISION_KIND, dict(previous.arrays), meta, previous.input_hash)
 
 
-def _last_analysis(store: Store) -> Result | None:
-    """The relations result of the latest analysis: the current one, else the kept revision."""
+def last_analysis(store: Store) -> Result | None:
+    """The relations result of the latest analysis: the current one, else the kept revision
+    (also across re-imports with no analysis between them)."""
     for kind in ("relations", REVISION_KIND):
         r = store.load_result(kind)
         if r is not None and "body_hashes" in r.meta:
@@ -50,7 +51,7 @@ def _last_analysis(store: Store) -> Result | None:
 def previous_relations(store: Store, settings: RelationSettings) -> tuple[Previous | None, dict]:
     """The earlier matrices an analysis with `settings` may reuse (None when there are none, or
     they were computed with other settings), and that analysis's meta."""
-    r = _last_analysis(store)
+    r = last_analysis(store)
     if r is None or r.meta.get("settings") != settings.as_dict():
         return None, {}
     a = r.arrays
@@ -63,7 +64,7 @@ def previous_relations(store: Store, settings: RelationSettings) -> tuple[Previo
 def diff(store: Store) -> dict:
     """Parts added, removed and changed (geometry or pose) since the last analysis, and what
     that means for the latest plan."""
-    r = _last_analysis(store)
+    r = last_analysis(store)
     now = part_hashes(store.load_assembly())
     name = store.name
     if r is None:
@@ -99,7 +100,9 @@ def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
     run = next((x for x in reversed(runs) if "sequence" in x.summary), runs[-1])
     names = run.summary.get("names", [])
     hit = [n for n in names if n in touched]
-    lines = [f"latest plan: run {run.id}" + (" (stale)" if store.is_stale(run) else "")]
+    flags = ([f"planned on revision {run.revision}"] if run.revision != store.revision() else [])
+    flags += ["stale"] if store.is_stale(run) else []
+    lines = [f"latest plan: run {run.id}" + (f" ({', '.join(flags)})" if flags else "")]
     if hit:
         lines.append(f"  its steps on changed or removed parts: {', '.join(hit)}")
     if added:
@@ -109,4 +112,5 @@ def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
                      f"`dspstudio plan -p {store.name}`")
     else:
         lines.append("  it is unaffected")
-    return {"run": run.id, "steps_touched": hit, "stale": store.is_stale(run), "lines": lines}
+    return {"run": run.id, "revision": run.revision, "steps_touched": hit,
+            "stale": store.is_stale(run), "lines": lines}

@@ -72,3 +72,60 @@ def test_as1_with_a_bolt_moved_and_a_part_added(cli, projects, tmp_path):
     summary = analyze(store, workers=1)
     assert summary.reuse is not None and summary.reuse["changed"] == 2
     _same(store.load_result("relations").arrays, _full_again(store))
+
+
+def _as1_revised(store: Store):
+    """AS1 with bolt_1 moved 1 mm up and the rod removed, and its part names."""
+    revised = store.load_assembly()
+    bolt = next(p for p in revised.parts if p.name == "bolt_1")
+    bolt.vertices = bolt.vertices + np.array([0.0, 0.0, 1e-3])
+    revised.parts = [Part(name=p.name, path=p.path, vertices=p.vertices, faces=p.faces,
+                          labels=p.labels) for p in revised.parts if p.name != "rod"]
+    return revised
+
+
+def test_as1_plans_of_the_earlier_revision_stay_readable(cli, projects):
+    import_file(AS1, name="as1", projects_dir=projects)
+    store = Store.open("as1", projects)
+    cli("analyze", "-p", "as1", "--workers", "1")
+    cli("plan", "-p", "as1", "--generations", "5", "--iterations", "1", "--population", "20",
+        "--seed", "1")
+    planned = json.loads(cli("show", "-p", "as1", "--run", "1", "--json").stdout)
+    assert planned["revision"] == 1 and "revision_change" not in planned
+    assert store.revision() == 1
+    import_assembly(store.load_assembly(), projects_dir=projects, force=True)
+    assert store.revision() == 1  # the same parts again: no new revision
+    import_assembly(_as1_revised(store), projects_dir=projects, force=True)
+    assert store.revision() == 2
+    runs = json.loads(cli("runs", "-p", "as1", "--json").stdout)
+    assert [(r["run"], r["revision"], r["stale"]) for r in runs] == [(1, 1, True)]
+    table = cli("runs", "-p", "as1").stdout
+    assert "1 (old)" in table and "now at revision 2" in table
+    shown = json.loads(cli("show", "-p", "as1", "--run", "1", "--json").stdout)
+    assert shown["revision"] == 1 and shown["stale"]
+    assert shown["revision_change"] == {"since": 1, "now": 2, "added": [], "removed": ["rod"],
+                                        "changed": ["bolt_1"]}
+    # the steps keep the names they were planned with (ids are reused by the new revision)
+    assert [st["name"] for st in shown["steps"]] == planned["names"] == shown["names"]
+    assert "rod" in shown["names"]
+    out = cli("show", "-p", "as1", "--run", "1").stdout
+    assert ("run 1: revision 1 (the product is now at revision 2): parts changed since: "
+            "changed bolt_1; removed rod") in " ".join(out.split())
+    # reading it is all: export, choose and alternatives say why not
+    for args in (["export", "-p", "as1", "--json", str(projects / "p.json")],
+                 ["choose", "-p", "as1", "--run", "1", "--sequence",
+                  ",".join(map(str, planned["sequence"]))]):
+        failed = cli(*args, ok=False)
+        assert failed.exit_code == 1 and "planned on revision 1" in failed.output, args
+    d = json.loads(cli("diff", "-p", "as1", "--json").stdout)
+    assert d["changed"] == ["bolt_1"] and d["removed"] == ["rod"]
+    assert "rod" in d["plan"]["steps_touched"]
+    # a plan of the new revision is of revision 2; the old one still reads
+    cli("analyze", "-p", "as1", "--workers", "1")
+    cli("plan", "-p", "as1", "--generations", "5", "--iterations", "1", "--population", "20",
+        "--seed", "1")
+    runs = json.loads(cli("runs", "-p", "as1", "--json").stdout)
+    assert [(r["run"], r["revision"], r["stale"]) for r in runs] == [(1, 1, True), (2, 2, False)]
+    latest = json.loads(cli("show", "-p", "as1", "--json").stdout)
+    assert latest["revision"] == 2 and "rod" not in latest["names"]
+    store.close()

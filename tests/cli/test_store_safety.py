@@ -131,6 +131,8 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
     con = sqlite3.connect(path)
     con.execute("ALTER TABLE parts DROP COLUMN permanent")  # as version 1 had it
     con.execute("DROP TABLE overrides")
+    con.execute("DROP TABLE revisions")
+    con.execute("ALTER TABLE runs DROP COLUMN revision")
     con.execute("DELETE FROM schema_version")
     con.execute("INSERT INTO schema_version (version, created) VALUES (1, '2026-01-01')")
     con.commit()

@@ -175,6 +175,8 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
     path = projects / "as1.dsp"
     con = sqlite3.connect(path)
     con.execute("DROP TABLE edits")
+    con.execute("DROP TABLE revisions")
+    con.execute("ALTER TABLE runs DROP COLUMN revision")
     con.execute("DELETE FROM schema_version")  # as version 3 had it
     con.execute("INSERT INTO schema_version (version, created) VALUES (3, '2026-06-01')")
     con.commit()
@@ -185,7 +187,33 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
         assert store.undo() == "labels: value"
     con = sqlite3.connect(path)
     assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (SCHEMA_VERSION,)
-    assert SCHEMA_VERSION == 4
+    assert SCHEMA_VERSION == 5
+
+
+def test_a_store_of_schema_version_4_gets_revisions_and_keeps_its_runs(projects):
+    import_assembly(load_cad(AS1, name="as1"), projects_dir=projects)
+    path = projects / "as1.dsp"
+    with Store.open(path) as store:
+        h = store.assembly_hash()
+        run = store.save_run("plan", {}, {"names": ["rod"]}, {}, h)
+    con = sqlite3.connect(path)
+    con.execute("DROP TABLE revisions")
+    con.execute("ALTER TABLE runs DROP COLUMN revision")
+    con.execute("DELETE FROM schema_version")  # as version 4 had it
+    con.execute("INSERT INTO schema_version (version, created) VALUES (4, '2026-11-01')")
+    con.commit()
+    con.close()
+    with Store.open(path) as store:
+        assert store.revision() == 1 and store.load_run(run).revision == 1
+        assert store.revision_change(1) is None
+        revised = store.load_assembly()  # the rod moved: revision 2, the run stays of 1
+        rod = next(p for p in revised.parts if p.name == "rod")
+        rod.vertices = rod.vertices + 1e-3
+        import_assembly(revised, projects_dir=projects, force=True)
+        assert store.revision() == 2 and [r.revision for r in store.list_runs()] == [1]
+        change = store.revision_change(1)
+        assert (change.added, change.removed, change.changed) == ([], [], ["rod"])
+        assert store.load_run(store.save_run("plan", {}, {}, {}, h)).revision == 2
 
 
 def test_hashes_are_kept_until_the_store_changes_here_or_elsewhere(as1_store):

@@ -102,7 +102,11 @@ class ReviewScreen(Screen):
         "On the right the plan runs (search: algorithm, generations x iterations, p population, "
         "s seed, init): `enter` opens one, `m` marks up to two and `c` compares "
         "them, `d` shows their steps side by side with the differing steps marked. A plan "
-        "computed before labels or geometry changed is flagged STALE. `k` keeps the alternative "
+        "computed before labels or geometry changed is flagged STALE; one planned on an earlier "
+        "revision of the product (before an `import --force` of a revised file) is flagged with "
+        "its revision (rev N) and the parts changed since, and stays readable: its steps name "
+        "the parts it was planned with (alternatives, k, e and v need a plan of this "
+        "revision). `k` keeps the alternative "
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
         "restores the search's best). `e` writes the human-worker guide. `j` jumps to the "
         "Parts screen with the parts the explanation (or the highlighted step's problem) "
@@ -143,6 +147,7 @@ class ReviewScreen(Screen):
         self.following = True  # the run shown is the newest: a newer one replaces it
         self.shown: tuple[int, list[int]] | None = None  # (k, sequence) of the alternative shown
         self.search_best: list[int] | None = None  # the search's best when an alternative is kept
+        self.earlier: dict | None = None  # the run shown is of an earlier revision: what changed
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -238,6 +243,7 @@ class ReviewScreen(Screen):
             return
         self.following = self.run.id == store.list_runs(PLAN_KIND)[-1].id
         self.shown = None
+        self.earlier = plan.extra.get("revision_change")
         self.search_best = plan.search_best
         title = f"best plan of run {self.run.id}"
         if self.search_best:
@@ -247,6 +253,7 @@ class ReviewScreen(Screen):
 
     def clear_plan(self) -> None:
         self.run = None
+        self.earlier = None
         self.query_one("#steps", DataTable).clear()
         self.query_one("#alternatives", DataTable).clear()
 
@@ -256,6 +263,15 @@ class ReviewScreen(Screen):
         stale = self.run is not None and store is not None and store.is_stale(self.run)
         state = "[green]available[/]" if plan.available else "[red]NOT available[/]"
         flag = f"\n[b red]STALE[/][red]: {self.stale_advice(store)}[/]" if stale else ""
+        change = plan.extra.get("revision_change")
+        if change:  # planned on an earlier revision: readable, by the names planned with
+            words = [f"{w} {', '.join(change[w])}" for w in ("changed", "removed", "added")
+                     if change[w]]  # fmt: skip
+            flag = (f"\n[b red]REVISION {change['since']}[/][red] (the product is now at "
+                    f"revision {change['now']}): parts changed since: "
+                    f"{escape('; '.join(words) or 'none')}. The steps name the parts it was "
+                    "planned with; to plan this revision, on the Runs screen (3) press a, "
+                    "then p[/]")
         robot = any(st.robot for st in plan.steps)
         if plan.robot_simulated is False and robot:
             flag += (
@@ -318,6 +334,7 @@ class ReviewScreen(Screen):
         if store is None:
             return
         current = store.plan_hash()  # once, not per run: it reads every part's geometry
+        now = store.revision()
         for r in store.list_runs(PLAN_KIND):
             s, o = r.settings, r.summary.get("objectives") or {}
             mark = "● " if r.id in self.marked else ""
@@ -333,7 +350,8 @@ class ReviewScreen(Screen):
                 search,
                 "yes" if r.summary.get("available") else "no",
                 f"{sum(o.values()):.3f}" if o else "-",
-                Text("STALE", style="red") if r.input_hash != current else "",
+                Text(f"rev {r.revision}", style="red") if r.revision != now
+                else Text("STALE", style="red") if r.input_hash != current else "",
                 key=str(r.id),
             )
         if self.run is not None and table.row_count:
@@ -347,11 +365,23 @@ class ReviewScreen(Screen):
     def _run_selected(self, event: DataTable.RowSelected) -> None:
         self.load(int(event.row_key.value))
 
+    def refused_earlier(self, what: str) -> bool:
+        """True (after telling the operator) when the run shown is of an earlier revision:
+        its part ids are that revision's, so `what` cannot be done on the present parts."""
+        if self.earlier is None or self.run is None:
+            return False
+        self.notify(f"run {self.run.id} was planned on revision {self.earlier['since']} (the "
+                    f"product is now at revision {self.earlier['now']}): it can be read, not "
+                    f"{what}; plan again on the Runs screen (3: a, then p)",
+                    severity="warning", timeout=10)
+        return True
+
     @on(DataTable.RowSelected, "#alternatives")
     def _alternative_selected(self, event: DataTable.RowSelected) -> None:
         k = int(event.row_key.value)
         store = self.app.store
-        if store is None or k >= len(self.alt_X):
+        if store is None or k >= len(self.alt_X) or self.refused_earlier("checked for "
+                                                                         "alternatives"):
             return
         self.query_one("#review-head", Static).update(f"checking alternative {k + 1} ...")
         run_id = self.run.id if self.run else None
@@ -443,6 +473,8 @@ class ReviewScreen(Screen):
         if store is None or plan is None or self.run is None or not plan.steps:
             self.notify("no plan shown", severity="warning")
             return
+        if self.refused_earlier("drawn with the present parts"):
+            return
         table = self.query_one("#steps", DataTable)
         self.app.push_screen(StepPictureScreen(str(store.path), plan, table.cursor_row))
 
@@ -491,6 +523,8 @@ class ReviewScreen(Screen):
         if store is None or self.run is None:
             self.notify("no plan run shown", severity="warning")
             return
+        if self.refused_earlier("given another plan"):
+            return
         if self.shown is not None:
             ids, what = self.shown[1], f"alternative {self.shown[0] + 1}"
         elif self.search_best:
@@ -522,7 +556,7 @@ class ReviewScreen(Screen):
         from dspstudio.tui.screens.export import ExportScreen
 
         store = self.app.require_store()
-        if store is None:
+        if store is None or self.refused_earlier("exported"):
             return
         run_id = self.run.id if self.run else None
         if self.shown is not None and run_id is not None:

@@ -327,6 +327,10 @@ class RunsScreen(Screen):
         if plans:
             last = plans[-1]
             stale = "  [red]STALE: press p to plan again[/]" if store.is_stale(last) else ""
+            now = store.revision()
+            if last.revision != now:  # planned before a re-import of a revised file
+                stale = (f"  [red]planned on revision {last.revision} (the product is now at "
+                         f"revision {now}; it stays readable on Review): press a, then p[/]")
             lines.append(
                 f"plan runs: {len(plans)}, latest run {last.id} "
                 f"({last.created:%Y-%m-%d %H:%M}){stale}"
