@@ -1,12 +1,12 @@
-"""Design revisions in the TUI: an earlier revision's plan still readable on Review and Runs,
-flagged with its revision."""
+"""Design revisions in the TUI: the Products screen's diff (v), and an earlier revision's plan
+still readable on Review and Runs, flagged with its revision."""
 
 from textual.widgets import DataTable, Static
 
 from dspstudio.store import Store
 from dspstudio.tui.app import DspApp
 from tests.cli.test_revision import _as1_revised
-from tests.tui.conftest import SIZE, notifications, sync
+from tests.tui.conftest import SIZE, notifications, sync, wait_until
 
 
 def _revise(projects, name: str) -> None:
@@ -16,6 +16,28 @@ def _revise(projects, name: str) -> None:
     with Store.open(name, projects) as store:
         import_assembly(_as1_revised(store), projects_dir=projects, force=True)
         assert store.revision() == 2
+
+
+@sync
+async def test_products_v_shows_the_diff_of_the_highlighted_product(projects, planned_as1):
+    _revise(projects, planned_as1)
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        assert app.current_mode == "products"
+        await pilot.press("v")
+        dialog = app.screen
+        assert type(dialog).__name__ == "RevisionDiffScreen"
+        await wait_until(pilot, lambda: dialog.result is not None)
+        text = "\n".join(dialog.lines)
+        assert "as1 is at revision 2" in text
+        assert "1 removed, 1 changed" in text
+        assert "removed: rod" in text and "changed: bolt_1" in text
+        assert "its steps on changed or removed parts: rod, bolt_1" in text
+        assert "planned on revision 1" in text and "dspstudio analyze -p as1" in text
+        assert "removed: rod" in str(dialog.query_one("#revision-text", Static).render())
+        await pilot.press("escape")
+        assert type(app.screen).__name__ == "ProductsScreen"
+        assert app.store is None  # looking opened nothing
 
 
 @sync

@@ -38,7 +38,10 @@ class ProductsScreen(Screen):
         "type its path (the right arrow key accepts the completion shown) or press `o` to browse, "
         "optionally a product name, and press `enter`. `d` deletes the highlighted product "
         "(after a y), `e` renames it and `c` copies it under a new name (type it, `enter`); "
-        "a product open in another process is not deleted or renamed."
+        "a product open in another process is not deleted or renamed. `v` shows what changed "
+        "in the highlighted product since its last analysis (after an import with \"replace "
+        "existing\" of a revised file): the parts added, removed and changed, and what that "
+        "means for its latest plan (as `dspstudio diff`)."
     )
     BINDINGS = [
         Binding("enter", "open", "Open", tooltip="Open the highlighted product"),
@@ -48,6 +51,9 @@ class ProductsScreen(Screen):
         Binding("d", "delete", "Delete", tooltip="Delete the highlighted product (asks first)"),
         Binding("e", "rename", "Rename", tooltip="Rename the highlighted product"),
         Binding("c", "copy", "Copy", tooltip="Copy the highlighted product to a new name"),
+        Binding("v", "revision_diff", "Changes",
+                tooltip="Parts added, removed and changed since the last analysis, and what "
+                "it means for the plan"),
         Binding(
             "escape",
             "leave_field",
@@ -231,6 +237,13 @@ class ProductsScreen(Screen):
 
     def action_refresh(self) -> None:
         self.refresh_products()
+
+    def action_revision_diff(self) -> None:
+        from dspstudio.tui.screens.revision import RevisionDiffScreen
+
+        name = self.highlighted()
+        if name is not None:
+            self.app.push_screen(RevisionDiffScreen(Store.path_for(name, self.app.projects_dir)))
 
     def action_browse(self) -> None:
         self.browsing = True
