@@ -111,6 +111,15 @@ class Assembly:
         return [p for p in self.parts if not (p.labels.ignore or p.labels.permanent)]
 
 
+def root_index(parts: list[Part], volume: dict[int, float]) -> int:
+    """Index of the root among `parts`: the first base-labelled part, else the largest by
+    `volume` (by part id)."""
+    bases = [k for k, p in enumerate(parts) if p.labels.base]
+    if bases:
+        return bases[0]
+    return int(np.argmax([volume[p.id] for p in parts]))
+
+
 def host_of(part: Part, candidates: list[Part], gap: float = 1e-3) -> Part | None:
     """The part a permanent part is set in, None when no candidate's box comes within `gap`
     (metres) of its own.

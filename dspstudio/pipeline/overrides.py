@@ -13,18 +13,13 @@ from dataclasses import dataclass
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
-from dspstudio.pipeline.product import select_parts
+from dspstudio.pipeline.product import select_part
 from dspstudio.store import Override, Store
 
 
 def _one_part(store: Store, selector: str, role: str) -> str:
-    ids = select_parts(store, [selector])
-    names = {r["id"]: r["name"] for r in store.part_table()}
-    if len(ids) != 1:
-        shown = ", ".join(names[i] for i in ids[:5])
-        raise DspError(f"{role} {selector!r} matches {len(ids)} parts ({shown}); give one id or "
-                       "name")
-    return names[ids[0]]
+    part_id = select_part(store, selector, role)
+    return next(r["name"] for r in store.part_table() if r["id"] == part_id)
 
 
 def _direction(text: str) -> str:

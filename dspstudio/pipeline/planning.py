@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.core.assembly import root_index
 from dspstudio.core.ccg import INITIALISERS, removable
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.joints import apply_joints
@@ -51,7 +52,7 @@ class PlanContext:
 
 def load_plan_input(store: Store) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale."""
-    from dspstudio.pipeline.tools import load_tools
+    from dspstudio.pipeline.tools import changed_tools, load_tools
 
     rel = load_relations(store)  # DspError when missing or stale
     name = store.name
@@ -72,8 +73,7 @@ def load_plan_input(store: Store) -> PlanContext:
         )
     parts = [by_id[int(i)] for i in ids]
     tools = [assignment.tools[p.id] for p in parts]
-    bases = [k for k, p in enumerate(parts) if p.labels.base]
-    root = bases[0] if bases else int(np.argmax([table[p.id]["volume"] for p in parts]))
+    root = root_index(parts, {i: r["volume"] for i, r in table.items()})
     # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
     joints = stored_joints(rel)
     manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
@@ -90,12 +90,8 @@ def load_plan_input(store: Store) -> PlanContext:
                 f"the robot motions of {name} are stale (geometry or labels changed); run the "
                 f"robot simulation again (`dspstudio simulate -p {name}`)"
             )
-        stored = mres.meta.get("tools", {})
-        changed = [
-            p.name
-            for p, tool in zip(parts, tools, strict=True)
-            if stored.get(str(p.id), tool) != tool
-        ]
+        now = {p.id: t for p, t in zip(parts, tools, strict=True)}
+        changed = [by_id[i].name for i in changed_tools(mres, now)]
         if changed:
             raise DspError(
                 f"the robot motions of {name} were simulated with other tools for "

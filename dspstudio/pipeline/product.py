@@ -14,7 +14,7 @@ from dspstudio.errors import DspError
 from dspstudio.store import Store, check_name, integrity_problem, list_products, name_from_file
 
 __all__ = ["ImportSummary", "import_assembly", "import_file", "label_parts", "list_products",
-           "select_parts"]
+           "select_part", "select_parts"]
 
 
 IMPORT_KIND = "import"  # result kind: how the file was read (tessellation settings, cache, times)
@@ -163,6 +163,18 @@ def select_parts(store: Store, selectors: list[str]) -> list[int]:
             )
         chosen.extend(m for m in matches if m not in chosen)
     return chosen
+
+
+def select_part(store: Store, selector: str, role: str = "part") -> int:
+    """The id of the one part `selector` (an id, a name or a glob) names; DspError for none or
+    several (`role` names the argument in the message)."""
+    ids = select_parts(store, [selector])
+    if len(ids) != 1:
+        names = {r["id"]: r["name"] for r in store.part_table()}
+        shown = ", ".join(names[i] for i in ids[:5])
+        raise DspError(f"{role} {selector!r} matches {len(ids)} parts ({shown}); give one id or "
+                       "name")
+    return ids[0]
 
 
 def label_parts(store: Store, selectors: list[str], **changes) -> list[dict]:

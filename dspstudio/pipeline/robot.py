@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.core.assembly import root_index
 from dspstudio.core.plan import Plan
 from dspstudio.core.robot.feasibility import motion_arrays
 from dspstudio.core.robot.feasibility import simulate as simulate_parts
@@ -16,7 +17,8 @@ from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import computed_if, load_relations
-from dspstudio.pipeline.tools import decide_tools, load_tools, save_tools
+from dspstudio.pipeline.product import select_part
+from dspstudio.pipeline.tools import changed_tools, decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -96,7 +98,7 @@ def simulate(
         return run_chunks(fn, chunks, shared=shared, workers=workers, scheduler=scheduler,
                           progress=prog, message="robot simulation")  # fmt: skip
 
-    root = root_index(store, parts)
+    root = root_index(parts, {r["id"]: r["volume"] for r in store.part_table()})
     results = simulate_parts(
         parts, computed_if(rel)[0], None if workcell is None else str(workcell), s,
         progress, runner, root,
@@ -155,38 +157,10 @@ def simulate(
     )
 
 
-def root_index(store: Store, parts: list) -> int:
-    """Index of the root among `parts`: the base-labelled part, else the largest by volume."""
-    bases = [k for k, p in enumerate(parts) if p.labels.base]
-    if bases:
-        return bases[0]
-    volume = {r["id"]: r["volume"] for r in store.part_table()}
-    return int(np.argmax([volume[p.id] for p in parts]))
-
-
 def motion_tools_stale(store: Store) -> bool:
-    """True when the stored motions used other tools than the current assignment.
-
-    The assembly hash leaves the tool override out, so a tool change is detected here.
-    """
+    """True when the stored motions used other tools than the current assignment."""
     m = store.load_result(KIND)
-    if m is None:
-        return False
-    stored = m.meta.get("tools", {})
-    now = {str(i): tool for i, tool in load_tools(store).tools.items()}
-    return any(stored.get(k) != v for k, v in now.items() if k in stored)
-
-
-def _find_part(store: Store, ref: str):
-    parts = store.load_assembly().parts
-    for p in parts:
-        if str(p.id) == ref or p.name == ref:
-            return p
-    low = [p for p in parts if p.name.lower() == ref.lower()]
-    if len(low) == 1:
-        return low[0]
-    raise DspError(f"no part {ref!r} in {store.name}; list parts with `dspstudio tools -p "
-                   f"{store.name}`")  # fmt: skip
+    return m is not None and bool(changed_tools(m, load_tools(store).tools))
 
 
 def tool_table(store: Store) -> list[dict]:
@@ -211,19 +185,19 @@ def tool_table(store: Store) -> list[dict]:
 
 def set_tool(store: Store, part: str, tool: str | None) -> dict:
     """Override a part's tool as an operator edit ("E1".."E7" or "human"; None or "" clears)."""
-    p = _find_part(store, part)
+    part_id = select_part(store, part, "part")
     value = (tool or "").strip()
     if value:
         value = HUMAN if value.lower() == HUMAN else value.upper()
         if value != HUMAN and value not in TOOL_NAMES:
             raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)} or human")
-    store.set_labels([p.id], tool=value)
+    (row,) = store.set_labels([part_id], tool=value)
     assignment = load_tools(store)
     return {
-        "id": p.id,
-        "name": p.name,
-        "tool": assignment.tools[p.id],
-        "reason": assignment.reasons[p.id],
+        "id": part_id,
+        "name": row["name"],
+        "tool": assignment.tools[part_id],
+        "reason": assignment.reasons[part_id],
     }
 
 

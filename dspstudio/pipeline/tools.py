@@ -52,6 +52,14 @@ class ToolAssignment:
         return self.tools.get(part_id) == HUMAN
 
 
+def changed_tools(motion: Result, tools: dict[int, str]) -> list[int]:
+    """Ids (in `tools` order) of the parts that the stored robot motions were simulated with
+    another tool than `tools` gives them; parts the simulation did not record are not counted.
+    The assembly hash leaves the tool override out, so a tool change is detected here."""
+    stored = motion.meta.get("tools", {})
+    return [i for i, tool in tools.items() if stored.get(str(i), tool) != tool]
+
+
 def rules_of(tools: dict[str, Tool] | None, settings: RobotSettings | None) -> dict:
     """What of a tool library and robot settings differs from the defaults (JSON-ready)."""
     rules: dict = {}

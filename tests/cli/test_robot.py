@@ -46,7 +46,7 @@ def test_tools_show_and_override(cli, projects) -> None:
     bad = cli("tools", "-p", "capped", "block", "--tool", "E9", ok=False)
     assert bad.exit_code == 1 and "unknown tool" in bad.output
     bad = cli("tools", "-p", "capped", "nothing", "--tool", "E1", ok=False)
-    assert bad.exit_code == 1 and "no part 'nothing'" in bad.output
+    assert bad.exit_code == 1 and "unknown part 'nothing'" in bad.output
     cli("tools", "-p", "capped", "block", "--tool", "")  # clears the override
     rows = json.loads(cli("tools", "-p", "capped", "--json").stdout)
     assert {r["name"]: r["tool"] for r in rows}["block"] == "E2"
