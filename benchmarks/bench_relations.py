@@ -37,6 +37,7 @@ import dspstudio.core.relations as relations_mod
 from dspstudio.core.assembly import bodies
 from dspstudio.core.cad import load_cad
 from dspstudio.core.demo import build_demo, rect, region, ring, stack
+from dspstudio.core.fcl_mesh import bvh_model
 from dspstudio.core.frame import FrameSettings, product_frame
 from dspstudio.core.joints import detect_joints
 from dspstudio.core.relations import RelationSettings, part_geometry, relations
@@ -111,11 +112,7 @@ def naive_baseline(meshes, step_mm: float, tol_mm: float = 0.01) -> float:
     t = time.perf_counter()
     objs, boxes = [], []
     for v, f in meshes:
-        m = fcl.BVHModel()
-        m.beginModel(len(v), len(f))
-        m.addSubModel(v, f)
-        m.endModel()
-        objs.append(m)
+        objs.append(bvh_model(v, f))
         boxes.append((v.min(axis=0), v.max(axis=0)))
     step, tol = step_mm * 1e-3, tol_mm * 1e-3
     req = fcl.CollisionRequest(num_max_contacts=10_000, enable_contact=True)

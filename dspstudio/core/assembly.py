@@ -157,14 +157,9 @@ def _touching_pairs(a: Part, b: Part, limit: int = 20_000) -> int:
     """Triangle pairs of two meshes that touch or cross (python-fcl), up to `limit`."""
     import fcl
 
-    objs = []
-    for p in (a, b):
-        m = fcl.BVHModel()
-        m.beginModel(len(p.vertices), len(p.faces))
-        m.addSubModel(np.ascontiguousarray(p.vertices, float),
-                      np.ascontiguousarray(p.faces, np.int32))
-        m.endModel()
-        objs.append(fcl.CollisionObject(m, fcl.Transform()))
+    from dspstudio.core.fcl_mesh import mesh_object
+
+    objs = [mesh_object(p.vertices, p.faces) for p in (a, b)]
     request = fcl.CollisionRequest(num_max_contacts=limit, enable_contact=True)
     result = fcl.CollisionResult()
     return int(fcl.collide(objs[0], objs[1], request, result))

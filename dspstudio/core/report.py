@@ -32,6 +32,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from dspstudio.core.fcl_mesh import mesh_object
+
 KINDS = ("duplicate", "reference", "isolated", "detached", "no_geometry", "interference",
          "open_mesh", "units", "unnamed", "fit")
 NOTES = ("unnamed", "fit")  # said for the operator's information, not defects
@@ -156,25 +158,11 @@ def box_gaps(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.maximum(gap, 0.0), axis=2)
 
 
-def _fcl_models(parts: list[PartInput]) -> list:
-    import fcl
-
-    out = []
-    for p in parts:
-        m = fcl.BVHModel()
-        m.beginModel(len(p.vertices), len(p.faces))
-        m.addSubModel(np.ascontiguousarray(p.vertices, float),
-                      np.ascontiguousarray(p.faces, np.int32))
-        m.endModel()
-        out.append(fcl.CollisionObject(m, fcl.Transform()))
-    return out
-
-
 def pair_distances(parts: list[PartInput], pairs: list[tuple[int, int]]) -> dict:
     """Surface distance of each pair (0 where the surfaces meet or cross): {(a, b): metres}."""
     import fcl
 
-    objs = _fcl_models(parts)
+    objs = [mesh_object(p.vertices, p.faces) for p in parts]
     out = {}
     creq, dreq = fcl.CollisionRequest(), fcl.DistanceRequest()
     for a, b in pairs:

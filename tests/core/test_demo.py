@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dspstudio.core.demo import DESIGNED_OVERLAPS, build_demo
+from dspstudio.core.fcl_mesh import mesh_object
 from dspstudio.core.relations import DIRECTIONS, part_geometry, relations
 
 SHRINK = 0.05e-3  # metres each surface moves inward: touching pairs part, 0.3 mm overlaps stay
@@ -43,12 +44,7 @@ def test_closed_positive_solids_in_metres(demo):
 
 def _shrunk(p):
     m = p.mesh
-    v = m.vertices - SHRINK * m.vertex_normals
-    bvh = fcl.BVHModel()
-    bvh.beginModel(len(v), len(m.faces))
-    bvh.addSubModel(v, m.faces)
-    bvh.endModel()
-    return fcl.CollisionObject(bvh, fcl.Transform())
+    return mesh_object(m.vertices - SHRINK * m.vertex_normals, m.faces)
 
 
 def test_only_designed_overlaps(demo):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
+from dspstudio.core.fcl_mesh import bvh_model
 from dspstudio.core.robot.tools import Tool, tool_primitives
 from dspstudio.core.robot.workcell import LinkShape, Workcell
 
@@ -20,7 +21,7 @@ def _geometry(kind: str, size: tuple[float, ...]):
         import trimesh
 
         m = trimesh.creation.annulus(size[0], size[1], size[2], sections=24)
-        return mesh_model(np.asarray(m.vertices), np.asarray(m.faces))
+        return bvh_model(np.asarray(m.vertices), np.asarray(m.faces))
     return fcl.Box(*size)
 
 
@@ -46,15 +47,6 @@ def capsules(shapes: list[LinkShape]) -> list[LinkShape]:
             used |= {i, *caps}
             out.append(LinkShape(c.link, "capsule", (r, length), c.T))
     return out + [s for i, s in enumerate(shapes) if i not in used]
-
-
-def mesh_model(vertices: np.ndarray, faces: np.ndarray) -> fcl.BVHModel:
-    """An fcl BVH of a triangle mesh: vertices (n, 3) float, faces (m, 3) int."""
-    m = fcl.BVHModel()
-    m.beginModel(len(vertices), len(faces))
-    m.addSubModel(np.ascontiguousarray(vertices, float), np.ascontiguousarray(faces, np.int32))
-    m.endModel()
-    return m
 
 
 class CollisionWorld:
@@ -95,7 +87,7 @@ class CollisionWorld:
         self.fixed_mgr = fcl.DynamicAABBTreeCollisionManager()
         self.fixed_mgr.registerObjects(self.fixed)
         self.fixed_mgr.setup()
-        self.part_geoms = [mesh_model(v, f) for v, f in parts]
+        self.part_geoms = [bvh_model(v, f) for v, f in parts]
         allv = np.concatenate([v for v, _ in parts]) @ pose[:3, :3].T + pose[:3, 3]
         self.product_box = (allv.min(axis=0), allv.max(axis=0))  # world frame
         self.part_objs = [fcl.CollisionObject(g, _tf(pose)) for g in self.part_geoms]
