@@ -157,9 +157,30 @@ def locked_parts(inp: PlanInput) -> list[int]:
     return locked(inp)
 
 
+def _never_explanation(inp: PlanInput, never: list[int], states: int) -> list[str]:
+    """Why no sequence is available when every reachable removal state was visited: the parts
+    no state lets out, what blocks each in the assembled product, and its neighbours (a part
+    leaves only while it touches one that stays)."""
+    names = ", ".join(inp.names[k] for k in never)
+    out = [f"no available sequence with straight withdrawals (all {states:,} reachable removal "
+           f"states tried): no order can take out {names}"]
+    everyone = list(range(inp.n))
+    for k in never:
+        parts = []
+        for j in inp.rows_of(k):
+            b = [i for i in everyone if i != k and not inp.if_[j, i, k]]
+            d = inp.direction_label(inp.directions[j], k)
+            parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}" if b else f"{d} free")
+        near = [inp.names[i] for i in everyone if i != k and inp.ct[i, k]]
+        out.append(f"{inp.names[k]} is blocked " + "; ".join(parts) + f"; it touches only "
+                   f"{', '.join(near) or 'nothing'} (it may leave only while one of those stays)")
+    return out
+
+
 def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
     """Why each locked part cannot leave: the locked parts (and the root) in each direction,
-    and, for a part free along some direction, that no robot motion of it is clear."""
+    and, for a part free along some direction, that no robot motion of it is clear, or that
+    the rest would come apart without it."""
     stay = locked + [inp.root]
     details = []
     involved = set(locked)
@@ -269,17 +290,28 @@ def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
 FALLBACK_STATES = 500_000  # removal states the fallback of a search that found nothing may visit
 
 
-def _exact_witness(inp: PlanInput, settings: PlanSettings) -> np.ndarray | None:
+def _exact_witness(inp: PlanInput, settings: PlanSettings
+                   ) -> tuple[np.ndarray | None, tuple[list[int], int] | None]:
     """The least difficult available sequence, by DP over every reachable removal state, when
-    there are at most FALLBACK_STATES of them (pushdevice: 88,528, a tenth of a second); None
-    when there are more, or no available sequence at all."""
+    there are at most FALLBACK_STATES of them (pushdevice: 88,528, a tenth of a second); else
+    None. When every state was visited and none is available: the proof, (the parts left in a
+    deepest state reached, root excepted; the number of states), else None."""
     from dspstudio.core.exact import ExactLimit, optimum_over, reachable_states
 
     try:
         states = reachable_states(inp, FALLBACK_STATES, objectives="d")
     except ExactLimit:
-        return None
-    return optimum_over(inp, states, "d", settings).sequence
+        return None, None
+    if states.complete:
+        return optimum_over(inp, states, "d", settings).sequence, None
+    ever = np.zeros(inp.n, dtype=bool)  # removable in some reachable state
+    for t in range(len(states.keys)):
+        ever |= states.removable(t).any(axis=0)
+    never = [k for k in range(inp.n) if k != inp.root and not ever[k]]
+    if not never:  # each part can go somewhere, but no order takes them all: the deepest state
+        deepest = states.keys[-1][0]
+        never = [k for k in range(inp.n) if k != inp.root and (deepest & inp._onehot[k]).any()]
+    return None, (never, states.count)
 
 
 def plan(
@@ -319,7 +351,7 @@ def plan(
         return PlanOutcome(run_id, False, explanation, summary)
     t0 = time.perf_counter()
     res = run_search(inp, settings, progress, on_generation)
-    best, found_by = res.best, "search"
+    best, found_by, proof = res.best, "search", None
     summary = _plan_summary(ctx, best, settings)
     suggestions = []
     if not summary["available"]:
@@ -328,8 +360,8 @@ def plan(
         from dspstudio.core.suggest import witness
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
-        walked, found = _exact_witness(inp, settings), "breadth-first over removal states"
-        if walked is None:
+        (walked, proof), found = _exact_witness(inp, settings), "DP over the removal states"
+        if walked is None and proof is None:
             walked, _ = witness(inp, np.random.default_rng(settings.seed), 32)
             found = "depth-first walk over removal states"
         if walked is not None:
@@ -340,6 +372,8 @@ def plan(
             suggestions = [v.as_dict() for v in views]
     seconds = time.perf_counter() - t0
     explanation = [] if summary["available"] else _explain_steps(summary)
+    if not summary["available"] and proof is not None:  # proven: no order takes them out
+        explanation = _never_explanation(inp, *proof)
     if suggestions:
         explanation += unlock_lines(views, store.name)
     summary.update(

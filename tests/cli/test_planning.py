@@ -363,20 +363,24 @@ def test_toolpost_has_no_available_sequence(cli, projects):
     cli("import", TOOLPOST, "--name", "tp")
     with Store.open("tp", projects) as store:
         analyze(store, workers=1)
-    out = cli("plan", "-p", "tp", ok=False)
+        parts = {r["name"]: r for r in store.part_table()}
+    # the ring is trapped on the body: they leave the block together, as one piece
+    assert parts["Ring"]["permanent"] and parts["Ring"]["label_source"]["host"] == "body"
+    out = cli("plan", "-p", "tp", "--generations", "10", ok=False)
     assert out.exit_code == 1
-    assert "no available sequence" in out.output and "lock each other" in out.output
-    for name in ("body", "Ring", "block"):
-        assert name in out.output
+    text = " ".join(out.output.split())
+    assert "no available sequence with straight withdrawals (all 11 reachable removal states " \
+           "tried): no order can take out wedge" in text
+    assert "wedge is blocked +x by Part1" in text and "make wedge flexible" in text
     with Store.open("tp", projects) as store:
         run = store.load_run(kind="plan")
-        assert not run.summary["available"] and not run.summary["searched"]
-        assert "lock each other" in run.summary["explanation"][0]
+        assert not run.summary["available"] and run.summary["searched"]
+        assert "no order can take out wedge" in run.summary["explanation"][0]
     shown = json.loads(cli("show", "-p", "tp", "--json").stdout)
     assert not shown["available"] and shown["explanation"]
     assert any("blocked in every direction" in " ".join(s["reasons"]) for s in shown["steps"])
     exact = cli("plan", "-p", "tp", "--exact", ok=False)
-    assert exact.exit_code == 1 and "lock each other" in exact.output
+    assert exact.exit_code == 1 and "no available sequence" in exact.output
 
 
 def test_ignored_parts_are_left_out(cli, projects):

@@ -42,9 +42,10 @@ def tp(projects, toolpost_store):
 def test_plan_says_why_toolpost_is_locked_and_how_to_unlock_it(cli, tp):
     out = cli("plan", "-p", tp, "--generations", "5", "--iterations", "1", ok=False)
     assert out.exit_code == 1
-    assert "lock each other" in out.output and "to unlock it" in out.output
+    assert "no order can take out wedge" in out.output and "to unlock it" in out.output
     assert f"dspstudio suggest -p {tp} --apply 1" in out.output
-    ids = [r["id"] for r in json.loads(cli("parts", "-p", tp, "--json").output)]
+    ids = [r["id"] for r in json.loads(cli("parts", "-p", tp, "--json").output)
+           if not r["permanent"]]  # the ring rides out with the body
     root = next(r["id"] for r in json.loads(cli("parts", "-p", tp, "--json").output)
                 if r["name"] == "block")
     order = [i for i in ids if i != root] + [root]

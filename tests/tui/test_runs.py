@@ -193,11 +193,12 @@ async def test_a_plan_that_is_not_available_is_explained(projects):
         await pilot.press("p")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)
         state = str(screen.query_one("#run-state", Static).render())
-        assert "NOT available" in state and "lock each other" in state, state
+        assert "NOT available" in state and "no order can take out wedge" in state, state
         await pilot.press("4")
         head = str(app.screen.query_one("#review-head", Static).render())
-        assert "NOT available" in head and "body is blocked" in head, head
-        assert app.screen.query_one("#steps", DataTable).row_count == 8
+        assert "NOT available" in head and "wedge is blocked" in head, head
+        # the body and its ring come out as one piece: 7 steps for the 8 parts
+        assert app.screen.query_one("#steps", DataTable).row_count == 7
 
 
 async def quit_during_a_plan(planned_demo: str) -> tuple[float, tuple]:
