@@ -18,6 +18,8 @@ from dspstudio.cli.common import (
     open_store,
     product_option,
     projects_option,
+    scheduler_option,
+    workers_option,
 )
 from dspstudio.core.relations import RelationSettings
 from dspstudio.pipeline import analysis as ops
@@ -31,14 +33,8 @@ def analyze(
         str,
         typer.Option(help="Clearance delta of the CF moves: 0.1mm, 100um, or metres."),
     ] = "0.1mm",
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes (default: all cores; 1 runs inline).", min=1),
-    ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
-    ] = None,
+    workers: workers_option = None,
+    scheduler: scheduler_option = None,
     full: Annotated[
         bool, typer.Option("--full", help="Compute every pair again (no reuse of the last run).")
     ] = False,

@@ -41,6 +41,14 @@ product_option = Annotated[
     str, typer.Option("--product", "-p", help="Product name (or a path to its .dsp file).")
 ]
 json_option = Annotated[bool, typer.Option("--json", help="Print JSON for machines.")]
+workers_option = Annotated[
+    int | None,
+    typer.Option(help="Local worker processes (default: all cores; 1 runs inline).", min=1),
+]
+scheduler_option = Annotated[
+    str | None,
+    typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
+]
 
 
 def open_store(product: str, projects: Path | None) -> Store:

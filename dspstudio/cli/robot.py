@@ -18,6 +18,8 @@ from dspstudio.cli.common import (
     open_store,
     product_option,
     projects_option,
+    scheduler_option,
+    workers_option,
 )
 from dspstudio.pipeline import robot as ops
 
@@ -26,14 +28,8 @@ from dspstudio.pipeline import robot as ops
 @fail_on_error
 def simulate(
     product: product_option,
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes (default: all cores; 1 runs inline).", min=1),
-    ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
-    ] = None,
+    workers: workers_option = None,
+    scheduler: scheduler_option = None,
     workcell: Annotated[
         Path | None,
         typer.Option(
