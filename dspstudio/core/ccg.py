@@ -84,6 +84,18 @@ def removable(
     return ok
 
 
+def never_removable(inp: PlanInput) -> np.ndarray:
+    """(N,) bool, parts no order takes out with the root present (the root included): every
+    removable part taken out, round after round, until none is."""
+    alive = np.ones(inp.n, dtype=bool)
+    while True:
+        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
+        if not ok.any():
+            break
+        alive &= ~ok
+    return alive
+
+
 def _connected_without(inp: PlanInput, alive: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(n,) bool, whether alive minus part v[s] stays connected in each row."""
     a = alive.copy()

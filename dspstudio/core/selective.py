@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dspstudio.core.ccg import removable
+from dspstudio.core.ccg import never_removable, removable
 from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
 
 
@@ -61,17 +61,6 @@ class SelectiveResult:
     relevant: np.ndarray
     never: list[int]
     method: str
-
-
-def never_removable(inp: PlanInput) -> np.ndarray:
-    """(N,) bool, parts no order takes out with the root present (the root included)."""
-    alive = np.ones(inp.n, dtype=bool)
-    while True:
-        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
-        if not ok.any():
-            break
-        alive &= ~ok
-    return alive
 
 
 def relevant_parts(inp: PlanInput, targets: np.ndarray, stay: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dspstudio.core.ccg import bfs_distance, ccgi, removable
+from dspstudio.core.ccg import bfs_distance, ccgi, never_removable, removable
 from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
 
 # preference order among equally small fixes
@@ -79,12 +79,7 @@ class SuggestSettings:
 
 def locked(inp: PlanInput) -> list[int]:
     """Parts that no order takes out with the root present (empty when none is locked)."""
-    alive = np.ones(inp.n, dtype=bool)
-    while True:
-        ok = removable(inp, alive[None, :], order=True, stable=False, motion=True)[0]
-        if not ok.any():
-            break
-        alive &= ~ok
+    alive = never_removable(inp)
     alive[inp.root] = False
     return np.flatnonzero(alive).tolist()
 
