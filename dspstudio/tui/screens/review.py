@@ -421,11 +421,10 @@ class ReviewScreen(Screen):
                 keys.append("a")
             if motion is not None:
                 # stale by its hash (labels, geometry), or simulated with a tool since overridden
-                tools = motion.meta.get("tools", {})
-                moved = any(
-                    r["tool"] and tools.get(str(r["id"]), r["tool"]) != r["tool"]
-                    for r in store.part_table()
-                )
+                from dspstudio.pipeline.tools import changed_tools
+
+                overrides = {r["id"]: r["tool"] for r in store.part_table() if r["tool"]}
+                moved = bool(changed_tools(motion, overrides))
                 if store.is_stale(motion) or moved:
                     keys.append("s")
         keys.append("p")
