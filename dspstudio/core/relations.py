@@ -228,11 +228,18 @@ def _corner_angles(tri: np.ndarray) -> np.ndarray:
     return out
 
 
+FAN_DEGREE = 48  # faces at one vertex beyond which its normals are grouped (a fan's centre)
+
+
 def corner_normals(
     faces: np.ndarray, normal: np.ndarray, angle: np.ndarray, crease_angle: float
 ) -> np.ndarray:
     """(m, 3, 3) float: per face corner, the mean normal of the faces at that vertex whose normals
     are within crease_angle degrees of this face's normal, weighted by their angles there.
+
+    Every pair of faces at a vertex is compared, except at vertices of more than FAN_DEGREE
+    faces (the centre of a finely tessellated circle: 1,250 faces, 1.5 million pairs), where
+    faces of equal normals (to 1e-9) are compared once as a group: linear, not quadratic.
 
     faces : (m, 3) int, normal : (m, 3) float unit, angle : (m, 3) float corner angles.
     """
@@ -243,16 +250,32 @@ def corner_normals(
     sv, sf = cv[order], cf[order]
     start = np.r_[0, np.nonzero(np.diff(sv))[0] + 1]
     size = np.diff(np.r_[start, len(sv)])
-    gs = np.repeat(start, size)
-    gz = np.repeat(size, size)
-    own = np.repeat(np.arange(len(sv)), gz)
+    wa = angle.reshape(-1)[order]
+    cos_min = np.cos(np.radians(crease_angle))
+    acc = np.zeros((len(sv), 3))
+    fan = size > FAN_DEGREE
+    small = np.repeat(~fan, size)  # corners at ordinary vertices: every pair, as always
+    gs = np.repeat(start[~fan], size[~fan])
+    gz = np.repeat(size[~fan], size[~fan])
+    at = np.flatnonzero(small)
+    own = np.repeat(at, gz)
     offs = np.arange(len(own)) - np.repeat(np.cumsum(gz) - gz, gz)
-    other = gs[own] + offs
+    other = np.repeat(gs, gz) + offs
     fo, fx = sf[own], sf[other]
     cosang = np.einsum("ij,ij->i", normal[fo], normal[fx])
-    w = np.where(cosang >= np.cos(np.radians(crease_angle)), angle.reshape(-1)[order][other], 0.0)
-    acc = np.zeros((len(sv), 3))
+    w = np.where(cosang >= cos_min, wa[other], 0.0)
     np.add.at(acc, own, w[:, None] * normal[fx])
+    for a, n in zip(start[fan], size[fan], strict=True):  # a few fan centres per mesh
+        idx = np.arange(a, a + n)
+        nf = normal[sf[idx]]
+        _, first, inv = np.unique(np.round(nf * 1e9), axis=0, return_index=True,
+                                  return_inverse=True)
+        inv = inv.reshape(-1)
+        grouped = np.zeros((len(first), 3))
+        np.add.at(grouped, inv, wa[idx][:, None] * nf)
+        rep = nf[first]
+        near = (rep @ rep.T) >= cos_min
+        acc[idx] = (near.astype(float) @ grouped)[inv]
     acc /= np.linalg.norm(acc, axis=1)[:, None]
     out = np.empty((3 * m, 3))
     out[order] = acc

@@ -193,3 +193,21 @@ def test_mesh_tolerance_switch_is_stored_in_settings():
     s = replace(RelationSettings(), mesh_tolerance=False)
     assert s.as_dict()["mesh_tolerance"] is False
     assert RelationSettings().as_dict()["chord_angle"] == 50.0
+
+
+def test_fan_centres_give_the_corner_normals_of_every_pair():
+    """A finely tessellated cylinder (fan caps of 300 faces at one vertex): the grouped normals
+    at the fan centres equal the all-pairs ones."""
+    import trimesh
+
+    import dspstudio.core.relations as rel
+
+    m = trimesh.creation.cylinder(radius=0.004, height=0.02, sections=300)
+    fast = rel.part_geometry(m.vertices, m.faces).corner_normal
+    saved = rel.FAN_DEGREE
+    try:
+        rel.FAN_DEGREE = 10**9  # every pair everywhere
+        slow = rel.part_geometry(m.vertices, m.faces).corner_normal
+    finally:
+        rel.FAN_DEGREE = saved
+    assert np.allclose(fast, slow, atol=1e-12)
