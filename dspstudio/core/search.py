@@ -29,9 +29,6 @@ from dspstudio.core.operators import (
     CutPasteMutation,
     OrderCrossover,
     SwapMutation,
-    break_join,
-    cut_paste,
-    swap,
 )
 from dspstudio.core.operators.crossover import ox_pairs
 from dspstudio.core.parallel import default_workers, run_chunks
@@ -237,6 +234,17 @@ def das_dennis(n_obj: int, pop_size: int, max_partitions: int) -> np.ndarray:
     return get_reference_directions("das-dennis", n_obj, n_partitions=p)
 
 
+def mutations(settings: PlanSettings) -> ChainedMutation:
+    """Swap, cut-and-paste and break-and-join in turn, each at its rate of the settings."""
+    return ChainedMutation(
+        [
+            SwapMutation(prob=settings.mutation_rate),
+            CutPasteMutation(prob=settings.cut_paste_rate),
+            BreakJoinMutation(prob=settings.break_join_rate),
+        ]
+    )
+
+
 def make_algorithm(inp: PlanInput, settings: PlanSettings):
     """The pymoo algorithm of the settings: NSGA-III, NSGA-II, or GA for a single objective."""
     if settings.algorithm not in ALGORITHMS:
@@ -249,13 +257,7 @@ def make_algorithm(inp: PlanInput, settings: PlanSettings):
         pop_size=settings.population,
         sampling=InitialSampling(inp, settings.init, settings),
         crossover=OrderCrossover(prob=settings.crossover_rate),
-        mutation=ChainedMutation(
-            [
-                SwapMutation(prob=settings.mutation_rate),
-                CutPasteMutation(prob=settings.cut_paste_rate),
-                BreakJoinMutation(prob=settings.break_join_rate),
-            ]
-        ),
+        mutation=mutations(settings),
         eliminate_duplicates=PermutationDuplicates(),
     )
     n_obj = len(settings.objective_indices())
@@ -480,11 +482,7 @@ def run_ga_iteration(
     X = initialise(inp, settings.init, pop, rng, settings)
     X = X[_unique_rows(X, seen)]
     ev = evaluate(inp, X, settings)
-    mutations = (
-        (swap, settings.mutation_rate),
-        (cut_paste, settings.cut_paste_rate),
-        (break_join, settings.break_join_rate),
-    )
+    mutation = mutations(settings)
     for g in range(Tg):
         n = len(X)
         key = np.lexsort([ev.F[:, j], ev.cv])  # rank by (violation, fitness)
@@ -498,11 +496,7 @@ def run_ga_iteration(
         c1, c2 = X2[0].copy(), X2[1].copy()
         if cross.any():
             c1[cross], c2[cross] = ox_pairs(X2[:, cross], rng)
-        off = np.concatenate([c1, c2])
-        for op, rate in mutations:
-            sel = rng.random(len(off)) < rate
-            if sel.any():
-                off[sel] = op(off[sel], rng)
+        off = mutation._do(None, np.concatenate([c1, c2]), random_state=rng)
         off = off[_unique_rows(off, seen)]
         if len(off):
             ev_off = evaluate(inp, off, settings)
