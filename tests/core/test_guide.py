@@ -365,3 +365,23 @@ def test_two_to_four_steps_fit_an_a4_page():
     usable_mm = 297 - 2 * settings.page_margin_mm
     per_page = usable_mm // (picture_mm + settings.step_text_mm)
     assert 2 <= per_page <= 4
+
+
+def test_the_page_template_is_filled_and_escaped():
+    from dspstudio.core.assembly import Labels
+    from dspstudio.core.export.guide import GUIDE_TEMPLATE, GuideStep
+    from dspstudio.core.plan import PlanStep
+
+    assert GUIDE_TEMPLATE.is_file() and GUIDE_TEMPLATE.suffix == ".html"  # shipped as package data
+    step = GuideStep(1, 3, "P<1>", "robot", "E4", "E4: wrench", "+z", Labels(value=True),
+                     [], [], ["mind <this>"], {"slot": 2})
+    plan = Plan([3], [PlanStep(3, "P<1>")], objectives={"difficulty": 0.5}, run=7,
+                available=False)
+    page = guide_html("a&b", plan, [step], [b"png"], stale=True, overview=b"ov")
+    assert "$" not in page and page.startswith("<!DOCTYPE html>") and page.endswith("</html>\n")
+    assert "<title>Disassembly guide: a&amp;b</title>" in page
+    assert "Plan run 7 &middot; 1 steps\n(0 by a human, 1 by the robot)" in page
+    assert "Difficulty 0.500" in page and "This plan is not available" in page
+    assert "This plan is stale" in page and 'alt="a&amp;b as it arrives"' in page
+    assert "P&lt;1&gt;" in page and "<li>mind &lt;this&gt;</li><li>Jig slot: 2</li>" in page
+    assert '<span class="badge value">value part</span>' in page

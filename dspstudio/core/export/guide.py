@@ -6,6 +6,9 @@ import base64
 import html
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
+from functools import cache
+from pathlib import Path
+from string import Template
 
 import numpy as np
 
@@ -300,6 +303,86 @@ def _summary(plan: Plan, steps: list[GuideStep]) -> tuple[int, int, list[tuple[s
     return humans, len(steps) - humans, objectives
 
 
+GUIDE_TEMPLATE = Path(__file__).parent / "templates" / "guide.html"
+
+
+@cache
+def _page_template() -> Template:
+    """The page of the HTML guide: `string.Template` placeholders for the fragments below."""
+    return Template(GUIDE_TEMPLATE.read_text(encoding="utf-8"))
+
+
+def _png_src(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def _step_row(s: GuideStep) -> str:
+    """The row of a step in the table of steps."""
+    esc = html.escape
+    return (
+        f"<tr><td>{s.number}</td><td>{esc(s.name)}</td>"
+        f'<td class="agent {esc(s.agent)}">{esc(s.agent)}</td>'
+        f"<td>{esc(s.tool_text)}</td><td>{esc(s.direction or '-')}</td></tr>"
+    )
+
+
+def _step_section(
+    s: GuideStep, png: bytes, previous: GuideStep | None, settings: GuideSettings
+) -> str:
+    """The section of a step: heading with badges, picture with caption, facts and notes."""
+    esc = html.escape
+    below = '<span class="badge below">view from below</span>' if s.from_below else ""
+    flags = [f for f in ("value", "flexible") if getattr(s.labels, f)]
+    badges = "".join(f'<span class="badge {f}">{f} part</span>' for f in flags)
+    notes = "".join(f"<li>{esc(n)}</li>" for n in s.notes + _robot_lines(s.robot))
+    return (
+        f'<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
+        f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}{below}</h2>\n'
+        f'<figure><img src="{_png_src(png)}" '
+        f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
+        f'height="{settings.render.height}"><figcaption>'
+        f"{esc(caption(s, previous))}</figcaption></figure>\n"
+        f'<dl><dt>Who</dt><dd class="agent {esc(s.agent)}">{esc(s.agent)}</dd>'
+        f"<dt>Tool</dt><dd>{esc(s.tool_text)}</dd>"
+        f"<dt>Direction</dt><dd>{esc(DIRECTION_WORDS.get(s.direction, s.direction or '-'))}"
+        f"</dd><dt>Task label</dt><dd>{esc(s.labels.task)}</dd></dl>\n"
+        f'<ul class="notes">{notes}</ul>\n</section>'
+    )
+
+
+def _warnings(plan: Plan, stale: bool) -> str:
+    """The header's paragraphs on a selective, unavailable or stale plan ("" for none)."""
+    warning = partial_text(plan)
+    if warning:
+        warning = f'<p class="meta">{html.escape(warning)}</p>'
+    if not plan.available:
+        warning = (
+            '<p class="warning">This plan is not available (it breaks a feasibility or stability '
+            "condition); check each step before following it.</p>"
+        )
+    if stale:
+        warning += (
+            '<p class="warning">This plan is stale: the product\'s geometry or labels changed '
+            "since it was made.</p>"
+        )
+    return warning
+
+
+def _product_figure(
+    product: str, overview: bytes | None, count: int, settings: GuideSettings
+) -> str:
+    """The header's picture of the whole product ("" without an overview)."""
+    if overview is None:
+        return ""
+    esc = html.escape
+    return (
+        f'<figure class="overview"><img src="{_png_src(overview)}" '
+        f'alt="{esc(product)} as it arrives" width="{settings.render.width}" '
+        f'height="{settings.render.height}"><figcaption>{esc(product)} as it arrives, '
+        f"{count} parts to remove.</figcaption></figure>"
+    )
+
+
 def guide_html(
     product: str,
     plan: Plan,
@@ -312,127 +395,30 @@ def guide_html(
     """A self-contained HTML page (pictures embedded as base64 PNG) with an A4 print stylesheet.
 
     `overview`, when given, is a PNG of the whole product shown above the table of steps.
+    The page is templates/guide.html filled with the fragments above.
     """
     settings = settings or GuideSettings()
     esc = html.escape
     humans, robots, objectives = _summary(plan, steps)
-    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    rows = "\n".join(
-        f"<tr><td>{s.number}</td><td>{esc(s.name)}</td>"
-        f'<td class="agent {esc(s.agent)}">{esc(s.agent)}</td>'
-        f"<td>{esc(s.tool_text)}</td><td>{esc(s.direction or '-')}</td></tr>"
-        for s in steps
+    sections = [
+        _step_section(s, png, steps[k - 1] if k else None, settings)
+        for k, (s, png) in enumerate(zip(steps, pictures))
+    ]
+    return _page_template().substitute(
+        title=esc(f"{settings.title}: {product}"),
+        page_margin_mm=settings.page_margin_mm,
+        image_width_mm=settings.image_width_mm,
+        run=esc(_run_text(plan)),
+        count=len(steps),
+        humans=humans,
+        robots=robots,
+        when=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        objectives=" &middot; ".join(f"{esc(k)} {v}" for k, v in objectives),
+        warning=_warnings(plan, stale),
+        product_figure=_product_figure(product, overview, len(steps), settings),
+        rows="\n".join(_step_row(s) for s in steps),
+        sections="\n".join(sections),
     )
-    sections = []
-    for k, (s, png) in enumerate(zip(steps, pictures)):
-        below = '<span class="badge below">view from below</span>' if s.from_below else ""
-        data = base64.b64encode(png).decode("ascii")
-        flags = [f for f in ("value", "flexible") if getattr(s.labels, f)]
-        badges = "".join(f'<span class="badge {f}">{f} part</span>' for f in flags)
-        notes = "".join(f"<li>{esc(n)}</li>" for n in s.notes + _robot_lines(s.robot))
-        sections.append(
-            f'<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
-            f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}{below}</h2>\n'
-            f'<figure><img src="data:image/png;base64,{data}" '
-            f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
-            f'height="{settings.render.height}"><figcaption>'
-            f"{esc(caption(s, steps[k - 1] if k else None))}</figcaption></figure>\n"
-            f'<dl><dt>Who</dt><dd class="agent {esc(s.agent)}">{esc(s.agent)}</dd>'
-            f"<dt>Tool</dt><dd>{esc(s.tool_text)}</dd>"
-            f"<dt>Direction</dt><dd>{esc(DIRECTION_WORDS.get(s.direction, s.direction or '-'))}"
-            f"</dd><dt>Task label</dt><dd>{esc(s.labels.task)}</dd></dl>\n"
-            f'<ul class="notes">{notes}</ul>\n</section>'
-        )
-    warning = partial_text(plan)
-    if warning:
-        warning = f'<p class="meta">{esc(warning)}</p>'
-    if not plan.available:
-        warning = (
-            '<p class="warning">This plan is not available (it breaks a feasibility or stability '
-            "condition); check each step before following it.</p>"
-        )
-    if stale:
-        warning += (
-            '<p class="warning">This plan is stale: the product\'s geometry or labels changed '
-            "since it was made.</p>"
-        )
-    objective_text = " &middot; ".join(f"{esc(k)} {v}" for k, v in objectives)
-    product_figure = ""
-    if overview is not None:
-        data = base64.b64encode(overview).decode("ascii")
-        product_figure = (
-            f'<figure class="overview"><img src="data:image/png;base64,{data}" '
-            f'alt="{esc(product)} as it arrives" width="{settings.render.width}" '
-            f'height="{settings.render.height}"><figcaption>{esc(product)} as it arrives, '
-            f"{len(steps)} parts to remove.</figcaption></figure>"
-        )
-    title = f"{settings.title}: {product}"
-    margin = settings.page_margin_mm
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<title>{esc(title)}</title>
-<style>
-body {{ font-family: "DejaVu Sans", Helvetica, Arial, sans-serif; color: #222; margin: 2em auto;
-       max-width: 52em; line-height: 1.35; }}
-h1 {{ font-size: 1.6em; margin-bottom: 0.2em; }}
-.meta {{ color: #555; }}
-table.steps {{ border-collapse: collapse; width: 100%; margin: 1em 0 2em; font-size: 0.9em; }}
-table.steps th, table.steps td {{ border-bottom: 1px solid #ccc; padding: 0.25em 0.5em;
-       text-align: left; }}
-.agent.human {{ color: #b35900; font-weight: bold; }}
-.agent.robot {{ color: #1660a8; font-weight: bold; }}
-section.step {{ border-top: 2px solid #888; padding: 0.6em 0 1em; }}
-section.step h2 {{ font-size: 1.2em; margin: 0.2em 0 0.5em; }}
-.num {{ background: #333; color: #fff; padding: 0 0.4em; border-radius: 0.2em; }}
-.badge {{ font-size: 0.7em; padding: 0.1em 0.5em; border-radius: 0.8em; margin-left: 0.4em;
-         vertical-align: middle; }}
-.badge.value {{ background: #ffe08a; }}
-.badge.flexible {{ background: #c9e7c9; }}
-.badge.below {{ background: #d6e4f5; }}
-figure {{ margin: 0; }}
-figure img {{ max-width: 100%; height: auto; border: 1px solid #ddd; }}
-figcaption {{ font-size: 0.8em; color: #666; }}
-dl {{ display: grid; grid-template-columns: 7em 1fr; gap: 0.1em 0.8em; margin: 0.6em 0; }}
-dt {{ color: #666; }}
-dd {{ margin: 0; }}
-.warning {{ background: #fdd; border: 1px solid #c00; padding: 0.5em; }}
-@page {{ size: A4; margin: {margin}mm; }}
-@media print {{
-  body {{ margin: 0; max-width: none; font-size: 10.5pt; }}
-  section.step {{ break-inside: avoid; page-break-inside: avoid; display: grid;
-                  grid-template-columns: {settings.image_width_mm}mm 1fr; column-gap: 5mm;
-                  align-items: start; padding: 2mm 0 3mm; font-size: 9pt; }}
-  section.step h2 {{ grid-column: 1 / -1; font-size: 11pt; margin: 0 0 1mm; }}
-  section.step figure {{ grid-column: 1; grid-row: 2 / span 2; }}
-  section.step dl, section.step ul.notes {{ grid-column: 2; margin: 0; }}
-  table.steps {{ break-after: page; page-break-after: always; }}
-  figure img {{ width: {settings.image_width_mm}mm; border: none; }}
-  figcaption {{ font-size: 7.5pt; }}
-  a {{ color: inherit; text-decoration: none; }}
-}}
-</style>
-</head>
-<body>
-<header>
-<h1>{esc(title)}</h1>
-<p class="meta">Plan run {esc(_run_text(plan))} &middot; {len(steps)} steps
-({humans} by a human, {robots} by the robot) &middot; generated {when}</p>
-<p class="meta">{objective_text}</p>
-{warning}
-{product_figure}
-</header>
-<table class="steps">
-<thead><tr><th>Step</th><th>Part</th><th>Who</th><th>Tool</th><th>Direction</th></tr></thead>
-<tbody>
-{rows}
-</tbody>
-</table>
-{chr(10).join(sections)}
-</body>
-</html>
-"""
 
 
 def guide_markdown(
