@@ -13,8 +13,8 @@ from dspstudio.core.labels import label_parts_of, pattern_table
 from dspstudio.errors import DspError
 from dspstudio.store import Store, check_name, integrity_problem, list_products, name_from_file
 
-__all__ = ["ImportSummary", "import_assembly", "import_file", "label_parts", "list_products",
-           "select_part", "select_parts"]
+__all__ = ["ImportSummary", "edit_labels", "import_assembly", "import_file", "label_parts",
+           "list_products", "select_part", "select_parts"]
 
 
 IMPORT_KIND = "import"  # result kind: how the file was read (tessellation settings, cache, times)
@@ -179,8 +179,22 @@ def select_part(store: Store, selector: str, role: str = "part") -> int:
 
 def label_parts(store: Store, selectors: list[str], **changes) -> list[dict]:
     """Apply label changes (operator edits) to the selected parts; returns their new rows."""
+    _require_change(changes)
+    return edit_labels(store, select_parts(store, selectors), **changes)
+
+
+def edit_labels(store: Store, ids: list[int], **changes) -> list[dict]:
+    """Apply label changes (operator edits) to parts by id, in one transaction; their new rows.
+
+    The edit of both front ends (`label_parts` for the CLI, the Parts screen's keys). `changes`
+    as for `Store.set_labels` (task, value, base, ignore, flexible, permanent; tool="" clears an
+    override); a DspError refuses an unknown task, an unknown part and a second base.
+    """
+    _require_change(changes)
+    return store.set_labels(ids, **changes)
+
+
+def _require_change(changes: dict) -> None:
     if not any(v is not None for v in changes.values()):
         raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible, "
                        "--permanent")
-    ids = select_parts(store, selectors)
-    return store.set_labels(ids, **changes)

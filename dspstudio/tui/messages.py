@@ -88,3 +88,22 @@ class PlanChoices(Message):
 
     inits: list[str]
     algorithms: list[str]
+
+
+@dataclass
+class EditNoted(Message):
+    """A queued edit of the Parts screen was saved, refused or had nothing to do: what to say."""
+
+    text: str
+    title: str = ""
+    severity: str = "information"
+    timeout: float = 3
+
+
+@dataclass
+class LabelsSaved(Message):
+    """The Parts screen's worker wrote `count` queued edits; `rows` is the part table after."""
+
+    path: str
+    rows: list[dict]
+    count: int

@@ -19,6 +19,11 @@ def cursor_name(table: DataTable) -> str:
     return str(table.get_row_at(table.cursor_row)[1]).removeprefix("● ")
 
 
+async def saved(pilot, app) -> None:
+    """Let the Parts screen's worker save the edits queued by the keys pressed."""
+    await wait_until(pilot, lambda: app.screen.unsaved == 0)
+
+
 async def open_parts(pilot, app) -> DataTable:
     await pilot.press("enter")
     assert app.current_mode == "parts"
@@ -38,6 +43,7 @@ async def test_keys_change_labels_and_save_them_as_operator_edits(projects, demo
         name = cursor_name(table)
         old = before[name]
         await pilot.press("t", "v", "i", "f")
+        await saved(pilot, app)
         after = by_name(demo)[name]
         assert after["task"] != old["task"]
         assert after["value"] != old["value"]
@@ -67,6 +73,7 @@ async def test_marked_rows_are_edited_together(projects, demo):
         await pilot.press("space")
         second = cursor_name(table)
         await pilot.press("space", "v")
+        await saved(pilot, app)
         rows = by_name(demo)
         changed = {n for n, r in rows.items() if r["label_source"].get("value") == "operator"}
         assert changed == {first, second}
@@ -83,6 +90,7 @@ async def test_second_base_is_refused_naming_the_current_base(projects, demo):
             await pilot.press("down")
         other = cursor_name(table)
         await pilot.press("b")
+        await saved(pilot, app)
         assert any(base in n and "already the base" in n for n in notifications(app))
         assert by_name(demo)[other]["base"] is False and by_name(demo)[base]["base"] is True
         # clearing the base on its row, then setting another, works
@@ -95,9 +103,50 @@ async def test_second_base_is_refused_naming_the_current_base(projects, demo):
             row=[cursor_name_at(table, i) for i in range(table.row_count)].index(other)
         )
         await pilot.press("b")
+        await saved(pilot, app)
         after = by_name(demo)
         assert after[other]["base"] and not after[base]["base"]
         assert after[other]["label_source"]["base"] == "operator"
+
+
+@sync
+async def test_label_keys_go_through_the_pipeline_and_its_base_rule(projects, demo, monkeypatch):
+    import pytest
+
+    from dspstudio.errors import DspError
+    from dspstudio.pipeline import product
+
+    rows = by_name(demo)
+    base = next(n for n, r in rows.items() if r["base"])
+    other = next(n for n, r in rows.items() if not r["base"])
+    with Store.open(demo) as store, pytest.raises(DspError) as refused:
+        product.label_parts(store, [other], base=True)  # what `dspstudio label --base` says
+    calls = []
+
+    def spy(store, ids, **changes):
+        calls.append((ids, changes))
+        return edit_labels(store, ids, **changes)
+
+    edit_labels = product.edit_labels
+    monkeypatch.setattr(product, "edit_labels", spy)
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        table = await open_parts(pilot, app)
+        names = [cursor_name_at(table, i) for i in range(table.row_count)]
+        table.move_cursor(row=names.index(other))
+        await pilot.press("b")
+        await saved(pilot, app)
+        assert str(refused.value) in notifications(app)  # the CLI's words, as they are
+        assert by_name(demo)[other]["base"] is False
+        await pilot.press("v")
+        await saved(pilot, app)
+        after = by_name(demo)[other]
+        assert after["value"] is not rows[other]["value"]
+        assert after["label_source"]["value"] == "operator"
+        assert str(table.get_row_at(table.cursor_row)[3]) == ("✓" if after["value"] else "")
+    other_id = rows[other]["id"]
+    assert calls == [([other_id], {"base": True}), ([other_id], {"value": after["value"]})]
+    assert by_name(demo)[base]["base"] is True
 
 
 def cursor_name_at(table: DataTable, i: int) -> str:
@@ -184,11 +233,14 @@ async def test_tool_override_cycles_and_clears(projects, demo):
         table = await open_parts(pilot, app)
         name = cursor_name(table)
         await pilot.press("o")
+        await saved(pilot, app)
         row = by_name(demo)[name]
         assert row["tool"] == "E1" and row["label_source"]["tool"] == "operator"
         assert str(table.get_row_at(table.cursor_row)[7]) == "E1"
         await pilot.press(*["o"] * 7)
+        await saved(pilot, app)
         assert by_name(demo)[name]["tool"] == "human"
         await pilot.press("o")
+        await saved(pilot, app)
         assert by_name(demo)[name]["tool"] is None  # back to the rule
         await wait_until(pilot, lambda: table.get_row_at(table.cursor_row)[7] not in ("…", "E1"))

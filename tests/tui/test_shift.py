@@ -57,8 +57,8 @@ async def test_3_tool_column_follows_a_task_change(projects, planned_as1):
     async with app.run_test(size=WIDE) as pilot:
         table = await parts_at(pilot, app, "l-bracket")
         assert str(table.get_row_at(table.cursor_row)[7]) != "human"
-        await pilot.press("t")  # graspable -> manual
-        assert str(table.get_row_at(table.cursor_row)[2]) == "manual"
+        await pilot.press("t")  # graspable -> manual (saved in a worker, then shown)
+        await wait_until(pilot, lambda: str(table.get_row_at(table.cursor_row)[2]) == "manual")
         await wait_until(pilot, lambda: str(table.get_row_at(table.cursor_row)[7]) == "human")
         # the column grew to show it whole (it was sized for "E1")
         assert table.columns["tool"].content_width >= len("human")

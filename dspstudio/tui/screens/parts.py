@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import threading
+import traceback
+from collections import deque
+
 import numpy as np
 from rich.markup import escape
 from rich.text import Text
@@ -16,7 +20,7 @@ from dspstudio.core.assembly import TASKS
 from dspstudio.core.robot.tools import DEFAULT_TOOLS, HUMAN, TOOL_NAMES
 from dspstudio.errors import DspError
 from dspstudio.store import Store
-from dspstudio.tui.messages import ToolsAssigned
+from dspstudio.tui.messages import EditNoted, LabelsSaved, ToolsAssigned
 from dspstudio.tui.widgets.common import KeyBar, RowTable
 from dspstudio.tui.widgets.parts.top_view import VIEWS, TopView
 
@@ -108,6 +112,13 @@ class PartsScreen(Screen):
         self.tool_reasons: dict[int, str] = {}
         self.ready = False  # composed and mounted: store changes may reload it
         self.loaded_path = None
+        # edits (labels, undo, redo) are saved in order by one worker at a time: `queued` holds
+        # them, `unsaved` counts those not yet back, `pending` the label changes they make
+        self.queued: deque[tuple] = deque()
+        self.queue_lock = threading.Lock()
+        self.saving = False  # a worker is draining the queue
+        self.unsaved = 0
+        self.pending: dict[int, dict] = {}
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -153,8 +164,8 @@ class PartsScreen(Screen):
 
     def store_changed(self) -> None:
         """Another process (the CLI, another TUI) or a worker wrote to the store."""
-        if not self.ready:
-            return  # not composed yet: on_mount loads
+        if not self.ready or self.unsaved:
+            return  # not composed yet: on_mount loads; edits being saved bring the table back
         try:
             self.reload()
         except DspError as exc:
@@ -331,19 +342,73 @@ class PartsScreen(Screen):
 
     # -- edits -------------------------------------------------------------------------------------
 
-    def edit(self, ids: list[int], **changes) -> bool:
-        """Save label changes as operator edits; a refused edit is shown, not raised."""
+    def labels_of(self, part_id: int) -> dict:
+        """A part's row with the label changes still being saved: the next key edits from it."""
+        row = next(r for r in self.rows if r["id"] == part_id)
+        return {**row, **self.pending.get(part_id, {})}
+
+    def edit(self, ids: list[int], note: str, **changes) -> None:
+        """Save label changes as operator edits, through the pipeline (`edit_labels`, which the
+        CLI's `label` uses too), in a worker; `note` is said once saved, a refusal is shown."""
         if self.store is None or not ids:
             self.app.require_store()
-            return False
+            return
+        for i in ids:
+            self.pending[i] = {**self.pending.get(i, {}),
+                               **{k: (v or None) if k == "tool" else v
+                                  for k, v in changes.items() if v is not None}}
+        self.queue("labels", (ids, changes, note))
+
+    def queue(self, kind: str, what: tuple) -> None:
+        """Queue an edit of the open store; the worker saving the queue starts if none runs."""
+        with self.queue_lock:
+            self.queued.append((str(self.store.path), kind, what))
+            start, self.saving = not self.saving, True
+        self.unsaved += 1
+        if start:
+            self.save_edits()
+
+    @work(thread=True, group="labels")
+    def save_edits(self) -> None:
+        """Write the queued edits in order, each in its own transaction, then read the part
+        table: in a thread, so the screen never waits for the store's lock."""
+        stores: dict[str, Store] = {}
+        count, path = 0, None
         try:
-            changed = self.store.set_labels(ids, **changes)
-        except DspError as exc:
-            self.notify(str(exc), title="label not changed", severity="error", timeout=10)
-            return False
-        self.update_rows(changed)
+            while True:
+                with self.queue_lock:
+                    item = self.queued.popleft() if self.queued else None
+                if item is None:
+                    rows = _part_table(stores, path)
+                    with self.queue_lock:
+                        if self.queued:
+                            continue  # queued while the table was read
+                        self.saving = False
+                    self.post_message(LabelsSaved(str(path), rows, count))
+                    return
+                path, kind, what = item
+                count += 1
+                self.post_message(_save_edit(stores, path, kind, what, self.log.error))
+        finally:
+            for store in stores.values():
+                store.close()
+
+    def on_labels_saved(self, message: LabelsSaved) -> None:
+        self.unsaved -= message.count
+        if not self.unsaved:
+            self.pending.clear()
+        if self.store is None or str(self.store.path) != message.path or message.rows is None:
+            return
+        if [r["id"] for r in message.rows] == [r["id"] for r in self.rows]:
+            self.update_rows([r for r, old in zip(message.rows, self.rows) if r != old])
+        else:
+            self.rows = []
+            self.reload()
         self.refresh_tools()
-        return True
+
+    def on_edit_noted(self, message: EditNoted) -> None:
+        self.notify(message.text, title=message.title, severity=message.severity,
+                    timeout=message.timeout)  # fmt: skip
 
     def action_undo(self) -> None:
         self._history_step(undo=True)
@@ -352,71 +417,46 @@ class PartsScreen(Screen):
         self._history_step(undo=False)
 
     def _history_step(self, undo: bool) -> None:
-        store = self.app.require_store()
-        if store is None:
-            return
-        try:
-            what = store.undo() if undo else store.redo()
-        except DspError as exc:
-            self.notify(str(exc), title="not undone" if undo else "not redone",
-                        severity="error", timeout=10)  # fmt: skip
-            return
-        if what is None:
-            self.notify("nothing to undo" if undo else "nothing to redo", severity="warning")
-            return
-        self.reload()
-        self.refresh_tools()
-        self.notify(f"{'undone' if undo else 'redone'}: {what}", timeout=3)
+        if self.app.require_store() is not None:
+            self.queue("undo" if undo else "redo", ())
 
     def action_cycle_task(self) -> None:
         ids = self.targets()
         if not ids:
             return
-        row = next(r for r in self.rows if r["id"] == ids[0])
+        row = self.labels_of(ids[0])
         task = TASKS[(TASKS.index(row["task"]) + 1) % len(TASKS)]
-        if self.edit(ids, task=task):
-            self.notify(f"task {task} on {len(ids)} part(s)", timeout=2)
+        self.edit(ids, f"task {task} on {len(ids)} part(s)", task=task)
 
     def action_toggle(self, flag: str) -> None:
         ids = self.targets()
         if not ids:
             return
-        row = next(r for r in self.rows if r["id"] == ids[0])
-        value = not row[flag]
-        if self.edit(ids, **{flag: value}):
-            self.notify(f"{flag} {'on' if value else 'off'} for {len(ids)} part(s)", timeout=2)
+        value = not self.labels_of(ids[0])[flag]
+        self.edit(ids, f"{flag} {'on' if value else 'off'} for {len(ids)} part(s)",
+                  **{flag: value})  # fmt: skip
 
     def action_cycle_tool(self) -> None:
         ids = self.targets()
         if not ids:
             return
-        row = next(r for r in self.rows if r["id"] == ids[0])
+        row = self.labels_of(ids[0])
         choices = (None, *TOOL_NAMES, HUMAN)
         current = row["tool"] if row["tool"] in choices else None
         tool = choices[(choices.index(current) + 1) % len(choices)]
-        if self.edit(ids, tool=tool or ""):  # "" clears the override
-            what = f"tool override {tool}" if tool else "tool by rule"
-            self.notify(f"{what} on {len(ids)} part(s)", timeout=2)
+        what = f"tool override {tool}" if tool else "tool by rule"
+        self.edit(ids, f"{what} on {len(ids)} part(s)", tool=tool or "")  # "" clears it
 
     def action_toggle_base(self) -> None:
+        """Make the highlighted part the base, or clear it; a second base is refused by the
+        pipeline, with the CLI's words."""
         current = self.current_id()
         if current is None:
             self.app.require_store()
             return
-        row = next(r for r in self.rows if r["id"] == current)
-        other = next((r for r in self.rows if r["base"] and r["id"] != current), None)
-        if not row["base"] and other is not None:
-            self.notify(
-                f"{other['name']} (id {other['id']}) is already the base part; only one part "
-                "can be base: highlight it and press b to clear it first",
-                title="base not changed",
-                severity="error",
-                timeout=10,
-            )
-            return
-        if self.edit([current], base=not row["base"]):
-            state = "is now the base part" if not row["base"] else "is no longer base"
-            self.notify(f"{row['name']} {state}", timeout=2)
+        row = self.labels_of(current)
+        state = "is now the base part" if not row["base"] else "is no longer base"
+        self.edit([current], f"{row['name']} {state}", base=not row["base"])
 
     def action_mark(self) -> None:
         current = self.current_id()
@@ -474,3 +514,40 @@ class PartsScreen(Screen):
     @on(Input.Submitted, "#parts-filter")
     def _filter_submitted(self) -> None:
         self.query_one("#parts", DataTable).focus()
+
+
+def _part_table(stores: dict[str, Store], path: str | None) -> list[dict] | None:
+    """The part table of the store at `path` after the edits (None when it cannot be read)."""
+    try:
+        return stores[path].part_table() if path in stores else None
+    except Exception:  # a vanished store: the screen keeps its table and reloads on change
+        return None
+
+
+def _save_edit(stores: dict[str, Store], path: str, kind: str, what: tuple, log) -> EditNoted:
+    """Save one queued edit on the worker's own connection; what to tell the operator (`log`
+    takes the traceback of a bug)."""
+    from dspstudio.pipeline.product import edit_labels
+
+    if kind == "labels":
+        ids, changes, note = what
+        refused = f"{'base' if 'base' in changes else 'label'} not changed"
+    else:
+        refused = "not undone" if kind == "undo" else "not redone"
+    try:
+        if path not in stores:
+            stores[path] = Store.open(path)
+        store = stores[path]
+        if kind == "labels":
+            edit_labels(store, ids, **changes)
+            return EditNoted(note, timeout=2)
+        done = store.undo() if kind == "undo" else store.redo()
+    except DspError as exc:
+        return EditNoted(str(exc), title=refused, severity="error", timeout=10)
+    except Exception as exc:  # a bug must not take the operator's session down
+        log(traceback.format_exc())
+        return EditNoted(f"{type(exc).__name__}: {exc} (a bug; please report it with the "
+                         "product file)", title=refused, severity="error", timeout=10)
+    if done is None:
+        return EditNoted(f"nothing to {kind}", severity="warning", timeout=5)
+    return EditNoted(f"{'undone' if kind == 'undo' else 'redone'}: {done}")
