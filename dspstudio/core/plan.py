@@ -40,6 +40,9 @@ class PlanStep:
     contact: list[float] | None = None  # (7,) xyz + quaternion wxyz, product frame
     slot: int | None = None
     trajectory: Trajectory | None = None
+    # a robot step whose tool differs from the previous robot step's: {"from", "to", "seconds"}
+    # (seconds None without stored paths to the rack), the change at the rack made before it
+    tool_change: dict | None = None
 
     @property
     def robot(self) -> bool:
@@ -55,6 +58,8 @@ class PlanStep:
             out["slot"] = self.slot
         if self.trajectory is not None:
             out["trajectory"] = self.trajectory.to_json()
+        if self.tool_change is not None:
+            out["tool_change"] = self.tool_change
         return out
 
     @classmethod
@@ -73,6 +78,8 @@ class PlanStep:
             contact=None if d.get("contact") is None else list(d["contact"]),
             slot=None if d.get("slot") is None else int(d["slot"]),
             trajectory=Trajectory.from_json(traj) if isinstance(traj, dict) else None,
+            tool_change=dict(d["tool_change"]) if isinstance(d.get("tool_change"), dict)
+            else None,
         )
 
 
@@ -153,3 +160,34 @@ class Plan:
             alternative=bool(d.get("alternative", False)),
             extra={k: v for k, v in d.items() if k not in known},
         )
+
+
+def tool_changes(steps: list[PlanStep]) -> dict[int, tuple[str, str]]:
+    """The tool changes of a plan's steps: {index of the robot step: (old tool, new tool)}
+    where a robot step's tool differs from the previous robot step's (the human steps between
+    leave the tool mounted; the first robot step's tool is mounted before the plan starts).
+
+    steps : in plan order; the last (the root, which stays on its jig) is no motion.
+    """
+    out, prev = {}, None
+    for i, st in enumerate(steps[:-1]):
+        if not st.robot or not st.tool:
+            continue
+        if prev is not None and st.tool != prev:
+            out[i] = (prev, st.tool)
+        prev = st.tool
+    return out
+
+
+def tool_change_text(change: dict) -> str:
+    """ "tool change E4 -> E2 at the rack, 9.1 s" of a step's `tool_change` (no time when the
+    paths to the rack are not stored)."""
+    secs = change.get("seconds")
+    return (f"tool change {change['from']} -> {change['to']} at the rack"
+            + (f", {secs:.1f} s" if secs is not None else ""))  # fmt: skip
+
+
+def robot_time_text(robot_seconds: float, change_seconds: float | None) -> str:
+    """ "robot time 20.0 s (tool changes 10.5 s)": a plan's robot time."""
+    return (f"robot time {robot_seconds:.1f} s"
+            + (f" (tool changes {change_seconds:.1f} s)" if change_seconds else ""))  # fmt: skip

@@ -480,6 +480,25 @@ PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left
                 "exact_search", "found_by", "states", "compared")
 
 
+def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct non-dominated sequences of a plan run's final populations, best sum first
+    (the TUI's alternatives; `show_sequence` and `choose` check one of them).
+
+    returns X : (n, N) int part ids in removal order, F : (n, 4) float objectives
+    """
+    a = run.arrays
+    if "final_X" not in a or "nondominated" not in a:
+        return np.zeros((0, 0), dtype=np.int64), np.zeros((0, 4))
+    X = a["final_X"].reshape(-1, a["final_X"].shape[-1])
+    F = a["final_F"].reshape(-1, 4)
+    keep = a["nondominated"].reshape(-1)
+    X, F = X[keep], F[keep]
+    X, first = np.unique(X, axis=0, return_index=True)
+    F = F[first]
+    order = np.lexsort((F[:, 3], F[:, 2], F[:, 1], F[:, 0], F.sum(1)))[:limit]
+    return X[order], F[order]
+
+
 def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     """Another sequence of a plan run (one of its alternatives) as the JSON of `show`: checked
     step by step on the store's present matrices, with its robot motions."""

@@ -105,8 +105,13 @@ class CollisionWorld:
         self.carried_T = np.eye(4)
         self._mgr: fcl.DynamicAABBTreeCollisionManager | None = None
 
-    def set_tool(self, tool: Tool, opening: float | None = None) -> None:
-        """Mount `tool` (grippers opened to `opening`, m)."""
+    def set_tool(self, tool: Tool | None, opening: float | None = None) -> None:
+        """Mount `tool` (grippers opened to `opening`, m); None: the bare flange (a tool left
+        in the rack)."""
+        if tool is None:
+            self.tool, self.tool_T, self.tool_objs, self.tool_engages = None, [], [], []
+            self._rebuild()
+            return
         prims = tool_primitives(tool, opening)
         ft = self.wc.flange_to_tcp(tool)
         self.tool = tool

@@ -308,6 +308,11 @@ class Workcell:
     # `hand_link`, the link the robot's own hand is
     disabled: dict[frozenset[str], str] = field(default_factory=dict)
     hand_link: str = "panda_hand"
+    # tool changes: seconds the exchange at the rack takes (leaving one tool in its dock and
+    # taking the next, the last stretch into and out of the docks included), and the height of
+    # the TCP above a dock where the planned path to and from that dock ends
+    change_s: float = 4.0
+    dock_hover: float = 0.05
 
     def self_pairs(self) -> list[tuple[str, str]]:
         """The link pairs of the arm and its tool (as `hand_link`) checked for self-collision."""
@@ -372,6 +377,7 @@ class Workcell:
                 "jerk": self.jmax.tolist(),
             },
             "self_pairs": [list(p) for p in self.self_pairs()],
+            "rack": {"change_s": self.change_s, "hover": self.dock_hover},
         }
 
 
@@ -422,6 +428,9 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
     jmax = _vec(lim, "jerk", arm.dof, "robot.limits")
     if np.any(vmax <= 0) or np.any(amax <= 0) or np.any(jmax <= 0):
         raise DspError("workcell file: [robot.limits] must be positive; fix them")
+    change_s, hover = float(rk.get("change_s", 4.0)), float(rk.get("hover", 0.05))
+    if change_s < 0 or hover < 0:
+        raise DspError("workcell file: [rack] change_s and hover must not be negative; fix them")
     srdf = r.get("srdf", ERD_PREFIX + "panda")
     disabled = disabled_pairs(resolve_srdf(srdf, path.parent)) if srdf else {}
     disabled |= {frozenset(p): "Workcell" for p in r.get("disable_collisions", [])}
@@ -444,4 +453,6 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
         jmax=jmax,
         disabled=disabled,
         hand_link=r.get("hand_link", "panda_hand"),
+        change_s=change_s,
+        dock_hover=hover,
     )

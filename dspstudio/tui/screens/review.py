@@ -36,24 +36,6 @@ def motion_cell(step: PlanStep) -> str:
     return f"{jig}, {len(step.trajectory.points)} waypoints"
 
 
-def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct non-dominated sequences of a plan run's final populations, best sum first.
-
-    returns X : (n, N) int part ids in removal order, F : (n, 4) float objectives
-    """
-    a = run.arrays
-    if "final_X" not in a or "nondominated" not in a:
-        return np.zeros((0, 0), dtype=np.int64), np.zeros((0, 4))
-    X = a["final_X"].reshape(-1, a["final_X"].shape[-1])
-    F = a["final_F"].reshape(-1, 4)
-    keep = a["nondominated"].reshape(-1)
-    X, F = X[keep], F[keep]
-    X, first = np.unique(X, axis=0, return_index=True)
-    F = F[first]
-    order = np.lexsort((F[:, 3], F[:, 2], F[:, 1], F[:, 0], F.sum(1)))[:limit]
-    return X[order], F[order]
-
-
 def compare_runs(a: Run, b: Run) -> str:
     """Two plan runs side by side: settings that differ, objectives and their change."""
     lines = [f"[b]run {a.id}[/] vs [b]run {b.id}[/]"]
@@ -316,6 +298,8 @@ class ReviewScreen(Screen):
         table.clear()
         if self.run is None:
             return
+        from dspstudio.pipeline.planning import alternatives
+
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
         label = self.query_one("#alternatives-title", Label)
         label.update(
