@@ -409,12 +409,22 @@ def plan_table(plan_json: dict):
         caption = ((f"frees {frees}; " if frees else "")
                    + f"{len(plan_json.get('left', []))} parts left assembled: "
                    f"{', '.join(plan_json.get('left_names', []))}")
+    if plan_json.get("robot_seconds") is not None:
+        from dspstudio.core.plan import robot_time_text
+
+        caption = ((caption + "; ") if caption else "") + robot_time_text(
+            plan_json["robot_seconds"], plan_json.get("tool_change_seconds"))
     t = Table(title=title, caption=caption)
     change = plan_json.get("revision_change")  # an earlier revision's ids: of its parts
     ids = f"id (rev {change['since']})" if change else "id"
     for col in ("step", ids, "part", "agent", "tool", "direction", "problem"):
         t.add_column(col)
     for i, st in enumerate(plan_json["steps"], start=1):
+        tc = st.get("tool_change")
+        if tc:  # the change at the rack before the step, on its own row
+            secs = f", {tc['seconds']:.1f} s" if tc.get("seconds") is not None else ""
+            t.add_row("", "", f"tool change{secs}", "robot",
+                      f"{tc['from']} -> {tc['to']}", "-", "", style="dim")  # fmt: skip
         t.add_row(
             str(i),
             str(st["part"]),

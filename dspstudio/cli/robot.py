@@ -65,6 +65,9 @@ def simulate(
                 "unreachable": summary.unreachable,
                 "median_plan_s": summary.median_plan_s,
                 "parts": summary.per_part,
+                "rack_tools": summary.rack_tools,
+                "rack_seconds": summary.rack_s,
+                "rack_reasons": summary.rack_reasons,
             }
         )
         return

@@ -569,7 +569,16 @@ def refuse_earlier_revision(store: Store, run: Run, what: str) -> None:
 
 
 def _add_motions(store: Store, run, plan: Plan) -> None:
-    """Contact, slot and trajectory per robot step, when the run used motion data still stored."""
+    """Contact, slot and trajectory per robot step, when the run used motion data still stored;
+    the tool change before each robot step whose tool differs from the previous robot step's,
+    timed from the stored paths to the rack, and then the plan's robot time: `robot_seconds`
+    (every robot trajectory and tool change) and `tool_change_seconds` in its JSON."""
+    from dspstudio.core.plan import tool_changes
+    from dspstudio.core.robot.toolchange import change_seconds
+
+    changes = tool_changes(plan.steps)
+    for i, (old, new) in changes.items():
+        plan.steps[i].tool_change = {"from": old, "to": new, "seconds": None}
     steps = [st for st in run.summary["steps"] if "motion" in st]
     if not steps:
         return
@@ -588,6 +597,14 @@ def _add_motions(store: Store, run, plan: Plan) -> None:
         st.slot = int(a["motion_slot"][k])
         st.trajectory = Trajectory(joints, a["traj_points"][lo:hi].tolist(),
                                    a["traj_times"][lo:hi].tolist())
+    for i, (old, new) in changes.items():
+        plan.steps[i].tool_change["seconds"] = change_seconds(a, old, new)
+    robot = [st for st in plan.steps[:-1] if st.robot]
+    timed = [st.tool_change["seconds"] for st in plan.steps if st.tool_change is not None]
+    if robot and all(st.trajectory is not None for st in robot) and None not in timed:
+        plan.extra["tool_change_seconds"] = float(sum(timed))
+        plan.extra["robot_seconds"] = float(sum(st.trajectory.times[-1] for st in robot)
+                                            + sum(timed))  # fmt: skip
 
 
 def runs(store: Store) -> list[dict]:

@@ -13,6 +13,7 @@ from dspstudio.core.plan import Plan
 from dspstudio.core.robot.feasibility import motion_arrays
 from dspstudio.core.robot.feasibility import simulate as simulate_parts
 from dspstudio.core.robot.settings import RobotSettings
+from dspstudio.core.robot.toolchange import change_arrays
 from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
@@ -49,6 +50,10 @@ class SimulationSummary:
     workers: str
     median_plan_s: float
     per_part: list[dict] = field(default_factory=list)
+    # tool changes: the tools with a path to the rack, the time it took, why a tool has none
+    rack_tools: list[str] = field(default_factory=list)
+    rack_s: float = 0.0
+    rack_reasons: dict[str, str] = field(default_factory=dict)
 
     def describe(self) -> str:
         s = (
@@ -58,6 +63,12 @@ class SimulationSummary:
         )
         if self.unreachable:
             s += f"; no motion for {', '.join(self.unreachable)}"
+        if self.rack_tools:
+            s += (f"; paths to the tool rack for {', '.join(self.rack_tools)} in "
+                  f"{self.rack_s:.1f} s")  # fmt: skip
+        if self.rack_reasons:
+            s += (f"; {', '.join(self.rack_reasons.values())} (no tool change to "
+                  f"{', '.join(self.rack_reasons)} can be exported; move the rack)")  # fmt: skip
         return s
 
 
@@ -115,6 +126,20 @@ def simulate(
         )
     arrays = motion_arrays(results, len(parts), wc.arm.dof)
     arrays["parts"] = ids
+    # tool changes: a path to the rack per tool the robot parts use, when they use several
+    used = sorted({r.tool for r in results if r.tool != HUMAN and r.motions})
+    changes, change_reasons = {}, {}
+    t_rack = time.perf_counter()
+    if len(used) > 1:
+        from dspstudio.core.robot.feasibility import build_worlds
+        from dspstudio.core.robot.ik import BatchIK
+        from dspstudio.core.robot.toolchange import plan_dock_paths
+
+        progress(0, 1, "robot: paths to the tool rack")
+        changes, change_reasons = plan_dock_paths(wc, used, build_worlds(wc, parts),
+                                                  BatchIK(wc.arm, s), s)  # fmt: skip
+    arrays.update(change_arrays(changes, wc.change_s, wc.arm.dof))
+    rack_s = time.perf_counter() - t_rack
     plan_times = [t for r in results for t in r.plan_times]
     seconds = time.perf_counter() - t0
     where = f"Dask at {scheduler}" if scheduler else f"{workers or 'all'} local worker(s)"
@@ -129,6 +154,13 @@ def simulate(
         "plan_times": plan_times,
         "workers": where,
         "root": int(parts[root].id),
+        "tool_changes": {
+            "tools": used,
+            "dock_seconds": {t: p.duration for t, p in changes.items()},
+            "dwell_s": wc.change_s,
+            "reasons": change_reasons,
+            "seconds": rack_s,
+        },
     }
     save_tools(store, assignment)
     store.save_result(KIND, arrays, meta, input_hash)
@@ -154,6 +186,9 @@ def simulate(
         where,
         float(np.median(plan_times)) if plan_times else 0.0,
         per_part,
+        sorted(changes),
+        rack_s,
+        change_reasons,
     )
 
 

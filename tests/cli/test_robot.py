@@ -18,6 +18,9 @@ MOTION_ARRAYS = {
     "parts", "motion_part", "mf", "motion_slot", "motion_contact", "motion_direction",
     "motion_length", "motion_phases", "motion_opening", "traj_offsets", "traj_points",
     "traj_times", "traj_velocities", "traj_accelerations",
+    # the paths to the tool rack (empty when the robot parts use one tool)
+    "change_tool", "change_offsets", "change_points", "change_times", "change_velocities",
+    "change_accelerations", "change_dwell",
 }  # fmt: skip
 
 
@@ -106,8 +109,10 @@ def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:
             .iter_decoded_messages()
         ]  # fmt: skip
     robot_steps = [st for st in plan.steps[:-1] if st.robot]
+    changes = [st for st in robot_steps if st.tool_change]  # the cap's E1, then the block's E2
+    assert [(c["from"], c["to"]) for c in (st.tool_change for st in changes)] == [("E1", "E2")]
     trajs = [n for t, n in topics if t == "/dsp/trajectory"]
-    assert len(trajs) == len(robot_steps) and all(n > 1 for n in trajs)
+    assert len(trajs) == len(robot_steps) + 1 and all(n > 1 for n in trajs)
 
 
 def test_cancel_leaves_the_store_unchanged(cli, projects) -> None:

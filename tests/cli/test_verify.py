@@ -3,6 +3,7 @@ store: a clean export, motions made too fast, and files that are no dspstudio MC
 
 from __future__ import annotations
 
+import json
 import shutil
 import sqlite3
 from pathlib import Path
@@ -21,7 +22,12 @@ from tests.core.test_robot import workcell_file
 def template(tmp_path_factory) -> Path:
     """The capped product analysed, simulated in its own two-slot workcell and planned (once for
     the module); tests get copies of its store. The workcell file stays where it was."""
-    folder = tmp_path_factory.mktemp("capped")
+    return capped_template(tmp_path_factory.mktemp("capped"))
+
+
+def capped_template(folder: Path) -> Path:
+    """`folder` with the capped store analysed, simulated (cell.toml beside it) and planned:
+    the cap with E1, then the block with E2."""
     cli = Cli(folder)
     make_capped(folder, cli).close()
     cell = workcell_file(folder, [(0.45, 0.0, 0.0), (0.45, 0.25, 180.0)])
@@ -45,13 +51,15 @@ def test_an_exported_plan_verifies_clear(cli, capped, template, tmp_path) -> Non
     out = cli("export", "-p", "capped", "--mcap", path)
     assert f"wrote {path}" in out.stdout and "warning" not in out.output
     r = cli("verify", "--mcap", path)
-    assert r.stdout.splitlines() == ["all 2 trajectories clear"]
+    assert r.stdout.splitlines() == ["all 3 trajectories clear"]  # 2 motions, 1 tool change
     # the product and the workcell given explicitly: the same
     r = cli("verify", "--mcap", path, "-p", "capped", "--workcell", template / "cell.toml")
-    assert r.stdout.splitlines() == ["all 2 trajectories clear"]
+    assert r.stdout.splitlines() == ["all 3 trajectories clear"]
     # what the file says each trajectory does, as the store has it
     segments, product, head = read_segments(path)
     assert product == "capped" and head["workcell"] == str(template / "cell.toml")
+    assert [s.kind for s in segments] == ["motion", "tool change", "motion"]
+    segments = [s for s in segments if s.kind == "motion"]
     with Store.open("capped", capped) as store:
         ids = {r["name"]: r["id"] for r in store.part_table()}
         m = store.load_result("motion").arrays
@@ -69,6 +77,103 @@ def test_an_exported_plan_verifies_clear(cli, capped, template, tmp_path) -> Non
                 and np.array_equal(m["traj_points"][offs[k]:offs[k + 1]], s.points)]  # fmt: skip
         assert np.array_equal(m["traj_accelerations"][offs[k] : offs[k + 1]], s.accelerations)
         assert np.allclose(m["motion_phases"][k], s.phases)
+
+
+@pytest.mark.slow
+def test_a_tool_change_is_planned_shown_timed_exported_and_verified(cli, capped, tmp_path):
+    """The cap comes off with E1, the block with E2: the robot changes tools at the rack between
+    them; `show` times the change and counts it in the plan's robot time, the MCAP carries it
+    as its own trajectory, with the tool each part of it carries, and `verify` passes it."""
+    plan = json.loads(cli("show", "-p", "capped", "--json").stdout)
+    cap, block, base = plan["steps"]
+    assert (cap["name"], cap["tool"], block["name"], block["tool"]) == ("cap", "E1", "block", "E2")
+    assert "tool_change" not in cap and "tool_change" not in base  # E1 is mounted to begin with
+    change = block["tool_change"]
+    assert (change["from"], change["to"]) == ("E1", "E2") and change["seconds"] > 4.0  # + dwell
+    motions = cap["trajectory"]["times"][-1] + block["trajectory"]["times"][-1]
+    assert plan["tool_change_seconds"] == pytest.approx(change["seconds"])
+    assert plan["robot_seconds"] == pytest.approx(motions + change["seconds"])
+    text = cli("show", "-p", "capped").stdout
+    assert f"tool change, {change['seconds']:.1f} s" in text and "E1 -> E2" in text
+    assert f"robot time {plan['robot_seconds']:.1f} s" in text
+    path = tmp_path / "capped.mcap"
+    cli("export", "-p", "capped", "--mcap", path)
+    segments, _, _ = read_segments(path)
+    (seg,) = [s for s in segments if s.kind == "tool change"]
+    assert seg.name == "step 2 (tool change E1 -> E2)" and segments[1] is seg
+    assert (seg.from_tool, seg.tool, seg.part, seg.contact) == ("E1", "E2", None, None)
+    assert seg.removed == {cap["part"]}
+    # home -> above E1's dock, E1 left, home, above E2's dock, E2 taken, home: at rest at home
+    # at both ends, the dwell at the rack between the leaving and the taking
+    assert 0 < seg.phases[0] < seg.phases[1] < seg.times[-1]
+    assert seg.times[-1] == pytest.approx(change["seconds"], abs=1e-6)
+    assert np.allclose(seg.points[0], seg.points[-1]) and np.all(np.diff(seg.times) > 0)
+    assert np.allclose(seg.velocities[[0, -1]], 0) and seg.velocities.shape == seg.points.shape
+    with Store.open("capped", capped) as store:
+        m = store.load_result("motion")
+    assert np.allclose(seg.points[0], m.meta["workcell"]["home"])
+    assert m.meta["tool_changes"]["tools"] == ["E1", "E2"]
+    assert m.meta["tool_changes"]["dwell_s"] == 4.0 and not m.meta["tool_changes"]["reasons"]
+    assert list(m.arrays["change_tool"]) == ["E1", "E2"]
+    dock = m.meta["tool_changes"]["dock_seconds"]
+    assert change["seconds"] == pytest.approx(2 * dock["E1"] + 2 * dock["E2"] + 4.0)
+    assert cli("verify", "--mcap", path).stdout.splitlines() == ["all 3 trajectories clear"]
+    # the guide: the change before the block's step, and the robot time in its head
+    cli("export", "-p", "capped", "--guide", tmp_path / "guide.md")
+    guide = (tmp_path / "guide.md").read_text()
+    line = f"*Tool change E1 -> E2 at the rack, {change['seconds']:.1f} s, before step 2"
+    assert guide.index("## Step 1: cap") < guide.index(line) < guide.index("## Step 2: block")
+    assert f"Robot time {plan['robot_seconds']:.1f} s" in guide
+
+
+@pytest.mark.slow
+def test_consecutive_robot_steps_with_one_tool_need_no_tool_change(cli, capped, tmp_path):
+    cli("tools", "-p", "capped", "block", "--tool", "E1")  # the cap's gripper takes both
+    cell = Path(stored_workcell(capped))
+    cli("simulate", "-p", "capped", "--workers", "1", "--workcell", cell)
+    cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
+    plan = json.loads(cli("show", "-p", "capped", "--json").stdout)
+    assert [st["tool"] for st in plan["steps"][:2]] == ["E1", "E1"]
+    assert not any("tool_change" in st for st in plan["steps"])
+    assert plan["tool_change_seconds"] == 0.0
+    assert plan["robot_seconds"] == pytest.approx(
+        sum(st["trajectory"]["times"][-1] for st in plan["steps"][:2]))
+    assert "tool change" not in cli("show", "-p", "capped").stdout
+    with Store.open("capped", capped) as store:
+        m = store.load_result("motion")
+    assert m.meta["tool_changes"]["tools"] == ["E1"] and len(m.arrays["change_tool"]) == 0
+    path = tmp_path / "one-tool.mcap"
+    cli("export", "-p", "capped", "--mcap", path)
+    segments, _, _ = read_segments(path)
+    assert [s.kind for s in segments] == ["motion", "motion"]
+
+
+@pytest.mark.slow
+def test_a_rack_out_of_reach_is_said_and_its_tool_change_is_not_exported(cli, capped, tmp_path):
+    cell = Path(stored_workcell(capped)).read_text()
+    far = tmp_path / "far-rack.toml"
+    far.write_text(cell.replace("center = [-0.30, 0.50, 0.15]", "center = [-1.5, 1.5, 0.15]"))
+    out = cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far).stdout
+    assert "move the rack" in " ".join(out.split())
+    out = json.loads(cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far,
+                         "--json").stdout)  # fmt: skip
+    assert out["rack_tools"] == [] and out["rack_reasons"] == {
+        "E1": "the dock of E1 is out of reach of the arm",
+        "E2": "the dock of E2 is out of reach of the arm"}
+    cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
+    plan = json.loads(cli("show", "-p", "capped", "--json").stdout)
+    change = plan["steps"][1]["tool_change"]
+    assert (change["from"], change["to"], change["seconds"]) == ("E1", "E2", None)
+    assert "robot_seconds" not in plan  # not all of the robot's time is known
+    r = cli("export", "-p", "capped", "--mcap", tmp_path / "x.mcap", ok=False)
+    assert r.exit_code == 1 and "needs a tool change E1 -> E2" in r.output
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def stored_workcell(projects: Path) -> str:
+    """The workcell file the stored motions of `capped` were made in."""
+    with Store.open("capped", projects) as store:
+        return store.load_result("motion").meta["workcell"]["source"]
 
 
 @pytest.mark.slow

@@ -385,3 +385,30 @@ def test_the_page_template_is_filled_and_escaped():
     assert "This plan is stale" in page and 'alt="a&amp;b as it arrives"' in page
     assert "P&lt;1&gt;" in page and "<li>mind &lt;this&gt;</li><li>Jig slot: 2</li>" in page
     assert '<span class="badge value">value part</span>' in page
+
+
+def test_a_tool_change_is_a_line_before_its_step_and_counts_in_the_robot_time():
+    from dspstudio.core.assembly import Assembly
+
+    robot = {"agent": "robot", "ok": True, "reasons": [], "direction": "+z"}
+    plan = Plan.from_json({
+        "run": 2, "sequence": [3, 4, 1], "objectives": {"difficulty": 0.5},
+        "robot_seconds": 20.04, "tool_change_seconds": 9.14,
+        "steps": [{"part": 3, "name": "screw", "tool": "E4", **robot},
+                  {"part": 4, "name": "cover", "tool": "E2", **robot,
+                   "tool_change": {"from": "E4", "to": "E2", "seconds": 9.14}},
+                  {"part": 1, "name": "base", "tool": "E2", **robot}],
+    })  # fmt: skip
+    steps = guide_steps(Assembly(name="x", parts=[]), plan)
+    assert [s.tool_change is not None for s in steps] == [False, True, False]
+    line = ("Tool change E4 -> E2 at the rack, 9.1 s, before step 2 (the robot leaves E4 in its "
+            "dock and takes E2).")
+    page = guide_html("x", plan, steps, [b"png"] * 3)
+    assert page.count('<p class="change">') == 1
+    at = page.index(line.replace(">", "&gt;"))  # escaped, shown as "->"
+    assert page.index('id="step-01"') < at < page.index('id="step-02"')
+    assert "Robot time 20.0 s (tool changes 9.1 s)" in page
+    text = guide_markdown("x", plan, steps, ["a.png", "b.png", "c.png"])
+    assert text.index(f"*{line}*") < text.index("## Step 2: cover")
+    assert text.index("## Step 1: screw") < text.index(f"*{line}*")
+    assert "by the robot). Robot time 20.0 s (tool changes 9.1 s)." in text

@@ -232,6 +232,34 @@ def test_motion_cell_summarises_a_stored_trajectory():
     step = PlanStep(7, "cover", "robot", "E1", slot=2, trajectory=trajectory)
     assert motion_cell(step) == "jig 3, 40 waypoints"
     assert motion_cell(PlanStep(8, "bolt", "human")) == "-"
+    step.tool_change = {"from": "E4", "to": "E1", "seconds": 9.14}
+    assert motion_cell(step) == "after tool change E4 -> E1 at the rack, 9.1 s: jig 3, 40 waypoints"
+
+
+@pytest.fixture(scope="module")
+def capped_file(tmp_path_factory):
+    from tests.cli.test_verify import capped_template
+
+    return capped_template(tmp_path_factory.mktemp("capped")) / "capped.dsp"
+
+
+@pytest.mark.slow
+@sync
+async def test_review_shows_the_tool_change_and_the_robot_time(projects, capped_file):
+    import shutil
+
+    shutil.copy(capped_file, projects / "capped.dsp")
+    app = DspApp(product="capped")
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        head = " ".join(str(review.query_one("#review-head", Static).render()).split())
+        assert "robot time" in head and "(tool changes" in head
+        steps = review.query_one("#steps", DataTable)
+        assert steps.row_count == 3  # one row per step: the change is in the block's row
+        cells = [str(steps.get_row_at(i)[6]) for i in range(3)]
+        assert cells[1].startswith("after tool change E1 -> E2 at the rack, ")
+        assert not cells[0].startswith("after") and cells[2] == "-"
 
 
 @sync

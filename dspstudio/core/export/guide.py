@@ -20,7 +20,7 @@ from dspstudio.core.export.render import (
     render_step,
     render_view,
 )
-from dspstudio.core.plan import Plan, PlanStep
+from dspstudio.core.plan import Plan, PlanStep, robot_time_text, tool_change_text
 from dspstudio.progress import Progress, null_progress
 
 OBJECTIVE_LABELS = {
@@ -75,6 +75,7 @@ class GuideStep:
     robot: dict
     from_below: bool = False
     ringed: bool = False
+    tool_change: dict | None = None  # the change at the rack before this step (`show`'s)
 
 
 def tool_text(tool: str | None) -> str:
@@ -207,6 +208,7 @@ def guide_steps(
                 context=context,
                 notes=step_notes(step, lab, last) + ([held[part]] if part in held else []),
                 robot=robot,
+                tool_change=None if last else step.tool_change,
             )
         )
     return out
@@ -281,6 +283,27 @@ def caption(step: GuideStep, previous: GuideStep | None) -> str:
     return text
 
 
+def change_line(step: GuideStep) -> str:
+    """The line before a step whose tool the robot changes first, e.g. "Tool change E4 -> E2
+    at the rack, 9.1 s, before step 3 (the robot leaves E4 in its dock and takes E2).", or "".
+    """
+    tc = step.tool_change
+    if not tc:
+        return ""
+    text = tool_change_text(tc)
+    return (f"{text[0].upper()}{text[1:]}, before step {step.number} (the robot leaves "
+            f"{tc['from']} in its dock and takes {tc['to']}).")
+
+
+def robot_time(plan: Plan) -> str:
+    """ "Robot time 20.0 s (tool changes 10.5 s)" when the plan's robot steps are timed."""
+    secs = plan.extra.get("robot_seconds")
+    if secs is None:
+        return ""
+    text = robot_time_text(float(secs), plan.extra.get("tool_change_seconds"))
+    return text[0].upper() + text[1:]
+
+
 def partial_text(plan: Plan) -> str:
     """The line a selective plan's guide opens with: what it frees, what stays assembled."""
     if not plan.partial:
@@ -335,8 +358,9 @@ def _step_section(
     flags = [f for f in ("value", "flexible") if getattr(s.labels, f)]
     badges = "".join(f'<span class="badge {f}">{f} part</span>' for f in flags)
     notes = "".join(f"<li>{esc(n)}</li>" for n in s.notes + _robot_lines(s.robot))
+    change = f'<p class="change">{esc(change_line(s))}</p>\n' if s.tool_change else ""
     return (
-        f'<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
+        f'{change}<section class="step {esc(s.agent)}" id="step-{s.number:02d}">\n'
         f'<h2><span class="num">Step {s.number}</span> {esc(s.name)} {badges}{below}</h2>\n'
         f'<figure><img src="{_png_src(png)}" '
         f'alt="Step {s.number}: remove {esc(s.name)}" width="{settings.render.width}" '
@@ -413,7 +437,8 @@ def guide_html(
         humans=humans,
         robots=robots,
         when=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        objectives=" &middot; ".join(f"{esc(k)} {v}" for k, v in objectives),
+        objectives=" &middot; ".join([f"{esc(k)} {v}" for k, v in objectives]
+                                     + ([esc(robot_time(plan))] if robot_time(plan) else [])),
         warning=_warnings(plan, stale),
         product_figure=_product_figure(product, overview, len(steps), settings),
         rows="\n".join(_step_row(s) for s in steps),
@@ -436,7 +461,7 @@ def guide_markdown(
         f"# {settings.title}: {product}",
         "",
         f"Plan run {_run_text(plan)}, {len(steps)} steps ({humans} by a human, "
-        f"{robots} by the robot).",
+        f"{robots} by the robot)." + (f" {robot_time(plan)}." if robot_time(plan) else ""),
         "",
     ]
     if objectives:
@@ -454,6 +479,8 @@ def guide_markdown(
     ]
     for k, (s, image) in enumerate(zip(steps, images)):
         flags = [f"{f} part" for f in ("value", "flexible") if getattr(s.labels, f)]
+        if s.tool_change:
+            lines += ["", f"*{_md(change_line(s))}*"]
         lines += [
             "",
             f"## Step {s.number}: {_md(s.name)}" + (f" ({', '.join(flags)})" if flags else ""),

@@ -125,20 +125,37 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
     /dsp/contact (geometry_msgs/msg/PoseStamped), /dsp/trajectory
     (trajectory_msgs/msg/JointTrajectory) and /dspstudio/segments (std_msgs/msg/String, JSON:
     the step's part, the parts removed before it, tool, slot, contact, grasp and withdrawal
-    times, opening); log times increase along the plan. Existing readers of the /dsp topics
+    times, opening); log times increase along the plan. A robot step with a `tool_change` (as
+    `show` gives it) is preceded by that change at the rack as its own /dsp/trajectory and
+    segment record (kind "tool change", part null, `from_tool` and `tool`, phases: when the old
+    tool is left and the new one taken), with no /dsp/contact. Existing readers of the /dsp topics
     need not know the segment topic.
     """
     from mcap_ros2.writer import Writer
 
+    from dspstudio.core.robot.toolchange import change_trajectory
+
     steps = plan.steps
     # the root stays on its jig at the last step: no robot motion takes it out
     robot = [st for st in steps[:-1] if st.robot]
+    changes = {}  # plan step index -> the tool change before it (the trajectory)
     for st in robot:
         if _step_motion(st, motions) is None:
             raise DspError(
                 f"robot step {st.name!r} has no trajectory; run "
                 "`dspstudio simulate` and then `dspstudio plan` again before exporting MCAP"
             )
+        if st.tool_change is not None:
+            old, new = st.tool_change["from"], st.tool_change["to"]
+            got = change_trajectory(motions, old, new)
+            if got is None:
+                raise DspError(
+                    f"robot step {st.name!r} needs a tool change {old} -> {new}, and the stored "
+                    "motions have no path to the rack for it; run `dspstudio simulate` again "
+                    "(it says why a dock is out of reach: move the rack in the workcell file) "
+                    "before exporting MCAP"
+                )
+            changes[steps.index(st)] = got
     with open(path, "wb") as f:
         w = Writer(f)
         s_plan = w.register_msgdef("std_msgs/msg/String", STRING)
@@ -150,6 +167,23 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
         w.add_metadata("dspstudio", {"format": SEGMENT_FORMAT, "product": product,
                                      "workcell": workcell, "run": str(plan.run)})  # fmt: skip
         seq = 0
+
+        def trajectory(names, pts, times, vel, acc, t) -> dict:
+            if vel is None:
+                vel = np.gradient(pts, times, axis=0) if len(times) > 1 else np.zeros_like(pts)
+            points = [
+                {
+                    "positions": pts[i].tolist(),
+                    "velocities": vel[i].tolist(),
+                    "accelerations": [] if acc is None else acc[i].tolist(),
+                    "effort": [],
+                    "time_from_start": _stamp(int(round(times[i] * 1e9))),
+                }
+                for i in range(len(times))
+            ]
+            return {"header": {"stamp": _stamp(t), "frame_id": "panda_link0"},
+                    "joint_names": names, "points": points}  # fmt: skip
+
         for i, st in enumerate(steps):
             t += GAP_NS
             robot_step = st.robot and i < len(steps) - 1
@@ -157,6 +191,23 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
             if got is None:
                 t += HUMAN_STEP_NS
                 continue
+            if i in changes:  # the tool change at the rack before this step: its own segment
+                ch = changes[i]
+                seq += 1
+                w.write_message("/dsp/trajectory", s_traj,
+                                trajectory(got["names"], ch["points"], ch["times"],
+                                           ch["velocities"], ch["accelerations"], t),
+                                log_time=t + 1, publish_time=t + 1, sequence=seq)  # fmt: skip
+                old, new = st.tool_change["from"], st.tool_change["to"]
+                seg = {
+                    "step": i + 1, "kind": "tool change", "part": None,
+                    "name": f"tool change {old} -> {new}",
+                    "removed": [int(x.part) for x in steps[:i]], "tool": new, "from_tool": old,
+                    "slot": int(got["slot"]), "phases": ch["phases"],
+                }  # fmt: skip
+                w.write_message(SEGMENT_TOPIC, s_plan, {"data": json.dumps(seg)}, log_time=t + 2,
+                                publish_time=t + 2, sequence=seq)  # fmt: skip
+                t += int(round(float(ch["times"][-1]) * 1e9)) + GAP_NS
             names, pts, times = got["names"], got["points"], got["times"]
             contact, slot = got["contact"], got["slot"]
             frame = f"dsp_product_slot{slot}"
@@ -171,25 +222,7 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
             seq += 1
             w.write_message("/dsp/contact", s_pose, pose, log_time=t, publish_time=t,
                             sequence=seq)  # fmt: skip
-            vel = got["velocities"]
-            if vel is None:
-                vel = np.gradient(pts, times, axis=0) if len(times) > 1 else np.zeros_like(pts)
-            acc = got["accelerations"]
-            points = [
-                {
-                    "positions": pts[i].tolist(),
-                    "velocities": vel[i].tolist(),
-                    "accelerations": [] if acc is None else acc[i].tolist(),
-                    "effort": [],
-                    "time_from_start": _stamp(int(round(times[i] * 1e9))),
-                }
-                for i in range(len(times))
-            ]
-            traj = {
-                "header": {"stamp": _stamp(t), "frame_id": "panda_link0"},
-                "joint_names": names,
-                "points": points,
-            }
+            traj = trajectory(names, pts, times, got["velocities"], got["accelerations"], t)
             w.write_message("/dsp/trajectory", s_traj, traj, log_time=t + 1, publish_time=t + 1,
                             sequence=seq)  # fmt: skip
             seg = {
@@ -291,6 +324,6 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
             removed={int(i) for i in g.get("removed", [])},
             phases=(0.0, 0.0) if phases is None else (float(phases[0]), float(phases[1])),
             contact=None if phases is None or part is None else pose_matrix(g["contact"]),
-            opening=float(g.get("opening", 0.0)),
+            opening=float(g.get("opening", 0.0)), from_tool=str(g.get("from_tool") or ""),
         ))  # fmt: skip
     return out, head.get("product", ""), head

@@ -12,7 +12,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Header, Label, Static
 
-from dspstudio.core.plan import Plan, PlanStep
+from dspstudio.core.plan import Plan, PlanStep, robot_time_text, tool_change_text
 from dspstudio.core.sequence import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
@@ -29,11 +29,13 @@ def objectives_line(objectives: dict[str, float]) -> str:
 
 
 def motion_cell(step: PlanStep) -> str:
-    """The robot motion of a step in short: jig slot and waypoints, "-" when none is stored."""
+    """The robot motion of a step in short: jig slot and waypoints, "-" when none is stored;
+    after the tool change at the rack made before it, when there is one."""
+    change = f"after {tool_change_text(step.tool_change)}: " if step.tool_change else ""
     if step.trajectory is None:
-        return "-"
+        return f"{change}-"
     jig = f"jig {step.slot + 1}" if isinstance(step.slot, int) else "jig ?"
-    return f"{jig}, {len(step.trajectory.points)} waypoints"
+    return f"{change}{jig}, {len(step.trajectory.points)} waypoints"
 
 
 def compare_runs(a: Run, b: Run) -> str:
@@ -273,9 +275,12 @@ class ReviewScreen(Screen):
             from dspstudio.core.export.guide import partial_text
 
             flag += "\n[cyan]" + escape(partial_text(plan)) + "[/]"
+        robot_time = plan.extra.get("robot_seconds")
+        robot_time = ("  " + robot_time_text(robot_time, plan.extra.get("tool_change_seconds"))
+                      if robot_time is not None else "")  # fmt: skip
         self.query_one("#review-head", Static).update(
             f"[b]{title}[/] ({len(plan.steps)} steps, {humans} human): {state}\n"
-            f"{objectives_line(plan.objectives)}{flag}"
+            f"{objectives_line(plan.objectives)}{robot_time}{flag}"
         )
         table = self.query_one("#steps", DataTable)
         table.clear()
