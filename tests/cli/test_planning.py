@@ -458,3 +458,24 @@ def test_exact_all_and_the_gap_of_the_search(cli, projects):
     rows = json.loads(cli("experiment", "ablation", "-p", "five", "--generations", "3",
                           "--iterations", "1", "--population", "12", "--json").stdout)["methods"]
     assert all(r["gap"] is not None and min(r["gap"].values()) >= -1e-12 for r in rows)
+
+
+def test_alternatives_are_the_distinct_non_dominated_sequences_best_sum_first():
+    from datetime import datetime
+
+    from dspstudio.pipeline.planning import alternatives
+    from dspstudio.store import Run
+
+    X = np.array([[[1, 2, 3], [2, 1, 3], [1, 2, 3]], [[3, 2, 1], [2, 3, 1], [1, 3, 2]]])
+    F = np.array([[[0.2, 0.2, 0.2, 0.2], [0.1, 0.1, 0.1, 0.1], [0.2, 0.2, 0.2, 0.2]],
+                  [[0.0, 0.0, 0.0, 0.9], [0.5, 0.5, 0.5, 0.5], [0.0, 0.0, 0.0, 0.0]]])
+    keep = np.array([[True, True, True], [True, False, True]])
+    run = Run(1, "plan", {}, {}, {"final_X": X, "final_F": F, "nondominated": keep}, "h",
+              datetime.now())
+    got_X, got_F = alternatives(run, limit=10)
+    # [2, 3, 1] is dominated, [1, 2, 3] is there twice; the sum orders them
+    assert got_X.tolist() == [[1, 3, 2], [2, 1, 3], [1, 2, 3], [3, 2, 1]]
+    assert got_F.sum(1).tolist() == pytest.approx([0.0, 0.4, 0.8, 0.9])
+    assert alternatives(run, limit=2)[0].tolist() == [[1, 3, 2], [2, 1, 3]]
+    empty = Run(2, "plan", {}, {}, {}, "h", datetime.now())
+    assert alternatives(empty, 5)[0].shape == (0, 0)
