@@ -67,11 +67,24 @@ def _die_with_parent(parent: int) -> None:
             os._exit(1)
 
         threading.Thread(target=watch, daemon=True).start()
-    if os.getppid() != parent:  # forkserver's child, or the parent died before we were set up
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            os._exit(1)
+    if os.getppid() != parent and not _alive(parent):
+        os._exit(1)  # the parent died before the death signal was set up: it would never come
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` exists and is not a zombie (killed, not yet reaped: `kill(pid, 0)`
+    still succeeds on one, which once let a worker of a `kill -9`ed command live on)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:
+        return True  # no /proc (not Linux): kill(pid, 0) said it exists
 
 
 @contextmanager
