@@ -95,7 +95,8 @@ async def test_5_e_exports_the_alternative_shown_with_its_motion_column(
         await wait_until(pilot, lambda: "alternative 1" in head(app))
         expected = screen.alt_X[0].tolist()
         motions = [str(c) for c in screen.query_one("#steps", DataTable).get_column("robot motion")]
-        assert motions and all(m == "-" for m in motions)  # the demo has no robot simulation
+        # the demo has no robot simulation: no trajectory (a step after a change names it)
+        assert motions and all(m.endswith("-") for m in motions)
         await pilot.press("e")
         await wait_until(pilot, lambda: isinstance(app.screen, ExportScreen))
         dialog = app.screen

@@ -38,15 +38,17 @@ async def test_x_shows_what_blocks_a_part_and_o_overrides_an_entry(projects):
         await wait_until(pilot, lambda: blocks.rows)
         head = str(blocks.query_one("#blocks-head", Static).render())
         assert "body" in head and "no direction" in head
+        # the ring is trapped on the body (it rides out with it): override the wedge's block
         target = next(i for i, r in enumerate(blocks.rows)
-                      if r.get("name") == "Ring" and r["direction"] == "+x")
+                      if r.get("name") == "wedge" and not r.get("free"))
+        direction = blocks.rows[target]["direction"]
         grid = blocks.query_one("#blockers", DataTable)
         grid.move_cursor(row=target)
         await pilot.press("o")
         with Store.open(name, projects) as store:
             await wait_until(pilot, lambda: store.list_overrides())
             (o,) = store.list_overrides()
-        assert (o.part, o.other, o.direction, o.free) == ("body", "Ring", "+x", True)
+        assert (o.part, o.other, o.direction, o.free) == ("body", "wedge", direction, True)
         await wait_until(pilot, lambda: blocks.rows[target].get("free"))  # shown as free now
         assert str(grid.get_row_at(target)[3]) == "free" and str(grid.get_row_at(target)[4])
         await pilot.press("o")  # again: the override is cleared
