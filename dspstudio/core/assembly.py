@@ -165,15 +165,16 @@ def _touching_pairs(a: Part, b: Part, limit: int = 20_000) -> int:
     return int(fcl.collide(objs[0], objs[1], request, result))
 
 
-def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.ndarray],
-                                         dict[str, str]]:
+def bodies(assembly: Assembly, known: dict[str, str] | None = None
+           ) -> tuple[list[Part], list[np.ndarray], list[np.ndarray], dict[str, str]]:
     """The planned parts as rigid bodies: each with the permanent parts set in it merged in.
 
     A heat-set insert, a rivet or a glued magnet moves with its host, so its faces are the
     host's: a screw in an insert is a screw in the host, and contacts through the insert are
     the host's. Returns the active parts, each one's vertices (n, 3) and faces (m, 3) with its
     permanent parts appended, and permanent part name -> host name (permanent parts that touch
-    no active part are left out, like ignored ones).
+    no active part are left out, like ignored ones). known : the hosts an earlier round of the
+    same analysis found (the same candidates give the same hosts), taken instead of searching.
     """
     active = assembly.active()
     vertices = [p.vertices for p in active]
@@ -186,7 +187,8 @@ def bodies(assembly: Assembly) -> tuple[list[Part], list[np.ndarray], list[np.nd
     # a host named with the label (source "host": a captive part is set in the part it is
     # captive in) wins over the guess
     by_name = {q.name: q for q in active + permanent}
-    direct = {id(p): by_name.get(p.labels.source.get("host"))
+    known = known or {}
+    direct = {id(p): by_name.get(p.labels.source.get("host")) or by_name.get(known.get(p.name))
               or host_of(p, active + [q for q in permanent if q is not p]) for p in permanent}
     for p in permanent:
         host, seen = direct[id(p)], {id(p)}

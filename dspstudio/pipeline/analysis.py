@@ -146,9 +146,15 @@ class _Computed:
     threads: np.ndarray
 
 
-def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress) -> _Computed:
-    """The matrices, joints, own axes and thread passes of the assembly's current bodies."""
-    parts, vertices, faces, hosts = bodies(assembly)  # permanent parts merged into hosts
+def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
+                      cache: dict | None = None) -> _Computed:
+    """The matrices, joints, own axes and thread passes of the assembly's current bodies.
+
+    cache : kept between the rounds of one analysis: the hosts found, and each body's geometry
+    by the identity of its vertex array (a body no captive part joined is the same array)."""
+    cache = {} if cache is None else cache
+    parts, vertices, faces, hosts = bodies(assembly, cache.get("hosts"))  # permanent merged in
+    cache["hosts"] = hosts
     if len(parts) < 2:
         raise DspError(
             f"{store.name} has {len(parts)} part(s) that are not ignored; relations need at "
@@ -158,11 +164,19 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     progress(0, 1, "geometry")
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
     frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
+    known = cache.setdefault("geometry", {})  # id(vertices) -> (vertices, frame, geometry)
+    original = list(vertices)
     if not np.array_equal(frame, np.eye(3)):
         # turned back onto the product's axes, on a 1 nm grid: the rotation's float noise
         # (1e-17 m) must not decide a contact that lies exactly on a face of another part
         vertices = [np.round(v @ frame.T, fs.grid_decimals) for v in vertices]
-    geoms = [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
+    geoms = []
+    for v0, v, f in zip(original, vertices, faces, strict=True):
+        hit = known.get(id(v0))
+        if hit is None or hit[0] is not v0 or not np.array_equal(hit[1], frame):
+            hit = (v0, frame, part_geometry(v, f, s))  # v0 kept: its id stays its own
+            known[id(v0)] = hit
+        geoms.append(hit[2])
     # a revision: only the pairs where a part changed are computed again (identical result)
     hashes = [geometry_hash(g) for g in geoms]
     rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
@@ -205,6 +219,7 @@ def analyze(
     full: bool = False,
     _marked: tuple = (),
     _round: int = 0,
+    _cache: dict | None = None,
 ) -> AnalysisSummary:
     """Compute the matrices over the non-ignored parts and store them as result "relations".
 
@@ -220,14 +235,17 @@ def analyze(
             f"clearance {s.clearance} m is out of range; give a small positive length like 0.1mm"
         )
     t0 = time.perf_counter()
-    assembly = store.load_assembly()
+    assembly = store.load_assembly() if _cache is None else _cache["assembly"]
     fs = FrameSettings()
     previous, previous_meta = (None, {}) if full else previous_relations(store, s)
     volume = {r["id"]: r["volume"] for r in store.part_table()}
     captive: list = [*_marked]  # (part, host, why): set permanent in the part that holds it
+    # for every round: the assembly (labels marked in memory too), hosts, body geometries
+    cache: dict = {"assembly": assembly} if _cache is None else _cache
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
-        c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress)
+        c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
+                              cache)
         reuse = c.reuse if round_ == 0 else reuse
         marks = captive_marks(c, volume)
         if not marks:
@@ -297,8 +315,12 @@ def analyze(
     trapped = trapped_marks(store, volume) if _round < TRAPPED_ROUNDS else []
     if trapped:
         save_captive(store, trapped)
-        return analyze(store, settings, workers, scheduler, progress, full,
-                       _marked=(*captive, *trapped), _round=_round + 1)
+        by_name = {p.name: p for p in assembly.parts}
+        for part, host, why in trapped:
+            mark_captive(by_name[part].labels, host, why)
+        # the next round reuses every pair of this one that no trapped part joined
+        return analyze(store, settings, workers, scheduler, progress, False,
+                       _marked=(*captive, *trapped), _round=_round + 1, _cache=cache)
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),

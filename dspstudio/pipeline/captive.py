@@ -13,7 +13,7 @@ from datetime import UTC, datetime
 import numpy as np
 from sqlalchemy import select
 
-from dspstudio.core.assembly import Labels
+from dspstudio.core.assembly import FASTENER_TASKS, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
 from dspstudio.store import PartRow, ProductRow, Store
 
@@ -25,8 +25,9 @@ Mark = tuple[str, str, str]  # (part, host, why): the part is set permanent in t
 
 def captive_marks(c, volume: dict[int, float]) -> list[Mark]:
     """(part, host, why) for each captive pair of one analysis pass `c` (`_Computed`): the smaller
-    part (never the base) goes into the larger. Pairs with a flexible part (it deforms out), or
-    whose part has a permanent label from its name or the operator, are left."""
+    part (never the base) goes into the larger. Pairs with a flexible part (it deforms out), a
+    fastener (a screw blocked all round is one with no hole modelled, which the report names),
+    or whose part has a permanent label from its name or the operator, are left."""
     if_ = np.array(c.rel.IF, dtype=bool)
     if_axis = np.array(c.if_axis, dtype=bool)
     for row, i, k in np.asarray(c.threads, dtype=np.int64).reshape(-1, 3):
@@ -40,6 +41,8 @@ def captive_marks(c, volume: dict[int, float]) -> list[Mark]:
         a, b = c.parts[k], c.parts[i]
         if a.labels.flexible or b.labels.flexible:
             continue
+        if {a.labels.task, b.labels.task} & set(FASTENER_TASKS):
+            continue  # a screw held all round has no hole modelled: it is to come out (report)
         if a.labels.base or b.labels.base:
             small, big = (b, a) if a.labels.base else (a, b)
         else:
@@ -59,7 +62,7 @@ def trapped_marks(store: Store, volume: dict[int, float]) -> list[Mark]:
     the name set are left, and so is a group any of whose parts is left."""
     from dspstudio.pipeline.planning import load_plan_input  # planning reads analysis results
 
-    inp = load_plan_input(store).inp
+    inp = load_plan_input(store, geometry_only=True).inp
     vol = np.array([volume.get(int(i), 0.0) for i in inp.ids])
     rows = {r["name"]: r for r in store.part_table()}
     out: list[Mark] = []

@@ -50,14 +50,19 @@ class PlanContext:
         return apply_joints(self.raw_if, joints, self.manual)
 
 
-def load_plan_input(store: Store) -> PlanContext:
-    """Build the search input from the store; DspError when matrices are missing or stale."""
+def load_plan_input(store: Store, geometry_only: bool = False) -> PlanContext:
+    """Build the search input from the store; DspError when matrices are missing or stale.
+
+    geometry_only: the matrices, labels and joints alone, without deciding tools (every robot
+    part gets the placeholder tool "robot") or reading robot motions: what the analysis needs
+    to find trapped groups, at a fraction of the time.
+    """
     from dspstudio.pipeline.tools import changed_tools, load_tools
 
     rel = load_relations(store)  # DspError when missing or stale
     name = store.name
     input_hash = store.plan_hash()
-    assignment = load_tools(store)  # the one decision of every part's tool
+    assignment = None if geometry_only else load_tools(store)  # every part's tool, decided once
     if_, _ = apply_overrides(store, rel)
     a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
     ids = np.asarray(a["parts"], dtype=np.int64)
@@ -72,7 +77,9 @@ def load_plan_input(store: Store) -> PlanContext:
             f"run `dspstudio analyze -p {name}` again"
         )
     parts = [by_id[int(i)] for i in ids]
-    tools = [assignment.tools[p.id] for p in parts]
+    tools = ([HUMAN_TOOL if p.labels.task == "manual" or p.labels.tool == HUMAN_TOOL
+              else "robot" for p in parts]
+             if assignment is None else [assignment.tools[p.id] for p in parts])
     root = root_index(parts, {i: r["volume"] for i, r in table.items()})
     # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
     joints = stored_joints(rel)
@@ -83,7 +90,7 @@ def load_plan_input(store: Store) -> PlanContext:
     raw_if = a["if"]
     a["if"] = apply_joints(a["if"], joints, manual)
     motion = None
-    mres = store.load_result("motion")
+    mres = None if geometry_only else store.load_result("motion")
     if mres is not None:
         if store.is_stale(mres):
             raise DspError(
