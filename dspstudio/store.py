@@ -655,6 +655,8 @@ class Store:
                     kept += _copy_operator_labels(previous, row)
                 new_rows.append(row)
             geometry = {row.name: _geometry_hash(row.vertices, row.faces) for row in new_rows}
+            if keep_operator_labels:
+                _copy_analysis_marks(old, new_rows, geometry)
             self._next_revision(s, old, old_source, geometry, assembly.source)
             for o in s.scalars(select(OverrideRow)):
                 if (geometry.get(o.part) != o.part_geometry
@@ -1148,6 +1150,36 @@ def _copy_operator_labels(previous: PartRow, row: PartRow) -> int:
             copied += 1
     row.label_source = json.dumps(source)
     return copied
+
+
+ANALYSIS_MARKS = ("captive in", "trapped with")  # reasons of the permanent labels analyze sets
+
+
+def _copy_analysis_marks(old: dict[str, PartRow], rows: list[PartRow],
+                         geometry: dict[str, str]) -> None:
+    """Keep the permanent labels the analysis inferred (a captive or trapped part set in its
+    host) where the part and its host are both unchanged: the next analysis then starts from
+    the bodies the last one ended with, and reuses their pairs."""
+    for row in rows:
+        previous = old.get(row.name)
+        if previous is None:
+            continue
+        was = json.loads(previous.label_source)
+        why = str(was.get("reasons", {}).get("permanent", ""))
+        host = was.get("host")
+        now = json.loads(row.label_source)
+        if (was.get("permanent") != "inferred" or not why.startswith(ANALYSIS_MARKS)
+                or host not in old or host not in geometry or now.get("permanent") == "operator"
+                or row.permanent):
+            continue
+        if (_geometry_hash(previous.vertices, previous.faces) != geometry[row.name]
+                or _geometry_hash(old[host].vertices, old[host].faces) != geometry[host]):
+            continue
+        row.permanent = True
+        now["permanent"] = "inferred"
+        now["host"] = host
+        now.setdefault("reasons", {})["permanent"] = why
+        row.label_source = json.dumps(now)
 
 
 def _resolve_bases(rows: list[PartRow]) -> None:

@@ -78,3 +78,15 @@ def test_pushdevice_carriage_slides_off_its_beam_as_one_piece(cli):
     assert order["Document_11"] < carriage
     assert min(order["Document_43"], order["Document_57"]) < carriage
     assert plan["names"][-1] == "Document_19"
+
+
+@pytest.mark.slow
+def test_a_reimport_keeps_the_captive_marks_of_unchanged_parts(cli, turtleneck):
+    cli("analyze", "-p", turtleneck)
+    cli("import", TURTLENECK, "--force")  # the same file again: every part unchanged
+    parts = {r["name"]: r for r in json.loads(cli("parts", "-p", turtleneck, "--json").stdout)}
+    assert parts["Plunger (1)"]["permanent"]
+    assert parts["Plunger (1)"]["label_source"]["host"] == "Collet Body (1)"
+    out = " ".join(cli("analyze", "-p", turtleneck).output.split())
+    assert "is captive in" not in out  # nothing new to set: the bodies are the last ones
+    assert _plan(cli, turtleneck)["available"]
