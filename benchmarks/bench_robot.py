@@ -4,9 +4,12 @@ Targets: batched IK >= 2,000 targets/s on one torch thread with >= 97 % success 
 targets (FK of random joint vectors), success meaning position error <= 0.5 mm and orientation
 error <= 0.5 deg, printed beside stock pytorch-kinematics PseudoInverseIK on the same targets;
 `simulate` on AS1 under 2 min and on the demo product under 5 min; the median RRT-Connect
-planning time per query is printed.
+planning time per query is printed, then a short plan on the simulated product and its robot
+time (trajectories and tool changes at the rack, `show --json`'s `robot_seconds`); with
+`--collision-share`, `simulate` once more on one process under cProfile and the share of its
+time spent in collision checks (python-fcl calls and the collision world's own code).
 
-Run: .venv/bin/python benchmarks/bench_robot.py [--skip-simulate]
+Run: .venv/bin/python benchmarks/bench_robot.py [--skip-simulate] [--collision-share]
 """
 
 from __future__ import annotations
@@ -101,7 +104,27 @@ def bench_ik() -> None:
     torch.set_num_threads(1)
 
 
-def bench_simulate(name: str, make, workers: int = 2) -> None:
+def collision_share(store: Store) -> float:
+    """Share of a one-process `simulate` spent in collision checks (cProfile's own time of
+    python-fcl's calls and of core/robot/collision.py's functions)."""
+    import cProfile
+    import pstats
+
+    profile = cProfile.Profile()
+    profile.enable()
+    simulate(store, workers=1, allow_unreachable=True)
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(v[2] for v in stats.values())
+    checks = sum(v[2] for (path, _, fn), v in stats.items()
+                 if path.endswith("robot/collision.py") or "fcl" in path or "fcl" in fn)
+    return checks / max(total, 1e-9)
+
+
+def bench_simulate(name: str, make, workers: int = 2, share: bool = False) -> None:
+    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.pipeline.planning import plan, show
+
     with tempfile.TemporaryDirectory() as tmp:
         make(tmp)
         with Store.open(name, tmp) as store:
@@ -110,6 +133,9 @@ def bench_simulate(name: str, make, workers: int = 2) -> None:
             summary = simulate(store, workers=workers, allow_unreachable=True)
             wall = time.perf_counter() - t0
             m = store.load_result("motion")
+            outcome = plan(store, PlanSettings(generations=60, iterations=1, seed=0))
+            shown = show(store, outcome.run_id).to_json()
+            fraction = collision_share(store) if share else None
         times = m.meta["plan_times"]
         print(
             f"simulate {name}: {wall:.1f} s on {workers} workers, {summary.parts} parts, "
@@ -117,14 +143,23 @@ def bench_simulate(name: str, make, workers: int = 2) -> None:
             f"RRT-Connect per query: median {np.median(times) * 1000:.0f} ms, "
             f"90th percentile {np.percentile(times, 90) * 1000:.0f} ms over {len(times)} queries"
         )
+        robot, changes = shown.get("robot_seconds"), shown.get("tool_change_seconds")
+        steps = sum(1 for st in shown["steps"] if st.get("tool_change"))
+        print(f"  plan {'available' if outcome.available else 'NOT available'}: robot time "
+              f"{robot if robot is None else f'{robot:.1f} s'} of which {steps} tool changes "
+              f"{changes if changes is None else f'{changes:.1f} s'}")
+        if fraction is not None:
+            print(f"  collision checks: {100 * fraction:.0f} % of a one-process simulate")
 
 
 def main() -> None:
     bench_ik()
     if "--skip-simulate" in sys.argv:
         return
-    bench_simulate("as1-oc-214", lambda tmp: import_file(AS1, projects_dir=tmp))
-    bench_simulate("demo", lambda tmp: import_assembly(build_demo(), projects_dir=tmp))
+    share = "--collision-share" in sys.argv
+    bench_simulate("as1-oc-214", lambda tmp: import_file(AS1, projects_dir=tmp), share=share)
+    bench_simulate("demo", lambda tmp: import_assembly(build_demo(), projects_dir=tmp),
+                   share=share)
 
 
 if __name__ == "__main__":

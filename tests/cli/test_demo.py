@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 
 def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
     out = cli("demo", "--generations", "30", "--iterations", "2", "--no-robot").stdout
@@ -34,3 +36,23 @@ def test_demo_runs_every_stage_on_the_labelled_belt_drive(cli, projects):
     # A second run replaces the product instead of failing.
     again = cli("demo", "--generations", "5", "--iterations", "1", "--no-robot").stdout
     assert "re-imported demo" in again
+
+
+@pytest.mark.slow
+def test_the_demo_with_its_robot_exports_trajectories_that_verify(cli, projects):
+    from dspstudio.core.export.mcap import read_segments
+
+    cli("demo", "--generations", "20", "--iterations", "1")
+    mcap = projects / "demo.mcap"
+    assert mcap.exists()  # export --mcap verified it before writing it
+    out = cli("verify", "--mcap", mcap).stdout
+    segments, product, _ = read_segments(mcap)
+    assert product == "demo" and f"all {len(segments)} trajectories clear" in out
+    plan = json.loads(cli("show", "-p", "demo", "--json").stdout)
+    changes = [st["tool_change"] for st in plan["steps"] if st.get("tool_change")]
+    kinds = [seg.kind for seg in segments]
+    # every tool change at the rack is its own segment, timed, and counted in the robot time
+    assert kinds.count("tool change") == len(changes) > 0
+    assert all(c["seconds"] > 0 for c in changes)
+    assert plan["robot_seconds"] >= plan["tool_change_seconds"] == pytest.approx(
+        sum(c["seconds"] for c in changes))
