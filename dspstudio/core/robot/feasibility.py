@@ -108,6 +108,12 @@ def simulate_part(
 ) -> PartResult:
     """Contacts, IK over contacts x slots x seeds, RRT-Connect trajectories and MF rows of part k.
 
+    Four phases, each its own function: the tool's contacts free of the part itself
+    (`free_contacts`), the joint solutions of every (slot, contact) at the contact, before it,
+    after each free withdrawal and at the drop (`solve_poses`), the candidates ranked by what
+    they touch and how far the arm travels (`rank_candidates`), and the trajectories planned,
+    checked and timed for the best of them (`plan_motions`).
+
     parts  : the non-ignored parts in matrix order; vertices in the product frame
     worlds : one CollisionWorld per slot of `wc` with the whole product placed in it
     """
@@ -117,19 +123,70 @@ def simulate_part(
     if choice.tool == HUMAN:
         return res
     tool = wc.tools[choice.tool]
-    cands = tool_contacts(part, tool, rng, s)
-    res.contacts = len(cands)
-    w0 = worlds[0]
-    keep = np.zeros(len(cands), bool)
-    for c in range(len(cands)):
-        w0.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
-        keep[c] = not w0.tool_hits_part(cands.T[c], k, engaging=False)
-    cands = cands.subset(keep)
-    res.kept = len(cands)
+    cands = free_contacts(res, part, k, tool, worlds[0], rng, s)
     if len(cands) == 0:
         res.reason = f"no contact of {tool.name} on it is free of the part itself"
         return res
-    C, S = len(cands), len(worlds)
+    sol = solve_poses(k, cands, IF, wc, worlds, ik, rng, tool, s, root)
+    if not sol.drop_ok:
+        res.reason = "the drop area is out of reach of the arm with this tool"
+        return res
+    ranked = rank_candidates(k, sol, wc, worlds, tool, root)
+    if not ranked:
+        res.reason = (
+            f"no contact of {tool.name} is reachable collision-free in any slot "
+            f"({sol.C} contacts x {len(worlds)} slots tried)"
+        )
+        return res
+    res.motions = plan_motions(res, k, parts, sol, ranked, wc, worlds, ik, tool, s, root)
+    if not res.motions:
+        res.reason = "no collision-free trajectory was found for any reachable contact"
+    return res
+
+
+def free_contacts(res: PartResult, part: Part, k: int, tool, world: CollisionWorld,
+                  rng: np.random.Generator, s: RobotSettings):  # fmt: skip
+    """The tool's candidate contacts on part k that do not cut into the part itself (counted in
+    `res`)."""
+    cands = tool_contacts(part, tool, rng, s)
+    res.contacts = len(cands)
+    keep = np.zeros(len(cands), bool)
+    for c in range(len(cands)):
+        world.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
+        keep[c] = not world.tool_hits_part(cands.T[c], k, engaging=False)
+    cands = cands.subset(keep)
+    res.kept = len(cands)
+    return cands
+
+
+@dataclass
+class Poses:
+    """The joint solutions of part k's contacts in every slot (rows b = slot * C + contact).
+
+    contact_w, pre_w : (S, C, 4, 4) TCP world poses at and before the contact; q_c, q_p with
+    ok (both solved) : at them; withdrawals : (direction j, q (S*C, J), ok, TCP poses at the
+    withdrawal's end) per free direction; q_drop : the joint vector at the drop
+    """
+
+    cands: object
+    C: int
+    ft_inv: np.ndarray
+    contact_w: np.ndarray
+    pre_w: np.ndarray
+    q_c: np.ndarray
+    q_p: np.ndarray
+    ok: np.ndarray
+    withdrawals: list
+    q_drop: np.ndarray
+    drop_ok: bool
+
+
+def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
+                worlds: list[CollisionWorld], ik: BatchIK, rng: np.random.Generator, tool,
+                s: RobotSettings, root: int | None) -> Poses:  # fmt: skip
+    """IK of every (slot, contact): at the contact, backed off before it, at the end of each free
+    withdrawal (never into the table), and the drop pose over the bin."""
+    C = len(cands)
     ft = wc.flange_to_tcp(tool)
     ft_inv = np.linalg.inv(ft)
     # every (slot, contact) as TCP world poses: contact, pre-contact (backed off along -z)
@@ -170,32 +227,42 @@ def simulate_part(
     drop[:3, :3] = np.diag([1.0, -1.0, -1.0])
     drop[:3, 3] = wc.drop_tcp
     q_d, ok_d = ik.solve((drop @ ft_inv)[None], ik.seeds(rng, s.ik_seeds, wc.home), wc.home)
-    if not ok_d[0]:
-        res.reason = "the drop area is out of reach of the arm with this tool"
-        return res
-    # candidates (slot, contact, direction) with every IK solved, ranked by neighbour hits at the
-    # contact and joint travel
+    return Poses(cands, C, ft_inv, contact_w, pre_w, q_c, q_p, ok, wd, q_d[0], bool(ok_d[0]))
+
+
+def rank_candidates(k: int, sol: Poses, wc: Workcell, worlds: list[CollisionWorld], tool,
+                    root: int | None) -> list[tuple]:  # fmt: skip
+    """Candidates (slot, contact, direction) with every IK solved and arm and tool clear of the
+    workcell at the contact and before it, ranked by the parts they touch there (the root
+    first: it stays to the end) and by joint travel."""
     ranked = []
-    outs = {j: out_w for j, _, _, out_w in wd}
-    for j, q_w, okw, _ in wd:
+    cands, C = sol.cands, sol.C
+    for j, q_w, okw, _ in sol.withdrawals:
         for b in np.flatnonzero(okw):
             si, c = divmod(int(b), C)
             w = worlds[si]
             w.set_tool(tool, cands.opening[c] if tool.is_gripper else None)
-            if not (w.valid(q_c[b], check_parts=False) and w.valid(q_p[b], check_parts=False)):
+            if not (w.valid(sol.q_c[b], check_parts=False)
+                    and w.valid(sol.q_p[b], check_parts=False)):
                 continue
-            touched = (w.part_hits(q_p[b]) | w.part_hits(q_c[b])) - {k}
+            touched = (w.part_hits(sol.q_p[b]) | w.part_hits(sol.q_c[b])) - {k}
             # a motion that meets the root can never run: the root stays to the end
             hits = (root in touched, len(touched))
-            travel = np.abs(q_p[b] - wc.home).sum() + np.abs(q_d[0] - q_w[b]).sum()
+            travel = np.abs(sol.q_p[b] - wc.home).sum() + np.abs(sol.q_drop - q_w[b]).sum()
             ranked.append((hits, travel, si, c, j, b, q_w))
-    if not ranked:
-        res.reason = (
-            f"no contact of {tool.name} is reachable collision-free in any slot "
-            f"({C} contacts x {S} slots tried)"
-        )
-        return res
     ranked.sort(key=lambda r: (r[0], r[1]))
+    return ranked
+
+
+def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked: list[tuple],
+                 wc: Workcell, worlds: list[CollisionWorld], ik: BatchIK, tool,
+                 s: RobotSettings, root: int | None) -> list[Motion]:  # fmt: skip
+    """For the ranked candidates, best first: RRT-Connect from home to before the contact and
+    from the withdrawal's end to the drop, the straight approach and withdrawal, collision and
+    MF checks along all of it, and jerk-limited timing; at most `max_motions_per_part` motions
+    (one per contact and slot), the fullest MF rows first."""
+    cands = sol.cands
+    outs = {j: out_w for j, _, _, out_w in sol.withdrawals}
     best: dict[tuple[int, int], Motion] = {}
     stuck: list[Motion] = []  # motions that meet the root: kept only when nothing else exists
     tries = 0
@@ -217,24 +284,26 @@ def simulate_part(
         # whatever it planned before
         key = (k, si, c, j)
         t0 = time.perf_counter()
-        p1 = rrt_connect(v_all, wc.home, q_p[b], lo, hi, s, (*key, 1, 0))
+        p1 = rrt_connect(v_all, wc.home, sol.q_p[b], lo, hi, s, (*key, 1, 0))
         if p1 is None:
-            p1 = rrt_connect(v_cell, wc.home, q_p[b], lo, hi, s, (*key, 1, 1))
+            p1 = rrt_connect(v_cell, wc.home, sol.q_p[b], lo, hi, s, (*key, 1, 1))
         res.plan_times.append(time.perf_counter() - t0)
         if p1 is None:
             continue
         tcp_part = cands.T[c]
         w.set_carried(k, tcp_part)
         t0 = time.perf_counter()
-        p4 = rrt_connect(v_all, q_w[b], q_d[0], lo, hi, s, (*key, 4, 0))
+        p4 = rrt_connect(v_all, q_w[b], sol.q_drop, lo, hi, s, (*key, 4, 0))
         if p4 is None:
-            p4 = rrt_connect(v_cell, q_w[b], q_d[0], lo, hi, s, (*key, 4, 1))
+            p4 = rrt_connect(v_cell, q_w[b], sol.q_drop, lo, hi, s, (*key, 4, 1))
         res.plan_times.append(time.perf_counter() - t0)
         w.set_carried(None)
         if p4 is None:
             continue
-        approach = cartesian_line(ik, pre_w[si, c], contact_w[si, c], q_p[b], q_c[b], ft_inv, s)
-        out = cartesian_line(ik, contact_w[si, c], outs[j][si, c], q_c[b], q_w[b], ft_inv, s)
+        approach = cartesian_line(ik, sol.pre_w[si, c], sol.contact_w[si, c], sol.q_p[b],
+                                  sol.q_c[b], sol.ft_inv, s)
+        out = cartesian_line(ik, sol.contact_w[si, c], outs[j][si, c], sol.q_c[b], q_w[b],
+                             sol.ft_inv, s)
         # three pieces, each timed on its own so the grasp and the withdrawal's end are waypoints
         pieces = [merge_collinear(np.concatenate([p1, approach[1:]]), s.merge_tolerance),
                   merge_collinear(out, s.merge_tolerance), merge_collinear(p4, s.merge_tolerance)]
@@ -253,7 +322,7 @@ def simulate_part(
         w.set_carried(k, tcp_part)
         # the parts the carried part rests against at the grasp: its straight withdrawal along
         # a direction the interference analysis found free is what clears them, not a sweep
-        w.place(q_c[b])
+        w.place(sol.q_c[b])
         touching = w.carried_hits(w.carried)
         hits |= w.path_hits(sweeps[1], skip={k}, carried_skip=touching - {k})
         hits |= w.path_hits(sweeps[2], skip={k})
@@ -269,10 +338,7 @@ def simulate_part(
         if (c, si) not in best or m.duration < best[c, si].duration:
             best[c, si] = m
     found = list(best.values()) or stuck[: s.max_motions_per_part]
-    res.motions = sorted(found, key=lambda m: (-int(m.mf.sum()), m.duration))
-    if not res.motions:
-        res.reason = "no collision-free trajectory was found for any reachable contact"
-    return res
+    return sorted(found, key=lambda m: (-int(m.mf.sum()), m.duration))
 
 
 def timed(pieces: list[np.ndarray], wc: Workcell, s: RobotSettings = DEFAULT_SETTINGS):
