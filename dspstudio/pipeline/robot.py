@@ -18,7 +18,7 @@ from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import computed_if, load_relations
-from dspstudio.pipeline.product import select_part
+from dspstudio.pipeline.product import edit_labels, select_part
 from dspstudio.pipeline.tools import changed_tools, decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -226,7 +226,7 @@ def set_tool(store: Store, part: str, tool: str | None) -> dict:
         value = HUMAN if value.lower() == HUMAN else value.upper()
         if value != HUMAN and value not in TOOL_NAMES:
             raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)} or human")
-    (row,) = store.set_labels([part_id], tool=value)
+    (row,) = edit_labels(store, [part_id], tool=value)  # the label edit of every front end
     assignment = load_tools(store)
     return {
         "id": part_id,
