@@ -17,18 +17,39 @@ from dspstudio.cli.common import (
 from dspstudio.errors import DspError
 from dspstudio.pipeline import manage as ops
 
-name_argument = Annotated[str, typer.Argument(help="The product's name.")]
-new_argument = Annotated[str, typer.Argument(help="The new name (1 to 80 letters, digits, - _).")]
+names_argument = Annotated[
+    list[str] | None,
+    typer.Argument(help="The product's name (or give it with -p), then the new name where one "
+                   "is asked for (1 to 80 letters, digits, - _).", show_default=False),
+]
+name_arguments = Annotated[
+    list[str] | None,
+    typer.Argument(help="The product's name (or give it with -p).", show_default=False),
+]
+maybe_product = Annotated[
+    str | None, typer.Option("--product", "-p", help="The product's name, as for every command.")
+]
+
+
+def _names(names: list[str] | None, product: str | None, count: int, usage: str) -> list[str]:
+    """The product (positional or -p, as the other commands take it) and the new name."""
+    given = ([product] if product else []) + list(names or [])
+    if len(given) != count:
+        raise DspError(f"give {usage}")
+    return given
 
 
 @app.command("delete")
 @fail_on_error
 def delete(
-    product: name_argument,
+    names: name_arguments = None,
+    product: maybe_product = None,
     projects: projects_option = None,
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
 ) -> None:
     """Delete a product's store (refused while another process has it open)."""
+    (product,) = _names(names, product, 1, "the product to delete: `dspstudio delete NAME` or "
+                        "`dspstudio delete -p NAME`")
     if not yes and not typer.confirm(f"delete {product} and all its results and runs?"):
         raise DspError("nothing deleted")
     path = ops.delete_product(product, projects)
@@ -37,16 +58,22 @@ def delete(
 
 @app.command("rename")
 @fail_on_error
-def rename(product: name_argument, new: new_argument, projects: projects_option = None) -> None:
+def rename(names: names_argument = None, product: maybe_product = None,
+           projects: projects_option = None) -> None:  # fmt: skip
     """Rename a product (refused while another process has it open)."""
+    product, new = _names(names, product, 2, "the product and its new name: `dspstudio rename "
+                          "OLD NEW` or `dspstudio rename -p OLD NEW`")
     path = ops.rename_product(product, new, projects)
     console.print(f"renamed {product} to {new} ({path})")
 
 
 @app.command("copy")
 @fail_on_error
-def copy(product: name_argument, new: new_argument, projects: projects_option = None) -> None:
+def copy(names: names_argument = None, product: maybe_product = None,
+         projects: projects_option = None) -> None:  # fmt: skip
     """Copy a product to a new name, with its labels, results and runs (also while in use)."""
+    product, new = _names(names, product, 2, "the product and the copy's name: `dspstudio copy "
+                          "NAME NEW` or `dspstudio copy -p NAME NEW`")
     path = ops.copy_product(product, new, projects)
     console.print(f"copied {product} to {new} ({path})")
 

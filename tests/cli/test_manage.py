@@ -77,3 +77,15 @@ def test_undo_and_redo_a_label_edit(cli, projects):
     assert "redone: labels: value" in cli("redo", "-p", "demo").stdout
     with Store.open("demo", projects) as store:
         assert store.part_table()[0]["value"]
+
+
+def test_delete_rename_and_copy_take_the_product_with_p_too(cli, projects):
+    cli("demo", "--generations", "3", "--iterations", "1", "--no-robot")
+    assert "copied demo to twin" in cli("copy", "-p", "demo", "twin").stdout
+    assert "renamed twin to spare" in cli("rename", "-p", "twin", "spare").stdout
+    assert "deleted spare" in cli("delete", "-p", "spare", "--yes").stdout
+    r = cli("delete", "--yes", ok=False)
+    assert r.exit_code != 0 and "give the product to delete" in r.output
+    r = cli("copy", "-p", "demo", ok=False)
+    assert r.exit_code != 0 and "copy's name" in r.output
+    assert (projects / "demo.dsp").exists() and not (projects / "spare.dsp").exists()
