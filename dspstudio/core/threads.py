@@ -128,3 +128,18 @@ def thread_free(
             if not hit:
                 out.append((row, i, k))
     return np.array(out, dtype=np.int64).reshape(-1, 3)
+
+
+def with_threads(if_: np.ndarray, if_axis: np.ndarray, threads: np.ndarray, dtype=bool
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of IF (6, N, N) and IF along the own axes (2, N, N), as `dtype`, with the entries
+    of `threads` ((M, 3) rows (row, i, k), `thread_free`) free; a row below 6 frees the opposite
+    entry too (METHOD: IF[-d, k, i] = IF[+d, i, k])."""
+    if_ = np.array(if_, dtype=dtype)
+    if_axis = np.array(if_axis, dtype=dtype)
+    for row, i, k in np.asarray(threads, dtype=np.int64).reshape(-1, 3):
+        if row < 6:
+            if_[row, i, k] = if_[row ^ 1, k, i] = 1
+        else:
+            if_axis[row - 6, i, k] = 1
+    return if_, if_axis

@@ -35,7 +35,7 @@ from dspstudio.core.relations import (
 )
 from dspstudio.core.revision import Previous, geometry_hash, relations_reusing
 from dspstudio.core.sequence import AXIS_DIRECTIONS
-from dspstudio.core.threads import thread_free
+from dspstudio.core.threads import thread_free, with_threads
 from dspstudio.errors import DspError
 from dspstudio.pipeline.captive import (
     captive_lines,
@@ -375,14 +375,8 @@ def computed_if(result: Result) -> tuple[np.ndarray, np.ndarray]:
     the entries free where a screw turns out through its thread (`threads`)."""
     a = result.arrays
     n = len(a["parts"])
-    if_ = np.array(a["if"], dtype=np.uint8)
-    if_axis = np.array(a.get("if_axis", np.zeros((2, n, n))), dtype=np.uint8)
-    for row, i, k in np.asarray(a.get("threads", np.zeros((0, 3))), dtype=np.int64):
-        if row < 6:
-            if_[row, i, k] = if_[row ^ 1, k, i] = 1
-        else:
-            if_axis[row - 6, i, k] = 1
-    return if_, if_axis
+    return with_threads(a["if"], a.get("if_axis", np.zeros((2, n, n))),
+                        a.get("threads", np.zeros((0, 3))), np.uint8)
 
 
 def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict]]:

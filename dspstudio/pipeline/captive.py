@@ -15,6 +15,7 @@ from sqlalchemy import select
 
 from dspstudio.core.assembly import FASTENER_TASKS, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
+from dspstudio.core.threads import with_threads
 from dspstudio.store import PartRow, ProductRow, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
@@ -28,13 +29,7 @@ def captive_marks(c, volume: dict[int, float]) -> list[Mark]:
     part (never the base) goes into the larger. Pairs with a flexible part (it deforms out), a
     fastener (a screw blocked all round is one with no hole modelled, which the report names),
     or whose part has a permanent label from its name or the operator, are left."""
-    if_ = np.array(c.rel.IF, dtype=bool)
-    if_axis = np.array(c.if_axis, dtype=bool)
-    for row, i, k in np.asarray(c.threads, dtype=np.int64).reshape(-1, 3):
-        if row < 6:
-            if_[row, i, k] = if_[row ^ 1, k, i] = True
-        else:
-            if_axis[row - 6, i, k] = True
+    if_, if_axis = with_threads(c.rel.IF, c.if_axis, c.threads)
     out: list[Mark] = []
     taken: set[str] = set()
     for k, i in captive_pairs(if_, if_axis, c.axes):
