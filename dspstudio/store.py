@@ -34,6 +34,7 @@ from sqlalchemy import (
     String,
     Text,
     create_engine,
+    delete,
     event,
     func,
     select,
@@ -82,6 +83,11 @@ def pack_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
     return buffer.getvalue()
+
+
+# result rows "CACHE_PREFIX<key>" are a cache, not results: what the analysis derived of one
+# body, keyed by the hash of what it was derived from, so valid across re-imports; not listed
+CACHE_PREFIX = "cache:"
 
 
 def unpack_arrays(blob: bytes | None) -> dict[str, np.ndarray]:
@@ -612,7 +618,8 @@ class Store:
         with self._reading() as s:
             row = s.scalar(select(ProductRow))
             n_parts = s.scalar(select(func.count(PartRow.id))) or 0
-            kinds = list(s.scalars(select(ResultRow.kind)))
+            kinds = [k for k in s.scalars(select(ResultRow.kind))
+                     if not k.startswith(CACHE_PREFIX)]
             n_runs = s.scalar(select(func.count(RunRow.id))) or 0
         return {
             "name": self.path.stem,
@@ -629,9 +636,9 @@ class Store:
         """Write `assembly` as this store's product, replacing any earlier one, in one transaction.
 
         With `keep_operator_labels`, labels the operator set on a part of the same name are kept.
-        Old results are dropped (they describe the old geometry); runs stay, each with the
-        revision it was planned on: a re-import that changes a part's geometry or pose, adds or
-        removes one starts the next revision. Returns kept edits.
+        Old results are dropped (they describe the old geometry; caches keyed by content stay);
+        runs stay, each with the revision it was planned on: a re-import that changes a part's
+        geometry or pose, adds or removes one starts the next revision. Returns kept edits.
         """
         kept = 0
         with self.session() as s:
@@ -646,7 +653,8 @@ class Store:
             product.source = assembly.source
             product.imported = product.updated = _now()
             for r in s.scalars(select(ResultRow)):
-                s.delete(r)
+                if not r.kind.startswith(CACHE_PREFIX):
+                    s.delete(r)
             new_rows = []
             for part in assembly.parts:
                 row = _row_from_part(part, product.id)
@@ -1030,6 +1038,39 @@ class Store:
             ]
 
     # -- results and runs -------------------------------------------------------------------------
+
+    def load_cache(self, keys: list[str]) -> dict[str, dict[str, np.ndarray]]:
+        """The cached arrays of those of `keys` the cache holds (`save_cache`)."""
+        names = [CACHE_PREFIX + k for k in keys]
+        with self._reading() as s:
+            rows = s.execute(select(ResultRow.kind, ResultRow.meta, ResultRow.arrays)
+                             .where(ResultRow.kind.in_(names))).all()
+        out = {}
+        for kind, meta, blob in rows:
+            buffer, arrays, at = bytearray(blob), {}, 0  # a copy: writable arrays
+            for name, dtype, shape in json.loads(meta):
+                a = np.frombuffer(buffer, dtype=dtype, count=int(np.prod(shape)), offset=at)
+                arrays[name] = a.reshape(tuple(shape))
+                at += a.nbytes
+            out[kind[len(CACHE_PREFIX):]] = arrays
+        return out
+
+    def save_cache(self, entries: dict[str, dict[str, np.ndarray]]) -> None:
+        """One transaction: the cache holds `entries` (key -> arrays, their bytes as they are:
+        float meshes hardly compress, and compressing them takes longer than computing them) and
+        nothing else; keys it holds already are not written again."""
+        with self.session() as s:
+            held = set(s.scalars(select(ResultRow.kind)
+                                 .where(ResultRow.kind.startswith(CACHE_PREFIX))))
+            stale = [k for k in held if k[len(CACHE_PREFIX):] not in entries]
+            s.execute(delete(ResultRow).where(ResultRow.kind.in_(stale)))
+            for key, arrays in entries.items():
+                if CACHE_PREFIX + key in held:
+                    continue
+                arrays = {k: np.asarray(v) for k, v in arrays.items()}
+                meta = [[k, v.dtype.str, list(v.shape)] for k, v in arrays.items()]
+                s.add(ResultRow(kind=CACHE_PREFIX + key, input_hash="", meta=json.dumps(meta),
+                                arrays=b"".join(v.tobytes() for v in arrays.values())))  # C order
 
     def save_result(
         self, kind: str, arrays: dict[str, np.ndarray], meta: dict, input_hash: str

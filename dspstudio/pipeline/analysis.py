@@ -45,7 +45,13 @@ from dspstudio.pipeline.captive import (
     trapped_marks,
 )
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
-from dspstudio.pipeline.revision import part_hashes, previous_relations
+from dspstudio.pipeline.revision import (
+    body_key,
+    load_geometry,
+    part_hashes,
+    previous_relations,
+    save_geometry,
+)
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Store
 
@@ -131,6 +137,7 @@ class _Computed:
     hosts: dict
     frame: np.ndarray
     geoms: list
+    keys: list  # body_key of each body
     hashes: list
     rel: object
     reuse: object
@@ -150,8 +157,9 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
                       cache: dict | None = None) -> _Computed:
     """The matrices, joints, own axes and thread passes of the assembly's current bodies.
 
-    cache : kept between the rounds of one analysis: the hosts found, and each body's geometry
-    by the identity of its vertex array (a body no captive part joined is the same array)."""
+    cache : kept between the rounds of one analysis: the hosts found, each body's geometry by
+    the identity of its vertex array (a body no captive part joined is the same array), and
+    "stored": whether to take the geometry an earlier analysis kept (`load_geometry`)."""
     cache = {} if cache is None else cache
     parts, vertices, faces, hosts = bodies(assembly, cache.get("hosts"))  # permanent merged in
     cache["hosts"] = hosts
@@ -164,21 +172,28 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     progress(0, 1, "geometry")
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
     frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
-    known = cache.setdefault("geometry", {})  # id(vertices) -> (vertices, frame, geometry)
+    # id(vertices) -> (vertices, frame, geometry, body_key, geometry_hash)
+    known = cache.setdefault("geometry", {})
     original = list(vertices)
     if not np.array_equal(frame, np.eye(3)):
         # turned back onto the product's axes, on a 1 nm grid: the rotation's float noise
         # (1e-17 m) must not decide a contact that lies exactly on a face of another part
         vertices = [np.round(v @ frame.T, fs.grid_decimals) for v in vertices]
-    geoms = []
-    for v0, v, f in zip(original, vertices, faces, strict=True):
+    new = {}  # body index -> body_key, of the bodies not met in an earlier round
+    for b, v0 in enumerate(original):
         hit = known.get(id(v0))
         if hit is None or hit[0] is not v0 or not np.array_equal(hit[1], frame):
-            hit = (v0, frame, part_geometry(v, f, s))  # v0 kept: its id stays its own
-            known[id(v0)] = hit
-        geoms.append(hit[2])
+            new[b] = body_key(vertices[b], faces[b], s)
+    # the geometry an earlier analysis kept of the same bodies (a revision's unchanged parts)
+    stored = load_geometry(store, list(new.values())) if cache.get("stored", True) else {}
+    for b, key in new.items():
+        g, h = stored.get(key, (None, None))
+        if g is None:
+            g = part_geometry(vertices[b], faces[b], s)
+            h = geometry_hash(g)
+        known[id(original[b])] = (original[b], frame, g, key, h)  # v0 kept: its id its own
+    geoms, keys, hashes = ([known[id(v0)][c] for v0 in original] for c in (2, 3, 4))
     # a revision: only the pairs where a part changed are computed again (identical result)
-    hashes = [geometry_hash(g) for g in geoms]
     rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
                                    scheduler=scheduler, progress=progress)
     tol = tolerances(geoms)
@@ -206,8 +221,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     if_axis = axis_free(geoms, frames, s)
     # a screw turns out through its thread: blocked only by the thread is not blocked
     threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s, frame=fs)
-    return _Computed(parts, vertices, faces, hosts, frame, geoms, hashes, rel, reuse, tol, ids,
-                     names, tasks, com, detected, joints, axes, if_axis, threads)
+    return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
+                     ids, names, tasks, com, detected, joints, axes, if_axis, threads)
 
 
 def analyze(
@@ -242,6 +257,7 @@ def analyze(
     captive: list = [*_marked]  # (part, host, why): set permanent in the part that holds it
     # for every round: the assembly (labels marked in memory too), hosts, body geometries
     cache: dict = {"assembly": assembly} if _cache is None else _cache
+    cache.setdefault("stored", not full)  # geometry kept by the last analysis is taken
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
@@ -321,6 +337,7 @@ def analyze(
         # the next round reuses every pair of this one that no trapped part joined
         return analyze(store, settings, workers, scheduler, progress, False,
                        _marked=(*captive, *trapped), _round=_round + 1, _cache=cache)
+    save_geometry(store, c.keys, c.geoms, c.hashes)  # for the next analysis (a revision's)
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),

@@ -4,15 +4,17 @@ unchanged pairs in the next one, and say what changed (`dspstudio diff`)."""
 from __future__ import annotations
 
 import hashlib
+import json
 
 import numpy as np
 
 from dspstudio.core.assembly import Assembly
-from dspstudio.core.relations import RelationSettings
+from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
 from dspstudio.store import Result, Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
+_FIELDS = ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord")  # PartGeometry
 
 
 def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
@@ -26,6 +28,34 @@ def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
 def part_hashes(assembly: Assembly) -> dict[str, str]:
     """Name -> geometry and pose hash of every part (ignored ones too)."""
     return {p.name: part_hash(p.vertices, p.faces) for p in assembly.parts}
+
+
+def body_key(vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings) -> str:
+    """The hash of what `part_geometry` computes one body's geometry from: its vertices (in the
+    product frame, as analysed), faces and the settings."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(json.dumps(settings.as_dict(), sort_keys=True).encode())
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(b"|")
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+def load_geometry(store: Store, keys: list[str]) -> dict[str, tuple[PartGeometry, str]]:
+    """body_key -> (PartGeometry, its `geometry_hash`) of those bodies an earlier analysis kept
+    (`save_geometry`): `part_geometry` of the same vertices, faces and settings, not computed
+    again."""
+    return {key: (PartGeometry(**{f: a[f] for f in _FIELDS}), str(a["hash"]))
+            for key, a in store.load_cache(keys).items()}
+
+
+def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry],
+                  hashes: list[str]) -> None:
+    """Keep the geometry of the bodies of this analysis for the next (a revision's), dropping
+    what the store kept of other bodies; those kept already are not written again."""
+    entries = {k: {"hash": np.array(h), **{f: getattr(g, f) for f in _FIELDS}}
+               for k, g, h in zip(keys, geoms, hashes, strict=True)}
+    store.save_cache(entries)
 
 
 def keep_revision(store: Store, previous: Result | None) -> None:

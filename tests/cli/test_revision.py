@@ -9,21 +9,64 @@ import numpy as np
 import pytest
 import trimesh
 
-from dspstudio.core.assembly import Part
+from dspstudio.core.assembly import Part, bodies
 from dspstudio.core.demo import build_demo
-from dspstudio.pipeline.analysis import analyze
+from dspstudio.core.relations import RelationSettings, part_geometry
+from dspstudio.core.revision import geometry_hash
+from dspstudio.pipeline.analysis import analyze, settings_from_dict
 from dspstudio.pipeline.product import import_assembly, import_file
+from dspstudio.pipeline.revision import body_key, load_geometry
 from dspstudio.store import Store
 from tests.conftest import AS1
 
 
 def _full_again(store: Store) -> dict:
-    """The matrices of a full analysis of the same product (nothing to reuse)."""
-    store.delete_result("relations")
-    store.delete_result("revision")
-    summary = analyze(store, workers=1)
+    """The matrices of a full analysis of the same product (nothing reused, no kept geometry)."""
+    summary = analyze(store, workers=1, full=True)
     assert summary.reuse is None
     return store.load_result("relations").arrays
+
+
+def _body_keys(store: Store) -> dict[str, str]:
+    """Body (its part's name) -> body_key of the bodies of the stored analysis."""
+    meta = store.load_result("relations").meta
+    frame, grid = np.array(meta["frame"]), meta["frame_settings"]["grid_decimals"]
+    parts, vertices, faces, _ = bodies(store.load_assembly(), meta["set_in"])
+    if not np.array_equal(frame, np.eye(3)):
+        vertices = [np.round(v @ frame.T, grid) for v in vertices]
+    s = settings_from_dict(meta["settings"])
+    return {p.name: body_key(v, f, s) for p, v, f in zip(parts, vertices, faces, strict=True)}
+
+
+def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
+    """analyze keeps each body's geometry (what `part_geometry` gives, bit for bit) by the hash
+    of its mesh; a re-import keeps it, the next analysis takes the unchanged bodies' and keeps
+    only the bodies it analysed."""
+    demo = build_demo()
+    import_assembly(demo, projects_dir=projects)
+    store = Store.open(demo.name, projects)
+    analyze(store, workers=1)
+    keys = _body_keys(store)
+    kept = load_geometry(store, list(keys.values()))
+    assert set(kept) == set(keys.values())
+    s = RelationSettings()
+    parts, vertices, faces, _ = bodies(store.load_assembly())
+    for v, f, key in zip(vertices, faces, keys.values(), strict=True):
+        g, h = kept[key]
+        fresh = part_geometry(v, f, s)
+        for name in ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord"):
+            assert np.array_equal(getattr(g, name), getattr(fresh, name)), name
+        assert h == geometry_hash(fresh)
+    assert not any(k.startswith("cache:") for k in store.info()["results"])
+    revised = build_demo()
+    pulley = next(p for p in revised.parts if "outputpulley" in p.name)
+    pulley.vertices = pulley.vertices + np.array([0.0, 0.0, 5e-4])
+    import_assembly(revised, projects_dir=projects, force=True)
+    assert set(load_geometry(store, list(keys.values()))) == set(keys.values())
+    analyze(store, workers=1)
+    now = _body_keys(store)
+    assert now[pulley.name] != keys[pulley.name]
+    assert set(load_geometry(store, [*keys.values(), *now.values()])) == set(now.values())
 
 
 def _same(a: dict, b: dict) -> None:
