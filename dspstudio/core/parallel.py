@@ -15,8 +15,10 @@ backend ran them, so a run on a cluster gives exactly what a local run gives:
 `connect_timeout` seconds is a DspError. `start_method` picks the multiprocessing start method
 of the local pool (default: the platform's, fork on Linux; "spawn" or "forkserver" where the
 parent holds threads that do not survive a fork, e.g. an initialised torch thread pool).
-`progress(done, total, message)` is called as chunks finish; a `Cancelled` raised there cancels
-the pending chunks and propagates.
+`progress(done, total, message)` is called as chunks finish, and on a local pool also every
+`POLL_S` seconds while none does; a `Cancelled` raised there cancels the pending chunks and
+propagates, so a cancel lands within that time even while a chunk runs for seconds (the robot
+simulates one part per chunk).
 
 Local workers die with the process that started them (even by kill -9), ignore Ctrl-C (the parent
 handles it: it kills the workers and joins the pool before the KeyboardInterrupt goes on, so the
@@ -41,6 +43,7 @@ from dspstudio.errors import DspError
 from dspstudio.progress import Progress
 
 _SHARED: Any = None
+POLL_S = 0.2  # a local pool calls progress at least this often, so a cancel is seen at once
 
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -164,7 +167,7 @@ def run_chunks(
         pending = set(futs)
         done_n = 0
         while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
             for f in done:
                 results[futs[f]] = f.result()
                 done_n += 1

@@ -52,6 +52,29 @@ def test_cancel_propagates():
         run_chunks(_square, split(list(range(8)), 4), shared=1, workers=2, progress=stop)
 
 
+def _slow(shared, chunk):
+    import time
+
+    time.sleep(shared)
+    return chunk
+
+
+def test_cancel_lands_while_a_chunk_still_runs():
+    """A cancel is seen within a poll, not when the running chunks finish (seconds each in the
+    robot stage): the workers are stopped then and there."""
+    import time
+
+    start = time.monotonic()
+
+    def stop(done, total, message):
+        if time.monotonic() - start > 0.3:
+            raise Cancelled()
+
+    with pytest.raises(Cancelled):
+        run_chunks(_slow, [[0], [1], [2]], shared=30.0, workers=2, progress=stop)
+    assert time.monotonic() - start < 10  # the chunks alone take 30 s
+
+
 def test_processes_equal_inline(as1_geoms):
     _same(relations(as1_geoms, workers=1), relations(as1_geoms, workers=2))
 

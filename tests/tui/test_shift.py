@@ -11,6 +11,7 @@ from dspstudio.tui.screens.export import ExportScreen
 from dspstudio.tui.widgets.common import KeyBar, fit_keys
 from dspstudio.tui.words import tui_words
 from tests.tui.conftest import sync, wait_until
+from tests.tui.test_runs import LONG_RUN
 
 WIDE, NARROW = (120, 40), (80, 24)
 
@@ -118,13 +119,13 @@ async def test_6_enter_in_a_field_starts_the_run_and_c_cancels_it(projects, plan
     async with app.run_test(size=WIDE) as pilot:
         await pilot.press("3")
         field = app.screen.query_one("#plan-generations", Input)
-        field.value = "400"
+        field.value = LONG_RUN  # still running after the key press, however loaded the machine
         field.focus()
         await pilot.press("enter")
         assert app.screen.running == "plan" and app.focused is not field
         await pilot.press("c")
         await wait_until(pilot, lambda: app.screen.running is None)
-        assert field.value == "400" and "cancel" in notes(app)
+        assert field.value == LONG_RUN and "cancel" in notes(app)
 
 
 def notes(app) -> str:
