@@ -53,8 +53,6 @@ PLAN_FORM = {"generations": "12", "iterations": "1", "population": "24", "seed":
 
 def _planned_store(folder: Path, name: str, seeds: tuple[int, ...]) -> Path:
     """Analyse the product `name` in `folder` and plan it once per seed (small search)."""
-    import sqlite3
-
     from dspstudio.core.sequence import PlanSettings
     from dspstudio.pipeline.analysis import analyze
     from dspstudio.pipeline.planning import plan
@@ -65,8 +63,14 @@ def _planned_store(folder: Path, name: str, seeds: tuple[int, ...]) -> Path:
         for seed in seeds:
             plan(store, PlanSettings(**{k: int(v) for k, v in PLAN_FORM.items()} | {"seed": seed}))
         store.engine.dispose()
-    path = folder / f"{name}.dsp"
-    con = sqlite3.connect(path)  # fold the WAL in, so the file can be copied alone
+    return _whole(folder / f"{name}.dsp")
+
+
+def _whole(path: Path) -> Path:
+    """`path` with its WAL folded in, so the file can be copied alone."""
+    import sqlite3
+
+    con = sqlite3.connect(path)
     con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
     con.close()
     return path
@@ -109,3 +113,27 @@ def planned_as1(projects, planned_as1_file):
     """The analysed and planned AS1 store in the temp projects folder; returns its name."""
     shutil.copy(planned_as1_file, projects / "as1.dsp")
     return "as1"
+
+
+@pytest.fixture(scope="session")
+def analysed_toolpost_file(tmp_path_factory) -> Path:
+    """The shared ToolPost assembly imported as "tp" and analysed (not planned), once per
+    session: its deadlock (the ring rides out with the body) is what the tests look at."""
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.pipeline.product import import_file
+    from dspstudio.store import Store
+    from tests.conftest import TOOLPOST
+
+    folder = tmp_path_factory.mktemp("analysed-toolpost")
+    import_file(TOOLPOST, name="tp", projects_dir=folder)
+    with Store.open("tp", folder) as store:
+        analyze(store, workers=1)
+        store.engine.dispose()
+    return _whole(folder / "tp.dsp")
+
+
+@pytest.fixture
+def analysed_toolpost(projects, analysed_toolpost_file):
+    """The analysed ToolPost store in the temp projects folder; returns its name."""
+    shutil.copy(analysed_toolpost_file, projects / "tp.dsp")
+    return "tp"

@@ -177,15 +177,8 @@ async def test_cancel_the_robot_simulation_leaves_the_store_unchanged(projects, 
 
 
 @sync
-async def test_a_plan_that_is_not_available_is_explained(projects):
-    from dspstudio.pipeline.analysis import analyze
-    from dspstudio.pipeline.product import import_file
-    from tests.conftest import TOOLPOST
-
-    import_file(TOOLPOST, projects_dir=projects)
-    with Store.open(TOOLPOST.stem) as store:
-        analyze(store, workers=1)
-    app = DspApp(product=TOOLPOST.stem)
+async def test_a_plan_that_is_not_available_is_explained(projects, analysed_toolpost):
+    app = DspApp(product=analysed_toolpost)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
         screen = app.screen

@@ -5,27 +5,17 @@ from __future__ import annotations
 
 from textual.widgets import DataTable, Static
 
-from dspstudio.pipeline.analysis import analyze
 from dspstudio.pipeline.planning import check
-from dspstudio.pipeline.product import import_file
 from dspstudio.store import Store
 from dspstudio.tui.app import DspApp
 from dspstudio.tui.screens.blocks import BlocksScreen
 from dspstudio.tui.screens.suggest import SuggestScreen
-from tests.conftest import TOOLPOST
 from tests.tui.conftest import SIZE, sync, wait_until
 
 
-def toolpost(projects) -> str:
-    import_file(TOOLPOST, name="tp", projects_dir=projects)
-    with Store.open("tp", projects) as store:
-        analyze(store, workers=1)
-    return "tp"
-
-
 @sync
-async def test_x_shows_what_blocks_a_part_and_o_overrides_an_entry(projects):
-    name = toolpost(projects)
+async def test_x_shows_what_blocks_a_part_and_o_overrides_an_entry(projects, analysed_toolpost):
+    name = analysed_toolpost
     app = DspApp(product=name)
     async with app.run_test(size=SIZE) as pilot:
         table = app.screen.query_one("#parts", DataTable)
@@ -59,8 +49,8 @@ async def test_x_shows_what_blocks_a_part_and_o_overrides_an_entry(projects):
 
 
 @sync
-async def test_u_lists_the_suggestions_and_enter_applies_one(projects):
-    name = toolpost(projects)
+async def test_u_lists_the_suggestions_and_enter_applies_one(projects, analysed_toolpost):
+    name = analysed_toolpost
     app = DspApp(product=name)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
@@ -84,15 +74,11 @@ async def test_u_lists_the_suggestions_and_enter_applies_one(projects):
 
 
 @sync
-async def test_j_lists_the_joints_and_edits_them(projects):
+async def test_j_lists_the_joints_and_edits_them(projects, planned_as1):
     from dspstudio.pipeline.joints import list_joints
     from dspstudio.tui.screens.joints import JointsScreen
-    from tests.conftest import AS1
 
-    import_file(AS1, name="as1", projects_dir=projects)
-    with Store.open("as1", projects) as store:
-        analyze(store, workers=1)
-    app = DspApp(product="as1")
+    app = DspApp(product=planned_as1)  # analysed: the joints come with the matrices
     async with app.run_test(size=SIZE) as pilot:
         table = app.screen.query_one("#parts", DataTable)
         await wait_until(pilot, lambda: table.row_count == 18)
@@ -107,7 +93,7 @@ async def test_j_lists_the_joints_and_edits_them(projects):
         await pilot.press("r")
         await wait_until(pilot, lambda: len(screen.joints) == 7)
         await pilot.press("escape")
-    with Store.open("as1", projects) as store:
+    with Store.open(planned_as1, projects) as store:
         joints = list_joints(store)
     assert len(joints) == 7
     assert not any(j["fastener_name"] == first["fastener_name"]
