@@ -21,7 +21,6 @@ from dspstudio.core.relations import (
     _chunk,
     assemble,
     broad_phase,
-    relations,
     task_chunks,
 )
 
@@ -81,37 +80,67 @@ def relations_reusing(
 ) -> tuple[Relations, Reuse | None]:
     """The four matrices of `geoms`, computing only the pairs with a part not in `previous`
     (by hash); a full analysis (and Reuse None) when nothing can be reused."""
-    s = settings or RelationSettings()
-    n = len(geoms)
-    old = match(hashes, previous) if previous is not None else np.full(n, -1)
-    same = old >= 0
-    if same.sum() < 2:
-        return relations(geoms, s, workers=workers, scheduler=scheduler, progress=progress), None
-    trans, contact = broad_phase(geoms, s)
-    every = [*trans, *contact]
-    tasks = [t for t in every if not (same[t[0]] and same[t[1]])]
-    if tasks:
+    pending = Pending(geoms, hashes, previous, settings)
+    pending.run(pending.tasks, workers, scheduler, progress)
+    return pending.relations(), pending.reuse()
+
+
+class Pending:
+    """The narrow-phase tasks of `geoms` that `previous` does not answer, to run in parts (the
+    sweeps first, say, and the contacts only of the pairs still wanted), and the matrices of
+    the tasks run with the reused entries. Pairs whose tasks were never run read as free and
+    apart."""
+
+    def __init__(self, geoms: list[PartGeometry], hashes: list[str],
+                 previous: Previous | None, settings: RelationSettings | None = None) -> None:
+        self.geoms, self.settings = geoms, settings or RelationSettings()
+        n = len(geoms)
+        old = match(hashes, previous) if previous is not None else np.full(n, -1)
+        self.same = old >= 0
+        self.full = self.same.sum() < 2  # nothing to reuse: every task runs
+        self.old, self.previous = old, None if self.full else previous
+        trans, contact = broad_phase(geoms, self.settings)
+        self.every = [*trans, *contact]
+        self.tasks = [t for t in self.every
+                      if self.full or not (self.same[t[0]] and self.same[t[1]])]
+        self.results: list[tuple] = []
+
+    def run(self, tasks: list[tuple], workers: int | None = 1, scheduler: str | None = None,
+            progress=None) -> None:
+        """Run `tasks` (some of `self.tasks`) and keep their results."""
+        if not tasks:
+            if progress is not None:
+                progress(1, 1, "relations")  # nothing to compute: every pair reused
+            return
         w = default_workers() if workers is None else workers
-        if scheduler is None and len(tasks) < INLINE_TASKS:
+        if scheduler is None and len(tasks) < INLINE_TASKS and not self.full:
             w = 1  # a few pairs: starting processes would take longer (same result anywhere)
-        chunks = task_chunks(geoms, tasks, max(8, 4 * w))
-        parts = run_chunks(_chunk, chunks, shared=(geoms, s), workers=w, scheduler=scheduler,
-                           progress=progress, message="relations")
-        rel = assemble(n, [r for p in parts for r in p])
-    else:
-        if progress is not None:
-            progress(1, 1, "relations")  # nothing changed: every pair reused
-        rel = assemble(n, [])
-    u = np.flatnonzero(same)
-    o = old[u]
-    IF, CF, CS = rel.IF.copy(), rel.CF.copy(), rel.CS.copy()
-    IF[np.ix_(np.arange(IF.shape[0]), u, u)] = previous.IF[np.ix_(np.arange(IF.shape[0]), o, o)]
-    CF[np.ix_(np.arange(CF.shape[0]), u, u)] = previous.CF[np.ix_(np.arange(CF.shape[0]), o, o)]
-    CS[np.ix_(u, u)] = previous.CS[np.ix_(o, o)]
-    CT = CS > 0
-    merged = Relations(IF.astype(bool), CF.astype(bool), CS.astype(np.int64), CT,
-                       rel.narrow_pairs, rel.triangle_pairs)
-    m = len(u)
-    reuse = Reuse(m, np.flatnonzero(~same).tolist(), m * (m - 1) // 2, n * (n - 1) // 2,
-                  len(every) - len(tasks), len(every))
-    return merged, reuse
+        chunks = task_chunks(self.geoms, tasks, max(8, 4 * w))
+        parts = run_chunks(_chunk, chunks, shared=(self.geoms, self.settings), workers=w,
+                           scheduler=scheduler, progress=progress, message="relations")
+        self.results += [r for p in parts for r in p]
+
+    def relations(self) -> Relations:
+        """The matrices of the tasks run, with the pairs of unchanged parts from `previous`."""
+        n = len(self.geoms)
+        rel = assemble(n, self.results)
+        if self.previous is None:
+            return rel
+        u = np.flatnonzero(self.same)
+        o = self.old[u]
+        prev = self.previous
+        IF, CF, CS = rel.IF.copy(), rel.CF.copy(), rel.CS.copy()
+        IF[np.ix_(np.arange(IF.shape[0]), u, u)] = prev.IF[np.ix_(np.arange(IF.shape[0]), o, o)]
+        CF[np.ix_(np.arange(CF.shape[0]), u, u)] = prev.CF[np.ix_(np.arange(CF.shape[0]), o, o)]
+        CS[np.ix_(u, u)] = prev.CS[np.ix_(o, o)]
+        CT = CS > 0
+        return Relations(IF.astype(bool), CF.astype(bool), CS.astype(np.int64), CT,
+                         rel.narrow_pairs, rel.triangle_pairs)
+
+    def reuse(self) -> Reuse | None:
+        """What was reused (None for a full analysis)."""
+        if self.previous is None:
+            return None
+        n, m = len(self.geoms), int(self.same.sum())
+        return Reuse(m, np.flatnonzero(~self.same).tolist(), m * (m - 1) // 2, n * (n - 1) // 2,
+                     len(self.every) - len(self.tasks), len(self.every))

@@ -33,7 +33,7 @@ from dspstudio.core.relations import (
     part_geometry,
     tolerances,
 )
-from dspstudio.core.revision import Previous, geometry_hash, relations_reusing
+from dspstudio.core.revision import Pending, Previous, geometry_hash
 from dspstudio.core.sequence import AXIS_DIRECTIONS
 from dspstudio.core.threads import thread_free, with_threads
 from dspstudio.errors import DspError
@@ -151,11 +151,15 @@ class _Computed:
     axes: np.ndarray
     if_axis: np.ndarray
     threads: np.ndarray
+    marks: list  # captive parts found (captive_marks), with volumes given
 
 
 def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                      cache: dict | None = None) -> _Computed:
-    """The matrices, joints, own axes and thread passes of the assembly's current bodies.
+                      cache: dict | None = None, volume: dict | None = None) -> _Computed:
+    """The matrices, joints, own axes and thread passes of the assembly's current bodies, and
+    with `volume` (part id -> m^3) the captive parts found (`marks`); where there are some, the
+    pass may stop short of the joints and of the contacts of the bodies they join (a round
+    before the last: the next computes them over the merged bodies).
 
     cache : kept between the rounds of one analysis: the hosts found, each body's geometry by
     the identity of its vertex array (a body no captive part joined is the same array), and
@@ -193,15 +197,39 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
             h = geometry_hash(g)
         known[id(original[b])] = (original[b], frame, g, key, h)  # v0 kept: its id its own
     geoms, keys, hashes = ([known[id(v0)][c] for v0 in original] for c in (2, 3, 4))
-    # a revision: only the pairs where a part changed are computed again (identical result)
-    rel, reuse = relations_reusing(geoms, hashes, previous, s, workers=workers,
-                                   scheduler=scheduler, progress=progress)
-    tol = tolerances(geoms)
     ids = np.array([p.id for p in parts], dtype=np.int64)
     names = [p.name for p in parts]
     tasks = [p.labels.task for p in parts]
-    com = np.array([g.com for g in geoms]).reshape(-1, 3)
     axes = own_axes(vertices, faces, tasks, fs)
+    # a revision: only the pairs where a part changed are computed again (identical result)
+    pending = Pending(geoms, hashes, previous, s)
+    if volume is not None and not np.any(axes):
+        # no own axis anywhere (nor one a joint could pass on): the captive pairs follow from
+        # the sweeps and the threads alone, so they are found before the contacts, and where
+        # some are, only the contacts of the bodies no captive part joins are computed (the
+        # next round, over the merged bodies, computes the others and reuses these)
+        pending.run([t for t in pending.tasks if len(t) == 3], workers, scheduler, progress)
+        if_ = pending.relations().IF
+        if_axis = axis_free(geoms, {}, s)
+        threads = thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, frame=fs)
+        marks = captive_marks(parts, if_, if_axis, threads, axes, volume)
+        touched = {name for mark in marks for name in mark[:2]}
+        contacts = [t for t in pending.tasks if len(t) == 2
+                    and names[t[0]] not in touched and names[t[1]] not in touched]
+        pending.run(contacts, workers, scheduler, progress)
+        if marks:
+            rel = pending.relations()
+            # the contacts of the bodies left out are not computed: never reused
+            hashes = ["" if n in touched else h for n, h in zip(names, hashes, strict=True)]
+            return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel,
+                             pending.reuse(), None, ids, names, tasks, None, [], [], axes,
+                             if_axis, threads, marks)
+    else:
+        pending.run(pending.tasks, workers, scheduler, progress)
+        threads = None
+    rel, reuse = pending.relations(), pending.reuse()
+    tol = tolerances(geoms)
+    com = np.array([g.com for g in geoms]).reshape(-1, 3)
     oblique = np.flatnonzero(np.any(axes, axis=1)).tolist()
     own_moves = {}
     for k in oblique:  # how each oblique fastener sits in the parts it touches, along its axis
@@ -218,11 +246,15 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         if jt.axis == OWN and jt.kind != "hole" and not np.any(axes[jt.other]):
             axes[jt.other] = axes[jt.fastener]
     frames = {k: axis_frame(axes[k]) for k in np.flatnonzero(np.any(axes, axis=1)).tolist()}
-    if_axis = axis_free(geoms, frames, s)
-    # a screw turns out through its thread: blocked only by the thread is not blocked
-    threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s, frame=fs)
+    if threads is None:  # (else found with the captive pairs: no own axes, the same sweeps)
+        if_axis = axis_free(geoms, frames, s)
+        # a screw turns out through its thread: blocked only by the thread is not blocked
+        threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s,
+                              frame=fs)
+    marks = [] if volume is None else captive_marks(parts, rel.IF, if_axis, threads, axes,
+                                                    volume)
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
-                     ids, names, tasks, com, detected, joints, axes, if_axis, threads)
+                     ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks)
 
 
 def analyze(
@@ -261,9 +293,10 @@ def analyze(
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                              cache)
+                              cache, volume if round_ < CAPTIVE_ROUNDS - 1 else None)
         reuse = c.reuse if round_ == 0 else reuse
-        marks = captive_marks(c, volume)
+        marks = c.marks if round_ < CAPTIVE_ROUNDS - 1 else captive_marks(
+            c.parts, c.rel.IF, c.if_axis, c.threads, c.axes, volume)
         if not marks:
             break
         by_name = {p.name: p for p in assembly.parts}

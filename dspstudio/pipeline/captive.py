@@ -24,16 +24,18 @@ KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves 
 Mark = tuple[str, str, str]  # (part, host, why): the part is set permanent in the host
 
 
-def captive_marks(c, volume: dict[int, float]) -> list[Mark]:
-    """(part, host, why) for each captive pair of one analysis pass `c` (`_Computed`): the smaller
-    part (never the base) goes into the larger. Pairs with a flexible part (it deforms out), a
-    fastener (a screw blocked all round is one with no hole modelled, which the report names),
-    or whose part has a permanent label from its name or the operator, are left."""
-    if_, if_axis = with_threads(c.rel.IF, c.if_axis, c.threads)
+def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np.ndarray,
+                  axes: np.ndarray, volume: dict[int, float]) -> list[Mark]:
+    """(part, host, why) for each captive pair of the bodies `parts` of one analysis pass (IF as
+    swept, along the own axes `axes`, and the thread passes): the smaller part (never the base)
+    goes into the larger. Pairs with a flexible part (it deforms out), a fastener (a screw
+    blocked all round is one with no hole modelled, which the report names), or whose part has
+    a permanent label from its name or the operator, are left."""
+    if_, if_axis = with_threads(if_, if_axis, threads)
     out: list[Mark] = []
     taken: set[str] = set()
-    for k, i in captive_pairs(if_, if_axis, c.axes):
-        a, b = c.parts[k], c.parts[i]
+    for k, i in captive_pairs(if_, if_axis, axes):
+        a, b = parts[k], parts[i]
         if a.labels.flexible or b.labels.flexible:
             continue
         if {a.labels.task, b.labels.task} & set(FASTENER_TASKS):

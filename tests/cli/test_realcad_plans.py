@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from tests.conftest import ASSEMBLIES
@@ -90,3 +91,24 @@ def test_a_reimport_keeps_the_captive_marks_of_unchanged_parts(cli, turtleneck):
     out = " ".join(cli("analyze", "-p", turtleneck).output.split())
     assert "is captive in" not in out  # nothing new to set: the bodies are the last ones
     assert _plan(cli, turtleneck)["available"]
+
+
+@pytest.mark.slow
+def test_captive_rounds_give_the_matrices_of_one_pass_over_the_merged_bodies(cli, projects,
+                                                                             turtleneck):
+    """The rounds that find the captive parts (the contacts of the bodies they join left to
+    the next round, every other pair reused) end with the matrices that one full pass over
+    the merged bodies gives."""
+    from dspstudio.pipeline.analysis import analyze
+    from dspstudio.store import Store
+
+    out = " ".join(cli("analyze", "-p", turtleneck).output.split())
+    assert out.count("is captive in") == 4
+    with Store.open(turtleneck, projects) as store:
+        rounds = store.load_result("relations").arrays
+        summary = analyze(store, full=True)  # the captive parts are set: one pass
+        assert not summary.captive and summary.reuse is None
+        once = store.load_result("relations").arrays
+    assert set(rounds) == set(once)
+    for k in rounds:
+        assert np.array_equal(rounds[k], once[k]), k
