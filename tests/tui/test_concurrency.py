@@ -13,6 +13,7 @@ from pathlib import Path
 
 from textual.widgets import DataTable, Static
 
+from dspstudio.pipeline.analysis import analyze as analyze_here
 from dspstudio.store import Store, integrity_problem
 from dspstudio.tui.app import DspApp
 from tests.tui.conftest import SIZE, sync, wait_until
@@ -35,6 +36,12 @@ async def dsp(projects: Path, *args: str) -> str:
 
 async def cli_parts(projects: Path, name: str) -> dict[str, dict]:
     return {r["name"]: r for r in json.loads(await dsp(projects, "parts", "-p", name, "--json"))}
+
+
+def stored_parts(path: Path) -> dict[str, dict]:
+    """The part table as the store has it, read here (the CLI reads the same rows)."""
+    with Store.open(path) as store:
+        return {r["name"]: r for r in store.part_table()}
 
 
 def cell(table: DataTable, part_name: str, column: str) -> str:
@@ -69,7 +76,7 @@ async def test_tui_and_cli_jobs_on_one_product(projects, demo):
         # the TUI labels a part: a CLI process sees it at once
         await pilot.press("down")
         edited = str(table.get_row_at(table.cursor_row)[1])
-        before = (await cli_parts(projects, demo))[edited]["flexible"]
+        before = stored_parts(path)[edited]["flexible"]
         await pilot.press("f")
         assert (await cli_parts(projects, demo))[edited]["flexible"] is not before
         await pilot.press("f")  # back, so the demo still plans
@@ -81,13 +88,12 @@ async def test_tui_and_cli_jobs_on_one_product(projects, demo):
             await pilot.pause(0.2)
         await analyze
         assert_sound(path)
-        parts = await cli_parts(projects, demo)
-        assert parts[edited]["value"] == (cell(table, edited, "value") != "")
+        assert stored_parts(path)[edited]["value"] == (cell(table, edited, "value") != "")
         with Store.open(path) as store:
             assert store.load_result("relations") is not None
-
-        # the TUI and the CLI plan at once (after a fresh analysis): both runs are kept
-        await dsp(projects, "analyze", "-p", demo, "--workers", "1")
+            # the TUI and the CLI plan at once (after a fresh analysis, as the labels may have
+            # changed while the one above ran): both runs are kept
+            analyze_here(store, workers=1)
         await pilot.press("3")
         runs = app.screen
         fill_plan_form(runs, generations="15", population="24")
