@@ -120,7 +120,8 @@ def root_index(parts: list[Part], volume: dict[int, float]) -> int:
     return int(np.argmax([volume[p.id] for p in parts]))
 
 
-def host_of(part: Part, candidates: list[Part], gap: float = 1e-3) -> Part | None:
+def host_of(part: Part, candidates: list[Part], gap: float = 1e-3,
+            models: dict | None = None) -> Part | None:
     """The part a permanent part is set in, None when no candidate's box comes within `gap`
     (metres) of its own.
 
@@ -128,6 +129,7 @@ def host_of(part: Part, candidates: list[Part], gap: float = 1e-3) -> Part | Non
     else does): first those of the deepest sub-assembly of the CAD tree it shares (a switch's
     pins belong to the switch's body), then the one whose surface meets it over most triangle
     pairs (an insert's bore wraps it, while the face of a lid it is flush with touches its rim).
+    models : kept between calls, each part's collision model (built once).
     """
     box = part.bbox
     overlapping = [c for c in candidates
@@ -140,7 +142,8 @@ def host_of(part: Part, candidates: list[Part], gap: float = 1e-3) -> Part | Non
     overlapping = [c for c, d in zip(overlapping, depth) if d == max(depth)]
     if len(overlapping) == 1:
         return overlapping[0]
-    touching = [_touching_pairs(part, c) for c in overlapping]
+    models = {} if models is None else models
+    touching = [_touching_pairs(part, c, models) for c in overlapping]
     return overlapping[int(np.argmax(touching))]
 
 
@@ -153,13 +156,17 @@ def _shared_depth(a: str, b: str) -> int:
     return n
 
 
-def _touching_pairs(a: Part, b: Part, limit: int = 20_000) -> int:
-    """Triangle pairs of two meshes that touch or cross (python-fcl), up to `limit`."""
+def _touching_pairs(a: Part, b: Part, models: dict, limit: int = 20_000) -> int:
+    """Triangle pairs of two meshes that touch or cross (python-fcl), up to `limit`; models :
+    id(part) -> (part, its fcl object), filled as needed."""
     import fcl
 
     from dspstudio.core.fcl_mesh import mesh_object
 
-    objs = [mesh_object(p.vertices, p.faces) for p in (a, b)]
+    for p in (a, b):
+        if id(p) not in models or models[id(p)][0] is not p:
+            models[id(p)] = (p, mesh_object(p.vertices, p.faces))
+    objs = [models[id(p)][1] for p in (a, b)]
     request = fcl.CollisionRequest(num_max_contacts=limit, enable_contact=True)
     result = fcl.CollisionResult()
     return int(fcl.collide(objs[0], objs[1], request, result))
@@ -188,8 +195,10 @@ def bodies(assembly: Assembly, known: dict[str, str] | None = None
     # captive in) wins over the guess
     by_name = {q.name: q for q in active + permanent}
     known = known or {}
+    models: dict = {}  # each candidate's collision model, built once
     direct = {id(p): by_name.get(p.labels.source.get("host")) or by_name.get(known.get(p.name))
-              or host_of(p, active + [q for q in permanent if q is not p]) for p in permanent}
+              or host_of(p, active + [q for q in permanent if q is not p], models=models)
+              for p in permanent}
     for p in permanent:
         host, seen = direct[id(p)], {id(p)}
         while host is not None and id(host) not in index and id(host) not in seen:

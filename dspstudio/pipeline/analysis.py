@@ -23,7 +23,7 @@ from dspstudio.core.joints import (
     detect_joints,
     joints_to_json,
 )
-from dspstudio.core.parallel import default_workers
+from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.core.relations import (
     DIRECTIONS,
     MOVES,
@@ -154,6 +154,30 @@ class _Computed:
     marks: list  # captive parts found (captive_marks), with volumes given
 
 
+GEOMETRY_INLINE_FACES = 40_000  # fewer faces than this get their geometry in this process
+
+
+def _geometry_chunk(shared: tuple, chunk: list[int]) -> list:
+    vertices, faces, s = shared
+    return [part_geometry(vertices[b], faces[b], s) for b in chunk]
+
+
+def _geometries(vertices: list, faces: list, s: RelationSettings, workers: int | None) -> list:
+    """`part_geometry` of each mesh, on `workers` local processes where the meshes are large
+    (the same geometry wherever it is computed)."""
+    n = default_workers() if workers is None else workers
+    if n == 1 or len(faces) < 2 or sum(len(f) for f in faces) < GEOMETRY_INLINE_FACES:
+        return [part_geometry(v, f, s) for v, f in zip(vertices, faces, strict=True)]
+    order = sorted(range(len(faces)), key=lambda b: (-len(faces[b]), b))  # largest first
+    chunks = [order[c::4 * n] for c in range(min(4 * n, len(order)))]
+    out: list = [None] * len(faces)
+    for chunk, geoms in zip(chunks, run_chunks(_geometry_chunk, chunks, (vertices, faces, s),
+                                               workers=n), strict=True):
+        for b, g in zip(chunk, geoms, strict=True):
+            out[b] = g
+    return out
+
+
 def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
                       cache: dict | None = None, volume: dict | None = None) -> _Computed:
     """The matrices, joints, own axes and thread passes of the assembly's current bodies, and
@@ -190,10 +214,13 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
             new[b] = body_key(vertices[b], faces[b], s)
     # the geometry an earlier analysis kept of the same bodies (a revision's unchanged parts)
     stored = load_geometry(store, list(new.values())) if cache.get("stored", True) else {}
+    todo = [b for b, key in new.items() if key not in stored]
+    computed = dict(zip(todo, _geometries([vertices[b] for b in todo], [faces[b] for b in todo],
+                                          s, workers if scheduler is None else 1), strict=True))
     for b, key in new.items():
         g, h = stored.get(key, (None, None))
         if g is None:
-            g = part_geometry(vertices[b], faces[b], s)
+            g = computed[b]
             h = geometry_hash(g)
         known[id(original[b])] = (original[b], frame, g, key, h)  # v0 kept: its id its own
     geoms, keys, hashes = ([known[id(v0)][c] for v0 in original] for c in (2, 3, 4))

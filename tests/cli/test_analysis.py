@@ -131,3 +131,19 @@ def test_analyze_on_a_dask_cluster_stores_the_same_matrices(cli, as1):
     remote = json.loads(cli("matrices", "-p", "as1", "--json").stdout)
     for key in ("parts", "if", "cf", "cs", "ct"):
         assert remote[key] == local[key], key
+
+
+def test_part_geometry_on_two_processes_is_the_same(monkeypatch):
+    """The bodies' geometry computed on worker processes (large meshes) is bit for bit the
+    geometry computed here."""
+    from dspstudio.core.demo import build_demo
+    from dspstudio.core.relations import RelationSettings, part_geometry
+    from dspstudio.pipeline import analysis
+
+    monkeypatch.setattr(analysis, "GEOMETRY_INLINE_FACES", 0)  # the demo's meshes are small
+    parts = build_demo().parts
+    v, f, s = [p.vertices for p in parts], [p.faces for p in parts], RelationSettings()
+    for g, v_, f_ in zip(analysis._geometries(v, f, s, 2), v, f, strict=True):
+        here = part_geometry(v_, f_, s)
+        for name in ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord"):
+            assert np.array_equal(getattr(g, name), getattr(here, name)), name
