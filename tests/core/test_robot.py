@@ -9,6 +9,7 @@ import pytest
 import trimesh
 
 from dspstudio.core.assembly import Labels, Part
+from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import ray_cast, tool_contacts
 from dspstudio.core.robot.feasibility import (
     build_worlds,
@@ -16,6 +17,8 @@ from dspstudio.core.robot.feasibility import (
     motion_arrays,
     simulate,
     simulate_part,
+    withdraw_length,
+    withdrawal_tool_hits,
 )
 from dspstudio.core.robot.ik import BatchIK
 from dspstudio.core.robot.planner import densify, merge_collinear, rrt_connect, time_parameterise
@@ -71,11 +74,13 @@ def wc():
 
 
 def test_default_workcell(wc) -> None:
-    assert wc.arm.dof == 7 and len(wc.slots) == 4
+    assert wc.arm.dof == 7 and len(wc.slots) == 5
     assert wc.arm.joint_names[0] == "panda_joint1"
     assert np.all(wc.arm.velocity > 2.0)  # from the URDF
     assert {s.kind for s in wc.arm.shapes} == {"sphere", "cylinder"}  # primitive collision model
-    assert [(s.roll, s.yaw) for s in wc.slots] == [(0, 0), (180, 180), (90, 0), (-90, 0)]
+    # S5 on its side and turned around: the product's +x end towards the robot
+    assert [(s.roll, s.yaw) for s in wc.slots] == [(0, 0), (180, 180), (90, 0), (-90, 0),
+                                                   (-90, 180)]  # fmt: skip
 
 
 def test_bad_workcell_file(tmp_path) -> None:
@@ -321,3 +326,60 @@ def test_carried_part_through_a_remaining_part_is_rejected(tmp_path) -> None:
     assert verify([_segment(clean[0], parts, wc, name="cap")], wc, parts) == []
     # the block after the cap is gone: clear
     assert verify([_segment(mb, parts, wc, removed={2}, name="block")], wc, parts) == []
+
+
+def rod_through_frames() -> list[tuple[np.ndarray, np.ndarray]]:
+    """A 200 mm rod along x (x 0 to 0.2, 10 mm square) through two 10 mm thick frames (x 0.02
+    to 0.03 and 0.15 to 0.16) whose square holes it fills, touching every wall, and a block
+    that touches nothing."""
+    rod = box([0.2, 0.01, 0.01], [0.1, 0, 0.05])
+
+    def frame(x: float) -> trimesh.Trimesh:
+        return trimesh.util.concatenate([
+            box([0.01, 0.06, 0.025], [x, 0, 0.0675]), box([0.01, 0.06, 0.025], [x, 0, 0.0325]),
+            box([0.01, 0.025, 0.01], [x, 0.0175, 0.05]),
+            box([0.01, 0.025, 0.01], [x, -0.0175, 0.05]),
+        ])  # fmt: skip
+
+    loose = box([0.02, 0.02, 0.02], [0.1, 0.2, 0.05])
+    return [(np.asarray(m.vertices), np.asarray(m.faces))
+            for m in (rod, frame(0.025), frame(0.155), loose)]  # fmt: skip
+
+
+def test_a_rod_is_withdrawn_until_it_has_left_its_holes(wc) -> None:
+    w = CollisionWorld(wc, rod_through_frames(), np.eye(4))
+    s = RobotSettings()
+    # along -x it slides in the first frame until its +x end has passed x 0.02: 180 mm
+    assert w.slide_length(0, np.array([-1.0, 0, 0])) == pytest.approx(0.18)
+    assert withdraw_length(w, 0, 1, s) == pytest.approx(0.18 + s.withdraw_clear)
+    # along +x until its -x end has passed the second frame (x 0.16): 160 mm
+    assert withdraw_length(w, 0, 0, s) == pytest.approx(0.16 + s.withdraw_clear)
+    # a part that touches nothing, and one whose slide is shorter: the plain withdrawal
+    assert w.slide_length(3, np.array([0, 0, 1.0])) == 0.0
+    assert withdraw_length(w, 3, 4, s) == s.withdraw
+    assert withdraw_length(w, 1, 0, s) == s.withdraw  # the frame leaves the rod after 10 mm
+    # never beyond the longest withdrawal
+    short = RobotSettings(withdraw=0.05, withdraw_max=0.1)
+    assert withdraw_length(w, 0, 1, short) == pytest.approx(0.1)
+
+
+def test_a_grasp_behind_a_hole_drives_the_fingers_into_its_wall(wc) -> None:
+    """E3 on the rod from above, closing across it: grasped between the frames, pulling it
+    out either way runs the fingers into a frame; grasped on its end beyond a frame, pulled
+    that way, the fingers meet nothing."""
+    w = CollisionWorld(wc, rod_through_frames(), np.eye(4))
+    tool, s = wc.tools["E3"], RobotSettings()
+
+    def grasp(x: float) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]]).T  # x across, z down
+        T[:3, 3] = [x, 0, 0.05]
+        return T
+
+    def met(x: float, dx: float) -> set[int]:
+        return withdrawal_tool_hits(w, grasp(x), np.array([dx, 0, 0]), tool, 0.015,
+                                    s.withdraw_probe) - {0}  # fmt: skip
+
+    assert met(0.1, -0.19) == {1} and met(0.1, 0.17) == {2}
+    assert met(0.19, 0.17) == set() and met(0.006, -0.19) == set()
+    assert met(0.19, -0.19) == {1, 2}

@@ -88,6 +88,7 @@ class CollisionWorld:
         self.fixed_mgr.registerObjects(self.fixed)
         self.fixed_mgr.setup()
         self.part_geoms = [bvh_model(v, f) for v, f in parts]
+        self.part_vertices = [np.asarray(v) for v, _ in parts]
         allv = np.concatenate([v for v, _ in parts]) @ pose[:3, :3].T + pose[:3, 3]
         self.product_box = (allv.min(axis=0), allv.max(axis=0))  # world frame
         self.part_objs = [fcl.CollisionObject(g, _tf(pose)) for g in self.part_geoms]
@@ -101,6 +102,13 @@ class CollisionWorld:
         self.tool: Tool | None = None
         self.tool_objs: list[fcl.CollisionObject] = []
         self.tool_T: list[np.ndarray] = []
+        # the arm's shapes as stacks for place(): link index and pose in the link frame of each
+        shapes = self.arm_shapes + self.self_shapes
+        self._shape_links = np.array([x.link for x in shapes], dtype=np.int64)
+        self._shape_T = np.stack([x.T for x in shapes])
+        self._tool_T = np.zeros((0, 4, 4))
+        self._ft = np.eye(4)  # flange to TCP of the mounted tool
+        self._placed = self.arm_objs + self.self_objs
         self.carried: fcl.CollisionObject | None = None
         self.carried_T = np.eye(4)
         self._mgr: fcl.DynamicAABBTreeCollisionManager | None = None
@@ -110,14 +118,16 @@ class CollisionWorld:
         in the rack)."""
         if tool is None:
             self.tool, self.tool_T, self.tool_objs, self.tool_engages = None, [], [], []
-            self._rebuild()
-            return
-        prims = tool_primitives(tool, opening)
-        ft = self.wc.flange_to_tcp(tool)
-        self.tool = tool
-        self.tool_T = [ft @ p.T for p in prims]
-        self.tool_objs = [fcl.CollisionObject(_geometry(p.kind, p.size)) for p in prims]
-        self.tool_engages = [p.engages for p in prims]
+            self._ft, self._tool_T = np.eye(4), np.zeros((0, 4, 4))
+        else:
+            prims = tool_primitives(tool, opening)
+            ft = self.wc.flange_to_tcp(tool)
+            self.tool = tool
+            self.tool_T = [ft @ p.T for p in prims]
+            self.tool_objs = [fcl.CollisionObject(_geometry(p.kind, p.size)) for p in prims]
+            self.tool_engages = [p.engages for p in prims]
+            self._ft, self._tool_T = ft, np.stack(self.tool_T)
+        self._placed = self.arm_objs + self.self_objs + self.tool_objs
         self._rebuild()
 
     def set_carried(self, part: int | None, tcp_in_product: np.ndarray | None = None) -> None:
@@ -144,14 +154,13 @@ class CollisionWorld:
         """
         if frames is None:
             frames = self.wc.arm.link_frames(q[None])[0]
-        for s, o in zip(self.arm_shapes, self.arm_objs, strict=True):
-            o.setTransform(_tf(frames[s.link] @ s.T))
-        for s, o in zip(self.self_shapes, self.self_objs, strict=True):
-            o.setTransform(_tf(frames[s.link] @ s.T))
         flange = frames[-1] @ self.wc.arm.tail
-        for T, o in zip(self.tool_T, self.tool_objs, strict=True):
-            o.setTransform(_tf(flange @ T))
-        tcp = flange @ self.wc.flange_to_tcp(self.tool) if self.tool else flange
+        # every shape's pose in one product of stacks, then one fcl transform each
+        M = np.concatenate([frames[self._shape_links] @ self._shape_T, flange @ self._tool_T])
+        R, t = np.ascontiguousarray(M[:, :3, :3]), np.ascontiguousarray(M[:, :3, 3])
+        for o, Ri, ti in zip(self._placed, R, t, strict=True):
+            o.setTransform(fcl.Transform(Ri, ti))
+        tcp = flange @ self._ft
         if self.carried is not None:
             self.carried.setTransform(_tf(tcp @ self.carried_T))
         self._mgr.update()
@@ -200,17 +209,18 @@ class CollisionWorld:
         Only the link pairs the workcell's SRDF leaves enabled; the carried part against the
         links not adjacent to the hand.
         """
-        req, collide = self._req1, fcl.collide
+        # one result for every pair: it stays empty until the first contact, which ends the call
+        req, collide, res = self._req1, fcl.collide, fcl.CollisionResult()
         for x, y in self.self_arm_pairs:
-            if collide(x, y, req, fcl.CollisionResult()) > 0:
+            if collide(x, y, req, res) > 0:
                 return "arm"
         for x in self.self_hand:
             for y in self.tool_objs:
-                if collide(x, y, req, fcl.CollisionResult()) > 0:
+                if collide(x, y, req, res) > 0:
                     return "tool"
         if self.carried is not None:
             for x in self.carried_against:
-                if collide(x, self.carried, req, fcl.CollisionResult()) > 0:
+                if collide(x, self.carried, req, res) > 0:
                     return "carried part"
         return None
 
@@ -229,9 +239,11 @@ class CollisionWorld:
         return self._which()
 
     def path_hits(self, Q: np.ndarray, skip: set[int] | None = None, batch: int = 256,
-                  carried_skip: set[int] | None = None) -> set[int]:  # fmt: skip
+                  carried_skip: set[int] | None = None,
+                  cell: bool = False) -> set[int] | None:  # fmt: skip
         """Indices of the parts outside `skip` that arm, tool (and the carried part, outside
-        `carried_skip` too) touch at any state of Q (P, J).
+        `carried_skip` too) touch at any state of Q (P, J); with `cell`, None as soon as one of
+        them touches the workcell or the arm (self-collision), checked at the same states.
 
         A cheap any-collision test first; the parts are named only where it finds one.
         """
@@ -242,18 +254,24 @@ class CollisionWorld:
         if carried is not None:  # the carried part on its own, against fewer parts
             self.set_carried(None)
             carried_others = self._parts_without(cskip)
-        for a in range(0, len(Q), batch):
-            F = self.wc.arm.link_frames(Q[a : a + batch])
-            for q, frames in zip(Q[a : a + batch], F, strict=True):
-                tcp = self.place(q, frames)
-                if self._any(others):
-                    hits |= self._which() - (skip or set())
-                if carried is not None:
-                    carried.setTransform(_tf(tcp @ self.carried_T))
-                    hits |= self.carried_hits(carried, carried_others) - cskip
-        if carried is not None:
-            self.carried = carried
-            self._rebuild()
+        try:
+            for a in range(0, len(Q), batch):
+                F = self.wc.arm.link_frames(Q[a : a + batch])
+                for q, frames in zip(Q[a : a + batch], F, strict=True):
+                    tcp = self.place(q, frames)
+                    if cell and (self._any(self.fixed_mgr) or self.self_collides()):
+                        return None
+                    if self._any(others):
+                        hits |= self._which() - (skip or set())
+                    if carried is not None:
+                        carried.setTransform(_tf(tcp @ self.carried_T))
+                        if cell and (self._fixed_hit(carried) or self.carried_self_hit(carried)):
+                            return None
+                        hits |= self.carried_hits(carried, carried_others) - cskip
+        finally:
+            if carried is not None:
+                self.carried = carried
+                self._rebuild()
         return hits
 
     def carried_hits(self, obj: fcl.CollisionObject, mgr=None) -> set[int]:
@@ -273,6 +291,29 @@ class CollisionWorld:
         (mgr or self.parts_mgr).collide(obj, fcl.CollisionData(), cb)
         return hits
 
+    def tool_line_hits(self, tcp_in_product: np.ndarray) -> set[int]:
+        """Indices of the parts that the mounted tool alone (no arm) touches at any of the TCP
+        poses (P, 4, 4) in the product frame: a straight move checked without IK."""
+        hits: set[int] = set()
+        ft_inv = np.linalg.inv(self.wc.flange_to_tcp(self.tool))
+        for T in self.pose @ tcp_in_product @ ft_inv:
+            for Tp, o in zip(self.tool_T, self.tool_objs, strict=True):
+                o.setTransform(_tf(T @ Tp))
+                hits |= self.carried_hits(o)
+        return hits  # the next place() puts the tool back on the flange
+
+    def slide_length(self, part: int, d: np.ndarray) -> float:
+        """How far part `part`, moved alone along d (3,) (unit, product frame), runs before it has
+        passed every part it touches where it is: its trailing end beyond their farthest point
+        along d (0 when it touches none). By extents, not by contacts along the way: coincident
+        faces that slide on each other are no reliable contact."""
+        obj = fcl.CollisionObject(self.part_geoms[part], _tf(self.pose))
+        touching = self.carried_hits(obj) - {part}
+        if not touching:
+            return 0.0
+        ahead = max(float((self.part_vertices[i] @ d).max()) for i in touching)
+        return max(0.0, ahead - float((self.part_vertices[part] @ d).min()))
+
     def _fixed_hit(self, obj: fcl.CollisionObject) -> bool:
         """Whether the placed object `obj` touches a workcell box."""
         data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=1))
@@ -285,16 +326,6 @@ class CollisionWorld:
         req = self._req1
         return any(fcl.collide(x, obj, req, fcl.CollisionResult()) > 0
                    for x in self.carried_against)  # fmt: skip
-
-    def cell_clear(self, Q: np.ndarray) -> bool:
-        """Whether arm, tool and carried part miss themselves and the workcell at every state of
-        Q (P, J)."""
-        F = self.wc.arm.link_frames(Q)
-        for q, frames in zip(Q, F, strict=True):
-            self.place(q, frames)
-            if self._any(self.fixed_mgr) or self.self_collides() is not None:
-                return False
-        return True
 
     def tool_hits_part(self, tcp_in_product: np.ndarray, part: int, engaging: bool) -> bool:
         """Whether the mounted tool with its TCP at `tcp_in_product` (4, 4) penetrates `part`.

@@ -15,7 +15,7 @@ from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import tool_contacts
 from dspstudio.core.robot.ik import BatchIK
 from dspstudio.core.robot.planner import (
-    densify,
+    dense,
     merge_collinear,
     rrt_connect,
     time_parameterise,
@@ -131,7 +131,7 @@ def simulate_part(
     if not sol.drop_ok:
         res.reason = "the drop area is out of reach of the arm with this tool"
         return res
-    ranked = rank_candidates(k, sol, wc, worlds, tool, root)
+    ranked = rank_candidates(k, sol, wc, worlds, tool, root, s)
     if not ranked:
         res.reason = (
             f"no contact of {tool.name} is reachable collision-free in any slot "
@@ -218,7 +218,8 @@ def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
     for j in dirs:
         R = poses[:, :3, :3]  # (S, 3, 3)
         out_w = contact_w.copy()
-        out_w[..., :3, 3] += (R @ DIRECTION_VECTORS[j] * s.withdraw)[:, None, :]
+        length = withdraw_length(worlds[0], k, j, s)
+        out_w[..., :3, 3] += (R @ DIRECTION_VECTORS[j] * length)[:, None, :]
         slot_ok = np.repeat(allowed[:, j], C)
         q_w, ok_w = from_contact(out_w, ok & slot_ok)
         wd.append((j, q_w, ok_w & ok & slot_ok, out_w))
@@ -230,14 +231,28 @@ def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
     return Poses(cands, C, ft_inv, contact_w, pre_w, q_c, q_p, ok, wd, q_d[0], bool(ok_d[0]))
 
 
+def withdraw_length(world: CollisionWorld, k: int, j: int,
+                    s: RobotSettings = DEFAULT_SETTINGS) -> float:  # fmt: skip
+    """The straight withdrawal of part k along direction j, m: `s.withdraw`, or, where the part
+    slides farther than that along the parts it touches (a rod in its holes, a pin in its
+    bore), until it has left them and `s.withdraw_clear` more, at most `s.withdraw_max`. Only
+    then does the transfer to the drop begin, which may move it sideways."""
+    slide = world.slide_length(k, DIRECTION_VECTORS[j])
+    return max(s.withdraw, min(slide + s.withdraw_clear, s.withdraw_max)) if slide else s.withdraw
+
+
 def rank_candidates(k: int, sol: Poses, wc: Workcell, worlds: list[CollisionWorld], tool,
-                    root: int | None) -> list[tuple]:  # fmt: skip
+                    root: int | None,
+                    s: RobotSettings = DEFAULT_SETTINGS) -> list[tuple]:  # fmt: skip
     """Candidates (slot, contact, direction) with every IK solved and arm and tool clear of the
-    workcell at the contact and before it, ranked by the parts they touch there (the root
-    first: it stays to the end) and by joint travel."""
+    workcell at the contact and before it, ranked by the parts they touch there and the tool
+    meets along the straight withdrawal (the root first: it stays to the end), then by joint
+    travel."""
     ranked = []
     cands, C = sol.cands, sol.C
-    for j, q_w, okw, _ in sol.withdrawals:
+    lines: dict[tuple[int, int], set[int]] = {}  # (contact, direction): parts the tool meets
+    R0 = worlds[0].pose[:3, :3]  # product frame to world, slot 0
+    for j, q_w, okw, out_w in sol.withdrawals:
         for b in np.flatnonzero(okw):
             si, c = divmod(int(b), C)
             w = worlds[si]
@@ -245,13 +260,30 @@ def rank_candidates(k: int, sol: Poses, wc: Workcell, worlds: list[CollisionWorl
             if not (w.valid(sol.q_c[b], check_parts=False)
                     and w.valid(sol.q_p[b], check_parts=False)):
                 continue
-            touched = (w.part_hits(sol.q_p[b]) | w.part_hits(sol.q_c[b])) - {k}
+            if (c, j) not in lines:  # the same in every slot: in the product frame
+                shift = R0.T @ (out_w[0, c, :3, 3] - sol.contact_w[0, c, :3, 3])
+                opening = cands.opening[c] if tool.is_gripper else None
+                lines[c, j] = withdrawal_tool_hits(worlds[0], cands.T[c], shift, tool, opening,
+                                                   s.withdraw_probe)  # fmt: skip
+            touched = (w.part_hits(sol.q_p[b]) | w.part_hits(sol.q_c[b]) | lines[c, j]) - {k}
             # a motion that meets the root can never run: the root stays to the end
             hits = (root in touched, len(touched))
             travel = np.abs(sol.q_p[b] - wc.home).sum() + np.abs(sol.q_drop - q_w[b]).sum()
             ranked.append((hits, travel, si, c, j, b, q_w))
     ranked.sort(key=lambda r: (r[0], r[1]))
     return ranked
+
+
+def withdrawal_tool_hits(world: CollisionWorld, tcp: np.ndarray, shift: np.ndarray, tool,
+                         opening: float | None, step: float) -> set[int]:  # fmt: skip
+    """The parts that the tool alone (no arm, grippers open to `opening`) meets as its TCP moves
+    straight from `tcp` (4, 4) by `shift` (3,), both in the product frame, in steps of `step` m:
+    a grasp behind a part that the withdrawn part slides through drives the fingers into it."""
+    n = max(1, int(np.ceil(np.linalg.norm(shift) / step)))
+    T = np.repeat(tcp[None], n, axis=0)
+    T[:, :3, 3] += np.linspace(0, 1, n + 1)[1:, None] * shift
+    world.set_tool(tool, opening)
+    return world.tool_line_hits(T)
 
 
 def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked: list[tuple],
@@ -307,29 +339,32 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         # three pieces, each timed on its own so the grasp and the withdrawal's end are waypoints
         pieces = [merge_collinear(np.concatenate([p1, approach[1:]]), s.merge_tolerance),
                   merge_collinear(out, s.merge_tolerance), merge_collinear(p4, s.merge_tolerance)]
-        sweeps = [sweep_states(p, wc, w, tool, s) for p in pieces]
-        # the straight lines were not planned: arm and tool (carrying the part on the way out)
-        # must miss themselves and the workcell there too
-        if not w.cell_clear(sweeps[0]):
+        times, points, vel, acc, phases = timed(pieces, wc, s)
+        # the states `verify` checks, piece by piece: what is found here is what it finds
+        cut = [0, *(int(np.argmin(np.abs(times - p))) for p in phases), len(times) - 1]
+        tcp = wc.flange_to_tcp(tool)
+        sweeps = [dense(points[a : b + 1], times[a : b + 1], wc, tcp, s)[0]
+                  for a, b in zip(cut[:-1], cut[1:], strict=True)]  # fmt: skip
+        # arm, tool and (from the grasp) the carried part must miss themselves and the workcell
+        # all along (the planner checked more coarsely, the straight lines were not planned);
+        # the parts they touch are what the motion needs gone
+        hits = w.path_hits(sweeps[0], skip={k}, cell=True)
+        if hits is None:
             continue
-        w.set_carried(k, tcp_part)
-        clear = w.cell_clear(sweeps[1])
-        w.set_carried(None)
-        if not clear:
-            continue
-        mf = np.ones(len(parts), np.uint8)
-        hits = w.path_hits(sweeps[0], skip={k})
         w.set_carried(k, tcp_part)
         # the parts the carried part rests against at the grasp: its straight withdrawal along
         # a direction the interference analysis found free is what clears them, not a sweep
         w.place(sol.q_c[b])
         touching = w.carried_hits(w.carried)
-        hits |= w.path_hits(sweeps[1], skip={k}, carried_skip=touching - {k})
-        hits |= w.path_hits(sweeps[2], skip={k})
+        out_hits = w.path_hits(sweeps[1], skip={k}, carried_skip=touching - {k}, cell=True)
+        away = w.path_hits(sweeps[2], skip={k}, cell=True) if out_hits is not None else None
         w.set_carried(None)
+        if away is None:
+            continue
+        hits |= out_hits | away
+        mf = np.ones(len(parts), np.uint8)
         for i in hits:
             mf[i] = 0
-        times, points, vel, acc, phases = timed(pieces, wc, s)
         m = Motion(k, si, cands.T[c], j, mf, points, times, vel, acc, phases,
                    float(cands.opening[c]) if tool.is_gripper else 0.0)  # fmt: skip
         if root is not None and root != k and not mf[root]:
@@ -390,25 +425,6 @@ def cartesian_line(
     jump = np.abs(q - guess).max(axis=1) > 0.3
     q = np.where((ok & ~jump)[:, None], q, guess)
     return np.concatenate([qa[None], q, qb[None]])
-
-
-def sweep_states(path: np.ndarray, wc: Workcell, world: CollisionWorld, tool,
-                 s: RobotSettings = DEFAULT_SETTINGS) -> np.ndarray:  # fmt: skip
-    """States (P, J) at which a path is checked for MF: fine steps where the TCP is near the
-    product, coarse ones elsewhere (the arm far from the product cannot touch it)."""
-    coarse = densify(path, s.sweep_coarse)
-    tcp = (wc.arm.flange(coarse) @ wc.flange_to_tcp(tool))[:, :3, 3]
-    lo, hi = world.product_box
-    gap = np.linalg.norm(np.maximum(np.maximum(lo - tcp, tcp - hi), 0.0), axis=1)
-    near = gap <= s.sweep_near
-    out = [coarse[:1]]
-    for i in range(len(coarse) - 1):
-        seg = coarse[i : i + 2]
-        if near[i] or near[i + 1]:
-            out.append(densify(seg, s.sweep_step)[1:])
-        else:
-            out.append(seg[1:])
-    return np.concatenate(out)
 
 
 @dataclass

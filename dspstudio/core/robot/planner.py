@@ -180,3 +180,22 @@ def time_parameterise(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, jmax
         A.append(sva[:, 2:3] * d)
         t0 += tr.duration
     return tuple(np.concatenate(x) for x in (T, P, V, A))
+
+
+def dense(points: np.ndarray, times: np.ndarray, wc, tool_tcp: np.ndarray,
+          s: RobotSettings = DEFAULT_SETTINGS) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """States between the samples (joint-linear) of a trajectory in workcell `wc`, at most
+    `verify_joint_step` rad and about `verify_tcp_step` m of TCP travel apart, with their times:
+    (Q (D, J), t (D,)). What `verify` checks, and what the motions' MF sweeps check."""
+    tcp = (wc.arm.flange(points) @ tool_tcp)[:, :3, 3]
+    gap = np.linalg.norm(np.diff(tcp, axis=0), axis=1)
+    jgap = np.abs(np.diff(points, axis=0)).max(axis=1)
+    # a joint-linear move's TCP path is no chord: the finer of the two steps, with a margin
+    n = np.maximum(np.ceil(1.5 * gap / s.verify_tcp_step), np.ceil(jgap / s.verify_joint_step))
+    Q, T = [points[:1]], [times[:1]]
+    for i, k in enumerate(n.astype(int)):
+        k = max(k, 1)
+        f = np.arange(1, k + 1)[:, None] / k
+        Q.append(points[i] + f * (points[i + 1] - points[i]))
+        T.append(times[i] + f[:, 0] * (times[i + 1] - times[i]))
+    return np.concatenate(Q), np.concatenate(T)

@@ -48,7 +48,12 @@ class RobotSettings:
     simplify_steps: int = 100  # checks of the path simplifier per query (AS1 converges in <80)
     plan_range: float = 0.3  # rad, RRT step
     check_resolution: float = 0.02  # rad, joint-space segment check step
-    withdraw: float = 0.12  # straight withdrawal distance, m
+    withdraw: float = 0.12  # straight withdrawal distance at least, m
+    # and farther, until the part has passed every part it touches at rest (a rod out of its
+    # holes), then this much more, at most `withdraw_max`
+    withdraw_clear: float = 0.01
+    withdraw_max: float = 0.3
+    withdraw_probe: float = 0.002  # m between the tool's checks along the withdrawal
     line_step: float = 0.01  # m between IK waypoints of the straight approach and withdrawal
     withdraw_steps: int = 8
     # timing (ruckig, jerk-limited): fractions of the workcell's published joint limits
@@ -63,9 +68,6 @@ class RobotSettings:
     limit_tolerance: float = 1e-6  # relative excess over a limit that still passes
     max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
     max_tries_per_part: int = 18  # candidates planned at most per part
-    sweep_step: float = 0.004  # rad, joint step of the MF sweep near the product (4 mm at 1 m)
-    sweep_coarse: float = 0.03  # rad, joint step of the MF sweep away from the product
-    sweep_near: float = 0.25  # m, TCP distance from the product's box where the fine step applies
     seed: int = 0
 
     def as_dict(self) -> dict:

@@ -9,6 +9,7 @@ import numpy as np
 from dspstudio.core.assembly import Part
 from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.feasibility import build_worlds
+from dspstudio.core.robot.planner import dense
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.robot.workcell import Workcell
 
@@ -79,24 +80,6 @@ def limit_violations(seg: Segment, wc: Workcell,
             out.append(f"{seg.name}: {arm.joint_names[j]} {what} {x[i, j]:.4g} beyond the limit "
                        f"{lim:.4g} at {t[min(i, len(t) - 1)]:.3f} s")  # fmt: skip
     return out
-
-
-def dense(points: np.ndarray, times: np.ndarray, wc: Workcell, tool_tcp: np.ndarray,
-          s: RobotSettings = DEFAULT_SETTINGS) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """States between the samples (joint-linear) at most `verify_joint_step` rad and about
-    `verify_tcp_step` m of TCP travel apart, with their times: (Q (D, J), t (D,))."""
-    tcp = (wc.arm.flange(points) @ tool_tcp)[:, :3, 3]
-    gap = np.linalg.norm(np.diff(tcp, axis=0), axis=1)
-    jgap = np.abs(np.diff(points, axis=0)).max(axis=1)
-    # a joint-linear move's TCP path is no chord: the finer of the two steps, with a margin
-    n = np.maximum(np.ceil(1.5 * gap / s.verify_tcp_step), np.ceil(jgap / s.verify_joint_step))
-    Q, T = [points[:1]], [times[:1]]
-    for i, k in enumerate(n.astype(int)):
-        k = max(k, 1)
-        f = np.arange(1, k + 1)[:, None] / k
-        Q.append(points[i] + f * (points[i + 1] - points[i]))
-        T.append(times[i] + f[:, 0] * (times[i + 1] - times[i]))
-    return np.concatenate(Q), np.concatenate(T)
 
 
 def verify(segments: list[Segment], wc: Workcell, parts: list[Part],
