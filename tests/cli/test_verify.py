@@ -223,3 +223,49 @@ def test_files_that_are_no_dspstudio_mcap_are_one_line_errors(cli, projects, tmp
     assert "no dspstudio segment record" in r.output and "export it again" in r.output
     r = cli("verify", "--mcap", tmp_path / "none.mcap", ok=False)
     assert r.exit_code == 1 and "not found" in r.output
+
+
+@pytest.mark.slow
+def test_as1_with_its_robot_exports_trajectories_that_verify(cli, projects, tmp_path) -> None:
+    """AS1 end to end with every part the robot's: simulate, plan, export --mcap (verified
+    before it writes), verify. Each nut comes off before the bolt or rod it is on, the nut
+    seated flush on l-bracket_1 included (gripped along the rod from its free end); each tool
+    change is its own segment; no exported sample is beyond a limit."""
+    from dspstudio.core.robot.verify import limit_violations
+    from dspstudio.core.robot.workcell import load_workcell
+    from tests.conftest import AS1
+
+    cli("import", AS1, "--name", "as1")
+    cli("analyze", "-p", "as1", "--workers", "1")
+    out = json.loads(cli("simulate", "-p", "as1", "--workers", "2", "--json").stdout)
+    assert out["unreachable"] == []
+    cli("plan", "-p", "as1", "--generations", "10", "--population", "20")
+    plan = json.loads(cli("show", "-p", "as1", "--json").stdout)
+    assert plan["available"] and all(st["ok"] for st in plan["steps"])
+    at = {st["name"]: i for i, st in enumerate(plan["steps"])}
+    joints = json.loads(cli("joints", "-p", "as1", "--json").stdout)
+    assert {(j["fastener_name"], j["other_name"]) for j in joints} >= {("rod", "nut")}
+    for j in joints:  # what a mechanic does: the nut off, then its bolt (or rod)
+        assert at[j["other_name"]] < at[j["fastener_name"]], j
+    nut = plan["steps"][at["nut"]]
+    assert nut["agent"] == "robot" and len(nut["trajectory"]["times"]) > 1
+    path = tmp_path / "as1.mcap"
+    out = cli("export", "-p", "as1", "--mcap", path)
+    assert f"wrote {path}" in out.stdout and "warning" not in out.output
+    segments, product, _ = read_segments(path)
+    assert product == "as1"
+    assert cli("verify", "--mcap", path).stdout.splitlines() == [
+        f"all {len(segments)} trajectories clear"]  # fmt: skip
+    changes = [st["tool_change"] for st in plan["steps"] if st.get("tool_change")]
+    kinds = [s.kind for s in segments]
+    assert kinds.count("tool change") == len(changes) > 0
+    robot = [st for st in plan["steps"] if st.get("trajectory")]
+    assert kinds.count("motion") == len(robot)
+    assert plan["robot_seconds"] == pytest.approx(
+        sum(st["trajectory"]["times"][-1] for st in robot) + plan["tool_change_seconds"])
+    wc = load_workcell()
+    for s in segments:
+        assert limit_violations(s, wc) == []
+        assert np.all(np.abs(s.velocities) <= wc.vmax)
+        assert np.all(np.abs(s.accelerations) <= wc.amax)
+        assert np.all(s.points >= wc.arm.lower) and np.all(s.points <= wc.arm.upper)
