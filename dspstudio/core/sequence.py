@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -195,6 +196,17 @@ class PlanInput:
         cs = np.where(eye, 0, self.cs).T
         planes = max(1, int(cs.max()).bit_length())
         self._cs_bits = np.stack([pack_bits(((cs >> b) & 1).astype(bool)) for b in range(planes)])
+        # the same masks word by word (contiguous per word: the evaluation loops over the few
+        # words instead of reducing over a last axis of 1 or 2)
+        self._words = [
+            (
+                np.ascontiguousarray(self._onehot[:, w]),
+                np.ascontiguousarray(self._block_bits[..., w].T),  # (rows, N)
+                np.ascontiguousarray(self._touch_bits[:, w]),
+                np.ascontiguousarray(self._cs_bits[..., w]),
+            )
+            for w in range(self._onehot.shape[1])
+        ]
 
     @property
     def n(self) -> int:
@@ -260,6 +272,16 @@ def _direction_rank(settings: PlanSettings, rows: int = 6) -> np.ndarray:
     return np.array(rank + list(range(6, rows)), dtype=np.int64)
 
 
+@lru_cache(maxsize=8)
+def _first_free(rank: tuple[int, ...]) -> np.ndarray:
+    """(2 ** len(rank),) int: for a mask of free directions (bit b = rank[b]), the direction
+    index of its lowest set bit, -1 for none."""
+    out = np.full(1 << len(rank), -1, dtype=np.int64)
+    for mask in range(1, len(out)):
+        out[mask] = rank[(mask & -mask).bit_length() - 1]
+    return out
+
+
 def evaluate(inp: PlanInput, X: np.ndarray, settings: PlanSettings | None = None) -> Evaluation:
     """Check and score a whole population in vectorised blocks.
 
@@ -284,27 +306,41 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     n_seq, N = X.shape
     last = np.zeros(N, dtype=bool)
     last[-1] = True
-    # rem[s, t]: bit mask of the parts still there after step t removed X[s, t]
-    cum = np.bitwise_or.accumulate(inp._onehot[X][:, ::-1], axis=1)[:, ::-1]  # (n, N, W)
-    rem = np.zeros_like(cum)
-    rem[:, :-1] = cum[:, 1:]
+    # word by word (64 parts each): rem[s, t], bit mask of the parts still there after step t
+    # removed X[s, t]; k = X[s, t] is held where one of the parts it touches remains, and its
+    # difficulty load is the sum of CS[i, k] over the remaining i, bit plane by bit plane
+    held = np.zeros((n_seq, N), dtype=bool)
+    load = np.zeros((n_seq, N), dtype=np.int64)
+    rems = []
+    for onehot, _, touch, cs in inp._words:
+        rem = np.zeros((n_seq, N), dtype=np.uint64)
+        rem[:, :-1] = np.bitwise_or.accumulate(onehot[X][:, :0:-1], axis=1)[:, ::-1]
+        rems.append(rem)
+        held |= (rem & touch[X]) != 0
+        for b, plane in enumerate(cs):
+            load += np.bitwise_count(rem & plane[X]).astype(np.int64) << b
 
-    # order: a direction j with none of k's blockers along j remaining
-    blocked = ((rem[:, :, None, :] & inp._block_bits[X]) != 0).any(-1)  # (n, N, 6)
+    # order: a direction j with none of k's blockers along j remaining; bit b of `free` is
+    # the b-th direction of the preferred order, the lowest set bit the preferred free one
     rank = _direction_rank(settings, len(inp.if_))
-    free_ranked = ~blocked[:, :, rank]
-    has_free = free_ranked.any(-1)
-    direction = np.where(has_free, rank[np.argmax(free_ranked, axis=-1)], -1)
+    free = np.zeros((n_seq, N), dtype=np.uint8)
+    for b, j in enumerate(rank):
+        hit = rems[0] & inp._words[0][1][j][X]
+        for rem, (_, block, _, _) in zip(rems[1:], inp._words[1:], strict=True):
+            hit |= rem & block[j][X]
+        free |= (hit == 0).view(np.uint8) << b
+    has_free = free != 0
+    direction = _first_free(tuple(rank))[free]
     order_ok = has_free | inp.flexible[X] | last
 
     # stability: the part touches at least one remaining part
-    stable_ok = ((rem & inp._touch_bits[X]) != 0).any(-1) | last
+    stable_ok = held | last
 
     # motion feasibility: a motion of the part that collides with no remaining part
     if inp.motion is None:
         motion_ok = np.ones((n_seq, N), dtype=bool)
     else:
-        flat = rem.reshape(n_seq * N, 1, -1)
+        flat = np.stack(rems, axis=-1).reshape(n_seq * N, 1, -1)
         clear = ((flat & inp._mbad_bits[None]) == 0).all(-1) & inp._own[X.reshape(-1)]
         motion_ok = clear.any(-1).reshape(n_seq, N) | inp.manual[X] | last
 
@@ -314,11 +350,6 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     available = feasible & stable
     cv = ((~order_ok) | (~motion_ok) | (~stable_ok)).sum(1) + (~root_last)
 
-    # difficulty load: sum over remaining i of CS[i, k], bit plane by bit plane
-    load = np.zeros((n_seq, N), dtype=np.int64)
-    for b in range(len(inp._cs_bits)):
-        c = np.bitwise_count(rem & inp._cs_bits[b][X]).sum(-1, dtype=np.int64)
-        load += c << b
     F = _objectives(inp, X, load)
     F[~available] = 1.0
     return Evaluation(
