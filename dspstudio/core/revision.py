@@ -115,7 +115,7 @@ class Pending:
         w = default_workers() if workers is None else workers
         if scheduler is None and len(tasks) < INLINE_TASKS and not self.full:
             w = 1  # a few pairs: starting processes would take longer (same result anywhere)
-        chunks = task_chunks(self.geoms, tasks, max(8, 4 * w))
+        chunks = task_chunks(self.geoms, tasks, max(8, 16 * w))  # small: short tails
         parts = run_chunks(_chunk, chunks, shared=(self.geoms, self.settings), workers=w,
                            scheduler=scheduler, progress=progress, message="relations")
         self.results += [r for p in parts for r in p]

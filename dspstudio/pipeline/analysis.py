@@ -151,7 +151,7 @@ class _Computed:
     axes: np.ndarray
     if_axis: np.ndarray
     threads: np.ndarray
-    marks: list  # captive parts found (captive_marks), with volumes given
+    marks: list  # captive parts found (captive_marks)
 
 
 GEOMETRY_INLINE_FACES = 40_000  # fewer faces than this get their geometry in this process
@@ -179,16 +179,15 @@ def _geometries(vertices: list, faces: list, s: RelationSettings, workers: int |
 
 
 def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                      cache: dict | None = None, volume: dict | None = None) -> _Computed:
+                      cache: dict, volume: dict, partial: bool = False) -> _Computed:
     """The matrices, joints, own axes and thread passes of the assembly's current bodies, and
-    with `volume` (part id -> m^3) the captive parts found (`marks`); where there are some, the
-    pass may stop short of the joints and of the contacts of the bodies they join (a round
-    before the last: the next computes them over the merged bodies).
+    the captive parts found (`marks`, volume: part id -> m^3). With `partial` (a round that
+    another follows), a pass that finds some may stop short of the joints and of the contacts
+    of the bodies they join: the next round computes them over the merged bodies.
 
     cache : kept between the rounds of one analysis: the hosts found, each body's geometry by
     the identity of its vertex array (a body no captive part joined is the same array), and
     "stored": whether to take the geometry an earlier analysis kept (`load_geometry`)."""
-    cache = {} if cache is None else cache
     parts, vertices, faces, hosts = bodies(assembly, cache.get("hosts"))  # permanent merged in
     cache["hosts"] = hosts
     if len(parts) < 2:
@@ -230,7 +229,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     axes = own_axes(vertices, faces, tasks, fs)
     # a revision: only the pairs where a part changed are computed again (identical result)
     pending = Pending(geoms, hashes, previous, s)
-    if volume is not None and not np.any(axes):
+    marks = None
+    if partial and not np.any(axes):
         # no own axis anywhere (nor one a joint could pass on): the captive pairs follow from
         # the sweeps and the threads alone, so they are found before the contacts, and where
         # some are, only the contacts of the bodies no captive part joins are computed (the
@@ -278,8 +278,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         # a screw turns out through its thread: blocked only by the thread is not blocked
         threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s,
                               frame=fs)
-    marks = [] if volume is None else captive_marks(parts, rel.IF, if_axis, threads, axes,
-                                                    volume)
+    if marks is None:
+        marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume)
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
                      ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks)
 
@@ -320,10 +320,9 @@ def analyze(
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                              cache, volume if round_ < CAPTIVE_ROUNDS - 1 else None)
+                              cache, volume, partial=round_ < CAPTIVE_ROUNDS - 1)
         reuse = c.reuse if round_ == 0 else reuse
-        marks = c.marks if round_ < CAPTIVE_ROUNDS - 1 else captive_marks(
-            c.parts, c.rel.IF, c.if_axis, c.threads, c.axes, volume)
+        marks = c.marks
         if not marks:
             break
         by_name = {p.name: p for p in assembly.parts}
