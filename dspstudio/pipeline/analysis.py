@@ -212,7 +212,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         if hit is None or hit[0] is not v0 or not np.array_equal(hit[1], frame):
             new[b] = body_key(vertices[b], faces[b], s)
     # the geometry an earlier analysis kept of the same bodies (a revision's unchanged parts)
-    stored = load_geometry(store, list(new.values())) if cache.get("stored", True) else {}
+    stored = (load_geometry(store, {key: (vertices[b], faces[b]) for b, key in new.items()})
+              if cache.get("stored", True) else {})
     todo = [b for b, key in new.items() if key not in stored]
     computed = dict(zip(todo, _geometries([vertices[b] for b in todo], [faces[b] for b in todo],
                                           s, workers if scheduler is None else 1), strict=True))
@@ -396,7 +397,8 @@ def analyze(
         # the next round reuses every pair of this one that no trapped part joined
         return analyze(store, settings, workers, scheduler, progress, False,
                        _marked=(*captive, *trapped), _round=_round + 1, _cache=cache)
-    save_geometry(store, c.keys, c.geoms, c.hashes)  # for the next analysis (a revision's)
+    # for the next analysis (a revision's)
+    save_geometry(store, c.keys, c.geoms, c.hashes, list(zip(c.vertices, c.faces, strict=True)))
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),

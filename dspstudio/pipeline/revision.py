@@ -41,20 +41,39 @@ def body_key(vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings
     return h.hexdigest()
 
 
-def load_geometry(store: Store, keys: list[str]) -> dict[str, tuple[PartGeometry, str]]:
+def load_geometry(store: Store, meshes: dict[str, tuple[np.ndarray, np.ndarray]]
+                  ) -> dict[str, tuple[PartGeometry, str]]:
     """body_key -> (PartGeometry, its `geometry_hash`) of those bodies an earlier analysis kept
     (`save_geometry`): `part_geometry` of the same vertices, faces and settings, not computed
-    again."""
-    return {key: (PartGeometry(**{f: a[f] for f in _FIELDS}), str(a["hash"]))
-            for key, a in store.load_cache(keys).items()}
+    again. meshes : body_key -> the body's (vertices, faces), as analysed."""
+    out = {}
+    for key, a in store.load_cache(list(meshes)).items():
+        fields = {f: a[f] for f in _FIELDS if f in a}
+        if "tri" not in fields:  # the triangles are the kept faces' corners
+            v, f = meshes[key]
+            f = np.asarray(f, dtype=np.int64)[a["kept"]]
+            fields["tri"] = np.asarray(v, dtype=np.float64)[f]
+        out[key] = (PartGeometry(**fields), str(a["hash"]))
+    return out
 
 
-def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry],
-                  hashes: list[str]) -> None:
+def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry], hashes: list[str],
+                  meshes: list[tuple[np.ndarray, np.ndarray]]) -> None:
     """Keep the geometry of the bodies of this analysis for the next (a revision's), dropping
-    what the store kept of other bodies; those kept already are not written again."""
-    entries = {k: {"hash": np.array(h), **{f: getattr(g, f) for f in _FIELDS}}
-               for k, g, h in zip(keys, geoms, hashes, strict=True)}
+    what the store kept of other bodies; those kept already are not written again. The
+    triangles are kept as the indices of the faces they are (those of non-zero area), where
+    those give them exactly. meshes : each body's (vertices, faces), as analysed."""
+    entries = {}
+    for key, g, h, (v, f) in zip(keys, geoms, hashes, meshes, strict=True):
+        entry = {"hash": np.array(h), **{n: getattr(g, n) for n in _FIELDS if n != "tri"}}
+        tri = np.asarray(v, dtype=np.float64)[np.asarray(f, dtype=np.int64)]
+        kept = np.flatnonzero(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0],
+                                                      tri[:, 2] - tri[:, 0]), axis=1) > 0)
+        if np.array_equal(tri[kept], g.tri):
+            entry["kept"] = kept
+        else:
+            entry["tri"] = g.tri
+        entries[key] = entry
     store.save_cache(entries)
 
 

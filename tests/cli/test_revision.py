@@ -47,10 +47,11 @@ def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
     store = Store.open(demo.name, projects)
     analyze(store, workers=1)
     keys = _body_keys(store)
-    kept = load_geometry(store, list(keys.values()))
-    assert set(kept) == set(keys.values())
     s = RelationSettings()
     parts, vertices, faces, _ = bodies(store.load_assembly())
+    meshes = {k: (v, f) for k, v, f in zip(keys.values(), vertices, faces, strict=True)}
+    kept = load_geometry(store, meshes)
+    assert set(kept) == set(keys.values())
     for v, f, key in zip(vertices, faces, keys.values(), strict=True):
         g, h = kept[key]
         fresh = part_geometry(v, f, s)
@@ -62,11 +63,11 @@ def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
     pulley = next(p for p in revised.parts if "outputpulley" in p.name)
     pulley.vertices = pulley.vertices + np.array([0.0, 0.0, 5e-4])
     import_assembly(revised, projects_dir=projects, force=True)
-    assert set(load_geometry(store, list(keys.values()))) == set(keys.values())
+    assert set(load_geometry(store, meshes)) == set(keys.values())
     analyze(store, workers=1)
     now = _body_keys(store)
     assert now[pulley.name] != keys[pulley.name]
-    assert set(load_geometry(store, [*keys.values(), *now.values()])) == set(now.values())
+    assert set(store.load_cache([*keys.values(), *now.values()])) == set(now.values())
 
 
 def _same(a: dict, b: dict) -> None:
