@@ -324,16 +324,16 @@ def clip_halfplane(
     mask = np.empty((n, 2 * M), dtype=bool)
     mask[:, 0::2] = emit
     mask[:, 1::2] = cross
-    newcnt = mask.sum(axis=1)
+    dest = np.cumsum(mask, axis=1, dtype=np.int64)
+    newcnt = dest[:, -1]
     width = max(int(newcnt.max()), 1)
-    out = np.zeros((n, width, 2))
+    dest = np.where(mask, dest - 1, width)  # the sources left out go to a spare last column
     src = np.empty((n, 2 * M, 2))
     src[:, 0::2] = P
     src[:, 1::2] = P + t[..., None] * (Q - P)
-    dest = np.cumsum(mask, axis=1) - 1
-    r, c = np.nonzero(mask)
-    out[r, dest[r, c]] = src[r, c]
-    return out, newcnt
+    out = np.zeros((n, width + 1, 2))
+    out.reshape(-1, 2)[(dest + (width + 1) * rows[:, None]).reshape(-1)] = src.reshape(-1, 2)
+    return out[:, :width], newcnt
 
 
 def clip_triangle(P: np.ndarray, cnt: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -365,6 +365,114 @@ def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
     per = ln.sum(axis=1)
     w = np.divide(2 * area, per, out=np.zeros(n), where=per > 0)
     return np.where(cnt >= 3, w, 0.0)
+
+
+THIN = 0.8  # a pair whose overlap is bounded below this share of a width cannot reach it
+
+
+def thin_pairs(Ta: np.ndarray, Tb: np.ndarray, width: np.ndarray | float) -> np.ndarray:
+    """(n,) bool: pairs of 2D triangles (n, 3, 2) whose clipped overlap (`clip_triangle`) has no
+    `polygon_width` above `width`, known without clipping them. Such pairs block nothing.
+
+    A polygon inside both triangles is no wider than their overlap along any axis, here the
+    normals of their edges, nor than 2 t, t the Cheeger radius (the largest area / perimeter of
+    a convex set inside it) of the parallelogram where the two triangles' narrowest strips
+    cross (heights a and b at angle phi: (4 - pi sin phi) t^2 - 2 (a + b) t + a b = 0, Kawohl
+    and Lachand-Robert); a pair whose bound is below THIN * width is thin.
+    But `polygon_width` of a clip that collapses to about a point is the ratio of two float
+    errors, which can be anything (0.6 mm seen); the analysis has always counted those, so a
+    thin pair stays when the clip may be that small: when a vertex of one triangle comes within
+    `reach` of the other (a polygon of diameter delta inside both lies within delta of a vertex,
+    or, between the two edges at a vertex of angle theta, within delta / (2 tan(theta / 2)) of
+    it), delta being the largest diameter whose computed width float errors can lift to
+    `width` (`noise_diameter`).
+    """
+    n = len(Ta)
+    width = np.broadcast_to(np.asarray(width, dtype=float), (n,))
+    ext = np.full(n, np.inf)
+    frames, strips = [], []
+    for T, U in ((Ta, Tb), (Tb, Ta)):
+        e = [T[:, (c + 1) % 3] - T[:, c] for c in range(3)]
+        cr = e[0][:, 0] * e[1][:, 1] - e[0][:, 1] * e[1][:, 0]
+        sgn = np.sign(cr)
+        length = [np.hypot(x[:, 0], x[:, 1]) for x in e]
+        bad = (sgn == 0) | (np.minimum(np.minimum(length[0], length[1]), length[2]) == 0)
+        sgn = np.where(bad, 1.0, sgn)
+        # the narrowest strip around T: along its longest edge, as high as T over it
+        top = np.maximum(np.maximum(length[0], length[1]), length[2])
+        top = np.where(bad, 1.0, top)
+        along = np.where((length[0] == top)[:, None], e[0],
+                         np.where((length[1] == top)[:, None], e[1], e[2])) / top[:, None]
+        strips.append((np.abs(cr) / top, along))
+        inside = []  # signed distances of U's vertices into T, edge by edge
+        for c in range(3):
+            ln = np.where(bad, 1.0, length[c])
+            ux, uy = -sgn * e[c][:, 1] / ln, sgn * e[c][:, 0] / ln  # inward unit normal
+            o = ux * T[:, c, 0] + uy * T[:, c, 1]
+            h = ux * T[:, c - 1, 0] + uy * T[:, c - 1, 1] - o  # T spans [0, h] along it
+            d = ux[:, None] * U[..., 0] + uy[:, None] * U[..., 1] - o[:, None]
+            lo, hi = _span(d)
+            ext = np.minimum(ext, np.minimum(hi, h) - np.maximum(lo, 0.0))
+            inside.append(d)
+        frames.append((bad, np.minimum(np.minimum(inside[0], inside[1]), inside[2])))
+    (a, da), (b, db) = strips
+    sin_phi = np.abs(da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0])
+    q = 4.0 - np.pi * sin_phi
+    t = ((a + b) - np.sqrt(np.maximum((a + b) ** 2 - q * a * b, 0.0))) / q
+    thin = np.flatnonzero(np.minimum(ext, 2.0 * t) < THIN * width)
+    if not len(thin):
+        return np.zeros(n, dtype=bool)
+    Ta, Tb, width = Ta[thin], Tb[thin], width[thin]
+    delta = noise_diameter(np.maximum(np.abs(Ta).max(axis=(1, 2)), np.abs(Tb).max(axis=(1, 2))),
+                           width)
+    keep = np.zeros(len(thin), dtype=bool)  # degenerate, or a vertex within reach of the other
+    for U, (bad, inside) in zip((Tb, Ta), frames, strict=True):
+        keep |= bad[thin]
+        f = [U[:, (c + 1) % 3] - U[:, c] for c in range(3)]
+        for c in range(3):  # U's vertex c: how far a collapsed overlap there may lie from it
+            a, b = f[c], -f[c - 1]  # the two edges at vertex c
+            cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+            dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+            den = np.hypot(a[:, 0], a[:, 1]) * np.hypot(b[:, 0], b[:, 1]) + dot  # cr / tan(th/2)
+            reach = delta * (1.0 + np.divide(den, 2.0 * cr, out=np.full(len(thin), np.inf),
+                                             where=cr > 0))
+            keep |= inside[thin, c] >= -reach
+    out = np.zeros(n, dtype=bool)
+    out[thin[~keep]] = True
+    return out
+
+
+def noise_diameter(C, width):
+    """The largest diameter of a clipped polygon whose `polygon_width` float errors could lift
+    above `width`, for coordinates up to C in size (the shoelace sum's rounding, by a wide
+    margin)."""
+    eps = np.finfo(float).eps
+    return 1000.0 * eps * C * C / width + 100.0 * eps * C
+
+
+def _in_plane(part: PartGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per face, cached: the inward unit normals of its edges in its own plane (m, 3, 3; edge c
+    from corner c to c + 1), their offsets (m, 3) (u . x >= offset inside), and (m,) the most
+    `thin_pairs` reaches from a corner of the face, in units of `noise_diameter`, in any
+    projection onto a plane within 45 degrees of its own (angles there are at least
+    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2)."""
+    key = ("in_plane",)
+    if key not in part.cache:
+        e = np.roll(part.tri, -1, axis=1) - part.tri
+        u = np.cross(part.normal[:, None, :], e)  # corners run counter-clockwise about it
+        u /= np.linalg.norm(u, axis=2)[..., None]
+        off = np.einsum("mck,mck->mc", u, part.tri)
+        theta = _corner_angles(part.tri).min(axis=1)
+        t = np.tan(theta / 2)
+        reach = 1.0 + np.divide(2.0, t, out=np.full(len(t), np.inf), where=t > 0)
+        part.cache[key] = (u, off, reach)
+    return part.cache[key]
+
+
+def _span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest of the three columns of p (n, 3)."""
+    return (np.minimum(np.minimum(p[:, 0], p[:, 1]), p[:, 2]),
+            np.maximum(np.maximum(p[:, 0], p[:, 1]), p[:, 2]))
 
 
 LEAF = 16  # faces per leaf of the box hierarchy of `_pair_chunks`
@@ -554,13 +662,18 @@ def blocked_translation(
         A = fk[ia[order]]
         B = gi[ib[order]]
         for a, b in _batches(A, B, s.chunk_pairs):
+            # an overlap no wider than the two facets' chord errors is tessellation, not material
+            tol = np.maximum(s.lateral_tol, pair_tolerance(ck[a], ci[b]))
+            Ta2, Tb2 = tk[a][:, :, uv], ti[b][:, :, uv]
+            wide = ~thin_pairs(Ta2, Tb2, tol)
+            if not wide.any():
+                continue
+            a, b, tol, Ta2, Tb2 = a[wide], b[wide], tol[wide], Ta2[wide], Tb2[wide]
             tested += len(a)
             Ta, Tb = tk[a], ti[b]
-            P, cnt = clip_triangle(Ta[:, :, uv].copy(), np.full(len(a), 3), Tb[:, :, uv])
+            P, cnt = clip_triangle(Ta2, np.full(len(a), 3), Tb2)
             w = polygon_width(P, cnt)
-            # an overlap no wider than the two facets' chord errors is tessellation, not material
-            tol = pair_tolerance(ck[a], ci[b])
-            ok = w > np.maximum(s.lateral_tol, tol)
+            ok = w > tol
             if not ok.any():
                 continue
             P, cnt, Ta, Tb, w = P[ok], cnt[ok], Ta[ok], Tb[ok], w[ok]
@@ -729,14 +842,16 @@ def contact_moves(
     m = max(s.clearance, s.overlap_depth)  # faces of a modelled overlap lie up to its depth apart
     if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
         return False, none, none.copy(), 0
-    lo_k, hi_k = k.tri.min(axis=1), k.tri.max(axis=1)
+    # k's faces swept over the slab [-overlap_depth, clearance] along their normals (with a
+    # margin of float noise): i's face must reach into that prism
+    lo_k, hi_k = _slab_box(k, s)
     lo_i, hi_i = i.tri.min(axis=1), i.tri.max(axis=1)
-    fk = np.nonzero(np.all((lo_k <= i.hi + m) & (hi_k >= i.lo - m), axis=1))[0]
-    gi = np.nonzero(np.all((lo_i <= k.hi + m) & (hi_i >= k.lo - m), axis=1))[0]
+    fk = np.flatnonzero(np.all((lo_k <= i.hi) & (hi_k >= i.lo), axis=1))
+    gi = np.flatnonzero(np.all((lo_i <= k.hi + m) & (hi_i >= k.lo - m), axis=1))
     # only faces whose normals may oppose within the contact angle: leaf pairs whose normal
     # cones cannot are dropped before their faces are paired
     wide = np.pi - np.radians(s.contact_angle)
-    chunks = list(_pair_chunks(lo_k[fk] - m, hi_k[fk] + m, lo_i[gi], hi_i[gi], s.chunk_pairs,
+    chunks = list(_pair_chunks(lo_k[fk], hi_k[fk], lo_i[gi], hi_i[gi], s.chunk_pairs,
                                normals=(k.normal[fk], i.normal[gi], wide)))
     empty = np.zeros(0, np.int64)
     A = fk[np.concatenate([empty, *(c[0] for c in chunks)])]
@@ -744,9 +859,20 @@ def contact_moves(
     cosmax = -np.cos(np.radians(s.contact_angle))
     keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
     A, B = A[keep], B[keep]
+    # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
+    # reach, the pair is apart for `thin_pairs` too, without projecting it
+    u, off, reach_k = _in_plane(k)
+    reach_i = _in_plane(i)[2]
+    delta = noise_diameter(max(np.abs(k.tri).max(), np.abs(i.tri).max()), s.lateral_tol)
+    G = i.tri[B]
+    d = u[A] @ G.transpose(0, 2, 1) - off[A][:, :, None]  # (n, edge, vertex)
+    beyond = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # (n, 3)
+    apart = beyond < -(delta * (reach_k[A] + reach_i[B]))[:, None]
+    keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
+    A, B, G = A[keep], B[keep], G[keep]
     # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
     h = (
-        np.einsum("nvk,nk->nv", i.tri[B], k.normal[A])
+        np.einsum("nvk,nk->nv", G, k.normal[A])
         - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
     )
     keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
@@ -756,7 +882,6 @@ def contact_moves(
     tested = 0
     for c in range(0, len(A), s.chunk_pairs):
         a, b = A[c : c + s.chunk_pairs], B[c : c + s.chunk_pairs]
-        tested += len(a)
         nf, ng = k.normal[a], i.normal[b]
         helper = np.where(np.abs(nf[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
         e1 = np.cross(nf, helper)
@@ -765,6 +890,11 @@ def contact_moves(
         E = np.stack([e1, e2], axis=2)  # (n, 3, 2)
         Tf = np.einsum("nvk,nkd->nvd", k.tri[a], E)
         Tg = np.einsum("nvk,nkd->nvd", i.tri[b], E)
+        wide = ~thin_pairs(Tf, Tg, s.lateral_tol)
+        if not wide.any():
+            continue
+        a, b, nf, ng, e1, e2, Tf, Tg = (x[wide] for x in (a, b, nf, ng, e1, e2, Tf, Tg))
+        tested += len(a)
         P, cnt = clip_triangle(Tf, np.full(len(a), 3), Tg)
         ok = polygon_width(P, cnt) > s.lateral_tol
         if not ok.any():
@@ -818,6 +948,17 @@ def contact_moves(
                 rate = _move_rates(p3, nrm, part, s.clearance)
                 blk |= (rate - gap[:, None] - slack > s.move_tol).any(axis=0)
     return touching, blk_k, blk_i, tested
+
+
+def _slab_box(part: PartGeometry, s: RelationSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (m, 3) lo and hi of each face swept from -overlap_depth to clearance along its
+    normal, grown by depth_eps (cached): where a face of another part must reach to touch it."""
+    key = ("slab", s.overlap_depth, s.clearance, s.depth_eps)
+    if key not in part.cache:
+        a, b = -s.overlap_depth * part.normal, s.clearance * part.normal
+        part.cache[key] = (part.tri.min(axis=1) + np.minimum(a, b) - s.depth_eps,
+                           part.tri.max(axis=1) + np.maximum(a, b) + s.depth_eps)
+    return part.cache[key]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from dspstudio.core.relations import (
     part_geometry,
     polygon_width,
     relations,
+    thin_pairs,
 )
 from tests.conftest import AS1, TOOLPOST
 
@@ -172,6 +173,30 @@ def test_touching_faces_slide_and_block():
         [part_geometry(m.vertices, m.faces) for m in (a, c)], RelationSettings(clearance=3e-4)
     )
     assert R3.CT[0, 1]
+
+
+def test_thin_pairs_never_drop_a_pair_the_clip_counts():
+    """thin_pairs leaves out only pairs whose clip is no wider than the width, the clips that
+    collapse to a point (whose width is float noise, counted as it always was) included."""
+    rng = np.random.default_rng(3)
+    n = 40_000
+    Ta = 0.03 + 0.02 * rng.random((n, 3, 2))
+    Tb = 0.03 + 0.02 * rng.random((n, 3, 2))
+    q = n // 4
+    Ta[:q, 0] = Tb[:q, 0]  # a shared corner
+    Tb[q : 2 * q, 1] = 0.5 * (Ta[q : 2 * q, 0] + Ta[q : 2 * q, 1])  # a corner on an edge
+    Ta[2 * q : 3 * q, 2] = Ta[2 * q : 3 * q, 1] + 2e-5 * rng.standard_normal((q, 2))  # slivers
+    Tb[2 * q : 3 * q, 2] = Tb[2 * q : 3 * q, 0] + 2e-5 * rng.standard_normal((q, 2))
+    P, cnt = clip_triangle(Ta.copy(), np.full(n, 3), Tb)
+    w = polygon_width(P, cnt)
+    idx = np.arange(P.shape[1])
+    nxt = (idx[None] + 1) % np.maximum(cnt, 1)[:, None]
+    edge = np.linalg.norm(np.take_along_axis(P, nxt[..., None].repeat(2, 2), 1) - P, axis=2)
+    perimeter = np.where(idx[None] < cnt[:, None], edge, 0.0).sum(axis=1)
+    thin = thin_pairs(Ta, Tb, 1e-5)
+    assert not (thin & (w > 1e-5)).any()
+    assert thin.sum() > n // 5  # it does leave pairs out
+    assert ((w > 1e-5) & (perimeter < 1e-9)).sum() > 50  # point-like clips of noise width, kept
 
 
 def test_clip_triangle_area():
