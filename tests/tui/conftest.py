@@ -11,6 +11,25 @@ from dspstudio.core.demo import build_demo
 from dspstudio.pipeline.product import import_assembly
 
 SIZE = (100, 30)
+SETTLE_S = 0.1  # the longest Pilot lets the app settle after a key or a pause (Textual: 1 s)
+
+
+@pytest.fixture(autouse=True)
+def _brief_settle(monkeypatch):
+    """Cap Pilot's settle at SETTLE_S. After every key (twice) and every `pause()` Pilot waits
+    until this process is idle, for up to 1 s; while a stage runs in the app's worker thread the
+    process is never idle, so each key pressed then waited 2 s for nothing in particular: 40 %
+    of the suite's time. Pilot still waits for every message a key queued (its wait for the
+    screen), and the tests wait for what they check (`wait_until`), not for a settle."""
+    from textual import _wait, app, pilot
+
+    idle = _wait.wait_for_idle
+
+    async def wait_for_idle(min_sleep: float = _wait.SLEEP_GRANULARITY, max_sleep: float = 1):
+        await idle(min_sleep, min(max_sleep, SETTLE_S))
+
+    monkeypatch.setattr(app, "wait_for_idle", wait_for_idle)  # raises if Textual renames it
+    monkeypatch.setattr(pilot, "wait_for_idle", wait_for_idle)
 
 
 @pytest.fixture

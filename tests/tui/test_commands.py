@@ -54,6 +54,8 @@ async def test_export_the_guide_from_the_review_screen(projects, planned_demo, t
 
 @sync
 async def test_an_action_run_from_the_command_palette(projects, demo):
+    from textual.command import CommandList
+
     from dspstudio.store import Store
 
     app = DspApp(product=demo)
@@ -63,10 +65,15 @@ async def test_an_action_run_from_the_command_palette(projects, demo):
         await pilot.press("ctrl+p")
         assert type(app.screen).__name__ == "CommandPalette"
         await pilot.press(*"Parts: Value")
-        await pilot.pause(0.5)
+        commands = app.screen.query_one(CommandList)  # the matches come in a worker
+        await wait_until(pilot, lambda: commands.highlighted is not None and "Parts: Value"
+                         in str(commands.get_option_at_index(commands.highlighted).prompt))
         await pilot.press("enter")
         await wait_until(pilot, lambda: type(app.screen).__name__ == "PartsScreen")
-        await pilot.pause()
-        with Store.open(demo) as store:
-            row = next(r for r in store.part_table() if r["id"] == part_id)
-        assert row["label_source"]["value"] == "operator"
+
+        def source() -> str | None:
+            with Store.open(demo) as store:
+                row = next(r for r in store.part_table() if r["id"] == part_id)
+            return row["label_source"].get("value")
+
+        await wait_until(pilot, lambda: source() == "operator")  # saved by the edits' worker

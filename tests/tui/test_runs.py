@@ -152,6 +152,7 @@ async def test_review_alternatives_compare_and_stale_flag(projects, planned_demo
         # change a label: the plan becomes stale
         await pilot.press("2")
         await pilot.press("v")
+        await wait_until(pilot, lambda: app.screen.unsaved == 0)  # saved by the edits' worker
         await pilot.press("4")
         assert "STALE" in str(app.screen.query_one("#review-head", Static).render())
         assert "STALE" in str(app.screen.query_one("#runs", DataTable).get_row_at(0)[-1])
