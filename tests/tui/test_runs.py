@@ -232,9 +232,23 @@ def test_motion_cell_summarises_a_stored_trajectory():
 
 @pytest.fixture(scope="module")
 def capped_file(tmp_path_factory):
-    from tests.cli.test_verify import capped_template
+    """The capped product of the CLI tests simulated in its two-slot cell and planned: the cap
+    with E1, then the block with E2. With the fast robot settings of the core tests (half the
+    time of the defaults): the review's columns are tested here, not the motions."""
+    from dspstudio.pipeline.robot import simulate
+    from tests.cli.test_robot import make_capped
+    from tests.conftest import Cli
+    from tests.core.test_robot import FAST, workcell_file
+    from tests.tui.conftest import _whole
 
-    return capped_template(tmp_path_factory.mktemp("capped")) / "capped.dsp"
+    folder = tmp_path_factory.mktemp("capped")
+    cli = Cli(folder)
+    with make_capped(folder, cli) as store:
+        cell = workcell_file(folder, [(0.45, 0.0, 0.0), (0.45, 0.25, 180.0)])
+        simulate(store, cell, FAST, workers=1)
+        store.engine.dispose()
+    cli("plan", "-p", "capped", "--generations", "10", "--population", "20")
+    return _whole(folder / "capped.dsp")
 
 
 @pytest.mark.slow
