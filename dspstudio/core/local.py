@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import PlanInput, PlanSettings, _objectives, evaluate
 
 _BETTER = 1e-12  # a neighbour must beat the current value by this much (float noise)
 
@@ -71,7 +71,10 @@ def segment_limit(L: int, max_moves: int) -> int:
 def neighbours(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     """(M, N) the sequences of x (N,) under the position permutations P (M, N - 1)."""
     L = len(x) - 1
-    return np.concatenate([x[:L][P], np.full((len(P), 1), x[L])], axis=1)
+    out = np.empty((len(P), L + 1), dtype=x.dtype)
+    np.take(x[:L], P, out=out[:, :L])
+    out[:, L] = x[L]
+    return out
 
 
 def tool_block_moves(x: np.ndarray, tool: np.ndarray) -> np.ndarray:
@@ -98,6 +101,146 @@ def _values(inp: PlanInput, Y: np.ndarray, j: int, settings: PlanSettings) -> np
     return np.where(ev.available, ev.F[:, j], np.inf)
 
 
+@lru_cache(maxsize=32)
+def _insertions(L: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each row of segment_moves(L, 1): the position i of the gene it moves and the place d
+    it puts it (the row is x[:i] + x[i+1:] with x[i] inserted at d), both (M,) int."""
+    P = segment_moves(L, 1)
+    moved = P != np.arange(L)
+    a = np.argmax(moved, axis=1)
+    b = L - 1 - np.argmax(moved[:, ::-1], axis=1)
+    later = P[np.arange(len(P)), b] == a  # gene a went on to b; else gene b came back to a
+    return np.where(later, a, b), np.where(later, b, a)
+
+
+def _popcount(a: np.ndarray) -> np.ndarray:
+    """Set bits over the last axis (words) of uint64 masks, as int64."""
+    return np.bitwise_count(a).astype(np.int64).sum(-1)
+
+
+def insertion_values(
+    inp: PlanInput, x: np.ndarray, j: int, settings: PlanSettings
+) -> np.ndarray:
+    """`_values` of the neighbours of x (N,) under segment_moves(L, 1) (one gene moved), in its
+    row order, the same numbers, without evaluating each neighbour step by step.
+
+    Moving the part p at position i to d leaves every step outside [min(i, d), max(i, d)] as it
+    is in x; a step between keeps its part, with p added to (d > i) or taken from (d < i) the
+    parts remaining after it, so its checks and difficulty load follow from x's own counts
+    (blockers per direction, parts touching, blockers per motion, the CS sum) and p's relation to
+    it; p itself meets the parts after position d (d > i) or from d on (d < i). Windows of all
+    moves of one p are running ANDs and maxima along x: O(N^2) per neighbourhood instead of
+    O(N^3 / 64). The other objectives are computed on the neighbours as `evaluate` does.
+    """
+    N, L = inp.n, inp.n - 1
+    i_of, d_of = _insertions(L)
+    if x[L] != inp.root:
+        return np.full(len(i_of), np.inf)
+    onehot = inp._onehot  # (N, W)
+    # S[u]: mask of the parts at positions >= u of x (u = 0..N); rem(t) = S[t + 1]
+    S = np.zeros((N + 1, onehot.shape[1]), dtype=np.uint64)
+    S[:N] = np.bitwise_or.accumulate(onehot[x][::-1], axis=0)[::-1]
+    rem = S[1:]
+    # x's own steps: blockers remaining per direction, touching parts remaining, load
+    cnt = _popcount(rem[:, None, :] & inp._block_bits[x])  # (N, D)
+    touch = _popcount(rem & inp._touch_bits[x])  # (N,)
+    load = sum(_popcount(rem & inp._cs_bits[b][x]) << b for b in range(len(inp._cs_bits)))
+    flex = inp.flexible[x]
+    # q = x[t] (rows) with the part at position i (columns) added to / taken from its remaining
+    IFq = inp.if_[:, x][:, :, x].transpose(0, 2, 1)  # IFq[j, t, i] = IF[j, x[i], x[t]]
+    free0 = (cnt == 0).T[:, :, None]  # (D, N, 1)
+    ok_p = flex[:, None] | (free0 & IFq).any(0)
+    ok_m = flex[:, None] | ((cnt.T[:, :, None] - ~IFq) == 0).any(0)
+    ct = (inp.ct[x][:, x].T & ~np.eye(N, dtype=bool)).astype(np.int64)  # ct[t, i]: i touches t
+    ok_p &= (touch[:, None] + ct) > 0
+    ok_m &= (touch[:, None] - ct) > 0
+    cs = np.where(np.eye(N, dtype=bool), 0, inp.cs[x][:, x].T)  # cs[t, i] = CS[x[i], x[t]]
+    load_p, load_m = load[:, None] + cs, load[:, None] - cs
+    # the moved part itself against S[u]
+    cnt_s = _popcount(S[None, :, None, :] & inp._block_bits[x][:, None])  # (N, N + 1, D)
+    self_ok = inp.flexible[x][:, None] | (cnt_s == 0).any(-1)
+    self_ok &= _popcount(S[None] & inp._touch_bits[x][:, None]) > 0
+    self_load = sum(_popcount(S[None] & inp._cs_bits[b][x][:, None]) << b
+                    for b in range(len(inp._cs_bits)))
+    own_ok = (cnt == 0).any(1) | flex
+    own_ok &= touch > 0
+    if inp.motion is not None:
+        part = np.asarray(inp.motion.part, dtype=np.int64)
+        pos = np.empty(N, dtype=np.int64)
+        pos[x] = np.arange(N)
+        tm = pos[part]  # the step of each motion's part in x
+        bits = inp._mbad_bits  # (M, W): the parts each motion hits (its own part left out)
+        hits = _popcount(rem[tm] & bits)  # (M,)
+        bad = (inp._mbad_noself > 0)[:, x]  # bad[m, i]: motion m hits the part at position i
+        mp = np.zeros((N, N), dtype=bool)
+        mm = np.zeros((N, N), dtype=bool)
+        np.logical_or.at(mp, tm, (hits == 0)[:, None] & ~bad)
+        np.logical_or.at(mm, tm, (hits[:, None] - bad) == 0)
+        mo = np.zeros(N, dtype=bool)
+        np.logical_or.at(mo, tm, hits == 0)
+        man = inp.manual[x]
+        ok_p &= mp | man[:, None]
+        ok_m &= mm | man[:, None]
+        own_ok &= mo | man
+        ms = np.zeros((N, N + 1), dtype=bool)
+        np.logical_or.at(ms, tm, _popcount(S[None] & bits[:, None]) == 0)
+        self_ok &= ms | man[:, None]
+    own_ok[L] = True  # the last step (the root) needs nothing
+    tt = np.arange(N)
+    # running windows per moved position i (rows), along the steps t (columns)
+    after = tt[None, :] > tt[:, None]  # t > i
+    before = tt[None, :] < tt[:, None]  # t < i
+    win_p = np.logical_and.accumulate(np.where(after, ok_p.T, True), axis=1)  # AND t in (i, d]
+    top_p = np.maximum.accumulate(np.where(after, load_p.T, -1), axis=1)
+    win_m = np.logical_and.accumulate(np.where(before, ok_m.T, True)[:, ::-1], axis=1)[:, ::-1]
+    top_m = np.maximum.accumulate(np.where(before, load_m.T, -1)[:, ::-1], axis=1)[:, ::-1]
+    # x's own steps before and after a window
+    ok_pre = np.r_[True, np.logical_and.accumulate(own_ok)]  # all of steps < t
+    ok_suf = np.r_[np.logical_and.accumulate(own_ok[::-1])[::-1], True]  # all of steps >= t
+    lo = np.r_[load[:L], -1]  # the last step's load does not count
+    pre = np.r_[-1, np.maximum.accumulate(lo)]  # max of steps < t
+    suf = np.r_[np.maximum.accumulate(lo[::-1])[::-1], -1]  # max of steps >= t
+    i, d = i_of, d_of
+    up = d > i
+    avail = np.where(
+        up,
+        ok_pre[i] & win_p[i, d] & self_ok[i, np.minimum(d + 1, N)] & ok_suf[np.minimum(d + 1, N)],
+        ok_pre[d] & self_ok[i, d] & win_m[i, d] & ok_suf[i + 1],
+    )
+    worst = np.where(
+        up,
+        np.maximum(np.maximum(pre[i], top_p[i, d]),
+                   np.maximum(self_load[i, np.minimum(d + 1, N)], suf[np.minimum(d + 1, N)])),
+        np.maximum(np.maximum(pre[d], self_load[i, d]), np.maximum(top_m[i, d], suf[i + 1])),
+    )
+    if j == 0:  # the difficulty needs the neighbours' worst loads alone
+        value = worst / (12.0 * (N - 1))
+    elif j == 2:  # prioritization: the value parts' positions shift by one in the window
+        n_pp = int(inp.value.sum())
+        if not n_pp:
+            value = np.zeros(len(i))
+        else:
+            v = inp.value[x].astype(np.int64)
+            r_x = (v * (N - tt)).sum()
+            cv = np.r_[0, np.cumsum(v)]  # value parts before position t
+            r = np.where(up, r_x + cv[np.minimum(d + 1, N)] - cv[i + 1] - v[i] * (d - i),
+                         r_x - (cv[i] - cv[d]) + v[i] * (i - d))
+            value = 1.0 - r / (N - np.arange(N))[:n_pp].sum()
+    else:
+        value = _objectives(inp, neighbours(x, segment_moves(L, 1)), worst, only=j)[:, j]
+    return np.where(avail, value, np.inf)
+
+
+def _move_values(
+    inp: PlanInput, x: np.ndarray, P: np.ndarray, level: int, j: int, settings: PlanSettings
+) -> np.ndarray:
+    """`_values` of x's neighbours under the segment moves P = segment_moves(L, level): by
+    `insertion_values` for single genes (level 1), else evaluated."""
+    if level == 1:
+        return insertion_values(inp, x, j, settings)
+    return _values(inp, neighbours(x, P), j, settings)
+
+
 def descend(
     inp: PlanInput, x: np.ndarray, j: int, settings: PlanSettings, lmax: int
 ) -> tuple[np.ndarray, float, int]:
@@ -109,12 +252,12 @@ def descend(
     if L < 2 or not np.isfinite(v):
         return x, v, n_eval
     while True:
-        Y = neighbours(x, segment_moves(L, level))
-        f = _values(inp, Y, j, settings)
-        n_eval += len(Y)
+        P = segment_moves(L, level)
+        f = _move_values(inp, x, P, level, j, settings)
+        n_eval += len(P)
         b = int(np.argmin(f))
         if f[b] < v - _BETTER:
-            x, v, level = Y[b], float(f[b]), 1
+            x, v, level = neighbours(x, P[b : b + 1])[0], float(f[b]), 1
         elif level < lmax:
             level = lmax
         else:
@@ -134,7 +277,7 @@ def polish(
     short = min(lmax, 2)
     for _ in range(settings.escape_rounds):
         Y = neighbours(x, segment_moves(L, lmax))
-        f = _values(inp, Y, j, settings)
+        f = _move_values(inp, x, segment_moves(L, lmax), lmax, j, settings)
         B = tool_block_moves(x, inp.tool_code)
         fb = _values(inp, B, j, settings)
         n_eval += len(Y) + len(B)

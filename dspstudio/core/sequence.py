@@ -350,7 +350,7 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     available = feasible & stable
     cv = ((~order_ok) | (~motion_ok) | (~stable_ok)).sum(1) + (~root_last)
 
-    F = _objectives(inp, X, load)
+    F = _objectives(inp, X, load[:, :-1].max(1))
     F[~available] = 1.0
     return Evaluation(
         F,
@@ -365,39 +365,41 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     )
 
 
-def _objectives(inp: PlanInput, X: np.ndarray, load: np.ndarray) -> np.ndarray:
-    """(n, 4) objectives of sequences, before the availability override.
+def _objectives(
+    inp: PlanInput, X: np.ndarray, worst: np.ndarray, only: int | None = None
+) -> np.ndarray:
+    """(n, 4) objectives of sequences, before the availability override; with `only`, that
+    column alone (the others 0).
 
-    load : (n, N) int, sum of CS[i, s_t] over the parts i remaining at step t
+    worst : (n,) int, the largest sum of CS[i, s_t] over the parts i remaining at step t, over
+    the steps before the last
     """
     n_seq, N = X.shape
-    F = np.empty((n_seq, 4))
-    # difficulty: worst constraint degree of a removal against the remaining parts
-    F[:, 0] = load[:, :-1].max(1) / (12.0 * (N - 1))
-    # efficiency: tool changes and travel between consecutive centres of mass
-    tc = inp.tool_code[X]
-    n_tc = (tc[:, :-1] != tc[:, 1:]).sum(1)
-    travel = inp.dist[X[:, :-1], X[:, 1:]].sum(1)
-    d_max = inp.dist.max()
-    travel_term = travel / (N * d_max) if d_max > 0 else np.zeros(n_seq)
-    F[:, 1] = 0.5 * (n_tc / (N - 1) + travel_term)
+    F = np.zeros((n_seq, 4))
+    if only in (None, 0):
+        # difficulty: worst constraint degree of a removal against the remaining parts
+        F[:, 0] = worst / (12.0 * (N - 1))
+    if only in (None, 1):
+        # efficiency: tool changes and travel between consecutive centres of mass
+        tc = inp.tool_code[X]
+        n_tc = (tc[:, :-1] != tc[:, 1:]).sum(1)
+        travel = inp.dist[X[:, :-1], X[:, 1:]].sum(1)
+        d_max = inp.dist.max()
+        travel_term = travel / (N * d_max) if d_max > 0 else np.zeros(n_seq)
+        F[:, 1] = 0.5 * (n_tc / (N - 1) + travel_term)
     # prioritization: value parts early (high position, pos = N - t)
-    pos = N - np.arange(N)
     n_pp = int(inp.value.sum())
-    if n_pp:
+    if only in (None, 2) and n_pp:
+        pos = N - np.arange(N)
         r = (inp.value[X] * pos).sum(1)
         r_max = pos[:n_pp].sum()
         F[:, 2] = 1.0 - r / r_max
-    else:
-        F[:, 2] = 0.0
     # allocability: span of the manual parts' positions
-    if inp.manual.sum() >= 2:
+    if only in (None, 3) and inp.manual.sum() >= 2:
         man = inp.manual[X]
         first = np.argmax(man, axis=1)
         lastm = N - 1 - np.argmax(man[:, ::-1], axis=1)
         F[:, 3] = (lastm - first) / (N - 1)
-    else:
-        F[:, 3] = 0.0
     return F
 
 

@@ -8,12 +8,15 @@ from dspstudio.core.ccg import ccgi
 from dspstudio.core.experiments import synthetic_input
 from dspstudio.core.local import (
     _move_count,
+    _values,
+    insertion_values,
+    neighbours,
     polish,
     segment_limit,
     segment_moves,
     tool_block_moves,
 )
-from dspstudio.core.sequence import PlanSettings, evaluate
+from dspstudio.core.sequence import MotionTable, PlanInput, PlanSettings, evaluate
 
 
 def test_segment_moves_are_distinct_permutations():
@@ -51,3 +54,28 @@ def test_polish_never_worsens_and_is_deterministic():
         assert e.available[0] and v == e.F[0, j] <= evaluate(inp, x[None]).F[0, j]
         assert y[-1] == inp.root and sorted(y) == list(range(inp.n)) and n > 1
         assert np.array_equal(polish(inp, x, j, s)[0], y)
+
+
+def test_insertion_values_are_the_evaluated_ones():
+    """The one-gene moves' values from x's own counts are the values of evaluating every
+    neighbour, number for number (inf where not available), for all four objectives: plain,
+    with flexible parts, with own-axis rows and robot motions, and without value parts."""
+    rng = np.random.default_rng(5)
+    base = synthetic_input(40, np.random.default_rng(5))
+    a = base
+    flex = PlanInput(a.ids, a.names, a.if_, a.cs, a.ct, a.com, a.tasks, a.tools, a.value,
+                     rng.random(40) < 0.2, a.root)
+    if8 = np.concatenate([a.if_, rng.random((2, 40, 40)) < 0.95])
+    motion = MotionTable(np.repeat(np.arange(40), 4), rng.random((160, 40)) < 0.995,
+                         rng.random(160), rng.integers(0, 6, 160))
+    robot = PlanInput(a.ids, a.names, if8, a.cs, a.ct, a.com, a.tasks, a.tools, a.value,
+                      a.flexible, a.root, motion=motion, axes=rng.random((40, 3)))
+    for inp in (base, flex, robot, synthetic_input(12, np.random.default_rng(4))):
+        P = segment_moves(inp.n - 1, 1)
+        finite = 0
+        for x in ccgi(inp, 4, np.random.default_rng(0), feasible=True):
+            for j in range(4):
+                want = _values(inp, neighbours(x, P), j, PlanSettings())
+                assert np.array_equal(insertion_values(inp, x, j, PlanSettings()), want)
+                finite += np.isfinite(want).sum()
+        assert finite > 0  # available neighbours were compared, not only inf
