@@ -4,13 +4,15 @@ real-CAD assemblies, real-mesh density, naive baseline.
     .venv/bin/python benchmarks/bench_relations.py [--workers N] [--sizes 25,50,100,200]
                                                    [--baseline-step 1.0] [--dense 25,50,100,200]
                                                    [--before 4030271] [--before-max 100]
+                                                   [--phases]
 
 Real meshes (issue 14): every STEP file of ../shared/assemblies/ and its corpus, imported into a
 temporary store and analysed as `dspstudio analyze --full` does (`analyze` seconds, own-axis
 sweeps and joints included), and the relation matrices of the same parts by the code of git
 revision `--before` (the module loaded from git under another name) and by today's, in the same
 run, checked equal; then the generated series at real-mesh density (circles of 1250 sections:
-about 5k triangles a part), before and after up to `--before-max` parts.
+about 5k triangles a part), before and after up to `--before-max` parts. `--phases` prints
+only the dense series, phase by phase (frame, part geometry, broad phase, sweeps, contacts).
 
 Prints, per product: parts, seconds (geometry + narrow phase, all four matrices, and the threaded
 joints), the seconds of the analysis before per-mesh tolerances and joints in the same run
@@ -207,6 +209,40 @@ def real_meshes(args) -> None:
                   + ("   target < 60 s" if n >= 200 else ""), flush=True)
 
 
+def dense_phases(args) -> None:
+    """The dense generated series, phase by phase (wall seconds, `--workers` processes): product
+    frame, part geometry, broad phase, the sweeps (translation tasks) and the contacts, each its
+    own pool run, and the whole; triangle pairs clipped."""
+    from dspstudio.core.parallel import default_workers, run_chunks
+
+    workers = default_workers() if args.workers is None else args.workers
+    print(f"dense series, phase by phase, {workers} worker process(es), wall seconds")
+    print(f"{'parts':>6} {'tris':>9} {'frame':>6} {'geom':>6} {'broad':>6} {'sweeps':>7} "
+          f"{'contacts':>8} {'total':>7} {'tri pairs':>10}")
+    s = RelationSettings()
+    for n in (int(x) for x in args.dense.split(",") if x):
+        meshes = generated_product(n, sections=1250)
+        tris = sum(len(f) for _, f in meshes)
+        t0 = time.perf_counter()
+        product_frame(meshes, FrameSettings())
+        t1 = time.perf_counter()
+        geoms = [part_geometry(v, f) for v, f in meshes]
+        t2 = time.perf_counter()
+        trans, contact = relations_mod.broad_phase(geoms, s)
+        t3 = time.perf_counter()
+        results, ends = [], []
+        for tasks in (trans, contact):
+            chunks = relations_mod.task_chunks(geoms, tasks, 16 * workers)
+            parts = run_chunks(relations_mod._chunk, chunks, shared=(geoms, s), workers=workers)
+            results += [r for p in parts for r in p]
+            ends.append(time.perf_counter())
+        rel = relations_mod.assemble(len(geoms), results)
+        print(f"{len(meshes):>6} {tris:>9} {t1 - t0:6.2f} {t2 - t1:6.2f} {t3 - t2:6.2f} "
+              f"{ends[0] - t3:7.2f} {ends[1] - ends[0]:8.2f} {ends[1] - t0:7.2f} "
+              f"{rel.triangle_pairs:>10}" + ("   target < 60 s" if n >= 200 else ""),
+              flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
@@ -216,7 +252,12 @@ def main() -> None:
     ap.add_argument("--before", default=BEFORE, help="git revision of the 'before' relations")
     ap.add_argument("--before-max", type=int, default=100, help="largest dense 'before' run")
     ap.add_argument("--real-only", action="store_true", help="only the real-mesh tables")
+    ap.add_argument("--phases", action="store_true",
+                    help="only the dense series (--dense), phase by phase")
     args = ap.parse_args()
+    if args.phases:
+        dense_phases(args)
+        return
     real_meshes(args)
     if args.real_only:
         return
