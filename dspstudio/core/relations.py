@@ -539,8 +539,9 @@ def _pair_chunks(
     overlaps, not the products of the face counts. normals : (normal_a, normal_b, angle), only
     pairs whose normals may be more than `angle` radians apart are wanted (leaf pairs whose
     normal cones cannot be are dropped; the caller tests the pairs). rank : a coordinate; leaf
-    pairs come in decreasing hi_b - lo_a along it (the likeliest first), in chunks growing
-    from 1024 candidate pairs to `chunk`.
+    pairs come by their overlap across it (the narrowest of the other coordinates, by powers of
+    two, widest first), then in decreasing hi_b - lo_a along it (the likeliest to block first),
+    in chunks growing from 1024 candidate pairs to `chunk`.
     """
     na, nb = len(lo_a), len(lo_b)
     if na == 0 or nb == 0:
@@ -557,7 +558,15 @@ def _pair_chunks(
         keep = reach > normals[2] - 1e-6  # a safe margin over the rounding of the cones
         pa, pb = pa[keep], pb[keep]
     if rank is not None:
-        order = np.argsort(la[pa, rank] - hb[pb, rank], kind="stable")
+        # the widest overlaps across `rank` first (a wall behind a wall blocks at once, where
+        # the slivers of a fine tessellation overlap too thinly), then the farthest ahead
+        wide = np.full(len(pa), np.inf)
+        for c in range(la.shape[1]):
+            if c != rank:
+                ov = np.minimum(ha[pa, c], hb[pb, c]) - np.maximum(la[pa, c], lb[pb, c])
+                wide = np.minimum(wide, ov)
+        order = np.lexsort((la[pa, rank] - hb[pb, rank], -np.floor(np.log2(np.maximum(
+            wide, 1e-300)))))
         pa, pb = pa[order], pb[order]
     start, size = 0, 1024 if rank is not None else chunk
     while start < len(pa):
