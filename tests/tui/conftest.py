@@ -32,11 +32,26 @@ def _brief_settle(monkeypatch):
     monkeypatch.setattr(pilot, "wait_for_idle", wait_for_idle)
 
 
+@pytest.fixture(scope="session")
+def demo_file(tmp_path_factory) -> Path:
+    """The built-in demo product imported, with its tools decided (what the Parts screen does
+    in a worker when it first shows a product), once per session, to copy from."""
+    from dspstudio.pipeline.tools import load_tools
+    from dspstudio.store import Store
+
+    folder = tmp_path_factory.mktemp("demo")
+    name = import_assembly(build_demo(), projects_dir=folder).name
+    with Store.open(name, folder) as store:
+        load_tools(store)
+        store.engine.dispose()
+    return _whole(folder / f"{name}.dsp")
+
+
 @pytest.fixture
-def demo(projects):
-    """The built-in demo product imported into the temp projects folder; returns its name."""
-    summary = import_assembly(build_demo(), projects_dir=projects)
-    return summary.name
+def demo(projects, demo_file):
+    """The imported demo product in the temp projects folder; returns its name."""
+    shutil.copy(demo_file, projects / demo_file.name)
+    return demo_file.stem
 
 
 async def wait_until(pilot, condition, timeout: float = 30.0, step: float = 0.05) -> None:
