@@ -17,7 +17,7 @@ import re
 import signal
 import sqlite3
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -39,6 +39,7 @@ from sqlalchemy import (
     func,
     select,
 )
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
@@ -652,9 +653,7 @@ class Store:
             product.name = assembly.name
             product.source = assembly.source
             product.imported = product.updated = _now()
-            for r in s.scalars(select(ResultRow)):
-                if not r.kind.startswith(CACHE_PREFIX):
-                    s.delete(r)
+            s.execute(delete(ResultRow).where(~ResultRow.kind.startswith(CACHE_PREFIX)))
             new_rows = []
             for part in assembly.parts:
                 row = _row_from_part(part, product.id)
@@ -1040,37 +1039,41 @@ class Store:
     # -- results and runs -------------------------------------------------------------------------
 
     def load_cache(self, keys: list[str]) -> dict[str, dict[str, np.ndarray]]:
-        """The cached arrays of those of `keys` the cache holds (`save_cache`)."""
+        """The cached arrays of those of `keys` the cache holds (`save_cache`); a row whose
+        layout does not describe its bytes exactly is left out (a miss: computed again)."""
         names = [CACHE_PREFIX + k for k in keys]
         with self._reading() as s:
             rows = s.execute(select(ResultRow.kind, ResultRow.meta, ResultRow.arrays)
                              .where(ResultRow.kind.in_(names))).all()
         out = {}
         for kind, meta, blob in rows:
-            buffer, arrays, at = bytearray(blob), {}, 0  # a copy: writable arrays
-            for name, dtype, shape in json.loads(meta):
-                a = np.frombuffer(buffer, dtype=dtype, count=int(np.prod(shape)), offset=at)
-                arrays[name] = a.reshape(tuple(shape))
-                at += a.nbytes
-            out[kind[len(CACHE_PREFIX):]] = arrays
+            arrays = _cache_arrays(meta, blob)
+            if arrays is not None:
+                out[kind[len(CACHE_PREFIX):]] = arrays
         return out
 
-    def save_cache(self, entries: dict[str, dict[str, np.ndarray]]) -> None:
+    def save_cache(self, entries: dict[str, dict[str, np.ndarray]], keep: Iterable[str] = ()
+                   ) -> None:
         """One transaction: the cache holds `entries` (key -> arrays, their bytes as they are:
-        float meshes hardly compress, and compressing them takes longer than computing them) and
-        nothing else; keys it holds already are not written again."""
+        float meshes hardly compress, and compressing them takes longer than computing them),
+        each replacing any row of its key, and the rows it holds of `keep`, and nothing else.
+        Another process saving the same keys at the same time is no conflict."""
+        rows = []
+        for key, arrays in entries.items():
+            arrays = {k: np.asarray(v) for k, v in arrays.items()}
+            meta = [[k, v.dtype.str, list(v.shape)] for k, v in arrays.items()]
+            rows.append({"kind": CACHE_PREFIX + key, "created": _now(), "input_hash": "",
+                         "meta": json.dumps(meta),
+                         "arrays": b"".join(v.tobytes() for v in arrays.values())})  # C order
+        wanted = [CACHE_PREFIX + k for k in (*entries, *keep)]
         with self.session() as s:
-            held = set(s.scalars(select(ResultRow.kind)
-                                 .where(ResultRow.kind.startswith(CACHE_PREFIX))))
-            stale = [k for k in held if k[len(CACHE_PREFIX):] not in entries]
-            s.execute(delete(ResultRow).where(ResultRow.kind.in_(stale)))
-            for key, arrays in entries.items():
-                if CACHE_PREFIX + key in held:
-                    continue
-                arrays = {k: np.asarray(v) for k, v in arrays.items()}
-                meta = [[k, v.dtype.str, list(v.shape)] for k, v in arrays.items()]
-                s.add(ResultRow(kind=CACHE_PREFIX + key, input_hash="", meta=json.dumps(meta),
-                                arrays=b"".join(v.tobytes() for v in arrays.values())))  # C order
+            s.execute(delete(ResultRow).where(ResultRow.kind.startswith(CACHE_PREFIX)
+                                              & ResultRow.kind.not_in(wanted)))
+            if rows:
+                insert = sqlite_insert(ResultRow)
+                s.execute(insert.on_conflict_do_update(
+                    index_elements=[ResultRow.kind],
+                    set_={c: insert.excluded[c] for c in ("created", "meta", "arrays")}), rows)
 
     def save_result(
         self, kind: str, arrays: dict[str, np.ndarray], meta: dict, input_hash: str
@@ -1162,6 +1165,27 @@ class Store:
                                    f"`dspstudio runs -p {self.name}`")
             return Run(row.id, row.kind, json.loads(row.settings), json.loads(row.summary),
                        unpack_arrays(row.arrays), row.input_hash, row.created, row.revision)
+
+
+def _cache_arrays(meta: str, blob: bytes) -> dict[str, np.ndarray] | None:
+    """The arrays of one cache row (writable copies), None where its layout (name, dtype,
+    shape of each) does not account for its bytes exactly."""
+    try:
+        layout = [(str(n), np.dtype(d), tuple(int(x) for x in shape))
+                  for n, d, shape in json.loads(meta)]
+    except (ValueError, TypeError):
+        return None
+    if any(d.hasobject or min(shape, default=0) < 0 for _, d, shape in layout):
+        return None
+    sizes = [d.itemsize * int(np.prod(shape)) for _, d, shape in layout]
+    if blob is None or sum(sizes) != len(blob):
+        return None
+    buffer, arrays, at = bytearray(blob), {}, 0  # a copy: writable arrays
+    for (name, d, shape), size in zip(layout, sizes, strict=True):
+        arrays[name] = (np.frombuffer(buffer, dtype=d, count=size // d.itemsize, offset=at)
+                        .reshape(shape) if size else np.zeros(shape, dtype=d))
+        at += size
+    return arrays
 
 
 def _describe_labels(changes: dict) -> str:

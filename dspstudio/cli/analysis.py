@@ -36,7 +36,9 @@ def analyze(
     workers: workers_option = None,
     scheduler: scheduler_option = None,
     full: Annotated[
-        bool, typer.Option("--full", help="Compute every pair again (no reuse of the last run).")
+        bool,
+        typer.Option("--full", help="Compute every pair and every body's geometry again (no "
+                     "reuse of the last run; the kept geometry is written anew)."),
     ] = False,
     projects: projects_option = None,
 ) -> None:

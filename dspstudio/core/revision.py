@@ -69,22 +69,6 @@ def match(hashes: list[str], previous: Previous) -> np.ndarray:
     return np.array([free[h].pop(0) if free.get(h) else -1 for h in hashes], dtype=np.int64)
 
 
-def relations_reusing(
-    geoms: list[PartGeometry],
-    hashes: list[str],
-    previous: Previous | None,
-    settings: RelationSettings | None = None,
-    workers: int | None = 1,
-    scheduler: str | None = None,
-    progress=None,
-) -> tuple[Relations, Reuse | None]:
-    """The four matrices of `geoms`, computing only the pairs with a part not in `previous`
-    (by hash); a full analysis (and Reuse None) when nothing can be reused."""
-    pending = Pending(geoms, hashes, previous, settings)
-    pending.run(pending.tasks, workers, scheduler, progress)
-    return pending.relations(), pending.reuse()
-
-
 class Pending:
     """The narrow-phase tasks of `geoms` that `previous` does not answer, to run in parts (the
     sweeps first, say, and the contacts only of the pairs still wanted), and the matrices of

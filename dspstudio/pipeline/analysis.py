@@ -84,6 +84,7 @@ class AnalysisSummary:
     largest_chord: list[tuple[str, float]] = field(default_factory=list)  # (part, metres)
     reuse: dict | None = None  # an incremental analysis: pairs reused, time saved
     captive: list[str] = field(default_factory=list)  # parts set permanent: what and how to undo
+    warnings: list[str] = field(default_factory=list)  # failures after the results were stored
 
     def describe(self) -> str:
         text = (
@@ -103,7 +104,7 @@ class AnalysisSummary:
         if self.largest_chord:
             worst = ", ".join(f"{n} {e * 1e3:.3f} mm" for n, e in self.largest_chord)
             text += f"; largest chord errors (tessellation tolerance): {worst}"
-        return "\n".join([text, *self.captive])
+        return "\n".join([text, *self.captive, *(f"warning: {w}" for w in self.warnings)])
 
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
@@ -214,6 +215,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     # the geometry an earlier analysis kept of the same bodies (a revision's unchanged parts)
     stored = (load_geometry(store, {key: (vertices[b], faces[b]) for b, key in new.items()})
               if cache.get("stored", True) else {})
+    cache.setdefault("loaded", set()).update(stored)  # not written again (save_geometry)
     todo = [b for b, key in new.items() if key not in stored]
     computed = dict(zip(todo, _geometries([vertices[b] for b in todo], [faces[b] for b in todo],
                                           s, workers if scheduler is None else 1), strict=True))
@@ -397,8 +399,14 @@ def analyze(
         # the next round reuses every pair of this one that no trapped part joined
         return analyze(store, settings, workers, scheduler, progress, False,
                        _marked=(*captive, *trapped), _round=_round + 1, _cache=cache)
-    # for the next analysis (a revision's)
-    save_geometry(store, c.keys, c.geoms, c.hashes, list(zip(c.vertices, c.faces, strict=True)))
+    # for the next analysis (a revision's); the results are stored already, so a failed write
+    # of the kept geometry only costs the next analysis the time to compute it
+    warnings = []
+    try:
+        save_geometry(store, c.keys, c.geoms, c.hashes,
+                      list(zip(c.vertices, c.faces, strict=True)), cache["loaded"])
+    except DspError as exc:
+        warnings.append(f"the body geometry was not kept for the next analysis: {exc}")
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),
@@ -409,6 +417,7 @@ def analyze(
         workers=where,
         reuse=reused,
         captive=captive_lines(store.name, captive),
+        warnings=warnings,
         largest_chord=[
             (parts[k].name, float(tol["chord_error"][k]))
             for k in np.argsort(-tol["chord_error"], kind="stable")[:3]

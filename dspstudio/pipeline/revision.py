@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 
+from dspstudio import __version__
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
@@ -15,6 +16,10 @@ from dspstudio.store import Result, Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
 _FIELDS = ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord")  # PartGeometry
+# the version of what `part_geometry` computes (core.relations: part_geometry, chord_errors,
+# corner_normals): bump it when that changes, so geometry kept by an older analysis is computed
+# again; with dspstudio's version it is part of every body_key
+GEOMETRY_VERSION = 1
 
 
 def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
@@ -32,9 +37,11 @@ def part_hashes(assembly: Assembly) -> dict[str, str]:
 
 def body_key(vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings) -> str:
     """The hash of what `part_geometry` computes one body's geometry from: its vertices (in the
-    product frame, as analysed), faces and the settings."""
+    product frame, as analysed), faces and the settings, and of the code (GEOMETRY_VERSION,
+    dspstudio's version, the fields kept)."""
     h = hashlib.blake2b(digest_size=20)
-    h.update(json.dumps(settings.as_dict(), sort_keys=True).encode())
+    h.update(json.dumps([GEOMETRY_VERSION, __version__, _FIELDS, settings.as_dict()],
+                        sort_keys=True).encode())
     h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     h.update(b"|")
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
@@ -48,23 +55,47 @@ def load_geometry(store: Store, meshes: dict[str, tuple[np.ndarray, np.ndarray]]
     again. meshes : body_key -> the body's (vertices, faces), as analysed."""
     out = {}
     for key, a in store.load_cache(list(meshes)).items():
-        fields = {f: a[f] for f in _FIELDS if f in a}
-        if "tri" not in fields:  # the triangles are the kept faces' corners
-            v, f = meshes[key]
-            f = np.asarray(f, dtype=np.int64)[a["kept"]]
-            fields["tri"] = np.asarray(v, dtype=np.float64)[f]
-        out[key] = (PartGeometry(**fields), str(a["hash"]))
+        g = _kept_geometry(a, *meshes[key])
+        if g is not None:
+            out[key] = (g, str(a["hash"]))
     return out
 
 
+def _kept_geometry(a: dict[str, np.ndarray], vertices: np.ndarray, faces: np.ndarray
+                   ) -> PartGeometry | None:
+    """The PartGeometry of one kept row, None where the row is not one `save_geometry` wrote
+    for this mesh (a field missing or of the wrong length): a miss, computed again."""
+    names = [f for f in _FIELDS if f != "tri"]
+    if any(f not in a for f in (*names, "hash")) or ("tri" in a) == ("kept" in a):
+        return None
+    fields = {f: a[f] for f in names}
+    if "tri" in a:
+        fields["tri"] = a["tri"]
+    else:  # the triangles are the kept faces' corners
+        kept, faces = a["kept"], np.asarray(faces, dtype=np.int64)
+        if kept.ndim != 1 or kept.dtype.kind not in "iu" or (
+                kept.size and (kept.min() < 0 or kept.max() >= len(faces))):
+            return None
+        fields["tri"] = np.asarray(vertices, dtype=np.float64)[faces[kept]]
+    m = len(fields["tri"])
+    shapes = {"tri": (m, 3, 3), "normal": (m, 3), "lo": (3,), "hi": (3,), "com": (3,),
+              "rmax": (3,), "corner_normal": (m, 3, 3), "chord": (m,)}
+    if a["hash"].shape != () or any(fields[f].shape != s for f, s in shapes.items()):
+        return None
+    return PartGeometry(**fields)
+
+
 def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry], hashes: list[str],
-                  meshes: list[tuple[np.ndarray, np.ndarray]]) -> None:
+                  meshes: list[tuple[np.ndarray, np.ndarray]], loaded: set[str]) -> None:
     """Keep the geometry of the bodies of this analysis for the next (a revision's), dropping
-    what the store kept of other bodies; those kept already are not written again. The
+    what the store kept of other bodies; the rows this analysis took (`loaded`, by key) are not
+    written again, every other body's replaces any row of its key (a bad one it missed). The
     triangles are kept as the indices of the faces they are (those of non-zero area), where
     those give them exactly. meshes : each body's (vertices, faces), as analysed."""
     entries = {}
     for key, g, h, (v, f) in zip(keys, geoms, hashes, meshes, strict=True):
+        if key in loaded:
+            continue
         entry = {"hash": np.array(h), **{n: getattr(g, n) for n in _FIELDS if n != "tri"}}
         tri = np.asarray(v, dtype=np.float64)[np.asarray(f, dtype=np.int64)]
         kept = np.flatnonzero(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0],
@@ -74,7 +105,7 @@ def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry], hash
         else:
             entry["tri"] = g.tri
         entries[key] = entry
-    store.save_cache(entries)
+    store.save_cache(entries, keep=[k for k in keys if k in loaded])
 
 
 def keep_revision(store: Store, previous: Result | None) -> None:

@@ -4,15 +4,19 @@
 from __future__ import annotations
 
 import json
+import sqlite3
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from dspstudio.core.assembly import Part, bodies
 from dspstudio.core.demo import build_demo
 from dspstudio.core.relations import RelationSettings, part_geometry
 from dspstudio.core.revision import geometry_hash
+from dspstudio.pipeline import revision
 from dspstudio.pipeline.analysis import analyze, settings_from_dict
 from dspstudio.pipeline.product import import_assembly, import_file
 from dspstudio.pipeline.revision import body_key, load_geometry
@@ -27,39 +31,59 @@ def _full_again(store: Store) -> dict:
     return store.load_result("relations").arrays
 
 
-def _body_keys(store: Store) -> dict[str, str]:
-    """Body (its part's name) -> body_key of the bodies of the stored analysis."""
+def _analysed_bodies(store: Store) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """Body (its part's name) -> (body_key, vertices, faces) of the bodies of the stored
+    analysis, as analysed: the set-in parts merged in, turned onto the product frame."""
     meta = store.load_result("relations").meta
     frame, grid = np.array(meta["frame"]), meta["frame_settings"]["grid_decimals"]
     parts, vertices, faces, _ = bodies(store.load_assembly(), meta["set_in"])
     if not np.array_equal(frame, np.eye(3)):
         vertices = [np.round(v @ frame.T, grid) for v in vertices]
     s = settings_from_dict(meta["settings"])
-    return {p.name: body_key(v, f, s) for p, v, f in zip(parts, vertices, faces, strict=True)}
+    return {p.name: (body_key(v, f, s), v, f)
+            for p, v, f in zip(parts, vertices, faces, strict=True)}
 
 
-def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
-    """analyze keeps each body's geometry (what `part_geometry` gives, bit for bit) by the hash
-    of its mesh; a re-import keeps it, the next analysis takes the unchanged bodies' and keeps
-    only the bodies it analysed."""
+def _body_keys(store: Store) -> dict[str, str]:
+    return {name: key for name, (key, _, _) in _analysed_bodies(store).items()}
+
+
+def _turned_demo():
+    """The demo turned 30 degrees about z: its product frame is no longer the file's."""
     demo = build_demo()
-    import_assembly(demo, projects_dir=projects)
-    store = Store.open(demo.name, projects)
-    analyze(store, workers=1)
-    keys = _body_keys(store)
-    s = RelationSettings()
-    parts, vertices, faces, _ = bodies(store.load_assembly())
-    meshes = {k: (v, f) for k, v, f in zip(keys.values(), vertices, faces, strict=True)}
-    kept = load_geometry(store, meshes)
-    assert set(kept) == set(keys.values())
-    for v, f, key in zip(vertices, faces, keys.values(), strict=True):
+    M = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    for p in demo.parts:
+        p.vertices = p.vertices @ M.T
+    return demo
+
+
+def _assert_fresh(kept: dict, bodies_: dict, s: RelationSettings) -> None:
+    """The kept geometry of every body is `part_geometry` of the analysed mesh, bit for bit."""
+    assert set(kept) == {key for key, _, _ in bodies_.values()}
+    for key, v, f in bodies_.values():
         g, h = kept[key]
         fresh = part_geometry(v, f, s)
         for name in ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord"):
             assert np.array_equal(getattr(g, name), getattr(fresh, name)), name
         assert h == geometry_hash(fresh)
+
+
+def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
+    """analyze keeps each body's geometry (what `part_geometry` gives, bit for bit, of the
+    body as analysed: in the product frame, not the file's) by the hash of its mesh; a
+    re-import keeps it, the next analysis takes the unchanged bodies' and keeps only the bodies
+    it analysed."""
+    demo = _turned_demo()
+    import_assembly(demo, projects_dir=projects)
+    store = Store.open(demo.name, projects)
+    analyze(store, workers=1)
+    assert not np.allclose(store.load_result("relations").meta["frame"], np.eye(3))
+    analysed = _analysed_bodies(store)
+    keys = {name: key for name, (key, _, _) in analysed.items()}
+    meshes = {key: (v, f) for key, v, f in analysed.values()}
+    _assert_fresh(load_geometry(store, meshes), analysed, RelationSettings())
     assert not any(k.startswith("cache:") for k in store.info()["results"])
-    revised = build_demo()
+    revised = _turned_demo()
     pulley = next(p for p in revised.parts if "outputpulley" in p.name)
     pulley.vertices = pulley.vertices + np.array([0.0, 0.0, 5e-4])
     import_assembly(revised, projects_dir=projects, force=True)
@@ -68,6 +92,68 @@ def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
     now = _body_keys(store)
     assert now[pulley.name] != keys[pulley.name]
     assert set(store.load_cache([*keys.values(), *now.values()])) == set(now.values())
+
+
+def test_kept_geometry_is_missed_on_other_settings_another_version_or_a_bad_row(
+        cli, projects, monkeypatch):
+    """The key covers the settings and the code's version: another crease angle or a bumped
+    GEOMETRY_VERSION finds nothing kept; a row lacking a field (as an older version's would)
+    is computed again; analyze --full writes every row anew, a bad one too. The matrices are
+    those of a full analysis throughout."""
+    demo = build_demo()
+    import_assembly(demo, projects_dir=projects)
+    store = Store.open(demo.name, projects)
+    analyze(store, workers=1)
+    full = store.load_result("relations").arrays
+    analysed = _analysed_bodies(store)
+    meshes = {key: (v, f) for key, v, f in analysed.values()}
+    s = RelationSettings()
+    assert set(load_geometry(store, meshes)) == set(meshes)
+    other = replace(s, crease_angle=s.crease_angle / 2)
+    assert not set(load_geometry(store, {body_key(v, f, other): (v, f)
+                                         for _, v, f in analysed.values()}))
+    with monkeypatch.context() as m:
+        m.setattr(revision, "GEOMETRY_VERSION", revision.GEOMETRY_VERSION + 1)
+        bumped = {body_key(v, f, s): (v, f) for _, v, f in analysed.values()}
+        assert not set(bumped) & set(meshes) and not load_geometry(store, bumped)
+        analyze(store, workers=1)  # computes every body, keeps them under the new keys
+        _same(store.load_result("relations").arrays, full)
+        assert set(store.load_cache([*meshes, *bumped])) == set(bumped)
+    analyze(store, workers=1)
+    first = next(iter(meshes))
+    rows = store.load_cache(list(meshes))
+    rows[first].pop("chord")  # a field the row lacks
+    store.save_cache(rows)
+    assert set(load_geometry(store, meshes)) == set(meshes) - {first}
+    cli("analyze", "-p", demo.name, "--workers", "1")
+    _same(store.load_result("relations").arrays, full)
+    _assert_fresh(load_geometry(store, meshes), analysed, s)
+    rows = store.load_cache(list(meshes))
+    bad = rows[first]["chord"] = rows[first]["chord"] + 1e-3  # of the right shape, gone bad
+    store.save_cache(rows)
+    cli("analyze", "-p", demo.name, "--workers", "1")  # takes it (it cannot tell)
+    assert np.array_equal(store.load_cache([first])[first]["chord"], bad)
+    cli("analyze", "-p", demo.name, "--workers", "1", "--full")  # the escape hatch
+    _same(store.load_result("relations").arrays, full)
+    _assert_fresh(load_geometry(store, meshes), analysed, s)
+
+
+def test_a_failed_write_of_the_kept_geometry_only_warns(cli, projects):
+    """The results are stored before the geometry is kept: where keeping it fails, analyze
+    says so and succeeds (here SQLite refuses every cache row, by a trigger)."""
+    demo = build_demo()
+    import_assembly(demo, projects_dir=projects)
+    con = sqlite3.connect(projects / f"{demo.name}.dsp")
+    con.execute("CREATE TRIGGER no_cache BEFORE INSERT ON results WHEN NEW.kind LIKE 'cache:%' "
+                "BEGIN SELECT RAISE(ABORT, 'no room for the cache'); END")
+    con.commit()
+    con.close()
+    out = cli("analyze", "-p", demo.name, "--workers", "1").stdout
+    assert "warning: the body geometry was not kept for the next analysis" in out
+    store = Store.open(demo.name, projects)
+    assert store.load_result("relations") is not None and not store.is_stale(
+        store.load_result("relations"))
+    assert not store.load_cache(list(_body_keys(store).values()))
 
 
 def _same(a: dict, b: dict) -> None:

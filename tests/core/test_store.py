@@ -4,6 +4,7 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -227,3 +228,69 @@ def test_hashes_are_kept_until_the_store_changes_here_or_elsewhere(as1_store):
     as1_store.set_labels([rod], value=False)  # this store's own commit
     assert as1_store.assembly_hash() == first
     assert as1_store.plan_hash() == first  # no overrides: the plan hash is the assembly's
+
+
+def _cache_entries(seed: int) -> dict[str, dict[str, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    return {f"k{i}": {"a": rng.random((50, 3)), "b": rng.integers(0, 9, 7)} for i in range(4)}
+
+
+def test_two_stores_saving_the_same_cache_at_once_both_succeed(as1_store, projects):
+    """Two analyses of one product (the TUI's and a CLI's) keep the same bodies' geometry at
+    the same moment: both read that the cache lacks the rows, wait for the write lock (held
+    here by a third connection), and the second to write finds the first's rows: no error,
+    the store sound, the rows the first's."""
+    import threading
+
+    from dspstudio.store import integrity_problem
+
+    path = projects / "as1.dsp"
+    entries = _cache_entries(0)
+    a, b = Store.open(path), Store.open(path)
+    lock = sqlite3.connect(path, isolation_level=None)
+    lock.execute("BEGIN IMMEDIATE")
+    errors = []
+
+    def save(store: Store) -> None:
+        try:
+            store.save_cache(entries)
+        except Exception as exc:  # noqa: BLE001 -- the test reports it
+            errors.append(exc)
+
+    threads = [threading.Thread(target=save, args=(s,)) for s in (a, b)]
+    for t in threads:
+        t.start()
+    time.sleep(1.0)  # both have read the cache and wait for the lock
+    lock.execute("COMMIT")
+    lock.close()
+    for t in threads:
+        t.join(60)
+    assert errors == []
+    for store in (a, b):
+        got = store.load_cache(list(entries))
+        assert set(got) == set(entries)
+        for k, arrays in entries.items():
+            for name, v in arrays.items():
+                assert np.array_equal(got[k][name], v) and got[k][name].dtype == v.dtype
+        store.close()
+    assert integrity_problem(path) is None
+
+
+def test_a_cache_row_whose_layout_does_not_match_its_bytes_is_a_miss(as1_store, projects):
+    entries = _cache_entries(1)
+    as1_store.save_cache(entries)
+    con = sqlite3.connect(projects / "as1.dsp")
+    con.execute("UPDATE results SET arrays = substr(arrays, 1, length(arrays) - 8) "
+                "WHERE kind = 'cache:k0'")
+    con.execute("UPDATE results SET meta = 'not json' WHERE kind = 'cache:k1'")
+    con.execute("""UPDATE results SET meta = '[["a", "|O", [50, 3]], ["b", "<i8", [7]]]'
+                   WHERE kind = 'cache:k2'""")
+    con.commit()
+    con.close()
+    assert set(as1_store.load_cache(list(entries))) == {"k3"}
+    as1_store.save_cache({k: entries[k] for k in ("k0", "k1")}, keep=["k3"])  # written anew
+    assert set(as1_store.load_cache(list(entries))) == {"k0", "k1", "k3"}  # k2 dropped
+    as1_store.save_cache({"k3": entries["k3"]})  # the others dropped
+    assert set(as1_store.load_cache(list(entries))) == {"k3"}
+    assert all(np.array_equal(as1_store.load_cache(["k3"])["k3"][n], v)
+               for n, v in entries["k3"].items())
