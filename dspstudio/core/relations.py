@@ -450,12 +450,13 @@ def noise_diameter(C, width):
     return 1000.0 * eps * C * C / width + 100.0 * eps * C
 
 
-def _in_plane(part: PartGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
     """Per face, cached: the inward unit normals of its edges in its own plane (m, 3, 3; edge c
     from corner c to c + 1), their offsets (m, 3) (u . x >= offset inside), and (m,) the most
     `thin_pairs` reaches from a corner of the face, in units of `noise_diameter`, in any
     projection onto a plane within 45 degrees of its own (angles there are at least
-    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2)."""
+    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2); then the normal (m, 3) and offset
+    (m,) of its longest edge alone."""
     key = ("in_plane",)
     if key not in part.cache:
         e = np.roll(part.tri, -1, axis=1) - part.tri
@@ -465,7 +466,9 @@ def _in_plane(part: PartGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         theta = _corner_angles(part.tri).min(axis=1)
         t = np.tan(theta / 2)
         reach = 1.0 + np.divide(2.0, t, out=np.full(len(t), np.inf), where=t > 0)
-        part.cache[key] = (u, off, reach)
+        long = np.argmax(np.linalg.norm(e, axis=2), axis=1)  # the longest edge first
+        rows = np.arange(len(u))
+        part.cache[key] = (u, off, reach, u[rows, long], off[rows, long])
     return part.cache[key]
 
 
@@ -870,10 +873,15 @@ def contact_moves(
     A, B = A[keep], B[keep]
     # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
     # reach, the pair is apart for `thin_pairs` too, without projecting it
-    u, off, reach_k = _in_plane(k)
+    u, off, reach_k, u_long, off_long = _in_plane(k)
     reach_i = _in_plane(i)[2]
     delta = noise_diameter(max(np.abs(k.tri).max(), np.abs(i.tri).max()), s.lateral_tol)
     G = i.tri[B]
+    # k's longest edge first (a sliver's), on all pairs; then all three on the rest
+    d = np.einsum("nvk,nk->nv", G, u_long[A]) - off_long[A][:, None]
+    reach = delta * (reach_k[A] + reach_i[B])
+    keep = ~(np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2]) < -reach)
+    A, B, G = A[keep], B[keep], G[keep]
     d = u[A] @ G.transpose(0, 2, 1) - off[A][:, :, None]  # (n, edge, vertex)
     beyond = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # (n, 3)
     apart = beyond < -(delta * (reach_k[A] + reach_i[B]))[:, None]
