@@ -10,7 +10,7 @@ from pathlib import Path
 from dspstudio.tui.screens.chain import chain_line, time_left
 from dspstudio.tui.screens.runs import KINDS
 from tests.conftest import ROOT
-from tests.tui.test_cli import read_until
+from tests.tui.test_cli import exit_code, read_until
 
 
 def test_time_left_adds_what_the_queued_stages_took():
@@ -43,7 +43,7 @@ def test_r_runs_all_stages_and_c_cancels_them_in_a_terminal(projects, planned_as
         screen = read_until(primary, b"not started", timeout=60)
         assert b"plan search" in screen and b"all stages 2/3" not in screen
         os.write(primary, b"\x11")  # ctrl+q
-        assert child.wait(timeout=30) == 0
+        assert exit_code(child, primary, timeout=30) == 0
     finally:
         if child.poll() is None:
             child.kill()

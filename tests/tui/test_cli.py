@@ -48,6 +48,23 @@ def read_until(fd: int, needle: bytes, timeout: float) -> bytes:
     return shown(seen)
 
 
+def exit_code(child: subprocess.Popen, fd: int, timeout: float) -> int:
+    """The child's exit code once it ends, reading what it writes meanwhile: a terminal nobody
+    reads fills up, and the app's last frames then block it on its way out."""
+    end = time.monotonic() + timeout
+    while child.poll() is None:
+        left = end - time.monotonic()
+        if left <= 0:
+            raise AssertionError(f"the app did not end within {timeout} s")
+        ready, _, _ = select.select([fd], [], [], min(left, 0.1))
+        if ready:
+            try:
+                os.read(fd, 65536)
+            except OSError:  # the child closed the terminal
+                return child.wait(timeout=max(left, 1))
+    return child.returncode
+
+
 def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo):
     exe = Path(sys.executable).with_name("dspstudio")
     primary, secondary = pty.openpty()
@@ -72,7 +89,7 @@ def test_tui_opens_a_product_in_a_terminal_and_quits_with_ctrl_q(projects, demo)
         screen = read_until(primary, b"labels:", timeout=60)  # the highlighted part's info
         assert b"Parts" in screen and demo.encode() in screen
         os.write(primary, b"\x11")  # ctrl+q
-        assert child.wait(timeout=30) == 0
+        assert exit_code(child, primary, timeout=30) == 0
     finally:
         if child.poll() is None:
             child.kill()
