@@ -47,8 +47,8 @@ from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part, mass_p
 from dspstudio.core.relations import DIRECTIONS
 from dspstudio.errors import DspError
 
-SCHEMA_VERSION = 5  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo),
-# 5: revisions (the geometry of each design revision) and runs.revision
+SCHEMA_VERSION = 6  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo),
+# 5: revisions (the geometry of each design revision) and runs.revision, 6: geometry_cache
 APPLICATION_ID = 0x44535031  # "DSP1", written in the SQLite header
 SUFFIX = ".dsp"
 BUSY_TIMEOUT_MS = 30_000
@@ -84,11 +84,6 @@ def pack_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
     return buffer.getvalue()
-
-
-# result rows "CACHE_PREFIX<key>" are a cache, not results: what the analysis derived of one
-# body, keyed by the hash of what it was derived from, so valid across re-imports; not listed
-CACHE_PREFIX = "cache:"
 
 
 def unpack_arrays(blob: bytes | None) -> dict[str, np.ndarray]:
@@ -174,6 +169,19 @@ class RevisionRow(Base):
     parts: Mapped[str] = mapped_column(Text)  # JSON: part name -> geometry hash
 
 
+class GeometryCacheRow(Base):
+    """What the analysis derived of one body (pipeline.revision), keyed by the hash of what it
+    was derived from and of the code's version, so valid across re-imports: the bytes of its
+    arrays one after the other, as they are, and their layout (JSON: name, dtype, shape of
+    each)."""
+
+    __tablename__ = "geometry_cache"
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    created: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=_now)
+    layout: Mapped[str] = mapped_column(Text)
+    arrays: Mapped[bytes] = mapped_column(LargeBinary)
+
+
 class OverrideRow(Base):
     """An operator's override of one IF entry: PART moving along DIRECTION relative to OTHER is
     free or blocked. Parts are named (ids change on re-import); the geometry hashes say which
@@ -218,6 +226,9 @@ MIGRATIONS = {
     3: [_create_sql(EditRow.__table__)],
     4: [_create_sql(RevisionRow.__table__),  # none yet: the parts as they are are revision 1
         "ALTER TABLE runs ADD COLUMN revision INTEGER NOT NULL DEFAULT 1"],
+    # version 5 kept the body geometry as result rows "cache:<key>" (of another layout): the
+    # next analysis computes it again
+    5: [_create_sql(GeometryCacheRow.__table__), "DELETE FROM results WHERE kind LIKE 'cache:%'"],
 }
 LABEL_STATE = ("task", "value", "base", "ignore", "flexible", "permanent", "tool", "label_source")
 OVERRIDE_STATE = ("free", "reason", "part_geometry", "other_geometry")
@@ -619,8 +630,7 @@ class Store:
         with self._reading() as s:
             row = s.scalar(select(ProductRow))
             n_parts = s.scalar(select(func.count(PartRow.id))) or 0
-            kinds = [k for k in s.scalars(select(ResultRow.kind))
-                     if not k.startswith(CACHE_PREFIX)]
+            kinds = list(s.scalars(select(ResultRow.kind)))
             n_runs = s.scalar(select(func.count(RunRow.id))) or 0
         return {
             "name": self.path.stem,
@@ -637,7 +647,8 @@ class Store:
         """Write `assembly` as this store's product, replacing any earlier one, in one transaction.
 
         With `keep_operator_labels`, labels the operator set on a part of the same name are kept.
-        Old results are dropped (they describe the old geometry; caches keyed by content stay);
+        Old results are dropped (they describe the old geometry; the geometry cache, keyed by
+        content, stays);
         runs stay, each with the revision it was planned on: a re-import that changes a part's
         geometry or pose, adds or removes one starts the next revision. Returns kept edits.
         """
@@ -653,7 +664,7 @@ class Store:
             product.name = assembly.name
             product.source = assembly.source
             product.imported = product.updated = _now()
-            s.execute(delete(ResultRow).where(~ResultRow.kind.startswith(CACHE_PREFIX)))
+            s.execute(delete(ResultRow))
             new_rows = []
             for part in assembly.parts:
                 row = _row_from_part(part, product.id)
@@ -1039,41 +1050,40 @@ class Store:
     # -- results and runs -------------------------------------------------------------------------
 
     def load_cache(self, keys: list[str]) -> dict[str, dict[str, np.ndarray]]:
-        """The cached arrays of those of `keys` the cache holds (`save_cache`); a row whose
-        layout does not describe its bytes exactly is left out (a miss: computed again)."""
-        names = [CACHE_PREFIX + k for k in keys]
+        """The cached arrays of those of `keys` the geometry cache holds (`save_cache`); a row
+        whose layout does not account for its bytes exactly is left out (a miss: computed
+        again)."""
         with self._reading() as s:
-            rows = s.execute(select(ResultRow.kind, ResultRow.meta, ResultRow.arrays)
-                             .where(ResultRow.kind.in_(names))).all()
+            rows = s.execute(select(GeometryCacheRow.key, GeometryCacheRow.layout,
+                                    GeometryCacheRow.arrays)
+                             .where(GeometryCacheRow.key.in_(keys))).all()
         out = {}
-        for kind, meta, blob in rows:
-            arrays = _cache_arrays(meta, blob)
+        for key, layout, blob in rows:
+            arrays = _cache_arrays(layout, blob)
             if arrays is not None:
-                out[kind[len(CACHE_PREFIX):]] = arrays
+                out[key] = arrays
         return out
 
     def save_cache(self, entries: dict[str, dict[str, np.ndarray]], keep: Iterable[str] = ()
                    ) -> None:
-        """One transaction: the cache holds `entries` (key -> arrays, their bytes as they are:
-        float meshes hardly compress, and compressing them takes longer than computing them),
-        each replacing any row of its key, and the rows it holds of `keep`, and nothing else.
-        Another process saving the same keys at the same time is no conflict."""
+        """One transaction: the geometry cache holds `entries` (key -> arrays, their bytes as
+        they are: float meshes hardly compress, and compressing them takes longer than computing
+        them), each replacing any row of its key, and the rows it holds of `keep`, and nothing
+        else. Another process saving the same keys at the same time is no conflict."""
         rows = []
         for key, arrays in entries.items():
             arrays = {k: np.asarray(v) for k, v in arrays.items()}
-            meta = [[k, v.dtype.str, list(v.shape)] for k, v in arrays.items()]
-            rows.append({"kind": CACHE_PREFIX + key, "created": _now(), "input_hash": "",
-                         "meta": json.dumps(meta),
+            layout = [[k, v.dtype.str, list(v.shape)] for k, v in arrays.items()]
+            rows.append({"key": key, "created": _now(), "layout": json.dumps(layout),
                          "arrays": b"".join(v.tobytes() for v in arrays.values())})  # C order
-        wanted = [CACHE_PREFIX + k for k in (*entries, *keep)]
         with self.session() as s:
-            s.execute(delete(ResultRow).where(ResultRow.kind.startswith(CACHE_PREFIX)
-                                              & ResultRow.kind.not_in(wanted)))
+            s.execute(delete(GeometryCacheRow)
+                      .where(GeometryCacheRow.key.not_in([*entries, *keep])))
             if rows:
-                insert = sqlite_insert(ResultRow)
+                insert = sqlite_insert(GeometryCacheRow)
                 s.execute(insert.on_conflict_do_update(
-                    index_elements=[ResultRow.kind],
-                    set_={c: insert.excluded[c] for c in ("created", "meta", "arrays")}), rows)
+                    index_elements=[GeometryCacheRow.key],
+                    set_={c: insert.excluded[c] for c in ("created", "layout", "arrays")}), rows)
 
     def save_result(
         self, kind: str, arrays: dict[str, np.ndarray], meta: dict, input_hash: str
@@ -1167,12 +1177,12 @@ class Store:
                        unpack_arrays(row.arrays), row.input_hash, row.created, row.revision)
 
 
-def _cache_arrays(meta: str, blob: bytes) -> dict[str, np.ndarray] | None:
-    """The arrays of one cache row (writable copies), None where its layout (name, dtype,
-    shape of each) does not account for its bytes exactly."""
+def _cache_arrays(text: str, blob: bytes) -> dict[str, np.ndarray] | None:
+    """The arrays of one geometry cache row (writable copies), None where its layout (name,
+    dtype, shape of each) does not account for its bytes exactly."""
     try:
         layout = [(str(n), np.dtype(d), tuple(int(x) for x in shape))
-                  for n, d, shape in json.loads(meta)]
+                  for n, d, shape in json.loads(text)]
     except (ValueError, TypeError):
         return None
     if any(d.hasobject or min(shape, default=0) < 0 for _, d, shape in layout):

@@ -82,7 +82,7 @@ def test_the_geometry_of_unchanged_bodies_is_kept_across_a_revision(projects):
     keys = {name: key for name, (key, _, _) in analysed.items()}
     meshes = {key: (v, f) for key, v, f in analysed.values()}
     _assert_fresh(load_geometry(store, meshes), analysed, RelationSettings())
-    assert not any(k.startswith("cache:") for k in store.info()["results"])
+    assert store.info()["results"] == ["relations"]  # the kept geometry is no result
     revised = _turned_demo()
     pulley = next(p for p in revised.parts if "outputpulley" in p.name)
     pulley.vertices = pulley.vertices + np.array([0.0, 0.0, 5e-4])
@@ -144,7 +144,7 @@ def test_a_failed_write_of_the_kept_geometry_only_warns(cli, projects):
     demo = build_demo()
     import_assembly(demo, projects_dir=projects)
     con = sqlite3.connect(projects / f"{demo.name}.dsp")
-    con.execute("CREATE TRIGGER no_cache BEFORE INSERT ON results WHEN NEW.kind LIKE 'cache:%' "
+    con.execute("CREATE TRIGGER no_cache BEFORE INSERT ON geometry_cache "
                 "BEGIN SELECT RAISE(ABORT, 'no room for the cache'); END")
     con.commit()
     con.close()

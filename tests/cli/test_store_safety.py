@@ -132,6 +132,7 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
     con.execute("ALTER TABLE parts DROP COLUMN permanent")  # as version 1 had it
     con.execute("DROP TABLE overrides")
     con.execute("DROP TABLE revisions")
+    con.execute("DROP TABLE geometry_cache")
     con.execute("ALTER TABLE runs DROP COLUMN revision")
     con.execute("DELETE FROM schema_version")
     con.execute("INSERT INTO schema_version (version, created) VALUES (1, '2026-01-01')")
@@ -243,3 +244,30 @@ def test_an_interrupted_import_leaves_no_store_and_no_temp_files(projects):
                    env={**os.environ, "DSP_PROJECTS": str(projects)}, capture_output=True)
     assert integrity_problem(projects / "as1.dsp") is None
     assert all(not name.endswith(".dsp") for name in leftovers)
+
+
+@pytest.mark.slow
+def test_two_analyses_of_one_store_at_once_both_succeed(cli, projects):
+    """The TUI's analysis and a CLI's may run side by side: two `analyze` processes on one
+    store both finish (each keeps the same bodies' geometry), the store is sound, and its
+    matrices and kept geometry are those one analysis alone gives."""
+    import_assembly(build_demo(), projects_dir=projects)
+    path = projects / "demo.dsp"
+    env = {**os.environ, "DSP_PROJECTS": str(projects)}
+    procs = [subprocess.Popen([DSP, "analyze", "-p", "demo", "--workers", "1"], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert not any("damaged" in out or "warning" in out for out in outs), outs
+    assert integrity_problem(path) is None
+    with Store.open(path) as store:
+        both = store.load_result("relations").arrays
+        rows = sqlite3.connect(path).execute(
+            "SELECT key, layout, arrays FROM geometry_cache ORDER BY key").fetchall()
+        cli("analyze", "-p", "demo", "--workers", "1", "--full")
+        alone = store.load_result("relations").arrays
+        for k in ("parts", "if", "cf", "cs", "ct", "joints"):
+            assert np.array_equal(both[k], alone[k]), k
+        assert sqlite3.connect(path).execute(
+            "SELECT key, layout, arrays FROM geometry_cache ORDER BY key").fetchall() == rows

@@ -177,6 +177,7 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
     con = sqlite3.connect(path)
     con.execute("DROP TABLE edits")
     con.execute("DROP TABLE revisions")
+    con.execute("DROP TABLE geometry_cache")
     con.execute("ALTER TABLE runs DROP COLUMN revision")
     con.execute("DELETE FROM schema_version")  # as version 3 had it
     con.execute("INSERT INTO schema_version (version, created) VALUES (3, '2026-06-01')")
@@ -188,7 +189,7 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
         assert store.undo() == "labels: value"
     con = sqlite3.connect(path)
     assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (SCHEMA_VERSION,)
-    assert SCHEMA_VERSION == 5
+    assert SCHEMA_VERSION == 6
 
 
 def test_a_store_of_schema_version_4_gets_revisions_and_keeps_its_runs(projects):
@@ -199,6 +200,7 @@ def test_a_store_of_schema_version_4_gets_revisions_and_keeps_its_runs(projects)
         run = store.save_run("plan", {}, {"names": ["rod"]}, {}, h)
     con = sqlite3.connect(path)
     con.execute("DROP TABLE revisions")
+    con.execute("DROP TABLE geometry_cache")
     con.execute("ALTER TABLE runs DROP COLUMN revision")
     con.execute("DELETE FROM schema_version")  # as version 4 had it
     con.execute("INSERT INTO schema_version (version, created) VALUES (4, '2026-11-01')")
@@ -228,6 +230,33 @@ def test_hashes_are_kept_until_the_store_changes_here_or_elsewhere(as1_store):
     as1_store.set_labels([rod], value=False)  # this store's own commit
     assert as1_store.assembly_hash() == first
     assert as1_store.plan_hash() == first  # no overrides: the plan hash is the assembly's
+
+
+def test_a_store_of_schema_version_5_gets_the_geometry_cache_and_drops_its_cache_rows(
+        as1_store, projects):
+    """Version 5 kept the body geometry as result rows "cache:<key>": the upgrade drops them
+    (the next analysis computes the geometry again) and keeps the results."""
+    path = projects / "as1.dsp"
+    as1_store.save_result("relations", {"x": np.arange(3)}, {"m": 1}, "h")
+    as1_store.close()
+    con = sqlite3.connect(path)
+    con.execute("DROP TABLE geometry_cache")
+    con.execute("INSERT INTO results (kind, created, input_hash, meta, arrays) "
+                "VALUES ('cache:0123', '2026-12-01', '', '[]', x'')")
+    con.execute("DELETE FROM schema_version")  # as version 5 had it
+    con.execute("INSERT INTO schema_version (version, created) VALUES (5, '2026-12-01')")
+    con.commit()
+    con.close()
+    with Store.open(path) as store:
+        assert store.info()["results"] == ["relations"]
+        assert np.array_equal(store.load_result("relations").arrays["x"], np.arange(3))
+        entries = _cache_entries(2)
+        store.save_cache(entries)
+        assert set(store.load_cache(list(entries))) == set(entries)
+    con = sqlite3.connect(path)
+    assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (6,)
+    assert con.execute("SELECT count(*) FROM results WHERE kind LIKE 'cache:%'").fetchone() == (0,)
+    con.close()
 
 
 def _cache_entries(seed: int) -> dict[str, dict[str, np.ndarray]]:
@@ -280,11 +309,11 @@ def test_a_cache_row_whose_layout_does_not_match_its_bytes_is_a_miss(as1_store, 
     entries = _cache_entries(1)
     as1_store.save_cache(entries)
     con = sqlite3.connect(projects / "as1.dsp")
-    con.execute("UPDATE results SET arrays = substr(arrays, 1, length(arrays) - 8) "
-                "WHERE kind = 'cache:k0'")
-    con.execute("UPDATE results SET meta = 'not json' WHERE kind = 'cache:k1'")
-    con.execute("""UPDATE results SET meta = '[["a", "|O", [50, 3]], ["b", "<i8", [7]]]'
-                   WHERE kind = 'cache:k2'""")
+    con.execute("UPDATE geometry_cache SET arrays = substr(arrays, 1, length(arrays) - 8) "
+                "WHERE key = 'k0'")
+    con.execute("UPDATE geometry_cache SET layout = 'not json' WHERE key = 'k1'")
+    con.execute("""UPDATE geometry_cache SET layout = '[["a", "|O", [50, 3]], ["b", "<i8", [7]]]'
+                   WHERE key = 'k2'""")
     con.commit()
     con.close()
     assert set(as1_store.load_cache(list(entries))) == {"k3"}
