@@ -53,6 +53,15 @@ class PlanSettings:
     escape_top: int = 32  # best other neighbours an escape descends from (16 missed v0 e twice)
     escape_rounds: int = 3
 
+    def __post_init__(self) -> None:
+        # the search ranks the free directions by this order and the local search counts a
+        # step free along any of the six: both hold only for a permutation of the six
+        if sorted(self.direction_order) != sorted(DIRECTIONS):
+            raise DspError(
+                f"direction_order {list(self.direction_order)} must list each of "
+                f"{', '.join(DIRECTIONS)} once"
+            )
+
     def objective_indices(self) -> list[int]:
         """Column indices into OBJECTIVES of the searched objectives, in OBJECTIVES order."""
         letters = self.objectives.replace(",", "").strip().lower()

@@ -246,3 +246,12 @@ def test_vectorised_evaluation_equals_the_plain_loop(seed, n):
         f, feas, stab = evaluate_one(inp, X[s])
         assert feas == ev.feasible[s] and stab == ev.stable[s]
         assert f == pytest.approx(ev.F[s])
+
+
+def test_a_direction_order_that_is_no_permutation_of_the_six_is_refused():
+    with pytest.raises(DspError, match="must list each of"):
+        PlanSettings(direction_order=("+z", "+x", "-x", "+y", "-y"))
+    with pytest.raises(DspError, match="must list each of"):
+        PlanSettings(direction_order=("+z", "+z", "-x", "+y", "-y", "-z"))
+    turned = PlanSettings(direction_order=["-z", "+z", "+x", "-x", "+y", "-y"])
+    assert turned.as_dict()["direction_order"][0] == "-z"
