@@ -1088,17 +1088,15 @@ class Store:
     def save_result(
         self, kind: str, arrays: dict[str, np.ndarray], meta: dict, input_hash: str
     ) -> None:
-        """Store the result of an analysis, replacing the previous one of that kind."""
-        blob = pack_arrays(arrays)
+        """Store the result of an analysis, replacing the previous one of that kind (also one
+        another process wrote meanwhile: an upsert, no read before the write)."""
+        row = {"kind": kind, "created": _now(), "input_hash": input_hash,
+               "meta": json.dumps(meta), "arrays": pack_arrays(arrays)}
+        insert = sqlite_insert(ResultRow)
         with self.session() as s:
-            row = s.get(ResultRow, kind)
-            if row is None:
-                row = ResultRow(kind=kind)
-                s.add(row)
-            row.created = _now()
-            row.input_hash = input_hash
-            row.meta = json.dumps(meta)
-            row.arrays = blob
+            s.execute(insert.on_conflict_do_update(
+                index_elements=[ResultRow.kind],
+                set_={c: insert.excluded[c] for c in row if c != "kind"}), [row])
 
     def load_result(self, kind: str) -> Result | None:
         with self._reading() as s:

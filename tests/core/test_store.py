@@ -305,6 +305,39 @@ def test_two_stores_saving_the_same_cache_at_once_both_succeed(as1_store, projec
     assert integrity_problem(path) is None
 
 
+def test_two_stores_saving_a_new_result_at_once_both_succeed(as1_store, projects):
+    """The first analysis of a product run twice at once (the TUI's and a CLI's): both find no
+    result of the kind and wait for the lock; the second replaces the first's."""
+    import threading
+
+    path = projects / "as1.dsp"
+    a, b = Store.open(path), Store.open(path)
+    lock = sqlite3.connect(path, isolation_level=None)
+    lock.execute("BEGIN IMMEDIATE")
+    errors = []
+
+    def save(store: Store, n: int) -> None:
+        try:
+            store.save_result("relations", {"x": np.arange(n)}, {"n": n}, "h")
+        except Exception as exc:  # noqa: BLE001 -- the test reports it
+            errors.append(exc)
+
+    threads = [threading.Thread(target=save, args=(s, n)) for s, n in ((a, 3), (b, 4))]
+    for t in threads:
+        t.start()
+    time.sleep(1.0)
+    lock.execute("COMMIT")
+    lock.close()
+    for t in threads:
+        t.join(60)
+    assert errors == []
+    r = a.load_result("relations")
+    assert r.meta["n"] in (3, 4) and np.array_equal(r.arrays["x"], np.arange(r.meta["n"]))
+    assert b.info()["results"] == ["relations"]
+    a.close()
+    b.close()
+
+
 def test_a_cache_row_whose_layout_does_not_match_its_bytes_is_a_miss(as1_store, projects):
     entries = _cache_entries(1)
     as1_store.save_cache(entries)
