@@ -23,7 +23,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from dspstudio.core.sequence import PlanInput, PlanSettings, _objectives, evaluate
+from dspstudio.core.sequence import (
+    PlanInput,
+    PlanSettings,
+    _direction_rank,
+    _objectives,
+    evaluate,
+)
 
 _BETTER = 1e-12  # a neighbour must beat the current value by this much (float noise)
 
@@ -142,12 +148,15 @@ def insertion_values(
     S[:N] = np.bitwise_or.accumulate(onehot[x][::-1], axis=0)[::-1]
     rem = S[1:]
     # x's own steps: blockers remaining per direction, touching parts remaining, load
-    cnt = _popcount(rem[:, None, :] & inp._block_bits[x])  # (N, D)
+    # the directions `evaluate` looks at: those of the settings' order, then the own axis
+    rows = np.unique(_direction_rank(settings, len(inp.if_)))
+    block = inp._block_bits[:, rows]  # (N, D, W)
+    cnt = _popcount(rem[:, None, :] & block[x])  # (N, D)
     touch = _popcount(rem & inp._touch_bits[x])  # (N,)
     load = sum(_popcount(rem & inp._cs_bits[b][x]) << b for b in range(len(inp._cs_bits)))
     flex = inp.flexible[x]
     # q = x[t] (rows) with the part at position i (columns) added to / taken from its remaining
-    IFq = inp.if_[:, x][:, :, x].transpose(0, 2, 1)  # IFq[j, t, i] = IF[j, x[i], x[t]]
+    IFq = inp.if_[rows][:, x][:, :, x].transpose(0, 2, 1)  # IFq[j, t, i] = IF[j, x[i], x[t]]
     free0 = (cnt == 0).T[:, :, None]  # (D, N, 1)
     ok_p = flex[:, None] | (free0 & IFq).any(0)
     ok_m = flex[:, None] | ((cnt.T[:, :, None] - ~IFq) == 0).any(0)
@@ -157,7 +166,7 @@ def insertion_values(
     cs = np.where(np.eye(N, dtype=bool), 0, inp.cs[x][:, x].T)  # cs[t, i] = CS[x[i], x[t]]
     load_p, load_m = load[:, None] + cs, load[:, None] - cs
     # the moved part itself against S[u]
-    cnt_s = _popcount(S[None, :, None, :] & inp._block_bits[x][:, None])  # (N, N + 1, D)
+    cnt_s = _popcount(S[None, :, None, :] & block[x][:, None])  # (N, N + 1, D)
     self_ok = inp.flexible[x][:, None] | (cnt_s == 0).any(-1)
     self_ok &= _popcount(S[None] & inp._touch_bits[x][:, None]) > 0
     self_load = sum(_popcount(S[None] & inp._cs_bits[b][x][:, None]) << b
