@@ -363,6 +363,41 @@ def test_a_rod_is_withdrawn_until_it_has_left_its_holes(wc) -> None:
     assert withdraw_length(w, 0, 1, short) == pytest.approx(0.1)
 
 
+def test_a_withdrawal_runs_along_the_parts_that_hold_the_part_only(wc) -> None:
+    """With the interference matrices, only the touching parts that stay (free along the
+    withdrawal) and block the part both ways across it size the withdrawal."""
+    s = RobotSettings()
+    w = CollisionWorld(wc, rod_through_frames(), np.eye(4))
+    IF = np.ones((6, 4, 4), np.uint8)
+    IF[2:, 1, 0] = IF[2:, 2, 0] = 0  # the frames' holes hold the rod across x
+    assert withdraw_length(w, 0, 1, s, IF) == pytest.approx(0.18 + s.withdraw_clear)
+    # were the first frame in the way along -x, it would be gone first: the rod slides 50 mm
+    # along the second only, less than the plain withdrawal
+    IF[1, 1, 0] = 0
+    assert withdraw_length(w, 0, 1, s, IF) == s.withdraw
+    # a block on a 300 mm plate (0.1 mm into it), withdrawn sideways along it: by extents it
+    # slides the plate's length, but the plate only holds it from below, so it may lift off
+    plate = box([0.3, 0.1, 0.01], [0.15, 0, 0.005])
+    block = box([0.02, 0.02, 0.02], [0.01, 0, 0.0199])
+    w = CollisionWorld(wc, [(np.asarray(m.vertices), np.asarray(m.faces))
+                            for m in (block, plate)], np.eye(4))  # fmt: skip
+    assert withdraw_length(w, 0, 0, s) == s.withdraw_max
+    IF = np.ones((6, 2, 2), np.uint8)
+    IF[5, 1, 0] = IF[4, 0, 1] = 0  # the plate blocks the block along -z only
+    assert withdraw_length(w, 0, 0, s, IF) == s.withdraw
+
+
+def test_overlapping_jigs_are_rejected(tmp_path) -> None:
+    """Every jig is an obstacle in every slot's world: two that overlap are an error naming
+    both; jigs that share a face only are fine."""
+    with pytest.raises(DspError, match="slots T1 and T2 overlap"):
+        load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0), (0.5, 0.09, 0.0)]))
+    assert len(load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0),
+                                                      (0.55, 0.0, 0.0)])).slots) == 2
+    # the shipped workcell's five jigs do not overlap (load_workcell checks it)
+    assert len(load_workcell().slots) == 5
+
+
 def test_a_grasp_behind_a_hole_drives_the_fingers_into_its_wall(wc) -> None:
     """E3 on the rod from above, closing across it: grasped between the frames, pulling it
     out either way runs the fingers into a frame; grasped on its end beyond a frame, pulled

@@ -302,13 +302,16 @@ class CollisionWorld:
                 hits |= self.carried_hits(o)
         return hits  # the next place() puts the tool back on the flange
 
-    def slide_length(self, part: int, d: np.ndarray) -> float:
+    def slide_length(self, part: int, d: np.ndarray, among: set[int] | None = None) -> float:
         """How far part `part`, moved alone along d (3,) (unit, product frame), runs before it has
-        passed every part it touches where it is: its trailing end beyond their farthest point
-        along d (0 when it touches none). By extents, not by contacts along the way: coincident
-        faces that slide on each other are no reliable contact."""
+        passed every part it touches where it is (those in `among` only, if given): its
+        trailing end beyond their farthest point along d (0 when it touches none). By extents,
+        not by contacts along the way: coincident faces that slide on each other are no reliable
+        contact."""
         obj = fcl.CollisionObject(self.part_geoms[part], _tf(self.pose))
         touching = self.carried_hits(obj) - {part}
+        if among is not None:
+            touching &= among
         if not touching:
             return 0.0
         ahead = max(float((self.part_vertices[i] @ d).max()) for i in touching)

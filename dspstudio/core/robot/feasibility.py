@@ -218,7 +218,7 @@ def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
     for j in dirs:
         R = poses[:, :3, :3]  # (S, 3, 3)
         out_w = contact_w.copy()
-        length = withdraw_length(worlds[0], k, j, s)
+        length = withdraw_length(worlds[0], k, j, s, IF)
         out_w[..., :3, 3] += (R @ DIRECTION_VECTORS[j] * length)[:, None, :]
         slot_ok = np.repeat(allowed[:, j], C)
         q_w, ok_w = from_contact(out_w, ok & slot_ok)
@@ -232,12 +232,26 @@ def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
 
 
 def withdraw_length(world: CollisionWorld, k: int, j: int,
-                    s: RobotSettings = DEFAULT_SETTINGS) -> float:  # fmt: skip
+                    s: RobotSettings = DEFAULT_SETTINGS,
+                    IF: np.ndarray | None = None) -> float:  # fmt: skip
     """The straight withdrawal of part k along direction j, m: `s.withdraw`, or, where the part
-    slides farther than that along the parts it touches (a rod in its holes, a pin in its
+    slides farther than that along the parts that hold it (a rod in its holes, a pin in its
     bore), until it has left them and `s.withdraw_clear` more, at most `s.withdraw_max`. Only
-    then does the transfer to the drop begin, which may move it sideways."""
-    slide = world.slide_length(k, DIRECTION_VECTORS[j])
+    then does the transfer to the drop begin, which may move it sideways.
+
+    With IF (see free_directions), a touching part holds k along d_j when it stays there as k
+    moves along d_j (IF[j, i, k]: a part in the way is gone before this motion) and blocks k
+    both ways along one of the two axes across d_j: a base k rests on does not (k leaves it
+    upwards), a hole's walls do. Without IF, every touching part."""
+    held = None
+    if IF is not None:
+        across = [a for a in range(3) if a != j // 2]
+        held = {
+            i for i in range(IF.shape[1])
+            if i != k and IF[j, i, k] and any(not IF[2 * a, i, k] and not IF[2 * a + 1, i, k]
+                                              for a in across)
+        }  # fmt: skip
+    slide = world.slide_length(k, DIRECTION_VECTORS[j], held)
     return max(s.withdraw, min(slide + s.withdraw_clear, s.withdraw_max)) if slide else s.withdraw
 
 

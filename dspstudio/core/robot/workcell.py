@@ -391,6 +391,18 @@ def _vec(d: dict, key: str, n: int, where: str) -> np.ndarray:
     return v
 
 
+def overlapping_jigs(slots: list[Slot]) -> tuple[str, str] | None:
+    """The names of the first two slots whose jig blocks overlap (a shared face is no
+    overlap), or None."""
+    boxes = [(s.position - s.jig * [0.5, 0.5, 0], s.position + s.jig * [0.5, 0.5, 1])
+             for s in slots]  # fmt: skip
+    for i, (lo, hi) in enumerate(boxes):
+        for j in range(i + 1, len(slots)):
+            if np.all(np.minimum(hi, boxes[j][1]) - np.maximum(lo, boxes[j][0]) > 1e-9):
+                return slots[i].name, slots[j].name
+    return None
+
+
 def load_workcell(path: str | Path | None = None) -> Workcell:
     """Read a workcell TOML file (None: the default one shipped with dspstudio)."""
     path = DEFAULT_WORKCELL if path is None else Path(path)
@@ -421,6 +433,11 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
     ]
     if not slots:
         raise DspError("workcell file has no [[slot]]; add at least one jig slot")
+    overlapping = overlapping_jigs(slots)
+    if overlapping:
+        a, b = overlapping
+        raise DspError(f"workcell file: the jig blocks of slots {a} and {b} overlap (every jig "
+                       "is an obstacle in every slot); move one of them apart")
     t, rk, dr = d.get("table", {}), d.get("rack", {}), d.get("drop", {})
     lim = r.get("limits", {})
     vmax = _vec(lim, "velocity", arm.dof, "robot.limits") if "velocity" in lim else arm.velocity
