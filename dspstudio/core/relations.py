@@ -854,46 +854,9 @@ def contact_moves(
     m = max(s.clearance, s.overlap_depth)  # faces of a modelled overlap lie up to its depth apart
     if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
         return False, none, none.copy(), 0
-    # k's faces swept over the slab [-overlap_depth, clearance] along their normals (with a
-    # margin of float noise): i's face must reach into that prism
-    lo_k, hi_k = _slab_box(k, s)
-    lo_i, hi_i = i.tri.min(axis=1), i.tri.max(axis=1)
-    fk = np.flatnonzero(np.all((lo_k <= i.hi) & (hi_k >= i.lo), axis=1))
-    gi = np.flatnonzero(np.all((lo_i <= k.hi + m) & (hi_i >= k.lo - m), axis=1))
-    # only faces whose normals may oppose within the contact angle: leaf pairs whose normal
-    # cones cannot are dropped before their faces are paired
-    wide = np.pi - np.radians(s.contact_angle)
-    chunks = list(_pair_chunks(lo_k[fk], hi_k[fk], lo_i[gi], hi_i[gi], s.chunk_pairs,
-                               normals=(k.normal[fk], i.normal[gi], wide)))
-    empty = np.zeros(0, np.int64)
-    A = fk[np.concatenate([empty, *(c[0] for c in chunks)])]
-    B = gi[np.concatenate([empty, *(c[1] for c in chunks)])]
-    cosmax = -np.cos(np.radians(s.contact_angle))
-    keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
-    A, B = A[keep], B[keep]
-    # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
-    # reach, the pair is apart for `thin_pairs` too, without projecting it
-    u, off, reach_k, u_long, off_long = _in_plane(k)
-    reach_i = _in_plane(i)[2]
     delta = noise_diameter(max(np.abs(k.tri).max(), np.abs(i.tri).max()), s.lateral_tol)
-    G = i.tri[B]
-    # k's longest edge first (a sliver's), on all pairs; then all three on the rest
-    d = np.einsum("nvk,nk->nv", G, u_long[A]) - off_long[A][:, None]
-    reach = delta * (reach_k[A] + reach_i[B])
-    keep = ~(np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2]) < -reach)
-    A, B, G = A[keep], B[keep], G[keep]
-    d = u[A] @ G.transpose(0, 2, 1) - off[A][:, :, None]  # (n, edge, vertex)
-    beyond = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # (n, 3)
-    apart = beyond < -(delta * (reach_k[A] + reach_i[B]))[:, None]
-    keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
-    A, B, G = A[keep], B[keep], G[keep]
-    # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
-    h = (
-        np.einsum("nvk,nk->nv", G, k.normal[A])
-        - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
-    )
-    keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
-    A, B = A[keep], B[keep]
+    A, B = _face_pairs(k, i, s, delta)
+    A, B = _near_pairs(k, i, A, B, s, delta)
     touching = False
     blk_k, blk_i = none.copy(), none.copy()
     tested = 0
@@ -965,6 +928,72 @@ def contact_moves(
                 rate = _move_rates(p3, nrm, part, s.clearance)
                 blk |= (rate - gap[:, None] - slack > s.move_tol).any(axis=0)
     return touching, blk_k, blk_i, tested
+
+
+def _face_pairs(
+    k: PartGeometry, i: PartGeometry, s: RelationSettings, delta: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (A, B) of faces of k and i whose boxes meet (k's swept over the contact slab, both
+    grown by their reach in their planes, `_near_pairs`) and whose normals oppose within the
+    contact angle."""
+    m = max(s.clearance, s.overlap_depth)
+    reach_k, reach_i = _in_plane(k)[2], _in_plane(i)[2]
+    # k's faces swept over the slab [-overlap_depth, clearance] along their normals (with a
+    # margin of float noise): i's face must reach into that prism. `_near_pairs` keeps a pair
+    # f, g beyond k's edges by up to delta (reach_k[f] + reach_i[g]) (as far as `thin_pairs`
+    # keeps a pair whose clip may collapse to a point), so each side's boxes are grown by its
+    # share: two boxes meet wherever i's face comes that close to k's prism. At most by `span`,
+    # which already covers both parts (an infinite reach keeps all of the other part's faces)
+    span = (np.maximum(k.hi, i.hi) - np.minimum(k.lo, i.lo)).max() + m
+    grow_k = np.minimum(delta * reach_k, span)[:, None]
+    grow_i = np.minimum(delta * reach_i, span)[:, None]
+    lo_k, hi_k = _slab_box(k, s)
+    lo_k, hi_k = lo_k - grow_k, hi_k + grow_k
+    lo_i, hi_i = i.tri.min(axis=1) - grow_i, i.tri.max(axis=1) + grow_i
+    # the faces whose boxes meet the other side's boxes at all
+    fk = np.flatnonzero(np.all((lo_k <= hi_i.max(axis=0)) & (hi_k >= lo_i.min(axis=0)), axis=1))
+    gi = np.flatnonzero(np.all((lo_i <= hi_k.max(axis=0)) & (hi_i >= lo_k.min(axis=0)), axis=1))
+    # only faces whose normals may oppose within the contact angle: leaf pairs whose normal
+    # cones cannot are dropped before their faces are paired
+    wide = np.pi - np.radians(s.contact_angle)
+    chunks = list(_pair_chunks(lo_k[fk], hi_k[fk], lo_i[gi], hi_i[gi], s.chunk_pairs,
+                               normals=(k.normal[fk], i.normal[gi], wide)))
+    empty = np.zeros(0, np.int64)
+    A = fk[np.concatenate([empty, *(c[0] for c in chunks)])]
+    B = gi[np.concatenate([empty, *(c[1] for c in chunks)])]
+    cosmax = -np.cos(np.radians(s.contact_angle))
+    keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
+    return A[keep], B[keep]
+
+
+def _near_pairs(
+    k: PartGeometry, i: PartGeometry, A: np.ndarray, B: np.ndarray, s: RelationSettings,
+    delta: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (A, B) of faces of k and i that may touch: i's face within reach of k's in its
+    plane (`thin_pairs`) and reaching the slab above it."""
+    u, off, reach_k, u_long, off_long = _in_plane(k)
+    reach_i = _in_plane(i)[2]
+    # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
+    # reach, the pair is apart for `thin_pairs` too, without projecting it
+    G = i.tri[B]
+    # k's longest edge first (a sliver's), on all pairs; then all three on the rest
+    d = np.einsum("nvk,nk->nv", G, u_long[A]) - off_long[A][:, None]
+    reach = delta * (reach_k[A] + reach_i[B])
+    keep = ~(np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2]) < -reach)
+    A, B, G = A[keep], B[keep], G[keep]
+    d = u[A] @ G.transpose(0, 2, 1) - off[A][:, :, None]  # (n, edge, vertex)
+    beyond = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # (n, 3)
+    apart = beyond < -(delta * (reach_k[A] + reach_i[B]))[:, None]
+    keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
+    A, B, G = A[keep], B[keep], G[keep]
+    # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
+    h = (
+        np.einsum("nvk,nk->nv", G, k.normal[A])
+        - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
+    )
+    keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
+    return A[keep], B[keep]
 
 
 def _slab_box(part: PartGeometry, s: RelationSettings) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,12 @@ from dspstudio.core.relations import (
     DIRECTIONS,
     MOVES,
     RelationSettings,
+    _face_pairs,
+    _in_plane,
+    _near_pairs,
+    _slab_box,
     clip_triangle,
+    noise_diameter,
     part_geometry,
     polygon_width,
     relations,
@@ -197,6 +202,44 @@ def test_thin_pairs_never_drop_a_pair_the_clip_counts():
     assert not (thin & (w > 1e-5)).any()
     assert thin.sum() > n // 5  # it does leave pairs out
     assert ((w > 1e-5) & (perimeter < 1e-9)).sum() > 50  # point-like clips of noise width, kept
+
+
+def test_box_cull_keeps_the_faces_the_in_plane_cull_keeps():
+    """Faces of i coplanar with k's face, facing it, each beyond one of its edges by a share of
+    the in-plane keep distance delta (reach_k + reach_i): the box cull (`_face_pairs`) keeps
+    every pair the in-plane and slab culls (`_near_pairs`) keep, those just beyond the edge
+    included, which the slab boxes grown by depth_eps alone miss."""
+    s = RelationSettings()
+    corners = np.array([[0.05, 0.05, 0.0], [0.5, 0.05, 0.0], [0.05, 0.5, 0.0]])  # normal +z
+    k = part_geometry(corners, np.array([[0, 1, 2]]), s)
+    shares = [0.1, 0.5, 0.9, 2.0, 5.0]
+
+    def beyond(gaps):
+        tris = []
+        for c in range(3):
+            p, q = corners[c], corners[(c + 1) % 3]
+            out = np.cross(q - p, [0.0, 0.0, 1.0])
+            out /= np.linalg.norm(out)
+            for gap in gaps[c]:
+                a, b = p + 0.25 * (q - p) + gap * out, p + 0.75 * (q - p) + gap * out
+                tris.append([a, b, 0.5 * (a + b) + 0.1 * out])  # facing -z
+        v = np.array(tris).reshape(-1, 3)
+        return part_geometry(v, np.arange(len(v)).reshape(-1, 3), s)
+
+    shape = beyond([[0.0] * len(shares)] * 3)  # the same triangles on the edges: their reach
+    delta = noise_diameter(0.5, s.lateral_tol)
+    keep = delta * (_in_plane(k)[2][0] + _in_plane(shape)[2]).reshape(3, -1)
+    i = beyond(keep * np.array(shares))
+    assert max(np.abs(k.tri).max(), np.abs(i.tri).max()) == 0.5  # delta is the pairs' own
+    assert (i.normal[:, 2] == -1).all() and keep.min() > 10 * s.depth_eps
+    A, B = np.zeros(len(i.tri), np.int64), np.arange(len(i.tri))
+    near = set(_near_pairs(k, i, A, B, s, delta)[1].tolist())
+    within = {c * len(shares) + j for c in range(3) for j, f in enumerate(shares) if f < 1}
+    assert near == within  # the in-plane cull keeps those within the keep distance, no more
+    assert near <= set(_face_pairs(k, i, s, delta)[1].tolist())
+    lo, hi = _slab_box(k, s)
+    met = np.all((lo <= i.tri.max(axis=1)) & (hi >= i.tri.min(axis=1)), axis=1)
+    assert not met[sorted(near)].all()  # the pairs beyond the edges along x and y
 
 
 def test_clip_triangle_area():
