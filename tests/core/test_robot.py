@@ -387,6 +387,44 @@ def test_a_withdrawal_runs_along_the_parts_that_hold_the_part_only(wc) -> None:
     assert withdraw_length(w, 0, 0, s, IF) == s.withdraw
 
 
+def test_path_hits_culls_change_no_answer(wc) -> None:
+    """path_hits skips fcl at states whose bounding spheres are apart: the same hits and the
+    same workcell / self-collision verdict as checking every state in full (valid, part_hits),
+    bare, with a tool, and carrying a part (the rod, skipped as a motion skips its own part),
+    on paths between random joint vectors and from home into the product."""
+    slot = wc.slots[0]
+    parts = rod_through_frames()
+    bbox = np.array([np.min([v.min(axis=0) for v, _ in parts], axis=0),
+                     np.max([v.max(axis=0) for v, _ in parts], axis=0)])  # fmt: skip
+    w = CollisionWorld(wc, parts, slot.product_pose(bbox))
+    rng = np.random.default_rng(3)
+    tcp = np.eye(4)
+    tcp[:3, 3] = [0.1, 0, 0.05]
+    # a flange pose over the product's centre, pointing down, 5 to 15 cm above it
+    ik, s = BatchIK(wc.arm, RobotSettings()), RobotSettings()
+    down = np.repeat(np.diag([1.0, -1, -1, 1])[None], 4, axis=0)
+    down[:, :3, 3] = w.pose[:3, :3] @ bbox.mean(axis=0) + w.pose[:3, 3]
+    down[:, 2, 3] += [0.05, 0.08, 0.11, 0.15]
+    into, ok = ik.solve(down, ik.seeds(rng, s.ik_seeds, wc.home), wc.home)
+    assert ok.all()
+    seen = {"hits": 0, "none": 0, "clear": 0}
+    for trial in range(36):
+        w.set_tool(wc.tools["E3"] if trial % 3 else None, 0.02)
+        w.set_carried(0 if trial % 3 == 2 else None, tcp)
+        a, b = rng.uniform(wc.arm.lower, wc.arm.upper, (2, wc.arm.dof))
+        if trial % 2:  # from home into the product
+            a, b = wc.home, into[trial % 4]
+        Q = a + np.linspace(0, 1, 150)[:, None] * (b - a)
+        want_hits = set().union(*(w.part_hits(q) for q in Q)) - {0}
+        clear = all(w.valid(q, check_parts=False) for q in Q)
+        assert w.path_hits(Q, skip={0}) == want_hits
+        assert w.path_hits(Q, skip={0}, cell=True) == (want_hits if clear else None)
+        seen["hits"] += bool(want_hits)
+        seen["none"] += not clear
+        seen["clear"] += clear
+    assert min(seen.values()) >= 3, seen
+
+
 def test_overlapping_jigs_are_rejected(tmp_path) -> None:
     """Every jig is an obstacle in every slot's world: two that overlap are an error naming
     both; jigs that share a face only are fine."""

@@ -25,6 +25,29 @@ def _geometry(kind: str, size: tuple[float, ...]):
     return fcl.Box(*size)
 
 
+# m added to every bounding sphere of the culls in path_hits: fcl reports shapes closer than
+# its own tolerance as touching
+CULL_MARGIN = 1e-3
+
+
+def _radius(kind: str, size: tuple[float, ...]) -> float:
+    """Radius of a sphere about the shape's own origin that holds the fcl shape `kind`."""
+    if kind == "sphere":
+        return float(size[0])
+    if kind == "capsule":
+        return float(size[0] + size[1] / 2)
+    if kind == "cylinder":
+        return float(np.hypot(size[0], size[1] / 2))
+    if kind == "tube":  # annulus (inner, outer radius, height), centred
+        return float(np.hypot(max(size[0], size[1]), size[2]))
+    return float(np.linalg.norm(size)) / 2  # box
+
+
+def _box_gap(c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Distance from points c (..., 3) to the axis-aligned box lo..hi (3,) (0 inside)."""
+    return np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=-1)
+
+
 def _tf(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(T[:3, :3].copy(), T[:3, 3].copy())
 
@@ -79,11 +102,20 @@ class CollisionWorld:
             else:
                 self.self_arm_pairs += [(x, y) for x in of.get(a, []) for y in of.get(b, [])]
         self.carried_against = [o for n in workcell.carried_links() for o in of.get(n, [])]
+        # the same as indices into arm_shapes + self_shapes, for the culls of path_hits
+        at = {id(o): i for i, o in enumerate(self.arm_objs + self.self_objs)}
+        self._pair_idx = np.array([(at[id(x)], at[id(y)]) for x, y in self.self_arm_pairs],
+                                  dtype=np.int64).reshape(-1, 2)  # fmt: skip
+        self._hand_idx = np.array([at[id(o)] for o in self.self_hand], dtype=np.int64)
+        self._against_idx = np.array([at[id(o)] for o in self.carried_against], dtype=np.int64)
         self.fixed = [
             fcl.CollisionObject(fcl.Box(*b.size), _tf(np.block([[np.eye(3), b.center[:, None]],
                                                                 [np.zeros((1, 3)), 1.0]])))
             for b in workcell.obstacles()
         ]  # fmt: skip
+        boxes = workcell.obstacles()
+        self._fixed_lo = np.array([b.center - b.size / 2 for b in boxes]).reshape(-1, 3)
+        self._fixed_hi = np.array([b.center + b.size / 2 for b in boxes]).reshape(-1, 3)
         self.fixed_mgr = fcl.DynamicAABBTreeCollisionManager()
         self.fixed_mgr.registerObjects(self.fixed)
         self.fixed_mgr.setup()
@@ -106,7 +138,10 @@ class CollisionWorld:
         shapes = self.arm_shapes + self.self_shapes
         self._shape_links = np.array([x.link for x in shapes], dtype=np.int64)
         self._shape_T = np.stack([x.T for x in shapes])
+        self._shape_r = np.array([_radius(x.kind, x.size) for x in shapes]) + CULL_MARGIN
         self._tool_T = np.zeros((0, 4, 4))
+        self._tool_r = np.zeros(0)
+        self._carried_ball = (np.zeros(3), 0.0)  # centre in the part frame, radius
         self._ft = np.eye(4)  # flange to TCP of the mounted tool
         self._placed = self.arm_objs + self.self_objs
         self.carried: fcl.CollisionObject | None = None
@@ -118,7 +153,7 @@ class CollisionWorld:
         in the rack)."""
         if tool is None:
             self.tool, self.tool_T, self.tool_objs, self.tool_engages = None, [], [], []
-            self._ft, self._tool_T = np.eye(4), np.zeros((0, 4, 4))
+            self._ft, self._tool_T, self._tool_r = np.eye(4), np.zeros((0, 4, 4)), np.zeros(0)
         else:
             prims = tool_primitives(tool, opening)
             ft = self.wc.flange_to_tcp(tool)
@@ -127,6 +162,7 @@ class CollisionWorld:
             self.tool_objs = [fcl.CollisionObject(_geometry(p.kind, p.size)) for p in prims]
             self.tool_engages = [p.engages for p in prims]
             self._ft, self._tool_T = ft, np.stack(self.tool_T)
+            self._tool_r = np.array([_radius(p.kind, p.size) for p in prims]) + CULL_MARGIN
         self._placed = self.arm_objs + self.self_objs + self.tool_objs
         self._rebuild()
 
@@ -138,6 +174,9 @@ class CollisionWorld:
             self.carried = fcl.CollisionObject(self.part_geoms[part])
             # part frame in the TCP frame: inv(tcp in product)
             self.carried_T = np.linalg.inv(tcp_in_product)
+            v = self.part_vertices[part]
+            c = (v.min(axis=0) + v.max(axis=0)) / 2
+            self._carried_ball = (c, float(np.linalg.norm(v - c, axis=1).max()) + CULL_MARGIN)
         self._rebuild()
 
     def _rebuild(self) -> None:
@@ -245,7 +284,10 @@ class CollisionWorld:
         `carried_skip` too) touch at any state of Q (P, J); with `cell`, None as soon as one of
         them touches the workcell or the arm (self-collision), checked at the same states.
 
-        A cheap any-collision test first; the parts are named only where it finds one.
+        A cheap any-collision test first; the parts are named only where it finds one. Each
+        check runs only at the states where a bounding sphere of the shapes it compares meets
+        the other side's (the product's box, a workcell box, the other link of a pair): the
+        same answer, without fcl where everything is far apart (most of a transfer).
         """
         hits: set[int] = set()
         others = self._parts_without(skip)
@@ -257,22 +299,63 @@ class CollisionWorld:
         try:
             for a in range(0, len(Q), batch):
                 F = self.wc.arm.link_frames(Q[a : a + batch])
-                for q, frames in zip(Q[a : a + batch], F, strict=True):
+                near = self._near(F, carried is not None or self.carried is not None)
+                if self.carried is not None:  # carried in the moving set: checked with it
+                    near[:3] |= near[3:]
+                for i, (q, frames) in enumerate(zip(Q[a : a + batch], F, strict=True)):
+                    parts, fixed, own, c_parts, c_fixed, c_own = near[:, i]
+                    if not (parts or c_parts or cell and (fixed or own or c_fixed or c_own)):
+                        continue  # nothing within reach of anything it is checked against
                     tcp = self.place(q, frames)
-                    if cell and (self._any(self.fixed_mgr) or self.self_collides()):
+                    if cell and ((fixed and self._any(self.fixed_mgr))
+                                 or (own and self.self_collides())):  # fmt: skip
                         return None
-                    if self._any(others):
+                    if parts and self._any(others):
                         hits |= self._which() - (skip or set())
-                    if carried is not None:
+                    if carried is not None and (c_parts or cell and (c_fixed or c_own)):
                         carried.setTransform(_tf(tcp @ self.carried_T))
-                        if cell and (self._fixed_hit(carried) or self.carried_self_hit(carried)):
+                        if cell and ((c_fixed and self._fixed_hit(carried))
+                                     or (c_own and self.carried_self_hit(carried))):  # fmt: skip
                             return None
-                        hits |= self.carried_hits(carried, carried_others) - cskip
+                        if c_parts:
+                            hits |= self.carried_hits(carried, carried_others) - cskip
         finally:
             if carried is not None:
                 self.carried = carried
                 self._rebuild()
         return hits
+
+    def _near(self, F: np.ndarray, carried: bool) -> np.ndarray:
+        """(6, B) bool per state of the link frames F (B, J + 1, 4, 4): whether the bounding
+        spheres of arm and tool reach the product's box, a workcell box, each other (the
+        self-collision pairs), and those of the carried part (its pose `carried_T` from the
+        TCP) the product's box, a workcell box, the links it is checked against."""
+        flange = F[:, -1] @ self.wc.arm.tail
+        c = np.concatenate([(F[:, self._shape_links] @ self._shape_T)[..., :3, 3],
+                            (flange[:, None] @ self._tool_T)[..., :3, 3]], axis=1)  # fmt: skip
+        r = np.concatenate([self._shape_r, self._tool_r])
+        n_arm, n_own = len(self.arm_objs), len(self._shape_r)
+        moving = np.r_[0:n_arm, n_own : len(r)]  # arm_objs and the tool: the checked set
+        lo, hi = self.product_box
+        out = np.zeros((6, len(F)), bool)
+        out[0] = (_box_gap(c[:, moving], lo, hi) <= r[moving]).any(axis=1)
+        gap = _box_gap(c[:, moving, None], self._fixed_lo, self._fixed_hi)  # (B, M, boxes)
+        out[1] = (gap <= r[moving, None]).any(axis=(1, 2))
+        p, tool = self._pair_idx, np.arange(n_own, len(r))
+        hand = np.array(np.meshgrid(self._hand_idx, tool, indexing="ij")).reshape(2, -1).T
+        pairs = np.concatenate([p, hand.astype(np.int64)])
+        d = np.linalg.norm(c[:, pairs[:, 0]] - c[:, pairs[:, 1]], axis=-1)
+        out[2] = (d <= r[pairs[:, 0]] + r[pairs[:, 1]]).any(axis=1)
+        if carried:
+            centre, rc = self._carried_ball
+            T = flange @ self._ft @ self.carried_T
+            pc = T[:, :3, :3] @ centre + T[:, :3, 3]
+            out[3] = _box_gap(pc, lo, hi) <= rc
+            out[4] = (_box_gap(pc[:, None], self._fixed_lo, self._fixed_hi) <= rc).any(axis=1)
+            ag = self._against_idx
+            d = np.linalg.norm(c[:, ag] - pc[:, None], axis=-1)
+            out[5] = (d <= r[ag] + rc).any(axis=1)
+        return out
 
     def carried_hits(self, obj: fcl.CollisionObject, mgr=None) -> set[int]:
         """Indices of the parts (of `mgr`, default all) that the placed object `obj` touches."""
