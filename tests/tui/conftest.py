@@ -15,12 +15,15 @@ SETTLE_S = 0.1  # the longest Pilot lets the app settle after a key or a pause (
 
 
 @pytest.fixture(autouse=True)
-def _brief_settle(monkeypatch):
+def _brief_settle(request, monkeypatch):
     """Cap Pilot's settle at SETTLE_S. After every key (twice) and every `pause()` Pilot waits
     until this process is idle, for up to 1 s; while a stage runs in the app's worker thread the
     process is never idle, so each key pressed then waited 2 s for nothing in particular: 40 %
     of the suite's time. Pilot still waits for every message a key queued (its wait for the
-    screen), and the tests wait for what they check (`wait_until`), not for a settle."""
+    screen), and the tests wait for what they check (`wait_until`), not for a settle.
+    Snapshot tests keep Textual's own settle: their picture is taken after it, nothing waited."""
+    if "snap_compare" in request.fixturenames:
+        return
     from textual import _wait, app, pilot
 
     idle = _wait.wait_for_idle
