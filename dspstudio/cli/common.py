@@ -64,6 +64,13 @@ def _wrote(session: Session, _flush_context) -> None:
     session.info["wrote"] = True
 
 
+@event.listens_for(Session, "do_orm_execute")
+def _wrote_by_statement(state) -> None:
+    # an upsert or a bulk delete (Session.execute of an insert, update or delete) flushes nothing
+    if state.is_insert or state.is_update or state.is_delete:
+        state.session.info["wrote"] = True
+
+
 @event.listens_for(Session, "after_commit")
 def _committed(session: Session) -> None:
     if session.info.pop("wrote", False):

@@ -174,3 +174,13 @@ def test_ctrl_c_after_the_save_says_the_result_was_saved(projects, capsys) -> No
         assert capsys.readouterr().err.strip() == said
     with Store.open("capped", projects) as store:
         assert store.part_table()[0]["value"]  # the edit before the Ctrl-C was kept
+
+    @fail_on_error
+    def analysis_saved() -> None:  # a result is saved by an upsert, which flushes nothing
+        with Store.open("capped", projects) as store:
+            store.save_result("relations", {"parts": np.arange(3)}, {}, "hash")
+            raise KeyboardInterrupt
+
+    with pytest.raises(typer.Exit):
+        analysis_saved()
+    assert capsys.readouterr().err.strip() == INTERRUPTED_AFTER_SAVE
