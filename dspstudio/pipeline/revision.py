@@ -3,6 +3,7 @@ unchanged pairs in the next one, and say what changed (`dspstudio diff`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 
@@ -15,7 +16,9 @@ from dspstudio.core.revision import Previous
 from dspstudio.store import Result, Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
-_FIELDS = ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord")  # PartGeometry
+# what is kept of a PartGeometry: every field but its per-process cache (a new field changes
+# every body_key, so no row without it is read)
+_FIELDS = tuple(f.name for f in dataclasses.fields(PartGeometry) if f.name != "cache")
 # the version of what `part_geometry` computes (core.relations: part_geometry, chord_errors,
 # corner_normals): bump it when that changes, so geometry kept by an older analysis is computed
 # again; with dspstudio's version it is part of every body_key
