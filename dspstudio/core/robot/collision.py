@@ -378,7 +378,7 @@ class CollisionWorld:
         """Indices of the parts that the mounted tool alone (no arm) touches at any of the TCP
         poses (P, 4, 4) in the product frame: a straight move checked without IK."""
         hits: set[int] = set()
-        ft_inv = np.linalg.inv(self.wc.flange_to_tcp(self.tool))
+        ft_inv = np.linalg.inv(self._ft)  # the mounted tool's flange to TCP
         for T in self.pose @ tcp_in_product @ ft_inv:
             for Tp, o in zip(self.tool_T, self.tool_objs, strict=True):
                 o.setTransform(_tf(T @ Tp))
