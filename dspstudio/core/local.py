@@ -26,7 +26,6 @@ import numpy as np
 from dspstudio.core.sequence import (
     PlanInput,
     PlanSettings,
-    _direction_rank,
     _objectives,
     evaluate,
 )
@@ -124,9 +123,7 @@ def _popcount(a: np.ndarray) -> np.ndarray:
     return np.bitwise_count(a).astype(np.int64).sum(-1)
 
 
-def insertion_values(
-    inp: PlanInput, x: np.ndarray, j: int, settings: PlanSettings
-) -> np.ndarray:
+def insertion_values(inp: PlanInput, x: np.ndarray, j: int) -> np.ndarray:
     """`_values` of the neighbours of x (N,) under segment_moves(L, 1) (one gene moved), in its
     row order, the same numbers, without evaluating each neighbour step by step.
 
@@ -148,15 +145,14 @@ def insertion_values(
     S[:N] = np.bitwise_or.accumulate(onehot[x][::-1], axis=0)[::-1]
     rem = S[1:]
     # x's own steps: blockers remaining per direction, touching parts remaining, load
-    # the directions `evaluate` looks at: those of the settings' order, then the own axis
-    rows = np.unique(_direction_rank(settings, len(inp.if_)))
-    block = inp._block_bits[:, rows]  # (N, D, W)
+    # every IF row: `evaluate` looks at each (PlanSettings.direction_order orders all six)
+    block = inp._block_bits  # (N, D, W)
     cnt = _popcount(rem[:, None, :] & block[x])  # (N, D)
     touch = _popcount(rem & inp._touch_bits[x])  # (N,)
     load = sum(_popcount(rem & inp._cs_bits[b][x]) << b for b in range(len(inp._cs_bits)))
     flex = inp.flexible[x]
     # q = x[t] (rows) with the part at position i (columns) added to / taken from its remaining
-    IFq = inp.if_[rows][:, x][:, :, x].transpose(0, 2, 1)  # IFq[j, t, i] = IF[j, x[i], x[t]]
+    IFq = inp.if_[:, x][:, :, x].transpose(0, 2, 1)  # IFq[j, t, i] = IF[j, x[i], x[t]]
     free0 = (cnt == 0).T[:, :, None]  # (D, N, 1)
     ok_p = flex[:, None] | (free0 & IFq).any(0)
     ok_m = flex[:, None] | ((cnt.T[:, :, None] - ~IFq) == 0).any(0)
@@ -246,7 +242,7 @@ def _move_values(
     """`_values` of x's neighbours under the segment moves P = segment_moves(L, level): by
     `insertion_values` for single genes (level 1), else evaluated."""
     if level == 1:
-        return insertion_values(inp, x, j, settings)
+        return insertion_values(inp, x, j)
     return _values(inp, neighbours(x, P), j, settings)
 
 

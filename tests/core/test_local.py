@@ -76,6 +76,6 @@ def test_insertion_values_are_the_evaluated_ones():
         for x in ccgi(inp, 4, np.random.default_rng(0), feasible=True):
             for j in range(4):
                 want = _values(inp, neighbours(x, P), j, PlanSettings())
-                assert np.array_equal(insertion_values(inp, x, j, PlanSettings()), want)
+                assert np.array_equal(insertion_values(inp, x, j), want)
                 finite += np.isfinite(want).sum()
         assert finite > 0  # available neighbours were compared, not only inf
