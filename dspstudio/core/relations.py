@@ -390,53 +390,62 @@ def thin_pairs(Ta: np.ndarray, Tb: np.ndarray, width: np.ndarray | float) -> np.
     n = len(Ta)
     width = np.broadcast_to(np.asarray(width, dtype=float), (n,))
     ext = np.full(n, np.inf)
+    # coordinates column by column: xa[c] is x of Ta's corner c (contiguous, as the loops read)
+    xa, ya, xb, yb = ([np.ascontiguousarray(T[:, c, j]) for c in range(3)]
+                      for T, j in ((Ta, 0), (Ta, 1), (Tb, 0), (Tb, 1)))
     frames, strips = [], []
-    for T, U in ((Ta, Tb), (Tb, Ta)):
-        e = [T[:, (c + 1) % 3] - T[:, c] for c in range(3)]
-        cr = e[0][:, 0] * e[1][:, 1] - e[0][:, 1] * e[1][:, 0]
+    for (x, y), (px, py) in (((xa, ya), (xb, yb)), ((xb, yb), (xa, ya))):  # T, then U
+        ex = [x[(c + 1) % 3] - x[c] for c in range(3)]
+        ey = [y[(c + 1) % 3] - y[c] for c in range(3)]
+        cr = ex[0] * ey[1] - ey[0] * ex[1]
         sgn = np.sign(cr)
-        length = [np.hypot(x[:, 0], x[:, 1]) for x in e]
+        length = [np.hypot(ex[c], ey[c]) for c in range(3)]
         bad = (sgn == 0) | (np.minimum(np.minimum(length[0], length[1]), length[2]) == 0)
         sgn = np.where(bad, 1.0, sgn)
         # the narrowest strip around T: along its longest edge, as high as T over it
         top = np.maximum(np.maximum(length[0], length[1]), length[2])
         top = np.where(bad, 1.0, top)
-        along = np.where((length[0] == top)[:, None], e[0],
-                         np.where((length[1] == top)[:, None], e[1], e[2])) / top[:, None]
+        first, second = length[0] == top, length[1] == top
+        along = (np.where(first, ex[0], np.where(second, ex[1], ex[2])) / top,
+                 np.where(first, ey[0], np.where(second, ey[1], ey[2])) / top)
         strips.append((np.abs(cr) / top, along))
         inside = []  # signed distances of U's vertices into T, edge by edge
         for c in range(3):
             ln = np.where(bad, 1.0, length[c])
-            ux, uy = -sgn * e[c][:, 1] / ln, sgn * e[c][:, 0] / ln  # inward unit normal
-            o = ux * T[:, c, 0] + uy * T[:, c, 1]
-            h = ux * T[:, c - 1, 0] + uy * T[:, c - 1, 1] - o  # T spans [0, h] along it
-            d = ux[:, None] * U[..., 0] + uy[:, None] * U[..., 1] - o[:, None]
-            lo, hi = _span(d)
+            ux, uy = -sgn * ey[c] / ln, sgn * ex[c] / ln  # inward unit normal
+            o = ux * x[c] + uy * y[c]
+            h = ux * x[c - 1] + uy * y[c - 1] - o  # T spans [0, h] along it
+            d = [ux * px[v] + uy * py[v] - o for v in range(3)]
+            lo = np.minimum(np.minimum(d[0], d[1]), d[2])
+            hi = np.maximum(np.maximum(d[0], d[1]), d[2])
             ext = np.minimum(ext, np.minimum(hi, h) - np.maximum(lo, 0.0))
             inside.append(d)
-        frames.append((bad, np.minimum(np.minimum(inside[0], inside[1]), inside[2])))
-    (a, da), (b, db) = strips
-    sin_phi = np.abs(da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0])
+        frames.append((bad, [np.minimum(np.minimum(inside[0][v], inside[1][v]), inside[2][v])
+                             for v in range(3)]))
+    (a, (dax, day)), (b, (dbx, dby)) = strips
+    sin_phi = np.abs(dax * dby - day * dbx)
     q = 4.0 - np.pi * sin_phi
     t = ((a + b) - np.sqrt(np.maximum((a + b) ** 2 - q * a * b, 0.0))) / q
     thin = np.flatnonzero(np.minimum(ext, 2.0 * t) < THIN * width)
     if not len(thin):
         return np.zeros(n, dtype=bool)
-    Ta, Tb, width = Ta[thin], Tb[thin], width[thin]
-    delta = noise_diameter(np.maximum(np.abs(Ta).max(axis=(1, 2)), np.abs(Tb).max(axis=(1, 2))),
-                           width)
+    width = width[thin]
+    xa, ya, xb, yb = ([v[thin] for v in w] for w in (xa, ya, xb, yb))
+    size = np.maximum.reduce([np.abs(v) for v in (*xa, *ya, *xb, *yb)])
+    delta = noise_diameter(size, width)
     keep = np.zeros(len(thin), dtype=bool)  # degenerate, or a vertex within reach of the other
-    for U, (bad, inside) in zip((Tb, Ta), frames, strict=True):
+    for (x, y), (bad, inside) in zip(((xb, yb), (xa, ya)), frames, strict=True):
         keep |= bad[thin]
-        f = [U[:, (c + 1) % 3] - U[:, c] for c in range(3)]
+        fx = [x[(c + 1) % 3] - x[c] for c in range(3)]
+        fy = [y[(c + 1) % 3] - y[c] for c in range(3)]
         for c in range(3):  # U's vertex c: how far a collapsed overlap there may lie from it
-            a, b = f[c], -f[c - 1]  # the two edges at vertex c
-            cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-            dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
-            den = np.hypot(a[:, 0], a[:, 1]) * np.hypot(b[:, 0], b[:, 1]) + dot  # cr / tan(th/2)
+            ax, ay, bx, by = fx[c], fy[c], -fx[c - 1], -fy[c - 1]  # the two edges at vertex c
+            cr = np.abs(ax * by - ay * bx)
+            dot = ax * bx + ay * by
+            den = np.hypot(ax, ay) * np.hypot(bx, by) + dot  # cr / tan(theta / 2)
             reach = delta * (1.0 + np.divide(den, 2.0 * cr, out=np.full(len(thin), np.inf),
                                              where=cr > 0))
-            keep |= inside[thin, c] >= -reach
+            keep |= inside[c][thin] >= -reach
     out = np.zeros(n, dtype=bool)
     out[thin[~keep]] = True
     return out
@@ -451,24 +460,24 @@ def noise_diameter(C, width):
 
 
 def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
-    """Per face, cached: the inward unit normals of its edges in its own plane (m, 3, 3; edge c
-    from corner c to c + 1), their offsets (m, 3) (u . x >= offset inside), and (m,) the most
-    `thin_pairs` reaches from a corner of the face, in units of `noise_diameter`, in any
+    """Per face, cached: (m, 3, 4) the inward unit normals of its edges in its own plane (column
+    c: edge c from corner c to c + 1) and the face's normal (column 3), (m, 4) their offsets
+    (u . x >= offset inside; the height above the plane is normal . x - offset), and (m,) the
+    most `thin_pairs` reaches from a corner of the face, in units of `noise_diameter`, in any
     projection onto a plane within 45 degrees of its own (angles there are at least
-    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2); then the normal (m, 3) and offset
-    (m,) of its longest edge alone."""
+    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2)."""
     key = ("in_plane",)
     if key not in part.cache:
         e = np.roll(part.tri, -1, axis=1) - part.tri
         u = np.cross(part.normal[:, None, :], e)  # corners run counter-clockwise about it
         u /= np.linalg.norm(u, axis=2)[..., None]
-        off = np.einsum("mck,mck->mc", u, part.tri)
+        axes = np.concatenate([u, part.normal[:, None, :]], axis=1)  # (m, 4, 3)
+        off = np.einsum("mck,mck->mc", axes[:, :3], part.tri)
+        off = np.column_stack([off, np.einsum("mk,mk->m", part.normal, part.tri[:, 0])])
         theta = _corner_angles(part.tri).min(axis=1)
         t = np.tan(theta / 2)
         reach = 1.0 + np.divide(2.0, t, out=np.full(len(t), np.inf), where=t > 0)
-        long = np.argmax(np.linalg.norm(e, axis=2), axis=1)  # the longest edge first
-        rows = np.arange(len(u))
-        part.cache[key] = (u, off, reach, u[rows, long], off[rows, long])
+        part.cache[key] = (np.ascontiguousarray(axes.transpose(0, 2, 1)), off, reach)
     return part.cache[key]
 
 
@@ -571,18 +580,32 @@ def _pair_chunks(
         order = np.lexsort((la[pa, rank] - hb[pb, rank], -np.floor(np.log2(np.maximum(
             wide, 1e-300)))))
         pa, pb = pa[order], pb[order]
+    # each leaf's boxes side by side (a short leaf's spare slots get an empty box, which meets
+    # nothing: coordinate 0 is finite), tested LEAF x LEAF per leaf pair by broadcasting
+    la_f, ha_f = _leaf_boxes(lo_a, hi_a, ga)
+    lb_f, hb_f = _leaf_boxes(lo_b, hi_b, gb)
     start, size = 0, 1024 if rank is not None else chunk
     while start < len(pa):
         step = max(1, size // (LEAF * LEAF))
-        fa = np.repeat(ga[pa[start : start + step]], LEAF, axis=1).reshape(-1)
-        fb = np.tile(gb[pb[start : start + step]], (1, LEAF)).reshape(-1)
+        qa, qb = pa[start : start + step], pb[start : start + step]
         start += step
         size = min(size * 8, chunk)
-        ok = (fa >= 0) & (fb >= 0)
-        fa, fb = fa[ok], fb[ok]
-        ok = np.all((lo_a[fa] <= hi_b[fb]) & (lo_b[fb] <= hi_a[fa]), axis=1)
-        if ok.any():
-            yield fa[ok], fb[ok]
+        ok = np.ones((len(qa), LEAF, LEAF), dtype=bool)
+        for c in range(len(la_f)):
+            ok &= la_f[c][qa][:, :, None] <= hb_f[c][qb][:, None, :]
+            ok &= lb_f[c][qb][:, None, :] <= ha_f[c][qa][:, :, None]
+        p, ja, jb = np.nonzero(ok)  # by leaf pair, then a's slot, then b's
+        if len(p):
+            yield ga[qa[p], ja], gb[qb[p], jb]
+
+
+def _leaf_boxes(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (d, L, LEAF) of the faces of each leaf (`_leaves`), coordinate by coordinate,
+    empty (lo inf, hi -inf) in the spare slots of a short leaf."""
+    d = lo.shape[1]
+    lo = np.concatenate([lo, np.full((1, d), np.inf)])  # the spare slots' index -1: this row
+    hi = np.concatenate([hi, np.full((1, d), -np.inf)])
+    return lo.T[:, faces], hi.T[:, faces]
 
 
 def _tri_pairs(
@@ -855,31 +878,28 @@ def contact_moves(
     if np.any(k.lo > i.hi + m) or np.any(i.lo > k.hi + m):
         return False, none, none.copy(), 0
     delta = noise_diameter(max(np.abs(k.tri).max(), np.abs(i.tri).max()), s.lateral_tol)
-    A, B = _face_pairs(k, i, s, delta)
-    A, B = _near_pairs(k, i, A, B, s, delta)
     touching = False
     blk_k, blk_i = none.copy(), none.copy()
     tested = 0
-    for c in range(0, len(A), s.chunk_pairs):
-        a, b = A[c : c + s.chunk_pairs], B[c : c + s.chunk_pairs]
-        nf, ng = k.normal[a], i.normal[b]
-        helper = np.where(np.abs(nf[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-        e1 = np.cross(nf, helper)
-        e1 /= np.linalg.norm(e1, axis=1)[:, None]
-        e2 = np.cross(nf, e1)
-        E = np.stack([e1, e2], axis=2)  # (n, 3, 2)
-        Tf = np.einsum("nvk,nkd->nvd", k.tri[a], E)
-        Tg = np.einsum("nvk,nkd->nvd", i.tri[b], E)
+    frame_e1, frame_e2, frame_E, frame_T = _face_frames(k)
+    # a chunk at a time, from the box cull to the clip (arrays that stay in the caches)
+    for A, B in _face_pair_chunks(k, i, s, delta, min(s.chunk_pairs, CONTACT_CHUNK)):
+        a, b = _near_pairs(k, i, A, B, s, delta)
+        if not len(a):
+            continue
+        Tf = frame_T[a]
+        Tg = np.einsum("nvk,nkd->nvd", i.tri[b], frame_E[a])
         wide = ~thin_pairs(Tf, Tg, s.lateral_tol)
         if not wide.any():
             continue
-        a, b, nf, ng, e1, e2, Tf, Tg = (x[wide] for x in (a, b, nf, ng, e1, e2, Tf, Tg))
+        a, b, Tf, Tg = a[wide], b[wide], Tf[wide], Tg[wide]
         tested += len(a)
         P, cnt = clip_triangle(Tf, np.full(len(a), 3), Tg)
         ok = polygon_width(P, cnt) > s.lateral_tol
         if not ok.any():
             continue
-        a, b, nf, ng, e1, e2, P, cnt = a[ok], b[ok], nf[ok], ng[ok], e1[ok], e2[ok], P[ok], cnt[ok]
+        a, b, Tf, Tg, P, cnt = a[ok], b[ok], Tf[ok], Tg[ok], P[ok], cnt[ok]
+        nf, ng, e1, e2 = k.normal[a], i.normal[b], frame_e1[a], frame_e2[a]
         # gap(q) = alpha . q + beta: height of i's plane above k's face along nf
         hf = np.einsum("nk,nk->n", nf, k.tri[a, 0])
         ngnf = np.einsum("nk,nk->n", ng, nf)
@@ -919,8 +939,8 @@ def contact_moves(
             )
             slack = np.repeat(slack, Mq)[valid][:, None]
             for part, face, T2, p3, blk in (
-                (k, fa, Tf[ok][okq], pts, blk_k),
-                (i, fb, Tg[ok][okq], pts_i, blk_i),
+                (k, fa, Tf[okq], pts, blk_k),
+                (i, fb, Tg[okq], pts_i, blk_i),
             ):
                 bc = _barycentric(T2, Q)
                 nrm = np.einsum("nmc,ncd->nmd", bc, part.corner_normal[face]).reshape(-1, 3)[valid]
@@ -930,12 +950,39 @@ def contact_moves(
     return touching, blk_k, blk_i, tested
 
 
+CONTACT_CHUNK = 1 << 16  # face pairs `contact_moves` takes through its culls at a time
+
+
+def _face_frames(part: PartGeometry) -> tuple[np.ndarray, ...]:
+    """Per face, cached: two unit axes e1, e2 (m, 3) of its plane, both (m, 3, 2), and its
+    corners in them (m, 3, 2): the 2D frame `contact_moves` clips a pair in, k's face's."""
+    key = ("frames",)
+    if key not in part.cache:
+        nf = part.normal
+        helper = np.where(np.abs(nf[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        e1 = np.cross(nf, helper)
+        e1 /= np.linalg.norm(e1, axis=1)[:, None]
+        e2 = np.cross(nf, e1)
+        E = np.stack([e1, e2], axis=2)  # (m, 3, 2)
+        part.cache[key] = (e1, e2, E, np.einsum("nvk,nkd->nvd", part.tri, E))
+    return part.cache[key]
+
+
 def _face_pairs(
     k: PartGeometry, i: PartGeometry, s: RelationSettings, delta: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (A, B) of faces of k and i whose boxes meet (k's swept over the contact slab, both
     grown by their reach in their planes, `_near_pairs`) and whose normals oppose within the
-    contact angle."""
+    contact angle: `_face_pair_chunks` in one piece."""
+    chunks = list(_face_pair_chunks(k, i, s, delta, s.chunk_pairs))
+    empty = np.zeros(0, np.int64)
+    return (np.concatenate([empty, *(c[0] for c in chunks)]),
+            np.concatenate([empty, *(c[1] for c in chunks)]))
+
+
+def _face_pair_chunks(k: PartGeometry, i: PartGeometry, s: RelationSettings, delta: float,
+                      chunk: int):
+    """The pairs of `_face_pairs`, in chunks of at most `chunk` candidates."""
     m = max(s.clearance, s.overlap_depth)
     reach_k, reach_i = _in_plane(k)[2], _in_plane(i)[2]
     # k's faces swept over the slab [-overlap_depth, clearance] along their normals (with a
@@ -956,14 +1003,12 @@ def _face_pairs(
     # only faces whose normals may oppose within the contact angle: leaf pairs whose normal
     # cones cannot are dropped before their faces are paired
     wide = np.pi - np.radians(s.contact_angle)
-    chunks = list(_pair_chunks(lo_k[fk], hi_k[fk], lo_i[gi], hi_i[gi], s.chunk_pairs,
-                               normals=(k.normal[fk], i.normal[gi], wide)))
-    empty = np.zeros(0, np.int64)
-    A = fk[np.concatenate([empty, *(c[0] for c in chunks)])]
-    B = gi[np.concatenate([empty, *(c[1] for c in chunks)])]
     cosmax = -np.cos(np.radians(s.contact_angle))
-    keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
-    return A[keep], B[keep]
+    for ca, cb in _pair_chunks(lo_k[fk], hi_k[fk], lo_i[gi], hi_i[gi], chunk,
+                               normals=(k.normal[fk], i.normal[gi], wide)):
+        A, B = fk[ca], gi[cb]
+        keep = np.einsum("nk,nk->n", k.normal[A], i.normal[B]) < cosmax
+        yield A[keep], B[keep]
 
 
 def _near_pairs(
@@ -972,27 +1017,18 @@ def _near_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The pairs (A, B) of faces of k and i that may touch: i's face within reach of k's in its
     plane (`thin_pairs`) and reaching the slab above it."""
-    u, off, reach_k, u_long, off_long = _in_plane(k)
+    axes, off, reach_k = _in_plane(k)
     reach_i = _in_plane(i)[2]
+    # d[n, v, c]: i's corner v against k's edge c (c < 3), and its height above k's plane (3)
+    d = i.tri[B] @ axes[A] - off[A][:, None, :]
     # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
     # reach, the pair is apart for `thin_pairs` too, without projecting it
-    G = i.tri[B]
-    # k's longest edge first (a sliver's), on all pairs; then all three on the rest
-    d = np.einsum("nvk,nk->nv", G, u_long[A]) - off_long[A][:, None]
-    reach = delta * (reach_k[A] + reach_i[B])
-    keep = ~(np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2]) < -reach)
-    A, B, G = A[keep], B[keep], G[keep]
-    d = u[A] @ G.transpose(0, 2, 1) - off[A][:, :, None]  # (n, edge, vertex)
-    beyond = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # (n, 3)
-    apart = beyond < -(delta * (reach_k[A] + reach_i[B]))[:, None]
-    keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
-    A, B, G = A[keep], B[keep], G[keep]
+    top = np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2])  # (n, 4): the most over corners
+    apart = top[:, :3] < -(delta * (reach_k[A] + reach_i[B]))[:, None]
     # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
-    h = (
-        np.einsum("nvk,nk->nv", G, k.normal[A])
-        - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
-    )
-    keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
+    low = np.minimum(np.minimum(d[:, 0, 3], d[:, 1, 3]), d[:, 2, 3])
+    keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
+    keep &= (top[:, 3] >= -s.overlap_depth) & (low <= s.clearance)
     return A[keep], B[keep]
 
 
