@@ -50,11 +50,41 @@ class FrameSettings:
 
 def _normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals (m, 3) and areas (m,) of the faces of one mesh (zero-area faces dropped)."""
-    tri = np.asarray(vertices, dtype=float)[np.asarray(faces, dtype=np.int64)]
-    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    a = np.linalg.norm(cr, axis=1)
-    keep = a > 0
-    return cr[keep] / a[keep, None], 0.5 * a[keep]
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.int64)
+    p0 = v[f[:, 0]]
+    a, b = v[f[:, 1]] - p0, v[f[:, 2]] - p0
+    # the cross product as np.cross computes it (the same floats), without its copies
+    cr = np.empty_like(a)
+    cr[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    cr[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    cr[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    area = np.linalg.norm(cr, axis=1)
+    keep = area > 0
+    return cr[keep] / area[keep, None], 0.5 * area[keep]
+
+
+def _largest(w: np.ndarray, count: int) -> np.ndarray:
+    """The indices of the `count` largest of w, largest first, ties in index order: the
+    first `count` of a stable argsort of -w, without sorting all of w."""
+    if len(w) <= count:
+        return np.argsort(-w, kind="stable")
+    cut = np.partition(w, len(w) - count)[len(w) - count]  # the count-th largest
+    pick = np.flatnonzero(w >= cut)  # every one above it and all its ties, in index order
+    return pick[np.argsort(-w[pick], kind="stable")[:count]]
+
+
+def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What np.unique(a, axis=0, return_index=True, return_inverse=True) gives of a float
+    (n, 3) array without NaN (the first index of each distinct row, rows in lexicographic
+    order, and each row's group), by a stable lexsort instead of a sort of structured rows."""
+    order = np.lexsort((a[:, 2], a[:, 1], a[:, 0]))
+    s = a[order]
+    new = np.ones(len(a), dtype=bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    group = np.empty(len(a), dtype=np.int64)
+    group[order] = np.cumsum(new) - 1
+    return order[new], group
 
 
 def _vote(n: np.ndarray, w: np.ndarray, cand: np.ndarray, cos_tol: float) -> np.ndarray:
@@ -89,14 +119,13 @@ def product_frame(meshes: list[tuple[np.ndarray, np.ndarray]], settings: FrameSe
     n = np.concatenate([p[0] for p in parts])
     w = np.concatenate([p[1] for p in parts])
     if len(n) > s.vote_faces:
-        top = np.argsort(-w, kind="stable")[: s.vote_faces]
+        top = _largest(w, s.vote_faces)
         n, w = n[top], w[top]
     cos_tol = np.cos(np.radians(s.vote_angle))
     # candidates: the normals (signs folded) carrying most area, then an exact vote over them
     big = np.argmax(np.abs(n), axis=1)
     fold = n * np.sign(n[np.arange(len(n)), big])[:, None]
-    _, first, group = np.unique(np.round(fold * 1e4), axis=0, return_index=True,
-                                return_inverse=True)
+    first, group = _unique_rows(np.round(fold * 1e4))
     area = np.bincount(group.reshape(-1), weights=w, minlength=len(first))
     cand = fold[first[np.argsort(-area, kind="stable")[:64]]]
     score = _vote(n, w, cand, cos_tol)

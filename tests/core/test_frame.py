@@ -129,3 +129,20 @@ def test_oblique_screw_leaves_along_its_own_axis_only(tmp_path):
     assert not evaluate(six, seq[None]).order_ok[0, 0]
     # taken after the plate, the screw's reasons name its axis with the vector
     assert "axis+ (+0.71, +0.00, +0.71)" not in " ".join(steps[0].reasons(inp))
+
+
+def test_the_vote_picks_and_groups_faces_as_a_full_sort_does():
+    """The frame vote's largest faces (`_largest`) are the first of a stable argsort, ties in
+    index order, and its groups of equal normals (`_unique_rows`) are np.unique's, -0.0 equal
+    to 0.0 as there; on many ties, so the order is the sorts' own, not the values'."""
+    from dspstudio.core.frame import _largest, _unique_rows
+
+    rng = np.random.default_rng(7)
+    for n, count in ((50_000, 20_000), (1000, 999), (1000, 1000), (10, 3)):
+        w = np.round(rng.random(n), 2)  # about 100 distinct areas: ties everywhere
+        assert np.array_equal(_largest(w, count), np.argsort(-w, kind="stable")[:count])
+    x = np.round(rng.normal(size=(20_000, 3)), 1)
+    x[::7] *= -0.0  # signed zeros among the rows
+    _, first, group = np.unique(x, axis=0, return_index=True, return_inverse=True)
+    mine_first, mine_group = _unique_rows(x)
+    assert np.array_equal(first, mine_first) and np.array_equal(group.reshape(-1), mine_group)
