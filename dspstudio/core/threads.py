@@ -84,6 +84,9 @@ def thread_free(
     settings: RelationSettings | None = None,
     threads: ThreadSettings | None = None,
     frame: FrameSettings | None = None,
+    fastener_axes: list | None = None,
+    known: dict | None = None,
+    tests: dict | None = None,
 ) -> np.ndarray:
     """(M, 3) int: the entries (row, i, k) where screw or bolt k, moving head first along its
     axis, is blocked by part i only through its thread; rows 0-5 are IF's directions, 6 is k's
@@ -91,16 +94,26 @@ def thread_free(
 
     geoms, vertices, faces, tasks : per part (product frame); if_ : (6, N, N) bool [j, i, k];
     if_axis : (2, N, N) bool; axes : (N, 3) float, own oblique axes (0 where none).
+    fastener_axes : per part, `fastener_axis` of its mesh with `frame` (None where not a
+    fastener), computed here where not given.
+    known : (k, i) -> whether k's thread core passes part i, for tests made before on the same
+    k (mesh, axes[k], settings) and the same geometry of i: taken, not made again.
+    tests : filled with (k, i) -> passes of every test this call made or took.
     """
     s = settings or RelationSettings()
     js = JointSettings()
+    known = known or {}
     out: list[tuple[int, int, int]] = []
     for k, task in enumerate(tasks):
         if task not in FASTENER_TASKS or len(faces[k]) == 0:
             continue
         oblique = bool(np.any(axes[k]))
-        u = np.asarray(axes[k], dtype=float) if oblique else fastener_axis(vertices[k], faces[k],
-                                                                          frame)
+        if oblique:
+            u = np.asarray(axes[k], dtype=float)
+        elif fastener_axes is not None:
+            u = np.asarray(fastener_axes[k], dtype=float)
+        else:
+            u = fastener_axis(vertices[k], faces[k], frame)
         if head_side(vertices[k], OWN, js, u) <= 0:
             u = -u
             if head_side(vertices[k], OWN, js, u) <= 0:
@@ -116,16 +129,20 @@ def thread_free(
             row, R = 2 * a + (0 if sign > 0 else 1), None
             blocked = ~np.asarray(if_[row, :, k], dtype=bool)
         blocked[k] = False
-        if not blocked.any():
-            continue
-        core = part_geometry(thread_core(vertices[k], u, threads), faces[k], s)
+        core = None
         for i in np.flatnonzero(blocked).tolist():
-            if R is None:
-                hit = blocked_translation(core, geoms[i], row // 2, sign, s)[0]
-            else:
-                hit = blocked_translation(rotate_geometry(core, R), rotate_geometry(geoms[i], R),
-                                          2, +1, s)[0]
-            if not hit:
+            passes = known.get((k, i))
+            if passes is None:
+                if core is None:
+                    core = part_geometry(thread_core(vertices[k], u, threads), faces[k], s)
+                if R is None:
+                    passes = not blocked_translation(core, geoms[i], row // 2, sign, s)[0]
+                else:
+                    passes = not blocked_translation(rotate_geometry(core, R),
+                                                     rotate_geometry(geoms[i], R), 2, +1, s)[0]
+            if tests is not None:
+                tests[(k, i)] = passes
+            if passes:
                 out.append((row, i, k))
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 

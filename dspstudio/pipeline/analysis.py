@@ -47,6 +47,8 @@ from dspstudio.pipeline.captive import (
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
 from dspstudio.pipeline.revision import (
     body_key,
+    fastener_key,
+    kept_threads,
     load_geometry,
     part_hashes,
     previous_relations,
@@ -153,6 +155,7 @@ class _Computed:
     if_axis: np.ndarray
     threads: np.ndarray
     marks: list  # captive parts found (captive_marks)
+    kept: dict  # the fastener axes and thread tests, for the next analysis (_thread_free)
 
 
 GEOMETRY_INLINE_FACES = 40_000  # fewer faces than this get their geometry in this process
@@ -229,7 +232,17 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     ids = np.array([p.id for p in parts], dtype=np.int64)
     names = [p.name for p in parts]
     tasks = [p.labels.task for p in parts]
-    axes = own_axes(vertices, faces, tasks, fs)
+    # each fastener's axis and thread tests: those an earlier analysis (or round) made of the
+    # same inputs (fastener_key) are taken, the others computed (the same values)
+    threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
+    zero = np.zeros(3)
+    akeys = [fastener_key(keys[b], zero, fs) if tasks[b] in FASTENER_TASKS else None
+             for b in range(len(parts))]
+    found = [None if a is None else threads_kept["axes"].get(a) for a in akeys]
+    found = [u if u is not None or a is None or not len(faces[b])
+             else fastener_axis(vertices[b], faces[b], fs)
+             for b, (a, u) in enumerate(zip(akeys, found, strict=True))]
+    axes = own_axes(vertices, faces, tasks, fs, found)
     # a revision: only the pairs where a part changed are computed again (identical result)
     pending = Pending(geoms, hashes, previous, s)
     marks = None
@@ -241,7 +254,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         pending.run([t for t in pending.tasks if len(t) == 3], workers, scheduler, progress)
         if_ = pending.relations().IF
         if_axis = axis_free(geoms, {}, s)
-        threads = thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, frame=fs)
+        threads, kept = _thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, fs,
+                                     keys, akeys, found, threads_kept)
         marks = captive_marks(parts, if_, if_axis, threads, axes, volume)
         touched = {name for mark in marks for name in mark[:2]}
         contacts = [t for t in pending.tasks if len(t) == 2
@@ -253,7 +267,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
             hashes = ["" if n in touched else h for n, h in zip(names, hashes, strict=True)]
             return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel,
                              pending.reuse(), None, ids, names, tasks, None, [], [], axes,
-                             if_axis, threads, marks)
+                             if_axis, threads, marks, kept)
     else:
         pending.run(pending.tasks, workers, scheduler, progress)
         threads = None
@@ -279,12 +293,34 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     if threads is None:  # (else found with the captive pairs: no own axes, the same sweeps)
         if_axis = axis_free(geoms, frames, s)
         # a screw turns out through its thread: blocked only by the thread is not blocked
-        threads = thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s,
-                              frame=fs)
+        threads, kept = _thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s,
+                                     fs, keys, akeys, found, threads_kept)
     if marks is None:
         marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume)
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
-                     ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks)
+                     ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks,
+                     kept)
+
+
+def _thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, fs, keys, akeys, found,
+                 threads_kept) -> tuple[np.ndarray, dict]:
+    """`thread_free`, taking the tests kept in `threads_kept` (fastener_key, body_key ->
+    passes) and adding those it makes; with what the next analysis keeps of this one: the
+    fastener axes and the tests of these bodies (meta "fastener_axes", "thread_tests")."""
+    tkeys = [None if a is None else fastener_key(keys[b], axes[b], fs)
+             for b, a in enumerate(akeys)]
+    tests = threads_kept["tests"]
+    known = {(k, i): tests[(tk, keys[i])] for k, tk in enumerate(tkeys) if tk is not None
+             for i in range(len(keys)) if (tk, keys[i]) in tests}
+    done: dict = {}
+    threads = thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, frame=fs,
+                          fastener_axes=found, known=known, tests=done)
+    tests.update({(tkeys[k], keys[i]): passes for (k, i), passes in done.items()})
+    axes_kept = {a: found[b] for b, a in enumerate(akeys) if a is not None and found[b] is not None}
+    threads_kept["axes"].update(axes_kept)
+    return threads, {
+        "fastener_axes": {a: [float(x) for x in u] for a, u in axes_kept.items()},
+        "thread_tests": [[tkeys[k], keys[i], bool(p)] for (k, i), p in done.items()]}
 
 
 def analyze(
@@ -320,6 +356,10 @@ def analyze(
     # for every round: the assembly (labels marked in memory too), hosts, body geometries
     cache: dict = {"assembly": assembly} if _cache is None else _cache
     cache.setdefault("stored", not full)  # geometry kept by the last analysis is taken
+    # the fastener axes and thread tests it kept (none with `full`: previous_meta is empty)
+    threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
+    for part, kept in kept_threads(previous_meta).items():
+        threads_kept[part].update(kept)
     reuse = None
     for round_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
@@ -372,6 +412,9 @@ def analyze(
         "detected_joints": joints_to_json(detected, ids, names, axes),
         "joints": joints_to_json(joints, ids, names, axes),
         "set_in": hosts,  # permanent part -> the part it is merged into (one rigid body)
+        # for the next analysis: the fastener axes and thread tests of these bodies, by the
+        # hash of their inputs (pipeline.revision.fastener_key, body_key)
+        **c.kept,
     }
     arrays = {
         "parts": np.array([p.id for p in parts], dtype=np.int64),
@@ -428,14 +471,16 @@ def analyze(
 
 def own_axes(
     vertices: list[np.ndarray], faces: list[np.ndarray], tasks: list[str],
-    settings: FrameSettings | None = None,
+    settings: FrameSettings | None = None, found: list | None = None,
 ) -> np.ndarray:
     """(N, 3) float: each screw's or bolt's own axis where it is oblique to the product frame
-    (within `axis_snap` of a frame axis the frame's directions cover it), 0 elsewhere."""
+    (within `axis_snap` of a frame axis the frame's directions cover it), 0 elsewhere.
+    found : per part, its `fastener_axis` where known (else computed here)."""
     out = np.zeros((len(tasks), 3))
     for k, task in enumerate(tasks):
         if task in FASTENER_TASKS and len(faces[k]):
-            u = fastener_axis(vertices[k], faces[k], settings)
+            u = found[k] if found is not None and found[k] is not None else fastener_axis(
+                vertices[k], faces[k], settings)
             if snap_axis(u, settings) < 0:
                 out[k] = u
     return out

@@ -11,8 +11,11 @@ import numpy as np
 
 from dspstudio import __version__
 from dspstudio.core.assembly import Assembly
+from dspstudio.core.frame import FrameSettings
+from dspstudio.core.joints import JointSettings
 from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
+from dspstudio.core.threads import ThreadSettings
 from dspstudio.store import Result, Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
@@ -23,6 +26,10 @@ _FIELDS = tuple(f.name for f in dataclasses.fields(PartGeometry) if f.name != "c
 # corner_normals): bump it when that changes, so geometry kept by an older analysis is computed
 # again; with dspstudio's version it is part of every body_key
 GEOMETRY_VERSION = 1
+# the version of a fastener's axis and thread tests (core.frame.fastener_axis, core.joints
+# head_side, core.threads thread_core and thread_free's test): bump it when those change, so the
+# results an older analysis kept are computed again; part of every fastener_key
+THREADS_VERSION = 1
 
 
 def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
@@ -49,6 +56,29 @@ def body_key(vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings
     h.update(b"|")
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     return h.hexdigest()
+
+
+def fastener_key(body: str, axis: np.ndarray, frame: FrameSettings) -> str:
+    """The hash of what a fastener's axis and thread tests are computed from besides the part
+    a test passes: its body (`body_key`: mesh as analysed, relation settings, code), its own
+    oblique axis (0 where none: then its `fastener_axis`), the frame, thread and joint settings
+    and THREADS_VERSION."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(json.dumps([THREADS_VERSION, frame.as_dict(), ThreadSettings().as_dict(),
+                         JointSettings().as_dict(), body], sort_keys=True).encode())
+    h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def kept_threads(meta: dict) -> dict:
+    """The fastener axes and thread tests an analysis kept (its meta): {"axes": fastener_key
+    -> (3,) float, "tests": (fastener_key, body_key) -> passes}; entries of another shape are
+    left out (computed again)."""
+    axes = {k: np.array(u, dtype=np.float64) for k, u in meta.get("fastener_axes", {}).items()
+            if isinstance(u, list) and len(u) == 3 and all(isinstance(x, float) for x in u)}
+    tests = {(t[0], t[1]): t[2] for t in meta.get("thread_tests", [])
+             if isinstance(t, list) and len(t) == 3 and isinstance(t[2], bool)}
+    return {"axes": axes, "tests": tests}
 
 
 def load_geometry(store: Store, meshes: dict[str, tuple[np.ndarray, np.ndarray]]

@@ -12,7 +12,7 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dspstudio.core.assembly import Part, bodies
+from dspstudio.core.assembly import Assembly, Labels, Part, bodies
 from dspstudio.core.demo import build_demo
 from dspstudio.core.relations import RelationSettings, part_geometry
 from dspstudio.core.revision import geometry_hash
@@ -259,3 +259,98 @@ def test_as1_plans_of_the_earlier_revision_stay_readable(cli, projects):
     latest = json.loads(cli("show", "-p", "as1", "--json").stdout)
     assert latest["revision"] == 2 and "rod" not in latest["names"]
     store.close()
+
+
+
+MM = 1e-3
+
+
+def _ring(hole: float, z0: float, z1: float) -> trimesh.Trimesh:
+    """A round plate of radius 7 mm from z0 to z1 with a hole of radius `hole` on the z axis."""
+    m = trimesh.creation.annulus(r_min=hole, r_max=7 * MM, height=z1 - z0, sections=48)
+    m.apply_translation([0, 0, (z0 + z1) / 2])
+    return m
+
+
+def _thread_product(head: float, cap: bool) -> Assembly:
+    """A screw (a modelled thread from r 0.85 to 1.1 mm, a head of radius `head`) through the
+    1.0 mm hole of a switch into a frame it taps, a cover over its head, and a box far off
+    whose faces set the product frame to the file's. With `cap` the switch also has a cap
+    over the head with a 1.5 mm hole: a 1.9 mm head cannot pass it, thread or none. The
+    operator says no part is permanent (no trapped group is set in a host)."""
+    profile = [(0.0, -10.0), (0.85, -10.0)]
+    for z in np.arange(-10.0, 0.0, 0.5):
+        profile += [(1.1, z + 0.25), (0.85, z + 0.5)]
+    profile += [(head / MM, 0.0), (head / MM, 2.0), (0.0, 2.0)]
+    screw = trimesh.creation.revolve(np.array(profile) * MM, sections=48)
+    switch = _ring(1.0 * MM, -5.8 * MM, 0.0)
+    if cap:
+        switch = trimesh.util.concatenate([switch, _ring(1.5 * MM, 2.2 * MM, 2.8 * MM)])
+    box = trimesh.creation.box(extents=(0.06, 0.06, 0.01))
+    box.apply_translation([0.1, 0.0, 0.0])
+    meshes = {"screw_1": (screw, "screw"), "switch": (switch, "graspable"),
+              "cover": (_ring(0.5 * MM, 3 * MM, 5 * MM), "plate"),
+              "frame": (_ring(0.9 * MM, -10 * MM, -5.8 * MM), "graspable"),
+              "base": (box, "graspable")}
+    parts = [Part(name=n, path=f"/{n}", vertices=np.asarray(m.vertices, dtype=float),
+                  faces=np.asarray(m.faces, dtype=np.int64),
+                  labels=Labels(task=task,
+                                source={"task": "operator", "permanent": "operator"}))
+             for n, (m, task) in meshes.items()]
+    return Assembly(name="threaded", parts=parts)
+
+
+def _threads(store: Store) -> set[tuple[str, str]]:
+    """(screw, part) of each thread pass of the stored analysis."""
+    r = store.load_result("relations")
+    names = r.meta["names"]
+    return {(names[k], names[i]) for _, i, k in r.arrays["threads"].tolist()}
+
+
+def _revise(store: Store, projects, **kw) -> None:
+    """Re-import the threaded product as `_thread_product(**kw)` and analyse it: one part
+    changed, the others' pairs reused; every matrix and thread pass that of --full."""
+    import_assembly(_thread_product(**kw), projects_dir=projects, force=True)
+    summary = analyze(store, workers=1)
+    assert summary.reuse is not None and summary.reuse["changed"] == 1
+    incremental = store.load_result("relations")
+    full = _full_again(store)
+    _same(incremental.arrays, full)
+    for k in ("threads", "axes", "if_axis"):
+        assert np.array_equal(incremental.arrays[k], full[k]), k
+    store.save_result("relations", incremental.arrays, incremental.meta, incremental.input_hash)
+
+
+def test_kept_thread_tests_are_taken_only_where_the_screw_and_the_part_are_as_tested(projects):
+    """analyze keeps each thread test (a screw's core against a part blocking it) by the hash of
+    both as tested; a revision takes the tests of the pairs unchanged and makes the others.
+    The switch given a cap over the head (the unchanged screw's core no longer passes it),
+    then the screw given a smaller head (its core passes the unchanged switch again): the
+    thread passes follow, and every matrix is that of --full. A kept test is taken (one gone
+    bad is read as it is, as the kept geometry is), and --full makes every test again."""
+    import_assembly(_thread_product(head=1.9 * MM, cap=False), projects_dir=projects)
+    store = Store.open("threaded", projects)
+    analyze(store, workers=1)
+    meta = store.load_result("relations").meta
+    assert np.array_equal(meta["frame"], np.eye(3))
+    assert _threads(store) == {("screw_1", "switch")}  # its core through the switch's hole
+    assert len(meta["thread_tests"]) == 2  # against the switch and the cover over its head
+    _revise(store, projects, head=1.9 * MM, cap=True)
+    assert _threads(store) == set()  # the head does not pass the switch's cap
+    _revise(store, projects, head=1.4 * MM, cap=True)
+    assert _threads(store) == {("screw_1", "switch")}  # a 1.4 mm head does
+    # the kept tests are taken: gone bad in the store, they are read as they are ...
+    r = store.load_result("relations")
+    keys = _body_keys(store)
+    assert {i for _, i, _ in r.meta["thread_tests"]} == {keys["switch"], keys["cover"]}
+    bad = [[f, i, not p] for f, i, p in r.meta["thread_tests"]]
+    store.save_result("relations", r.arrays, {**r.meta, "thread_tests": bad}, r.input_hash)
+    revised = _thread_product(head=1.4 * MM, cap=True)
+    base = next(p for p in revised.parts if p.name == "base")
+    base.vertices = base.vertices + np.array([1e-3, 0.0, 0.0])  # far from the screw
+    import_assembly(revised, projects_dir=projects, force=True)
+    analyze(store, workers=1)
+    assert _threads(store) == {("screw_1", "cover")}
+    # ... and --full makes every test again
+    analyze(store, workers=1, full=True)
+    assert _threads(store) == {("screw_1", "switch")}
