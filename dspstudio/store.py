@@ -1087,16 +1087,31 @@ class Store:
 
     def save_result(
         self, kind: str, arrays: dict[str, np.ndarray], meta: dict, input_hash: str
-    ) -> None:
+    ) -> Result:
         """Store the result of an analysis, replacing the previous one of that kind (also one
-        another process wrote meanwhile: an upsert, no read before the write)."""
+        another process wrote meanwhile: an upsert, no read before the write); the result as
+        `load_result` reads it back (its meta through JSON)."""
         row = {"kind": kind, "created": _now(), "input_hash": input_hash,
                "meta": json.dumps(meta), "arrays": pack_arrays(arrays)}
         insert = sqlite_insert(ResultRow)
+        before = self._state()
         with self.session() as s:
             s.execute(insert.on_conflict_do_update(
                 index_elements=[ResultRow.kind],
                 set_={c: insert.excluded[c] for c in row if c != "kind"}), [row])
+        self._carry("assembly", before)  # a result is no part: the parts' hash holds
+        return Result(kind, {k: np.asarray(v) for k, v in arrays.items()}, json.loads(row["meta"]),
+                      input_hash, row["created"])
+
+    def _carry(self, kind: str, before: tuple) -> None:
+        """After one commit of this store that changed nothing the hash `kind` reads: the hash
+        known at the state `before` it holds at the state after, where no other commit came
+        between (else it is computed again when next asked)."""
+        known = self._hashes.get(kind)
+        if known is not None and known[0] == before:
+            after = self._state()
+            if after == (before[0], before[1], before[2] + 1):
+                self._hashes[kind] = (after, known[1])
 
     def load_result(self, kind: str) -> Result | None:
         with self._reading() as s:

@@ -430,10 +430,11 @@ def analyze(
         # kept apart from "if" (the sweeps), which a revision reuses whatever the labels
         "threads": c.threads,
     }
-    store.save_result(KIND, arrays, meta, input_hash)
+    saved = store.save_result(KIND, arrays, meta, input_hash)
     # parts locked one by one that leave together as one piece: set in their group's largest
-    # part, and the matrices computed again over the bodies that makes (few pairs change)
-    trapped = trapped_marks(store, volume) if _round < TRAPPED_ROUNDS else []
+    # part, and the matrices computed again over the bodies that makes (few pairs change);
+    # from the result as saved and the product with the labels saved (save_captive), not read
+    trapped = trapped_marks(store, volume, saved, assembly) if _round < TRAPPED_ROUNDS else []
     if trapped:
         save_captive(store, trapped)
         by_name = {p.name: p for p in assembly.parts}

@@ -13,10 +13,10 @@ from datetime import UTC, datetime
 import numpy as np
 from sqlalchemy import select
 
-from dspstudio.core.assembly import FASTENER_TASKS, Labels
+from dspstudio.core.assembly import FASTENER_TASKS, Assembly, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
 from dspstudio.core.threads import with_threads
-from dspstudio.store import PartRow, ProductRow, Store
+from dspstudio.store import PartRow, ProductRow, Result, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
 
@@ -53,19 +53,23 @@ def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np
     return out
 
 
-def trapped_marks(store: Store, volume: dict[int, float]) -> list[Mark]:
+def trapped_marks(store: Store, volume: dict[int, float], result: Result | None = None,
+                  assembly: Assembly | None = None) -> list[Mark]:
     """(part, host, why) for every part of a trapped group (`core.captive.trapped_groups`) of
     the stored analysis, host its largest part; parts whose permanent label the operator or
-    the name set are left, and so is a group any of whose parts is left."""
+    the name set are left, and so is a group any of whose parts is left. result, assembly :
+    the analysis as stored and its product with the labels stored, where at hand (else read:
+    `load_plan_input`)."""
     from dspstudio.pipeline.planning import load_plan_input  # planning reads analysis results
 
-    inp = load_plan_input(store, geometry_only=True).inp
+    inp = load_plan_input(store, geometry_only=True, result=result, assembly=assembly).inp
     vol = np.array([volume.get(int(i), 0.0) for i in inp.ids])
-    rows = {r["name"]: r for r in store.part_table()}
+    source = ({p.name: p.labels.source for p in assembly.parts} if assembly is not None
+              else {r["name"]: r["label_source"] for r in store.part_table()})
     out: list[Mark] = []
     for group, host, free in trapped_groups(inp, vol):
         others = [k for k in group if k != host]
-        if any(rows[inp.names[k]]["label_source"].get("permanent") in KEPT for k in others):
+        if any(source[inp.names[k]].get("permanent") in KEPT for k in others):
             continue
         why = (f"trapped with {inp.names[host]!r}: the {len(group)} parts lock each other one "
                f"by one but leave together along {' or '.join(free)}, so they come out as one "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dspstudio.core.assembly import root_index
+from dspstudio.core.assembly import Assembly, root_index
 from dspstudio.core.ccg import INITIALISERS, removable
 from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.joints import apply_joints
@@ -29,7 +29,7 @@ from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
 from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
-from dspstudio.store import Run, Store
+from dspstudio.store import Result, Run, Store
 
 PLAN_KIND = "plan"
 
@@ -50,23 +50,26 @@ class PlanContext:
         return apply_joints(self.raw_if, joints, self.manual)
 
 
-def load_plan_input(store: Store, geometry_only: bool = False) -> PlanContext:
+def load_plan_input(store: Store, geometry_only: bool = False, result: Result | None = None,
+                    assembly: Assembly | None = None) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale.
 
     geometry_only: the matrices, labels and joints alone, without deciding tools (every robot
     part gets the placeholder tool "robot") or reading robot motions: what the analysis needs
-    to find trapped groups, at a fraction of the time.
+    to find trapped groups, at a fraction of the time. result, assembly : the relations result
+    and the product as stored (what the analysis just saved, and its product with the labels
+    it saved), instead of reading them again.
     """
     from dspstudio.pipeline.tools import changed_tools, load_tools
 
-    rel = load_relations(store)  # DspError when missing or stale
+    rel = load_relations(store) if result is None else result  # DspError when missing, stale
     name = store.name
     input_hash = store.plan_hash()
     assignment = None if geometry_only else load_tools(store)  # every part's tool, decided once
     if_, _ = apply_overrides(store, rel)
     a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
     ids = np.asarray(a["parts"], dtype=np.int64)
-    assembly = store.load_assembly()
+    assembly = store.load_assembly() if assembly is None else assembly
     by_id = {p.id: p for p in assembly.parts}
     table = {r["id"]: r for r in store.part_table()}
     missing = [int(i) for i in ids if int(i) not in by_id]

@@ -232,6 +232,26 @@ def test_hashes_are_kept_until_the_store_changes_here_or_elsewhere(as1_store):
     assert as1_store.plan_hash() == first  # no overrides: the plan hash is the assembly's
 
 
+
+def test_a_saved_result_keeps_the_parts_hash_a_part_changed_elsewhere_does_not(as1_store):
+    """A result is no part: the parts' hash known before saving one holds after it (not read
+    and computed again), but where another connection changed a part before the save, the
+    next hash is computed again and is the new one."""
+    computed = []
+    compute = as1_store._assembly_hash
+    as1_store._assembly_hash = lambda: computed.append(1) or compute()
+    first = as1_store.assembly_hash()
+    saved = as1_store.save_result("relations", {"x": np.arange(3)}, {"m": (1, 2)}, first)
+    assert as1_store.assembly_hash() == first and len(computed) == 1
+    assert saved.meta == {"m": [1, 2]} == as1_store.load_result("relations").meta
+    rod = next(r["id"] for r in as1_store.part_table() if r["name"] == "rod")
+    with Store.open(as1_store.path) as other:  # another connection (as another process)
+        other.set_labels([rod], value=True)
+    as1_store.save_result("relations", {"x": np.arange(3)}, {}, first)
+    assert as1_store.assembly_hash() != first and len(computed) == 2
+    with Store.open(as1_store.path) as fresh:
+        assert fresh.assembly_hash() == as1_store.assembly_hash()
+
 def test_a_store_of_schema_version_5_gets_the_geometry_cache_and_drops_its_cache_rows(
         as1_store, projects):
     """Version 5 kept the body geometry as result rows "cache:<key>": the upgrade drops them
