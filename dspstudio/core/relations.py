@@ -264,7 +264,9 @@ def corner_normals(
     fo, fx = sf[own], sf[other]
     cosang = np.einsum("ij,ij->i", normal[fo], normal[fx])
     w = np.where(cosang >= cos_min, wa[other], 0.0)
-    np.add.at(acc, own, w[:, None] * normal[fx])
+    contrib = w[:, None] * normal[fx]
+    for c in range(3):  # np.add.at(acc, own, contrib), in the same order, column by column
+        acc[:, c] = np.bincount(own, weights=contrib[:, c], minlength=len(acc))
     for a, n in zip(start[fan], size[fan], strict=True):  # a few fan centres per mesh
         idx = np.arange(a, a + n)
         nf = normal[sf[idx]]
@@ -305,49 +307,68 @@ def clip_halfplane(
     P : (n, M, 2) float polygon vertices (first cnt valid), cnt : (n,) int,
     A : (n, 2) float, b : (n,) float. Returns (n, M', 2), (n,) int.
     """
-    n, M, _ = P.shape
-    if n == 0:
+    if len(P) == 0:
         return P, cnt
+    X, Y, cnt = _clip_xy(P[..., 0], P[..., 1], cnt, A[:, 0], A[:, 1], b)
+    return np.stack([X, Y], axis=2), cnt
+
+
+def _clip_xy(X, Y, cnt, ax, ay, b):
+    """`clip_halfplane` on the polygons' x and y (n, M) apart: (n, M') x, y and (n,) counts.
+
+    Each vertex is kept if inside, then followed by the edge's crossing if the edge crosses;
+    the polygons' left-over slots are 0.
+    """
+    n, M = X.shape
     rows = np.arange(n)
     valid = np.arange(M)[None, :] < cnt[:, None]
-    Q = np.roll(P, -1, axis=1)  # the next vertex; the last valid one wraps to the first
     last = np.maximum(cnt - 1, 0)
-    Q[rows, last] = P[:, 0]
-    s = P[..., 0] * A[:, None, 0] + P[..., 1] * A[:, None, 1] + b[:, None]
-    sn = np.roll(s, -1, axis=1)
-    sn[rows, last] = s[:, 0]
+
+    def following(V):  # the next vertex; the last valid one wraps to the first
+        W = np.roll(V, -1, axis=1)
+        W[rows, last] = V[:, 0]
+        return W
+
+    s = X * ax[:, None] + Y * ay[:, None] + b[:, None]
+    sn = following(s)
     ins = s >= 0
     emit = valid & ins
     cross = valid & (ins != (sn >= 0))
-    den = s - sn
-    t = np.divide(s, den, out=np.zeros_like(s), where=cross)
+    t = np.divide(s, s - sn, out=np.zeros_like(s), where=cross)
     mask = np.empty((n, 2 * M), dtype=bool)
     mask[:, 0::2] = emit
     mask[:, 1::2] = cross
-    dest = np.cumsum(mask, axis=1, dtype=np.int64)
-    newcnt = dest[:, -1]
+    r, c = np.nonzero(mask)  # row by row, in order: where each kept point comes from
+    newcnt = np.bincount(r, minlength=n)
     width = max(int(newcnt.max()), 1)
-    dest = np.where(mask, dest - 1, width)  # the sources left out go to a spare last column
-    src = np.empty((n, 2 * M, 2))
-    src[:, 0::2] = P
-    src[:, 1::2] = P + t[..., None] * (Q - P)
-    out = np.zeros((n, width + 1, 2))
-    out.reshape(-1, 2)[(dest + (width + 1) * rows[:, None]).reshape(-1)] = src.reshape(-1, 2)
-    return out[:, :width], newcnt
+    slot = r * width + (np.arange(len(r)) - (np.cumsum(newcnt) - newcnt)[r])
+    out = []
+    for V in (X, Y):
+        src = np.empty((n, 2 * M))
+        src[:, 0::2] = V
+        src[:, 1::2] = V + t * (following(V) - V)
+        W = np.zeros(n * width)
+        W[slot] = src.reshape(-1)[r * (2 * M) + c]
+        out.append(W.reshape(n, width))
+    return out[0], out[1], newcnt
 
 
 def clip_triangle(P: np.ndarray, cnt: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Clip convex polygons (n, M, 2) by triangles T (n, 3, 2) of either orientation."""
+    if len(P) == 0:
+        return P, cnt
     e1 = T[:, 1] - T[:, 0]
     e2 = T[:, 2] - T[:, 0]
     sgn = np.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    X, Y = np.ascontiguousarray(P[..., 0]), np.ascontiguousarray(P[..., 1])
     for a in range(3):
         p, q = T[:, a], T[:, (a + 1) % 3]
         e = q - p
         A = sgn[:, None] * np.column_stack([-e[:, 1], e[:, 0]])  # inward normal of edge
         b = -np.einsum("nk,nk->n", A, p)
-        P, cnt = clip_halfplane(P, cnt, A, b)
-    return P, cnt
+        X, Y, cnt = _clip_xy(X, Y, cnt, np.ascontiguousarray(A[:, 0]),
+                             np.ascontiguousarray(A[:, 1]), b)
+    return np.stack([X, Y], axis=2), cnt
 
 
 def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
@@ -506,10 +527,10 @@ def _leaves(lo: np.ndarray, hi: np.ndarray, normal: np.ndarray | None = None):
     span = np.maximum(cen.max(axis=0) - cen.min(axis=0), 1e-300)
     bits = max(1, 30 // max(len(fin), 1))
     q = ((cen - cen.min(axis=0)) / span * ((1 << bits) - 1)).astype(np.int64)
-    code = np.zeros(n, np.int64)
-    for b in range(bits - 1, -1, -1):
-        for c in range(len(fin)):
-            code = (code << 1) | ((q[:, c] >> b) & 1)
+    # the Morton code: bit b of coordinate c goes to bit b * D + (D - 1 - c), D coordinates
+    D, b = len(fin), np.arange(bits)
+    at = b[None, :] * D + (D - 1 - np.arange(D))[:, None]  # (D, bits)
+    code = (((q[:, :, None] >> b) & 1) << at).sum(axis=(1, 2))
     med = max(float(np.median(ext)), 1e-300)
     cls = np.clip(np.floor(np.log2(np.maximum(ext, 1e-300) / med) / 2), 0, 3).astype(np.int64)
     side = np.zeros(n, np.int64)
@@ -689,11 +710,19 @@ def blocked_translation(
     lo_b = np.column_stack([lo_i2[gi], np.full(len(gi), -np.inf)])
     hi_b = np.column_stack([hi_i2[gi], di[gi].max(axis=1)])
     # leaf pairs likeliest to block first (i's faces farthest ahead of k's), then face pairs
-    # in that order, in growing batches: a blocked sweep usually ends in the first small batch
+    # in that order, in growing batches: a blocked sweep usually ends in the first small batch.
+    # Where all of i lies ahead of all of k (a part further along a row), any pair whose
+    # overlap is wide blocks: those come first (a facet seen edge-on overlaps too thinly)
+    apart = di[gi].min() > dk[fk].max()
     tested = 0
     for ia, ib in _pair_chunks(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs, rank=2):
         ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
-        order = np.argsort(-ahead, kind="stable")
+        if apart:  # every face pair that overlaps widely enough blocks: the widest first
+            wide = np.minimum(*(np.minimum(hi_a[ia, c], hi_b[ib, c])
+                                - np.maximum(lo_a[ia, c], lo_b[ib, c]) for c in range(2)))
+            order = np.argsort(-wide, kind="stable")
+        else:
+            order = np.argsort(-ahead, kind="stable")
         A = fk[ia[order]]
         B = gi[ib[order]]
         for a, b in _batches(A, B, s.chunk_pairs):
