@@ -376,12 +376,14 @@ def polygon_width(P: np.ndarray, cnt: np.ndarray) -> np.ndarray:
     n, M, _ = P.shape
     if n == 0 or M == 0:
         return np.zeros(n)
+    X, Y = np.ascontiguousarray(P[..., 0]), np.ascontiguousarray(P[..., 1])
     idx = np.arange(M)
     valid = idx[None, :] < cnt[:, None]
     nxt = (idx[None, :] + 1) % np.maximum(cnt, 1)[:, None]
-    Q = np.take_along_axis(P, nxt[..., None].repeat(2, axis=2), axis=1)
-    cr = np.where(valid, P[..., 0] * Q[..., 1] - P[..., 1] * Q[..., 0], 0.0)
-    ln = np.where(valid, np.linalg.norm(Q - P, axis=2), 0.0)
+    QX, QY = np.take_along_axis(X, nxt, axis=1), np.take_along_axis(Y, nxt, axis=1)
+    cr = np.where(valid, X * QY - Y * QX, 0.0)
+    dx, dy = QX - X, QY - Y
+    ln = np.where(valid, np.sqrt(dx * dx + dy * dy), 0.0)  # as np.linalg.norm sums them
     area = 0.5 * np.abs(cr.sum(axis=1))
     per = ln.sum(axis=1)
     w = np.divide(2 * area, per, out=np.zeros(n), where=per > 0)
@@ -441,8 +443,8 @@ def thin_pairs(Ta: np.ndarray, Tb: np.ndarray, width: np.ndarray | float) -> np.
             hi = np.maximum(np.maximum(d[0], d[1]), d[2])
             ext = np.minimum(ext, np.minimum(hi, h) - np.maximum(lo, 0.0))
             inside.append(d)
-        frames.append((bad, [np.minimum(np.minimum(inside[0][v], inside[1][v]), inside[2][v])
-                             for v in range(3)]))
+        frames.append((bad, length, [np.minimum(np.minimum(inside[0][v], inside[1][v]),
+                                                inside[2][v]) for v in range(3)]))
     (a, (dax, day)), (b, (dbx, dby)) = strips
     sin_phi = np.abs(dax * dby - day * dbx)
     q = 4.0 - np.pi * sin_phi
@@ -452,18 +454,23 @@ def thin_pairs(Ta: np.ndarray, Tb: np.ndarray, width: np.ndarray | float) -> np.
         return np.zeros(n, dtype=bool)
     width = width[thin]
     xa, ya, xb, yb = ([v[thin] for v in w] for w in (xa, ya, xb, yb))
-    size = np.maximum.reduce([np.abs(v) for v in (*xa, *ya, *xb, *yb)])
+    size = np.abs(xa[0])
+    for v in (*xa[1:], *ya, *xb, *yb):
+        size = np.maximum(size, np.abs(v))
     delta = noise_diameter(size, width)
     keep = np.zeros(len(thin), dtype=bool)  # degenerate, or a vertex within reach of the other
-    for (x, y), (bad, inside) in zip(((xb, yb), (xa, ya)), frames, strict=True):
+    # U = Tb (its corners in Ta: frames[0]), then U = Ta; U's own edge lengths from its frame
+    for (x, y), (bad, _, inside), (_, length, _) in zip(((xb, yb), (xa, ya)), frames,
+                                                        frames[::-1], strict=True):
         keep |= bad[thin]
         fx = [x[(c + 1) % 3] - x[c] for c in range(3)]
         fy = [y[(c + 1) % 3] - y[c] for c in range(3)]
+        edge = [v[thin] for v in length]  # np.hypot(fx[c], fy[c]), computed above
         for c in range(3):  # U's vertex c: how far a collapsed overlap there may lie from it
             ax, ay, bx, by = fx[c], fy[c], -fx[c - 1], -fy[c - 1]  # the two edges at vertex c
             cr = np.abs(ax * by - ay * bx)
             dot = ax * bx + ay * by
-            den = np.hypot(ax, ay) * np.hypot(bx, by) + dot  # cr / tan(theta / 2)
+            den = edge[c] * edge[c - 1] + dot  # cr / tan(theta / 2)
             reach = delta * (1.0 + np.divide(den, 2.0 * cr, out=np.full(len(thin), np.inf),
                                              where=cr > 0))
             keep |= inside[c][thin] >= -reach
@@ -481,12 +488,13 @@ def noise_diameter(C, width):
 
 
 def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
-    """Per face, cached: (m, 3, 4) the inward unit normals of its edges in its own plane (column
-    c: edge c from corner c to c + 1) and the face's normal (column 3), (m, 4) their offsets
-    (u . x >= offset inside; the height above the plane is normal . x - offset), and (m,) the
-    most `thin_pairs` reaches from a corner of the face, in units of `noise_diameter`, in any
-    projection onto a plane within 45 degrees of its own (angles there are at least
-    sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2)."""
+    """Per face, cached: (m, 4, 4) the inward unit normals of its edges in its own plane (column
+    c: edge c from corner c to c + 1; u . x >= offset inside) and the face's normal (column 3;
+    the height above the plane is normal . x - offset), their offsets negated in row 3 (a
+    corner (x, 1) times it gives the four); (m,) the most `thin_pairs` reaches from a corner
+    of the face, in units of `noise_diameter`, in any projection onto a plane within 45 degrees
+    of its own (angles there are at least sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2);
+    and (m, 3, 4) its corners (x, 1)."""
     key = ("in_plane",)
     if key not in part.cache:
         e = np.roll(part.tri, -1, axis=1) - part.tri
@@ -498,7 +506,9 @@ def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
         theta = _corner_angles(part.tri).min(axis=1)
         t = np.tan(theta / 2)
         reach = 1.0 + np.divide(2.0, t, out=np.full(len(t), np.inf), where=t > 0)
-        part.cache[key] = (np.ascontiguousarray(axes.transpose(0, 2, 1)), off, reach)
+        planes = np.concatenate([axes.transpose(0, 2, 1), -off[:, None, :]], axis=1)
+        corners = np.concatenate([part.tri, np.ones((len(part.tri), 3, 1))], axis=2)
+        part.cache[key] = (np.ascontiguousarray(planes), reach, np.ascontiguousarray(corners))
     return part.cache[key]
 
 
@@ -1013,7 +1023,7 @@ def _face_pair_chunks(k: PartGeometry, i: PartGeometry, s: RelationSettings, del
                       chunk: int):
     """The pairs of `_face_pairs`, in chunks of at most `chunk` candidates."""
     m = max(s.clearance, s.overlap_depth)
-    reach_k, reach_i = _in_plane(k)[2], _in_plane(i)[2]
+    reach_k, reach_i = _in_plane(k)[1], _in_plane(i)[1]
     # k's faces swept over the slab [-overlap_depth, clearance] along their normals (with a
     # margin of float noise): i's face must reach into that prism. `_near_pairs` keeps a pair
     # f, g beyond k's edges by up to delta (reach_k[f] + reach_i[g]) (as far as `thin_pairs`
@@ -1046,10 +1056,10 @@ def _near_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The pairs (A, B) of faces of k and i that may touch: i's face within reach of k's in its
     plane (`thin_pairs`) and reaching the slab above it."""
-    axes, off, reach_k = _in_plane(k)
-    reach_i = _in_plane(i)[2]
+    planes, reach_k, _ = _in_plane(k)
+    _, reach_i, corners = _in_plane(i)
     # d[n, v, c]: i's corner v against k's edge c (c < 3), and its height above k's plane (3)
-    d = i.tri[B] @ axes[A] - off[A][:, None, :]
+    d = corners[B] @ planes[A]
     # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
     # reach, the pair is apart for `thin_pairs` too, without projecting it
     top = np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2])  # (n, 4): the most over corners

@@ -228,7 +228,7 @@ def test_box_cull_keeps_the_faces_the_in_plane_cull_keeps():
 
     shape = beyond([[0.0] * len(shares)] * 3)  # the same triangles on the edges: their reach
     delta = noise_diameter(0.5, s.lateral_tol)
-    keep = delta * (_in_plane(k)[2][0] + _in_plane(shape)[2]).reshape(3, -1)
+    keep = delta * (_in_plane(k)[1][0] + _in_plane(shape)[1]).reshape(3, -1)
     i = beyond(keep * np.array(shares))
     assert max(np.abs(k.tri).max(), np.abs(i.tri).max()) == 0.5  # delta is the pairs' own
     assert (i.normal[:, 2] == -1).all() and keep.min() > 10 * s.depth_eps
