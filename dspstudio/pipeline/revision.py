@@ -34,9 +34,9 @@ THREADS_VERSION = 1
 
 def part_hash(vertices: np.ndarray, faces: np.ndarray) -> str:
     """SHA-256 of one part's mesh in the product frame (so of its geometry and its pose)."""
-    h = hashlib.sha256(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h = hashlib.sha256(np.ascontiguousarray(vertices, dtype=np.float64))  # bytes, no copy
     h.update(b"|")
-    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64))
     return h.hexdigest()
 
 
@@ -49,12 +49,12 @@ def body_key(vertices: np.ndarray, faces: np.ndarray, settings: RelationSettings
     """The hash of what `part_geometry` computes one body's geometry from: its vertices (in the
     product frame, as analysed), faces and the settings, and of the code (GEOMETRY_VERSION,
     dspstudio's version, the fields kept)."""
-    h = hashlib.blake2b(digest_size=20)
+    h = hashlib.sha256()  # SHA-256: faster than BLAKE2 where the CPU computes it
     h.update(json.dumps([GEOMETRY_VERSION, __version__, _FIELDS, settings.as_dict()],
                         sort_keys=True).encode())
-    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64))  # their bytes, not a copy
     h.update(b"|")
-    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64))
     return h.hexdigest()
 
 
@@ -63,7 +63,7 @@ def fastener_key(body: str, axis: np.ndarray, frame: FrameSettings) -> str:
     a test passes: its body (`body_key`: mesh as analysed, relation settings, code), its own
     oblique axis (0 where none: then its `fastener_axis`), the frame, thread and joint settings
     and THREADS_VERSION."""
-    h = hashlib.blake2b(digest_size=20)
+    h = hashlib.sha256()
     h.update(json.dumps([THREADS_VERSION, frame.as_dict(), ThreadSettings().as_dict(),
                          JointSettings().as_dict(), body], sort_keys=True).encode())
     h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
