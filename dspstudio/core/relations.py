@@ -519,6 +519,9 @@ def _span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 LEAF = 16  # faces per leaf of the box hierarchy of `_pair_chunks`
+# _SPREAD[D][x]: the 8 bits of x moved to every D-th bit (bit b to bit b * D), for Morton codes
+_SPREAD = {D: np.array([sum(((x >> b) & 1) << (b * D) for b in range(8)) for x in range(256)],
+                       dtype=np.int64) for D in (1, 2, 3)}
 
 
 def _leaves(lo: np.ndarray, hi: np.ndarray, normal: np.ndarray | None = None):
@@ -538,9 +541,12 @@ def _leaves(lo: np.ndarray, hi: np.ndarray, normal: np.ndarray | None = None):
     bits = max(1, 30 // max(len(fin), 1))
     q = ((cen - cen.min(axis=0)) / span * ((1 << bits) - 1)).astype(np.int64)
     # the Morton code: bit b of coordinate c goes to bit b * D + (D - 1 - c), D coordinates
-    D, b = len(fin), np.arange(bits)
-    at = b[None, :] * D + (D - 1 - np.arange(D))[:, None]  # (D, bits)
-    code = (((q[:, :, None] >> b) & 1) << at).sum(axis=(1, 2))
+    D = len(fin)
+    code = np.zeros(n, np.int64)
+    for c in range(D):
+        for j in range(0, bits, 8):  # a byte at a time, its bits spread by a table
+            byte = (q[:, c] >> j) & 255
+            code |= _SPREAD[D][byte] << (j * D + D - 1 - c)
     med = max(float(np.median(ext)), 1e-300)
     cls = np.clip(np.floor(np.log2(np.maximum(ext, 1e-300) / med) / 2), 0, 3).astype(np.int64)
     side = np.zeros(n, np.int64)
