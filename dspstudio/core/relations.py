@@ -1224,7 +1224,7 @@ def relations(
     trans, contact = broad_phase(geoms, s)
     tasks = [*trans, *contact]
     n = default_workers() if workers is None else workers
-    chunks = task_chunks(geoms, tasks, max(8, 4 * n))
+    chunks = task_chunks(geoms, tasks, max(8, 16 * n))  # small: short tails, as `analyze`
     parts = run_chunks(
         _chunk,
         chunks,
