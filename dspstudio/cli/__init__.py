@@ -37,6 +37,14 @@ def main() -> None:
     except KeyboardInterrupt:  # before the command started (typer builds its commands first)
         sys.stderr.write(_INTERRUPTED)
         raise SystemExit(130) from None
+    except SystemExit as exc:
+        # typer ends a Ctrl-C while it parses the arguments (it loads pydantic for that, before
+        # the command starts) in a silent exit 130 (Exit(130) from the KeyboardInterrupt): say
+        # it as every other Ctrl-C is said (the command's own end in 130 has no such cause)
+        if exc.code == 130 and isinstance(getattr(exc.__context__, "__cause__", None),
+                                          KeyboardInterrupt):
+            sys.stderr.write(_INTERRUPTED)
+        raise
     finally:
         # the command is over: a late Ctrl-C has nothing left to stop and must not trip the
         # interpreter's exit

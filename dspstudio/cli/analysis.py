@@ -21,8 +21,6 @@ from dspstudio.cli.common import (
     scheduler_option,
     workers_option,
 )
-from dspstudio.core.relations import RelationSettings
-from dspstudio.pipeline import analysis as ops
 
 
 @app.command()
@@ -44,6 +42,8 @@ def analyze(
 ) -> None:
     """Compute the relation matrices (IF, CF, CS, CT) and store them with the product."""
     from dspstudio.cli.common import progress_bar
+    from dspstudio.core.relations import RelationSettings
+    from dspstudio.pipeline import analysis as ops
 
     settings = replace(RelationSettings(), clearance=ops.parse_length(clearance))
     with open_store(product, projects) as store, progress_bar("analyze") as progress:
@@ -61,6 +61,8 @@ def matrices(
     projects: projects_option = None,
 ) -> None:
     """Show the stored relation matrices (indexed j, i, k: part k moving relative to part i)."""
+    from dspstudio.pipeline import analysis as ops
+
     with open_store(product, projects) as store:
         data, stale = ops.matrices_json(store)
     if stale:

@@ -1,4 +1,10 @@
-"""What every CLI command shares: the typer app, the store options, error handling."""
+"""What every CLI command shares: the typer app, the store options, error handling.
+
+The command line starts light: `dspstudio --help` and a short command such as `parts` load only
+what they use. Each command imports its pipeline (and the store, numpy, sqlalchemy, pymoo...)
+when it runs, inside `fail_on_error`, so a Ctrl-C while they load is the same one line and exit
+130; tests/cli/test_startup.py checks that the heavy libraries stay out.
+"""
 
 from __future__ import annotations
 
@@ -7,16 +13,17 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from sqlalchemy import event
-from sqlalchemy.orm import Session
 
 from dspstudio.errors import DspError
-from dspstudio.store import Store
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
+
+    from dspstudio.store import Store
 
 app = typer.Typer(
     name="dspstudio",
@@ -53,28 +60,38 @@ scheduler_option = Annotated[
 
 def open_store(product: str, projects: Path | None) -> Store:
     """Open a product's store, or fail with a message naming the product."""
+    from dspstudio.store import Store
+
     return Store.open(product, projects)
 
 
 _saves = [0]  # transactions this process committed that wrote something
 
 
-@event.listens_for(Session, "after_flush")
 def _wrote(session: Session, _flush_context) -> None:
     session.info["wrote"] = True
 
 
-@event.listens_for(Session, "do_orm_execute")
 def _wrote_by_statement(state) -> None:
     # an upsert or a bulk delete (Session.execute of an insert, update or delete) flushes nothing
     if state.is_insert or state.is_update or state.is_delete:
         state.session.info["wrote"] = True
 
 
-@event.listens_for(Session, "after_commit")
 def _committed(session: Session) -> None:
     if session.info.pop("wrote", False):
         _saves[0] += 1
+
+
+@functools.cache
+def _count_saves() -> None:
+    """Count the commits that wrote something, from the first command on (loads sqlalchemy)."""
+    from sqlalchemy import event
+    from sqlalchemy.orm import Session
+
+    event.listen(Session, "after_flush", _wrote)
+    event.listen(Session, "do_orm_execute", _wrote_by_statement)
+    event.listen(Session, "after_commit", _committed)
 
 
 INTERRUPTED = "interrupted; the store is unchanged"
@@ -93,6 +110,7 @@ def fail_on_error(command: Callable) -> Callable:
     def wrapper(*args, **kwargs):
         saves = _saves[0]
         try:
+            _count_saves()
             return command(*args, **kwargs)
         except DspError as exc:
             err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
@@ -116,6 +134,8 @@ def echo_json(data) -> None:
 @contextmanager
 def progress_bar(label: str) -> Iterator:
     """A rich progress bar on stderr, as a Progress callback."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     with Progress(
         TextColumn(label),
         BarColumn(),

@@ -7,8 +7,6 @@ from typing import Annotated
 import typer
 
 from dspstudio.cli.common import app, console, fail_on_error, projects_option
-from dspstudio.pipeline.product import import_assembly
-from dspstudio.store import Store
 
 
 @app.command()
@@ -30,7 +28,9 @@ def demo(
     from dspstudio.pipeline.analysis import run_analysis_for_demo
     from dspstudio.pipeline.export import run_export_for_demo
     from dspstudio.pipeline.planning import run_plan_for_demo
+    from dspstudio.pipeline.product import import_assembly
     from dspstudio.pipeline.robot import run_robot_for_demo
+    from dspstudio.store import Store
 
     def echo(renderable) -> None:
         console.print(renderable, highlight=False)

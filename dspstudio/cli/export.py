@@ -16,7 +16,6 @@ from dspstudio.cli.common import (
     product_option,
     projects_option,
 )
-from dspstudio.pipeline import export as ops
 
 
 @app.command("export")
@@ -57,6 +56,7 @@ def export_cmd(
 
     The MCAP is verified before it is written; one that fails is refused unless --force."""
     from dspstudio.cli.common import progress_bar
+    from dspstudio.pipeline import export as ops
 
     with open_store(product, projects) as store:
         with progress_bar("export") as progress:

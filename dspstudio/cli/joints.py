@@ -18,7 +18,6 @@ from dspstudio.cli.common import (
     projects_option,
 )
 from dspstudio.errors import DspError
-from dspstudio.pipeline import joints as ops
 
 
 @app.command()
@@ -44,6 +43,8 @@ def joints(
     projects: projects_option = None,
 ) -> None:
     """List the threaded joints (bolt or screw with its nut, hole or washer), or edit them."""
+    from dspstudio.pipeline import joints as ops
+
     edits = [
         (op, ref)
         for op, ref in (

@@ -15,7 +15,6 @@ from dspstudio.cli.common import (
     projects_option,
 )
 from dspstudio.errors import DspError
-from dspstudio.pipeline import manage as ops
 
 names_argument = Annotated[
     list[str] | None,
@@ -48,6 +47,8 @@ def delete(
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
 ) -> None:
     """Delete a product's store (refused while another process has it open)."""
+    from dspstudio.pipeline import manage as ops
+
     (product,) = _names(names, product, 1, "the product to delete: `dspstudio delete NAME` or "
                         "`dspstudio delete -p NAME`")
     if not yes and not typer.confirm(f"delete {product} and all its results and runs?"):
@@ -61,6 +62,8 @@ def delete(
 def rename(names: names_argument = None, product: maybe_product = None,
            projects: projects_option = None) -> None:  # fmt: skip
     """Rename a product (refused while another process has it open)."""
+    from dspstudio.pipeline import manage as ops
+
     product, new = _names(names, product, 2, "the product and its new name: `dspstudio rename "
                           "OLD NEW` or `dspstudio rename -p OLD NEW`")
     path = ops.rename_product(product, new, projects)
@@ -72,6 +75,8 @@ def rename(names: names_argument = None, product: maybe_product = None,
 def copy(names: names_argument = None, product: maybe_product = None,
          projects: projects_option = None) -> None:  # fmt: skip
     """Copy a product to a new name, with its labels, results and runs (also while in use)."""
+    from dspstudio.pipeline import manage as ops
+
     product, new = _names(names, product, 2, "the product and the copy's name: `dspstudio copy "
                           "NAME NEW` or `dspstudio copy -p NAME NEW`")
     path = ops.copy_product(product, new, projects)

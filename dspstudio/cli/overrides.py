@@ -18,7 +18,6 @@ from dspstudio.cli.common import (
     projects_option,
 )
 from dspstudio.errors import DspError
-from dspstudio.pipeline import overrides as ops
 
 
 @app.command()
@@ -43,6 +42,8 @@ def override(
     projects: projects_option = None,
 ) -> None:
     """Override one entry of the interference-free matrix: PART along --dir from --from."""
+    from dspstudio.pipeline import overrides as ops
+
     with open_store(product, projects) as store:
         if clear:
             if free is not None:
@@ -93,6 +94,8 @@ def blocks(
     projects: projects_option = None,
 ) -> None:
     """What blocks a part: per direction, the parts in its way (overrides marked)."""
+    from dspstudio.pipeline import overrides as ops
+
     with open_store(product, projects) as store:
         b = ops.blocks(store, part)
     if json:

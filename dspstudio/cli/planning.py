@@ -21,16 +21,15 @@ from dspstudio.cli.common import (
     progress_bar,
     projects_option,
 )
-from dspstudio.core.sequence import PlanSettings
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.errors import DspError
-from dspstudio.pipeline import planning as ops
 
 experiment_app = typer.Typer(
     help="The paper's experiments: initialisers and ablations.", no_args_is_help=True
 )
 app.add_typer(experiment_app, name="experiment")
 
-_D = PlanSettings()
+_D = PlanSettings  # the defaults, read off the class (an instance checks its directions: numpy)
 
 
 def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers):
@@ -118,6 +117,8 @@ def plan_cmd(
     json: json_option = False,
 ) -> None:
     """Search the best removal sequence on the stored matrices and store the run."""
+    from dspstudio.pipeline import planning as ops
+
     settings = _settings(
         generations, iterations, population, seed, init, algorithm, objectives, workers or None
     )
@@ -168,6 +169,8 @@ def show_cmd(
     json: json_option = False,
 ) -> None:
     """Print the best plan of a run."""
+    from dspstudio.pipeline import planning as ops
+
     with open_store(product, projects) as store:
         result = ops.show(store, run).to_json()
     if json:
@@ -188,6 +191,8 @@ def runs_cmd(
     product: product_option, projects: projects_option = None, json: json_option = False
 ) -> None:
     """List the stored runs of a product."""
+    from dspstudio.pipeline import planning as ops
+
     with open_store(product, projects) as store:
         rows = ops.runs(store)
         now = store.revision()
@@ -249,6 +254,8 @@ def check_cmd(
     json: json_option = False,
 ) -> None:
     """Check one sequence step by step and say why a step fails."""
+    from dspstudio.pipeline import planning as ops
+
     try:
         ids = [int(x) for x in sequence.replace(" ", "").split(",") if x]
     except ValueError:
@@ -285,6 +292,8 @@ def choose_cmd(
 ) -> None:
     """Make a sequence (an alternative) the run's plan for show, export and MCAP; the search's
     best sequence chosen again restores it."""
+    from dspstudio.pipeline import planning as ops
+
     ids = _sequence_ids(sequence)
     with open_store(product, projects) as store:
         result = ops.choose(store, run, ids).to_json()
@@ -316,6 +325,8 @@ def experiment_init_cmd(
     json: json_option = False,
 ) -> None:
     """Feasible, stable and available rates of every initialiser."""
+    from dspstudio.pipeline import planning as ops
+
     with open_store(product, projects) as store, progress_bar("init") as progress:
         rates = ops.experiment_init(store, trials, seed, progress)
     if json:
@@ -347,6 +358,8 @@ def experiment_ablation_cmd(
     json: json_option = False,
 ) -> None:
     """The paper's comparison: proposed, w/o CCGI, w/o NSGA-III, w/o and only each objective."""
+    from dspstudio.pipeline import planning as ops
+
     settings = PlanSettings(
         generations=generations, iterations=iterations, population=population, seed=seed
     )

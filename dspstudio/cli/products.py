@@ -21,10 +21,8 @@ from dspstudio.cli.common import (
     product_option,
     projects_option,
 )
-from dspstudio.core.assembly import TASKS
+from dspstudio.core.tasks import TASKS
 from dspstudio.errors import DspError
-from dspstudio.pipeline import product as ops
-from dspstudio.store import Store, default_projects_dir
 
 
 @app.command("import")
@@ -46,6 +44,8 @@ def import_(
     projects: projects_option = None,
 ) -> None:
     """Import a product's assembly into its store (projects/<name>.dsp)."""
+    from dspstudio.pipeline import product as ops
+
     summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units,
                               patterns=patterns or ())
     console.print(summary.describe(), highlight=False, soft_wrap=True)
@@ -58,9 +58,11 @@ def import_(
 @fail_on_error
 def products(projects: projects_option = None, json: json_option = False) -> None:
     """List the stored products."""
+    from dspstudio.store import Store, default_projects_dir, list_products
+
     directory = projects or default_projects_dir()
     rows = []
-    for name in ops.list_products(directory):
+    for name in list_products(directory):
         try:
             with Store.open(name, directory) as store:
                 rows.append(store.info())
@@ -156,6 +158,8 @@ def label(
     json: json_option = False,
 ) -> None:
     """Change part labels (saved as operator edits, which win over names and inference)."""
+    from dspstudio.pipeline import product as ops
+
     with open_store(product, projects) as store:
         rows = ops.label_parts(store, part, task=task, value=value, base=base, ignore=ignore,
                                flexible=flexible, permanent=permanent)

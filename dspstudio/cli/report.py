@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -16,7 +16,9 @@ from dspstudio.cli.common import (
     product_option,
     projects_option,
 )
-from dspstudio.pipeline import report as ops
+
+if TYPE_CHECKING:
+    from dspstudio.pipeline.report import Report
 
 
 @app.command()
@@ -31,6 +33,8 @@ def report(
 ) -> None:
     """The import report: duplicated, loose, reference and empty parts, open meshes, deep
     interferences, unit suspicions; for each, what dspstudio did and how to undo it."""
+    from dspstudio.pipeline import report as ops
+
     with open_store(product, projects) as store:
         result = ops.make_report(store) if refresh else ops.load_report(store)
     if json:
@@ -39,6 +43,8 @@ def report(
     print_report(result)
 
 
-def print_report(result: ops.Report) -> None:
+def print_report(result: Report) -> None:
+    from dspstudio.pipeline import report as ops
+
     for line in ops.report_lines(result):
         console.print(line, highlight=False, soft_wrap=True, markup=False)

@@ -21,7 +21,6 @@ from dspstudio.cli.common import (
     scheduler_option,
     workers_option,
 )
-from dspstudio.pipeline import robot as ops
 
 
 @app.command()
@@ -49,6 +48,7 @@ def simulate(
 ) -> None:
     """Simulate the robot: contacts, IK, RRT-Connect trajectories and motion feasibility (MF)."""
     from dspstudio.cli.common import progress_bar
+    from dspstudio.pipeline import robot as ops
 
     settings = ops.settings_with(seed=seed)
     with open_store(product, projects) as store, progress_bar("simulate") as progress:
@@ -89,6 +89,8 @@ def tools(
     projects: projects_option = None,
 ) -> None:
     """Show each part's end-effector and why, or override one part's tool (--tool E5)."""
+    from dspstudio.pipeline import robot as ops
+
     with open_store(product, projects) as store:
         if part is not None:
             if tool is None:

@@ -17,8 +17,6 @@ from dspstudio.cli.common import (
     product_option,
     projects_option,
 )
-from dspstudio.core.suggest import SuggestSettings
-from dspstudio.pipeline import suggest as ops
 
 
 @app.command()
@@ -33,6 +31,9 @@ def suggest(
     projects: projects_option = None,
 ) -> None:
     """When no available sequence exists: the smallest sets of edits that make one exist."""
+    from dspstudio.core.suggest import SuggestSettings
+    from dspstudio.pipeline import suggest as ops
+
     settings = SuggestSettings(seed=seed)
     with open_store(product, projects) as store:
         if apply is None:

@@ -7,10 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dspstudio.core.tasks import FLAGS, TASKS  # noqa: F401  (imported from here too)
 from dspstudio.errors import DspError
 
-TASKS = ("screw", "bolt", "nut", "plate", "graspable", "manual")
-FLAGS = ("value", "base", "ignore", "flexible", "permanent")
 LABEL_SOURCES = ("name", "inferred", "operator", "default")
 FASTENER_TASKS = ("screw", "bolt", "nut")
 

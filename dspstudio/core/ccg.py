@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 
 from dspstudio.core.sequence import PlanInput, PlanSettings
 from dspstudio.errors import DspError
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 INITIALISERS = ("ccgi", "ccgi-feasible", "ri", "fr", "sr", "sfr")
 
@@ -18,6 +21,8 @@ def ccg(inp: PlanInput) -> nx.Graph:
 
     Node attribute `fixing` (screw, bolt or nut); edge attribute `connection` (at a fixing node).
     """
+    import networkx as nx  # only here: `show` and `check` load this module, not the graph
+
     g = nx.Graph()
     for k in range(inp.n):
         g.add_node(k, name=inp.names[k], fixing=bool(inp.fixing[k]))

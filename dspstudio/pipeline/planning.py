@@ -5,15 +5,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dspstudio.core.assembly import Assembly, root_index
-from dspstudio.core.ccg import INITIALISERS, removable
-from dspstudio.core.experiments import MethodSummary, ablation, init_rates
 from dspstudio.core.joints import apply_joints
 from dspstudio.core.plan import STEP_KEYS, Plan, PlanStep, Trajectory
-from dspstudio.core.search import ALGORITHMS, GenerationObserver, algorithm_name, run_search
 from dspstudio.core.sequence import (
     DIRECTIONS,
     HUMAN_TOOL,
@@ -30,6 +28,10 @@ from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relat
 from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Run, Store
+
+if TYPE_CHECKING:  # the search (pymoo, networkx, scipy) loads when a plan is searched
+    from dspstudio.core.experiments import MethodSummary
+    from dspstudio.core.search import GenerationObserver
 
 PLAN_KIND = "plan"
 
@@ -149,6 +151,9 @@ def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray) -> MotionTable:
 
 def validate_settings(settings: PlanSettings) -> None:
     """DspError for settings a user can get wrong."""
+    from dspstudio.core.ccg import INITIALISERS
+    from dspstudio.core.search import ALGORITHMS
+
     if settings.init not in INITIALISERS:
         raise DspError(f"unknown --init {settings.init!r}; use one of {', '.join(INITIALISERS)}")
     if settings.algorithm not in ALGORITHMS:
@@ -285,6 +290,8 @@ class PlanOutcome:
 
 def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
     """A best attempt when parts are locked: every part that can go first, then the locked."""
+    from dspstudio.core.ccg import removable
+
     alive = np.ones(inp.n, dtype=bool)
     order = []
     while True:
@@ -334,6 +341,8 @@ def plan(
 
     on_generation(iteration, generation, rates (3,), means (4,)) follows the search (live chart).
     """
+    from dspstudio.core.search import algorithm_name, run_search
+
     settings = settings or PlanSettings()
     validate_settings(settings)
     ctx = load_plan_input(store)
@@ -673,6 +682,8 @@ def experiment_init(
     store: Store, trials: int = 1000, seed: int = 0, progress: Progress = null_progress
 ) -> dict[str, dict[str, float]]:
     """Feasible / stable / available rates of every initialiser; stored as an "init" run."""
+    from dspstudio.core.experiments import init_rates
+
     if trials < 1:
         raise DspError("--trials must be at least 1")
     ctx = load_plan_input(store)
@@ -688,6 +699,8 @@ def experiment_ablation(
     progress: Progress = null_progress,
 ) -> tuple[list[MethodSummary], list[Path]]:
     """The paper's comparison of methods; stored as an "ablation" run, charts with `plots`."""
+    from dspstudio.core.experiments import ablation
+
     settings = settings or PlanSettings()
     validate_settings(settings)
     ctx = load_plan_input(store)
@@ -717,6 +730,8 @@ def experiment_ablation(
 
 def method_row(m: MethodSummary) -> dict:
     """One ablation method as plain data."""
+    from dspstudio.core.search import algorithm_name
+
     return {
         "method": m.name,
         "init": m.settings.init,

@@ -184,3 +184,27 @@ def test_ctrl_c_after_the_save_says_the_result_was_saved(projects, capsys) -> No
     with pytest.raises(typer.Exit):
         analysis_saved()
     assert capsys.readouterr().err.strip() == INTERRUPTED_AFTER_SAVE
+
+
+def test_ctrl_c_while_a_short_command_starts_ends_in_one_line(projects) -> None:
+    """The command line loads in a tenth of a second and the command then loads the store (and
+    typer its argument checks): a Ctrl-C at any moment of that is one line and 130, or it came
+    after a normal finish."""
+    from dspstudio.core.assembly import Assembly
+    from dspstudio.pipeline.product import import_assembly
+    from tests.core.test_robot import capped_product
+
+    import_assembly(Assembly(name="capped", parts=capped_product()), projects_dir=projects)
+    rng = random.Random(5)
+    interrupted = 0
+    for delay in sorted(rng.uniform(0.02, 0.6) for _ in range(12)):
+        p = _start(projects, "parts", "-p", "capped")
+        time.sleep(delay)
+        os.killpg(p.pid, signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+        if p.returncode == 0:
+            assert "capped: 3 parts" in out and not err, (delay, err)
+        else:
+            assert (p.returncode, err.strip().splitlines()) == (130, [INTERRUPTED]), (delay, err)
+            interrupted += 1
+    assert interrupted  # the early moments land before the command is done
