@@ -6,15 +6,17 @@ change against the full analysis in the same run, and one-target selective plans
 For the demo and the largest corpus assembly (pushdevice: 67 parts, 155k triangles): import,
 `analyze` (full), then the product re-imported with its smallest part moved 0.5 mm (`import
 --force` of a revised file) and analysed again, reusing every pair the moved part is not in;
-then `analyze --full` of the same revision. Prints both times, their ratio, the pairs reused,
-and whether the incremental matrices equal the full ones. Then, for AS1 and the demo, the
-selective plan of each value part with its time.
+then `analyze --full` of the same revision, each `--repeat` times (the incremental one from the
+revision as imported each time). Prints the median of each, their ratio, every incremental
+time, the pairs reused, and whether the incremental matrices equal the full ones. Then, for
+AS1 and the demo, the selective plan of each value part with its time.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -56,26 +58,40 @@ def matrices(store: Store) -> dict:
     return {k: np.asarray(v) for k, v in r.arrays.items() if k in ("if", "cf", "cs", "ct")}
 
 
-def revision_row(name: str, folder: Path) -> str:
+def revision_row(name: str, folder: Path, repeat: int = 3) -> str:
     with Store.open(name, folder) as store:
         t0 = time.perf_counter()
         analyze(store, full=True)
         first = time.perf_counter() - t0
         assembly, part = moved(store)
     import_assembly(assembly, projects_dir=folder, force=True)
+    # the revision as imported, kept aside: each incremental run starts from it again
+    path = Store.path_for(name, folder)
+    files = [path.with_name(path.name + x) for x in ("", "-wal", "-shm")]
+    aside = {f: f.read_bytes() for f in files if f.exists()}
+    incremental, full = [], []
+    for _ in range(repeat):
+        for f in files:
+            f.unlink(missing_ok=True)
+            if f in aside:
+                f.write_bytes(aside[f])
+        with Store.open(name, folder) as store:
+            t0 = time.perf_counter()
+            summary = analyze(store)
+            incremental.append(time.perf_counter() - t0)
+            inc = matrices(store)
     with Store.open(name, folder) as store:
-        t0 = time.perf_counter()
-        summary = analyze(store)
-        incremental = time.perf_counter() - t0
-        inc = matrices(store)
-        t0 = time.perf_counter()
-        analyze(store, full=True)
-        full = time.perf_counter() - t0
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            analyze(store, full=True)
+            full.append(time.perf_counter() - t0)
         same = all(np.array_equal(inc[k], v) for k, v in matrices(store).items())
     reuse = summary.reuse or {}
-    return (f"{name} | {summary.parts} | {part} | {first:.2f} | {full:.2f} | {incremental:.2f} | "
-            f"{full / max(incremental, 1e-9):.1f}x | {reuse.get('pairs_reused', 0)}/"
-            f"{reuse.get('pairs', 0)} | {'yes' if same else 'NO'}")
+    inc_s, full_s = statistics.median(incremental), statistics.median(full)
+    runs = " ".join(f"{t:.2f}" for t in incremental)
+    return (f"{name} | {summary.parts} | {part} | {first:.2f} | {full_s:.2f} | "
+            f"{inc_s:.2f} ({runs}) | {full_s / max(inc_s, 1e-9):.1f}x | "
+            f"{reuse.get('pairs_reused', 0)}/{reuse.get('pairs', 0)} | {'yes' if same else 'NO'}")
 
 
 def selective_rows(name: str, folder: Path) -> list[str]:
@@ -97,6 +113,8 @@ def selective_rows(name: str, folder: Path) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default="", help="comma-separated products of the revision table")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="incremental and full runs, each; their medians are compared")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -109,9 +127,9 @@ def main() -> None:
         chosen = [n for n in (demo.name, big_name)
                   if not args.only or n in args.only.split(",")]
         print("product | parts | moved part | first analyze s | full s | incremental s | "
-              "full / incremental | pairs reused | same matrices")
+              "full / incremental | pairs reused | same matrices   (medians of --repeat runs)")
         for name in chosen:
-            print(revision_row(name, folder), flush=True)
+            print(revision_row(name, folder, args.repeat), flush=True)
         print()
         print("product | target | steps | selective plan s | available")
         for name in ("as1", demo.name):

@@ -829,20 +829,17 @@ def _face_between(part, axis, sign, uv, pts, lo, hi, s) -> np.ndarray:
         return out
     T = part.tri[f]
     N = _tri_normals(T)
-    rows = max(1, s.chunk_pairs // len(f))
-    for a in range(0, len(pts), rows):
-        q = pts[a : a + rows]
-        T2 = T[:, :, uv]
-        bc = _barycentric(
-            np.broadcast_to(T2, (len(q),) + T2.shape).reshape(-1, 3, 2),
-            np.repeat(q, len(f), axis=0)[:, None, :],
-        )[:, 0]
-        inside = np.all(bc >= 0, axis=1).reshape(len(q), len(f))
-        depth = _plane_depth(T, N, np.broadcast_to(q[None], (len(f), len(q), 2)), axis, uv).T * sign
-        between = (depth > lo[a : a + rows, None] + s.depth_eps) & (
-            depth < hi[a : a + rows, None] - s.depth_eps
-        )
-        out[a : a + rows] = (inside & between).any(axis=1)
+    T2 = T[:, :, uv]
+    # only the (point, face) pairs where the point lies in the face's box can have it inside
+    # (the cull above, point by point)
+    ip, jf = _sweep_pairs(pts, pts, T2.min(axis=1), T2.max(axis=1), s.chunk_pairs)
+    for c in range(0, len(ip), s.chunk_pairs):
+        p, j = ip[c : c + s.chunk_pairs], jf[c : c + s.chunk_pairs]
+        q = pts[p][:, None, :]
+        inside = np.all(_barycentric(T2[j], q)[:, 0] >= 0, axis=1)
+        depth = _plane_depth(T[j], N[j], q, axis, uv)[:, 0] * sign
+        between = (depth > lo[p] + s.depth_eps) & (depth < hi[p] - s.depth_eps)
+        out[p[inside & between]] = True
     return out
 
 
