@@ -488,27 +488,24 @@ def noise_diameter(C, width):
 
 
 def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
-    """Per face, cached: (m, 4, 4) the inward unit normals of its edges in its own plane (column
-    c: edge c from corner c to c + 1; u . x >= offset inside) and the face's normal (column 3;
-    the height above the plane is normal . x - offset), their offsets negated in row 3 (a
-    corner (x, 1) times it gives the four); (m,) the most `thin_pairs` reaches from a corner
-    of the face, in units of `noise_diameter`, in any projection onto a plane within 45 degrees
-    of its own (angles there are at least sin(45 deg) times as wide): 1 + 2 / tan(theta_min / 2);
-    and (m, 3, 4) its corners (x, 1)."""
+    """Per face, cached: (m, 4, 3) the inward unit normals of its edges in its own plane (column
+    c: edge c from corner c to c + 1; u . x >= offset inside) over their offsets negated (row
+    3: a corner (x, 1) times it gives u . x - offset); (m,) the most `thin_pairs` reaches from a
+    corner of the face, in units of `noise_diameter`, in any projection onto a plane within 45
+    degrees of its own (angles there are at least sin(45 deg) times as wide):
+    1 + 2 / tan(theta_min / 2); and (m, 3, 4) its corners (x, 1)."""
     key = ("in_plane",)
     if key not in part.cache:
         e = np.roll(part.tri, -1, axis=1) - part.tri
         u = np.cross(part.normal[:, None, :], e)  # corners run counter-clockwise about it
         u /= np.linalg.norm(u, axis=2)[..., None]
-        axes = np.concatenate([u, part.normal[:, None, :]], axis=1)  # (m, 4, 3)
-        off = np.einsum("mck,mck->mc", axes[:, :3], part.tri)
-        off = np.column_stack([off, np.einsum("mk,mk->m", part.normal, part.tri[:, 0])])
+        off = np.einsum("mck,mck->mc", u, part.tri)
         theta = _corner_angles(part.tri).min(axis=1)
         t = np.tan(theta / 2)
         reach = 1.0 + np.divide(2.0, t, out=np.full(len(t), np.inf), where=t > 0)
-        planes = np.concatenate([axes.transpose(0, 2, 1), -off[:, None, :]], axis=1)
+        edges = np.concatenate([u.transpose(0, 2, 1), -off[:, None, :]], axis=1)
         corners = np.concatenate([part.tri, np.ones((len(part.tri), 3, 1))], axis=2)
-        part.cache[key] = (np.ascontiguousarray(planes), reach, np.ascontiguousarray(corners))
+        part.cache[key] = (np.ascontiguousarray(edges), reach, np.ascontiguousarray(corners))
     return part.cache[key]
 
 
@@ -831,8 +828,12 @@ def _face_between(part, axis, sign, uv, pts, lo, hi, s) -> np.ndarray:
     N = _tri_normals(T)
     T2 = T[:, :, uv]
     # only the (point, face) pairs where the point lies in the face's box can have it inside
-    # (the cull above, point by point)
-    ip, jf = _sweep_pairs(pts, pts, T2.min(axis=1), T2.max(axis=1), s.chunk_pairs)
+    # (the cull above, point by point); grown by far more than the barycentric's rounding, as
+    # a point a few ulps out may come out inside
+    lo_f, hi_f = T2.min(axis=1), T2.max(axis=1)
+    size = max(np.abs(T2).max(), np.abs(pts).max())
+    grow = (1e-6 * (hi_f - lo_f).max(axis=1) + 1000.0 * np.finfo(float).eps * size)[:, None]
+    ip, jf = _sweep_pairs(pts, pts, lo_f - grow, hi_f + grow, s.chunk_pairs)
     for c in range(0, len(ip), s.chunk_pairs):
         p, j = ip[c : c + s.chunk_pairs], jf[c : c + s.chunk_pairs]
         q = pts[p][:, None, :]
@@ -1059,18 +1060,24 @@ def _near_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The pairs (A, B) of faces of k and i that may touch: i's face within reach of k's in its
     plane (`thin_pairs`) and reaching the slab above it."""
-    planes, reach_k, _ = _in_plane(k)
+    edges, reach_k, _ = _in_plane(k)
     _, reach_i, corners = _in_plane(i)
-    # d[n, v, c]: i's corner v against k's edge c (c < 3), and its height above k's plane (3)
-    d = corners[B] @ planes[A]
     # i's face seen in the plane of k's: beyond one of k's edges by more than either face's
-    # reach, the pair is apart for `thin_pairs` too, without projecting it
-    top = np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2])  # (n, 4): the most over corners
-    apart = top[:, :3] < -(delta * (reach_k[A] + reach_i[B]))[:, None]
-    # i's face must reach the slab [-overlap_depth, clearance] above k's face plane
-    low = np.minimum(np.minimum(d[:, 0, 3], d[:, 1, 3]), d[:, 2, 3])
+    # reach, the pair is apart for `thin_pairs` too, without projecting it (d[n, v, c]: i's
+    # corner v against k's edge c)
+    d = corners[B] @ edges[A]
+    top = np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2])  # (n, 3): the most over corners
+    apart = top < -(delta * (reach_k[A] + reach_i[B]))[:, None]
     keep = ~(apart[:, 0] | apart[:, 1] | apart[:, 2])
-    keep &= (top[:, 3] >= -s.overlap_depth) & (low <= s.clearance)
+    A, B = A[keep], B[keep]
+    # i's face must reach the slab [-overlap_depth, clearance] above k's face plane: the
+    # heights computed as the clip's gap is bounded by the same limits (a face exactly at the
+    # clearance stays or goes as it always did)
+    h = (
+        np.einsum("nvk,nk->nv", i.tri[B], k.normal[A])
+        - np.einsum("nk,nk->n", k.tri[A, 0], k.normal[A])[:, None]
+    )
+    keep = (h.max(axis=1) >= -s.overlap_depth) & (h.min(axis=1) <= s.clearance)
     return A[keep], B[keep]
 
 

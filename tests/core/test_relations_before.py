@@ -58,3 +58,21 @@ def test_dense_cell_same_as_before_the_culls():
     rel = relations([part_geometry(v, f) for v, f in dense_cell()])
     for m in ("IF", "CF", "CS", "CT"):
         assert np.array_equal(getattr(rel, m), recorded[m]), m
+
+
+def test_faces_exactly_at_the_slab_limits_touch_as_before():
+    """A box resting exactly the clearance above another (or sunk exactly the overlap depth
+    into it), the pair turned 13 ways: which of them touch and which moves they block is what
+    the code before the speed-up said (data/tilted_before.npz), although float noise puts such
+    faces on either side of the slab's limits. The culls must compute the heights as the clip
+    does; computed another way 9 of these 26 came out otherwise."""
+    from dspstudio.core.relations import RelationSettings, contact_moves
+    from tests.core.data.make_before import tilted_pairs
+
+    recorded = np.load(DATA / "tilted_before.npz")
+    s = RelationSettings()
+    for n, (gap, seed, (vk, fk, vi, fi)) in enumerate(tilted_pairs()):
+        touching, blk_k, blk_i, _ = contact_moves(part_geometry(vk, fk), part_geometry(vi, fi), s)
+        assert touching == recorded["touching"][n], (gap, seed)
+        assert np.array_equal(blk_k, recorded["blocked_k"][n]), (gap, seed)
+        assert np.array_equal(blk_i, recorded["blocked_i"][n]), (gap, seed)

@@ -1,6 +1,6 @@
 """Record the relation matrices of the analysis before issue 14's speed-up (run by hand).
 
-    .venv/bin/python tests/core/data/make_before.py     # writes relations_before.npz
+    .venv/bin/python tests/core/data/make_before.py     # relations_before.npz, tilted_before.npz
 
 The relation module of commit BEFORE (today's code when the speed-up began) is loaded from git
 under another name and run on AS1, the demo and one real-CAD corpus file; the test
@@ -56,8 +56,46 @@ def products() -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
     return out
 
 
+# rotations (scipy seeds) of `tilted_pairs`, among them the 9 of 600 where heights computed in
+# another order than the clip's put a face exactly at the clearance (or the overlap depth) on
+# the other side of it
+TILTED_SEEDS = (0, 1, 2, 3, 43, 104, 139, 232, 253, 255, 293, 6, 145)
+
+
+def tilted_pairs() -> list[tuple[float, int, tuple]]:
+    """(gap, seed, (vk, fk, vi, fi)): a 20 x 20 mm box on a 40 x 30 mm one, its bottom at
+    exactly the clearance above the other's top (gap 1e-4) or the overlap depth into it
+    (-1e-3), the pair turned by a random rotation: face pairs that lie exactly at the limits
+    of the contact slab, in float coordinates."""
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    bk, bi = trimesh.creation.box((0.04, 0.03, 0.01)), trimesh.creation.box((0.02, 0.02, 0.01))
+    out = []
+    for gap in (1e-4, -1e-3):
+        for seed in TILTED_SEEDS:
+            rot = Rotation.random(random_state=seed).as_matrix()
+            vi = (bi.vertices + [0.003, 0.002, 0.01 + gap]) @ rot.T
+            out.append((gap, seed, (bk.vertices @ rot.T, bk.faces, vi, bi.faces)))
+    return out
+
+
+def record_tilted(old) -> None:
+    """tilted_before.npz: `contact_moves` of each tilted pair by the code before."""
+    touch, blk_k, blk_i = [], [], []
+    for _, _, (vk, fk, vi, fi) in tilted_pairs():
+        t, bk, bi, _ = old.contact_moves(old.part_geometry(vk, fk), old.part_geometry(vi, fi),
+                                         old.RelationSettings())
+        touch.append(t)
+        blk_k.append(bk)
+        blk_i.append(bi)
+    np.savez_compressed(HERE / "tilted_before.npz", touching=np.array(touch),
+                        blocked_k=np.array(blk_k), blocked_i=np.array(blk_i))
+
+
 def main() -> None:
     old = module_at(BEFORE)
+    record_tilted(old)
     arrays = {}
     for name, meshes in products().items():
         rel = old.relations([old.part_geometry(v, f) for v, f in meshes])
