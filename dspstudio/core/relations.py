@@ -509,12 +509,6 @@ def _in_plane(part: PartGeometry) -> tuple[np.ndarray, ...]:
     return part.cache[key]
 
 
-def _span(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest and largest of the three columns of p (n, 3)."""
-    return (np.minimum(np.minimum(p[:, 0], p[:, 1]), p[:, 2]),
-            np.maximum(np.maximum(p[:, 0], p[:, 1]), p[:, 2]))
-
-
 LEAF = 16  # faces per leaf of the box hierarchy of `_pair_chunks`
 # _SPREAD[D][x]: the 8 bits of x moved to every D-th bit (bit b to bit b * D), for Morton codes
 _SPREAD = {D: np.array([sum(((x >> b) & 1) << (b * D) for b in range(8)) for x in range(256)],
@@ -729,12 +723,12 @@ def blocked_translation(
     apart = di[gi].min() > dk[fk].max()
     tested = 0
     for ia, ib in _pair_chunks(lo_a, hi_a, lo_b, hi_b, s.chunk_pairs, rank=2):
-        ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
         if apart:  # every face pair that overlaps widely enough blocks: the widest first
             wide = np.minimum(*(np.minimum(hi_a[ia, c], hi_b[ib, c])
                                 - np.maximum(lo_a[ia, c], lo_b[ib, c]) for c in range(2)))
             order = np.argsort(-wide, kind="stable")
-        else:
+        else:  # the farthest ahead first
+            ahead = di[gi[ib]].max(axis=1) - dk[fk[ia]].min(axis=1)
             order = np.argsort(-ahead, kind="stable")
         A = fk[ia[order]]
         B = gi[ib[order]]
