@@ -85,7 +85,7 @@ def removable(
     if motion and inp.motion is not None:
         hits = af @ inp._mbad_noself.T  # (n, M)
         clear = (hits == 0).astype(np.float32) @ inp._own.T.astype(np.float32) > 0
-        ok &= clear | inp.manual[None, :]
+        ok &= clear | ~inp.needs_motion[None, :]  # the others fall back to a human
     return ok
 
 

@@ -140,7 +140,7 @@ def _rules(inp: PlanInput) -> _Rules:
     for k in range(inp.n):
         # every direction the matrices carry (inp.if_.shape[0] of them), duplicates merged
         block.append(None if inp.flexible[k] else np.unique(inp._block_bits[k], axis=0))
-        if inp.motion is None or inp.manual[k]:
+        if inp.motion is None or not inp.needs_motion[k]:  # the others fall back to a human
             motion.append(None)
         else:
             own = np.flatnonzero(inp._own[k])
@@ -306,6 +306,62 @@ def _pair(inp: PlanInput) -> np.ndarray:
     return pair
 
 
+# -- who does a step: the robot where a motion of the part is clear, else a human -----------
+
+
+def robot_layers(inp: PlanInput, st: States) -> list[np.ndarray]:
+    """Per layer t, (S_t, N) bool: whether the robot takes part l out when its removal leaves
+    the state K of that layer (not manual, and, with motion data, one of its motions misses
+    every part of K): the allocation of `evaluate`, per state."""
+    out = []
+    for K in st.keys:
+        rob = np.tile(~np.asarray(inp.manual, dtype=bool), (len(K), 1))
+        if inp.motion is not None:
+            for k in np.flatnonzero(~inp.manual):
+                own = np.flatnonzero(inp._own[k])
+                rob[:, k] = _clear_any(K, np.unique(inp._mbad_bits[own], axis=0)) if len(own) \
+                    else False
+        out.append(rob)
+    return out
+
+
+def _codes(inp: PlanInput, robot: list[np.ndarray]) -> list[np.ndarray]:
+    """Per layer, (S_t, N) int: the tool code of removing part l into that state (the robot's
+    tool, or the code of "human")."""
+    return [np.where(r, inp.tool_code[None, :], inp.human_code) for r in robot]
+
+
+def _root_code(inp: PlanInput) -> int:
+    return inp.human_code if inp.manual[inp.root] else int(inp.tool_code[inp.root])
+
+
+def static_input(inp: PlanInput, st: States, robot: list[np.ndarray] | None = None
+                 ) -> PlanInput | None:
+    """The input with each part's agent fixed, when no part's agent depends on the state over
+    the reachable states (a part the robot never can do becomes a manual step); None when one
+    does. Its costs are those of the per-state allocation (the states themselves are `st`'s)."""
+    from dataclasses import replace
+
+    if inp.motion is None:
+        return inp
+    robot = robot_layers(inp, st) if robot is None else robot
+    pres = [np.unpackbits(K.view(np.uint8), axis=1, count=inp.n, bitorder="little")
+            for K in st.keys]  # fmt: skip
+    ever_r = np.zeros(inp.n, dtype=bool)
+    ever_h = np.zeros(inp.n, dtype=bool)
+    for r, p in zip(robot, pres, strict=True):
+        gone = p == 0  # the states a part's removal can leave
+        ever_r |= (r & gone).any(0)
+        ever_h |= (~r & gone).any(0)
+    if (ever_r & ever_h).any():
+        return None
+    human = ~ever_r & ~inp.manual
+    human[inp.root] = False
+    tasks = ["manual" if h else t for h, t in zip(human, inp.tasks, strict=True)]
+    tools = ["human" if h else t for h, t in zip(human, inp.tools, strict=True)]
+    return replace(inp, tasks=tasks, tools=tools, motion=None)
+
+
 # -- single-objective DP ---------------------------------------------------------------------
 
 
@@ -346,9 +402,15 @@ def _dp_scalar(inp: PlanInput, st: States, objective: str) -> tuple[float, np.nd
 
 
 def _dp_efficiency(inp: PlanInput, st: States) -> tuple[float, np.ndarray] | None:
+    """best[s, l] = min_a pair(l, a) + best[s - a, a], the tool of each step by who does it
+    there (`robot_layers`): l removed into s, a from s into s - a."""
     N = inp.n
-    pair = _pair(inp)
-    nxt = np.tile(pair[:, inp.root], (len(st.keys[-1]), 1))  # [state, last]
+    codes = _codes(inp, robot_layers(inp, st))
+    d_max = inp.dist.max()
+    travel = inp.dist / (2 * N * d_max) if d_max > 0 else np.zeros((N, N))
+    change = 1.0 / (2 * (N - 1))
+    # only the root is left: one last pair l -> root
+    nxt = (codes[-1] != _root_code(inp)) * change + travel[:, inp.root][None, :]
     choice: list[np.ndarray] = [None] * (N - 1)  # type: ignore[list-item]
     first = None
     for t in range(N - 2, -1, -1):
@@ -364,7 +426,10 @@ def _dp_efficiency(inp: PlanInput, st: States) -> tuple[float, np.ndarray] | Non
             sel = np.flatnonzero(R[:, a])
             if not len(sel):
                 continue
-            val = pair[:, a][None, :] + nxt[_children(st, t, a, sel), a][:, None]
+            child = _children(st, t, a, sel)
+            code_a = codes[t + 1][child, a]
+            val = ((codes[t][sel] != code_a[:, None]) * change + travel[:, a][None, :]
+                   + nxt[child, a][:, None])  # fmt: skip
             cur = best[sel]
             better = val < cur
             best[sel] = np.where(better, val, cur)
@@ -384,6 +449,54 @@ def _dp_efficiency(inp: PlanInput, st: States) -> tuple[float, np.ndarray] | Non
     return float(first.min()), np.array([*seq, inp.root], dtype=np.int64)
 
 
+def _dp_allocability(inp: PlanInput, st: States) -> tuple[float, np.ndarray] | None:
+    """The span of the human steps, with who does each step decided per state: best[s, phase],
+    phase 0 before the first human step, 1 within the span (each step counts), 2 after the last
+    human step (only robot steps follow)."""
+    N = inp.n
+    robot = robot_layers(inp, st)
+    inf = np.inf
+    # the root's step ends the plan: a human root closes an open span, a robot root cannot
+    if inp.manual[inp.root]:
+        nxt = np.tile([0.0, 0.0, inf], (len(st.keys[-1]), 1))
+    else:
+        nxt = np.tile([0.0, inf, 0.0], (len(st.keys[-1]), 1))
+    choice: list[np.ndarray] = [None] * (N - 1)  # type: ignore[list-item]
+    for t in range(N - 2, -1, -1):
+        K, R = st.keys[t], st.removable(t)
+        best = np.full((len(K), 3), inf)
+        ch = np.full((len(K), 3, 2), -1, dtype=np.int16)  # (part, next phase)
+        for a in range(N):
+            sel = np.flatnonzero(R[:, a])
+            if not len(sel):
+                continue
+            child = _children(st, t, a, sel)
+            rob = robot[t + 1][child, a]
+            nb = nxt[child]  # (n, 3)
+            # (phase, next phase, cost) of a robot step, and of a human step
+            options = [(ph, ph, float(ph == 1), rob) for ph in range(3)]
+            options += [(0, 1, 1.0, ~rob), (0, 2, 0.0, ~rob), (1, 1, 1.0, ~rob),
+                        (1, 2, 0.0, ~rob)]
+            for ph, ph2, cost, mask in options:
+                v = np.where(mask, cost + nb[:, ph2], inf)
+                better = v < best[sel, ph]
+                rows = sel[better]
+                best[rows, ph] = v[better]
+                ch[rows, ph] = (a, ph2)
+        choice[t] = ch
+        nxt = best
+    if not np.isfinite(nxt[0, 0]):
+        return None
+    seq, i, ph = [], 0, 0
+    for t in range(N - 1):
+        a, ph2 = (int(x) for x in choice[t][i, ph])
+        seq.append(a)
+        if t < N - 2:
+            i = int(_children(st, t, a, np.array([i]))[0])
+        ph = ph2
+    return float(nxt[0, 0]) / (N - 1), np.array([*seq, inp.root], dtype=np.int64)
+
+
 def optimum_over(
     inp: PlanInput, st: States, objective: str, settings: PlanSettings | None = None
 ) -> ExactResult:
@@ -393,7 +506,8 @@ def optimum_over(
     name = OBJECTIVES[OBJECTIVE_KEYS[objective]]
     if not st.complete:
         return ExactResult(name, None, None, st.count)
-    found = _dp_efficiency(inp, st) if objective == "e" else _dp_scalar(inp, st, objective)
+    dp = {"e": _dp_efficiency, "a": _dp_allocability}.get(objective)
+    found = dp(inp, st) if dp else _dp_scalar(inp, st, objective)
     if found is None:
         return ExactResult(name, None, None, st.count)
     value, seq = found
@@ -458,6 +572,14 @@ def pareto_front(inp: PlanInput, st: States, pair: str, max_labels: int = PARETO
     N = inp.n
     if not st.complete:
         return np.zeros((0, 2))
+    if "e" in pair or "a" in pair:  # their costs depend on who does each step
+        fixed = static_input(inp, st)
+        if fixed is None:
+            raise ExactLimit(
+                f"the {pair} Pareto front is computed for a fixed human/robot allocation, and "
+                "here who takes some parts out depends on the order (the human fallback)",
+                st.count, True, 0)
+        inp = fixed
     with_last = "e" in pair
     pe = _pair(inp)
     comb = {o: (np.maximum if o == "d" else np.add) for o in pair}

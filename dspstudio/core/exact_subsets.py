@@ -47,7 +47,7 @@ def _removal_table(inp: PlanInput, others: np.ndarray, masks: np.ndarray) -> np.
         touch = int(np.sum(bit[inp.ct[others, k]]))
         stable = ((rest & touch) != 0) | bool(inp.ct[root, k])
         motion = np.ones(len(masks), dtype=bool)
-        if inp.motion is not None and not inp.manual[k]:
+        if inp.motion is not None and inp.needs_motion[k]:  # the others fall back to a human
             motion[:] = False
             mine = np.flatnonzero(inp.motion.part == k)
             bad_masks = set()
@@ -72,6 +72,12 @@ def subset_optimum(
     if objective not in OBJECTIVE_KEYS:
         raise DspError(f"unknown objective {objective!r}; use d, e, p or a")
     N = inp.n
+    if objective in "ea" and inp.motion is not None and (~inp.needs_motion & ~inp.manual).any():
+        raise DspError(
+            "the subset DP scores efficiency and allocability with each part's agent fixed; "
+            "with the human fallback (who takes a part out depends on the order) use "
+            "exact_optimum"
+        )
     if N > settings.exact_max_parts:
         raise DspError(
             f"exact optimum is limited to {settings.exact_max_parts} non-ignored parts, the "

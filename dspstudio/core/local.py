@@ -183,7 +183,7 @@ def insertion_values(inp: PlanInput, x: np.ndarray, j: int) -> np.ndarray:
         np.logical_or.at(mm, tm, (hits[:, None] - bad) == 0)
         mo = np.zeros(N, dtype=bool)
         np.logical_or.at(mo, tm, hits == 0)
-        man = inp.manual[x]
+        man = ~inp.needs_motion[x]  # the others fall back to a human step
         ok_p &= mp | man[:, None]
         ok_m &= mm | man[:, None]
         own_ok &= mo | man

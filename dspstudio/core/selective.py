@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dspstudio.core.ccg import never_removable, removable
-from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate, robot_steps
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ def relevant_parts(inp: PlanInput, targets: np.ndarray, stay: np.ndarray) -> np.
                 b = ~inp.if_[j, :, k] & ~eye[k]
                 if not (b & stay).any():  # a direction a staying part blocks never opens
                     block |= b
-        if inp.motion is not None and not inp.manual[k]:
+        if inp.motion is not None and inp.needs_motion[k]:  # others fall back to a human
             for m in np.flatnonzero(inp.motion.part == k):
                 b = ~inp.motion.mf[m] & ~eye[k]
                 if not (b & stay).any():
@@ -113,7 +113,13 @@ def partial_objectives(inp: PlanInput, X: np.ndarray) -> np.ndarray:
         for u in range(t):
             load[:, t] -= cs[X[:, t], X[:, u]]
     F[:, 0] = load.max(1) / (12.0 * (N - 1))
-    tc = inp.tool_code[Y]
+    # who does each step: as in a full sequence (the parts remaining after step t are the same
+    # whatever follows), the root by its label
+    robot = np.ones((n_seq, L + 1), dtype=bool)
+    if L:
+        robot[:, :L] = robot_steps(inp, np.array([padded(inp, x) for x in X]))[:, :L]
+    robot[:, L] = ~inp.manual[inp.root]
+    tc = np.where(robot, inp.tool_code[Y], inp.human_code)
     n_tc = (tc[:, :-1] != tc[:, 1:]).sum(1)
     travel = inp.dist[Y[:, :-1], Y[:, 1:]].sum(1)
     d_max = inp.dist.max()
@@ -122,8 +128,8 @@ def partial_objectives(inp: PlanInput, X: np.ndarray) -> np.ndarray:
     n_pp = int(inp.value.sum())
     if n_pp:
         F[:, 2] = 1.0 - (inp.value[Y] * pos).sum(1) / np.arange(N - n_pp + 1, N + 1).sum()
-    man = inp.manual[Y]
-    if int(inp.manual[X].sum(1).max(initial=0)) + int(inp.manual[inp.root]) >= 2:
+    man = ~robot
+    if int(man.sum(1).max(initial=0)) >= 2:
         first = np.argmax(man, axis=1)
         last = L - np.argmax(man[:, ::-1], axis=1)
         F[:, 3] = np.where(man.sum(1) >= 2, (last - first) / L, 0.0)

@@ -68,6 +68,10 @@ class PlanInput:
     motion : robot motions, or None when robot simulation has not run (all feasible)
     joints : threaded joints (core.joints.Joint), already applied to if_; kept to explain steps
     axes  : (N, 3) float, each part's own axis (product frame) for rows 6, 7; 0 where none
+    strict : (N,) bool, parts the robot must take out (the operator's `robot` label, or every
+            part with `--no-human-fallback`): without a clear motion their step is infeasible.
+            Any other part that is not manual is a robot step where one of its motions is clear
+            of the parts still there, else a human step (the human fallback), decided per step
     """
 
     ids: np.ndarray
@@ -84,8 +88,11 @@ class PlanInput:
     motion: MotionTable | None = None
     joints: list = field(default_factory=list)
     axes: np.ndarray | None = None
+    strict: np.ndarray | None = None
     # derived
     manual: np.ndarray = field(init=False)
+    needs_motion: np.ndarray = field(init=False)
+    human_code: int = field(init=False)
     fixing: np.ndarray = field(init=False)
     tool_code: np.ndarray = field(init=False)
     dist: np.ndarray = field(init=False)
@@ -115,8 +122,16 @@ class PlanInput:
             dtype=bool,
         )
         self.fixing = np.array([t in FIXING_TASKS for t in self.tasks], dtype=bool)
-        _, self.tool_code = np.unique(np.asarray(self.tools, dtype=object), return_inverse=True)
+        self.strict = (np.zeros(n, dtype=bool) if self.strict is None
+                       else np.asarray(self.strict, dtype=bool).reshape(n))  # fmt: skip
+        # a step is infeasible without a clear motion only for these parts
+        self.needs_motion = self.strict & ~self.manual
+        names, self.tool_code = np.unique(np.asarray(self.tools, dtype=object),
+                                          return_inverse=True)  # fmt: skip
         self.tool_code = self.tool_code.astype(np.int64)
+        # the tool code of a human step (a manual part's, or a fallback's)
+        hits = np.flatnonzero(names == HUMAN_TOOL)
+        self.human_code = int(hits[0]) if len(hits) else len(names)
         self.dist = np.linalg.norm(self.com[:, None, :] - self.com[None, :, :], axis=-1)
         # derived float32 forms for the initialisers (diagonals cleared: a part never blocks
         # or holds itself)
@@ -202,6 +217,7 @@ class Evaluation:
     direction : (n, N) int, preferred free direction index per step, -1 when none
     feasible, stable, available : (n,) bool
     cv        : (n,) int, number of failing steps (0 when available)
+    robot     : (n, N) bool, the robot's steps (the others are a human's)
     """
 
     F: np.ndarray
@@ -213,6 +229,7 @@ class Evaluation:
     stable: np.ndarray
     available: np.ndarray
     cv: np.ndarray
+    robot: np.ndarray
 
 
 def _direction_rank(settings: PlanSettings, rows: int = 6) -> np.ndarray:
@@ -252,6 +269,43 @@ def evaluate(inp: PlanInput, X: np.ndarray, settings: PlanSettings | None = None
     )
 
 
+def _remaining(inp: PlanInput, X: np.ndarray) -> list[np.ndarray]:
+    """Per 64-part word, rem[s, t]: bit mask of the parts still there after step t of row s
+    removed X[s, t] (n, N) uint64 each."""
+    n_seq, N = X.shape
+    rems = []
+    for onehot, _, _, _ in inp._words:
+        rem = np.zeros((n_seq, N), dtype=np.uint64)
+        rem[:, :-1] = np.bitwise_or.accumulate(onehot[X][:, :0:-1], axis=1)[:, ::-1]
+        rems.append(rem)
+    return rems
+
+
+def _motion_clear(inp: PlanInput, X: np.ndarray, rems: list[np.ndarray]) -> np.ndarray:
+    """(n, N) bool, whether some robot motion of the part at step t misses every part still
+    there after it (all True without motion data)."""
+    n_seq, N = X.shape
+    if inp.motion is None:
+        return np.ones((n_seq, N), dtype=bool)
+    flat = np.stack(rems, axis=-1).reshape(n_seq * N, 1, -1)
+    clear = ((flat & inp._mbad_bits[None]) == 0).all(-1) & inp._own[X.reshape(-1)]
+    return clear.any(-1).reshape(n_seq, N)
+
+
+def _robot_of(inp: PlanInput, X: np.ndarray, clear: np.ndarray) -> np.ndarray:
+    """(n, N) bool, the robot's steps: not manual and a clear motion (without motion data every
+    part that is not manual); the last step (the root, which stays) by its label alone."""
+    robot = clear & ~inp.manual[X]
+    robot[:, -1] = ~inp.manual[X[:, -1]]
+    return robot
+
+
+def robot_steps(inp: PlanInput, X: np.ndarray) -> np.ndarray:
+    """(n, N) bool, which steps of the sequences X (n, N) the robot does (the others a human)."""
+    X = np.asarray(X, dtype=np.int64)
+    return _robot_of(inp, X, _motion_clear(inp, X, _remaining(inp, X)))
+
+
 def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Evaluation:
     n_seq, N = X.shape
     last = np.zeros(N, dtype=bool)
@@ -261,11 +315,8 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     # difficulty load is the sum of CS[i, k] over the remaining i, bit plane by bit plane
     held = np.zeros((n_seq, N), dtype=bool)
     load = np.zeros((n_seq, N), dtype=np.int64)
-    rems = []
-    for onehot, _, touch, cs in inp._words:
-        rem = np.zeros((n_seq, N), dtype=np.uint64)
-        rem[:, :-1] = np.bitwise_or.accumulate(onehot[X][:, :0:-1], axis=1)[:, ::-1]
-        rems.append(rem)
+    rems = _remaining(inp, X)
+    for rem, (_, _, touch, cs) in zip(rems, inp._words, strict=True):
         held |= (rem & touch[X]) != 0
         for b, plane in enumerate(cs):
             load += np.bitwise_count(rem & plane[X]).astype(np.int64) << b
@@ -286,13 +337,11 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     # stability: the part touches at least one remaining part
     stable_ok = held | last
 
-    # motion feasibility: a motion of the part that collides with no remaining part
-    if inp.motion is None:
-        motion_ok = np.ones((n_seq, N), dtype=bool)
-    else:
-        flat = np.stack(rems, axis=-1).reshape(n_seq * N, 1, -1)
-        clear = ((flat & inp._mbad_bits[None]) == 0).all(-1) & inp._own[X.reshape(-1)]
-        motion_ok = clear.any(-1).reshape(n_seq, N) | inp.manual[X] | last
+    # motion: a motion of the part that collides with no remaining part makes it a robot step;
+    # without one it is a human step, infeasible only for a part the robot must take out
+    clear = _motion_clear(inp, X, rems)
+    robot = _robot_of(inp, X, clear)
+    motion_ok = clear | ~inp.needs_motion[X] | last
 
     root_last = X[:, -1] == inp.root
     feasible = order_ok.all(1) & motion_ok.all(1) & root_last
@@ -300,7 +349,7 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
     available = feasible & stable
     cv = ((~order_ok) | (~motion_ok) | (~stable_ok)).sum(1) + (~root_last)
 
-    F = _objectives(inp, X, load[:, :-1].max(1))
+    F = _objectives(inp, X, load[:, :-1].max(1), robot=robot)
     F[~available] = 1.0
     return Evaluation(
         F,
@@ -312,26 +361,32 @@ def _evaluate_block(inp: PlanInput, X: np.ndarray, settings: PlanSettings) -> Ev
         stable,
         available,
         cv.astype(np.int64),
+        robot,
     )
 
 
 def _objectives(
-    inp: PlanInput, X: np.ndarray, worst: np.ndarray, only: int | None = None
+    inp: PlanInput, X: np.ndarray, worst: np.ndarray, only: int | None = None,
+    robot: np.ndarray | None = None,
 ) -> np.ndarray:
     """(n, 4) objectives of sequences, before the availability override; with `only`, that
     column alone (the others 0).
 
     worst : (n,) int, the largest sum of CS[i, s_t] over the parts i remaining at step t, over
     the steps before the last
+    robot : (n, N) bool, the robot's steps (`robot_steps`, computed when None): a human step
+    counts as the tool "human" for the tool changes and as manual for allocability
     """
     n_seq, N = X.shape
     F = np.zeros((n_seq, 4))
+    if robot is None and only in (None, 1, 3):
+        robot = robot_steps(inp, X)
     if only in (None, 0):
         # difficulty: worst constraint degree of a removal against the remaining parts
         F[:, 0] = worst / (12.0 * (N - 1))
     if only in (None, 1):
         # efficiency: tool changes and travel between consecutive centres of mass
-        tc = inp.tool_code[X]
+        tc = np.where(robot, inp.tool_code[X], inp.human_code)
         n_tc = (tc[:, :-1] != tc[:, 1:]).sum(1)
         travel = inp.dist[X[:, :-1], X[:, 1:]].sum(1)
         d_max = inp.dist.max()
@@ -344,12 +399,12 @@ def _objectives(
         r = (inp.value[X] * pos).sum(1)
         r_max = pos[:n_pp].sum()
         F[:, 2] = 1.0 - r / r_max
-    # allocability: span of the manual parts' positions
-    if only in (None, 3) and inp.manual.sum() >= 2:
-        man = inp.manual[X]
+    # allocability: span of the human steps' positions (manual parts and fallbacks)
+    if only in (None, 3):
+        man = ~robot
         first = np.argmax(man, axis=1)
         lastm = N - 1 - np.argmax(man[:, ::-1], axis=1)
-        F[:, 3] = (lastm - first) / (N - 1)
+        F[:, 3] = np.where(man.sum(1) >= 2, (lastm - first) / (N - 1), 0.0)
     return F
 
 
@@ -363,24 +418,29 @@ def evaluate_one(inp: PlanInput, seq: list[int]) -> tuple[np.ndarray, bool, bool
     feasible = seq[-1] == inp.root
     stable = seq[-1] == inp.root
     worst = 0
+    agents = []  # the tool of each step: a robot tool, or "human"
     for t in range(N - 1):
         k = seq[t]
         remaining = seq[t + 1 :]
         if not inp.flexible[k]:
             if not any(all(inp.if_[j, i, k] for i in remaining) for j in range(len(inp.if_))):
                 feasible = False
+        robot = not inp.manual[k]
         if inp.motion is not None and not inp.manual[k]:
             mine = [m for m in range(len(inp.motion.part)) if inp.motion.part[m] == k]
-            if not any(all(inp.motion.mf[m, i] for i in remaining) for m in mine):
+            robot = any(all(inp.motion.mf[m, i] for i in remaining) for m in mine)
+            if not robot and inp.strict[k]:
                 feasible = False
+        agents.append(inp.tools[k] if robot else HUMAN_TOOL)
         if sum(int(inp.ct[i, k]) for i in remaining) == 0:
             stable = False
         worst = max(worst, sum(int(inp.cs[i, k]) for i in remaining))
+    agents.append(HUMAN_TOOL if inp.manual[seq[-1]] else inp.tools[seq[-1]])
     if not (feasible and stable):
         return np.ones(4), feasible, stable
     f = np.zeros(4)
     f[0] = worst / (12 * (N - 1))
-    changes = sum(inp.tools[seq[t]] != inp.tools[seq[t + 1]] for t in range(N - 1))
+    changes = sum(agents[t] != agents[t + 1] for t in range(N - 1))
     travel = sum(float(np.linalg.norm(inp.com[seq[t]] - inp.com[seq[t + 1]])) for t in range(N - 1))
     d_max = max(float(np.linalg.norm(inp.com[a] - inp.com[b])) for a in range(N) for b in range(N))
     f[1] = (changes / (N - 1) + (travel / (N * d_max) if d_max > 0 else 0.0)) / 2
@@ -389,7 +449,7 @@ def evaluate_one(inp: PlanInput, seq: list[int]) -> tuple[np.ndarray, bool, bool
         r = sum(N - t for t in values)
         r_max = sum(range(N - len(values) + 1, N + 1))
         f[2] = 1 - r / r_max
-    manual = [N - t for t in range(N) if inp.manual[seq[t]]]
+    manual = [N - t for t in range(N) if agents[t] == HUMAN_TOOL]
     if len(manual) >= 2:
         f[3] = (max(manual) - min(manual)) / (N - 1)
     return f, feasible, stable
@@ -409,6 +469,10 @@ class StepCheck:
     motion: int | None  # index of the shortest clear motion, None when none / no motion data
     held: list[tuple[int, str]] = field(default_factory=list)  # (part, "nut"/"washer"/"screw")
     direction: str | None = None  # the preferred free withdrawal (settings' direction order)
+    robot: bool = True  # the robot takes the part out (else a human)
+    # a human step of a part with robot motions, none clear: the remaining parts the least
+    # blocked of its motions meets (what the robot lacked in this state)
+    motion_blockers: list[int] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -436,7 +500,10 @@ class StepCheck:
                 f"{name} touches none of the remaining parts (the rest would be disconnected)"
             )
         if not self.motion_ok:
-            out.append(f"no robot motion for {name} is clear of the remaining parts")
+            why = (f" (each meets {', '.join(inp.names[i] for i in self.motion_blockers)})"
+                   if self.motion_blockers else " (it has no robot motion)")  # fmt: skip
+            out.append(f"{name} must be taken out by the robot, but no robot motion of it is "
+                       f"clear of the remaining parts{why}")
         return out
 
 
@@ -461,12 +528,15 @@ def check_sequence(
             if len(b):
                 blockers[d] = b.tolist()
         free = [d for d in names if d not in blockers]
-        motion = None
+        motion, motion_blockers = None, []
         if inp.motion is not None and not inp.manual[k] and t < inp.n - 1:
             mine = np.flatnonzero(inp.motion.part == k)
-            clear = mine[inp.motion.mf[np.ix_(mine, remaining)].all(1)] if len(mine) else mine
+            hit = ~inp.motion.mf[np.ix_(mine, remaining)].astype(bool)
+            clear = mine[~hit.any(1)] if len(mine) else mine
             if len(clear):
                 motion = int(clear[np.argmin(inp.motion.length[clear])])
+            elif len(mine):
+                motion_blockers = remaining[hit[int(np.argmin(hit.sum(1)))]].tolist()
         held = held_by(inp.joints, k, remaining, inp.manual) if inp.joints else []
         best = int(ev.direction[0, t])
         steps.append(
@@ -481,6 +551,8 @@ def check_sequence(
                 motion,
                 held,
                 inp.directions[best] if best >= 0 else None,
+                bool(ev.robot[0, t]),
+                motion_blockers,
             )
         )
     return steps

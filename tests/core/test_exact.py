@@ -20,7 +20,14 @@ from dspstudio.core.exact import (
 )
 from dspstudio.core.exact_subsets import subset_optimum
 from dspstudio.core.experiments import synthetic_input
-from dspstudio.core.sequence import OBJECTIVE_KEYS, MotionTable, PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import (
+    OBJECTIVE_KEYS,
+    MotionTable,
+    PlanInput,
+    PlanSettings,
+    evaluate,
+    robot_steps,
+)
 from dspstudio.errors import DspError
 from tests.core.test_sequence import hand_made
 
@@ -53,17 +60,26 @@ def test_hand_made_optima_by_hand():
     assert exact_optimum(inp, "d").value == pytest.approx(20 / 48)
 
 
+@pytest.mark.parametrize("fallback", [False, True])
 @pytest.mark.parametrize("seed", range(6))
-def test_exact_equals_brute_force_on_random_products(seed):
+def test_exact_equals_brute_force_on_random_products(seed, fallback):
+    # with the human fallback, who takes a part out depends on the order: efficiency's tool
+    # changes and allocability's span follow it, and the DP must still find the optimum
     rng = np.random.default_rng(seed)
     inp = synthetic_input(8, rng)
-    if seed % 2:  # half of them with a random motion table and a manual root
+    if seed % 2 or fallback:  # with a random motion table and a manual root
         robot = np.flatnonzero(~inp.manual)
-        part = np.repeat(robot, 2)
-        mf = rng.random((len(part), inp.n)) > 0.08
+        part = robot if fallback else np.repeat(robot, 2)
+        mf = rng.random((len(part), inp.n)) > (0.15 if fallback else 0.08)
         inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
         inp.flexible = rng.random(inp.n) < 0.25
+        inp.strict = np.full(inp.n, not fallback)
         inp.__post_init__()
+    if fallback:  # some orders make a part a human step that others leave to the robot
+        X = all_available(inp)
+        by_part = np.zeros((len(X), inp.n), dtype=bool)
+        np.put_along_axis(by_part, X, robot_steps(inp, X), axis=1)
+        assert (by_part.any(0) & ~by_part.all(0)).any()
     for objective in "depa":
         res = exact_optimum(inp, objective)
         expected = brute_force_minimum(inp, objective)
@@ -91,7 +107,10 @@ def test_exact_refuses_beyond_max_states_naming_the_count():
         exact_optimum(hand_made(), "x")
 
 
-def _random_product(seed: int, n: int) -> PlanInput:
+def _random_product(seed: int, n: int, strict: bool = True) -> PlanInput:
+    """A synthetic product; odd seeds with a random motion table, flexible and manual parts,
+    every robot part strict (the method's original rule: the robot must do it) unless not
+    `strict` (then a part without a clear motion is a human step)."""
     rng = np.random.default_rng(seed)
     inp = synthetic_input(n, rng)
     if seed % 2:  # half of them with a random motion table, flexible parts, manual parts
@@ -100,6 +119,7 @@ def _random_product(seed: int, n: int) -> PlanInput:
         mf = rng.random((len(part), inp.n)) > 0.05
         inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
         inp.flexible = rng.random(inp.n) < 0.2
+        inp.strict = np.full(inp.n, strict)
         inp.__post_init__()
     return inp
 

@@ -69,8 +69,12 @@ def test_insertion_values_are_the_evaluated_ones():
     motion = MotionTable(np.repeat(np.arange(40), 4), rng.random((160, 40)) < 0.995,
                          rng.random(160), rng.integers(0, 6, 160))
     robot = PlanInput(a.ids, a.names, if8, a.cs, a.ct, a.com, a.tasks, a.tools, a.value,
-                      a.flexible, a.root, motion=motion, axes=rng.random((40, 3)))
-    for inp in (base, flex, robot, synthetic_input(12, np.random.default_rng(4))):
+                      a.flexible, a.root, motion=motion, axes=rng.random((40, 3)),
+                      strict=np.ones(40, bool))
+    # the human fallback: a part without a clear motion is a human step, not a dead end
+    fallback = PlanInput(a.ids, a.names, if8, a.cs, a.ct, a.com, a.tasks, a.tools, a.value,
+                         a.flexible, a.root, motion=motion, axes=robot.axes)
+    for inp in (base, flex, robot, fallback, synthetic_input(12, np.random.default_rng(4))):
         P = segment_moves(inp.n - 1, 1)
         finite = 0
         for x in ccgi(inp, 4, np.random.default_rng(0), feasible=True):

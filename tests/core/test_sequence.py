@@ -151,10 +151,15 @@ def test_motion_feasibility_from_motion_table():
         part=np.array([2, 2]), mf=mf, length=np.array([1.0, 0.5]), direction=np.array([4, 4])
     )
     inp = hand_made(motion=motion)
+    inp.strict = np.ones(5, bool)  # the robot must take out every part that is not manual
+    inp.__post_init__()
     # bracket and base have no motions at all: robot steps without a motion fail
     ev = evaluate(inp, np.array([[4, 3, 2, 1, 0]]))
     assert not ev.motion_ok[0, 3] and not ev.feasible[0]
     assert ev.motion_ok[0, 2]  # motion 0 is clear once the cover is gone
+    why = check_sequence(inp, [4, 3, 2, 1, 0])[3].reasons(inp)
+    assert why == ["bracket must be taken out by the robot, but no robot motion of it is clear "
+                   "of the remaining parts (it has no robot motion)"]
     # give the bracket a clear motion: the sequence becomes available
     mf2 = np.ones((3, 5), dtype=bool)
     mf2[:2] = mf
@@ -165,10 +170,41 @@ def test_motion_feasibility_from_motion_table():
         direction=np.array([4, 4, 4]),
     )
     inp2 = hand_made(motion=motion2)
+    inp2.strict = np.ones(5, bool)
+    inp2.__post_init__()
     assert evaluate(inp2, np.array([[4, 3, 2, 1, 0]])).available[0]
     steps = check_sequence(inp2, [4, 3, 2, 1, 0])
     assert steps[2].motion == 0  # the only clear motion of the bolt (motion 1 hits the base)
     assert steps[0].motion is None  # the cable is manual
+
+
+def test_a_part_the_robot_cannot_take_out_is_a_human_step():
+    # the bracket has no robot motion and the bolt's only clear motion needs the cover gone:
+    # by default (the human fallback) a human takes the bracket out, and, where the cover is
+    # still there, the bolt; the tool changes and the human span count those steps as human
+    mf = np.ones((2, 5), dtype=bool)
+    mf[0, 3] = False  # motion 0 of the bolt hits the cover
+    mf[1, 0] = False  # motion 1 hits the base
+    motion = MotionTable(part=np.array([2, 2]), mf=mf, length=np.array([1.0, 0.5]),
+                         direction=np.array([4, 4]))
+    inp = hand_made(motion=motion)
+    seq = [4, 3, 2, 1, 0]  # cable, cover, bolt, bracket, base
+    ev = evaluate(inp, np.array([seq]))
+    assert ev.available[0]
+    assert ev.robot[0].tolist() == [False, False, True, False, True]
+    # agents human, human, E5, human, E7: 3 tool changes, travel 5 + 2 + 1 + 3 = 11 (D_max 6)
+    assert ev.F[0, 1] == pytest.approx((3 / 4 + 11 / 30) / 2)
+    assert ev.F[0, 3] == pytest.approx(3 / 4)  # human steps at 0 and 3 (was 0 and 1: 1 / 4)
+    steps = check_sequence(inp, seq)
+    assert [st.robot for st in steps] == [False, False, True, False, True]
+    assert steps[3].ok and steps[3].reasons(inp) == []
+    f, feasible, stable = evaluate_one(inp, seq)
+    assert feasible and stable and f == pytest.approx(ev.F[0])
+    # the operator's `robot` label keeps the strict rule for that part alone
+    inp.strict = np.array([0, 1, 0, 0, 0], bool)
+    inp.__post_init__()
+    ev = evaluate(inp, np.array([seq]))
+    assert not ev.feasible[0] and ev.motion_ok[0].tolist() == [True, True, True, False, True]
 
 
 def test_a_motion_carries_its_part_out_only_along_a_free_withdrawal():
@@ -217,8 +253,9 @@ def test_no_priority_and_single_manual_give_zero():
     assert ev.F[0, 2] == 0.0 and ev.F[0, 3] == 0.0
 
 
+@pytest.mark.parametrize("strict", [False, True])
 @pytest.mark.parametrize("seed,n", [(0, 11), (1, 11), (2, 11), (3, 70), (4, 130)])
-def test_vectorised_evaluation_equals_the_plain_loop(seed, n):
+def test_vectorised_evaluation_equals_the_plain_loop(seed, n, strict):
     rng = np.random.default_rng(seed)
     inp = synthetic_input(n, rng)
     # random motion table: 2 motions per robot part, each colliding with a few parts
@@ -238,6 +275,7 @@ def test_vectorised_evaluation_equals_the_plain_loop(seed, n):
         flexible=rng.random(inp.n) < 0.2,
         root=inp.root,
         motion=MotionTable(part, mf, rng.random(len(part)), rng.integers(0, 6, len(part))),
+        strict=np.full(inp.n, strict),
     )
     X = random_init(inp, 300 if n < 20 else 20, rng)
     X[:5] = initialise(inp, "ccgi-feasible", 5, rng)  # some available ones at every size
