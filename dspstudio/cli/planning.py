@@ -32,8 +32,10 @@ app.add_typer(experiment_app, name="experiment")
 _D = PlanSettings  # the defaults, read off the class (an instance checks its directions: numpy)
 
 
-def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers):
+def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers,
+              human_fallback=True):
     return PlanSettings(
+        human_fallback=human_fallback,
         generations=generations,
         iterations=iterations,
         population=population,
@@ -112,6 +114,13 @@ def plan_cmd(
     selective: Annotated[
         bool, typer.Option(help="Selective plan for the parts labelled value (see --target).")
     ] = False,
+    human_fallback: Annotated[
+        bool,
+        typer.Option("--human-fallback/--no-human-fallback",
+                     help="A part the robot cannot take out in a state is a human step there "
+                     "(default); --no-human-fallback: every part that is not manual needs a "
+                     "clear robot motion (the method's original rule, for the ablation)."),
+    ] = True,
     workers: Workers = 1,
     projects: projects_option = None,
     json: json_option = False,
@@ -120,7 +129,8 @@ def plan_cmd(
     from dspstudio.pipeline import planning as ops
 
     settings = _settings(
-        generations, iterations, population, seed, init, algorithm, objectives, workers or None
+        generations, iterations, population, seed, init, algorithm, objectives, workers or None,
+        human_fallback,
     )
     with open_store(product, projects) as store:
         with progress_bar("plan") as progress:
@@ -422,15 +432,15 @@ def plan_table(plan_json: dict):
         caption = ((f"frees {frees}; " if frees else "")
                    + f"{len(plan_json.get('left', []))} parts left assembled: "
                    f"{', '.join(plan_json.get('left_names', []))}")
-    if plan_json.get("robot_seconds") is not None:
-        from dspstudio.core.plan import robot_time_text
+    from dspstudio.core.plan import plan_time_text
 
-        caption = ((caption + "; ") if caption else "") + robot_time_text(
-            plan_json["robot_seconds"], plan_json.get("tool_change_seconds"))
+    times = plan_time_text(plan_json)
+    if times:
+        caption = ((caption + "; ") if caption else "") + times
     t = Table(title=title, caption=caption)
     change = plan_json.get("revision_change")  # an earlier revision's ids: of its parts
     ids = f"id (rev {change['since']})" if change else "id"
-    for col in ("step", ids, "part", "agent", "tool", "direction", "problem"):
+    for col in ("step", ids, "part", "agent", "tool", "direction", "problem / why human"):
         t.add_column(col)
     for i, st in enumerate(plan_json["steps"], start=1):
         tc = st.get("tool_change")
@@ -445,6 +455,6 @@ def plan_table(plan_json: dict):
             st["agent"],
             st["tool"],
             st["direction"] or "-",
-            "; ".join(st["reasons"]),
+            "; ".join(st["reasons"] or ([st["why_human"]] if st.get("why_human") else [])),
         )
     return t

@@ -154,19 +154,27 @@ def label(
         typer.Option("--permanent/--no-permanent",
                      help="Set in its host for good (rivet, insert, glued magnet): left in it."),
     ] = None,
+    robot: Annotated[
+        bool | None,
+        typer.Option("--robot/--no-robot",
+                     help="The robot must take it out (tool by the rules): no human fallback "
+                     "for it (its tool override `robot`; --no-robot clears the override)."),
+    ] = None,
     projects: projects_option = None,
     json: json_option = False,
 ) -> None:
     """Change part labels (saved as operator edits, which win over names and inference)."""
     from dspstudio.pipeline import product as ops
 
+    tool = None if robot is None else ("robot" if robot else "")
     with open_store(product, projects) as store:
         rows = ops.label_parts(store, part, task=task, value=value, base=base, ignore=ignore,
-                               flexible=flexible, permanent=permanent)
+                               flexible=flexible, permanent=permanent, tool=tool)
     if json:
         echo_json([part_json(r) for r in rows])
         return
     for r in rows:
         flags = [f for f in FLAG_NAMES if r.get(f)]
+        flags += [f"tool {r['tool']}"] if r.get("tool") else []
         console.print(f"{r['id']} {r['name']}: task {r['task']}"
                       + (f", {', '.join(flags)}" if flags else ""), highlight=False)

@@ -39,14 +39,13 @@ def simulate(
     seed: Annotated[
         int, typer.Option(help="Seed of contact sampling, IK seeds and planning.", min=0)
     ] = 0,
-    allow_unreachable: Annotated[
-        bool,
-        typer.Option(help="Store the motions even when a robot part has none (it stays locked)."),
-    ] = False,
     json: json_option = False,
     projects: projects_option = None,
 ) -> None:
-    """Simulate the robot: contacts, IK, RRT-Connect trajectories and motion feasibility (MF)."""
+    """Simulate the robot: contacts, IK, RRT-Connect trajectories and motion feasibility (MF).
+
+    A part the robot cannot take out does not stop it: the plan makes it a human step, and
+    `dspstudio tools -p NAME` says what the robot lacked."""
     from dspstudio.cli.common import progress_bar
     from dspstudio.pipeline import robot as ops
 
@@ -54,7 +53,6 @@ def simulate(
     with open_store(product, projects) as store, progress_bar("simulate") as progress:
         summary = ops.simulate(
             store, workcell, settings, workers=workers, scheduler=scheduler, progress=progress,
-            allow_unreachable=allow_unreachable,
         )  # fmt: skip
     if json:
         echo_json(
@@ -63,6 +61,9 @@ def simulate(
                 "motions": summary.motions,
                 "seconds": summary.seconds,
                 "unreachable": summary.unreachable,
+                "robot_parts": summary.robot_parts,
+                "by_tool": {t: {"with_motion": a, "parts": b}
+                            for t, (a, b) in summary.by_tool().items()},
                 "median_plan_s": summary.median_plan_s,
                 "parts": summary.per_part,
                 "rack_tools": summary.rack_tools,
@@ -83,12 +84,16 @@ def tools(
     ] = None,
     tool: Annotated[
         str | None,
-        typer.Option("--tool", help="E1..E7 or human; an empty string clears the override."),
+        typer.Option("--tool", help="E1..E7 (the robot with that tool), robot (the robot, tool "
+                     "by the rules; both keep it from the human fallback) or human; an empty "
+                     "string clears the override."),
     ] = None,
     json: json_option = False,
     projects: projects_option = None,
 ) -> None:
-    """Show each part's end-effector and why, or override one part's tool (--tool E5)."""
+    """Show each part's end-effector and why, with what the last simulation found for it
+    (contacts sampled, free of the part itself, reachable in some slot, motions, why none), or
+    override one part's tool (--tool E5)."""
     from dspstudio.pipeline import robot as ops
 
     with open_store(product, projects) as store:
@@ -114,9 +119,15 @@ def tools(
     if json:
         echo_json(rows)
         return
-    table = Table(title=f"{product}: end-effectors")
-    for col in ("id", "part", "task", "tool", "why"):
+    table = Table(title=f"{product}: end-effectors",
+                  caption="contacts: sampled / free of the part itself / reachable in a slot / "
+                  "motions (after `dspstudio simulate`)")
+    for col in ("id", "part", "task", "tool", "why", "contacts", "robot lacks"):
         table.add_column(col)
     for r in rows:
-        table.add_row(str(r["id"]), r["name"], r["task"], r["tool"], r["reason"])
+        d = r["simulated"]
+        counts = ("-" if d is None or r["tool"] == "human" else "root (stays)" if d["root"] else
+                  f"{d['contacts']}/{d['kept']}/{d['reachable']}/{d['motions']}")  # fmt: skip
+        lacks = d["reason"] if d is not None and not d["motions"] and not d["root"] else ""
+        table.add_row(str(r["id"]), r["name"], r["task"], r["tool"], r["reason"], counts, lacks)
     console.print(table)

@@ -43,6 +43,10 @@ class PlanStep:
     # a robot step whose tool differs from the previous robot step's: {"from", "to", "seconds"}
     # (seconds None without stored paths to the rack), the change at the rack made before it
     tool_change: dict | None = None
+    # a human step: why a human takes it out (a label, or what the robot lacked), and the robot
+    # tool it would have had
+    why_human: str | None = None
+    robot_tool: str | None = None
 
     @property
     def robot(self) -> bool:
@@ -60,6 +64,10 @@ class PlanStep:
             out["trajectory"] = self.trajectory.to_json()
         if self.tool_change is not None:
             out["tool_change"] = self.tool_change
+        if self.why_human is not None:
+            out["why_human"] = self.why_human
+        if self.robot_tool is not None:
+            out["robot_tool"] = self.robot_tool
         return out
 
     @classmethod
@@ -80,6 +88,8 @@ class PlanStep:
             trajectory=Trajectory.from_json(traj) if isinstance(traj, dict) else None,
             tool_change=dict(d["tool_change"]) if isinstance(d.get("tool_change"), dict)
             else None,
+            why_human=d.get("why_human"),
+            robot_tool=d.get("robot_tool"),
         )
 
 
@@ -191,3 +201,19 @@ def robot_time_text(robot_seconds: float, change_seconds: float | None) -> str:
     """ "robot time 20.0 s (tool changes 10.5 s)": a plan's robot time."""
     return (f"robot time {robot_seconds:.1f} s"
             + (f" (tool changes {change_seconds:.1f} s)" if change_seconds else ""))  # fmt: skip
+
+
+def plan_time_text(extra: dict) -> str:
+    """ "9 robot steps, 3 human steps; robot time 80.0 s (tool changes 10.5 s), human time
+    36.0 s, total 116.0 s" of a shown plan's extra (or its JSON); "" before `show` timed it."""
+    if "human_steps" not in extra:
+        return ""
+    parts = [f"{extra['robot_steps']} robot step{'s' * (extra['robot_steps'] != 1)}, "
+             f"{extra['human_steps']} human step{'s' * (extra['human_steps'] != 1)}"]
+    times = []
+    if extra.get("robot_seconds") is not None:
+        times.append(robot_time_text(extra["robot_seconds"], extra.get("tool_change_seconds")))
+    times.append(f"human time {extra['human_seconds']:.1f} s")
+    if extra.get("total_seconds") is not None:
+        times.append(f"total {extra['total_seconds']:.1f} s")
+    return parts[0] + "; " + ", ".join(times)

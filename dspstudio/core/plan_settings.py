@@ -45,6 +45,9 @@ class PlanSettings:
     polish_moves: int = 20_000  # most segment moves per descent step (longer segments beyond)
     escape_top: int = 32  # best other neighbours an escape descends from (16 missed v0 e twice)
     escape_rounds: int = 3
+    # a part the robot cannot take out in a state is a human step there; False: the method's
+    # original rule, every part that is not manual needs a clear robot motion (an ablation)
+    human_fallback: bool = True
 
     def __post_init__(self) -> None:
         # the search ranks the free directions by this order and the local search counts a

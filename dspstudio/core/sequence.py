@@ -15,6 +15,15 @@ from dspstudio.errors import DspError
 AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7: along the part's own axis (`axes`)
 FIXING_TASKS = ("screw", "bolt", "nut")
 HUMAN_TOOL = "human"
+# the operator's "the robot must take this part out" (the tool by the rules): a tool override
+ROBOT_TOOL = "robot"
+
+
+def robot_required(tool_override: str | None) -> bool:
+    """Whether an operator's tool override gives the part to the robot for good (no human
+    fallback): the label `robot`, or a robot tool the operator named."""
+    v = (tool_override or "").strip().lower()
+    return bool(v) and v != HUMAN_TOOL
 
 
 @dataclass(frozen=True)

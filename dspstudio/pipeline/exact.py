@@ -54,7 +54,7 @@ def plan_exact(
     if objective not in (*OBJECTIVE_KEYS, "all"):
         raise DspError(f"unknown --objective {objective!r}; use d, e, p, a or all")
     letters = "depa" if objective == "all" else objective
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
     t0 = time.perf_counter()
     progress(0, inp.n, "reachable removal states, breadth first")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,6 +21,7 @@ from dspstudio.core.sequence import (
     PlanSettings,
     check_sequence,
     evaluate,
+    robot_required,
 )
 from dspstudio.core.suggest import locked
 from dspstudio.errors import DspError
@@ -44,6 +45,9 @@ class PlanContext:
     input_hash: str  # the store's plan_hash: geometry, labels, tool and matrix overrides
     raw_if: np.ndarray | None = None  # IF with overrides, before the joints (to re-apply them)
     manual: np.ndarray | None = None  # (N,) bool, human steps, as the joints were applied
+    # what the robot simulation found lacking for a part without any motion, by matrix index
+    robot_lacks: dict[int, str] = field(default_factory=dict)
+    labels: list = field(default_factory=list)  # the parts' Labels, in matrix order
 
     def rejoint(self, captive: frozenset[int]) -> np.ndarray:
         """IF with the joints applied again, the nuts `captive` (matrix indices) captive."""
@@ -53,14 +57,17 @@ class PlanContext:
 
 
 def load_plan_input(store: Store, geometry_only: bool = False, result: Result | None = None,
-                    assembly: Assembly | None = None) -> PlanContext:
+                    assembly: Assembly | None = None, human_fallback: bool = True
+                    ) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale.
 
     geometry_only: the matrices, labels and joints alone, without deciding tools (every robot
     part gets the placeholder tool "robot") or reading robot motions: what the analysis needs
     to find trapped groups, at a fraction of the time. result, assembly : the relations result
     and the product as stored (what the analysis just saved, and its product with the labels
-    it saved), instead of reading them again.
+    it saved), instead of reading them again. human_fallback : a part the robot cannot take
+    out in a state is a human step there (METHOD's original rule without it: the robot must),
+    except the parts the operator gave to the robot (`robot` label or a robot tool).
     """
     from dspstudio.pipeline.tools import changed_tools, load_tools
 
@@ -94,7 +101,7 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
         a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
     raw_if = a["if"]
     a["if"] = apply_joints(a["if"], joints, manual)
-    motion = None
+    motion, lacks = None, {}
     mres = None if geometry_only else store.load_result("motion")
     if mres is not None:
         if store.is_stale(mres):
@@ -111,6 +118,8 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
                 f"{name}` again"
             )
         motion = _motion_in_order(mres.arrays, ids)
+        why = mres.meta.get("reasons", {})
+        lacks = {k: str(why[str(int(i))]) for k, i in enumerate(ids) if why.get(str(int(i)))}
         flexible = np.array([p.labels.flexible for p in parts], dtype=bool)
         motion = motion.with_withdrawal(a["if"], flexible)
     inp = PlanInput(
@@ -128,8 +137,10 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
         motion=motion,
         joints=joints,
         axes=axes,
+        strict=np.array([not human_fallback or robot_required(p.labels.tool) for p in parts],
+                        dtype=bool),
     )
-    return PlanContext(inp, input_hash, raw_if, manual)
+    return PlanContext(inp, input_hash, raw_if, manual, lacks, [p.labels for p in parts])
 
 
 def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray) -> MotionTable:
@@ -236,13 +247,37 @@ def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
     return [head, *details]
 
 
+def _human_reason(ctx: PlanContext, st) -> str:
+    """Why a human takes the part of a step out: the operator's or a name's label, or what the
+    robot lacked (no motion at all, as the simulation found; or every motion meets a part still
+    there)."""
+    inp, k = ctx.inp, st.part
+    lab = ctx.labels[k] if ctx.labels else None
+    if inp.tools[k] == HUMAN_TOOL and lab is not None and lab.tool:
+        return "the operator gave it to a human (tool human)"
+    if inp.manual[k]:
+        src = (lab.source.get("task", "") if lab is not None else "") or "label"
+        why = {"operator": "the operator's label", "name": "its name",
+               "inferred": "its shape"}.get(src, "its label")  # fmt: skip
+        return f"task manual ({why})"
+    tool = inp.tools[k]
+    if st.motion_blockers:
+        names = ", ".join(inp.names[i] for i in st.motion_blockers)
+        return f"each robot motion of it ({tool}) meets {names}, still there at this step"
+    if k in ctx.robot_lacks:
+        return f"the robot ({tool}) cannot take it out: {ctx.robot_lacks[k]}"
+    return f"the robot ({tool}) has no motion for it"
+
+
 def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[PlanStep]:
-    """Per step: part, name, agent, tool, direction, ok and reasons (indices -> ids)."""
+    """Per step: part, name, agent, tool, direction, ok and reasons (indices -> ids); a human
+    step says why it is human."""
     inp = ctx.inp
     out = []
     for st in check_sequence(inp, seq, settings):
         k = st.part
-        human = bool(inp.manual[k]) or inp.tools[k] == HUMAN_TOOL
+        last = st.step == inp.n - 1
+        human = not st.robot
         d = st.direction  # the preferred free one (evaluate's)
         if st.motion is not None:
             d = DIRECTIONS[int(inp.motion.direction[st.motion])]
@@ -250,11 +285,13 @@ def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[Pl
             part=int(inp.ids[k]),
             name=inp.names[k],
             agent="human" if human else "robot",
-            tool=inp.tools[k],
-            direction=d if st.step < inp.n - 1 else None,
+            tool=HUMAN_TOOL if human else inp.tools[k],
+            direction=d if not last else None,
             ok=st.ok,
             reasons=st.reasons(inp),
-            motion=None if st.motion is None else int(st.motion),
+            motion=None if st.motion is None or human else int(st.motion),
+            why_human=_human_reason(ctx, st) if human and not last else None,
+            robot_tool=inp.tools[k] if human and inp.tools[k] != HUMAN_TOOL else None,
         ))
     return out
 
@@ -345,7 +382,7 @@ def plan(
 
     settings = settings or PlanSettings()
     validate_settings(settings)
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
     locked = locked_parts(inp)
     if locked:
@@ -484,13 +521,36 @@ def show(store: Store, run_id: int | None = None) -> Plan:
         extra=extra,
     )
     _add_motions(store, run, plan)
+    _add_times(store, plan)
     return plan
+
+
+def _add_times(store: Store, plan: Plan) -> None:
+    """The plan's human time (each human step by its part's task, the workcell's [human]
+    seconds: of the simulation's workcell, else the built-in one), its steps by agent and,
+    with the robot's time, the total (the robot and the worker take turns at the product):
+    `human_seconds`, `robot_steps`, `human_steps`, `total_seconds` in its JSON."""
+    from dspstudio.core.robot.workcell import HUMAN_SECONDS
+
+    m = store.load_result("motion")
+    per_task = {**HUMAN_SECONDS, **((m.meta.get("workcell", {}).get("human") or {})
+                                    if m is not None else {})}  # fmt: skip
+    tasks = {r["id"]: r["task"] for r in store.part_table()}
+    steps = plan.steps[:-1] if not plan.partial else plan.steps  # the root stays on its jig
+    human = [st for st in steps if not st.robot]
+    plan.extra["robot_steps"] = len(steps) - len(human)
+    plan.extra["human_steps"] = len(human)
+    plan.extra["human_seconds"] = float(sum(per_task.get(tasks.get(st.part, "manual"), 0.0)
+                                            for st in human))  # fmt: skip
+    if plan.extra.get("robot_seconds") is not None:
+        plan.extra["total_seconds"] = plan.extra["robot_seconds"] + plan.extra["human_seconds"]
 
 
 def _shown_step(stored: dict) -> PlanStep:
     """A stored step as shown: its motion index stays in the store (contact, slot and
     trajectory take its place)."""
-    return PlanStep(**{k: stored[k] for k in STEP_KEYS})
+    return PlanStep(**{k: stored[k] for k in STEP_KEYS},
+                    why_human=stored.get("why_human"), robot_tool=stored.get("robot_tool"))
 
 
 EXACT_KEYS = ("vs_exact", "optima", "optimal_sequences", "fronts", "fronts_skipped", "states",
@@ -650,7 +710,7 @@ def runs(store: Store) -> list[dict]:
 def check(store: Store, part_ids: list[int], settings: PlanSettings | None = None) -> dict:
     """Step-by-step check of a sequence of part ids (every non-ignored part, root last)."""
     settings = settings or PlanSettings()
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
     pos = {int(i): k for k, i in enumerate(inp.ids)}
     unknown = [i for i in part_ids if i not in pos]
@@ -703,7 +763,7 @@ def experiment_ablation(
 
     settings = settings or PlanSettings()
     validate_settings(settings)
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     summaries = ablation(ctx.inp, settings, progress)
     from dspstudio.pipeline.exact import method_gaps, reference
 

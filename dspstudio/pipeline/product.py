@@ -197,4 +197,4 @@ def edit_labels(store: Store, ids: list[int], **changes) -> list[dict]:
 def _require_change(changes: dict) -> None:
     if not any(v is not None for v in changes.values()):
         raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible, "
-                       "--permanent")
+                       "--permanent, --robot")

@@ -14,7 +14,7 @@ from dspstudio.core.robot.feasibility import motion_arrays
 from dspstudio.core.robot.feasibility import simulate as simulate_parts
 from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.toolchange import change_arrays
-from dspstudio.core.robot.tools import HUMAN, TOOL_NAMES
+from dspstudio.core.robot.tools import HUMAN, ROBOT, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import computed_if, load_relations
@@ -55,20 +55,36 @@ class SimulationSummary:
     rack_s: float = 0.0
     rack_reasons: dict[str, str] = field(default_factory=dict)
 
+    def by_tool(self) -> dict[str, tuple[int, int]]:
+        """{tool: (robot parts with a motion, robot parts)} of the robot parts, by tool."""
+        out: dict[str, list[int]] = {}
+        for r in self.per_part:
+            if r["tool"] == HUMAN or r.get("root"):
+                continue
+            got = out.setdefault(r["tool"], [0, 0])
+            got[0] += r["motions"] > 0
+            got[1] += 1
+        return {t: (a, b) for t, (a, b) in sorted(out.items())}
+
     def describe(self) -> str:
+        reached = sum(a for a, _ in self.by_tool().values())
+        tools = ", ".join(f"{t} {a}/{b}" for t, (a, b) in self.by_tool().items())
         s = (
-            f"robot motions of {self.product}: {self.motions} motions for {self.robot_parts} "
-            f"robot parts of {self.parts} in {self.seconds:.1f} s on {self.workers} "
-            f"(median RRT-Connect query {self.median_plan_s * 1000:.0f} ms)"
+            f"robot motions of {self.product}: {self.motions} motions in {self.seconds:.1f} s "
+            f"on {self.workers} (median RRT-Connect query {self.median_plan_s * 1000:.0f} ms)"
         )
-        if self.unreachable:
-            s += f"; no motion for {', '.join(self.unreachable)}"
         if self.rack_tools:
             s += (f"; paths to the tool rack for {', '.join(self.rack_tools)} in "
                   f"{self.rack_s:.1f} s")  # fmt: skip
         if self.rack_reasons:
             s += (f"; {', '.join(self.rack_reasons.values())} (no tool change to "
                   f"{', '.join(self.rack_reasons)} can be exported; move the rack)")  # fmt: skip
+        s += f"\n{reached} of {self.robot_parts} robot parts got a robot motion"
+        if tools:
+            s += f" (by tool: {tools})"
+        if self.unreachable:
+            s += (f"; a human takes out the {len(self.unreachable)} without one: "
+                  f"{', '.join(self.unreachable)} (why: `dspstudio tools -p {self.product}`)")
         return s
 
 
@@ -79,13 +95,13 @@ def simulate(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: Progress = null_progress,
-    allow_unreachable: bool = False,
 ) -> SimulationSummary:
     """Simulate the robot for every robot-handled part and store result "motion".
 
-    A robot part without any motion is an error naming the part (nothing is stored) unless
-    `allow_unreachable`; then it is listed in meta["unreachable"]. Nothing is written before the
-    simulation is complete, so a cancel leaves the store as it was.
+    A robot part without any motion does not stop the product: it is listed in
+    meta["unreachable"] with what the robot lacked (meta["reasons"], meta["diagnostics"]), and
+    the plan makes it a human step. Nothing is written before the simulation is complete, so a
+    cancel leaves the store as it was.
     """
     from dspstudio.core.parallel import run_chunks
 
@@ -115,15 +131,6 @@ def simulate(
         progress, runner, root,
     )  # fmt: skip
     unreachable = [r for r in results if r.tool != HUMAN and not r.motions and r.part != root]
-    if unreachable and not allow_unreachable:
-        r = unreachable[0]
-        p = parts[r.part]
-        more = f" (and {len(unreachable) - 1} more part(s))" if len(unreachable) > 1 else ""
-        raise DspError(
-            f"part {p.name!r} (id {p.id}, tool {r.tool}) has no reachable contact: {r.reason}"
-            f"{more}; move the slots in the workcell file, give it another tool with "
-            f"`dspstudio tools -p {store.name} {p.id} --tool E1`, or label it manual"
-        )
     arrays = motion_arrays(results, len(parts), wc.arm.dof)
     arrays["parts"] = ids
     # tool changes: a path to the rack per tool the robot parts use, when they use several
@@ -150,6 +157,9 @@ def simulate(
         "workcell": wc.as_dict(),
         "unreachable": [int(parts[r.part].id) for r in unreachable],
         "reasons": {str(parts[r.part].id): r.reason for r in results if r.reason},
+        # per part and its tool: contacts found, free of the part, reachable, with a motion
+        "diagnostics": {str(parts[r.part].id): _diagnostics(r, r.part == root)
+                        for r in results if r.tool != HUMAN},
         "seconds": seconds,
         "plan_times": plan_times,
         "workers": where,
@@ -173,6 +183,7 @@ def simulate(
             "kept": r.kept,
             "motions": len(r.motions),
             "reason": r.reason,
+            **_diagnostics(r, r.part == root),
         }
         for r in results
     ]
@@ -192,6 +203,14 @@ def simulate(
     )
 
 
+def _diagnostics(r, root: bool) -> dict:
+    """What the simulation found for one robot part: contacts sampled, free of the part itself,
+    reachable (IK solved and the arm clear in some slot), motions kept."""
+    return {"tool": r.tool, "contacts": r.contacts, "kept": r.kept, "reachable": r.reachable,
+            "motions": len(r.motions), "root": root, "reason": r.reason,
+            "failures": dict(r.failures)}
+
+
 def motion_tools_stale(store: Store) -> bool:
     """True when the stored motions used other tools than the current assignment."""
     m = store.load_result(KIND)
@@ -202,9 +221,14 @@ def tool_table(store: Store) -> list[dict]:
     """Each non-ignored part's tool and why (operator overrides marked)."""
     out = []
     assignment = load_tools(store)
+    m = store.load_result(KIND)
+    found = ({} if m is None or store.is_stale(m) else m.meta.get("diagnostics", {}))
     for r in store.part_table():
         if r["ignore"] or r.get("permanent"):
             continue
+        d = found.get(str(r["id"]))
+        if d is not None and d.get("tool") != assignment.tools[r["id"]]:
+            d = None  # simulated with another tool
         out.append(
             {
                 "id": r["id"],
@@ -213,19 +237,26 @@ def tool_table(store: Store) -> list[dict]:
                 "tool": assignment.tools[r["id"]],
                 "reason": assignment.reasons[r["id"]],
                 "override": r["tool"],
+                # of the last simulation (None before it): contacts found, free of the part,
+                # reachable, motions, and why none
+                "simulated": None if d is None else {k: d[k] for k in (
+                    "contacts", "kept", "reachable", "motions", "reason", "root")},
             }
         )
     return out
 
 
 def set_tool(store: Store, part: str, tool: str | None) -> dict:
-    """Override a part's tool as an operator edit ("E1".."E7" or "human"; None or "" clears)."""
+    """Override a part's tool as an operator edit: "E1".."E7" (the robot with that tool), "robot"
+    (the robot, tool by the rules), both without the human fallback, or "human"; None or ""
+    clears."""
     part_id = select_part(store, part, "part")
     value = (tool or "").strip()
     if value:
-        value = HUMAN if value.lower() == HUMAN else value.upper()
-        if value != HUMAN and value not in TOOL_NAMES:
-            raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)} or human")
+        value = value.lower() if value.lower() in (HUMAN, ROBOT) else value.upper()
+        if value not in (HUMAN, ROBOT) and value not in TOOL_NAMES:
+            raise DspError(f"unknown tool {tool!r}; use one of {', '.join(TOOL_NAMES)}, robot "
+                           "(the robot, tool by the rules) or human")
     (row,) = edit_labels(store, [part_id], tool=value)  # the label edit of every front end
     assignment = load_tools(store)
     return {
@@ -238,7 +269,7 @@ def set_tool(store: Store, part: str, tool: str | None) -> dict:
 
 def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
     """The demo's robot stage: simulate with the default workcell, say what happened."""
-    summary = simulate(store, progress=progress, allow_unreachable=True)
+    summary = simulate(store, progress=progress)
     echo(summary.describe())
 
 

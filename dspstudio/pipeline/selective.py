@@ -112,7 +112,7 @@ def plan_selective(
     search over removal states, a genetic search above its state limit), stored as a plan run."""
     settings = settings or PlanSettings()
     selective = selective or SelectiveSettings(seed=settings.seed)
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
     chosen = resolve_targets(store, inp, targets)
     names = ", ".join(inp.names[k] for k in chosen)
@@ -167,7 +167,7 @@ def check_partial(store: Store, part_ids: list[int], targets: list[str] | None =
     """Step-by-step check of a partial sequence of part ids (the root not among them); with
     targets, it is available only when it frees them all."""
     settings = settings or PlanSettings()
-    ctx = load_plan_input(store)
+    ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
     pos = {int(i): k for k, i in enumerate(inp.ids)}
     unknown = [i for i in part_ids if i not in pos]

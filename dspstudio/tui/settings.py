@@ -21,7 +21,7 @@ class TuiSettings:
     plan_seed: int = 0
     plan_init: str = "ccgi"
     plan_algorithm: str = "nsga3"
-    robot_allow_unreachable: bool = False  # simulate: list parts without motion, do not stop
+    plan_human_fallback: bool = True  # a part the robot cannot take out is a human step
     review_alternatives: int = 50  # most non-dominated alternatives listed
     review_explanation_lines: int = 4  # lines of "why not available" above the steps
 

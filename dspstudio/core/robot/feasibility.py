@@ -64,7 +64,10 @@ class PartResult:
     reason: str = ""
     contacts: int = 0  # candidate contacts sampled
     kept: int = 0  # contacts left after the own-part collision check
+    reachable: int = 0  # (slot, contact, direction) candidates with every IK solved, clear
     plan_times: list[float] = field(default_factory=list)  # seconds per RRT-Connect query
+    # why trajectories of reachable candidates failed: {"planner": n, "arm": n, "carried": n}
+    failures: dict[str, int] = field(default_factory=dict)
 
 
 def free_directions(IF: np.ndarray | None, k: int, allowed: np.ndarray,
@@ -132,15 +135,28 @@ def simulate_part(
         res.reason = "the drop area is out of reach of the arm with this tool"
         return res
     ranked = rank_candidates(k, sol, wc, worlds, tool, root, s)
+    res.reachable = len(ranked)
     if not ranked:
+        solved = np.zeros(len(sol.ok), dtype=bool)
+        for _, _, okw, _ in sol.withdrawals:
+            solved |= okw
+        why = ("the arm's joint limits reach none" if not solved.any() else
+               f"inverse kinematics solved {int(solved.sum())}, each with the arm or tool "
+               "against the workcell or itself")  # fmt: skip
         res.reason = (
             f"no contact of {tool.name} is reachable collision-free in any slot "
-            f"({sol.C} contacts x {len(worlds)} slots tried)"
+            f"({sol.C} contacts x {len(worlds)} slots tried: {why})"
         )
         return res
     res.motions = plan_motions(res, k, parts, sol, ranked, wc, worlds, ik, tool, s, root)
     if not res.motions:
-        res.reason = "no collision-free trajectory was found for any reachable contact"
+        f = res.failures
+        what = [f"{n} found no path (RRT-Connect)" if w == "planner" else
+                f"{n} with the arm or tool against the workcell or itself" if w == "arm" else
+                f"{n} with the carried part against the workcell or the arm"
+                for w, n in f.items() if n]  # fmt: skip
+        res.reason = ("no collision-free trajectory was found for any reachable contact ("
+                      f"{len(ranked)} reachable; {', '.join(what) or 'none tried'})")
     return res
 
 
@@ -335,6 +351,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
             p1 = rrt_connect(v_cell, wc.home, sol.q_p[b], lo, hi, s, (*key, 1, 1))
         res.plan_times.append(time.perf_counter() - t0)
         if p1 is None:
+            res.failures["planner"] = res.failures.get("planner", 0) + 1
             continue
         tcp_part = cands.T[c]
         w.set_carried(k, tcp_part)
@@ -345,6 +362,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         res.plan_times.append(time.perf_counter() - t0)
         w.set_carried(None)
         if p4 is None:
+            res.failures["planner"] = res.failures.get("planner", 0) + 1
             continue
         approach = cartesian_line(ik, sol.pre_w[si, c], sol.contact_w[si, c], sol.q_p[b],
                                   sol.q_c[b], sol.ft_inv, s)
@@ -364,6 +382,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         # the parts they touch are what the motion needs gone
         hits = w.path_hits(sweeps[0], skip={k}, cell=True)
         if hits is None:
+            res.failures["arm"] = res.failures.get("arm", 0) + 1
             continue
         w.set_carried(k, tcp_part)
         # the parts the carried part rests against at the grasp: its straight withdrawal along
@@ -374,6 +393,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         away = w.path_hits(sweeps[2], skip={k}, cell=True) if out_hits is not None else None
         w.set_carried(None)
         if away is None:
+            res.failures["carried"] = res.failures.get("carried", 0) + 1
             continue
         hits |= out_hits | away
         mf = np.ones(len(parts), np.uint8)

@@ -9,9 +9,11 @@ import numpy as np
 from dspstudio.core.assembly import Part
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.sequence import HUMAN_TOOL as HUMAN  # the tool name of a manual step
+from dspstudio.core.sequence import ROBOT_TOOL as ROBOT  # noqa: F401  ("the robot must")
 from dspstudio.errors import DspError
 
 TOOL_NAMES = ("E1", "E2", "E3", "E4", "E5", "E6", "E7")
+
 
 
 @dataclass(frozen=True)
@@ -394,15 +396,16 @@ def assign_tool(
     """
     tools = DEFAULT_TOOLS if tools is None else tools
     lab = part.labels
-    if lab.tool:
+    must = bool(lab.tool) and lab.tool.strip().lower() == ROBOT  # tool by the rules below
+    if lab.tool and not must:
         name = lab.tool.strip().upper() if lab.tool.strip().lower() != HUMAN else HUMAN
         if name != HUMAN and name not in tools:
             raise DspError(
                 f"part {part.name!r} has tool override {lab.tool!r}, which is not a tool; "
-                f"use one of {', '.join(tools)} or 'human'"
+                f"use one of {', '.join(tools)}, 'robot' or 'human'"
             )
         return ToolChoice(name, "operator override")
-    if lab.task == "manual":
+    if lab.task == "manual" and not must:
         return ToolChoice(HUMAN, "task label 'manual': a human worker takes it out")
     _, ext, _ = oriented_box(part.vertices)
     width, longest = float(ext[0]), float(ext[2])

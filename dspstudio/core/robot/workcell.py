@@ -14,6 +14,9 @@ from dspstudio.core.robot.tools import DEFAULT_TOOLS, Tool, tools_from_dict
 from dspstudio.errors import DspError
 
 DEFAULT_WORKCELL = Path(__file__).parent / "data" / "workcell.toml"
+# a worker's seconds to take out one part, by task (the workcell file's [human] changes them)
+HUMAN_SECONDS = {"screw": 12.0, "bolt": 15.0, "nut": 10.0, "plate": 8.0, "graspable": 6.0,
+                 "manual": 20.0}
 ERD_PREFIX = "example-robot-data:"
 
 
@@ -313,6 +316,9 @@ class Workcell:
     # the TCP above a dock where the planned path to and from that dock ends
     change_s: float = 4.0
     dock_hover: float = 0.05
+    # seconds a worker takes to take out one part, by its task (a human step of a part that is
+    # no manual part takes its own task's time: a screw the robot could not reach is unscrewed)
+    human_s: dict[str, float] = field(default_factory=lambda: dict(HUMAN_SECONDS))
 
     def self_pairs(self) -> list[tuple[str, str]]:
         """The link pairs of the arm and its tool (as `hand_link`) checked for self-collision."""
@@ -378,6 +384,7 @@ class Workcell:
             },
             "self_pairs": [list(p) for p in self.self_pairs()],
             "rack": {"change_s": self.change_s, "hover": self.dock_hover},
+            "human": dict(self.human_s),
         }
 
 
@@ -448,6 +455,14 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
     change_s, hover = float(rk.get("change_s", 4.0)), float(rk.get("hover", 0.05))
     if change_s < 0 or hover < 0:
         raise DspError("workcell file: [rack] change_s and hover must not be negative; fix them")
+    human = dict(HUMAN_SECONDS)
+    for task, v in d.get("human", {}).items():
+        if task not in HUMAN_SECONDS:
+            raise DspError(f"workcell file: [human] {task} is no task; use "
+                           f"{', '.join(HUMAN_SECONDS)}")
+        if not isinstance(v, int | float) or isinstance(v, bool) or v < 0:
+            raise DspError(f"workcell file: [human] {task} must be seconds, not negative; fix it")
+        human[task] = float(v)
     srdf = r.get("srdf", ERD_PREFIX + "panda")
     disabled = disabled_pairs(resolve_srdf(srdf, path.parent)) if srdf else {}
     disabled |= {frozenset(p): "Workcell" for p in r.get("disable_collisions", [])}
@@ -472,4 +487,5 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
         hand_link=r.get("hand_link", "panda_hand"),
         change_s=change_s,
         dock_hover=hover,
+        human_s=human,
     )

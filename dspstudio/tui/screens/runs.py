@@ -67,12 +67,7 @@ def run_simulate(
     from dspstudio.pipeline.robot import simulate
 
     progress(0, 1, "robot simulation: starting the workers (each loads the robot model)")
-    summary = simulate(
-        store,
-        progress=progress,
-        workers=ui_workers(),
-        allow_unreachable=settings.get("allow_unreachable", False),
-    )
+    summary = simulate(store, progress=progress, workers=ui_workers())
     return StageOutcome(summary.describe())
 
 
@@ -209,13 +204,13 @@ class RunsScreen(Screen):
                     compact=True,
                     id="plan-algorithm",
                 )
-                yield Label("Robot simulation", classes="section-title")
                 yield Checkbox(
-                    "allow unreachable",
-                    value=s.robot_allow_unreachable,
-                    tooltip="List parts without a robot motion instead of stopping at the first",
+                    "human fallback",
+                    value=s.plan_human_fallback,
+                    tooltip="A part the robot cannot take out in a state is a human step there "
+                    "(off: every part that is not manual needs a robot motion)",
                     compact=True,
-                    id="robot-allow-unreachable",
+                    id="plan-human-fallback",
                 )
             with Vertical(id="run-panel"):
                 yield Static("", id="run-state")
@@ -378,6 +373,7 @@ class RunsScreen(Screen):
                 t.strip() for t in targets.split(",") if t.strip()]
         values["init"] = self.query_one("#plan-init", Select).value
         values["algorithm"] = self.query_one("#plan-algorithm", Select).value
+        values["human_fallback"] = bool(self.query_one("#plan-human-fallback", Checkbox).value)
         return values
 
     @on(Input.Submitted, "#plan-form Input")
@@ -400,8 +396,6 @@ class RunsScreen(Screen):
             )
             return
         settings = {}
-        if kind == "simulate":
-            settings["allow_unreachable"] = self.query_one("#robot-allow-unreachable").value
         if kind == "plan":
             try:
                 settings = self.plan_settings()
