@@ -117,6 +117,9 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
                 f"{', '.join(changed)} (a tool changed since); run `dspstudio simulate -p "
                 f"{name}` again"
             )
+        # a part whose decided tool found no motion, and another tool did, uses that one
+        used = mres.meta.get("motion_tools", {})
+        tools = [used.get(str(p.id), t) for p, t in zip(parts, tools, strict=True)]
         motion = _motion_in_order(mres.arrays, ids)
         why = mres.meta.get("reasons", {})
         lacks = {k: str(why[str(int(i))]) for k, i in enumerate(ids) if why.get(str(int(i)))}

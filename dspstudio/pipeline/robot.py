@@ -134,7 +134,7 @@ def simulate(
     arrays = motion_arrays(results, len(parts), wc.arm.dof)
     arrays["parts"] = ids
     # tool changes: a path to the rack per tool the robot parts use, when they use several
-    used = sorted({r.tool for r in results if r.tool != HUMAN and r.motions})
+    used = sorted({r.used for r in results if r.tool != HUMAN and r.motions})
     changes, change_reasons = {}, {}
     t_rack = time.perf_counter()
     if len(used) > 1:
@@ -153,6 +153,9 @@ def simulate(
     meta = {
         "joint_names": wc.arm.joint_names,
         "tools": {str(p.id): r.tool for p, r in zip(parts, results, strict=True)},
+        # the tool of each part's motions where the decided one found none and another did
+        "motion_tools": {str(p.id): r.used for p, r in zip(parts, results, strict=True)
+                         if r.motions and r.used != r.tool},
         "settings": s.as_dict(),
         "workcell": wc.as_dict(),
         "unreachable": [int(parts[r.part].id) for r in unreachable],
@@ -208,7 +211,7 @@ def _diagnostics(r, root: bool) -> dict:
     reachable (IK solved and the arm clear in some slot), motions kept."""
     return {"tool": r.tool, "contacts": r.contacts, "kept": r.kept, "reachable": r.reachable,
             "motions": len(r.motions), "root": root, "reason": r.reason,
-            "failures": dict(r.failures)}
+            "failures": dict(r.failures), "used": r.used or None}
 
 
 def motion_tools_stale(store: Store) -> bool:

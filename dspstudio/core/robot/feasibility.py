@@ -59,9 +59,10 @@ class PartResult:
     """The motions of one part, and why it has none when it has none."""
 
     part: int
-    tool: str
+    tool: str  # the decided tool (`assign_tool`)
     motions: list[Motion] = field(default_factory=list)
     reason: str = ""
+    used: str = ""  # the tool of the motions: the decided one, or the fallback that found some
     contacts: int = 0  # candidate contacts sampled
     kept: int = 0  # contacts left after the own-part collision check
     reachable: int = 0  # (slot, contact, direction) candidates with every IK solved, clear
@@ -125,15 +126,59 @@ def simulate_part(
     res = PartResult(k, choice.tool)
     if choice.tool == HUMAN:
         return res
-    tool = wc.tools[choice.tool]
+    tried = []
+    for name in [choice.tool, *fallback_tools(part, choice.tool, wc, s)]:
+        one = PartResult(k, choice.tool)
+        _simulate_with(one, wc.tools[name], k, parts, IF, wc, worlds, ik, rng, s, root)
+        res.plan_times += one.plan_times
+        if name == choice.tool:  # the decided tool's counts are what `tools -p` shows
+            res.contacts, res.kept, res.reachable, res.failures = (
+                one.contacts, one.kept, one.reachable, one.failures)
+        if one.motions:
+            res.motions, res.used = one.motions, name
+            res.reason = "" if not tried else (
+                "; ".join(tried) + f"; {name} ({wc.tools[name].description}) takes it instead")
+            return res
+        tried.append(f"{name}: {one.reason}")
+    res.reason = "; ".join(tried)
+    return res
+
+
+def fallback_tools(part: Part, tool: str, wc: Workcell, s: RobotSettings) -> list[str]:
+    """Other robot tools to try, best first, when `tool` finds no motion for the part: for a
+    part on the cup the grippers whose stroke takes its narrowest side, for a gripped part the
+    cup and the other grippers; at most `s.fallback_tools`. A threaded fastener has none: it
+    must be turned out, which a gripper pulling it does not do (a human does it instead)."""
+    from dspstudio.core.robot.tools import oriented_box
+
+    fastener = part.labels.task in ("screw", "bolt", "nut")
+    if s.fallback_tools <= 0 or (fastener and not wc.tools[tool].is_gripper):
+        return []
+    _, ext, _ = oriented_box(part.vertices)
+    grippers = [n for n in ("E2", "E3", "E1") if n in wc.tools and n != tool
+                and float(ext[0]) + s.grip_clearance <= wc.tools[n].stroke]  # fmt: skip
+    if wc.tools[tool].is_gripper:
+        order = (["E7"] if "E7" in wc.tools and part.labels.task not in ("screw", "bolt", "nut")
+                 else []) + grippers  # fmt: skip
+    else:
+        order = grippers
+    return order[: s.fallback_tools]
+
+
+def _simulate_with(res: PartResult, tool, k: int, parts: list[Part], IF: np.ndarray | None,
+                   wc: Workcell, worlds: list[CollisionWorld], ik: BatchIK,
+                   rng: np.random.Generator, s: RobotSettings, root: int | None) -> None:
+    """The four phases of `simulate_part` with one tool, into `res` (motions or a reason)."""
+    part = parts[k]
     cands = free_contacts(res, part, k, tool, worlds[0], rng, s)
     if len(cands) == 0:
-        res.reason = f"no contact of {tool.name} on it is free of the part itself"
-        return res
+        res.reason = (f"no contact of {tool.name} on it is free of the part itself"
+                      if res.contacts else f"no contact of {tool.name} fits it")
+        return
     sol = solve_poses(k, cands, IF, wc, worlds, ik, rng, tool, s, root)
     if not sol.drop_ok:
         res.reason = "the drop area is out of reach of the arm with this tool"
-        return res
+        return
     ranked = rank_candidates(k, sol, wc, worlds, tool, root, s)
     res.reachable = len(ranked)
     if not ranked:
@@ -147,7 +192,7 @@ def simulate_part(
             f"no contact of {tool.name} is reachable collision-free in any slot "
             f"({sol.C} contacts x {len(worlds)} slots tried: {why})"
         )
-        return res
+        return
     res.motions = plan_motions(res, k, parts, sol, ranked, wc, worlds, ik, tool, s, root)
     if not res.motions:
         f = res.failures
@@ -157,7 +202,6 @@ def simulate_part(
                 for w, n in f.items() if n]  # fmt: skip
         res.reason = ("no collision-free trajectory was found for any reachable contact ("
                       f"{len(ranked)} reachable; {', '.join(what) or 'none tried'})")
-    return res
 
 
 def free_contacts(res: PartResult, part: Part, k: int, tool, world: CollisionWorld,
@@ -563,6 +607,7 @@ def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.nda
     traj_velocities, traj_accelerations (P, J), traj_times (P,)
     """
     ms = [m for r in results for m in r.motions]
+    tools = [r.used or r.tool for r in results for _ in r.motions]
     M = len(ms)
     offs = np.zeros(M + 1, np.int64)
     for i, m in enumerate(ms):
@@ -586,4 +631,5 @@ def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.nda
                                else np.zeros((0, J))),  # fmt: skip
         "motion_phases": np.stack([m.phases for m in ms]) if M else np.zeros((0, 2)),
         "motion_opening": np.array([m.opening for m in ms], float),
+        "motion_tool": np.array(tools, dtype="<U8") if M else np.zeros(0, dtype="<U8"),
     }

@@ -68,6 +68,9 @@ class RobotSettings:
     limit_tolerance: float = 1e-6  # relative excess over a limit that still passes
     max_motions_per_part: int = 6  # best (contact, slot) motions kept per part
     max_tries_per_part: int = 18  # candidates planned at most per part
+    # other tools tried, in turn, for a part its own tool finds no motion for (a plate too
+    # narrow for the cup is gripped, a screw no driver reaches is gripped at its head)
+    fallback_tools: int = 2
     seed: int = 0
 
     def as_dict(self) -> dict:
