@@ -225,11 +225,11 @@ def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
             else:
                 free.append(d)
         text = f"{inp.names[k]} is blocked " + "; ".join(parts)
-        if inp.motion is not None and not inp.manual[k] and free:
+        if inp.motion is not None and inp.needs_motion[k] and free:
             no_motion.append(k)
             text += (
-                f"; free along {', '.join(free)}, but no robot motion ({inp.tools[k]}) is clear "
-                "of the parts that stay"
+                f"; free along {', '.join(free)}, but it must be taken out by the robot and no "
+                f"robot motion ({inp.tools[k]}) is clear of the parts that stay"
             )
         details.append(text)
     names = [inp.names[k] for k in locked]  # the root is named on its own, not counted

@@ -220,6 +220,33 @@ def motion_tools_stale(store: Store) -> bool:
     return m is not None and bool(changed_tools(m, load_tools(store).tools))
 
 
+def found_text(d: dict | None) -> str:
+    """One line of what the simulation found for a part (`tool_table`'s "simulated")."""
+    if d is None:
+        return ""
+    if d["root"]:
+        return "the root stays on its jig"
+    counts = (f"{d['contacts']} contacts, {d['kept']} free of the part, {d['reachable']} "
+              f"reachable, {d['motions']} motions")
+    if d["motions"] and d.get("used") and d["used"] != d.get("tool"):
+        return f"{counts}; {d['reason']}"
+    return counts + (f"; no motion: {d['reason']}" if not d["motions"] else "")
+
+
+def robot_found(store: Store, assignment=None) -> dict[int, str]:
+    """Part id -> `found_text` of the last simulation, for the parts it simulated with the tool
+    they have now."""
+    assignment = assignment or load_tools(store)
+    m = store.load_result(KIND)
+    if m is None or store.is_stale(m):
+        return {}
+    out = {}
+    for k, d in m.meta.get("diagnostics", {}).items():
+        if assignment.tools.get(int(k)) == d.get("tool"):
+            out[int(k)] = found_text(d)
+    return out
+
+
 def tool_table(store: Store) -> list[dict]:
     """Each non-ignored part's tool and why (operator overrides marked)."""
     out = []
@@ -242,8 +269,8 @@ def tool_table(store: Store) -> list[dict]:
                 "override": r["tool"],
                 # of the last simulation (None before it): contacts found, free of the part,
                 # reachable, motions, and why none
-                "simulated": None if d is None else {k: d[k] for k in (
-                    "contacts", "kept", "reachable", "motions", "reason", "root")},
+                "simulated": None if d is None else {k: d.get(k) for k in (
+                    "contacts", "kept", "reachable", "motions", "reason", "root", "used")},
             }
         )
     return out

@@ -33,6 +33,9 @@ class ToolsAssigned(Message):
     tools: dict[int, str]
     inputs: dict[int, tuple[str, str | None]]
     reasons: dict[int, str] = field(default_factory=dict)
+    # what the last robot simulation found per part ("contacts 12, free 8, reachable 3,
+    # motions 2", or what the robot lacked), when it is of the present labels and tools
+    found: dict[int, str] = field(default_factory=dict)
 
 
 @dataclass

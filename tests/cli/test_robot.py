@@ -16,7 +16,8 @@ from tests.core.test_robot import capped_product, workcell_file
 
 MOTION_ARRAYS = {
     "parts", "motion_part", "mf", "motion_slot", "motion_contact", "motion_direction",
-    "motion_length", "motion_phases", "motion_opening", "traj_offsets", "traj_points",
+    "motion_length", "motion_phases", "motion_opening", "motion_tool", "traj_offsets",
+    "traj_points",
     "traj_times", "traj_velocities", "traj_accelerations",
     # the paths to the tool rack (empty when the robot parts use one tool)
     "change_tool", "change_offsets", "change_points", "change_times", "change_velocities",
@@ -60,14 +61,44 @@ def test_simulate_refusals(cli, projects, tmp_path) -> None:
     out = cli("simulate", "-p", "capped", "--workers", "1", ok=False)
     assert out.exit_code == 1 and "analyze" in out.output
     cli("analyze", "-p", "capped", "--workers", "1")
-    far = workcell_file(tmp_path, [(1.9, 0.0, 0.0)])
-    out = cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far, ok=False)
-    assert out.exit_code == 1
-    assert "has no reachable contact" in out.output and "'block'" in out.output
-    assert "'base'" not in out.output  # the root stays on its jig: it needs no motion
-    assert Store.open("capped", projects).load_result("motion") is None  # nothing stored
     out = cli("simulate", "-p", "capped", "--workcell", tmp_path / "none.toml", ok=False)
     assert out.exit_code == 1 and "not found" in out.output
+    assert Store.open("capped", projects).load_result("motion") is None  # nothing stored
+
+
+def test_a_part_the_robot_cannot_reach_is_a_human_step(cli, projects, tmp_path) -> None:
+    # the only slot is out of the arm's reach: simulate does not stop, it records what the
+    # robot lacked per part, and the plan gives those parts to a human, saying why
+    make_capped(projects, cli)
+    far = workcell_file(tmp_path, [(1.9, 0.0, 0.0)])
+    out = cli("simulate", "-p", "capped", "--workers", "1", "--workcell", far)
+    said = " ".join(out.stdout.split())  # as printed, without the terminal's line breaks
+    assert "0 of 2 robot parts got a robot motion" in said
+    assert "a human takes out the 2 without one: block, cap" in said
+    assert "'base'" not in out.output  # the root stays on its jig: it needs no motion
+    m = Store.open("capped", projects).load_result("motion")
+    assert len(m.arrays["motion_part"]) == 0
+    rows = {r["name"]: r for r in json.loads(cli("tools", "-p", "capped", "--json").stdout)}
+    found = rows["block"]["simulated"]
+    assert found["contacts"] > 0 and found["reachable"] == 0 and found["motions"] == 0
+    assert "joint limits reach none" in found["reason"]
+    assert "robot lacks" in cli("tools", "-p", "capped").stdout
+    shown = json.loads(cli("plan", "-p", "capped", "--generations", "5", "--iterations", "1",
+                           "--json").stdout)
+    assert shown["available"] and shown["robot_simulated"]
+    block = next(st for st in shown["steps"] if st["name"] == "block")
+    assert block["agent"] == "human" and block["tool"] == "human"
+    assert block["robot_tool"] == "E2" and "cannot take it out" in block["why_human"]
+    assert shown["robot_steps"] == 0 and shown["human_steps"] == 2
+    assert shown["human_seconds"] > 0
+    # the method's original rule: without the fallback no plan exists
+    out = cli("plan", "-p", "capped", "--generations", "5", "--iterations", "1",
+              "--no-human-fallback", ok=False)
+    assert out.exit_code == 1 and "NOT available" in out.output
+    # the operator's robot label keeps the strict rule for that part alone
+    cli("label", "-p", "capped", "block", "--robot")
+    out = cli("plan", "-p", "capped", "--generations", "5", "--iterations", "1", ok=False)
+    assert out.exit_code == 1 and "must be taken out by the robot" in out.output
 
 
 def test_simulate_stores_motions_and_mcap(cli, projects, tmp_path) -> None:

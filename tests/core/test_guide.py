@@ -380,7 +380,9 @@ def test_the_page_template_is_filled_and_escaped():
     page = guide_html("a&b", plan, [step], [b"png"], stale=True, overview=b"ov")
     assert "$" not in page and page.startswith("<!DOCTYPE html>") and page.endswith("</html>\n")
     assert "<title>Disassembly guide: a&amp;b</title>" in page
-    assert "Plan run 7 &middot; 1 steps\n(0 by a human, 1 by the robot)" in page
+    # the one step is the base's: no removal by either, the worker unclamps it
+    assert ("Plan run 7 &middot; 1 steps\n(0 by a human, 0 by the robot, then the base "
+            "unclamped)") in page
     assert "Difficulty 0.500" in page and "This plan is not available" in page
     assert "This plan is stale" in page and 'alt="a&amp;b as it arrives"' in page
     assert "P&lt;1&gt;" in page and "<li>mind &lt;this&gt;</li><li>Jig slot: 2</li>" in page

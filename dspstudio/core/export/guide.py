@@ -20,7 +20,7 @@ from dspstudio.core.export.render import (
     render_step,
     render_view,
 )
-from dspstudio.core.plan import Plan, PlanStep, robot_time_text, tool_change_text
+from dspstudio.core.plan import Plan, PlanStep, plan_time_text, tool_change_text
 from dspstudio.progress import Progress, null_progress
 
 OBJECTIVE_LABELS = {
@@ -108,6 +108,8 @@ def step_notes(step: PlanStep, labels: Labels, last: bool) -> list[str]:
             notes.append(f"Manual step: take {name} out by hand, pulling it {how}.")
         else:
             notes.append(f"Manual step: take {name} out by hand.")
+        if step.why_human:
+            notes.append(f"Why by hand: {step.why_human}.")
     else:
         notes.append(
             f"Robot step: the robot removes {name} with {tool_text(step.tool)}; "
@@ -296,11 +298,12 @@ def change_line(step: GuideStep) -> str:
 
 
 def robot_time(plan: Plan) -> str:
-    """ "Robot time 20.0 s (tool changes 10.5 s)" when the plan's robot steps are timed."""
-    secs = plan.extra.get("robot_seconds")
-    if secs is None:
+    """ "Robot time 20.0 s (tool changes 10.5 s), human time 36.0 s, total 56.0 s" when `show`
+    timed the plan (the robot's time only when its steps are simulated)."""
+    text = plan_time_text(plan.extra)
+    if not text:
         return ""
-    text = robot_time_text(float(secs), plan.extra.get("tool_change_seconds"))
+    text = text.split("; ", 1)[1]
     return text[0].upper() + text[1:]
 
 
@@ -317,7 +320,14 @@ def _run_text(plan: Plan) -> str:
     return "-" if plan.run is None else str(plan.run)
 
 
+def _base_text(plan: Plan, steps: list[GuideStep]) -> str:
+    """", then the base unclamped" when the last step is the base's (a full plan)."""
+    return ", then the base unclamped" if steps and not plan.partial else ""
+
+
 def _summary(plan: Plan, steps: list[GuideStep]) -> tuple[int, int, list[tuple[str, str]]]:
+    # the base's step (the worker unclamps it) is no removal of either
+    steps = steps[:-1] if steps and not plan.partial else steps
     humans = sum(s.agent == "human" for s in steps)
     objectives = [
         (OBJECTIVE_LABELS.get(k, k), f"{float(v):.3f}")
@@ -436,6 +446,7 @@ def guide_html(
         count=len(steps),
         humans=humans,
         robots=robots,
+        base=esc(_base_text(plan, steps)),
         when=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         objectives=" &middot; ".join([f"{esc(k)} {v}" for k, v in objectives]
                                      + ([esc(robot_time(plan))] if robot_time(plan) else [])),
@@ -461,7 +472,8 @@ def guide_markdown(
         f"# {settings.title}: {product}",
         "",
         f"Plan run {_run_text(plan)}, {len(steps)} steps ({humans} by a human, "
-        f"{robots} by the robot)." + (f" {robot_time(plan)}." if robot_time(plan) else ""),
+        f"{robots} by the robot{_base_text(plan, steps)})."
+        + (f" {robot_time(plan)}." if robot_time(plan) else ""),
         "",
     ]
     if objectives:

@@ -110,6 +110,7 @@ class PartsScreen(Screen):
         self.marked: set[int] = set()
         self.tool_inputs: dict[int, tuple] = {}
         self.tool_reasons: dict[int, str] = {}
+        self.robot_found: dict[int, str] = {}  # what the last simulation found per part
         self.ready = False  # composed and mounted: store changes may reload it
         self.loaded_path = None
         # edits (labels, undo, redo) are saved in order by one worker at a time: `queued` holds
@@ -303,6 +304,8 @@ class PartsScreen(Screen):
             f"{1e6 * r['volume']:.2f} cm³\n"
             + (f"tool {escape(tool_words(tool))}" if tool else "tool …")
             + (f": {escape(why_tool)}" if why_tool and not r["tool"] else "")
+            + (f"\nrobot: {escape(self.robot_found[r['id']])}"
+               if r["id"] in self.robot_found else "")
             + "\nlabels: " + (escape("; ".join(said)) if said else "all by default")
         )
 
@@ -314,17 +317,20 @@ class PartsScreen(Screen):
     def assign_tools(self, path: str, ids: list[int]) -> None:
         """The tools of the parts as the pipeline decided them (deciding again, which needs the
         meshes, when labels changed): in a thread."""
+        from dspstudio.pipeline.robot import robot_found
         from dspstudio.pipeline.tools import load_tools
 
         try:
             with Store.open(path) as store:
                 rows = store.part_table()  # before deciding: a later edit is then never masked
                 assignment = load_tools(store)
+                found = robot_found(store, assignment)
         except DspError as exc:  # a tool override that is no tool, a vanished store
             self.log.warning(f"tools not decided: {exc}")
             return
         inputs = {r["id"]: (r["task"], r["tool"]) for r in rows}
-        self.post_message(ToolsAssigned(path, assignment.tools, inputs, assignment.reasons))
+        self.post_message(ToolsAssigned(path, assignment.tools, inputs, assignment.reasons,
+                                        found))
 
     def on_tools_assigned(self, message: ToolsAssigned) -> None:
         if self.store is None or str(self.store.path) != message.path:
@@ -338,6 +344,7 @@ class PartsScreen(Screen):
         }
         self.tools.update(fresh)
         self.tool_reasons.update({i: message.reasons.get(i, "") for i in fresh})
+        self.robot_found.update({i: message.found[i] for i in fresh if i in message.found})
         self.update_rows([rows[i] for i in fresh])
 
     # -- edits -------------------------------------------------------------------------------------

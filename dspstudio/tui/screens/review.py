@@ -12,7 +12,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Header, Label, Static
 
-from dspstudio.core.plan import Plan, PlanStep, robot_time_text, tool_change_text
+from dspstudio.core.plan import Plan, PlanStep, plan_time_text, tool_change_text
 from dspstudio.core.sequence import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
@@ -152,7 +152,7 @@ class ReviewScreen(Screen):
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)
         for col in ("step", "id", "part", "agent", "tool", "direction", "robot motion",
-                    "problem"):  # fmt: skip
+                    "problem / why human"):  # fmt: skip
             steps.add_column(col, key=col)
         alts = self.query_one("#alternatives", DataTable)
         for col in ("#", *(SHORT[n] for n in OBJECTIVES), "sum"):
@@ -265,19 +265,18 @@ class ReviewScreen(Screen):
         why = plan.explanation
         self.plan_shown = plan
         self.named_text = "\n".join(why)
-        self.step_reasons = [" ".join(st.reasons) for st in plan.steps]
+        self.step_reasons = [" ".join(st.reasons) or (st.why_human or "") for st in plan.steps]
         limit = self.app.settings.review_explanation_lines
         if why:
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
             flag += "\n[red]" + escape(tui_words("\n".join(why[:limit]))) + more + "[/]"
-        humans = sum(st.agent == "human" for st in plan.steps)
+        humans = sum(st.agent == "human" for st in plan.steps[:-1])  # the base stays: no step
         if plan.partial:  # a selective plan: what it frees and what stays assembled
             from dspstudio.core.export.guide import partial_text
 
             flag += "\n[cyan]" + escape(partial_text(plan)) + "[/]"
-        robot_time = plan.extra.get("robot_seconds")
-        robot_time = ("  " + robot_time_text(robot_time, plan.extra.get("tool_change_seconds"))
-                      if robot_time is not None else "")  # fmt: skip
+        robot_time = plan_time_text(plan.extra)
+        robot_time = "\n" + robot_time if robot_time else ""
         self.query_one("#review-head", Static).update(
             f"[b]{title}[/] ({len(plan.steps)} steps, {humans} human): {state}\n"
             f"{objectives_line(plan.objectives)}{robot_time}{flag}"
@@ -286,7 +285,8 @@ class ReviewScreen(Screen):
         table.clear()
         for i, st in enumerate(plan.steps, start=1):
             agent = Text(st.agent, style=AGENT_STYLE.get(st.agent, ""))
-            problem = Text("; ".join(st.reasons), style="red")
+            problem = (Text("; ".join(st.reasons), style="red") if st.reasons
+                       else Text(st.why_human or "", style="magenta"))
             table.add_row(
                 str(i),
                 str(st.part),
