@@ -9,7 +9,16 @@ time (trajectories and tool changes at the rack, `show --json`'s `robot_seconds`
 `--collision-share`, `simulate` once more on one process under cProfile and the share of its
 time spent in collision checks (python-fcl calls and the collision world's own code).
 
+The shared real products (issue 23): AS1, ToolPost, the demo and the seven corpus files with
+default labels (and suggestion 1 where no plan exists without simulation), each through the
+whole chain as a new user runs it: analyze, simulate, plan, export --mcap, verify. Printed per
+product: the simulate time, the share of the parts that are not manual that got a robot motion
+(target >= 80 %) and the same share per tool, the plan's robot and human steps, and whether the
+exported MCAP verifies (targets: a 40-part product simulated under 60 s, pushdevice's 67 parts
+under 120 s, on 2 cores).
+
 Run: .venv/bin/python benchmarks/bench_robot.py [--skip-simulate] [--collision-share]
+     [--corpus-only] [--only turtleneck,klicky_probe_v1]
 """
 
 from __future__ import annotations
@@ -130,7 +139,7 @@ def bench_simulate(name: str, make, workers: int = 2, share: bool = False) -> No
         with Store.open(name, tmp) as store:
             analyze(store, workers=workers)
             t0 = time.perf_counter()
-            summary = simulate(store, workers=workers, allow_unreachable=True)
+            summary = simulate(store, workers=workers)
             wall = time.perf_counter() - t0
             m = store.load_result("motion")
             outcome = plan(store, PlanSettings(generations=60, iterations=1, seed=0))
@@ -152,9 +161,81 @@ def bench_simulate(name: str, make, workers: int = 2, share: bool = False) -> No
             print(f"  collision checks: {100 * fraction:.0f} % of a one-process simulate")
 
 
+SHARED = ROOT.parent / "shared" / "assemblies"
+
+
+def real_products() -> list[tuple[str, object]]:
+    """(name, make(tmp)) of AS1, ToolPost, the demo and every corpus file."""
+    files = [AS1, SHARED / "ToolPost.stp", *sorted((SHARED / "corpus").glob("*.st*p"))]
+    out = [(f.stem, lambda tmp, f=f: import_file(f, name=f.stem, projects_dir=tmp))
+           for f in files]  # fmt: skip
+    out.insert(2, ("demo", lambda tmp: import_assembly(build_demo(), projects_dir=tmp)))
+    return out
+
+
+def bench_chain(name: str, make, workers: int = 2) -> dict:
+    """The whole chain on one product with default labels; the figures of issue 23."""
+    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.errors import DspError
+    from dspstudio.pipeline.export import export_plan
+    from dspstudio.pipeline.planning import plan, show
+    from dspstudio.pipeline.suggest import after_apply, apply_suggestion, suggestions
+    from dspstudio.pipeline.verify import verify_file
+
+    row = {"product": name}
+    settings = PlanSettings(generations=100, iterations=2, population=60, seed=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        make(tmp)
+        with Store.open(name, tmp) as store:
+            analyze(store, workers=workers)
+            row["parts"] = len(store.load_assembly().active())
+            if not plan(store, settings).available and suggestions(store):
+                view = apply_suggestion(store, 1)  # what a new user does first
+                after_apply(store, view)
+                row["suggestion"] = 1
+                analyze(store, workers=workers)
+            t0 = time.perf_counter()
+            summary = simulate(store, workers=workers)
+            row["simulate s"] = time.perf_counter() - t0
+            by_tool = summary.by_tool()
+            got = sum(a for a, _ in by_tool.values())
+            total = sum(b for _, b in by_tool.values())
+            row["robot share"] = got / total if total else 1.0
+            row["by tool"] = " ".join(f"{t} {a}/{b}" for t, (a, b) in by_tool.items())
+            outcome = plan(store, settings)
+            shown = show(store, outcome.run_id)
+            row["available"] = outcome.available
+            row["robot steps"] = shown.extra.get("robot_steps")
+            row["human steps"] = shown.extra.get("human_steps")
+            path = Path(tmp) / f"{name}.mcap"
+            try:
+                export_plan(store, outcome.run_id, mcap_path=path)
+            except DspError as exc:
+                row["verify"] = f"export refused: {exc}"
+        if path.exists():
+            row["verify"] = verify_file(path, Path(tmp), name).lines()[0]
+    return row
+
+
 def main() -> None:
-    bench_ik()
+    if "--corpus-only" not in sys.argv:
+        bench_ik()
+    only = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("--only=")), "")
     if "--skip-simulate" in sys.argv:
+        return
+    rows = [bench_chain(n, make) for n, make in real_products()
+            if not only or n in only.split(",")]  # fmt: skip
+    cols = ["product", "parts", "suggestion", "simulate s", "robot share", "by tool",
+            "available", "robot steps", "human steps", "verify"]
+    print(" | ".join(cols))
+    for r in rows:
+        print(" | ".join(f"{r[c]:.2f}" if isinstance(r.get(c), float) else str(r.get(c, "-"))
+                         for c in cols))  # fmt: skip
+    shares = [r["robot share"] for r in rows]
+    if shares:
+        print(f"robot share: least {min(shares):.0%}, mean {np.mean(shares):.0%} over "
+              f"{len(rows)} products (target: >= 80 % on each)")
+    if "--corpus-only" in sys.argv:
         return
     share = "--collision-share" in sys.argv
     bench_simulate("as1-oc-214", lambda tmp: import_file(AS1, projects_dir=tmp), share=share)

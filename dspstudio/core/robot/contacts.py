@@ -161,39 +161,94 @@ def gripper_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     return Contacts(np.concatenate(Ts), np.concatenate(opening))
 
 
+def _inside_triangles(P: np.ndarray, T2: np.ndarray, eps: float = 1e-7) -> np.ndarray:
+    """(n,) bool: whether each 2-D point of P (n, 2) lies in some triangle of T2 (t, 3, 2)."""
+    out = np.zeros(len(P), dtype=bool)
+    a, b, c = T2[:, 0], T2[:, 1], T2[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    keep = np.abs(det) > 1e-14
+    a, b, c, det = a[keep], b[keep], c[keep], det[keep]
+    step = max(1, 2_000_000 // max(1, len(a)))
+    for i in range(0, len(P), step):
+        p = P[i : i + step, None, :]
+        l1 = ((b[:, 0] - p[..., 0]) * (c[:, 1] - p[..., 1])
+              - (b[:, 1] - p[..., 1]) * (c[:, 0] - p[..., 0])) / det  # fmt: skip
+        l2 = ((c[:, 0] - p[..., 0]) * (a[:, 1] - p[..., 1])
+              - (c[:, 1] - p[..., 1]) * (a[:, 0] - p[..., 0])) / det  # fmt: skip
+        out[i : i + step] = ((l1 >= -eps) & (l2 >= -eps) & (1 - l1 - l2 >= -eps)).any(axis=1)
+    return out
+
+
+def _boundary_segments(T2: np.ndarray) -> np.ndarray:
+    """(b, 2, 2) the edges of 2-D triangles T2 (t, 3, 2) that belong to one triangle only: the
+    outline of the patch and of its holes."""
+    E = np.concatenate([T2[:, [0, 1]], T2[:, [1, 2]], T2[:, [2, 0]]])  # (3t, 2, 2)
+    key = np.round(E / 1e-8).astype(np.int64).reshape(-1, 4)
+    flip = (key[:, 0] > key[:, 2]) | ((key[:, 0] == key[:, 2]) & (key[:, 1] > key[:, 3]))
+    key[flip] = key[flip][:, [2, 3, 0, 1]]
+    _, inv, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return E[count[inv.ravel()] == 1]
+
+
+def _segment_distance(P: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """(n,) the distance of each point of P (n, 2) to the nearest segment of S (b, 2, 2)."""
+    if not len(S):
+        return np.full(len(P), np.inf)
+    a, d = S[:, 0], S[:, 1] - S[:, 0]
+    L = np.maximum((d * d).sum(1), 1e-30)
+    out = np.full(len(P), np.inf)
+    step = max(1, 2_000_000 // len(S))
+    for i in range(0, len(P), step):
+        p = P[i : i + step, None, :]
+        t = np.clip(((p - a) * d).sum(-1) / L, 0.0, 1.0)
+        q = a + t[..., None] * d
+        out[i : i + step] = np.sqrt(((p - q) ** 2).sum(-1)).min(axis=1)
+    return out
+
+
 def suction_contacts(part: Part, tool: Tool, rng: np.random.Generator,
                      s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
-    """Cup centres on the largest flat patches where the whole cup rim lies on the patch."""
+    """Cup centres on the largest flat patches where the whole cup lies on the patch: its centre
+    on the patch and no edge of the patch (its outline, or a hole's) within the cup's radius,
+    so a hole, a counterbore or a boss under the cup, or the face's edge, chamfer or fillet,
+    leaves it off. Centres are tried on a grid over each patch (a narrow plate's face takes the
+    cup only along its middle); the best centred and then the most spread out are kept."""
     r = tool.cup_diameter / 2
-    tri = part.vertices[part.faces]
-    n_f, _ = face_normals(part.vertices, part.faces)
     Ts = []
-    for _area, span, normal, centre, ptri in flat_patches(part, s, 4):
+    for _area, span, normal, _centre, ptri in flat_patches(part, s, 4):
         if span < tool.cup_diameter:
             continue
-        e = np.cross(ptri[:, 1] - ptri[:, 0], ptri[:, 2] - ptri[:, 0])
-        a = np.linalg.norm(e, axis=1)
-        f = rng.choice(len(a), size=s.suction_samples, p=a / a.sum())
-        bc = rng.random((s.suction_samples, 2))
-        bc[bc.sum(axis=1) > 1] = 1 - bc[bc.sum(axis=1) > 1]
-        pts = (
-            ptri[f, 0]
-            + bc[:, :1] * (ptri[f, 1] - ptri[f, 0])
-            + bc[:, 1:] * (ptri[f, 2] - ptri[f, 0])
-        )
-        pts = np.vstack([centre, pts])
-        R = frames_from_z(np.tile(-normal, (len(pts), 1)), np.tile([1.0, 0, 0], (len(pts), 1)))
-        ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-        ring = (np.cos(ang)[None, :, None] * R[:, None, :, 0] + np.sin(ang)[None, :, None]
-                * R[:, None, :, 1]) * r + pts[:, None, :]  # fmt: skip
-        ring = ring.reshape(-1, 3)
-        lift = 0.002
-        t, fh = ray_cast(ring + lift * normal, np.tile(-normal, (len(ring), 1)), tri)
-        on = (np.abs(t - lift) < s.flat_offset_tol * 3) & (fh >= 0)
-        on &= (n_f[np.maximum(fh, 0)] @ normal) > 1 - s.flat_normal_tol
-        fits = on.reshape(len(pts), -1).all(axis=1)
-        if np.any(fits):
-            Ts.append(_poses(R[fits], pts[fits] + s.contact_margin * normal))
+        u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        w = np.cross(normal, u)
+        uw = np.stack([u, w], axis=1)
+        T2 = ptri @ uw  # (t, 3, 2)
+        lo, hi = T2.reshape(-1, 2).min(axis=0) + r, T2.reshape(-1, 2).max(axis=0) - r
+        if np.any(hi < lo):
+            continue
+        step = max(5e-4, float(np.max(hi - lo)) / 24)
+        gu = np.arange(lo[0], hi[0] + step / 2, step)
+        gw = np.arange(lo[1], hi[1] + step / 2, step)
+        C = np.stack(np.meshgrid(gu, gw, indexing="ij"), axis=-1).reshape(-1, 2)
+        clearance = _segment_distance(C, _boundary_segments(T2)) - r
+        fits = (clearance >= 0) & _inside_triangles(C, T2)
+        if not fits.any():
+            continue
+        good = C[fits]
+        # the best centred first (farthest from the patch's edges), then farthest-point picks
+        # for spread
+        chosen = [int(np.argmax(clearance[fits]))]
+        dist = np.linalg.norm(good - good[chosen[0]], axis=1)
+        while len(chosen) < min(s.suction_samples, len(good)):
+            nxt = int(np.argmax(dist))
+            if dist[nxt] <= 0:
+                break
+            chosen.append(nxt)
+            dist = np.minimum(dist, np.linalg.norm(good - good[nxt], axis=1))
+        offset = float(ptri.reshape(-1, 3).mean(axis=0) @ normal)
+        P = good[chosen] @ uw.T + offset * normal
+        R = frames_from_z(np.tile(-normal, (len(P), 1)), np.tile([1.0, 0, 0], (len(P), 1)))
+        Ts.append(_poses(R, P + s.contact_margin * normal))
     if not Ts:
         return Contacts(np.zeros((0, 4, 4)), np.zeros(0))
     T = np.concatenate(Ts)

@@ -304,9 +304,21 @@ def flat_patches(
     out = []
     angles = np.linspace(0, np.pi, 12, endpoint=False)
     dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    for g in np.argsort(-sums)[:k]:
-        sel = inv == g
-        normal = n[sel][0]
+    used = np.zeros(len(tri), dtype=bool)
+    for g in np.argsort(-sums)[: 2 * k + 2]:
+        seed = (inv == g) & ~used
+        if not seed.any():
+            continue
+        # the plane of the group, and every face on it: a plane whose normal or offset lies on
+        # a rounding boundary falls into two groups, which are one patch
+        normal = (n[seed] * area[seed, None]).sum(axis=0)
+        normal /= np.linalg.norm(normal)
+        offset = float((d[seed] * area[seed]).sum() / area[seed].sum())
+        sel = (~used & (1.0 - n @ normal < settings.flat_normal_tol)
+               & (np.abs(tri.reshape(-1, 3) @ normal - offset).reshape(-1, 3).max(axis=1)
+                  < settings.flat_offset_tol))  # fmt: skip
+        sel |= seed
+        used |= sel
         pts = tri[sel].reshape(-1, 3)
         u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
@@ -315,8 +327,9 @@ def flat_patches(
         proj = (pts @ np.stack([u, w], axis=1)) @ dirs.T
         span = float((proj.max(axis=0) - proj.min(axis=0)).min())
         centre = (tri[sel].mean(axis=1) * area[sel, None]).sum(axis=0) / area[sel].sum()
-        out.append((float(sums[g]), span, normal, centre, tri[sel]))
-    return out
+        out.append((float(area[sel].sum()), span, normal, centre, tri[sel]))
+    out.sort(key=lambda p: -p[0])
+    return out[:k]
 
 
 def flat_patch(
