@@ -416,7 +416,8 @@ def revision_flag(run: int, change: dict, product: str) -> str:
 
 
 def plan_table(plan_json: dict):
-    """The best plan as a rich Table: step, part, agent, tool, direction, and any problem."""
+    """The best plan as a rich Table: step, part, agent, tool, direction, and a note: the
+    step's problem, or why a human step is human."""
     o = plan_json["objectives"]
     run = plan_json.get("run")
     title = (
@@ -440,7 +441,7 @@ def plan_table(plan_json: dict):
     t = Table(title=title, caption=caption)
     change = plan_json.get("revision_change")  # an earlier revision's ids: of its parts
     ids = f"id (rev {change['since']})" if change else "id"
-    for col in ("step", ids, "part", "agent", "tool", "direction", "problem / why human"):
+    for col in ("step", ids, "part", "agent", "tool", "direction", "note"):
         t.add_column(col)
     for i, st in enumerate(plan_json["steps"], start=1):
         tc = st.get("tool_change")

@@ -205,15 +205,16 @@ def robot_time_text(robot_seconds: float, change_seconds: float | None) -> str:
 
 def plan_time_text(extra: dict) -> str:
     """ "9 robot steps, 3 human steps; robot time 80.0 s (tool changes 10.5 s), human time
-    36.0 s, total 116.0 s" of a shown plan's extra (or its JSON); "" before `show` timed it."""
-    if "human_steps" not in extra:
-        return ""
-    parts = [f"{extra['robot_steps']} robot step{'s' * (extra['robot_steps'] != 1)}, "
-             f"{extra['human_steps']} human step{'s' * (extra['human_steps'] != 1)}"]
+    36.0 s, total 116.0 s" of a shown plan's extra (or its JSON); the robot time alone of a plan
+    `show` did not count the steps of, "" when neither is known."""
     times = []
     if extra.get("robot_seconds") is not None:
         times.append(robot_time_text(extra["robot_seconds"], extra.get("tool_change_seconds")))
+    if "human_steps" not in extra:
+        return ", ".join(times)
+    r, h = extra["robot_steps"], extra["human_steps"]
+    head = f"{r} robot step{'s' * (r != 1)}, {h} human step{'s' * (h != 1)}"
     times.append(f"human time {extra['human_seconds']:.1f} s")
     if extra.get("total_seconds") is not None:
         times.append(f"total {extra['total_seconds']:.1f} s")
-    return parts[0] + "; " + ", ".join(times)
+    return head + "; " + ", ".join(times)

@@ -110,6 +110,7 @@ def subset(inp: PlanInput, keep: np.ndarray) -> PlanInput:
         motion=None if inp.motion is None else _motion_subset(inp.motion, keep, new_index),
         joints=joints,
         axes=inp.axes[keep],
+        strict=inp.strict[keep],
     )
 
 

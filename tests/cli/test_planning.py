@@ -339,8 +339,16 @@ def test_no_clear_motion_is_explained(cli, projects):
     save_motions(store, bracket_clear=False)
     i = ids_of(store)
     seq = ",".join(str(i[n]) for n in ("cable", "cover", "bolt", "bracket", "base"))
+    # the bracket's only motion meets the base, which stays: a human takes it out, saying why
+    shown = json.loads(cli("check", "-p", "five", "--sequence", seq, "--json").stdout)
+    bracket = next(st for st in shown["steps"] if st["name"] == "bracket")
+    assert shown["available"] and bracket["agent"] == "human"
+    assert bracket["why_human"].endswith("meets base, still there at this step")
+    # the operator's robot label: the robot must take it out, and cannot
+    cli("label", "-p", "five", "bracket", "--robot")
     r = cli("check", "-p", "five", "--sequence", seq, ok=False)
-    assert r.exit_code == 1 and "no robot motion for bracket" in r.output
+    assert r.exit_code == 1 and "bracket must be taken out by the robot" in r.output
+    assert "(each meets base)" in " ".join(r.output.split())
     r = cli(
         "plan",
         "-p",

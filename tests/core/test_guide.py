@@ -413,4 +413,4 @@ def test_a_tool_change_is_a_line_before_its_step_and_counts_in_the_robot_time():
     text = guide_markdown("x", plan, steps, ["a.png", "b.png", "c.png"])
     assert text.index(f"*{line}*") < text.index("## Step 2: cover")
     assert text.index("## Step 1: screw") < text.index(f"*{line}*")
-    assert "by the robot). Robot time 20.0 s (tool changes 9.1 s)." in text
+    assert "by the robot, then the base unclamped). Robot time 20.0 s (tool changes 9.1 s)." in text

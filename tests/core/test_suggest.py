@@ -92,4 +92,4 @@ def test_subset_knows_every_field_of_the_plan_input():
     # a field added to PlanInput must be carried by subset (else an "ignore" suggestion drops it)
     fields = {f.name for f in dataclasses.fields(PlanInput) if f.init}
     assert fields == {"ids", "names", "if_", "cs", "ct", "com", "tasks", "tools", "value",
-                      "flexible", "root", "motion", "joints", "axes"}
+                      "flexible", "root", "motion", "joints", "axes", "strict"}

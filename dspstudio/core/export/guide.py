@@ -303,7 +303,7 @@ def robot_time(plan: Plan) -> str:
     text = plan_time_text(plan.extra)
     if not text:
         return ""
-    text = text.split("; ", 1)[1]
+    text = text.split("; ", 1)[-1]
     return text[0].upper() + text[1:]
 
 

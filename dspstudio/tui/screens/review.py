@@ -152,7 +152,7 @@ class ReviewScreen(Screen):
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)
         for col in ("step", "id", "part", "agent", "tool", "direction", "robot motion",
-                    "problem / why human"):  # fmt: skip
+                    "note"):  # fmt: skip
             steps.add_column(col, key=col)
         alts = self.query_one("#alternatives", DataTable)
         for col in ("#", *(SHORT[n] for n in OBJECTIVES), "sum"):
