@@ -251,22 +251,29 @@ def roll_matrix(deg: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
 
 
+def pitch_matrix(deg: float) -> np.ndarray:
+    """(3, 3) rotation about y by `deg` degrees."""
+    a = np.radians(deg)
+    return np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+
+
 @dataclass
 class Slot:
     """A soft-jig slot: the jig block's top centre `position` (3,), block size `jig` (3,), and the
-    product's placement on it: `roll` about x (0 upright, 180 upside down, 90 on its side), then
-    `yaw` about z, in degrees."""
+    product's placement on it: `pitch` about y (90: its +x end down, -90: up), then `roll`
+    about x (0 upright, 180 upside down, 90 on its side), then `yaw` about z, in degrees."""
 
     name: str
     position: np.ndarray
     yaw: float
     jig: np.ndarray
     roll: float = 0.0
+    pitch: float = 0.0
 
     @property
     def rotation(self) -> np.ndarray:
         """(3, 3) product-frame to world rotation of this placement."""
-        return yaw_matrix(self.yaw) @ roll_matrix(self.roll)
+        return yaw_matrix(self.yaw) @ roll_matrix(self.roll) @ pitch_matrix(self.pitch)
 
     def product_pose(self, bbox: np.ndarray) -> np.ndarray:
         """(4, 4) world pose of a product frame whose bounding box (2, 3) sits on the jig."""
@@ -373,7 +380,8 @@ class Workcell:
             "joint_names": self.arm.joint_names,
             "home": self.home.tolist(),
             "slots": [
-                {"name": s.name, "position": s.position.tolist(), "yaw": s.yaw, "roll": s.roll}
+                {"name": s.name, "position": s.position.tolist(), "yaw": s.yaw, "roll": s.roll,
+                 "pitch": s.pitch}
                 for s in self.slots
             ],
             "drop_tcp": self.drop_tcp.tolist(),
@@ -435,6 +443,7 @@ def load_workcell(path: str | Path | None = None) -> Workcell:
             float(s.get("yaw", 0.0)),
             _vec(s, "jig", 3, "slot"),
             float(s.get("roll", 0.0)),
+            float(s.get("pitch", 0.0)),
         )
         for i, s in enumerate(d.get("slot", []))
     ]
