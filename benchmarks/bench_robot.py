@@ -189,11 +189,12 @@ def bench_chain(name: str, make, workers: int = 2) -> dict:
         with Store.open(name, tmp) as store:
             analyze(store, workers=workers)
             row["parts"] = len(store.load_assembly().active())
-            if not plan(store, settings).available and suggestions(store):
-                view = apply_suggestion(store, 1)  # what a new user does first
-                after_apply(store, view)
-                row["suggestion"] = 1
+            applied = 0  # what a new user does first: suggestion 1, up to three times
+            while applied < 3 and not plan(store, settings).available and suggestions(store):
+                after_apply(store, apply_suggestion(store, 1))
+                applied += 1
                 analyze(store, workers=workers)
+            row["suggestion"] = applied or "-"
             t0 = time.perf_counter()
             summary = simulate(store, workers=workers)
             row["simulate s"] = time.perf_counter() - t0
@@ -223,14 +224,17 @@ def main() -> None:
     only = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("--only=")), "")
     if "--skip-simulate" in sys.argv:
         return
-    rows = [bench_chain(n, make) for n, make in real_products()
-            if not only or n in only.split(",")]  # fmt: skip
     cols = ["product", "parts", "suggestion", "simulate s", "robot share", "by tool",
             "available", "robot steps", "human steps", "verify"]
-    print(" | ".join(cols))
-    for r in rows:
+    print(" | ".join(cols), flush=True)
+    rows = []
+    for n, make in real_products():
+        if only and n not in only.split(","):
+            continue
+        r = bench_chain(n, make)
+        rows.append(r)
         print(" | ".join(f"{r[c]:.2f}" if isinstance(r.get(c), float) else str(r.get(c, "-"))
-                         for c in cols))  # fmt: skip
+                         for c in cols), flush=True)  # fmt: skip
     shares = [r["robot share"] for r in rows]
     if shares:
         print(f"robot share: least {min(shares):.0%}, mean {np.mean(shares):.0%} over "
