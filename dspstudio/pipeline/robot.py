@@ -126,9 +126,12 @@ def simulate(
                           progress=prog, message="robot simulation")  # fmt: skip
 
     root = root_index(parts, {r["id"]: r["volume"] for r in store.part_table()})
+    from dspstudio.core.robot.feasibility import fastener_outs
+    from dspstudio.pipeline.joints import stored_joints
+
     results = simulate_parts(
         parts, computed_if(rel)[0], None if workcell is None else str(workcell), s,
-        progress, runner, root,
+        progress, runner, root, fastener_outs(stored_joints(rel), parts),
     )  # fmt: skip
     unreachable = [r for r in results if r.tool != HUMAN and not r.motions and r.part != root]
     arrays = motion_arrays(results, len(parts), wc.arm.dof)

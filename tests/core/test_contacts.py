@@ -84,3 +84,36 @@ def test_a_plane_on_a_rounding_boundary_is_one_patch():
     part = Part("p", "p", v, np.asarray(m.faces), labels=Labels(task="plate"))
     area, _, normal, _, _ = flat_patches(part, s, 1)[0]
     assert area == pytest.approx(0.06 * 0.04, rel=1e-6) and abs(normal[2]) == pytest.approx(1)
+
+
+def test_a_driver_sits_on_the_axis_its_joint_turns_out_along():
+    # a thread-forming screw whose head's recess tilts its bounding box: the joint analyze
+    # found (out along +z) puts the driver square on the head, coaxial, pressing down
+    from dspstudio.core.joints import Joint
+    from dspstudio.core.robot.contacts import wrench_contacts
+    from dspstudio.core.robot.feasibility import fastener_outs
+
+    shank = trimesh.creation.cylinder(radius=0.0011, height=0.0065, sections=24)
+    shank.apply_translation([0, 0, -0.00325])
+    head = trimesh.creation.cylinder(radius=0.002, height=0.0015, sections=24)
+    head.apply_translation([0, 0, 0.00075])
+    notch = trimesh.creation.box([0.0035, 0.0006, 0.0006])  # a slot off the axis: the box tilts
+    notch.apply_translation([0.0004, 0.0012, 0.0017])
+    m = trimesh.util.concatenate([shank, head, notch])
+    m.apply_translation([0.01, 0.02, 0.29])
+    screw = Part("ST2.2 x 6.5", "s", np.asarray(m.vertices), np.asarray(m.faces),
+                 labels=Labels(task="screw"))
+    wood = Part("board", "b", np.zeros((3, 3)), np.zeros((1, 3), int), labels=Labels())
+    outs = fastener_outs([Joint("hole", 0, 1, 2, +1, -1)], [screw, wood])
+    assert outs == {0: 4}  # +z: the way out towards the head
+    s = RobotSettings()
+    c = wrench_contacts(screw, DEFAULT_TOOLS["E4"], s, np.array([0.0, 0.0, 1.0]))
+    assert len(c) == s.wrench_samples
+    top = float(m.vertices[:, 2].max())
+    for T in c.T:
+        assert T[:3, 2] == pytest.approx([0, 0, -1])  # the bit along the axis, into the head
+        assert T[:2, 3] == pytest.approx([0.01, 0.02], abs=2e-4)  # on the shank's axis
+        assert T[2, 3] == pytest.approx(top - s.wrench_engagement, abs=1e-9)
+    # a nut leaves by its joint's side: the socket comes from that side only
+    nut = Part("nut", "n", np.asarray(m.vertices), np.asarray(m.faces), labels=Labels(task="nut"))
+    assert fastener_outs([Joint("nut", 1, 0, 0, +1, -1)], [nut, wood]) == {0: 1}

@@ -255,9 +255,27 @@ def suction_contacts(part: Part, tool: Tool, rng: np.random.Generator,
     return Contacts(T, np.zeros(len(T)))
 
 
-def wrench_contacts(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:
-    """The wrench on the screw axis at the head (screws, bolts) or on the nut axis (both faces)."""
-    if part.labels.task == "nut":
+def wrench_contacts(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS,
+                    out: np.ndarray | None = None) -> Contacts:
+    """The wrench on the screw axis at the head (screws, bolts) or on the nut axis (both faces).
+
+    out : (3,) unit vector, the way the fastener turns out (its threaded joint's, as `analyze`
+          found it: a screw's head side, the side a nut leaves by); the wrench then sits on the
+          face it points to, coaxial with it, instead of on the shape's guess of the axis."""
+    if out is not None:
+        out = np.asarray(out, float) / np.linalg.norm(out)
+        v = part.vertices
+        _, ext, centre = oriented_box(v)
+        t = (v - centre) @ out
+        # the axis line: the mid-point across the axis of the part's extent
+        across = v - np.outer(t, out)
+        mid = (across.min(axis=0) + across.max(axis=0)) / 2
+        mid -= (mid @ out) * out
+        p = mid + out * float(t.max() + centre @ out)
+        depth = (min(s.wrench_engagement, float(np.ptp(t)) / 2) if part.labels.task == "nut"
+                 else s.wrench_engagement)  # fmt: skip
+        starts = [(p, -out)]
+    elif part.labels.task == "nut":
         axes, ext, centre = oriented_box(part.vertices)
         ax = axes[0] / np.linalg.norm(axes[0])
         starts = [(centre - ax * ext[0] / 2, ax), (centre + ax * ext[0] / 2, -ax)]
@@ -307,8 +325,10 @@ def fastener_grips(part: Part, tool: Tool, s: RobotSettings = DEFAULT_SETTINGS) 
 
 
 def tool_contacts(part: Part, tool: Tool, rng: np.random.Generator,
-                  s: RobotSettings = DEFAULT_SETTINGS) -> Contacts:  # fmt: skip
-    """Candidate contacts of `tool` on `part` by the tool's kind (before the own-part check)."""
+                  s: RobotSettings = DEFAULT_SETTINGS,
+                  out: np.ndarray | None = None) -> Contacts:  # fmt: skip
+    """Candidate contacts of `tool` on `part` by the tool's kind (before the own-part check);
+    `out`, a fastener's way out along its joint's axis (see `wrench_contacts`)."""
     if tool.is_gripper and part.labels.task in ("screw", "bolt", "nut"):
         heads = fastener_grips(part, tool, s)
         more = gripper_contacts(part, tool, rng, s)
@@ -319,4 +339,4 @@ def tool_contacts(part: Part, tool: Tool, rng: np.random.Generator,
         return gripper_contacts(part, tool, rng, s)
     if tool.kind == "suction":
         return suction_contacts(part, tool, rng, s)
-    return wrench_contacts(part, tool, s)
+    return wrench_contacts(part, tool, s, out)

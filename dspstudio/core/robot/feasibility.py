@@ -109,8 +109,12 @@ def simulate_part(
     rng: np.random.Generator,
     s: RobotSettings = DEFAULT_SETTINGS,
     root: int | None = None,
+    out: int | None = None,
 ) -> PartResult:
     """Contacts, IK over contacts x slots x seeds, RRT-Connect trajectories and MF rows of part k.
+
+    out : the direction (index into the six) a threaded fastener turns out along, from its
+          joint (`analyze`): a driver or socket sits on its axis there and withdraws along it.
 
     Four phases, each its own function: the tool's contacts free of the part itself
     (`free_contacts`), the joint solutions of every (slot, contact) at the contact, before it,
@@ -129,7 +133,7 @@ def simulate_part(
     tried = []
     for name in [choice.tool, *fallback_tools(part, choice.tool, wc, s)]:
         one = PartResult(k, choice.tool)
-        _simulate_with(one, wc.tools[name], k, parts, IF, wc, worlds, ik, rng, s, root)
+        _simulate_with(one, wc.tools[name], k, parts, IF, wc, worlds, ik, rng, s, root, out)
         res.plan_times += one.plan_times
         if name == choice.tool:  # the decided tool's counts are what `tools -p` shows
             res.contacts, res.kept, res.reachable, res.failures = (
@@ -167,15 +171,17 @@ def fallback_tools(part: Part, tool: str, wc: Workcell, s: RobotSettings) -> lis
 
 def _simulate_with(res: PartResult, tool, k: int, parts: list[Part], IF: np.ndarray | None,
                    wc: Workcell, worlds: list[CollisionWorld], ik: BatchIK,
-                   rng: np.random.Generator, s: RobotSettings, root: int | None) -> None:
+                   rng: np.random.Generator, s: RobotSettings, root: int | None,
+                   out: int | None = None) -> None:
     """The four phases of `simulate_part` with one tool, into `res` (motions or a reason)."""
     part = parts[k]
-    cands = free_contacts(res, part, k, tool, worlds[0], rng, s)
+    out = out if not tool.is_gripper else None  # a driver turns it out along its joint's axis
+    cands = free_contacts(res, part, k, tool, worlds[0], rng, s, out)
     if len(cands) == 0:
         res.reason = (f"no contact of {tool.name} on it is free of the part itself"
                       if res.contacts else f"no contact of {tool.name} fits it")
         return
-    sol = solve_poses(k, cands, IF, wc, worlds, ik, rng, tool, s, root)
+    sol = solve_poses(k, cands, IF, wc, worlds, ik, rng, tool, s, root, out)
     if not sol.drop_ok:
         res.reason = "the drop area is out of reach of the arm with this tool"
         return
@@ -205,10 +211,11 @@ def _simulate_with(res: PartResult, tool, k: int, parts: list[Part], IF: np.ndar
 
 
 def free_contacts(res: PartResult, part: Part, k: int, tool, world: CollisionWorld,
-                  rng: np.random.Generator, s: RobotSettings):  # fmt: skip
+                  rng: np.random.Generator, s: RobotSettings,
+                  out: int | None = None):  # fmt: skip
     """The tool's candidate contacts on part k that do not cut into the part itself (counted in
-    `res`)."""
-    cands = tool_contacts(part, tool, rng, s)
+    `res`); `out` as for `simulate_part`."""
+    cands = tool_contacts(part, tool, rng, s, None if out is None else DIRECTION_VECTORS[out])
     res.contacts = len(cands)
     keep = np.zeros(len(cands), bool)
     for c in range(len(cands)):
@@ -243,9 +250,10 @@ class Poses:
 
 def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
                 worlds: list[CollisionWorld], ik: BatchIK, rng: np.random.Generator, tool,
-                s: RobotSettings, root: int | None) -> Poses:  # fmt: skip
+                s: RobotSettings, root: int | None, out: int | None = None) -> Poses:  # fmt: skip
     """IK of every (slot, contact): at the contact, backed off before it, at the end of each free
-    withdrawal (never into the table), and the drop pose over the bin."""
+    withdrawal (never into the table; along `out` alone, a fastener's way out, where given),
+    and the drop pose over the bin."""
     C = len(cands)
     ft = wc.flange_to_tcp(tool)
     ft_inv = np.linalg.inv(ft)
@@ -273,7 +281,8 @@ def solve_poses(k: int, cands, IF: np.ndarray | None, wc: Workcell,
     # withdrawal directions per slot: never into the table
     world_z = np.einsum("sij,dj->sdi", poses[:, :3, :3], DIRECTION_VECTORS)[..., 2]  # (S, 6)
     allowed = world_z > -0.5
-    dirs = free_directions(IF, k, allowed.any(axis=0), root)
+    dirs = ([out] if out is not None and allowed[:, out].any()
+            else free_directions(IF, k, allowed.any(axis=0), root))  # fmt: skip
     wd = []
     for j in dirs:
         R = poses[:, :3, :3]  # (S, 3, 3)
@@ -514,6 +523,7 @@ class SimJob:
     workcell: str | None
     settings: dict
     root: int | None = None
+    outs: dict[int, int] = field(default_factory=dict)  # fastener -> its way out (direction)
     token: str = field(default_factory=lambda: uuid.uuid4().hex)  # names the job in caches
 
 
@@ -554,7 +564,8 @@ def simulate_chunk(job: SimJob, indices: list[int]) -> list[PartResult]:
     out = []
     for k in indices:
         rng = np.random.default_rng([s.seed, k])  # per part, so chunking does not change results
-        out.append(simulate_part(k, parts, job.IF, wc, worlds, ik, rng, s, job.root))
+        out.append(simulate_part(k, parts, job.IF, wc, worlds, ik, rng, s, job.root,
+                                 job.outs.get(k)))
     return out
 
 
@@ -566,10 +577,12 @@ def simulate(
     progress: Progress = null_progress,
     runner: Callable | None = None,
     root: int | None = None,
+    outs: dict[int, int] | None = None,
 ) -> list[PartResult]:
     """Robot motions and MF rows of every part (matrix order), one chunk of work per part.
 
     root : index of the root part, which stays on its jig and is taken out last: no motion.
+    outs : {fastener index: direction index it turns out along} (`fastener_outs`)
 
     runner(fn, chunks, shared, progress) -> [fn(shared, chunk) for chunk in chunks], e.g. the
     project's parallel executor; None runs the chunks here, one after the other.
@@ -580,6 +593,7 @@ def simulate(
         None if workcell is None else str(workcell),
         settings.as_dict(),
         root,
+        dict(outs or {}),
     )
     n = len(parts)
     chunks = [[k] for k in range(n) if k != root]
@@ -596,6 +610,22 @@ def simulate(
         tool = assign_tool(parts[root], None, settings).tool
         results.insert(root, PartResult(root, tool, reason="the root stays on its jig"))
     return results
+
+
+def fastener_outs(joints: list, parts: list[Part]) -> dict[int, int]:
+    """{part index: direction index} of the threaded fasteners whose joint (`analyze`'s) lies
+    along an axis of the frame: a screw or bolt turns out towards its head, a nut off the side
+    it leaves by. Oblique ones (the joint's own axis) keep the shape's axis."""
+    out: dict[int, int] = {}
+    for jt in joints:
+        if jt.axis not in (0, 1, 2):
+            continue
+        if jt.kind in ("nut", "hole") and jt.out and parts[jt.fastener].labels.task in (
+                "screw", "bolt"):
+            out.setdefault(jt.fastener, 2 * jt.axis + (0 if jt.out > 0 else 1))
+        if jt.kind == "nut" and jt.side and parts[jt.other].labels.task == "nut":
+            out.setdefault(jt.other, 2 * jt.axis + (0 if jt.side > 0 else 1))
+    return out
 
 
 def motion_arrays(results: list[PartResult], n: int, J: int) -> dict[str, np.ndarray]:
