@@ -74,13 +74,17 @@ def wc():
 
 
 def test_default_workcell(wc) -> None:
-    assert wc.arm.dof == 7 and len(wc.slots) == 5
+    assert wc.arm.dof == 7 and len(wc.slots) == 7
     assert wc.arm.joint_names[0] == "panda_joint1"
     assert np.all(wc.arm.velocity > 2.0)  # from the URDF
     assert {s.kind for s in wc.arm.shapes} == {"sphere", "cylinder"}  # primitive collision model
-    # S5 on its side and turned around: the product's +x end towards the robot
-    assert [(s.roll, s.yaw) for s in wc.slots] == [(0, 0), (180, 180), (90, 0), (-90, 0),
-                                                   (-90, 180)]  # fmt: skip
+    # S5 on its side and turned around: the product's +x end towards the robot; S6 and S7
+    # stand it on its +x and its -x end
+    assert [(s.roll, s.yaw, s.pitch) for s in wc.slots] == [
+        (0, 0, 0), (180, 180, 0), (90, 0, 0), (-90, 0, 0), (-90, 180, 0), (0, 0, 90),
+        (0, 0, -90)]  # fmt: skip
+    down, up = (wc.slots[5].rotation @ [1.0, 0, 0]), (wc.slots[6].rotation @ [1.0, 0, 0])
+    assert down == pytest.approx([0, 0, -1]) and up == pytest.approx([0, 0, 1])
 
 
 def test_bad_workcell_file(tmp_path) -> None:
@@ -432,8 +436,8 @@ def test_overlapping_jigs_are_rejected(tmp_path) -> None:
         load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0), (0.5, 0.09, 0.0)]))
     assert len(load_workcell(workcell_file(tmp_path, [(0.45, 0.0, 0.0),
                                                       (0.55, 0.0, 0.0)])).slots) == 2
-    # the shipped workcell's five jigs do not overlap (load_workcell checks it)
-    assert len(load_workcell().slots) == 5
+    # the shipped workcell's seven jigs do not overlap (load_workcell checks it)
+    assert len(load_workcell().slots) == 7
 
 
 def test_a_grasp_behind_a_hole_drives_the_fingers_into_its_wall(wc) -> None:
