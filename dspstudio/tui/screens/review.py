@@ -139,6 +139,7 @@ class ReviewScreen(Screen):
             with Vertical(id="review-left"):
                 yield Static("", id="review-head")
                 yield RowTable(id="steps", cursor_type="row", zebra_stripes=True)
+                yield Static("", id="step-note")  # shown while the step has a note
                 yield Label(
                     "Non-dominated alternatives", id="alternatives-title", classes="section-title"
                 )
@@ -148,6 +149,20 @@ class ReviewScreen(Screen):
                 yield RowTable(id="runs", cursor_type="row", zebra_stripes=True)
                 yield Static("", id="compare")
         yield KeyBar()
+
+    @on(DataTable.RowHighlighted, "#steps")
+    def _step_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        """The highlighted step's whole note under the table (its column is cut at 80 columns):
+        its problem, or why a human takes the part out."""
+        plan = getattr(self, "plan_shown", None)
+        note = self.query_one("#step-note", Static)
+        row = event.cursor_row
+        st = plan.steps[row] if plan is not None and 0 <= row < len(plan.steps) else None
+        text = ("; ".join(st.reasons) or st.why_human or "") if st is not None else ""
+        style = "red" if st is not None and st.reasons else "magenta"
+        note.update(f"[{style}]step {row + 1}, {escape(st.name)}: {escape(text)}[/]" if text
+                    else "")
+        note.display = bool(text)  # no empty line under the table
 
     def on_mount(self) -> None:
         steps = self.query_one("#steps", DataTable)
