@@ -332,3 +332,25 @@ async def test_a_selective_plan_from_the_form_frees_the_value_parts(projects, pl
         await pilot.press("4")
         head = str(app.screen.query_one("#review-head", Static).render())
         assert "Selective plan: it frees" in head and "stay assembled" in head, head
+
+
+@sync
+async def test_review_shows_why_a_human_takes_the_highlighted_step(projects, planned_as1):
+    # AS1's rod is labelled manual by the operator: its step's note says so under the steps,
+    # whole, where the table's last column is cut; a robot step without a problem has none
+    app = DspApp(product=planned_as1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        steps = review.query_one("#steps", DataTable)
+        await wait_until(pilot, lambda: steps.row_count > 0)
+        plan = review.plan_shown
+        rod = next(i for i, st in enumerate(plan.steps) if st.name == "rod")
+        robot = next(i for i, st in enumerate(plan.steps[:-1]) if st.robot and not st.reasons)
+        steps.focus()
+        note = review.query_one("#step-note", Static)
+        steps.move_cursor(row=rod)
+        await wait_until(pilot, lambda: note.display)
+        assert str(note.render()) == f"step {rod + 1}, rod: task manual (the operator's label)"
+        steps.move_cursor(row=robot)
+        await wait_until(pilot, lambda: not note.display)
