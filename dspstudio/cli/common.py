@@ -52,9 +52,25 @@ workers_option = Annotated[
     int | None,
     typer.Option(help="Local worker processes (default: all cores; 1 runs inline).", min=1),
 ]
+def _scheduler(address: str | None) -> str | None:
+    """The --scheduler option checked before anything runs (its format; whether it answers is
+    known when the work is sent)."""
+    if address is None:
+        return None
+    from dspstudio.core.parallel import check_scheduler
+    from dspstudio.errors import DspError
+
+    try:
+        return check_scheduler(address)
+    except DspError as e:  # the one line of every user error (fail_on_error's)
+        err_console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
+
+
 scheduler_option = Annotated[
     str | None,
-    typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster."),
+    typer.Option(help="Dask scheduler address tcp://HOST:PORT to run the work on a cluster.",
+                 callback=_scheduler),
 ]
 
 

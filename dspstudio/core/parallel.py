@@ -127,6 +127,30 @@ def split(items: Sequence, n_chunks: int) -> list[list]:
     return [list(items[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+
+
+def check_scheduler(address: str) -> str:
+    """The Dask scheduler address as given, or a DspError naming what is wrong with it: a
+    scheme Dask speaks, a host, and a port from 1 to 65535 (`tcp://10.0.0.5:8786`)."""
+    from urllib.parse import urlsplit
+
+    how = (f"--scheduler {address!r} is not a Dask scheduler address: give tcp://HOST:PORT "
+           "(e.g. tcp://10.0.0.5:8786, what `dask scheduler` prints), or leave it out to run "
+           "on this machine")  # fmt: skip
+    if not address or any(c.isspace() for c in address) or "://" not in address:
+        raise DspError(how)
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError:
+        raise DspError(how) from None
+    if (parts.scheme not in SCHEDULER_SCHEMES or not parts.hostname or port is None
+            or not 0 < port < 65536 or parts.path not in ("", "/") or parts.query):
+        raise DspError(how)
+    return address
+
+
 def run_chunks(
     fn: Callable[[Any, Any], Any],
     chunks: Sequence,
@@ -143,6 +167,7 @@ def run_chunks(
     report = progress or (lambda done, total, message="": None)
     report(0, total, message)
     if scheduler:
+        check_scheduler(scheduler)
         return _run_dask(fn, chunks, shared, scheduler, report, message, connect_timeout)
     n = default_workers() if workers is None else workers
     if n < 1:
@@ -199,7 +224,7 @@ def _run_dask(fn, chunks, shared, scheduler, report, message, timeout) -> list:
         ) from e
     try:
         client = Client(scheduler, timeout=timeout)
-    except (OSError, TimeoutError) as e:
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
         raise DspError(
             f"cannot reach the Dask scheduler at {scheduler}: start one "
             "(`dask scheduler` and `dask worker ADDRESS`) or leave out --scheduler"

@@ -181,6 +181,23 @@ def validate_settings(settings: PlanSettings) -> None:
         raise DspError("--workers must be at least 1 (or 0 for all cores)")
 
 
+SEARCH_MEMORY = 8 * 2**30  # bytes a search may take, as the exact search's budget
+ROW_BYTES = 256  # bytes per part of each sequence of the population (measured: 120-130)
+
+
+def check_search_memory(settings: PlanSettings, n_parts: int) -> None:
+    """DspError, before anything is allocated, for a population whose sequences (parents,
+    offspring, the initialisers' work and the evaluation's) do not fit in SEARCH_MEMORY."""
+    need = ROW_BYTES * settings.population * max(n_parts, 1)
+    if need > SEARCH_MEMORY:
+        most = SEARCH_MEMORY // (ROW_BYTES * max(n_parts, 1))
+        raise DspError(
+            f"--population {settings.population:,} would need about {need / 2**30:,.1f} GiB "
+            f"for its sequences of {n_parts} parts; at most {most:,} fit in "
+            f"{SEARCH_MEMORY / 2**30:.0f} GiB, so lower --population (100 is the default; "
+            "more --iterations search wider)")
+
+
 def locked_parts(inp: PlanInput) -> list[int]:
     """Parts that no order can take out with the root present (core.suggest.locked)."""
     return locked(inp)
@@ -387,6 +404,7 @@ def plan(
     validate_settings(settings)
     ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
+    check_search_memory(settings, inp.n)
     locked = locked_parts(inp)
     if locked:
         from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
@@ -767,6 +785,7 @@ def experiment_ablation(
     settings = settings or PlanSettings()
     validate_settings(settings)
     ctx = load_plan_input(store, human_fallback=settings.human_fallback)
+    check_search_memory(settings, ctx.inp.n)
     summaries = ablation(ctx.inp, settings, progress)
     from dspstudio.pipeline.exact import method_gaps, reference
 

@@ -21,6 +21,7 @@ from dspstudio.pipeline.planning import (
     _lock_explanation,
     _objective_dict,
     _steps,
+    check_search_memory,
     load_plan_input,
     locked_parts,
 )
@@ -114,6 +115,7 @@ def plan_selective(
     selective = selective or SelectiveSettings(seed=settings.seed)
     ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     inp = ctx.inp
+    check_search_memory(settings, inp.n)
     chosen = resolve_targets(store, inp, targets)
     names = ", ".join(inp.names[k] for k in chosen)
     progress(0, 1, f"selective plan for {names}")

@@ -487,3 +487,14 @@ def test_alternatives_are_the_distinct_non_dominated_sequences_best_sum_first():
     assert alternatives(run, limit=2)[0].tolist() == [[1, 3, 2], [2, 1, 3]]
     empty = Run(2, "plan", {}, {}, {}, "h", datetime.now())
     assert alternatives(empty, 5)[0].shape == (0, 0)
+
+
+def test_a_population_that_cannot_fit_in_memory_is_refused_before_anything_runs(cli, projects):
+    store = make_product(projects)
+    before = len(store.list_runs())
+    r = cli("plan", "-p", "five", "--population", "1000000000", "--generations", "1", ok=False)
+    said = " ".join(r.output.split())
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "--population 1,000,000,000 would need about" in said and "GiB" in said
+    assert "lower --population" in said
+    assert len(store.list_runs()) == before  # nothing stored

@@ -269,3 +269,46 @@ def test_as1_with_its_robot_exports_trajectories_that_verify(cli, projects, tmp_
         assert np.all(np.abs(s.velocities) <= wc.vmax)
         assert np.all(np.abs(s.accelerations) <= wc.amax)
         assert np.all(s.points >= wc.arm.lower) and np.all(s.points <= wc.arm.upper)
+
+
+@pytest.mark.slow
+def test_a_damaged_mcap_is_reported_as_damaged_never_as_a_robot_fault(cli, capped, tmp_path):
+    """Seeded byte flips of an exported file: each copy either verifies as the original did
+    (the flip hit bytes no reader looks at) or is reported, in one line, as damaged, naming
+    what; never a traceback, never a robot fault made of garbage numbers."""
+    import random
+
+    path = tmp_path / "capped.mcap"
+    cli("export", "-p", "capped", "--mcap", path)
+    data = path.read_bytes()
+    clear = cli("verify", "--mcap", path).stdout.splitlines()
+    damaged = 0
+    cases = [(seed, 8) for seed in range(1, 9)] + [(seed, 1) for seed in range(20, 36)]
+    for seed, n in cases:
+        rng = random.Random(seed)
+        b = bytearray(data)
+        for _ in range(n):
+            at = rng.randrange(8, len(b) - 8)
+            b[at] ^= 1 << rng.randrange(8)
+        bad = tmp_path / f"bad{seed}.mcap"
+        bad.write_bytes(bytes(b))
+        r = cli("verify", "--mcap", bad, "-p", "capped", ok=False)
+        assert "Traceback" not in r.output, (seed, r.output)
+        if r.exit_code == 0:
+            assert r.stdout.splitlines() == clear, seed
+            continue
+        lines = r.output.strip().splitlines()
+        assert r.exit_code == 1 and len(lines) == 1, (seed, r.output)
+        assert "damaged" in lines[0] and "export it again" in lines[0], (seed, lines[0])
+        damaged += 1
+    assert damaged >= len(cases) // 2  # most flips land in bytes that matter
+
+
+@pytest.mark.parametrize("address", ["garbage", "http://x y", "tcp://localhost:abc",
+                                     "tcp://:8786", "tcp://host:70000"])
+def test_a_malformed_scheduler_address_is_a_one_line_error(cli, projects, address):
+    for command in ("analyze", "simulate"):
+        r = cli(command, "-p", "nothing", "--scheduler", address, ok=False)
+        assert r.exit_code != 0 and "Traceback" not in r.output
+        said = " ".join(r.output.split())
+        assert "not a Dask scheduler address" in said and "tcp://HOST:PORT" in said, said

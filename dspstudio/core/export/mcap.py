@@ -235,7 +235,27 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
                             publish_time=t + 2, sequence=seq)  # fmt: skip
             t += int(round(float(times[-1]) * 1e9)) if len(times) else 0
         w.finish()
+    seal_data_section(Path(path))
     return len(robot)
+
+
+def seal_data_section(path: Path) -> None:
+    """Write the data section's CRC into the file's DataEnd record, as the MCAP format defines
+    it (the CRC-32 of every byte before that record), which the ROS 2 writer leaves 0: then a
+    byte flipped outside the chunks (a metadata record, a message index) is told as damage
+    too, not only one inside a chunk."""
+    import struct
+    import zlib
+
+    data = bytearray(path.read_bytes())
+    start = struct.unpack("<Q", data[-8 - 29 + 9 : -8 - 29 + 17])[0]
+    end = start - 13 if start else len(data) - 8 - 29 - 13  # DataEnd: opcode, length, crc
+    if data[end] != 0x0F or struct.unpack("<Q", data[end + 1 : end + 9])[0] != 4:
+        return  # not laid out as the writer lays it out: leave it unsealed
+    data[end + 9 : end + 13] = struct.pack("<I", zlib.crc32(bytes(data[:end])))
+    with open(path, "r+b") as f:
+        f.seek(end + 9)
+        f.write(data[end + 9 : end + 13])
 
 
 def _seconds(stamp) -> float:
@@ -257,6 +277,37 @@ def pose_matrix(c: list[float]) -> np.ndarray:
     return T
 
 
+def damage(data: bytes) -> str | None:
+    """What is damaged in the bytes of an MCAP file, None when nothing is: the closing magic,
+    the footer, the summary section against the footer's CRC, every record of the data section
+    and every chunk against its CRC (what the format carries to tell damage; a byte no check
+    covers, such as one in a chunk's start time, goes unnoticed, and means nothing read)."""
+    import io
+    import struct
+    import zlib
+
+    from mcap.stream_reader import StreamReader
+
+    magic = b"\x89MCAP0\r\n"
+    if len(data) < 2 * len(magic) + 29 or data[-8:] != magic:
+        return "it does not end with the MCAP magic: truncated or overwritten at its end"
+    footer = data[-8 - 29 : -8]
+    if footer[0] != 0x02 or struct.unpack("<Q", footer[1:9])[0] != 20:
+        return f"its footer (byte {len(data) - 37}) is not an MCAP footer"
+    start, _offsets, crc = struct.unpack("<QQI", footer[9:])
+    if start and not 8 <= start < len(data) - 37:
+        return f"its footer points the summary to byte {start}, outside the file"
+    if crc and start and zlib.crc32(data[start : len(data) - 12]) != crc:
+        return f"the summary section (bytes {start}-{len(data) - 37}) fails its CRC"
+    try:
+        for _ in StreamReader(io.BytesIO(data), validate_crcs=True).records:
+            pass
+    except Exception as e:  # noqa: BLE001  (any failure to parse is damage)
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        return f"its data section does not read back: {why}"
+    return None
+
+
 def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     """The trajectories of an MCAP written by `write_mcap`, as the verifier's Segments.
 
@@ -275,8 +326,19 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     path = Path(path)
     again = "export it again with this version (`dspstudio export -p PRODUCT --mcap FILE`)"
     try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise DspError(f"MCAP file {path} not found; give an exported .mcap file") from None
+    except IsADirectoryError:
+        raise DspError(f"{path} is a folder; give an exported .mcap file") from None
+    if data[:8] == b"\x89MCAP0\r\n":
+        why = damage(data)
+        if why:
+            raise DspError(f"{path} is damaged: {why}; export it again "
+                           "(`dspstudio export -p PRODUCT --mcap FILE`)")
+    try:
         with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
             meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             topics = ["/dsp/trajectory", SEGMENT_TOPIC]
             msgs = [(c.topic, d) for _, c, _, d in reader.iter_decoded_messages(topics=topics)]
@@ -289,6 +351,10 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     except (McapError, EOFError, ValueError, KeyError, IndexError) as e:
         why = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise DspError(f"{path} is not a readable MCAP file ({why}); {again}") from None
+    except Exception as e:  # noqa: BLE001  (a decoder's struct.error, zstd's error: damage)
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise DspError(f"{path} is damaged: its messages do not decode ({why}); "
+                       "export it again (`dspstudio export -p PRODUCT --mcap FILE`)") from None
     head = meta.get("dspstudio", {})
     if head.get("format") != SEGMENT_FORMAT:
         raise DspError(f"{path} has no dspstudio segment record ({SEGMENT_FORMAT}, topic "
