@@ -281,7 +281,8 @@ def _stage_guide(
     progress: Progress,
 ) -> None:
     assembly = store.load_assembly()
-    steps = guide_steps(assembly, plan, settings)
+    rel = store.load_result("relations")  # where analyze set each permanent part
+    steps = guide_steps(assembly, plan, settings, rel.meta.get("set_in") if rel else None)
     pictures = step_pictures(assembly, steps, settings, progress)
     stale = plan.stale
     if kind == "html":

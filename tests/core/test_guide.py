@@ -385,7 +385,7 @@ def test_the_page_template_is_filled_and_escaped():
             "unclamped)") in page
     assert "Difficulty 0.500" in page and "This plan is not available" in page
     assert "This plan is stale" in page and 'alt="a&amp;b as it arrives"' in page
-    assert "P&lt;1&gt;" in page and "<li>mind &lt;this&gt;</li><li>Jig slot: 2</li>" in page
+    assert "P&lt;1&gt;" in page and "<li>mind &lt;this&gt;</li><li>Jig 3</li>" in page
     assert '<span class="badge value">value part</span>' in page
 
 

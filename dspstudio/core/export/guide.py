@@ -154,19 +154,35 @@ def ignored_hosts(assembly: Assembly, gap: float) -> dict[int, list[int]]:
     return out
 
 
-def permanent_notes(assembly: Assembly, hosts: dict[int, list[int]]) -> dict[int, str]:
+def permanent_notes(assembly: Assembly, hosts: dict[int, list[int]],
+                    set_in: dict[str, str] | None = None) -> dict[int, str]:
     """Host part id -> a note naming the permanent parts set in it.
 
-    The host of a permanent part (an insert, a rivet, a glued magnet) is the largest active part
-    it touches: it stays set in that part and leaves with it.
+    The host of a permanent part (an insert, a rivet, a glued magnet) is the part `analyze`
+    merged it into (`set_in`, by name, followed to a part that is no permanent one itself: a
+    sleeve set in a collet set in a frame stays in the frame); without that record, the largest
+    active part it touches. It stays set in that part and leaves with it.
     """
     by_id = {p.id: p for p in assembly.parts}
+    by_name = {p.name: p for p in assembly.parts}
+    set_in = set_in or {}
     held: dict[int, list[str]] = {}
     for pid, touching in hosts.items():
-        if not by_id[pid].labels.permanent or not touching:
+        part = by_id[pid]
+        if not part.labels.permanent:
             continue
-        host = max(touching, key=lambda i: abs(by_id[i].mesh.volume))
-        held.setdefault(host, []).append(by_id[pid].name)
+        name, seen = part.name, set()
+        while name in set_in and name not in seen:  # the chain of hosts to a body of its own
+            seen.add(name)
+            name = set_in[name]
+        host_part = by_name.get(name) if name != part.name else None
+        if host_part is not None and not host_part.labels.ignore:
+            host = host_part.id
+        elif touching:
+            host = max(touching, key=lambda i: abs(by_id[i].mesh.volume))
+        else:
+            continue
+        held.setdefault(host, []).append(part.name)
     return {
         host: f"Permanent: {', '.join(names)} set in {by_id[host].name} for good; leave in "
         "place, it comes off with its host."
@@ -175,13 +191,15 @@ def permanent_notes(assembly: Assembly, hosts: dict[int, list[int]]) -> dict[int
 
 
 def guide_steps(
-    assembly: Assembly, plan: Plan, settings: GuideSettings | None = None
+    assembly: Assembly, plan: Plan, settings: GuideSettings | None = None,
+    set_in: dict[str, str] | None = None,
 ) -> list[GuideStep]:
-    """The sections of the guide from a plan (as `show` gives it)."""
+    """The sections of the guide from a plan (as `show` gives it); `set_in`, each permanent
+    part's host by name as `analyze` recorded it (the relations' meta)."""
     settings = settings or GuideSettings()
     labels = {p.id: p.labels for p in assembly.parts}
     hosts = ignored_hosts(assembly, settings.touch_gap)
-    held = permanent_notes(assembly, hosts)
+    held = permanent_notes(assembly, hosts, set_in)
     sequence = plan.sequence
     # a selective plan stops once its targets are free: the parts left stay assembled
     left = plan.left
@@ -248,25 +266,19 @@ def overview_picture(assembly: Assembly, settings: GuideSettings | None = None) 
 
 
 def _robot_lines(robot: dict) -> list[str]:
-    """Short facts about the robot motion of a step (jig slot, tool contact, trajectory).
+    """What a worker needs of a robot step's motion: which jig the product is in (numbered from
+    1, as the TUI and the workcell's slots S1, S2, ... count them) and how long the robot takes.
 
-    robot: "slot" int, "contact" a pose whose first three numbers are a position in metres,
-    "trajectory" {"joint_names", "points", "times"}, as `dspstudio show --json` gives them.
+    robot: "slot" int (the stored index, from 0), "trajectory" {"times", ...}, as `dspstudio show
+    --json` gives them; the contact pose and the waypoints are for the cell (the MCAP, the JSON).
     """
     lines = []
     if robot.get("slot") is not None:
-        lines.append(f"Jig slot: {robot['slot']}")
-    contact = robot.get("contact")
-    if contact is not None and len(np.ravel(contact)) >= 3:
-        mm = ", ".join(f"{1000 * float(v):.1f}" for v in np.ravel(contact)[:3])
-        lines.append(f"Tool contact at ({mm}) mm in the product frame")
+        lines.append(f"Jig {int(robot['slot']) + 1}")
     traj = robot.get("trajectory")
-    if isinstance(traj, dict) and traj.get("points"):
-        text = f"Trajectory: {len(traj['points'])} waypoints"
-        times = traj.get("times") or []
-        if len(times):
-            text += f", {float(times[-1]) - float(times[0]):.1f} s"
-        lines.append(text)
+    times = traj.get("times") if isinstance(traj, dict) else None
+    if times:
+        lines.append(f"Robot motion: {float(times[-1]) - float(times[0]):.1f} s")
     return lines
 
 
