@@ -648,7 +648,8 @@ class Store:
 
         With `keep_operator_labels`, labels the operator set on a part of the same name are kept.
         Old results are dropped (they describe the old geometry; the geometry cache, keyed by
-        content, stays);
+        content, stays), except the operator's joint edits (by part name, applied again by the
+        next analysis);
         runs stay, each with the revision it was planned on: a re-import that changes a part's
         geometry or pose, adds or removes one starts the next revision. Returns kept edits.
         """
@@ -664,7 +665,7 @@ class Store:
             product.name = assembly.name
             product.source = assembly.source
             product.imported = product.updated = _now()
-            s.execute(delete(ResultRow))
+            s.execute(delete(ResultRow).where(ResultRow.kind != "joint_edits"))
             new_rows = []
             for part in assembly.parts:
                 row = _row_from_part(part, product.id)

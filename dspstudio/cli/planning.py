@@ -165,6 +165,12 @@ def plan_cmd(
         console.print(
             f"run {outcome.run_id} stored; {extra}{s.get('seconds', 0.0):.1f} s", highlight=False
         )
+        if result.get("robot_simulated") is False and any(
+                st["agent"] == "robot" for st in result["steps"][:-1]):
+            err_console.print(
+                f"note: planned without robot motions: the robot steps are not checked for "
+                f"reach or collisions and have no trajectory; run `dspstudio simulate -p "
+                f"{product}`, then plan again", highlight=False, soft_wrap=True)
     if not outcome.available:
         _print_explanation(outcome.explanation)
         raise typer.Exit(1)

@@ -30,6 +30,7 @@ class ImportSummary:
     damaged_kept: Path | None = None  # where a damaged store that was replaced now lies
     warnings: list[str] = field(default_factory=list)  # about the file read, one line each
     read: dict = field(default_factory=dict)  # how the file was read (Assembly.read), timings
+    dropped: list[str] = field(default_factory=list)  # a re-import's results of the old parts
 
     def describe(self) -> str:
         what = "re-imported" if self.replaced else "imported"
@@ -41,7 +42,15 @@ class ImportSummary:
             cached = {"hit": ", tessellation from the cache", "miss": ", tessellation cached"}
             timing = (f" in {self.read['import_s']:.2f} s (file read {self.read['read_s']:.2f} s"
                       f"{cached.get(self.read.get('cache'), '')})")
-        return f"{what} {self.name}: {self.parts} parts into {self.path}{timing}{kept}{damaged}"
+        out = f"{what} {self.name}: {self.parts} parts into {self.path}{timing}{kept}{damaged}"
+        if self.dropped:
+            again = [f"`dspstudio analyze -p {self.name}` (it reuses the pairs of unchanged "
+                     "parts)"]
+            if "motion" in self.dropped:
+                again.append(f"`dspstudio simulate -p {self.name}`")
+            out += (f"; the results of the parts as they were ({', '.join(self.dropped)}) are "
+                    f"dropped: run {', then '.join(again)}")
+        return out
 
 
 def import_file(
@@ -109,9 +118,12 @@ def import_assembly(
                 from dspstudio.pipeline.revision import keep_revision, last_analysis
 
                 previous = last_analysis(store)  # a revision reuses its pairs
+                had = set(store.info()["results"])
                 kept = store.replace_assembly(assembly, keep_operator_labels=True)
                 keep_revision(store, previous)
-            return ImportSummary(assembly.name, target, len(assembly.parts), kept, True)
+            dropped = sorted(had & {"relations", "motion", "tools"})  # what the user ran
+            return ImportSummary(assembly.name, target, len(assembly.parts), kept, True,
+                                 dropped=dropped)
         damaged_kept = _set_damaged_aside(target, problem)
     _make_directory(target.parent)
     try:

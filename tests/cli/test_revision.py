@@ -354,3 +354,25 @@ def test_kept_thread_tests_are_taken_only_where_the_screw_and_the_part_are_as_te
     # ... and --full makes every test again
     analyze(store, workers=1, full=True)
     assert _threads(store) == {("screw_1", "switch")}
+
+
+def test_a_forced_reimport_says_which_results_it_dropped_and_what_to_run(cli, projects):
+    # an unchanged file imported again: the analysis, the motions and the tools of the parts as
+    # they were are gone (their ids are new), and the user is told, with the commands to run;
+    # the operator's joint edits (by part name) stay for the next analysis
+    from dspstudio.store import Store
+    from tests.conftest import AS1
+
+    cli("import", AS1, "--name", "cc")
+    cli("analyze", "-p", "cc", "--workers", "1")
+    with Store.open("cc", projects) as store:
+        store.save_result("joint_edits", {}, {"edits": []}, "")
+    out = cli("import", AS1, "--name", "cc", "--force")
+    said = " ".join(out.stdout.split())
+    assert "the results of the parts as they were (relations) are dropped" in said
+    assert "run `dspstudio analyze -p cc`" in said
+    kinds = set(Store.open("cc", projects).info()["results"])
+    assert "relations" not in kinds and "joint_edits" in kinds
+    cli("analyze", "-p", "cc", "--workers", "1")
+    r = cli("plan", "-p", "cc", "--generations", "5", "--iterations", "1", "--population", "20")
+    assert "note: planned without robot motions" in " ".join(r.stderr.split())
