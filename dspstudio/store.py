@@ -835,6 +835,10 @@ class Store:
                     value = value or None
                 setattr(row, key, value)
                 source[key] = "operator"
+                # the rule or pattern that gave the label no longer gives it
+                source.get("reasons", {}).pop(key, None)
+            if source.get("reasons") == {}:
+                source.pop("reasons")
             row.label_source = json.dumps(source)
         product = s.scalar(select(ProductRow))
         product.updated = _now()

@@ -189,7 +189,12 @@ def removal_table(inp: PlanInput, K: np.ndarray, rules: _Rules | None = None) ->
 
 
 def _size(n: int) -> str:
-    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
+    """Bytes for people: 1.5 GiB, 12.0 MiB, 3.2 KiB, 800 bytes."""
+    if n >= 2**30:
+        return f"{n / 2**30:.1f} GiB"
+    if n >= 2**20:
+        return f"{n / 2**20:.1f} MiB"
+    return f"{n / 2**10:.1f} KiB" if n >= 2**10 else f"{n} bytes"
 
 
 def _bit(k: int, W: int) -> np.ndarray:

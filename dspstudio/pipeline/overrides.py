@@ -24,8 +24,8 @@ def _one_part(store: Store, selector: str, role: str) -> str:
 
 def _direction(text: str) -> str:
     d = text.strip().lower()
-    if d in ("x", "y", "z"):
-        d = "+" + d
+    if d in ("x", "y", "z"):  # which way along the axis matters: a part free +z is not free -z
+        raise DspError(f"direction {text!r} has no sign; give +{d} or -{d}")
     if d not in DIRECTIONS:
         raise DspError(f"unknown direction {text!r}; use one of {', '.join(DIRECTIONS)}")
     return d

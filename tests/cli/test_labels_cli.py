@@ -46,3 +46,16 @@ def test_a_bad_pattern_file_is_a_one_line_error_and_changes_nothing(cli, project
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert len(lines) == 1 and "bad.toml" in lines[0] and "line 2" in lines[0], result.output
     assert file_digest(store) == before
+
+
+def test_an_operator_edit_drops_the_reason_of_the_label_it_replaces(cli, projects):
+    from tests.conftest import AS1
+
+    cli("import", AS1, "--name", "as1")
+    rows = {r["name"]: r for r in json.loads(cli("parts", "-p", "as1", "--json").stdout)}
+    assert "task" in rows["bolt_1"]["label_source"]["reasons"]  # a pattern gave "bolt"
+    cli("label", "-p", "as1", "bolt_1", "--task", "manual")
+    rows = {r["name"]: r for r in json.loads(cli("parts", "-p", "as1", "--json").stdout)}
+    src = rows["bolt_1"]["label_source"]
+    assert src["task"] == "operator" and "task" not in src.get("reasons", {})
+    assert "hardware.toml" not in cli("parts", "-p", "as1").stdout.split("bolt_1")[1].split("\n")[0]

@@ -99,6 +99,7 @@ def test_overrides_make_plans_stale_and_vanish_with_changed_geometry(cli, projec
 
 @pytest.mark.parametrize("args, message", [
     (["P08_shaft", "--from", "P09_outputpulley", "--dir", "+w", "--free"], "unknown direction"),
+    (["P08_shaft", "--from", "P09_outputpulley", "--dir", "z", "--free"], "has no sign; give +z"),
     (["nothing", "--from", "P09_outputpulley", "--dir", "+z", "--free"], "unknown part"),
     (["P08_shaft", "--from", "P08_shaft", "--dir", "+z", "--free"], "does not block itself"),
     (["P08_shaft", "--dir", "+z", "--free"], "needs --from"),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -102,7 +104,11 @@ def test_exact_refuses_beyond_max_states_naming_the_count():
     with pytest.raises(ExactLimit, match="reachable removal states") as err:
         exact_optimum(inp, "d", max_states=full.count // 3)
     assert full.count // 3 < err.value.states <= full.count and err.value.needed > 0
-    assert "MiB" in str(err.value) and "--max-states" in str(err.value)
+    assert re.search(r"need at least [1-9][\d.]* (bytes|KiB|MiB|GiB)", str(err.value))
+    assert "--max-states" in str(err.value)
+    with pytest.raises(ExactLimit) as err:  # one state: still a size that is not 0.0
+        exact_optimum(inp, "d", max_states=1)
+    assert re.search(r"need at least [1-9][\d.]* (bytes|KiB)", str(err.value)), str(err.value)
     with pytest.raises(DspError, match="unknown objective"):
         exact_optimum(hand_made(), "x")
 
