@@ -388,6 +388,8 @@ def analyze(
                   "tasks": reuse.tasks, "full_seconds": full_seconds}
     n = workers or default_workers()
     where = f"Dask at {scheduler}" if scheduler else ("1 process" if n == 1 else f"{n} processes")
+    if scheduler and reuse is not None and reuse.tasks_skipped >= reuse.tasks:
+        where = f"this process (every pair reused: nothing was sent to Dask at {scheduler})"
     meta = {
         "settings": s.as_dict(),
         "body_hashes": hashes,  # per body in matrix order: what a revision's analysis reuses

@@ -147,3 +147,15 @@ def test_part_geometry_on_two_processes_is_the_same(monkeypatch):
         here = part_geometry(v_, f_, s)
         for name in ("tri", "normal", "lo", "hi", "com", "rmax", "corner_normal", "chord"):
             assert np.array_equal(getattr(g, name), getattr(here, name)), name
+
+
+def test_an_analysis_that_sends_nothing_does_not_claim_the_cluster(cli, projects):
+    # every pair reused: nothing goes to the scheduler, and the summary says so instead of
+    # "on Dask at ..." (nothing listens at port 1)
+    from tests.conftest import TOOLPOST
+
+    cli("import", TOOLPOST, "--name", "tp")
+    cli("analyze", "-p", "tp", "--workers", "1")
+    out = " ".join(cli("analyze", "-p", "tp", "--scheduler", "tcp://127.0.0.1:1").stdout.split())
+    assert "nothing was sent to Dask at tcp://127.0.0.1:1" in out
+    assert "on Dask at" not in out
