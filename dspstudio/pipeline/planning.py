@@ -415,7 +415,7 @@ def plan(
         summary = _plan_summary(ctx, seq, settings)
         summary.update(
             explanation=explanation, locked=[int(inp.ids[k]) for k in locked], searched=False,
-            suggestions=[v.as_dict() for v in views],
+            suggestions=[v.as_dict() for v in views], proven=True,
         )
         ids = inp.ids
         run_id = store.save_run(
@@ -451,6 +451,7 @@ def plan(
     explanation = [] if summary["available"] else _explain_steps(summary)
     if not summary["available"] and proof is not None:  # proven: no order takes them out
         explanation = _never_explanation(inp, *proof)
+        summary["proven"] = True  # every reachable removal state was tried: no search helps
     if suggestions:
         explanation += unlock_lines(views, store.name)
     summary.update(

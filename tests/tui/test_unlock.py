@@ -98,3 +98,23 @@ async def test_j_lists_the_joints_and_edits_them(projects, planned_as1):
     assert len(joints) == 7
     assert not any(j["fastener_name"] == first["fastener_name"]
                    and j["other_name"] == first["other_name"] for j in joints)
+
+
+@sync
+async def test_a_proven_deadlock_is_not_advised_a_longer_search(projects, analysed_toolpost):
+    # ToolPost's plan: no order exists, which the plan proved; the review says so and points to
+    # the edits that unlock it, not to more generations
+    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.pipeline.planning import plan
+
+    with Store.open(analysed_toolpost, projects) as store:
+        outcome = plan(store, PlanSettings(generations=5, iterations=1, population=20))
+    assert not outcome.available and outcome.summary["proven"]
+    app = DspApp(product=analysed_toolpost)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("4")
+        title = app.screen.query_one("#alternatives-title")
+        await wait_until(pilot, lambda: "Alternatives" in str(title.render()))
+        text = str(title.render())
+        assert "no order exists" in text and "u shows the edits" in text
+        assert "more generations" not in text

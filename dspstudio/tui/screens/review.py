@@ -322,9 +322,11 @@ class ReviewScreen(Screen):
 
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
         label = self.query_one("#alternatives-title", Label)
+        proven = bool(self.run.summary.get("proven"))  # no order exists: no search helps
         label.update(
-            f"Alternatives (non-dominated): {len(F)}, enter shows one"
-            if len(F)
+            f"Alternatives (non-dominated): {len(F)}, enter shows one" if len(F)
+            else "Alternatives: none, and no order exists: no available sequence in any "
+            "reachable removal state (u shows the edits that unlock it)" if proven
             else "Alternatives: none available; plan with more generations or population"
         )
         for k, f in enumerate(F):
