@@ -146,20 +146,46 @@ class _Staging:
         self.moves = []
 
 
-def _check_targets(targets: list[Path], folders: tuple[Path, ...] = ()) -> None:
-    """DspError for a target given twice, in a missing folder, or a folder given as a file."""
+def _check_targets(targets: list[Path], folders: tuple[Path, ...] = ()) -> list[Path]:
+    """DspError for a target given twice, a folder given as a file, or one under a file; the
+    folders that do not exist yet (outermost first), which the export creates."""
     seen = set()
+    missing: list[Path] = []
     for t in [*targets, *folders]:
         resolved = t.resolve()
         if resolved in seen:
             raise DspError(f"{t} is given for two outputs; give each output its own file")
         seen.add(resolved)
-        if not t.parent.is_dir():
-            raise DspError(
-                f"folder {t.parent} does not exist; create it or write {t.name} elsewhere"
-            )
+        up = [p for p in [t.parent, *t.parent.parents] if not p.exists()]
+        first = (up[-1].parent if up else t.parent)
+        if not first.is_dir():
+            raise DspError(f"{first} is a file, not a folder; write {t.name} elsewhere")
+        missing += [p for p in reversed(up) if p not in missing]
         if t.is_dir() and t not in folders:
             raise DspError(f"{t} is a folder; give a file name")
+    return missing
+
+
+def _make_folders(folders: list[Path]) -> list[Path]:
+    """Create the missing output folders (outermost first); the ones made, for a failed export
+    to take away again."""
+    made = []
+    try:
+        for f in folders:
+            f.mkdir()
+            made.append(f)
+    except OSError as exc:
+        _remove_folders(made)
+        raise DspError(f"cannot create the folder {f}: {exc.strerror}; write elsewhere") from None
+    return made
+
+
+def _remove_folders(made: list[Path]) -> None:
+    for f in reversed(made):
+        try:
+            f.rmdir()  # only while empty: nothing of anyone else's is removed
+        except OSError:
+            pass
 
 
 def export_plan(
@@ -199,7 +225,7 @@ def export_plan(
     kind = guide_kind(paths["guide"]) if "guide" in paths else None
     targets = list(paths.values())
     folders = (images_folder(paths["guide"]),) if kind == "md" else ()
-    _check_targets(targets, folders)
+    missing = _check_targets(targets, folders)
     if sequence is None:
         plan = load_plan(store, run_id)
     else:
@@ -224,7 +250,9 @@ def export_plan(
             f"plan run {plan.run} is stale: the geometry or labels changed since it was made; "
             f"run `dspstudio plan -p {store.name}` for a current plan"
         )
+    made = _make_folders(missing)  # the exports' folders, removed again when it fails
     staging = _Staging()
+    done = False
     try:
         if "json" in paths:
             doc = plan_document(store, plan)
@@ -236,8 +264,11 @@ def export_plan(
             temp = staging.temp_for(paths["mcap"])
             _stage_mcap(store, plan, temp, paths["mcap"], force, summary, progress)
         staging.commit()
+        done = True
     finally:
         staging.discard()
+        if not done:
+            _remove_folders(made)
     summary.written = [*targets, *folders]
     summary.seconds = time.perf_counter() - t0
     return summary

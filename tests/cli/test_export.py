@@ -103,13 +103,25 @@ def test_export_errors_are_one_clear_line(cli, demo, tmp_path):
     r = cli("export", "-p", "demo", "--guide", tmp_path / "guide.pdf", ok=False)
     assert r.exit_code == 1 and "FILE.html" in r.output and "FILE.md" in r.output
     r = cli("export", "-p", "demo", "--json", tmp_path / "missing" / "p.json", ok=False)
-    assert r.exit_code == 1 and "does not exist" in r.output
+    assert r.exit_code == 1 and "dspstudio plan -p demo" in r.output
+    assert not (tmp_path / "missing").exists()  # a failed export creates no folder
+    (tmp_path / "file").write_text("x")
+    r = cli("export", "-p", "demo", "--json", tmp_path / "file" / "p.json", ok=False)
+    assert r.exit_code == 1 and "is a file, not a folder" in r.output
+    (tmp_path / "file").unlink()
     r = cli("export", "-p", "demo", "--json", tmp_path / "a", "--mcap", tmp_path / "a", ok=False)
     assert r.exit_code == 1 and "two outputs" in r.output
     r = cli("export", "-p", "nosuch", "--json", tmp_path / "p.json", ok=False)
     assert r.exit_code == 1 and "unknown product" in r.output
     assert "Traceback" not in r.output
     assert list(tmp_path.glob("*.json")) == [] and leftovers(tmp_path) == []
+
+
+def test_export_creates_the_folders_it_writes_into(cli, planned, tmp_path):
+    target = tmp_path / "out" / "line 3"
+    cli("export", "-p", "demo", "--json", target / "plan.json", "--guide", target / "g.md")
+    assert (target / "plan.json").is_file() and (target / "g.md").is_file()
+    assert len(list((target / "g_images").iterdir())) == 25
 
 
 def test_an_unknown_run_is_named(cli, planned, tmp_path):
