@@ -137,3 +137,33 @@ async def test_a_damaged_store_is_listed_with_its_problem_and_not_opened(project
         assert any("not a dspstudio store" in n for n in notifications(app))
         await pilot.press("2", "t", "b")  # no product: the keys tell what to do, nothing breaks
         assert any("no product open" in n for n in notifications(app))
+
+
+@sync
+async def test_the_highlight_stays_on_the_product_looked_at_after_a_dialog(projects, demo):
+    # the open product is the demo; after a copy the highlight is on the copy, and after a
+    # dialog cancelled with escape it stays where it was: the next key acts on that product
+    from dspstudio.tui.screens.confirm import NameScreen
+
+    app = DspApp(product=demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("1")
+        table = app.screen.query_one("#products", DataTable)
+        await wait_until(pilot, lambda: table.row_count == 1)
+
+        def highlighted() -> str:
+            return table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+
+        await pilot.press("c")
+        await wait_until(pilot, lambda: isinstance(app.screen, NameScreen))
+        await pilot.press("enter")  # the proposed name, demo-copy
+        await wait_until(pilot, lambda: table.row_count == 2)
+        assert highlighted() == f"{demo}-copy"
+        await pilot.press("e")  # rename: the dialog is about the copy, cancelled
+        await wait_until(pilot, lambda: isinstance(app.screen, NameScreen))
+        assert f"{demo}-copy" in str(app.screen.query_one("Static").render())
+        await pilot.press("escape")
+        await wait_until(pilot, lambda: not isinstance(app.screen, NameScreen))
+        app.screen.refresh_products()  # as the screen does when it comes back
+        await pilot.pause()
+        assert highlighted() == f"{demo}-copy" and app.store.name == demo

@@ -106,6 +106,10 @@ class ProductsScreen(Screen):
         """Fill the table from the projects folder (reads each store's info, no meshes)."""
         table = self.query_one("#products", DataTable)
         folder = self.app.projects_dir
+        # the highlight stays on the row it was on (a refresh after a dialog must not move it to
+        # the open product: the next key would act on another product than the one looked at)
+        was = (table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+               if table.row_count else None)  # fmt: skip
         table.clear()
         names = list_products(folder)
         current = self.app.store.path.stem if self.app.store else None
@@ -124,8 +128,8 @@ class ProductsScreen(Screen):
             except DspError as exc:
                 row = (label, "-", "-", "-", Text(str(exc), style="red"))
             table.add_row(*row, key=name)
-        target = select or current
-        if target in names:
+        target = next((n for n in (select, was, current) if n in names), None)
+        if target is not None:
             table.move_cursor(row=names.index(target))
         self.query_one("#products-title", Label).update(
             f"Products in {folder}" + ("" if names else " (none yet: import one below)")
