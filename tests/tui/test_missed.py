@@ -106,6 +106,9 @@ async def test_products_copy_rename_delete_with_confirmation(projects, demo):
         await wait_until(pilot, lambda: table.row_count == 2)
         assert list_products(projects) == ["demo", "demo-copy"]
         assert app.store is not None and app.store.name == "demo"  # still open
+        # the highlight is on the copy just made; the open product is renamed from its own row
+        assert table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value == "demo-copy"
+        table.move_cursor(row=0)
         await pilot.press("e")
         field = app.screen.query_one("#confirm-name", Input)
         field.value = "belt drive"  # not a valid name: said, not done
@@ -123,7 +126,7 @@ async def test_products_copy_rename_delete_with_confirmation(projects, demo):
         assert list_products(projects) == ["belt", "demo-copy"]
         child = held(projects / "demo-copy.dsp")
         try:
-            table.move_cursor(row=1)  # back from a dialog the open product is highlighted
+            table.move_cursor(row=1)  # the product looked at stays highlighted after a dialog
             await pilot.press("d")
             await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
             await pilot.press("y")  # open in another process: refused, said why
@@ -133,6 +136,7 @@ async def test_products_copy_rename_delete_with_confirmation(projects, demo):
         finally:
             child.communicate("")
         await pilot.pause()
+        table.move_cursor(row=0)  # belt
         await pilot.press("d")  # the open product itself: the app lets go of it first
         await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("y")

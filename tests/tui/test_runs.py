@@ -354,3 +354,23 @@ async def test_review_shows_why_a_human_takes_the_highlighted_step(projects, pla
         assert str(note.render()) == f"step {rod + 1}, rod: task manual (the operator's label)"
         steps.move_cursor(row=robot)
         await wait_until(pilot, lambda: not note.display)
+
+
+@sync
+async def test_a_letter_typed_in_a_number_field_acts_as_the_screens_key(projects, planned_demo):
+    # the seed field emptied and focused: `p` is no digit, so it leaves the field and starts the
+    # plan, which says what is wrong (it used to vanish in the field without a word)
+    before = store_state(planned_demo)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        seed = screen.query_one("#plan-seed", Input)
+        seed.value = ""
+        seed.focus()
+        await pilot.press("p")
+        await wait_until(pilot, lambda: any("whole number" in n.message
+                                            for n in app._notifications))
+        assert screen.focused is None and seed.value == ""
+        assert screen.running is None
+    assert store_state(planned_demo) == before

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from rich.markup import escape
-from textual import on, work
+from textual import events, on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
@@ -117,6 +117,21 @@ RUNNERS: dict[str, Callable[..., StageOutcome]] = {
 }
 
 
+class NumberField(Input):
+    """A whole-number field of the plan form: a letter is no part of a number, so it leaves the
+    field and does what the screen does with it (`p` starts the plan, and says what is wrong
+    with a field), instead of vanishing without a word."""
+
+    async def _on_key(self, event: events.Key) -> None:
+        if event.character and len(event.key) == 1 and event.character.isalpha():
+            event.stop()
+            event.prevent_default()
+            self.screen.set_focus(None)
+            self.app.simulate_key(event.key)
+            return
+        await super()._on_key(event)
+
+
 class RunsScreen(Screen):
     """Start the long stages and watch them."""
 
@@ -173,7 +188,7 @@ class RunsScreen(Screen):
                 yield Label("Plan settings", classes="section-title")
                 for name in PLAN_FIELDS:
                     yield Label(name)
-                    yield Input(
+                    yield NumberField(
                         str(getattr(s, f"plan_{name}")),
                         type="integer",
                         id=f"plan-{name}",
