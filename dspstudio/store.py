@@ -784,7 +784,9 @@ class Store:
         with self.session() as s:
             before = self._label_state(s, part_ids)
             changed = self._set_labels(s, part_ids, changes)
-            self._record(s, _describe_labels(changes), before, {})
+            names = list(s.scalars(select(PartRow.name).where(PartRow.id.in_(part_ids))
+                                   .order_by(PartRow.id)))  # fmt: skip
+            self._record(s, _describe_labels(changes, names), before, {})
         return [r for r in self.part_table() if r["id"] in changed]
 
     def apply_edits(self, labels: list[tuple[list[int], dict]],
@@ -1216,15 +1218,18 @@ def _cache_arrays(text: str, blob: bytes) -> dict[str, np.ndarray] | None:
     return arrays
 
 
-def _describe_labels(changes: dict) -> str:
-    """'task manual, value' for a history row."""
+def _describe_labels(changes: dict, names: list[str] | None = None) -> str:
+    """'labels of rod: task manual, value' for a history row (the parts named, at most three
+    and how many more)."""
     words = []
     for k, v in changes.items():
         if v is None:
             continue
         words.append(f"{k} {v or 'cleared'}" if k in ("task", "tool") else
                      (k if v else f"no {k}"))  # fmt: skip
-    return "labels: " + ", ".join(words)
+    names = names or []
+    who = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+    return (f"labels of {who}: " if who else "labels: ") + ", ".join(words)
 
 
 def _geometry_hash(vertices: bytes, faces: bytes) -> str:

@@ -70,11 +70,11 @@ def test_undo_and_redo_a_label_edit(cli, projects):
     import_assembly(build_demo(), projects_dir=projects)
     name = Store.open("demo", projects).part_table()[0]["name"]
     cli("label", "-p", "demo", name, "--value")
-    assert "undone: labels: value" in cli("undo", "-p", "demo").stdout
+    assert f"undone: labels of {name}: value" in cli("undo", "-p", "demo").stdout
     with Store.open("demo", projects) as store:
         assert not store.part_table()[0]["value"]
     assert "nothing to undo" in cli("undo", "-p", "demo").stdout
-    assert "redone: labels: value" in cli("redo", "-p", "demo").stdout
+    assert f"redone: labels of {name}: value" in cli("redo", "-p", "demo").stdout
     with Store.open("demo", projects) as store:
         assert store.part_table()[0]["value"]
 

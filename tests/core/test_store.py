@@ -140,19 +140,19 @@ def test_label_and_override_edits_are_undone_and_redone(as1_store):
     store.set_labels([rod], task="manual", value=True)
     store.set_override("rod", "plate", "+z", True, "cut by hand")
     store.apply_edits([([plate], {"base": True})], [("rod", "plate", "-z", True, "")])
-    assert [h["what"] for h in store.history()][:2] == ["labels: task manual, value",
+    assert [h["what"] for h in store.history()][:2] == ["labels of rod: task manual, value",
                                                         "override rod +z plate"]  # fmt: skip
     assert store.undo() == "edits"  # one action, one step: the grouped edits together
     assert not next(r for r in store.part_table() if r["id"] == plate)["base"]
     assert [(o.direction) for o in store.list_overrides()] == ["+z"]
     assert store.undo() == "override rod +z plate" and store.list_overrides() == []
     assert store.redo() == "override rod +z plate" and len(store.list_overrides()) == 1
-    assert store.undo() and store.undo() == "labels: task manual, value"
+    assert store.undo() and store.undo() == "labels of rod: task manual, value"
     again = next(r for r in store.part_table() if r["id"] == rod)
     assert again["task"] == rows["rod"]["task"] and not again["value"]
     assert again["label_source"] == rows["rod"]["label_source"]
     assert store.plan_hash() == hash0 and store.undo() is None
-    assert store.redo() == "labels: task manual, value"
+    assert store.redo() == "labels of rod: task manual, value"
     store.set_labels([rod], flexible=True)  # a new edit: the undone ones cannot come back
     assert store.redo() is None
     assert [h["undone"] for h in store.history()] == [False, False]
@@ -186,7 +186,7 @@ def test_a_store_of_schema_version_3_gets_the_history_table(projects):
     with Store.open(path) as store:
         rod = next(r["id"] for r in store.part_table() if r["name"] == "rod")
         store.set_labels([rod], value=True)
-        assert store.undo() == "labels: value"
+        assert store.undo() == "labels of rod: value"
     con = sqlite3.connect(path)
     assert con.execute("SELECT max(version) FROM schema_version").fetchone() == (SCHEMA_VERSION,)
     assert SCHEMA_VERSION == 6

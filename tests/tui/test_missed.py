@@ -1,5 +1,8 @@
 """Issue 12's "what operators missed", each driven with its keys (real stores, no mocks)."""
 
+
+import re
+
 from textual.widgets import DataTable, Static
 
 from dspstudio.pipeline.planning import show
@@ -174,7 +177,7 @@ async def test_u_undoes_and_y_redoes_label_and_override_edits(projects, planned_
         await wait_until(pilot, lambda: app.store.list_overrides() == [])
         await pilot.press("u")
         await wait_until(pilot, lambda: row() == before)
-        assert any("undone: labels: value" in n for n in notifications(app))
+        assert any(re.search(r"undone: labels of [^:]+: value", n) for n in notifications(app))
         await pilot.press("y")
         await wait_until(pilot, lambda: row()["value"] != before["value"])
         await pilot.press("u")
