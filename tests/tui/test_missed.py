@@ -1,6 +1,5 @@
 """Issue 12's "what operators missed", each driven with its keys (real stores, no mocks)."""
 
-
 import re
 
 from textual.widgets import DataTable, Static
