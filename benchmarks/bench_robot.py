@@ -121,7 +121,7 @@ def collision_share(store: Store) -> float:
 
     profile = cProfile.Profile()
     profile.enable()
-    simulate(store, workers=1, allow_unreachable=True)
+    simulate(store, workers=1)
     profile.disable()
     stats = pstats.Stats(profile).stats
     total = sum(v[2] for v in stats.values())
