@@ -16,8 +16,18 @@ _COMMANDS = {
     "runs": "see the runs on the Review screen (4)",
     "products": "see the Products screen (1)",
     "show": "see the Review screen (4)",
+    "report": "press d on the Parts screen (2)",
+    "suggest": "press u on the Review screen (4)",
+    "joints": "press j on the Parts screen (2)",
+    "override": "press x on the Parts screen (2), then o",
+    "undo": "press u on the Parts screen (2)",
+    "redo": "press y on the Parts screen (2)",
+    "copy": "press c on the Products screen (1)",
+    "rename": "press e on the Products screen (1)",
+    "delete": "press d on the Products screen (1)",
+    "diff": "press v on the Products screen (1)",
 }
-_CLI = re.compile(r"(?:run |with |use )?`dspstudio (\w+)[^`]*`(?: again| first)?")
+_CLI = re.compile(r"(?:run |with |use |see )?`dspstudio (\w+)[^`]*`(?: again| first)?")
 
 INITS = {
     "ccgi": "ccgi: contact graph",

@@ -163,6 +163,13 @@ def test_9_messages_say_keys_not_commands():
     )
     assert "tick replace" in tui_words("as1 exists; pass --force to replace it")
     assert "press s" in tui_words("run `dspstudio simulate -p as1` first")
+    # the import's toast, a deadlock's way out, the joints: keys here too (issue 25, item 5)
+    assert tui_words("8 defect(s); see `dspstudio report -p turtleneck`") == (
+        "8 defect(s); press d on the Parts screen (2)")
+    assert tui_words("1. a human takes block out: `dspstudio suggest -p capped --apply 1`") == (
+        "1. a human takes block out: press u on the Review screen (4)")
+    assert "press j on the Parts screen" in tui_words("edit it with `dspstudio joints -p x`")
+    assert "dspstudio" not in tui_words("undo with `dspstudio undo -p x`")
 
 
 @sync
