@@ -396,9 +396,10 @@ def _read_only_place(path: Path) -> bool:
     return not os.access(path.parent, os.W_OK) or not os.access(path, os.W_OK)
 
 
-def damaged_message(path: Path, detail: str) -> str:
-    """The message for a store SQLite cannot read, with what to do."""
-    where = integrity_problem(path) if "malformed" in detail else None
+def damaged_message(path: Path, detail: str, check: bool = False) -> str:
+    """The message for a store SQLite cannot read, with what to do; the damaged pages where
+    SQLite's integrity check names them (asked for a malformed file, or with `check`)."""
+    where = integrity_problem(path) if "malformed" in detail or check else None
     if where and where != detail:
         lines = [x for x in where.replace("; ", "\n").splitlines() if "never used" not in x]
         pages = sorted({int(n) for n in re.findall(r"[Pp]age (\d+)", "\n".join(lines))})
@@ -614,6 +615,11 @@ class Store:
                     f"{BUSY_TIMEOUT_MS // 1000} s; wait for it to finish, or stop it")
         if "full" in detail:
             return f"cannot {verb} {self.path}: the disk is full; free some space and try again"
+        if "decode to UTF-8" in detail:  # bytes of a text value flipped: the file is damaged
+            column = re.search(r"column '([^']+)'", detail)
+            what = f"a text value (column {column.group(1)!r})" if column else "a text value"
+            return damaged_message(self.path, f"{what} is not text any more: {detail}",
+                                   check=True)
         if isinstance(exc, OperationalError) and "malformed" not in detail:
             return f"cannot {verb} {self.path}: {detail}; nothing was changed"
         return damaged_message(self.path, detail)

@@ -271,3 +271,24 @@ def test_two_analyses_of_one_store_at_once_both_succeed(cli, projects):
             assert np.array_equal(both[k], alone[k]), k
         assert sqlite3.connect(path).execute(
             "SELECT key, layout, arrays FROM geometry_cache ORDER BY key").fetchall() == rows
+
+
+def test_a_text_value_whose_bytes_flipped_is_reported_as_damage(cli, projects):
+    # a byte of a part's bounding box (JSON text) flipped to one no UTF-8 text holds: the store
+    # is damaged, said so in one line with what, not SQLite's raw decode error
+    import_assembly(build_demo(), projects_dir=projects)
+    path = projects / "demo.dsp"
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    bbox = con.execute("SELECT bbox FROM parts ORDER BY id LIMIT 1").fetchone()[0]
+    con.close()
+    data = bytearray(path.read_bytes())
+    at = data.find(bbox.encode())
+    assert at > 0
+    data[at + 1] = 0xFF
+    path.write_bytes(bytes(data))
+    r = cli("parts", "-p", "demo", ok=False)
+    said = " ".join(r.output.split())
+    assert r.exit_code == 1 and "Traceback" not in r.output and len(r.output.splitlines()) >= 1
+    assert "is damaged" in said and "column 'bbox'" in said and "is not text any more" in said
+    assert "--force" in said  # what to do
