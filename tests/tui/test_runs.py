@@ -374,3 +374,27 @@ async def test_a_letter_typed_in_a_number_field_acts_as_the_screens_key(projects
         assert screen.focused is None and seed.value == ""
         assert screen.running is None
     assert store_state(planned_demo) == before
+
+
+@sync
+async def test_another_product_opened_starts_the_runs_screen_afresh(projects, planned_demo):
+    # a plan run on the demo fills the progress bar; with another product open, the runs screen
+    # shows none of that run: no outcome, no chart, an empty progress bar (issue 25, item 10)
+    from textual.widgets import ProgressBar
+
+    from dspstudio.pipeline.manage import copy_product
+
+    copy_product(planned_demo, "other", projects)
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("3")
+        screen = app.screen
+        fill_plan_form(screen)
+        await pilot.press("p")
+        await wait_until(pilot, lambda: screen.running is None, timeout=120)
+        bar = screen.query_one("#run-progress", ProgressBar)
+        assert bar.progress > 0
+        app.open_product("other")
+        await pilot.press("1", "3")
+        await wait_until(pilot, lambda: bar.progress == 0)
+        assert "plan run" not in str(screen.query_one("#run-state", Static).render())

@@ -256,6 +256,7 @@ class RunsScreen(Screen):
             self.last_outcome, self.run_path = "", None
             self.query_one(GenerationChart).reset()
             self.query_one("#run-message", Static).update("")
+            self.query_one("#run-progress", ProgressBar).update(total=1, progress=0)
             self.show_state()
         self.store_changed()
 
