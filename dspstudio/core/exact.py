@@ -65,6 +65,7 @@ class States:
     moves: list[np.ndarray]
     seconds: float = 0.0
     _views: list[np.ndarray] = field(default_factory=list, repr=False)
+    _robot: list[np.ndarray] | None = field(default=None, repr=False)  # `robot_layers`
 
     @property
     def count(self) -> int:
@@ -317,16 +318,22 @@ def _pair(inp: PlanInput) -> np.ndarray:
 def robot_layers(inp: PlanInput, st: States) -> list[np.ndarray]:
     """Per layer t, (S_t, N) bool: whether the robot takes part l out when its removal leaves
     the state K of that layer (not manual, and, with motion data, one of its motions misses
-    every part of K): the allocation of `evaluate`, per state."""
+    every part of K): the allocation of `evaluate`, per state. Computed once for the states
+    `st` (of this `inp`), whichever optima and fronts ask for it."""
+    if st._robot is not None:
+        return st._robot
+    masks = {}  # each robot part's motions' blocker masks (none: the robot never takes it)
+    if inp.motion is not None:
+        for k in np.flatnonzero(~inp.manual):
+            own = np.flatnonzero(inp._own[k])
+            masks[k] = np.unique(inp._mbad_bits[own], axis=0) if len(own) else None
     out = []
     for K in st.keys:
         rob = np.tile(~np.asarray(inp.manual, dtype=bool), (len(K), 1))
-        if inp.motion is not None:
-            for k in np.flatnonzero(~inp.manual):
-                own = np.flatnonzero(inp._own[k])
-                rob[:, k] = _clear_any(K, np.unique(inp._mbad_bits[own], axis=0)) if len(own) \
-                    else False
+        for k, m in masks.items():
+            rob[:, k] = False if m is None else _clear_any(K, m)
         out.append(rob)
+    st._robot = out
     return out
 
 
@@ -340,8 +347,7 @@ def _root_code(inp: PlanInput) -> int:
     return inp.human_code if inp.manual[inp.root] else int(inp.tool_code[inp.root])
 
 
-def static_input(inp: PlanInput, st: States, robot: list[np.ndarray] | None = None
-                 ) -> PlanInput | None:
+def static_input(inp: PlanInput, st: States) -> PlanInput | None:
     """The input with each part's agent fixed, when no part's agent depends on the state over
     the reachable states (a part the robot never can do becomes a manual step); None when one
     does. Its costs are those of the per-state allocation (the states themselves are `st`'s)."""
@@ -349,7 +355,7 @@ def static_input(inp: PlanInput, st: States, robot: list[np.ndarray] | None = No
 
     if inp.motion is None:
         return inp
-    robot = robot_layers(inp, st) if robot is None else robot
+    robot = robot_layers(inp, st)
     pres = [np.unpackbits(K.view(np.uint8), axis=1, count=inp.n, bitorder="little")
             for K in st.keys]  # fmt: skip
     ever_r = np.zeros(inp.n, dtype=bool)

@@ -181,13 +181,15 @@ def validate_settings(settings: PlanSettings) -> None:
         raise DspError("--workers must be at least 1 (or 0 for all cores)")
 
 
-SEARCH_MEMORY = 8 * 2**30  # bytes a search may take, as the exact search's budget
 ROW_BYTES = 256  # bytes per part of each sequence of the population (measured: 120-130)
 
 
 def check_search_memory(settings: PlanSettings, n_parts: int) -> None:
     """DspError, before anything is allocated, for a population whose sequences (parents,
-    offspring, the initialisers' work and the evaluation's) do not fit in SEARCH_MEMORY."""
+    offspring, the initialisers' work and the evaluation's) do not fit in the memory budget of
+    the exact search (`core.exact.MEMORY_BUDGET`)."""
+    from dspstudio.core.exact import MEMORY_BUDGET as SEARCH_MEMORY
+
     need = ROW_BYTES * settings.population * max(n_parts, 1)
     if need > SEARCH_MEMORY:
         most = SEARCH_MEMORY // (ROW_BYTES * max(n_parts, 1))

@@ -236,32 +236,31 @@ def found_text(d: dict | None) -> str:
     return counts + (f"; no motion: {d['reason']}" if not d["motions"] else "")
 
 
-def robot_found(store: Store, assignment=None) -> dict[int, str]:
-    """Part id -> `found_text` of the last simulation, for the parts it simulated with the tool
-    they have now."""
-    assignment = assignment or load_tools(store)
+def _simulated(store: Store, assignment) -> dict[int, dict]:
+    """Part id -> what the last simulation found for it (`_diagnostics`), for the parts it
+    simulated with the tool they have now; {} before a simulation or when it is stale."""
     m = store.load_result(KIND)
     if m is None or store.is_stale(m):
         return {}
-    out = {}
-    for k, d in m.meta.get("diagnostics", {}).items():
-        if assignment.tools.get(int(k)) == d.get("tool"):
-            out[int(k)] = found_text(d)
-    return out
+    return {int(k): d for k, d in m.meta.get("diagnostics", {}).items()
+            if assignment.tools.get(int(k)) == d.get("tool")}  # fmt: skip
+
+
+def robot_found(store: Store, assignment=None) -> dict[int, str]:
+    """Part id -> `found_text` of the last simulation (see `_simulated`)."""
+    found = _simulated(store, assignment or load_tools(store))
+    return {i: found_text(d) for i, d in found.items()}
 
 
 def tool_table(store: Store) -> list[dict]:
     """Each non-ignored part's tool and why (operator overrides marked)."""
     out = []
     assignment = load_tools(store)
-    m = store.load_result(KIND)
-    found = ({} if m is None or store.is_stale(m) else m.meta.get("diagnostics", {}))
+    found = _simulated(store, assignment)
     for r in store.part_table():
         if r["ignore"] or r.get("permanent"):
             continue
-        d = found.get(str(r["id"]))
-        if d is not None and d.get("tool") != assignment.tools[r["id"]]:
-            d = None  # simulated with another tool
+        d = found.get(r["id"])
         out.append(
             {
                 "id": r["id"],

@@ -239,6 +239,9 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
     return len(robot)
 
 
+FOOTER_BYTES = 29  # the MCAP footer record: opcode, length, summary start and offset, CRC
+
+
 def seal_data_section(path: Path) -> None:
     """Write the data section's CRC into the file's DataEnd record, as the MCAP format defines
     it (the CRC-32 of every byte before that record), which the ROS 2 writer leaves 0: then a
@@ -248,8 +251,9 @@ def seal_data_section(path: Path) -> None:
     import zlib
 
     data = bytearray(path.read_bytes())
-    start = struct.unpack("<Q", data[-8 - 29 + 9 : -8 - 29 + 17])[0]
-    end = start - 13 if start else len(data) - 8 - 29 - 13  # DataEnd: opcode, length, crc
+    footer = len(data) - 8 - FOOTER_BYTES
+    start = struct.unpack("<Q", data[footer + 9 : footer + 17])[0]
+    end = start - 13 if start else footer - 13  # DataEnd: opcode, length, crc
     if data[end] != 0x0F or struct.unpack("<Q", data[end + 1 : end + 9])[0] != 4:
         return  # not laid out as the writer lays it out: leave it unsealed
     data[end + 9 : end + 13] = struct.pack("<I", zlib.crc32(bytes(data[:end])))
@@ -287,18 +291,19 @@ def damage(data: bytes) -> str | None:
     import zlib
 
     from mcap.stream_reader import StreamReader
+    from mcap.writer import MCAP0_MAGIC
 
-    magic = b"\x89MCAP0\r\n"
-    if len(data) < 2 * len(magic) + 29 or data[-8:] != magic:
+    if len(data) < 2 * len(MCAP0_MAGIC) + FOOTER_BYTES or data[-8:] != MCAP0_MAGIC:
         return "it does not end with the MCAP magic: truncated or overwritten at its end"
-    footer = data[-8 - 29 : -8]
+    at = len(data) - 8 - FOOTER_BYTES  # where the footer starts
+    footer = data[at:-8]
     if footer[0] != 0x02 or struct.unpack("<Q", footer[1:9])[0] != 20:
-        return f"its footer (byte {len(data) - 37}) is not an MCAP footer"
+        return f"its footer (byte {at}) is not an MCAP footer"
     start, _offsets, crc = struct.unpack("<QQI", footer[9:])
-    if start and not 8 <= start < len(data) - 37:
+    if start and not 8 <= start < at:
         return f"its footer points the summary to byte {start}, outside the file"
-    if crc and start and zlib.crc32(data[start : len(data) - 12]) != crc:
-        return f"the summary section (bytes {start}-{len(data) - 37}) fails its CRC"
+    if crc and start and zlib.crc32(data[start : len(data) - 12]) != crc:  # up to the CRC
+        return f"the summary section (bytes {start}-{at}) fails its CRC"
     try:
         for _ in StreamReader(io.BytesIO(data), validate_crcs=True).records:
             pass
@@ -331,7 +336,9 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
         raise DspError(f"MCAP file {path} not found; give an exported .mcap file") from None
     except IsADirectoryError:
         raise DspError(f"{path} is a folder; give an exported .mcap file") from None
-    if data[:8] == b"\x89MCAP0\r\n":
+    from mcap.writer import MCAP0_MAGIC
+
+    if data[:8] == MCAP0_MAGIC:
         why = damage(data)
         if why:
             raise DspError(f"{path} is damaged: {why}; export it again "

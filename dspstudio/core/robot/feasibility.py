@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import time
 import uuid
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from dspstudio.core.assembly import Labels, Part
+from dspstudio.core.assembly import FASTENER_TASKS, Labels, Part
 from dspstudio.core.relations import DIRECTION_VECTORS
 from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import tool_contacts
@@ -68,7 +69,7 @@ class PartResult:
     reachable: int = 0  # (slot, contact, direction) candidates with every IK solved, clear
     plan_times: list[float] = field(default_factory=list)  # seconds per RRT-Connect query
     # why trajectories of reachable candidates failed: {"planner": n, "arm": n, "carried": n}
-    failures: dict[str, int] = field(default_factory=dict)
+    failures: Counter = field(default_factory=Counter)
 
 
 def free_directions(IF: np.ndarray | None, k: int, allowed: np.ndarray,
@@ -155,15 +156,14 @@ def fallback_tools(part: Part, tool: str, wc: Workcell, s: RobotSettings) -> lis
     must be turned out, which a gripper pulling it does not do (a human does it instead)."""
     from dspstudio.core.robot.tools import oriented_box
 
-    fastener = part.labels.task in ("screw", "bolt", "nut")
+    fastener = part.labels.task in FASTENER_TASKS
     if s.fallback_tools <= 0 or (fastener and not wc.tools[tool].is_gripper):
         return []
     _, ext, _ = oriented_box(part.vertices)
     grippers = [n for n in ("E2", "E3", "E1") if n in wc.tools and n != tool
                 and float(ext[0]) + s.grip_clearance <= wc.tools[n].stroke]  # fmt: skip
     if wc.tools[tool].is_gripper:
-        order = (["E7"] if "E7" in wc.tools and part.labels.task not in ("screw", "bolt", "nut")
-                 else []) + grippers  # fmt: skip
+        order = (["E7"] if "E7" in wc.tools and not fastener else []) + grippers
     else:
         order = grippers
     return order[: s.fallback_tools]
@@ -404,7 +404,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
             p1 = rrt_connect(v_cell, wc.home, sol.q_p[b], lo, hi, s, (*key, 1, 1))
         res.plan_times.append(time.perf_counter() - t0)
         if p1 is None:
-            res.failures["planner"] = res.failures.get("planner", 0) + 1
+            res.failures["planner"] += 1
             continue
         tcp_part = cands.T[c]
         w.set_carried(k, tcp_part)
@@ -415,7 +415,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         res.plan_times.append(time.perf_counter() - t0)
         w.set_carried(None)
         if p4 is None:
-            res.failures["planner"] = res.failures.get("planner", 0) + 1
+            res.failures["planner"] += 1
             continue
         approach = cartesian_line(ik, sol.pre_w[si, c], sol.contact_w[si, c], sol.q_p[b],
                                   sol.q_c[b], sol.ft_inv, s)
@@ -435,7 +435,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         # the parts they touch are what the motion needs gone
         hits = w.path_hits(sweeps[0], skip={k}, cell=True)
         if hits is None:
-            res.failures["arm"] = res.failures.get("arm", 0) + 1
+            res.failures["arm"] += 1
             continue
         w.set_carried(k, tcp_part)
         # the parts the carried part rests against at the grasp: its straight withdrawal along
@@ -446,7 +446,7 @@ def plan_motions(res: PartResult, k: int, parts: list[Part], sol: Poses, ranked:
         away = w.path_hits(sweeps[2], skip={k}, cell=True) if out_hits is not None else None
         w.set_carried(None)
         if away is None:
-            res.failures["carried"] = res.failures.get("carried", 0) + 1
+            res.failures["carried"] += 1
             continue
         hits |= out_hits | away
         mf = np.ones(len(parts), np.uint8)
