@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
@@ -17,8 +15,7 @@ from dspstudio.core.robot.tools import (
     tool_primitives,
 )
 from dspstudio.errors import DspError
-
-ASSEMBLIES = Path(__file__).resolve().parents[3] / "shared" / "assemblies"
+from tests.conftest import ASSEMBLIES  # honours DSP_SHARED
 
 
 def _part(mesh: trimesh.Trimesh, task: str, name: str = "p", **kw) -> Part:
