@@ -9,6 +9,7 @@ timeout, so the TUI and a long CLI job can work on it side by side.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
@@ -16,6 +17,7 @@ import os
 import re
 import signal
 import sqlite3
+import tempfile
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -382,18 +384,34 @@ def _check_is_store(path: Path) -> None:
         message = str(exc)
         if "not a database" in message:
             raise DspError(f"{problem} (not an SQLite file); {fix}") from None
-        if _read_only_place(path):
-            raise DspError(
-                f"cannot open {path}: it is on a read-only file system or folder and SQLite needs "
-                "to write its -shm/-wal files beside it; copy the store to a writable folder"
-            ) from None
+        if read_only_place(path):
+            raise DspError(read_only_message(path)) from None
         raise DspError(damaged_message(path, message)) from None
     if app_id != APPLICATION_ID or "schema_version" not in tables:
         raise DspError(f"{problem} (an SQLite file of another program); {fix}")
 
 
-def _read_only_place(path: Path) -> bool:
-    return not os.access(path.parent, os.W_OK) or not os.access(path, os.W_OK)
+def read_only_message(path: Path) -> str:
+    return (f"cannot open {path}: the file or its folder is read-only and SQLite needs to write "
+            "its -shm/-wal files beside it; make it writable or copy the store to a writable "
+            "folder")
+
+
+def read_only_place(path: Path) -> bool:
+    """True when the store at `path` cannot be written or its folder takes no new file (the
+    -wal/-shm files SQLite writes beside it). Tried, not asked: `os.access` says yes to root
+    for an immutable file or folder, and SQLite then reports "unable to open database file" or
+    "disk I/O error", which read as damage or as another process holding the file."""
+    try:
+        if path.exists():
+            with open(path, "r+b"):
+                pass
+        fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS)
+    return False
 
 
 def damaged_message(path: Path, detail: str, check: bool = False) -> str:
@@ -422,6 +440,8 @@ def integrity_problem(path: Path) -> str | None:
         finally:
             con.close()
     except sqlite3.DatabaseError as exc:
+        if read_only_place(path):  # SQLite cannot even read it there: not a damage
+            raise DspError(read_only_message(path)) from None
         return str(exc)
     return None if rows == ["ok"] else "; ".join(rows[:3])
 
@@ -607,7 +627,7 @@ class Store:
     def _problem(self, exc: DatabaseError, writing: bool) -> str:
         detail = str(exc.orig)
         verb = "write" if writing else "read"
-        if "readonly" in detail or "read-only" in detail or _read_only_place(self.path):
+        if "readonly" in detail or "read-only" in detail or read_only_place(self.path):
             return (f"cannot {verb} {self.path}: the file or its folder is read-only; make it "
                     "writable or copy the store to a writable folder")
         if "locked" in detail or "busy" in detail:

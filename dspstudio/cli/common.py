@@ -25,7 +25,43 @@ if TYPE_CHECKING:
 
     from dspstudio.store import Store
 
+class _Commands(typer.core.TyperGroup):
+    """The command group: a pair of opposite flags given together (`--free --blocked`,
+    `--value --no-value`) is refused, not decided silently by the last one; a flag shows no
+    `<bool>` type in the help (it takes no value)."""
+
+    def parse_args(self, ctx, args):
+        _plain_flags(self, ctx)
+        return super().parse_args(ctx, args)
+
+    def resolve_command(self, ctx, args):
+        name, cmd, rest = super().resolve_command(ctx, args)
+        if cmd is not None:
+            _plain_flags(cmd, ctx)
+            _refuse_opposites(cmd, ctx, rest)
+        return name, cmd, rest
+
+
+def _plain_flags(cmd, ctx) -> None:
+    for param in [*cmd.params, cmd.get_help_option(ctx)]:
+        if getattr(param, "is_flag", False):
+            param.metavar = ""
+
+
+def _refuse_opposites(cmd, ctx, args: list[str]) -> None:
+    given = set(args[:args.index("--")] if "--" in args else args)
+    for param in cmd.params:
+        if getattr(param, "is_flag", False) and param.secondary_opts:
+            on = [o for o in param.opts if o in given]
+            off = [o for o in param.secondary_opts if o in given]
+            if on and off:
+                err_console.print(f"[bold red]error:[/] {on[0]} and {off[0]} contradict each "
+                                  "other: give one of them", highlight=False, soft_wrap=True)
+                raise typer.Exit(2)
+
+
 app = typer.Typer(
+    cls=_Commands,
     name="dspstudio",
     help="Plan how a product is taken apart by a robot and a human together.",
     no_args_is_help=True,

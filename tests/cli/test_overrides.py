@@ -114,3 +114,23 @@ def test_bad_overrides_are_one_line_errors_and_change_nothing(cli, projects, dem
     assert message in result.output and "Traceback" not in result.output
     with Store.open("demo", projects) as store:
         assert store.plan_hash() == before and store.list_overrides() == []
+
+
+@pytest.mark.parametrize("args", [
+    ["override", "P08_shaft", "--from", "P09_outputpulley", "--dir", "+z", "--free", "--blocked"],
+    ["label", "P08_shaft", "--value", "--no-value"],
+    ["label", "P08_shaft", "--no-flexible", "--task", "plate", "--flexible"],
+])
+def test_opposite_flags_together_are_refused_and_change_nothing(cli, projects, demo, args):
+    with Store.open("demo", projects) as store:
+        before = store.plan_hash()
+    result = cli(*args, "-p", "demo", ok=False)
+    assert result.exit_code == 2 and "contradict each other: give one of them" in result.output
+    with Store.open("demo", projects) as store:
+        assert store.plan_hash() == before and store.list_overrides() == []
+
+
+def test_help_gives_flags_no_value_type(cli):
+    for command in (["label", "--help"], ["override", "--help"], ["--help"]):
+        out = cli(*command).output
+        assert "--help" in out and "<bool>" not in out, command

@@ -3,6 +3,7 @@ analyze, simulate and plan at seeded random moments. Nothing is lost, nothing is
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import random
@@ -146,14 +147,52 @@ def test_a_store_of_schema_version_1_is_upgraded_in_place(cli, projects):
     assert version == (SCHEMA_VERSION,)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_import_into_a_read_only_folder_is_refused(cli, projects, box_stl):
-    projects.chmod(0o555)
+@contextlib.contextmanager
+def read_only(path: Path):
+    """`path` read-only for this process: chmod for a user, the immutable attribute for root
+    (root writes through permissions); skipped where neither holds."""
+    if os.geteuid() != 0:
+        mode = path.stat().st_mode
+        path.chmod(0o555 if path.is_dir() else 0o444)
+        try:
+            yield
+        finally:
+            path.chmod(mode)
+        return
+    if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        pytest.skip("root, and no immutable attribute here (chattr)")
     try:
-        result = cli("import", box_stl, ok=False)
+        yield
     finally:
-        projects.chmod(0o755)
+        subprocess.run(["chattr", "-i", str(path)], check=True)
+
+
+def test_import_into_a_read_only_folder_is_refused(cli, projects, box_stl):
+    with read_only(projects):
+        result = cli("import", box_stl, ok=False)
     assert result.exit_code == 1 and "read-only" in result.output
+
+
+def test_a_healthy_store_in_a_read_only_place_is_called_read_only_not_damaged(
+        cli, projects, box_stl):
+    cli("import", box_stl, "--name", "box")
+    path = projects / "box.dsp"
+    before = file_digest(path)
+    assert not list(projects.glob("box.dsp-*"))  # no -wal/-shm: SQLite would have to make them
+    with read_only(projects):
+        again = cli("import", box_stl, "--name", "box", "--force", ok=False)
+        label = cli("label", "-p", "box", "1", "--value", ok=False)
+    for result in (again, label):
+        assert result.exit_code == 1 and "read-only" in result.output, result.output
+        assert "damaged" not in result.output and "another process" not in result.output
+    with read_only(path):
+        for args in (["rename", "box", "cube"], ["delete", "box", "--yes"]):
+            result = cli(*args, ok=False)
+            assert result.exit_code == 1 and "read-only" in result.output, result.output
+            assert "another process" not in result.output
+    assert file_digest(path) == before  # nothing written, the product still where it was
+    assert {p.name for p in projects.iterdir()} <= {"box.dsp", "box.dsp-wal", "box.dsp-shm"}
+    assert cli("parts", "-p", "box").exit_code == 0
 
 
 # -- kill -9 at seeded random moments -------------------------------------------------------------

@@ -106,8 +106,8 @@ async def test_directory_browser_fills_the_import_path(projects):
         field = app.screen.query_one("#import-path", Input)
         field.value = str(AS1.parent) + "/"
         await pilot.press("o")
+        await wait_until(pilot, lambda: type(app.screen).__name__ == "BrowseScreen")
         browser = app.screen
-        assert type(browser).__name__ == "BrowseScreen"
         tree = browser.query_one("#browse-tree")
         await wait_until(pilot, lambda: len(tree.root.children) > 0)
         names = [node.data.path.name for node in tree.root.children]
@@ -119,7 +119,7 @@ async def test_directory_browser_fills_the_import_path(projects):
         )
         tree.move_cursor(tree.root.children[names.index(AS1.name)])
         await pilot.press("enter")
-        assert type(app.screen).__name__ == "ProductsScreen"
+        await wait_until(pilot, lambda: type(app.screen).__name__ == "ProductsScreen")
         # the browser walks real folders: compare resolved paths (../shared may be a link)
         assert Path(field.value).resolve() == AS1.resolve() and app.focused is field
 

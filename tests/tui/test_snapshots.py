@@ -14,6 +14,7 @@ def test_parts_snapshot(projects, planned_as1, snap_compare, size):
     async def run_before(pilot):
         app = pilot.app
         await pilot.press("enter")
+        await wait_until(pilot, lambda: app.current_mode == "parts" and app.screen.query("#parts"))
         table = app.screen.query_one("#parts", DataTable)
         await wait_until(pilot, lambda: "…" not in {str(c) for c in table.get_column("tool")})
         await app.workers.wait_for_complete()  # the tool column settles (widths, late rows)
@@ -21,6 +22,8 @@ def test_parts_snapshot(projects, planned_as1, snap_compare, size):
         await wait_until(pilot, lambda: tool.content_width
                          >= max(len(str(c)) for c in table.get_column("tool")))
         await pilot.press("down", "down", "down")
+        await wait_until(pilot, lambda: table.cursor_row == 3)
+        await app.workers.wait_for_complete()  # the detail pane of the row looked at is filled
         app.clear_notifications()
         await pilot.pause()
         await pilot.pause()
