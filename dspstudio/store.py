@@ -19,6 +19,8 @@ import signal
 import sqlite3
 import tempfile
 import threading
+import zipfile
+import zlib
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -88,11 +90,22 @@ def pack_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+class StoredValueError(Exception):
+    """A stored value whose bytes no longer read back: the file is damaged."""
+
+
+# what a stored value whose bytes flipped raises when it is read (JSON, text, arrays)
+UNREADABLE = (json.JSONDecodeError, UnicodeDecodeError, StoredValueError)
+
+
 def unpack_arrays(blob: bytes | None) -> dict[str, np.ndarray]:
     if not blob:
         return {}
-    with np.load(io.BytesIO(blob), allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise StoredValueError(f"stored arrays: {exc}") from None
 
 
 class Base(DeclarativeBase):
@@ -380,6 +393,8 @@ def _check_is_store(path: Path) -> None:
             tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
         finally:
             con.close()
+    except UnicodeDecodeError as exc:  # a name in the schema whose bytes flipped
+        raise DspError(damaged_message(path, f"its schema does not read back: {exc}")) from None
     except sqlite3.DatabaseError as exc:
         message = str(exc)
         if "not a database" in message:
@@ -401,11 +416,16 @@ def read_only_place(path: Path) -> bool:
     """True when the store at `path` cannot be written or its folder takes no new file (the
     -wal/-shm files SQLite writes beside it). Tried, not asked: `os.access` says yes to root
     for an immutable file or folder, and SQLite then reports "unable to open database file" or
-    "disk I/O error", which read as damage or as another process holding the file."""
+    "disk I/O error", which read as damage or as another process holding the file. The store
+    itself is never opened here (closing any descriptor of it would drop this process's SQLite
+    locks on it): root's try is to set its times to what they are."""
     try:
         if path.exists():
-            with open(path, "r+b"):
-                pass
+            if not os.access(path, os.W_OK):
+                return True
+            if getattr(os, "geteuid", lambda: 1)() == 0:
+                st = os.stat(path)
+                os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
         fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".probe")
         os.close(fd)
         os.unlink(probe)
@@ -594,6 +614,8 @@ class Store:
                 yield s
         except DatabaseError as exc:
             raise DspError(self._problem(exc, writing=True)) from None
+        except UNREADABLE as exc:
+            raise DspError(self._unreadable(exc)) from None
         finally:
             self._writes += 1
 
@@ -623,6 +645,13 @@ class Store:
                 yield s
         except DatabaseError as exc:
             raise DspError(self._problem(exc, writing=False)) from None
+        except UNREADABLE as exc:
+            raise DspError(self._unreadable(exc)) from None
+
+    def _unreadable(self, exc: Exception) -> str:
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return damaged_message(self.path, f"a stored value does not read back: {detail}",
+                               check=True)
 
     def _problem(self, exc: DatabaseError, writing: bool) -> str:
         detail = str(exc.orig)
@@ -777,28 +806,28 @@ class Store:
                 PartRow.base, PartRow.ignore, PartRow.flexible, PartRow.permanent, PartRow.tool,
                 PartRow.label_source, PartRow.volume, PartRow.com, PartRow.bbox,
                 PartRow.watertight]
-        with self._reading() as s:
+        with self._reading() as s:  # the rows' JSON read inside: damage is named
             rows = s.execute(select(*cols).order_by(PartRow.id)).all()
-        return [
-            {
-                "id": r.id,
-                "name": r.name,
-                "path": r.path,
-                "task": r.task,
-                "value": r.value,
-                "base": r.base,
-                "ignore": r.ignore,
-                "flexible": r.flexible,
-                "permanent": r.permanent,
-                "tool": r.tool,
-                "label_source": json.loads(r.label_source),
-                "volume": r.volume,
-                "com": json.loads(r.com),
-                "bbox": json.loads(r.bbox),
-                "watertight": r.watertight,
-            }
-            for r in rows
-        ]
+            return [
+                {
+                    "id": r.id,
+                    "name": r.name,
+                    "path": r.path,
+                    "task": r.task,
+                    "value": r.value,
+                    "base": r.base,
+                    "ignore": r.ignore,
+                    "flexible": r.flexible,
+                    "permanent": r.permanent,
+                    "tool": r.tool,
+                    "label_source": json.loads(r.label_source),
+                    "volume": r.volume,
+                    "com": json.loads(r.com),
+                    "bbox": json.loads(r.bbox),
+                    "watertight": r.watertight,
+                }
+                for r in rows
+            ]
 
     def set_labels(self, part_ids: list[int], **changes) -> list[dict]:
         """Set labels on parts as operator edits, in one transaction; returns the changed rows.
@@ -1198,10 +1227,10 @@ class Store:
                        RunRow.created, RunRow.revision).order_by(RunRow.id)
         if kind is not None:
             query = query.where(RunRow.kind == kind)
-        with self._reading() as s:
+        with self._reading() as s:  # the rows' JSON read inside: damage is named
             rows = s.execute(query).all()
-        return [Run(r.id, r.kind, json.loads(r.settings), json.loads(r.summary), {},
-                    r.input_hash, r.created, r.revision) for r in rows]
+            return [Run(r.id, r.kind, json.loads(r.settings), json.loads(r.summary), {},
+                        r.input_hash, r.created, r.revision) for r in rows]
 
     def load_run(self, run_id: int | None = None, kind: str | None = None) -> Run:
         """A run by id, or the latest run (of `kind`) when `run_id` is None."""

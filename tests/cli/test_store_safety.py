@@ -331,3 +331,48 @@ def test_a_text_value_whose_bytes_flipped_is_reported_as_damage(cli, projects):
     assert r.exit_code == 1 and "Traceback" not in r.output and len(r.output.splitlines()) >= 1
     assert "is damaged" in said and "column 'bbox'" in said and "is not text any more" in said
     assert "--force" in said  # what to do
+
+
+def test_seeded_byte_flips_of_a_store_are_one_line_damage_or_read_as_before(cli, projects):
+    """SQLite keeps no checksums: a flipped byte may land where no reader looks (the command
+    then works as before), or in a page, a schema entry, a text or JSON value or packed arrays;
+    each of those is one line saying the store is damaged, and nothing is written to it."""
+    import_assembly(build_demo(), projects_dir=projects)
+    path = projects / "demo.dsp"
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    data = path.read_bytes()
+    clear = cli("parts", "-p", "demo", "--json").stdout
+    damaged = 0
+    for seed in range(1, 31):
+        rng = random.Random(seed)
+        b = bytearray(data)
+        for _ in range(rng.choice([1, 4, 16, 64])):
+            b[rng.randrange(len(b))] = rng.randrange(256)
+        for extra in wal_like(path):
+            extra.unlink()
+        path.write_bytes(bytes(b))
+        for args in (["parts", "-p", "demo", "--json"], ["label", "-p", "demo", "1", "--value"]):
+            before = path.read_bytes()
+            r = cli(*args, ok=False)
+            assert "Traceback" not in r.output, (seed, args, r.output)
+            if r.exit_code == 0:
+                assert args[0] != "parts" or r.stdout == clear, seed
+                continue
+            said = " ".join(r.output.split())
+            assert r.exit_code == 1 and said.startswith("error: ") and "damaged" in said, (
+                seed, args, r.output)
+            # nothing written to it (but the journal mode every open sets, WAL: the header's
+            # mode bytes 18-19 and the counters SQLite bumps with it, 24-27 and 92-99)
+            assert masked(path.read_bytes()) == masked(before), (seed, args)
+            damaged += 1
+    assert damaged >= 10  # the flips do reach what the commands read
+
+
+def masked(data: bytes) -> bytes:
+    return data[:18] + data[20:24] + data[28:92] + data[100:]
+
+
+def wal_like(path: Path) -> list[Path]:
+    return [p for p in (Path(f"{path}-wal"), Path(f"{path}-shm")) if p.exists()]
