@@ -24,7 +24,10 @@ from dspstudio.errors import DspError
 # (a quote inside a string is doubled, `''`, which reads as two strings back to back: the same
 # bytes, and a pattern without nested repeats, so an odd quote in a damaged file cannot make it
 # backtrack for ever)
-ENTITY = re.compile(rb"#(\d+)\s*=\s*([^;']*(?:'[^']*'[^;']*)*);")
+# a string (between quotes) ends before the next statement: in a damaged file a lost quote
+# must not swallow the statements after it (OpenCASCADE's reader resynchronises there too)
+_QUOTED = rb"'[^';]*(?:;(?!\s*#\d+\s*=)[^';]*)*'"
+ENTITY = re.compile(rb"#(\d+)\s*=\s*([^;']*(?:" + _QUOTED + rb"[^;']*)*);")
 STRING = re.compile(rb"'[^']*'")
 REFERENCE = re.compile(rb"#(\d+)")
 KEYWORD = re.compile(rb"\s*\(?\s*([A-Z_][A-Z0-9_]*)")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from dspstudio.core.step import Declared, Tessellation
 
-FORMAT = 1  # of the entries: a change makes every older entry a miss
+FORMAT = 2  # of the entries: a change makes every older entry a miss (2: strings end early)
 
 
 def cache_dir() -> Path | None:

@@ -137,6 +137,29 @@ def test_a_step_file_whose_parts_the_reader_drops_imports_with_a_warning_naming_
     assert all(w.startswith("warning: ") for w in warnings)
 
 
+def test_seeded_byte_damage_that_drops_parts_names_them_and_no_part_that_was_read(
+        cli, projects, tmp_path):
+    # seed 35 of the fuzz rule: 64 bytes of AS1 set at random; one eats a closing quote, and
+    # the reader drops the l-bracket's solid. The warning names the brackets; the plate, which
+    # was read, is not called "a component with no solid"
+    import random
+
+    rng = random.Random(35)
+    data = bytearray(AS1.read_bytes())
+    for _ in range(rng.choice([1, 4, 16, 64])):
+        data[rng.randrange(len(data))] = rng.randrange(256)
+    damaged = tmp_path / "as1.stp"
+    damaged.write_bytes(bytes(data))
+    result = cli("import", damaged)
+    assert "as1: 16 parts" in result.stdout, result.output
+    warnings = lines_of(result.stderr)
+    assert warnings[0].startswith(
+        "warning: as1.stp declares 18 part instances, 16 were read: missing 'l-bracket' (2 of 2)")
+    assert not any("has no solid" in w for w in warnings), warnings
+    report = cli("report", "-p", "as1").stdout
+    assert "no_geometry" not in report and "'plate'" not in report.split("open_mesh")[0]
+
+
 def write_obj(path: Path, vertices, faces) -> Path:
     lines = [f"v {x} {y} {z}" for x, y, z in vertices] + [
         f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]

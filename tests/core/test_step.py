@@ -36,6 +36,20 @@ def test_damage_names_the_missing_entity_the_repeated_id_and_the_broken_statemen
     assert step.damage(step.declared(odd_quote))  # read in linear time, reported as damage
 
 
+def test_a_lost_quote_loses_its_own_statement_not_the_parts_after_it():
+    # a flipped byte that eats a closing quote: the string must end at the next statement, or
+    # every entity up to the next quote (the l-bracket's solid, the plate's) is lost with it
+    text = AS1.read_bytes()
+    line = b"#12 = CARTESIAN_POINT('',(0.E+000,0.E+000,0.E+000));"
+    assert line in text
+    declared = step.declared(text.replace(line, line.replace(b"(''", b"('x")))
+    assert declared.instances == step.declared(text).instances  # every part still declared
+    assert "#12 is referenced" in step.damage(declared)  # the one statement lost, named
+    # a string may hold ';' where no statement follows it
+    kept = step.declared(text.replace(b"PRODUCT('plate','plate'", b"PRODUCT('p','plate; 2 mm'"))
+    assert kept.instances["plate; 2 mm"] == 1 and not step.damage(kept)
+
+
 def test_missing_instances_match_the_readers_suffixed_names():
     declared = step.declared(AS1.read_bytes())
     names = ["nut", "nut_1", "nut_2", "bolt", "bolt_1", "bolt_2", "bolt_3", "bolt_4", "bolt_5",
