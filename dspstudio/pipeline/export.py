@@ -278,19 +278,20 @@ def _stage_mcap(store: Store, plan: Plan, temp: Path, target: Path, force: bool,
                 summary: ExportSummary, progress: Progress) -> None:  # fmt: skip
     """Write the MCAP to `temp`, read it back and verify it: a file that fails is refused (or,
     with `force`, kept with a warning)."""
-    from dspstudio.core.export.mcap import read_segments
+    from dspstudio.core.export.mcap import joint_state_faults, read_segments
     from dspstudio.pipeline.robot import stored_motions
     from dspstudio.pipeline.verify import verify_segments, workcell_of
 
     motions, workcell = stored_motions(store)
     # show() already put each robot step's contact, slot and trajectory into the plan; the
     # stored motions add what the verifier needs (velocities, grasp times, opening)
-    write_mcap(temp, plan, motions, store.name, workcell)
+    write_mcap(temp, plan, motions, store.name, workcell, viewer_scene(store, workcell))
     progress(1, 2, "verifying MCAP")
     segments, _, head = read_segments(temp)
     found = []
     if segments:  # an all-human plan has no trajectory to verify
         found = verify_segments(store, segments, workcell_of(head.get("workcell"), None))
+        found += joint_state_faults(temp)
     progress(2, 2, "MCAP verified")
     if not found:
         return
@@ -300,6 +301,18 @@ def _stage_mcap(store: Store, plan: Plan, temp: Path, target: Path, force: bool,
                        "give --force to write it anyway")  # fmt: skip
     summary.warnings.append(f"{target} fails verification (written with --force): "
                             f"{found[0]}{more}")  # fmt: skip
+
+
+def viewer_scene(store: Store, workcell: str):
+    """The workcell and the analysed parts (matrix order) the MCAP's viewer topics show."""
+    from dspstudio.core.export.viewer import ViewerScene
+    from dspstudio.core.robot.workcell import load_workcell
+    from dspstudio.pipeline.analysis import load_relations
+    from dspstudio.pipeline.verify import workcell_of
+
+    ids = [int(i) for i in load_relations(store, allow_stale=True).arrays["parts"]]
+    by_id = {p.id: p for p in store.load_assembly().parts}
+    return ViewerScene(load_workcell(workcell_of(workcell, None)), [by_id[i] for i in ids])
 
 
 def _stage_guide(

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from dspstudio.core.export.mcap import read_segments
+from dspstudio.core.export.mcap import joint_state_faults, read_segments
 from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.verify import Segment, verify
 from dspstudio.core.robot.workcell import load_workcell
@@ -92,5 +92,5 @@ def verify_file(
         raise DspError(f"{path} names no product; give it with -p PRODUCT")
     cell = workcell_of(head.get("workcell"), workcell)
     with Store.open(name, projects) as store:
-        found = verify_segments(store, segments, cell, settings)
+        found = verify_segments(store, segments, cell, settings) + joint_state_faults(path)
         return Verification(store.name, len(segments), cell or "default", found)

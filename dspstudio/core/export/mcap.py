@@ -13,6 +13,7 @@ from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.errors import DspError
 
 if TYPE_CHECKING:
+    from dspstudio.core.export.viewer import ViewerScene
     from dspstudio.core.robot.verify import Segment
 
 SEP = "=" * 80 + "\n"
@@ -111,7 +112,7 @@ def _step_motion(step: PlanStep, motions: dict | None) -> dict | None:
 
 
 def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, product: str = "",
-               workcell: str = "") -> int:  # fmt: skip
+               workcell: str = "", scene: ViewerScene | None = None) -> int:  # fmt: skip
     """Write one MCAP file of a plan; returns the number of robot steps written.
 
     plan     : as `show` gives it; its robot steps carry a contact (xyz + wxyz in the product
@@ -130,6 +131,9 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
     segment record (kind "tool change", part null, `from_tool` and `tool`, phases: when the old
     tool is left and the new one taken), with no /dsp/contact. Existing readers of the /dsp topics
     need not know the segment topic.
+    scene    : the workcell and the analysed parts: with it the file also carries what Foxglove
+               and RViz show (the robot's model, /joint_states, /tf, the parts, MoveIt's
+               /display_planned_path: core/export/viewer.py), along the same timeline
     """
     from mcap_ros2.writer import Writer
 
@@ -167,6 +171,15 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
         w.add_metadata("dspstudio", {"format": SEGMENT_FORMAT, "product": product,
                                      "workcell": workcell, "run": str(plan.run)})  # fmt: skip
         seq = 0
+        viewer = None
+        if scene is not None:
+            from dspstudio.core.export.viewer import SceneTopics
+
+            last = len(steps) - 1
+            agents = {int(st.part): "base" if k == last else ("robot" if st.robot else "human")
+                      for k, st in enumerate(steps)}  # fmt: skip
+            viewer = SceneTopics(w, scene, agents)
+            viewer.start(t)
 
         def trajectory(names, pts, times, vel, acc, t) -> dict:
             if vel is None:
@@ -189,10 +202,17 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
             robot_step = st.robot and i < len(steps) - 1
             got = _step_motion(st, motions) if robot_step else None
             if got is None:
+                if viewer is not None and i == len(steps) - 1:
+                    viewer.base_step(t, i + 1, int(st.part), st.name)
+                elif viewer is not None:
+                    viewer.human_step(t, HUMAN_STEP_NS, i + 1, int(st.part), st.name,
+                                      st.why_human)  # fmt: skip
                 t += HUMAN_STEP_NS
                 continue
             if i in changes:  # the tool change at the rack before this step: its own segment
                 ch = changes[i]
+                if viewer is not None:
+                    t += viewer.go_to(t, got["names"], ch["points"][0]) + GAP_NS
                 seq += 1
                 w.write_message("/dsp/trajectory", s_traj,
                                 trajectory(got["names"], ch["points"], ch["times"],
@@ -207,9 +227,14 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
                 }  # fmt: skip
                 w.write_message(SEGMENT_TOPIC, s_plan, {"data": json.dumps(seg)}, log_time=t + 2,
                                 publish_time=t + 2, sequence=seq)  # fmt: skip
+                if viewer is not None:
+                    viewer.tool_change(t, got["names"], ch["points"], ch["times"], old, new,
+                                       ch["phases"])  # fmt: skip
                 t += int(round(float(ch["times"][-1]) * 1e9)) + GAP_NS
             names, pts, times = got["names"], got["points"], got["times"]
             contact, slot = got["contact"], got["slot"]
+            if viewer is not None and len(pts):
+                t += viewer.go_to(t, names, pts[0]) + GAP_NS
             frame = f"dsp_product_slot{slot}"
             c = (list(contact) + [0.0] * 7)[:7] if contact else [0, 0, 0, 1, 0, 0, 0]
             pose = {
@@ -233,7 +258,13 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
             }  # fmt: skip
             w.write_message(SEGMENT_TOPIC, s_plan, {"data": json.dumps(seg)}, log_time=t + 2,
                             publish_time=t + 2, sequence=seq)  # fmt: skip
+            if viewer is not None and len(times):
+                grasp = got["phases"][0] if got["phases"] else 0.0
+                viewer.robot_step(t, names, pts, times, i + 1, int(st.part), st.name,
+                                  st.tool or "", int(slot), contact or None, grasp)  # fmt: skip
             t += int(round(float(times[-1]) * 1e9)) if len(times) else 0
+        if viewer is not None:
+            viewer.rest(t)
         w.finish()
     seal_data_section(Path(path))
     return len(robot)
@@ -400,3 +431,51 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
             opening=float(g.get("opening", 0.0)), from_tool=str(g.get("from_tool") or ""),
         ))  # fmt: skip
     return out, head.get("product", ""), head
+
+
+JOINT_STATE_TOLERANCE = 1e-6  # rad: /joint_states samples against their trajectory
+
+
+def joint_state_faults(path: str | Path) -> list[str]:
+    """Where /joint_states does not follow the trajectories of /dsp/trajectory: a sample in a
+    trajectory's time span (from its header's stamp) away from the trajectory, interpolated
+    at that time, by more than JOINT_STATE_TOLERANCE in any joint, or a trajectory with no
+    sample at its end. [] for a file without /joint_states (one of an earlier version)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    trajectories, states = [], []
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(
+                topics=["/dsp/trajectory", "/joint_states"]):
+            if channel.topic == "/dsp/trajectory":
+                trajectories.append(msg)
+            else:
+                states.append((_seconds(msg.header.stamp), list(msg.name), list(msg.position)))
+    if not states:
+        return []
+    at = np.array([s[0] for s in states])
+    out = []
+    for k, tr in enumerate(trajectories):
+        t0 = _seconds(tr.header.stamp)
+        times = np.array([_seconds(p.time_from_start) for p in tr.points])
+        points = np.array([p.positions for p in tr.points], dtype=float)
+        if len(times) == 0:
+            continue
+        inside = np.flatnonzero((at >= t0 - 1e-9) & (at <= t0 + times[-1] + 1e-9))
+        if not len(inside) or abs(at[inside[-1]] - (t0 + times[-1])) > 1e-6:
+            out.append(f"trajectory {k + 1}: /joint_states has no sample at its end "
+                       f"({t0 + times[-1]:.3f} s)")
+            continue
+        for i in inside:
+            _, names, pos = states[i]
+            want = [np.interp(at[i] - t0, times, points[:, j]) for j in range(points.shape[1])]
+            got = [pos[names.index(n)] if n in names else np.nan for n in tr.joint_names]
+            off = np.abs(np.array(got) - np.array(want))
+            if not np.all(off <= JOINT_STATE_TOLERANCE):
+                j = int(np.nanargmax(np.where(np.isnan(off), np.inf, off)))
+                out.append(f"trajectory {k + 1}: /joint_states at {at[i]:.3f} s is "
+                           f"{off[j]:.3g} rad off {tr.joint_names[j]}")
+                break
+    return out
