@@ -5,7 +5,13 @@ directions), renders every step's picture, and compares one picture with the mat
 Poly3DCollection way of drawing the same triangles, measured in the same run. Also times a few
 pictures of AS1 (real CAD).
 
-Run: .venv/bin/python benchmarks/bench_export.py
+Then the MCAP a robot engineer watches (issue 29): the demo run through the whole chain
+(`dspstudio demo`), its export timed with the viewer topics (robot model, /joint_states, /tf,
+parts, MoveIt's path) against the same plan written with the trajectories only (the baseline,
+same run), the messages per topic, and pictures of the file's scene at three moments of the plan
+drawn from the MCAP alone into benchmarks/pictures/ for a person to look at.
+
+Run: .venv/bin/python benchmarks/bench_export.py [--mcap-only]
 """
 
 from __future__ import annotations
@@ -112,7 +118,64 @@ def stamper(stamps: list[float]):
     return progress
 
 
+def mcap_figures() -> None:
+    """Export of the demo's MCAP with and without the viewer topics; pictures from the file."""
+    import subprocess
+    import sys
+    import tempfile
+    from collections import Counter
+
+    from mcap.reader import make_reader
+
+    from dspstudio.core.export.mcap import write_mcap
+    from dspstudio.core.export.replay import write_pictures
+    from dspstudio.pipeline.export import load_plan, viewer_scene
+    from dspstudio.pipeline.robot import stored_motions
+    from dspstudio.store import Store
+
+    exe = Path(sys.executable).with_name("dspstudio")
+    with tempfile.TemporaryDirectory() as folder:
+        env = {**os.environ, "DSP_PROJECTS": folder}
+        t0 = time.perf_counter()
+        subprocess.run([exe, "demo"], env=env, check=True, capture_output=True)
+        chain_s = time.perf_counter() - t0
+        with Store.open("demo", Path(folder)) as store:
+            plan = load_plan(store)
+            motions, workcell = stored_motions(store)
+            plain, full = Path(folder) / "plain.mcap", Path(folder) / "full.mcap"
+            t0 = time.perf_counter()
+            write_mcap(plain, plan, motions, "demo", workcell)
+            plain_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            scene = viewer_scene(store, workcell)
+            write_mcap(full, plan, motions, "demo", workcell, scene)
+            full_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        done = subprocess.run([exe, "verify", "--mcap", full], env=env, capture_output=True,
+                              text=True)  # fmt: skip
+        verify_s = time.perf_counter() - t0
+        summary = make_reader(open(full, "rb")).get_summary()
+        counts = Counter({summary.channels[c].topic: n
+                          for c, n in summary.statistics.channel_message_counts.items()})
+        span = (summary.statistics.message_end_time - summary.statistics.message_start_time) / 1e9
+        pictures = write_pictures(full, ROOT / "benchmarks" / "pictures")
+        sizes = plain.stat().st_size / 1e6, full.stat().st_size / 1e6
+    print(f"demo MCAP (whole chain by `dspstudio demo` in {chain_s:.0f} s):")
+    print(f"  trajectories only (baseline): {plain_s:.2f} s, {sizes[0]:.2f} MB")
+    print(f"  with the viewer topics: {full_s:.2f} s ({full_s / plain_s:.1f}x the baseline), "
+          f"{sizes[1]:.2f} MB, {counts.total()} messages over {span:.0f} s of plan")
+    print("  " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
+    print(f"  verify (trajectories + /joint_states): {verify_s:.1f} s: {done.stdout.strip()}")
+    for path in pictures:
+        print(f"  picture: {path}")
+
+
 def main() -> None:
+    import sys
+
+    if "--mcap-only" in sys.argv:
+        mcap_figures()
+        return
     settings = GuideSettings()
     assembly = labelled(build_demo())
     plan = demo_plan(assembly)
@@ -156,6 +219,7 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
     n_tri = sum(len(p.faces) for p in as1.parts)
     print(f"AS1: {n_tri} triangles, per picture median {statistics.median(times):.3f} s")
+    mcap_figures()
     print(f"(load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
 
 

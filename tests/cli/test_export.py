@@ -189,7 +189,13 @@ def test_mcap_export_of_an_all_human_plan_carries_the_plan(cli, projects, planne
     with open(tmp_path / "plan.mcap", "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         messages = [(c.topic, m) for _, c, _, m in reader.iter_decoded_messages()]
-    assert [topic for topic, _ in messages] == ["/dsp/plan"]
+    topics = [topic for topic, _ in messages]
+    assert topics[0] == "/dsp/plan" and topics.count("/dsp/plan") == 1
+    assert "/dsp/trajectory" not in topics and "/display_planned_path" not in topics
+    # a viewer still shows the robot at rest and the parts taken out by hand, one by one
+    parts = [m for topic, m in messages if topic == "/dsp/parts"]
+    counts = [sum(k.ns == "parts" and k.action == 0 for k in m.markers) for m in parts]
+    assert counts[0] == 25 and counts[-1] == 0
     shown = json.loads(cli("show", "-p", "demo", "--run", run, "--json").stdout)
     assert json.loads(messages[0][1].data) == shown
     assert all(s["agent"] == "human" for s in shown["steps"])

@@ -24,6 +24,8 @@ def test_parts_snapshot(projects, planned_as1, snap_compare, size):
         await pilot.press("down", "down", "down")
         await wait_until(pilot, lambda: table.cursor_row == 3)
         await app.workers.wait_for_complete()  # the detail pane of the row looked at is filled
+        # the table applies new column widths when it is next idle: the picture after that
+        await wait_until(pilot, lambda: not table._require_update_dimensions)
         app.clear_notifications()
         await pilot.pause()
         await pilot.pause()

@@ -234,6 +234,7 @@ class SceneTopics:
     q: np.ndarray = field(init=False)
     tool: str | None = None
     at: int = 0  # ns: the last /joint_states sample written
+    last: np.ndarray | None = None  # ... and its joint values
 
     def __post_init__(self) -> None:
         w, wc = self.writer, self.scene.wc
@@ -382,9 +383,11 @@ class SceneTopics:
                            for i, k in enumerate(idx)])  # fmt: skip
 
     def _sample(self, t: int, q: np.ndarray) -> None:
-        if t < self.at:
-            t = self.at
-        self.at = t
+        if self.last is not None and t <= self.at:  # one state per moment
+            if np.array_equal(q, self.last):
+                return
+            t = self.at + 1
+        self.at, self.last = t, np.array(q, dtype=float)
         header = {"stamp": _stamp(t), "frame_id": ""}
         values = dict(zip(self.arm_names, map(float, q), strict=True))
         self._write("/joint_states", "sensor_msgs/JointState",
