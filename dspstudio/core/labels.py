@@ -115,13 +115,90 @@ def pattern_table(extra: list[str | Path] | tuple = ()) -> tuple[Pattern, ...]:
     return tuple(table)
 
 
+# words after a part's head noun that only qualify it (side, instance, revision, size, units),
+# and designation words before a standard's number: none of them says what the part is
+QUALIFIERS = frozenset("""
+    left right l r lh rh top bottom front rear back upper lower inner outer middle centre center
+    side mirrored mirror copy new old final alt alternative variant version rev revision v ver
+    assy asm assembly part body solid mm cm in inch x y z a b c d e f g h i j k
+    links rechts oben unten vorne hinten gauche droite haut bas sinistra destra izquierda derecha
+    iso din en ansi asme jis gb uni nf
+""".split())
+_WORD = re.compile(r"[a-z0-9äöüßàâçéèêëîïôûùüÿñáíóú][a-z0-9äöüßàâçéèêëîïôûùüÿñáíóú.#/-]*")
+_QUALIFYING = re.compile(r"(\d[\d./x×*-]*(mm|cm|in)?|m\d[\d.x×*-]*|st\d[\d.x×*-]*|#\d+"
+                         r"|v\d+[a-z]?|r\d+|rev\w*|\d+[a-z]?"
+                         r"|[a-z]+\d[a-z\d]*)")  # a model or catalogue code: LIS3DH, NEMA17
+
+
+def head_span(text: str) -> tuple[int, int] | None:
+    """(start, end) in a normalised name of its head noun: the last word that is not a size, a
+    number, a designation or a qualifier ("Motor Mount Plate (2) left" -> "plate"); None when
+    the name is only sizes and designations ("ISO 4762 M3x10"). French, Italian and Spanish
+    names put the head first ("Piastra base", "Vis CHC M3x10"): a first word of those languages'
+    kinds (`ROMANCE_HEADS`) is the head."""
+    words = list(_WORD.finditer(text))
+    if words and _ROMANCE_HEAD.fullmatch(words[0].group(0)):
+        return words[0].start(), words[0].end()
+    for m in reversed(words):
+        word = m.group(0).strip(".-/#")
+        if word and word not in QUALIFIERS and not _QUALIFYING.fullmatch(word):
+            return m.start(), m.start() + len(m.group(0).rstrip(".-/#"))
+    return None
+
+
 def match_pattern(name: str, table: tuple[Pattern, ...] | None = None) -> Pattern | None:
-    """The first pattern whose regex occurs in the normalised name, or None."""
+    """The pattern that says what a part called `name` is, or None.
+
+    In English part names the head noun (the last word, after sizes, numbers, revision and
+    instance suffixes) says what the part is and the words before it only qualify it: a "Motor
+    Mount Plate" is a plate, a "Tube Anchor" an anchor. The first pattern (in table order) with
+    a match over the head decides; where none has, a head noun of a rigid kind (`RIGID_HEADS`)
+    names a rigid part and no pattern applies; only where the head says nothing at all does
+    the first pattern that occurs anywhere in the name decide (a "Cable Tie" is a cable's).
+    """
     text = normalise(name)
-    for pattern in pattern_table() if table is None else table:
+    patterns = pattern_table() if table is None else table
+    head = head_span(text)
+    if head is not None:
+        for pattern in patterns:
+            if any(m.start() < head[1] and m.end() > head[0]
+                   for m in pattern.regex.finditer(text)):  # fmt: skip
+                return pattern
+        if _RIGID_HEAD.fullmatch(text[head[0]:head[1]]):
+            return None
+    for pattern in patterns:
         if pattern.regex.search(text):
             return pattern
     return None
+
+
+# head nouns of rigid parts no pattern names (the name then says "a rigid part": not flexible,
+# not the hardware a modifier mentions); English, German, French, Italian and Spanish
+RIGID_HEADS = """
+    anchor arm bar base beam bezel bolster boss brace bridge bumper cam carriage chassis clamp
+    clevis collar column coupler cradle crossbar disc disk enclosure endcap extrusion finger
+    fixture flange foot frame gantry gusset guard guide handle hinge hook hub jaw key knob latch
+    leg lever link lug manifold mandrel mast nozzle pad paddle pedestal pillar pivot plunger
+    post profile rail rib rocker saddle seat shell shoe skid sled slide slider socket spindle
+    spine spoke stand stop strut support tab tower track tray trolley truss upright wedge wing
+    yoke adapter adaptor coupling body case casing crank yoke carrier holder mount bracket
+    block housing rod shaft roller wheel cap cover lid panel plate spacer standoff shim
+    halter halterung träger traeger winkel gehäuse gehaeuse deckel platte leiste schiene hebel
+    griff rahmen sockel flansch buchse
+    support plaque capot couvercle boîtier boitier bride levier poignée poignee cadre socle
+    supporto piastra coperchio staffa leva maniglia telaio base
+    soporte placa tapa cubierta palanca manija marco carcasa brida
+""".split()
+ROMANCE_HEADS = """
+    vis vite viti tornillo tornillos écrou ecrou écrous dado dadi tuerca tuercas rondelle rondella
+    arandela goupille spina perno pasador piastra placa plaque coperchio couvercle tapa capot
+    cubierta supporto soporte staffa bride brida roulement cuscinetto rodamiento molla ressort
+    muelle resorte courroie cinghia correa câble cavo capteur sensore aimant magnete imán iman
+    inserto insert levier leva palanca boîtier boitier carcasa telaio cadre marco
+""".split()
+_ROMANCE_HEAD = re.compile("|".join(sorted(set(ROMANCE_HEADS), key=len, reverse=True)) + "s?")
+_RIGID_HEAD = re.compile(r"(" + "|".join(sorted(set(RIGID_HEADS), key=len, reverse=True))
+                         + r")(s|es|en|n|e|i)?")
 
 
 def labels_from_name(name: str, table: tuple[Pattern, ...] | None = None) -> Labels:
@@ -136,7 +213,9 @@ def labels_from_name(name: str, table: tuple[Pattern, ...] | None = None) -> Lab
     label_tokens = set(tokens[1:])
     labels = Labels(source={kind: "default" for kind in ("task", *FLAGS)})
     reasons: dict[str, str] = {}
-    pattern = match_pattern(name, table)
+    # the flag tokens are labels, not words of the name: "P01_baseplate_base" is a baseplate
+    words = "_".join(t for i, t in enumerate(name.split("_")) if not i or t.lower() not in FLAGS)
+    pattern = match_pattern(words, table)
     tasks = [t for i, t in enumerate(tokens) if i and t in TASKS
              and not _names_a_kind(" ".join(tokens[i + 1:]), table)]
     if tasks:

@@ -1,5 +1,7 @@
 """Label vocabulary, names and inference, as METHOD section 1 specifies."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -197,3 +199,44 @@ def test_operator_labels_are_not_inferred_again():
     part.labels.source = {"task": "operator"}
     label_parts_of([part])
     assert part.labels.task == "graspable" and part.labels.source == {"task": "operator"}
+
+
+REALISTIC = Path(__file__).resolve().parents[1] / "data" / "labels" / "realistic_names.txt"
+
+
+def realistic_names() -> list[tuple[str, list[str]]]:
+    rows = [line.split("|") for line in REALISTIC.read_text(encoding="utf-8").splitlines()
+            if line.strip() and not line.startswith("#")]  # fmt: skip
+    return [(name.strip(), want.split()) for name, want in rows]
+
+
+def test_labels_of_realistic_names_written_for_the_test_agree():
+    """245 part names in the styles CAD users write them (sizes, designations, suffixes, compound
+    nouns, German, French, Italian and Spanish), none from the corpus: at least 97 % agree."""
+    rows = realistic_names()
+    assert len(rows) >= 200
+    wrong = {}
+    for name, want in rows:
+        labels = labels_from_name(name)
+        got = [labels.task] + [f for f in ("value", "flexible", "permanent") if getattr(labels, f)]
+        if got != want:
+            wrong[name] = (want, got)
+    for name, (want, got) in wrong.items():
+        print(f"{name!r}: expected {want}, inferred {got}")
+    assert 1 - len(wrong) / len(rows) >= 0.97, wrong
+
+
+def test_the_head_noun_says_what_a_part_is_and_its_modifiers_only_qualify_it():
+    assert labels_from_name("Motor Mount Plate").task == "plate"  # not the motor's value
+    assert not labels_from_name("Motor Mount Plate").value
+    for name in ("Tube Anchor", "Chain Guide Plate", "Belt Tensioner Arm", "Cable Entry Cover",
+                 "Spring Retainer Cap", "Hose Clamp Bracket"):
+        assert not labels_from_name(name).flexible, name  # a rigid head is never flexible
+    # where the head says nothing, the modifiers do: a cable tie is a cable's
+    assert labels_from_name("Cable Tie").flexible
+    # sizes, revisions, instance and side suffixes are not the head
+    for name in ("Lock Nut M3 (2)", "Hex Nut M4 left", "nut v2", "Nut_Rev_B"):
+        assert labels_from_name(name).task == "nut", name
+    # French, Italian and Spanish put the head first
+    assert labels_from_name("Piastra base").task == "plate"
+    assert labels_from_name("Support moteur").task == "graspable"
