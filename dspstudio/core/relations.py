@@ -278,7 +278,9 @@ def corner_normals(
         rep = nf[first]
         near = (rep @ rep.T) >= cos_min
         acc[idx] = (near.astype(float) @ grouped)[inv]
-    acc /= np.linalg.norm(acc, axis=1)[:, None]
+    length = np.linalg.norm(acc, axis=1)
+    has = length > 0  # a corner of degenerate faces only gets no normal (a zero vector)
+    acc[has] /= length[has, None]
     out = np.empty((3 * m, 3))
     out[order] = acc
     return out.reshape(m, 3, 3)
