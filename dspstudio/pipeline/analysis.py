@@ -40,9 +40,15 @@ from dspstudio.errors import DspError
 from dspstudio.pipeline.captive import (
     captive_lines,
     captive_marks,
+    declined_lines,
+    is_mark,
     mark_captive,
+    mark_holds,
     save_captive,
+    save_unmarked,
     trapped_marks,
+    unmark,
+    unmarked_lines,
 )
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
 from dspstudio.pipeline.revision import (
@@ -256,7 +262,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         if_axis = axis_free(geoms, {}, s)
         threads, kept = _thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, fs,
                                      keys, akeys, found, threads_kept)
-        marks = captive_marks(parts, if_, if_axis, threads, axes, volume)
+        marks = captive_marks(parts, if_, if_axis, threads, axes, volume,
+                              cache.setdefault("declined", []))
         touched = {name for mark in marks for name in mark[:2]}
         contacts = [t for t in pending.tasks if len(t) == 2
                     and names[t[0]] not in touched and names[t[1]] not in touched]
@@ -296,7 +303,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         threads, kept = _thread_free(geoms, vertices, faces, tasks, rel.IF, if_axis, axes, s,
                                      fs, keys, akeys, found, threads_kept)
     if marks is None:
-        marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume)
+        marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume,
+                              cache.setdefault("declined", []))
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
                      ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks,
                      kept)
@@ -349,12 +357,19 @@ def analyze(
         )
     t0 = time.perf_counter()
     assembly = store.load_assembly() if _cache is None else _cache["assembly"]
+    if _cache is None:  # the analysis's own permanent labels follow their cause
+        by_name = {p.name: p for p in assembly.parts}
+        was_marked = [p.name for p in assembly.parts if is_mark(p.labels.source)]
+        gone = [n for n in was_marked if not mark_holds(by_name[n], by_name)]
+        for name in gone:
+            unmark(name, by_name[name].labels)
     fs = FrameSettings()
     previous, previous_meta = (None, {}) if full else previous_relations(store, s)
     volume = {r["id"]: r["volume"] for r in store.part_table()}
     captive: list = [*_marked]  # (part, host, why): set permanent in the part that holds it
     # for every round: the assembly (labels marked in memory too), hosts, body geometries
-    cache: dict = {"assembly": assembly} if _cache is None else _cache
+    cache: dict = ({"assembly": assembly, "was_marked": was_marked, "gone": gone}
+                   if _cache is None else _cache)
     cache.setdefault("stored", not full)  # geometry kept by the last analysis is taken
     # the fastener axes and thread tests it kept (none with `full`: previous_meta is empty)
     threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
@@ -376,6 +391,8 @@ def analyze(
         previous = Previous(c.hashes, c.rel.IF, c.rel.CF, c.rel.CS, c.rel.CT)
     if len(captive) > len(_marked):
         save_captive(store, captive[len(_marked):])
+    if _round == 0:  # marks of an earlier analysis whose cause is gone
+        save_unmarked(store, cache["gone"])
     input_hash = store.assembly_hash()
     parts, hosts, rel, hashes, frame, tol = c.parts, c.hosts, c.rel, c.hashes, c.frame, c.tol
     ids, names, detected, joints, axes = c.ids, c.names, c.detected, c.joints, c.axes
@@ -462,7 +479,10 @@ def analyze(
         triangle_pairs=rel.triangle_pairs,
         workers=where,
         reuse=reused,
-        captive=captive_lines(store.name, captive),
+        captive=[*captive_lines(store.name, [m for m in captive
+                                             if m[0] not in cache["was_marked"]]),
+                 *unmarked_lines([n for n in cache["gone"] if n not in {m[0] for m in captive}]),
+                 *declined_lines(store.name, cache.get("declined", []))],
         warnings=warnings,
         largest_chord=[
             (parts[k].name, float(tol["chord_error"][k]))

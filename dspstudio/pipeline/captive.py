@@ -19,13 +19,77 @@ from dspstudio.core.threads import with_threads
 from dspstudio.store import PartRow, ProductRow, Result, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
+MARK_REASONS = ("captive in", "trapped with")  # how the analysis's own permanent labels begin
 
 
 Mark = tuple[str, str, str]  # (part, host, why): the part is set permanent in the host
 
 
+def is_mark(source: dict) -> bool:
+    """Whether a part's permanent label is one an analysis inferred (captive or trapped)."""
+    why = str(source.get("reasons", {}).get("permanent", ""))
+    return source.get("permanent") == "inferred" and why.startswith(MARK_REASONS)
+
+
+def edited(labels: Labels) -> bool:
+    """Whether the operator edited any of a part's labels: an inference then leaves it."""
+    return "operator" in labels.source.values()
+
+
+def mark_holds(part, by_name: dict) -> bool:
+    """Whether the cause of a part's captive or trapped label still holds, from the labels as
+    they are now (the geometry is the one the mark was found on: a re-import that changes a
+    part drops its marks): its host is there, neither is a fastener nor flexible (no pair of
+    those is captive), and the operator has not edited the part since."""
+    host = by_name.get(part.labels.source.get("host"))
+    if host is None or edited(part.labels):
+        return False
+    if part.labels.flexible or host.labels.flexible:
+        return False
+    why = str(part.labels.source.get("reasons", {}).get("permanent", ""))
+    fasteners = {part.labels.task, host.labels.task} & set(FASTENER_TASKS)
+    return not (why.startswith("captive in") and fasteners)
+
+
+def unmark(name: str, labels: Labels) -> None:
+    """The analysis's permanent label taken back (in memory): the part's permanent label is
+    what its name gives again, so the analysis finds it captive anew or not at all."""
+    from dspstudio.core.labels import labels_from_name
+
+    fresh = labels_from_name(name)
+    labels.permanent = fresh.permanent
+    labels.source["permanent"] = fresh.source["permanent"]
+    labels.source.pop("host", None)
+    reasons = labels.source.get("reasons", {})
+    reasons.pop("permanent", None)
+    if "permanent" in fresh.source.get("reasons", {}):
+        reasons["permanent"] = fresh.source["reasons"]["permanent"]
+    if not reasons:
+        labels.source.pop("reasons", None)
+
+
+def save_unmarked(store: Store, names: list[str]) -> None:
+    """Write the taken-back permanent labels of `names` (parts no longer captive), one
+    transaction; a part whose label is no longer the analysis's own is left."""
+    if not names:
+        return
+    with store.session() as s:
+        for row in s.scalars(select(PartRow).where(PartRow.name.in_(list(names)))):
+            source = json.loads(row.label_source)
+            if not is_mark(source):
+                continue
+            labels = Labels(permanent=row.permanent, source=source)
+            unmark(row.name, labels)
+            row.permanent = labels.permanent
+            row.label_source = json.dumps(labels.source)
+        product = s.scalar(select(ProductRow))
+        if product is not None:
+            product.updated = datetime.now(UTC)
+
+
 def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np.ndarray,
-                  axes: np.ndarray, volume: dict[int, float]) -> list[Mark]:
+                  axes: np.ndarray, volume: dict[int, float],
+                  declined: list | None = None) -> list[Mark]:
     """(part, host, why) for each captive pair of the bodies `parts` of one analysis pass (IF as
     swept, along the own axes `axes`, and the thread passes): the smaller part (never the base)
     goes into the larger. Pairs with a flexible part (it deforms out), a fastener (a screw
@@ -48,6 +112,10 @@ def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np
             continue
         why = (f"captive in {big.name!r}: neither can leave the other along any direction, so "
                "they come out as one piece")
+        if edited(small.labels):  # the operator's edit stands; what it would do is said
+            if declined is not None and small.name not in {d[0] for d in declined}:
+                declined.append((small.name, big.name, why))
+            continue
         out.append((small.name, big.name, why))
         taken.add(small.name)
     return out
@@ -69,7 +137,8 @@ def trapped_marks(store: Store, volume: dict[int, float], result: Result | None 
     out: list[Mark] = []
     for group, host, free in trapped_groups(inp, vol):
         others = [k for k in group if k != host]
-        if any(source[inp.names[k]].get("permanent") in KEPT for k in others):
+        if any(source[inp.names[k]].get("permanent") in KEPT
+               or "operator" in source[inp.names[k]].values() for k in others):
             continue
         why = (f"trapped with {inp.names[host]!r}: the {len(group)} parts lock each other one "
                f"by one but leave together along {' or '.join(free)}, so they come out as one "
@@ -103,6 +172,18 @@ def save_captive(store: Store, marks: list[Mark]) -> None:
         product = s.scalar(select(ProductRow))
         if product is not None:
             product.updated = datetime.now(UTC)
+
+
+def declined_lines(store_name: str, declined: list[Mark]) -> list[str]:
+    """What the analysis would have done to parts the operator edited, and how to accept it."""
+    return [f"{part!r} would be {why}; you edited its labels, so it is left as you set them: "
+            f"accept with `dspstudio label -p {store_name} {part!r} --permanent`"
+            for part, _host, why in declined]
+
+
+def unmarked_lines(names: list[str]) -> list[str]:
+    return [f"{name!r} is no longer captive or trapped (its cause is gone): its permanent "
+            "label is taken back" for name in names]
 
 
 def captive_lines(store_name: str, marks: list[Mark]) -> list[str]:

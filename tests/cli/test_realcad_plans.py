@@ -112,3 +112,33 @@ def test_captive_rounds_give_the_matrices_of_one_pass_over_the_merged_bodies(cli
     assert set(rounds) == set(once)
     for k in rounds:
         assert np.array_equal(rounds[k], once[k]), k
+
+
+@pytest.mark.slow
+def test_inferred_permanent_labels_follow_their_cause_and_never_overrule_an_edit(cli,
+                                                                                 turtleneck):
+    def parts():
+        return {r["name"]: r for r in json.loads(cli("parts", "-p", turtleneck, "--json").stdout)}
+
+    cli("analyze", "-p", turtleneck)
+    assert parts()["Collet Body (1)"]["permanent"]  # captive in its slide, as found
+    # a screw made manual would be captive in its switch: said, not done, the edit stands
+    cli("label", "-p", turtleneck, "M2x10 STS v1", "--task", "manual")
+    out = " ".join(cli("analyze", "-p", turtleneck).output.split())
+    assert "'M2x10 STS v1' would be captive in" in out and "--permanent`" in out
+    assert not parts()["M2x10 STS v1"]["permanent"]
+    # made a screw again: it is a screw of the plan, not a part set in its switch
+    cli("label", "-p", turtleneck, "M2x10 STS v1", "--task", "screw")
+    out = " ".join(cli("analyze", "-p", turtleneck).output.split())
+    assert "M2x10 STS v1" not in out
+    row = parts()["M2x10 STS v1"]
+    assert row["task"] == "screw" and not row["permanent"]
+    plan = _plan(cli, turtleneck)
+    assert "M2x10 STS v1" in plan["names"]
+    # a part the analysis had set in its host, then edited by the operator: the mark goes
+    cli("label", "-p", turtleneck, "Collet Body (1)", "--task", "manual")
+    out = " ".join(cli("analyze", "-p", turtleneck).output.split())
+    assert "'Collet Body (1)' is no longer captive or trapped" in out
+    assert "'Collet Body (1)' would be captive in 'Slide'" in out
+    row = parts()["Collet Body (1)"]
+    assert row["task"] == "manual" and not row["permanent"]
