@@ -146,6 +146,13 @@ def head_span(text: str) -> tuple[int, int] | None:
     return None
 
 
+def rigid_head(name: str) -> bool:
+    """Whether the head noun of a part's name is of a rigid kind (`RIGID_HEADS`)."""
+    text = normalise(name)
+    head = head_span(text)
+    return head is not None and bool(_RIGID_HEAD.fullmatch(text[head[0]:head[1]]))
+
+
 def match_pattern(name: str, table: tuple[Pattern, ...] | None = None) -> Pattern | None:
     """The pattern that says what a part called `name` is, or None.
 
@@ -178,7 +185,7 @@ RIGID_HEADS = """
     anchor arm bar base beam bezel bolster boss brace bridge bumper cam carriage chassis clamp
     clevis collar column coupler cradle crossbar disc disk enclosure endcap extrusion finger
     fixture flange foot frame gantry gusset guard guide handle hinge hook hub jaw key knob latch
-    leg lever link lug manifold mandrel mast nozzle pad paddle pedestal pillar pivot plunger
+    leg lever link lug manifold mandrel mast nozzle paddle pedestal pillar pivot plunger
     post profile rail rib rocker saddle seat shell shoe skid sled slide slider socket spindle
     spine spoke stand stop strut support tab tower track tray trolley truss upright wedge wing
     yoke adapter adaptor coupling body case casing crank yoke carrier holder mount bracket

@@ -239,6 +239,18 @@ def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> 
     return options[np.argsort(key, kind="stable")].tolist()
 
 
+def could_bend(name: str) -> bool:
+    """Whether a part called `name` may be flexible: a belt, a cable, a spring, an O-ring, a
+    film or foam is; a part its name calls rigid (a plate, a shaft, a bearing, a motor, a
+    wedge: any kind a pattern or a rigid head noun names without the flexible flag) is not; a
+    name that says nothing (`Part7`, `Body1`) may be."""
+    from dspstudio.core.labels import labels_from_name, match_pattern, rigid_head
+
+    if labels_from_name(name).flexible:
+        return True
+    return match_pattern(name) is None and not rigid_head(name)
+
+
 def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
                s: SuggestSettings, captive_ok: bool = False) -> list[Action]:
     """The single actions worth trying on the stuck parts and the parts that hold them.
@@ -258,7 +270,8 @@ def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
     share = volume / max(float(volume.max()), 1e-30)
     touches = (inp.ct & ~np.eye(inp.n, dtype=bool)).any(0)
     for k in sorted(set(stuck) | (holders - {inp.root})):
-        if not inp.fixing[k] and not inp.flexible[k] and share[k] <= s.flexible_share:
+        if (not inp.fixing[k] and not inp.flexible[k] and share[k] <= s.flexible_share
+                and could_bend(inp.names[k])):
             out.append(Action("flexible", k))
         if not (inp.manual[k] and inp.flexible[k]) and share[k] <= s.human_share:
             out.append(Action("human", k))

@@ -101,3 +101,18 @@ def test_a_product_without_locked_parts_needs_nothing(cli, projects):
     assert "needs no edit" in cli("suggest", "-p", "demo").output
     result = cli("suggest", "-p", "demo", "--apply", "1", ok=False)
     assert result.exit_code == 1 and "nothing to suggest" in result.output
+
+
+def test_no_suggestion_makes_a_rigid_part_flexible(cli, tp):
+    """A flexible part is a belt, a cable, a spring, an O-ring, a film: ToolPost's wedge, its
+    block, its screws are rigid, so no suggestion bends them (a human takes one out instead)."""
+    from dspstudio.core.suggest import could_bend
+
+    listed = json.loads(cli("suggest", "-p", tp, "--json").output)
+    assert listed
+    names = {r["id"]: r["name"] for r in json.loads(cli("parts", "-p", tp, "--json").output)}
+    bent = [names[a["part"]] for s in listed for a in s["actions"] if a["kind"] == "flexible"]
+    assert "wedge" not in bent and all(could_bend(n) for n in bent), bent
+    assert not could_bend("wedge") and not could_bend("Servo MG90S")
+    assert not could_bend("Machined Plate") and not could_bend("Motor Shaft 5mm")
+    assert could_bend("GT2 Belt") and could_bend("O-Ring 10x2") and could_bend("Part7")
