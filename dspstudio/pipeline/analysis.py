@@ -554,6 +554,23 @@ def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict
     return if_, applied
 
 
+def override_entries(store: Store, result: Result) -> list[tuple[int, int, int, bool]]:
+    """(j, i, k, free) of the operator's active overrides in the result's matrix order."""
+    index = {name: k for k, name in enumerate(result.meta.get("names", []))}
+    return [(DIRECTIONS.index(o.direction), index[o.other], index[o.part], bool(o.free))
+            for o in store.list_overrides()
+            if o.active and o.part in index and o.other in index]
+
+
+def with_overrides(if_: np.ndarray, entries: list[tuple[int, int, int, bool]]) -> np.ndarray:
+    """IF with the overrides set again, after the joints: an override is the operator's last
+    word on its entry (and the state a suggestion was verified on)."""
+    out = np.asarray(if_, dtype=bool).copy()
+    for j, i, k, free in entries:
+        out[j, i, k] = out[j ^ 1, k, i] = free
+    return out
+
+
 def matrices_json(store: Store) -> tuple[dict, bool]:
     """The matrices as plain JSON data (0/1 integers, [j][i][k]) and whether they are stale."""
     result = load_relations(store, allow_stale=True)

@@ -25,7 +25,13 @@ from dspstudio.core.sequence import (
 )
 from dspstudio.core.suggest import locked
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
+from dspstudio.pipeline.analysis import (
+    apply_overrides,
+    computed_if,
+    load_relations,
+    override_entries,
+    with_overrides,
+)
 from dspstudio.pipeline.joints import stored_joints
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Result, Run, Store
@@ -48,12 +54,13 @@ class PlanContext:
     # what the robot simulation found lacking for a part without any motion, by matrix index
     robot_lacks: dict[int, str] = field(default_factory=dict)
     labels: list = field(default_factory=list)  # the parts' Labels, in matrix order
+    overrides: list = field(default_factory=list)  # (j, i, k, free): set again over the joints
 
     def rejoint(self, captive: frozenset[int]) -> np.ndarray:
         """IF with the joints applied again, the nuts `captive` (matrix indices) captive."""
         joints = [replace(j, captive=True) if j.kind == "nut" and j.other in captive else j
                   for j in self.inp.joints]
-        return apply_joints(self.raw_if, joints, self.manual)
+        return with_overrides(apply_joints(self.raw_if, joints, self.manual), self.overrides)
 
 
 def load_plan_input(store: Store, geometry_only: bool = False, result: Result | None = None,
@@ -100,7 +107,8 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
     if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
         a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
     raw_if = a["if"]
-    a["if"] = apply_joints(a["if"], joints, manual)
+    overrides = override_entries(store, rel)
+    a["if"] = with_overrides(apply_joints(a["if"], joints, manual), overrides)
     motion, lacks = None, {}
     mres = None if geometry_only else store.load_result("motion")
     if mres is not None:
@@ -143,7 +151,8 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
         strict=np.array([not human_fallback or robot_required(p.labels.tool) for p in parts],
                         dtype=bool),
     )
-    return PlanContext(inp, input_hash, raw_if, manual, lacks, [p.labels for p in parts])
+    return PlanContext(inp, input_hash, raw_if, manual, lacks, [p.labels for p in parts],
+                       overrides)
 
 
 def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray) -> MotionTable:

@@ -379,7 +379,8 @@ def test_toolpost_has_no_available_sequence(cli, projects):
     text = " ".join(out.output.split())
     assert "no available sequence with straight withdrawals (all 11 reachable removal states " \
            "tried): no order can take out wedge" in text
-    assert "wedge is blocked +x by Part1" in text and "make wedge flexible" in text
+    assert "wedge is blocked +x by Part1" in text and "a human takes wedge out" in text
+    assert "make wedge flexible" not in text  # a wedge is rigid: no suggestion bends it
     with Store.open("tp", projects) as store:
         run = store.load_run(kind="plan")
         assert not run.summary["available"] and run.summary["searched"]

@@ -116,3 +116,21 @@ def test_no_suggestion_makes_a_rigid_part_flexible(cli, tp):
     assert not could_bend("wedge") and not could_bend("Servo MG90S")
     assert not could_bend("Machined Plate") and not could_bend("Motor Shaft 5mm")
     assert could_bend("GT2 Belt") and could_bend("O-Ring 10x2") and could_bend("Part7")
+
+
+@pytest.mark.slow
+def test_a_suggestion_with_overrides_on_screws_is_applied_as_it_was_verified(cli, projects):
+    # sb_sw_x_carriage_cw2 with default labels: suggestion 1 frees two screws from their
+    # carriage along +x (facet overlaps) and gives Part40 to a human. The overrides must win
+    # over the screws' thread rule after the re-analysis, as they did when it was verified
+    from tests.conftest import ASSEMBLIES
+
+    cli("import", ASSEMBLIES / "corpus" / "sb_sw_x_carriage_cw2.stp", "--name", "sb")
+    cli("analyze", "-p", "sb")
+    listed = json.loads(cli("suggest", "-p", "sb", "--json").output)
+    assert any(a["kind"] == "free" for a in listed[0]["actions"])
+    out = " ".join(cli("suggest", "-p", "sb", "--apply", "1").output.split())
+    assert "applied suggestion 1" in out and "not available after all" not in out
+    plan = json.loads(cli("plan", "-p", "sb", "--generations", "30", "--iterations", "1",
+                          "--json").stdout)  # fmt: skip
+    assert plan["available"], plan.get("explanation")
