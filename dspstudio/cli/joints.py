@@ -77,7 +77,8 @@ def joints(
             j["other_name"],
             j["direction"],
             j["head"] or "-",
-            "yes" if j["captive"] else "",
+            (f"trapped in {j['pocket_name']}" if j.get("pocket_name") else "yes")
+            if j["captive"] else "",
             j["source"],
         )
     console.print(table)

@@ -25,7 +25,7 @@ uses them.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -64,6 +64,7 @@ class Joint:
     captive: bool = False
     source: str = "detected"  # or "operator"
     under: int = -1  # for a washer: the part it sits under (the fastener or its nut)
+    pocket: int = -1  # for a trapped nut: the part whose pocket holds it (`trap_nuts`)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -190,6 +191,30 @@ def detect_joints(
     return joints
 
 
+def trap_nuts(joints: list[Joint], if_: np.ndarray, ct: np.ndarray) -> list[Joint]:
+    """Nuts held in a pocket (a nut trap of a printed or cut part) made captive.
+
+    A nut whose way off its fastener (along the axis, towards the tip) is blocked by a part it
+    touches other than the fastener sits in that part's pocket: it cannot be turned, so the
+    screw is turned out of it head first and leaves first, and the nut then leaves the pocket
+    along whatever is free once the screw is out (an open side, the way it went in), or stays
+    in its host when nothing is. Such a joint is returned captive, with its `pocket`; an
+    operator's captive edit (`joints --not-captive`) wins over it (`apply_edits`).
+
+    if_ : (J, N, N) bool [j, i, k], the swept IF without the joints; ct : (N, N) bool.
+    """
+    out = []
+    for jt in joints:
+        if jt.kind != "nut" or jt.captive or 2 * jt.axis + 1 >= len(if_):
+            out.append(jt)
+            continue
+        leave = _direction(jt.axis, jt.side)
+        pocket = [i for i in np.flatnonzero(ct[:, jt.other]).tolist()
+                  if i not in (jt.fastener, jt.other) and not if_[leave, i, jt.other]]
+        out.append(replace(jt, captive=True, pocket=pocket[0]) if pocket else jt)
+    return out
+
+
 def _direction(axis: int, sign: int) -> int:
     """Index into the IF rows (+x, -x, +y, -y, +z, -z, own axis +, own axis -) of sign * the
     axis."""
@@ -259,7 +284,7 @@ def joints_to_json(joints: list[Joint], ids, names: list[str], axes=None) -> lis
         d["head"] = _name(jt.axis, jt.out) if jt.out else None
         if jt.axis == OWN and axes is not None:
             d["vector"] = [float(x) for x in axes[jt.fastener]]
-        for key in ("fastener", "other", "under"):
+        for key in ("fastener", "other", "under", "pocket"):
             k = d[key]
             d[key] = int(ids[k]) if k >= 0 else None
             d[f"{key}_name"] = names[k] if k >= 0 else None
@@ -281,6 +306,7 @@ def joints_from_json(data: list[dict], ids) -> list[Joint]:
         if d["fastener"] not in pos or d["other"] not in pos:
             continue
         under = pos.get(d.get("under"), -1) if d.get("under") is not None else -1
+        pocket = pos.get(d.get("pocket"), -1) if d.get("pocket") is not None else -1
         out.append(
             Joint(
                 d["kind"],
@@ -292,6 +318,7 @@ def joints_from_json(data: list[dict], ids) -> list[Joint]:
                 bool(d.get("captive", False)),
                 d.get("source", "detected"),
                 under,
+                pocket,
             )
         )
     return out

@@ -22,6 +22,7 @@ from dspstudio.core.joints import (
     JointSettings,
     detect_joints,
     joints_to_json,
+    trap_nuts,
 )
 from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.core.relations import (
@@ -41,6 +42,7 @@ from dspstudio.pipeline.captive import (
     captive_lines,
     captive_marks,
     declined_lines,
+    held_nuts,
     is_mark,
     mark_captive,
     mark_holds,
@@ -291,7 +293,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
             if i != k and touching:
                 own_moves[k][i] = free
     args = (names, tasks, vertices, com, rel.CF, rel.CT)
-    detected = detect_joints(*args, axes=axes, own_moves=own_moves)
+    detected = trap_nuts(detect_joints(*args, axes=axes, own_moves=own_moves), rel.IF, rel.CT)
     joints = apply_edits(detected, joint_edits(store), names, vertices, com, JointSettings(), axes)
     for jt in joints:  # a nut or washer on an oblique fastener leaves along the same axis
         if jt.axis == OWN and jt.kind != "hole" and not np.any(axes[jt.other]):
@@ -305,6 +307,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     if marks is None:
         marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume,
                               cache.setdefault("declined", []))
+    marks = [*marks, *held_nuts(parts, joints, rel.IF, {m[0] for m in marks})]
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
                      ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks,
                      kept)

@@ -19,7 +19,7 @@ from dspstudio.core.threads import with_threads
 from dspstudio.store import PartRow, ProductRow, Result, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
-MARK_REASONS = ("captive in", "trapped with")  # how the analysis's own permanent labels begin
+MARK_REASONS = ("captive in", "trapped with", "held in")  # the analysis's own permanent labels
 
 
 Mark = tuple[str, str, str]  # (part, host, why): the part is set permanent in the host
@@ -118,6 +118,24 @@ def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np
             continue
         out.append((small.name, big.name, why))
         taken.add(small.name)
+    return out
+
+
+def held_nuts(parts: list, joints: list, if_: np.ndarray, taken: set[str]) -> list[Mark]:
+    """(nut, pocket part, why) for each trapped nut (`core.joints.trap_nuts`) that no direction
+    lets out of its pocket even once its screw is out: it stays in its host for good. Nuts
+    whose permanent label the operator or the name set, or the operator edited, are left."""
+    out = []
+    for jt in joints:
+        if jt.kind != "nut" or jt.pocket < 0 or not jt.captive or jt.source == "operator":
+            continue
+        nut, host = parts[jt.other], parts[jt.pocket]
+        if nut.name in taken or nut.labels.source.get("permanent") in KEPT or edited(nut.labels):
+            continue
+        if not np.any(np.asarray(if_)[:6, jt.pocket, jt.other]):
+            out.append((nut.name, host.name, f"held in {host.name!r}: a nut in a closed pocket "
+                        "(a nut trap) that nothing lets out once its screw is out"))
+            taken = taken | {nut.name}
     return out
 
 
