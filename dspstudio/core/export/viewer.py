@@ -294,7 +294,7 @@ class SceneTopics:
         """Before a trajectory that does not start where the arm is (each motion starts at
         home and ends over the drop bin; the way back is not planned): the arm moved joint by
         joint to its start, on a cosine profile within the workcell's joint velocities, from t.
-        Returns the time it takes (ns), 0 when the arm is there."""
+        Returns the time it takes (ns), 0 when the arm is there (README: the way back)."""
         goal = np.array([start[names.index(n)] if n in names else self.q[i]
                          for i, n in enumerate(self.arm_names)], dtype=float)  # fmt: skip
         delta = goal - self.q
@@ -304,14 +304,11 @@ class SceneTopics:
         vmax = np.asarray(self.scene.wc.vmax if self.scene.wc.vmax is not None
                           else self.scene.wc.arm.velocity, dtype=float)  # fmt: skip
         seconds = float(np.max(np.abs(delta) * np.pi / 2 / (RETURN_SPEED * vmax)))
-        words = "the robot goes back (joint by joint, a path dspstudio does not plan or check)"
-        self._parts(t, now=None, words=words)
         start_q = self.q.copy()
         for s in [*np.arange(0.0, seconds, 1.0 / RATE_HZ), seconds]:
             q = start_q + delta * (1 - np.cos(np.pi * s / seconds)) / 2
             self._sample(t + int(round(s * 1e9)), q)
         self.q = goal
-        self._parts(self.at, now=None, words="")
         return self.at - t
 
     def human_step(self, t: int, seconds_ns: int, number: int, part: int, name: str,
