@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from dspstudio.core.export.render import png_bytes, rasterize
-from dspstudio.core.export.viewer import WORLD, _origin
+from dspstudio.core.export.viewer import WORLD, urdf_origin
 
 ROBOT_COLOUR = (0.86, 0.86, 0.88)
 LIGHT = np.array([0.35, -0.45, 0.82])
@@ -64,23 +64,25 @@ class Played:
 
 
 def _matrix(tr) -> np.ndarray:
+    """(4, 4) of a geometry_msgs Transform."""
+    return _posed_frame(tr.translation, tr.rotation)
+
+
+def _pose_matrix(p) -> np.ndarray:
+    """(4, 4) of a geometry_msgs Pose."""
+    return _posed_frame(p.position, p.orientation)
+
+
+def _posed_frame(t, q) -> np.ndarray:
     from dspstudio.core.robot.workcell import transform
 
-    q = tr.rotation
     x, y, z, w = q.x, q.y, q.z, q.w
     R = np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])  # fmt: skip
-    return transform((tr.translation.x, tr.translation.y, tr.translation.z), R)
-
-
-def _pose_matrix(p) -> np.ndarray:
-    class T:  # a Pose read as a Transform
-        translation, rotation = p.position, p.orientation
-
-    return _matrix(T)
+    return transform((t.x, t.y, t.z), R)
 
 
 def play(path: str | Path) -> Played:
@@ -152,7 +154,7 @@ def _robot_shapes(urdf: str):
             g = col.find("geometry")
             if g is None:
                 continue
-            T = _origin(col)
+            T = urdf_origin(col)
             if (s := g.find("sphere")) is not None:
                 out.append((link.get("name"), "sphere", (float(s.get("radius")),), T))
             elif (c := g.find("cylinder")) is not None:

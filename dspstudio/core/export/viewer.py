@@ -94,7 +94,8 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
-def _origin(el) -> np.ndarray:
+def urdf_origin(el) -> np.ndarray:
+    """(4, 4) of a URDF element's <origin> (identity without one)."""
     o = el.find("origin")
     xyz = [0.0] * 3 if o is None else [float(v) for v in o.get("xyz", "0 0 0").split()]
     rpy = [0.0] * 3 if o is None else [float(v) for v in o.get("rpy", "0 0 0").split()]
@@ -132,7 +133,7 @@ def description(wc: Workcell) -> tuple[str, list[Joint]]:
         axis = j.find("axis")
         out.append(Joint(
             j.get("name"), j.get("type"), j.find("parent").get("link"), j.find("child").get("link"),
-            _origin(j), np.array([float(v) for v in (axis.get("xyz") if axis is not None
+            urdf_origin(j), np.array([float(v) for v in (axis.get("xyz") if axis is not None
                                                      else "1 0 0").split()]),
         ))  # fmt: skip
     return ET.tostring(root, encoding="unicode"), out
