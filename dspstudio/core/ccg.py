@@ -78,7 +78,7 @@ def removable(
     ok[:, inp.root] = False
     af = alive.astype(np.float32)
     if order:
-        free = np.einsum("si,vji->svj", af, inp._block_noself, optimize=True) == 0
+        free = (af @ inp._block_flat).reshape(len(af), inp.n, -1) == 0  # [s, v, j]
         ok &= free.any(-1) | inp.flexible[None, :]
     if stable:
         ok &= (af @ inp._touch_f) > 0

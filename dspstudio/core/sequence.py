@@ -148,6 +148,9 @@ class PlanInput:
         self._adj = (self.ct | self.ct.T) & ~eye
         self._touch_f = (self.ct & ~eye).astype(np.float32)
         self._block_noself = ((~self.if_) & ~eye[None]).transpose(2, 0, 1).astype(np.float32)
+        # the same as one (N, N * J) matrix: the alive parts that block each part along each
+        # direction are one BLAS product for any batch (an einsum paid its path every call)
+        self._block_flat = np.ascontiguousarray(self._block_noself.reshape(n * len(self.if_), n).T)
         # motion index per part, for the motion check: own[k, m] = motion m moves part k
         if self.motion is not None:
             m = self.motion

@@ -199,11 +199,11 @@ def _depth_first(inp: PlanInput, rng: np.random.Generator,
     dead: set[bytes] = set()
     alive = np.ones(n, dtype=bool)
     order: list[int] = []
-    deepest = alive.copy()
+    deepest, depth = alive.copy(), 0
     stack = [_next_parts(inp, alive, rng)]
     while stack and budget > 0:
-        if alive.sum() < deepest.sum():
-            deepest = alive.copy()
+        if len(order) > depth:  # a state deeper than any yet: its parts left
+            deepest, depth = alive.copy(), len(order)
         if len(order) == n - 1:
             return np.array([*order, inp.root], dtype=np.int64), ~alive
         options = stack[-1]
@@ -231,8 +231,8 @@ def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> 
     root through the contacts, as CCGI picks, so the rest stays connected."""
     ok = removable(inp, alive[None, :], order=True, stable=True, motion=True)[0]
     options = np.flatnonzero(ok)
-    if not len(options):
-        return []
+    if len(options) < 2:
+        return options.tolist()
     dist = bfs_distance(inp._adj, alive[None, :], inp.root)[0]
     dist = np.where(dist < 0, inp.n + 1, dist)[options]
     key = dist + rng.random(len(options)) * 0.5  # random among equally far
