@@ -406,9 +406,11 @@ def _check_is_store(path: Path) -> None:
         raise DspError(f"{problem} (an SQLite file of another program); {fix}")
 
 
-def read_only_message(path: Path) -> str:
-    return (f"cannot open {path}: the file or its folder is read-only and SQLite needs to write "
-            "its -shm/-wal files beside it; make it writable or copy the store to a writable "
+def read_only_message(path: Path, verb: str = "open") -> str:
+    """What to say of a store that cannot be written where it is (SQLite writes its -wal and
+    -shm files beside it, even to read)."""
+    return (f"cannot {verb} {path}: the file or its folder is read-only (SQLite writes its "
+            "-wal and -shm files beside it); make it writable or copy the store to a writable "
             "folder")
 
 
@@ -657,8 +659,7 @@ class Store:
         detail = str(exc.orig)
         verb = "write" if writing else "read"
         if "readonly" in detail or "read-only" in detail or read_only_place(self.path):
-            return (f"cannot {verb} {self.path}: the file or its folder is read-only; make it "
-                    "writable or copy the store to a writable folder")
+            return read_only_message(self.path, verb)
         if "locked" in detail or "busy" in detail:
             return (f"cannot {verb} {self.path}: another process has held it locked for "
                     f"{BUSY_TIMEOUT_MS // 1000} s; wait for it to finish, or stop it")

@@ -188,12 +188,12 @@ RIGID_HEADS = """
     leg lever link lug manifold mandrel mast nozzle paddle pedestal pillar pivot plunger
     post profile rail rib rocker saddle seat shell shoe skid sled slide slider socket spindle
     spine spoke stand stop strut support tab tower track tray trolley truss upright wedge wing
-    yoke adapter adaptor coupling body case casing crank yoke carrier holder mount bracket
+    yoke adapter adaptor coupling body case casing crank carrier holder mount bracket
     block housing rod shaft roller wheel cap cover lid panel plate spacer standoff shim
     halter halterung träger traeger winkel gehäuse gehaeuse deckel platte leiste schiene hebel
     griff rahmen sockel flansch buchse
-    support plaque capot couvercle boîtier boitier bride levier poignée poignee cadre socle
-    supporto piastra coperchio staffa leva maniglia telaio base
+    plaque capot couvercle boîtier boitier bride levier poignée poignee cadre socle
+    supporto piastra coperchio staffa leva maniglia telaio
     soporte placa tapa cubierta palanca manija marco carcasa brida
 """.split()
 ROMANCE_HEADS = """

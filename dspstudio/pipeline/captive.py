@@ -31,9 +31,10 @@ def is_mark(source: dict) -> bool:
     return source.get("permanent") == "inferred" and why.startswith(MARK_REASONS)
 
 
-def edited(labels: Labels) -> bool:
-    """Whether the operator edited any of a part's labels: an inference then leaves it."""
-    return "operator" in labels.source.values()
+def edited(source: dict) -> bool:
+    """Whether the operator edited any of a part's labels (its label source): an inference
+    then leaves it."""
+    return "operator" in source.values()
 
 
 def mark_holds(part, by_name: dict) -> bool:
@@ -42,7 +43,7 @@ def mark_holds(part, by_name: dict) -> bool:
     part drops its marks): its host is there, neither is a fastener nor flexible (no pair of
     those is captive), and the operator has not edited the part since."""
     host = by_name.get(part.labels.source.get("host"))
-    if host is None or edited(part.labels):
+    if host is None or edited(part.labels.source):
         return False
     if part.labels.flexible or host.labels.flexible:
         return False
@@ -112,7 +113,7 @@ def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np
             continue
         why = (f"captive in {big.name!r}: neither can leave the other along any direction, so "
                "they come out as one piece")
-        if edited(small.labels):  # the operator's edit stands; what it would do is said
+        if edited(small.labels.source):  # the operator's edit stands; what it would do is said
             if declined is not None and small.name not in {d[0] for d in declined}:
                 declined.append((small.name, big.name, why))
             continue
@@ -130,7 +131,8 @@ def held_nuts(parts: list, joints: list, if_: np.ndarray, taken: set[str]) -> li
         if jt.kind != "nut" or jt.pocket < 0 or not jt.captive or jt.source == "operator":
             continue
         nut, host = parts[jt.other], parts[jt.pocket]
-        if nut.name in taken or nut.labels.source.get("permanent") in KEPT or edited(nut.labels):
+        source = nut.labels.source
+        if nut.name in taken or source.get("permanent") in KEPT or edited(source):
             continue
         if not np.any(np.asarray(if_)[:6, jt.pocket, jt.other]):
             out.append((nut.name, host.name, f"held in {host.name!r}: a nut in a closed pocket "
@@ -155,8 +157,8 @@ def trapped_marks(store: Store, volume: dict[int, float], result: Result | None 
     out: list[Mark] = []
     for group, host, free in trapped_groups(inp, vol):
         others = [k for k in group if k != host]
-        if any(source[inp.names[k]].get("permanent") in KEPT
-               or "operator" in source[inp.names[k]].values() for k in others):
+        if any(source[inp.names[k]].get("permanent") in KEPT or edited(source[inp.names[k]])
+               for k in others):
             continue
         why = (f"trapped with {inp.names[host]!r}: the {len(group)} parts lock each other one "
                f"by one but leave together along {' or '.join(free)}, so they come out as one "

@@ -307,12 +307,9 @@ def viewer_scene(store: Store, workcell: str):
     """The workcell and the analysed parts (matrix order) the MCAP's viewer topics show."""
     from dspstudio.core.export.viewer import ViewerScene
     from dspstudio.core.robot.workcell import load_workcell
-    from dspstudio.pipeline.analysis import load_relations
-    from dspstudio.pipeline.verify import workcell_of
+    from dspstudio.pipeline.verify import analysed_parts, workcell_of
 
-    ids = [int(i) for i in load_relations(store, allow_stale=True).arrays["parts"]]
-    by_id = {p.id: p for p in store.load_assembly().parts}
-    return ViewerScene(load_workcell(workcell_of(workcell, None)), [by_id[i] for i in ids])
+    return ViewerScene(load_workcell(workcell_of(workcell, None)), analysed_parts(store))
 
 
 def _stage_guide(

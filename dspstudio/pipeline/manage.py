@@ -16,7 +16,14 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from dspstudio.errors import DspError
-from dspstudio.store import SUFFIX, Store, check_name, list_products, read_only_place
+from dspstudio.store import (
+    SUFFIX,
+    Store,
+    check_name,
+    list_products,
+    read_only_message,
+    read_only_place,
+)
 
 LOCK_TIMEOUT_S = 0.5  # how long delete and rename wait for other connections to let go
 
@@ -41,8 +48,7 @@ def _alone(path: Path) -> Iterator[sqlite3.Connection]:
             con.execute("BEGIN EXCLUSIVE")
         except sqlite3.OperationalError as exc:
             if read_only_place(path):
-                raise DspError(f"cannot change {path}: the file or its folder is read-only; make "
-                               "it writable first") from None
+                raise DspError(read_only_message(path, "change")) from None
             raise DspError(
                 f"{path.stem} is open in another process (a TUI or a running command); close it "
                 f"there first ({exc})"

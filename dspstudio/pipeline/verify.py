@@ -50,6 +50,14 @@ def workcell_of(recorded: str | None, given: str | Path | None) -> str | None:
     return recorded
 
 
+def analysed_parts(store: Store) -> list:
+    """The parts the stored analysis covers, in its matrix order: the parts `simulate` placed
+    in its collision worlds (and the MCAP's viewer topics show)."""
+    ids = [int(i) for i in load_relations(store, allow_stale=True).arrays["parts"]]
+    by_id = {p.id: p for p in store.load_assembly().parts}
+    return [by_id[i] for i in ids]
+
+
 def verify_segments(
     store: Store,
     segments: list[Segment],
@@ -58,15 +66,13 @@ def verify_segments(
 ) -> list[str]:
     """Violations of segments whose part and removed parts are part ids (as `read_segments`
     gives them), against the store's parts in matrix order placed as `simulate` placed them."""
-    ids = [int(i) for i in load_relations(store, allow_stale=True).arrays["parts"]]
-    index = {pid: k for k, pid in enumerate(ids)}
+    parts = analysed_parts(store)
+    index = {p.id: k for k, p in enumerate(parts)}
     unknown = sorted({s.part for s in segments if s.part is not None} - set(index))
     if unknown:
         raise DspError(f"the MCAP moves part id {unknown[0]}, which is not among the analysed "
                        f"parts of {store.name}; verify it against the product it was exported "
                        "from (-p PRODUCT)")  # fmt: skip
-    by_id = {p.id: p for p in store.load_assembly().parts}
-    parts = [by_id[i] for i in ids]
     scene = [replace(seg, part=None if seg.part is None else index[seg.part],
                      removed={index[i] for i in seg.removed if i in index})
              for seg in segments]  # fmt: skip

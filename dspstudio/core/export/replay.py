@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.core.export.mcap import pose_matrix
 from dspstudio.core.export.render import png_bytes, rasterize
 from dspstudio.core.export.viewer import WORLD, urdf_origin
 
@@ -65,24 +66,14 @@ class Played:
 
 def _matrix(tr) -> np.ndarray:
     """(4, 4) of a geometry_msgs Transform."""
-    return _posed_frame(tr.translation, tr.rotation)
+    t, q = tr.translation, tr.rotation
+    return pose_matrix([t.x, t.y, t.z, q.w, q.x, q.y, q.z])
 
 
 def _pose_matrix(p) -> np.ndarray:
     """(4, 4) of a geometry_msgs Pose."""
-    return _posed_frame(p.position, p.orientation)
-
-
-def _posed_frame(t, q) -> np.ndarray:
-    from dspstudio.core.robot.workcell import transform
-
-    x, y, z, w = q.x, q.y, q.z, q.w
-    R = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
-    return transform((t.x, t.y, t.z), R)
+    t, q = p.position, p.orientation
+    return pose_matrix([t.x, t.y, t.z, q.w, q.x, q.y, q.z])
 
 
 def play(path: str | Path) -> Played:

@@ -220,9 +220,7 @@ class ViewerScene:
     triangles: int = PART_TRIANGLES
 
     def product_poses(self) -> list[np.ndarray]:
-        allv = np.concatenate([p.vertices for p in self.parts])
-        bbox = np.stack([allv.min(axis=0), allv.max(axis=0)])
-        return [slot.product_pose(bbox) for slot in self.wc.slots]
+        return self.wc.product_poses([p.vertices for p in self.parts])
 
 
 @dataclass

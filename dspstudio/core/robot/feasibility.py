@@ -537,10 +537,8 @@ def _parts_of(job: SimJob) -> list[Part]:
 
 def build_worlds(wc: Workcell, parts: list[Part]) -> list[CollisionWorld]:
     """One CollisionWorld per slot with the whole product placed on that slot's jig."""
-    allv = np.concatenate([p.vertices for p in parts])
-    bbox = np.stack([allv.min(axis=0), allv.max(axis=0)])
     geo = [(p.vertices, p.faces) for p in parts]
-    return [CollisionWorld(wc, geo, slot.product_pose(bbox)) for slot in wc.slots]
+    return [CollisionWorld(wc, geo, T) for T in wc.product_poses([p.vertices for p in parts])]
 
 
 _CACHE: dict[str, tuple] = {}

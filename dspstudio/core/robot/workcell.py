@@ -364,6 +364,13 @@ class Workcell:
             (0.0, 0.0, tool.tcp_length)
         )
 
+    def product_poses(self, vertices: list[np.ndarray]) -> list[np.ndarray]:
+        """(4, 4) world pose of the product frame on each slot's jig, for the product whose
+        parts have these vertices (its bounding box sits on the jig)."""
+        allv = np.concatenate(vertices)
+        bbox = np.stack([allv.min(axis=0), allv.max(axis=0)])
+        return [slot.product_pose(bbox) for slot in self.slots]
+
     def obstacles(self) -> list[Box]:
         """Fixed boxes of the workcell: table, every jig block, rack, drop bin."""
         jigs = [
