@@ -90,6 +90,19 @@ def pack_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+
+@contextmanager
+def sigint_deferred() -> Iterator[None]:
+    """Ctrl-C held back while the block runs (in the main thread), then delivered as usual."""
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        if main:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
 class StoredValueError(Exception):
     """A stored value whose bytes no longer read back: the file is damaged."""
 
@@ -593,14 +606,8 @@ class Store:
     def close(self) -> None:
         # Ctrl-C while SQLite closes its connections would be logged by the pool as a
         # traceback: the signal waits until they are closed, then interrupts as usual
-        main = threading.current_thread() is threading.main_thread()
-        if main:
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
+        with sigint_deferred():
             self.engine.dispose()
-        finally:
-            if main:
-                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
     def __enter__(self) -> Store:
         return self
@@ -612,8 +619,17 @@ class Store:
     def session(self) -> Iterator[Session]:
         """One transaction: committed on success, rolled back on any exception."""
         try:
-            with Session(self.engine) as s, s.begin():
-                yield s
+            with Session(self.engine) as s:
+                transaction = s.begin()
+                try:
+                    yield s
+                except BaseException:
+                    transaction.rollback()
+                    raise
+                # a Ctrl-C between SQLite's commit and the session's after-commit hooks would
+                # leave the command unaware that its result is saved: the signal waits for them
+                with sigint_deferred():
+                    transaction.commit()
         except DatabaseError as exc:
             raise DspError(self._problem(exc, writing=True)) from None
         except UNREADABLE as exc:
