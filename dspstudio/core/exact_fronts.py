@@ -1,0 +1,510 @@
+"""Exact Pareto fronts over the reachable removal states: multi-objective dynamic programming.
+
+Label setting, backwards from the state {root}: a node is a removal state (with efficiency,
+also the part removed just before it; with allocability, also the phase of the human span),
+and its labels are the non-dominated costs of the rest of the removal from it, each with a
+back pointer (the part removed next and the label of the child it leads to). The front of the
+whole product is the labels of its first node; every point comes with a witness sequence.
+
+Nodes and costs, per removal of part a from state s into state s - a (METHOD section 4):
+  d   max(load(s, a), label)                       (minimax: the worst step)
+  p   -(N - t) [a is a value part] + label         (t parts removed before)
+  e   pair(l, a) + label, l the part removed just before: a tool change between whoever
+      does l and whoever does a (robot tool or "human", decided per state by
+      `robot_layers`), and the travel between their centres
+  a   the phase of the span of the human steps: 0 before the first human step, 1 within the
+      span (each step counts one), 2 after its last (only robot steps follow)
+so the fronts hold with the human fallback (who takes a part out depends on the order) too.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dspstudio.core.exact import (
+    ExactLimit,
+    States,
+    _codes,
+    _load,
+    _root_code,
+    _size,
+    robot_layers,
+)
+from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanInput, PlanSettings, evaluate
+from dspstudio.progress import Progress, null_progress
+
+MAX_LABELS = 60_000_000  # labels held over all layers (their back pointers) by default
+BYTES_PER_LABEL = 48  # back pointers of every layer, values and keys of two layers
+_BLOCK = 1 << 21  # candidate labels pruned at once
+
+# (phase before, phase after, cost) of a robot step and of a human step
+_ROBOT_STEP = ((0, 0, 0.0), (1, 1, 1.0), (2, 2, 0.0))
+_HUMAN_STEP = ((0, 1, 1.0), (0, 2, 0.0), (1, 1, 1.0), (1, 2, 0.0))
+
+
+@dataclass
+class Front:
+    """The exact Pareto front of some objectives over every available sequence.
+
+    objectives : letters in "depa" order (e.g. "de", "depa")
+    F          : (n, k) normalised objective values, sorted lexicographically
+    sequences  : (n, N) int, one witness sequence per point (PlanInput order, root last)
+    labels     : labels created over all layers; seconds: the DP's time
+    """
+
+    objectives: str
+    F: np.ndarray
+    sequences: np.ndarray
+    labels: int
+    seconds: float
+
+
+def canonical(objectives: str) -> str:
+    """The objective letters in "depa" order, each once (DspError-free: callers check)."""
+    return "".join(c for c in "depa" if c in objectives)
+
+
+def _runs(group: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The rows sorted by group and then by the first k - 1 columns (integer-valued, as labels
+    hold them, packed with the group into one int64 key: one sort), and where each run of
+    equal keys starts; None when they do not pack."""
+    n, k = V.shape
+    key = group.astype(np.int64) - int(group.min())
+    span = int(key.max()) + 1
+    for j in range(k - 1):
+        c = V[:, j]
+        lo = float(c.min())
+        r = int(c.max() - lo) + 1
+        if span * r >= 2**62 or not np.array_equal(c, np.round(c)):
+            return None
+        key = key * r + (c - lo).astype(np.int64)
+        span *= r
+    order = np.argsort(key)
+    ks = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
+    return order, starts
+
+
+def nondominated(group: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Indices of the rows of V (n, k) not dominated by a row of the same group (all minimised;
+    equal rows kept once), in no particular order."""
+    n, k = V.shape
+    if not n:
+        return np.zeros(0, dtype=np.int64)
+    runs = _runs(group, V)
+    if runs is None:  # general columns: a lexicographic sort, each distinct row a run
+        order = np.lexsort((*(V[:, j] for j in range(k - 1, -1, -1)), group))
+        gs, Ws = group[order], V[order]
+        new = np.concatenate([[True], (gs[1:] != gs[:-1]) | (Ws[1:] != Ws[:-1]).any(1)])
+        rep = order[new]
+    else:  # of rows equal but in the last column only the least can be non-dominated
+        order, starts = runs
+        last = V[order, -1]
+        least = np.minimum.reduceat(last, starts)
+        run = np.cumsum(np.isin(np.arange(n), starts)) - 1
+        at = np.flatnonzero(last == least[run])
+        first = np.concatenate([[True], run[at[1:]] != run[at[:-1]]])
+        rep = order[at[first]]
+    # rep: one row per run, by group then lexicographically. The least row of each group is
+    # non-dominated; it removes the rows it dominates, and the least row alive is the next
+    # pivot. Columns kept apart and compacted each pass: most groups are done in a few passes
+    g = group[rep]
+    cols = [np.ascontiguousarray(V[rep, j]) for j in range(k)]
+    pos = rep
+    kept = []
+    while len(pos):
+        head = np.ones(len(g), dtype=bool)
+        head[1:] = g[1:] != g[:-1]
+        kept.append(pos[head])
+        if k == 1:
+            break
+        gid = np.cumsum(head) - 1
+        heads = np.flatnonzero(head)
+        alive = np.zeros(len(g), dtype=bool)  # better than the pivot in some column
+        for c in cols:
+            alive |= c < c[heads][gid]
+        g, pos = g[alive], pos[alive]
+        cols = [c[alive] for c in cols]
+    return np.concatenate(kept)
+
+
+def exact_front(
+    inp: PlanInput,
+    st: States,
+    objectives: str,
+    settings: PlanSettings | None = None,
+    max_labels: int = MAX_LABELS,
+    progress: Progress = null_progress,
+    incumbents: np.ndarray | None = None,
+) -> Front:
+    """The exact Pareto front of `objectives` (letters of "depa") over the sequences through the
+    reachable states `st`, each point with a witness sequence that `evaluate` confirms.
+
+    Bounded: a label whose every completion is matched or beaten by a known available sequence
+    (its rest's costs plus the least cost of any way into its node, per objective) is dropped,
+    and those sequences join the front. `incumbents` (m, N) are such sequences; by default each
+    objective's exact optimum. ExactLimit (a DspError naming the count and the memory) when
+    more than `max_labels` labels would be held.
+    """
+    t0 = time.perf_counter()
+    obj = canonical(objectives)
+    N, k = inp.n, len(obj)
+    if not st.complete:
+        return Front(obj, np.zeros((0, k)), np.zeros((0, N), dtype=np.int64), 0, 0.0)
+    with_e, with_a = "e" in obj, "a" in obj
+    NL = N + 1 if with_e else 1  # the part removed just before (N: none yet)
+    P = 3 if with_a else 1
+    robot = robot_layers(inp, st) if (with_e or with_a) else None
+    codes = _codes(inp, robot) if with_e else None
+    d_max = inp.dist.max()
+    travel = inp.dist / (2 * N * d_max) if d_max > 0 else np.zeros((N, N))
+    change = 1.0 / (2 * (N - 1))
+    value = np.asarray(inp.value, dtype=bool)
+    # label columns: the integer-valued objectives first, efficiency (a float) last
+    inner = "".join(c for c in obj if c != "e") + ("e" if with_e else "")
+    col = {c: j for j, c in enumerate(inner)}
+    U, U_seq = _incumbents(inp, st, inner, incumbents, settings)
+    lower = _prefix_bounds(inp, st, inner, codes, travel, change)
+
+    # layer N - 1: only the root is left, its own step ends the plan
+    last = st.removable(N - 2) if N >= 2 else np.zeros((1, N), dtype=bool)
+    lasts = np.flatnonzero(last.any(0)) if with_e else np.array([0])
+    lk, lv = [], []
+    for ph in range(P):
+        if with_a:  # a human root closes an open span; a robot root cannot
+            ok = (ph != 2) if inp.manual[inp.root] else (ph != 1)
+            if not ok:
+                continue
+        v = np.zeros((len(lasts), k))
+        if with_e:
+            code_l = codes[-1][0, lasts]
+            v[:, col["e"]] = (code_l != _root_code(inp)) * change + travel[lasts, inp.root]
+        lk.append(lasts * P + ph)
+        lv.append(v)
+    lk = np.concatenate(lk)
+    lv = np.concatenate(lv)
+    o = np.argsort(lk, kind="stable")
+    lk, lv = lk[o], lv[o]
+    pointers: list[tuple[np.ndarray, np.ndarray]] = [None] * (N - 1)  # type: ignore[list-item]
+    total = len(lk)
+
+    for t in range(N - 2, -1, -1):
+        progress(N - 2 - t, N - 1, f"exact Pareto front {obj}: {total:,} labels")
+        K, R = st.keys[t], st.removable(t)
+        # edges: (state, part removed, child state) with the costs that do not depend on l
+        s_idx, a_idx = np.nonzero(R)
+        order = np.argsort(s_idx, kind="stable")
+        s_idx, a_idx = s_idx[order], a_idx[order]
+        child = np.empty(len(s_idx), dtype=np.int64)
+        W = K.shape[1]
+        for a in np.unique(a_idx):
+            sel = a_idx == a
+            m = np.zeros(W, dtype=np.uint64)
+            m[a // 64] = np.uint64(1) << np.uint64(a % 64)
+            child[sel] = st.index(t + 1, K[s_idx[sel]] & ~m)
+        load = np.zeros(len(s_idx))
+        if "d" in obj:
+            for a in np.unique(a_idx):
+                sel = a_idx == a
+                load[sel] = _load(inp, K[s_idx[sel]], int(a))
+        pcost = -(N - t) * value[a_idx].astype(float)
+        rob = robot[t + 1][child, a_idx] if robot is not None else np.ones(len(s_idx), bool)
+        code_a = codes[t + 1][child, a_idx] if with_e else None
+        e_lo = np.searchsorted(s_idx, np.arange(len(K)), side="left")
+        e_hi = np.searchsorted(s_idx, np.arange(len(K)), side="right")
+        # nodes of layer t: (state, part removed into it) pairs, each with its phases
+        if with_e and t > 0:
+            sp, ap = np.nonzero(st.removable(t - 1))
+            cp = np.empty(len(sp), dtype=np.int64)
+            Kp = st.keys[t - 1]
+            for a in np.unique(ap):
+                sel = ap == a
+                m = np.zeros(W, dtype=np.uint64)
+                m[a // 64] = np.uint64(1) << np.uint64(a % 64)
+                cp[sel] = st.index(t, Kp[sp[sel]] & ~m)
+            sl = np.unique(cp * NL + ap)
+            n_s, n_l = sl // NL, sl % NL
+        else:
+            n_s = np.arange(len(K))
+            n_l = np.full(len(K), N if with_e else 0)
+        # arcs: node x phase x edge of its state x phase after
+        trans = []
+        for robot_step, table in ((True, _ROBOT_STEP), (False, _HUMAN_STEP)):
+            for ph, ph2, cost in (table if with_a else ((0, 0, 0.0),)):
+                if not with_a and not robot_step:
+                    continue
+                trans.append((robot_step, ph, ph2, cost))
+        arc_node, arc_edge, arc_ph2, arc_acost = [], [], [], []
+        per = e_hi[n_s] - e_lo[n_s]
+        ni = np.repeat(np.arange(len(n_s)), per)
+        ej = np.repeat(e_lo[n_s] - np.cumsum(per) + per, per) + np.arange(len(ni))
+        for robot_step, ph, ph2, cost in trans:
+            ok = rob[ej] == robot_step if with_a else np.ones(len(ej), dtype=bool)
+            arc_node.append((ni[ok] * P + ph))
+            arc_edge.append(ej[ok])
+            arc_ph2.append(np.full(int(ok.sum()), ph2))
+            arc_acost.append(np.full(int(ok.sum()), cost))
+        arc_node = np.concatenate(arc_node)  # index into nodes x phases
+        arc_edge = np.concatenate(arc_edge)
+        arc_ph2 = np.concatenate(arc_ph2)
+        arc_acost = np.concatenate(arc_acost)
+        o = np.argsort(arc_node, kind="stable")
+        arc_node, arc_edge, arc_ph2, arc_acost = (x[o] for x in (arc_node, arc_edge, arc_ph2,
+                                                                  arc_acost))
+        ckey = (child[arc_edge] * NL + (a_idx[arc_edge] if with_e else 0)) * P + arc_ph2
+        lo = np.searchsorted(lk, ckey, side="left")
+        cnt = np.searchsorted(lk, ckey, side="right") - lo
+        # the pair cost of each arc (l -> a), with efficiency
+        if with_e:
+            nl = n_l[arc_node // P]
+            has = nl < N
+            between = np.zeros(len(arc_node))
+            e_sel = arc_edge[has]
+            code_l = codes[t][n_s[arc_node[has] // P], nl[has]]
+            between[has] = ((code_l != code_a[e_sel]) * change
+                            + travel[nl[has], a_idx[e_sel]])  # fmt: skip
+        # candidates in blocks of whole nodes
+        csum = np.cumsum(cnt)
+        n_cand = int(csum[-1]) if len(csum) else 0
+        node_key = (n_s * NL + n_l)  # (node) -> key without phase
+        new_k, new_v, new_a, new_c = [], [], [], []
+        start = 0
+        while start < len(arc_node):
+            base = int(csum[start - 1]) if start else 0
+            stop = int(np.searchsorted(csum, base + _BLOCK, side="right"))
+            stop = max(stop, start + 1)
+            if stop < len(arc_node):  # end on a node boundary
+                stop = int(np.searchsorted(arc_node, arc_node[stop - 1], side="right"))
+            sl_ = slice(start, stop)
+            c = cnt[sl_]
+            m = int(c.sum())
+            if m:
+                pi = np.repeat(np.arange(start, stop), c)
+                li = np.repeat(lo[sl_] - np.cumsum(c) + c, c) + np.arange(m)
+                ed = arc_edge[pi]
+                V = lv[li].copy()
+                if "d" in obj:
+                    V[:, col["d"]] = np.maximum(load[ed], V[:, col["d"]])
+                if "p" in obj:
+                    V[:, col["p"]] += pcost[ed]
+                if with_e:
+                    V[:, col["e"]] += between[pi]
+                if with_a:
+                    V[:, col["a"]] += arc_acost[pi]
+                V = np.round(V, 12)
+                gk = arc_node[pi]
+                keep = nondominated(gk, V)
+                an = arc_node[pi[keep]]
+                new_k.append(node_key[an // P] * P + an % P)
+                new_v.append(V[keep])
+                new_a.append(a_idx[ed[keep]].astype(np.int16))
+                new_c.append(li[keep])
+            start = stop
+        if new_k:
+            lk, lv = np.concatenate(new_k), np.concatenate(new_v)
+            pa, pc = np.concatenate(new_a), np.concatenate(new_c)
+        else:
+            lk, lv = np.zeros(0, dtype=np.int64), np.zeros((0, k))
+            pa, pc = np.zeros(0, dtype=np.int16), np.zeros(0, dtype=np.int64)
+        o = np.argsort(lk, kind="stable")
+        lk, lv, pa, pc = lk[o], lv[o], pa[o], pc[o]
+        if len(U) and len(lk):
+            live = ~_matched(U, _bound(inp, inner, lower[t], lk, lv, NL, P))
+            lk, lv, pa, pc = lk[live], lv[live], pa[live], pc[live]
+        pointers[t] = (pa, pc)
+        total += len(lk)
+        if total > max_labels:
+            raise ExactLimit(
+                f"the exact {obj} Pareto front needs more than {max_labels:,} labels "
+                f"({total:,} after {N - 1 - t} of {N - 1} removals, {n_cand:,} candidates in "
+                f"the last), which would need at least {_size(total * BYTES_PER_LABEL)}",
+                st.count, False, total * BYTES_PER_LABEL)
+        if not len(lk):
+            break
+    # the first node: the whole product, nothing removed before, no human step yet (phase 0)
+    start = np.flatnonzero(lk % P == 0)
+    F = np.concatenate([_scaled(inp, inner, lv[start]), U])
+    keep = nondominated(np.zeros(len(F), dtype=np.int64), F)
+    seqs = np.empty((len(keep), N), dtype=np.int64)
+    for r, i in enumerate(keep):
+        if i >= len(start):  # a known sequence no label beats
+            seqs[r] = U_seq[i - len(start)]
+            continue
+        seq, li = [], int(start[i])
+        for t in range(N - 1):
+            pa, pc = pointers[t]
+            seq.append(int(pa[li]))
+            li = int(pc[li])
+        seqs[r] = [*seq, inp.root]
+    F = F[keep][:, [col[c] for c in obj]]
+    o = np.lexsort([F[:, j] for j in range(k - 1, -1, -1)])
+    F, seqs = F[o], seqs[o]
+    _confirm(inp, obj, F, seqs, settings)
+    return Front(obj, F, seqs, total, time.perf_counter() - t0)
+
+
+def _scaled(inp: PlanInput, inner: str, V: np.ndarray) -> np.ndarray:
+    """Label costs (n, k), columns `inner`, as normalised objective values (rounded to 1e-12)."""
+    N = inp.n
+    F = V.copy()
+    n_pp = int(np.sum(inp.value))
+    for j, c in enumerate(inner):
+        if c == "d":
+            F[:, j] = V[:, j] / (12.0 * (N - 1))
+        elif c == "p":  # as _normalise
+            F[:, j] = 1.0 + V[:, j] / sum(range(N - n_pp + 1, N + 1)) if n_pp else 0.0
+        elif c == "a":  # the span over the N - 1 steps (0 with fewer than two human steps)
+            F[:, j] = V[:, j] / (N - 1)
+    return np.round(F, 12)
+
+
+def _incumbents(inp: PlanInput, st: States, inner: str, seqs: np.ndarray | None,
+                settings: PlanSettings | None) -> tuple[np.ndarray, np.ndarray]:
+    """The known available sequences (each objective's exact optimum by default) and their
+    objective values (columns `inner`), the non-dominated ones."""
+    if seqs is None:
+        from dspstudio.core.exact import optimum_over
+
+        found = [optimum_over(inp, st, c, settings).sequence for c in inner]
+        seqs = np.array([q for q in found if q is not None], dtype=np.int64).reshape(-1, inp.n)
+    seqs = np.asarray(seqs, dtype=np.int64).reshape(-1, inp.n)
+    ev = evaluate(inp, seqs, settings)
+    seqs = seqs[ev.available]
+    U = np.round(ev.F[ev.available][:, [OBJECTIVE_KEYS[c] for c in inner]], 12)
+    keep = nondominated(np.zeros(len(U), dtype=np.int64), U)
+    return U[keep], seqs[keep]
+
+
+def _prefix_bounds(inp: PlanInput, st: States, inner: str, codes, travel: np.ndarray,
+                   change: float) -> list[dict[str, np.ndarray]]:
+    """Per layer, the least cost of any removal prefix into each state, per objective (forward
+    DP): "d" and "p" per state (S_t,), "e" per state and last part (S_t, N), "a" per state and
+    phase of the human span (S_t, 3); inf where no prefix leads."""
+    N = inp.n
+    W = st.keys[0].shape[1]
+    value = np.asarray(inp.value, dtype=bool)
+    out = [{} for _ in st.keys]
+    if "d" in inner:
+        out[0]["d"] = np.zeros(1)
+    if "p" in inner:
+        out[0]["p"] = np.zeros(1)
+    if "e" in inner:
+        out[0]["e"] = np.zeros((1, N))  # nothing before: no pair cost into the first step
+    if "a" in inner:
+        out[0]["a"] = np.array([[0.0, np.inf, np.inf]])  # no human step yet
+        robot = robot_layers(inp, st)
+    for t in range(len(st.keys) - 1):
+        K, R = st.keys[t], st.removable(t)
+        S2 = len(st.keys[t + 1])
+        nxt = {c: np.full(S2, np.inf) for c in "dp" if c in inner}
+        if "e" in inner:
+            nxt["e"] = np.full((S2, N), np.inf)
+        if "a" in inner:
+            nxt["a"] = np.full((S2, 3), np.inf)
+        for a in np.flatnonzero(R.any(0)):
+            sel = np.flatnonzero(R[:, a])
+            m = np.zeros(W, dtype=np.uint64)
+            m[a // 64] = np.uint64(1) << np.uint64(a % 64)
+            child = st.index(t + 1, K[sel] & ~m)
+            if "d" in inner:
+                np.minimum.at(nxt["d"], child,
+                              np.maximum(out[t]["d"][sel], _load(inp, K[sel], int(a))))
+            if "p" in inner:
+                np.minimum.at(nxt["p"], child, out[t]["p"][sel] - (N - t) * float(value[a]))
+            if "e" in inner:
+                if t == 0:
+                    val = np.zeros(len(sel))
+                else:
+                    code_a = codes[t + 1][child, a]
+                    pair = (codes[t][sel] != code_a[:, None]) * change + travel[:, a][None, :]
+                    val = (out[t]["e"][sel] + pair).min(1)
+                np.minimum.at(nxt["e"][:, a], child, val)
+            if "a" in inner:
+                rob = robot[t + 1][child, a]
+                for table, who in ((_ROBOT_STEP, rob), (_HUMAN_STEP, ~rob)):
+                    for ph, ph2, cost in table:
+                        np.minimum.at(nxt["a"][:, ph2], child[who],
+                                      out[t]["a"][sel[who], ph] + cost)
+        out[t + 1] = nxt
+    return out
+
+
+def _bound(inp: PlanInput, inner: str, lower: dict[str, np.ndarray], lk: np.ndarray,
+           lv: np.ndarray, NL: int, P: int) -> np.ndarray:
+    """The least normalised objectives of any sequence through each label: its node's least
+    prefix cost combined with the label's cost of the rest."""
+    s = lk // (NL * P)
+    B = lv.copy()
+    for j, c in enumerate(inner):
+        if c == "d":
+            B[:, j] = np.maximum(lower["d"][s], lv[:, j])
+        elif c == "p":
+            B[:, j] = lower["p"][s] + lv[:, j]
+        elif c == "e":
+            last = (lk // P) % NL
+            lo = np.zeros(len(lk))
+            has = last < inp.n
+            lo[has] = lower["e"][s[has], last[has]]
+            B[:, j] = lo + lv[:, j]
+        elif c == "a":
+            B[:, j] = lower["a"][s, lk % P] + lv[:, j]
+    return _scaled(inp, inner, B)
+
+
+def _matched(U: np.ndarray, B: np.ndarray, block: int = 1 << 18) -> np.ndarray:
+    """(n,) bool: some row of U (m, k) is at most B's row (n, k) in every column."""
+    out = np.zeros(len(B), dtype=bool)
+    step = max(1, block // max(1, len(U)))
+    for i in range(0, len(B), step):
+        b = B[i : i + step]
+        out[i : i + step] = (U[None, :, :] <= b[:, None, :] + 1e-12).all(-1).any(-1)
+    return out
+
+
+def _confirm(inp: PlanInput, obj: str, F: np.ndarray, seqs: np.ndarray,
+             settings: PlanSettings | None) -> None:
+    """Each witness sequence is available and scores its point (the DP agrees with `evaluate`)."""
+    if not len(seqs):
+        return
+    ev = evaluate(inp, seqs, settings)
+    cols = [OBJECTIVE_KEYS[c] for c in obj]
+    bad = ~ev.available | (np.abs(ev.F[:, cols] - F) > 1e-9).any(1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise AssertionError(f"exact front {obj} disagrees with evaluate: {F[i]} vs "
+                             f"{ev.F[i, cols]} (available {bool(ev.available[i])})")
+
+
+PAIRS = ("dp", "de", "da", "pa", "ep", "ea")  # the cheap ones first: their witnesses bound the rest
+
+
+def all_fronts(
+    inp: PlanInput,
+    st: States,
+    settings: PlanSettings | None = None,
+    max_labels: int = MAX_LABELS,
+    progress: Progress = null_progress,
+    fronts: tuple[str, ...] = (*PAIRS, "depa"),
+) -> tuple[dict[str, Front], dict[str, str]]:
+    """The exact fronts of `fronts` (each pair of objectives, then all four), each bounded by
+    the witness sequences of the optima and of the fronts before it. Returns the fronts and,
+    for those beyond `max_labels`, why they were skipped."""
+    from dspstudio.core.exact import optimum_over
+
+    known = [r.sequence for c in "depa"
+             if (r := optimum_over(inp, st, c, settings)).sequence is not None]
+    out: dict[str, Front] = {}
+    skipped: dict[str, str] = {}
+    for i, obj in enumerate(fronts):
+        progress(i, len(fronts), f"exact Pareto front {obj}")
+        seeds = np.concatenate([np.asarray(known, dtype=np.int64).reshape(-1, inp.n),
+                                *(f.sequences for f in out.values())])
+        try:
+            out[obj] = exact_front(inp, st, obj, settings, max_labels, incumbents=seeds)
+        except ExactLimit as exc:
+            skipped[obj] = str(exc)
+    progress(len(fronts), len(fronts), "exact Pareto fronts done")
+    return out, skipped
