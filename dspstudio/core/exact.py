@@ -12,14 +12,12 @@ Recurrences, backwards from the state {root}:
   d   best[s] = min_a max(load(s, a), best[s - a])            (minimax over steps)
   p,a best[s] = min_a cost(s, a) + best[s - a]                 (additive)
   e   best[s, l] = min_a pair(l, a) + best[s - a, a]           (l = part removed just before)
-and, for pairs of objectives, the exact Pareto front of each 2-objective projection by the
-same recursion over sets of non-dominated label pairs.
+The exact Pareto fronts of several objectives: core/exact_fronts.py.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from itertools import combinations
 
 import numpy as np
 
@@ -66,6 +64,7 @@ class States:
     seconds: float = 0.0
     _views: list[np.ndarray] = field(default_factory=list, repr=False)
     _robot: list[np.ndarray] | None = field(default=None, repr=False)  # `robot_layers`
+    _cache: dict = field(default_factory=dict, repr=False)  # per-layer tables of the fronts
 
     @property
     def count(self) -> int:
@@ -301,17 +300,6 @@ def _normalise(inp: PlanInput, objective: str, v: float) -> float:
     return v
 
 
-def _pair(inp: PlanInput) -> np.ndarray:
-    """(N, N) the efficiency cost of removing q right after p: tool change and travel."""
-    N = inp.n
-    tc = inp.tool_code
-    pair = (tc[:, None] != tc[None, :]).astype(float) / (2 * (N - 1))
-    d_max = inp.dist.max()
-    if d_max > 0:
-        pair = pair + inp.dist / (2 * N * d_max)
-    return pair
-
-
 # -- who does a step: the robot where a motion of the part is clear, else a human -----------
 
 
@@ -345,32 +333,6 @@ def _codes(inp: PlanInput, robot: list[np.ndarray]) -> list[np.ndarray]:
 
 def _root_code(inp: PlanInput) -> int:
     return inp.human_code if inp.manual[inp.root] else int(inp.tool_code[inp.root])
-
-
-def static_input(inp: PlanInput, st: States) -> PlanInput | None:
-    """The input with each part's agent fixed, when no part's agent depends on the state over
-    the reachable states (a part the robot never can do becomes a manual step); None when one
-    does. Its costs are those of the per-state allocation (the states themselves are `st`'s)."""
-    from dataclasses import replace
-
-    if inp.motion is None:
-        return inp
-    robot = robot_layers(inp, st)
-    pres = [np.unpackbits(K.view(np.uint8), axis=1, count=inp.n, bitorder="little")
-            for K in st.keys]  # fmt: skip
-    ever_r = np.zeros(inp.n, dtype=bool)
-    ever_h = np.zeros(inp.n, dtype=bool)
-    for r, p in zip(robot, pres, strict=True):
-        gone = p == 0  # the states a part's removal can leave
-        ever_r |= (r & gone).any(0)
-        ever_h |= (~r & gone).any(0)
-    if (ever_r & ever_h).any():
-        return None
-    human = ~ever_r & ~inp.manual
-    human[inp.root] = False
-    tasks = ["manual" if h else t for h, t in zip(human, inp.tasks, strict=True)]
-    tools = ["human" if h else t for h, t in zip(human, inp.tools, strict=True)]
-    return replace(inp, tasks=tasks, tools=tools, motion=None)
 
 
 # -- single-objective DP ---------------------------------------------------------------------
@@ -547,167 +509,12 @@ def exact_optimum(
     return optimum_over(inp, st, objective, settings)
 
 
-# -- exact Pareto fronts of 2-objective projections ------------------------------------------
-
-
-def _prune(key: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Indices of the labels not dominated within their key (equal labels kept once)."""
-    if not len(key):
-        return np.zeros(0, dtype=np.int64)
-    x, y = np.round(x, 12), np.round(y, 12)
-    order = np.lexsort((y, x, key))
-    k, yy = key[order], y[order]
-    _, ry = np.unique(yy, return_inverse=True)
-    _, rk = np.unique(k, return_inverse=True)
-    z = ry.astype(np.int64) - rk.astype(np.int64) * (int(ry.max()) + 2)  # groups never mix
-    prev = np.concatenate([[np.iinfo(np.int64).max], np.minimum.accumulate(z)[:-1]])
-    return order[z < prev]
-
-
-def _edge_cost(inp: PlanInput, K: np.ndarray, a: int, objective: str) -> np.ndarray:
-    if objective == "e":
-        return np.zeros(len(K))
-    return _step_cost(inp, K, a, objective)
-
-
-def pareto_front(inp: PlanInput, st: States, pair: str, max_labels: int = PARETO_MAX_LABELS
-                 ) -> np.ndarray:
-    """The exact Pareto front of two objectives (e.g. "dp") over every available sequence.
-
-    (n, 2) float, normalised objective values, sorted by the first. Labels are the
-    non-dominated (x, y) of the rest of the removal from each state (and, with efficiency,
-    each state and the part removed just before it). ExactLimit when a layer would hold more
-    than `max_labels` candidate labels.
-    """
-    x_o, y_o = pair[0], pair[1]
-    N = inp.n
-    if not st.complete:
-        return np.zeros((0, 2))
-    if "e" in pair or "a" in pair:  # their costs depend on who does each step
-        fixed = static_input(inp, st)
-        if fixed is None:
-            raise ExactLimit(
-                f"the {pair} Pareto front is computed for a fixed human/robot allocation, and "
-                "here who takes some parts out depends on the order (the human fallback)",
-                st.count, True, 0)
-        inp = fixed
-    with_last = "e" in pair
-    pe = _pair(inp)
-    comb = {o: (np.maximum if o == "d" else np.add) for o in pair}
-    # labels of the nodes of layer t + 1: node = state index (* N + last part, with e)
-    S_last = len(st.keys[-1])
-    if with_last:
-        nk = (np.arange(S_last)[:, None] * N + np.arange(N)[None, :]).ravel()
-        tx = pe[np.arange(N), inp.root] if x_o == "e" else np.full(N, _terminal(inp, x_o))
-        ty = pe[np.arange(N), inp.root] if y_o == "e" else np.full(N, _terminal(inp, y_o))
-        lk, lx, ly = nk, np.tile(tx, S_last), np.tile(ty, S_last)
-    else:
-        lk = np.arange(S_last)
-        lx = np.full(S_last, _terminal(inp, x_o))
-        ly = np.full(S_last, _terminal(inp, y_o))
-    for t in range(N - 2, -1, -1):
-        K, R = st.keys[t], st.removable(t)
-        # edges of layer t: (state, part, child node key)
-        es, ea, ec = [], [], []
-        for a in range(N):
-            sel = np.flatnonzero(R[:, a])
-            if len(sel):
-                es.append(sel)
-                ea.append(np.full(len(sel), a))
-                ec.append(_children(st, t, a, sel))
-        if not es:
-            return np.zeros((0, 2))
-        es, ea, ec = np.concatenate(es), np.concatenate(ea), np.concatenate(ec)
-        cx = np.concatenate([_edge_cost(inp, K[es[ea == a]], a, x_o) for a in np.unique(ea)])
-        cy = np.concatenate([_edge_cost(inp, K[es[ea == a]], a, y_o) for a in np.unique(ea)])
-        order = np.argsort(ea, kind="stable")  # costs came grouped by part
-        es, ea, ec = es[order], ea[order], ec[order]
-        ckey = ec * N + ea if with_last else ec
-        # the labels of each edge's child node (labels are sorted by node key)
-        lo = np.searchsorted(lk, ckey, side="left")
-        hi = np.searchsorted(lk, ckey, side="right")
-        cnt = hi - lo
-        # nodes of layer t: states, or (state, last part) pairs reached from layer t - 1
-        if with_last and t > 0:
-            Rp = st.removable(t - 1)
-            nodes = []
-            for a in range(N):
-                sel = np.flatnonzero(Rp[:, a])
-                if len(sel):
-                    nodes.append(_children(st, t - 1, a, sel) * N + a)
-            nodes = np.unique(np.concatenate(nodes))
-            n_state, n_last = nodes // N, nodes % N
-        else:
-            nodes = np.arange(len(K)) * (N if with_last else 1)
-            n_state, n_last = np.arange(len(K)), np.full(len(K), -1)
-        # node i x out edge j of its state: edges are grouped by part, so sort them by state
-        eo = np.argsort(es, kind="stable")
-        e_lo = np.searchsorted(es[eo], n_state, side="left")
-        e_hi = np.searchsorted(es[eo], n_state, side="right")
-        per_node = e_hi - e_lo
-        ni = np.repeat(np.arange(len(nodes)), per_node)
-        ej = eo[np.repeat(e_lo - np.cumsum(per_node) + per_node, per_node) + np.arange(len(ni))]
-        total = int(cnt[ej].sum())
-        if total > max_labels:
-            raise ExactLimit(
-                f"the {pair} Pareto front needs more than {max_labels:,} labels in one layer "
-                f"({total:,} at removal {t + 1})", st.count, False, total * 40)
-        # x node-edge pair x child label
-        pi = np.repeat(np.arange(len(ni)), cnt[ej])
-        li = np.repeat(lo[ej] - np.cumsum(cnt[ej]) + cnt[ej], cnt[ej]) + np.arange(total)
-        i_n, j_e = ni[pi], ej[pi]
-        last = n_last[i_n]
-        between = np.where(last >= 0, pe[np.maximum(last, 0), ea[j_e]], 0.0)
-        vx = comb[x_o](cx[j_e] + (between if x_o == "e" else 0.0), lx[li])
-        vy = comb[y_o](cy[j_e] + (between if y_o == "e" else 0.0), ly[li])
-        keep = _prune(nodes[i_n], vx, vy)
-        keep = keep[np.argsort(nodes[i_n][keep], kind="stable")]
-        lk, lx, ly = nodes[i_n][keep], vx[keep], vy[keep]
-    F = np.stack([[_normalise(inp, x_o, v) for v in lx], [_normalise(inp, y_o, v) for v in ly]],
-                 axis=1)
-    F = F[_prune(np.zeros(len(F), dtype=np.int64), F[:, 0], F[:, 1])]
-    return F[np.argsort(F[:, 0], kind="stable")]
-
-
-PAIRS = tuple("".join(p) for p in combinations("depa", 2))
-
-
-def nondominated_2d(F: np.ndarray) -> np.ndarray:
-    """(n, 2) -> the non-dominated rows (duplicates once), sorted by the first column."""
-    F = np.asarray(F, dtype=float).reshape(-1, 2)
-    G = F[_prune(np.zeros(len(F), dtype=np.int64), F[:, 0], F[:, 1])]
-    return G[np.argsort(G[:, 0], kind="stable")]
-
-
-def hypervolume_2d(F: np.ndarray, ref: tuple[float, float] = (1.0, 1.0)) -> float:
-    """Area dominated by the points F (n, 2) (minimised) up to the reference point."""
-    G = nondominated_2d(F)
-    G = G[(G[:, 0] < ref[0]) & (G[:, 1] < ref[1])]
-    if not len(G):
-        return 0.0
-    xs = np.append(G[1:, 0], ref[0])
-    return float(np.sum((xs - G[:, 0]) * (ref[1] - G[:, 1])))
-
-
-def score_front(exact: np.ndarray, found: np.ndarray, tol: float = 1e-9) -> dict:
-    """How a searched front (n, 2) compares with the exact one: hypervolume ratio (reference
-    point (1, 1)) and how many exact Pareto points it holds (within tol)."""
-    found = nondominated_2d(found)
-    hv_exact = hypervolume_2d(exact)
-    hits = sum(bool(len(found)) and bool((np.abs(found - p).max(1) <= tol).any()) for p in exact)
-    return {
-        "exact_points": len(exact),
-        "found_points": int(hits),
-        "hypervolume_ratio": hypervolume_2d(found) / hv_exact if hv_exact > 0 else 1.0,
-    }
-
-
 def all_available(inp: PlanInput, settings: PlanSettings | None = None) -> np.ndarray:
-    """Every available sequence by brute force, for tiny products (N <= 8): (n, N) int."""
+    """Every available sequence by brute force, for tiny products (N <= 9): (n, N) int."""
     from itertools import permutations
 
-    if inp.n > 8:
-        raise DspError("brute force enumeration is for products of at most 8 parts")
+    if inp.n > 9:
+        raise DspError("brute force enumeration is for products of at most 9 parts")
     others = [k for k in range(inp.n) if k != inp.root]
     X = np.array([list(p) + [inp.root] for p in permutations(others)], dtype=np.int64)
     ev = evaluate(inp, X, settings)

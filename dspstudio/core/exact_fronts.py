@@ -167,7 +167,7 @@ def exact_front(
     inner = "".join(c for c in obj if c != "e") + ("e" if with_e else "")
     col = {c: j for j, c in enumerate(inner)}
     U, U_seq = _incumbents(inp, st, inner, incumbents, settings)
-    lower = _prefix_bounds(inp, st, inner, codes, travel, change)
+    lower = _prefix_bounds(inp, st)
 
     # layer N - 1: only the root is left, its own step ends the plan
     last = st.removable(N - 2) if N >= 2 else np.zeros((1, N), dtype=bool)
@@ -191,85 +191,62 @@ def exact_front(
     pointers: list[tuple[np.ndarray, np.ndarray]] = [None] * (N - 1)  # type: ignore[list-item]
     total = len(lk)
 
+    # the phase changes of a step (with allocability), by who does it
+    trans = ([(True, *x) for x in _ROBOT_STEP] + [(False, *x) for x in _HUMAN_STEP]
+             if with_a else [(True, 0, 0, 0.0)])
+    t_ph2 = np.array([x[2] for x in trans])
+    t_cost = np.array([x[3] for x in trans])
     for t in range(N - 2, -1, -1):
         progress(N - 2 - t, N - 1, f"exact Pareto front {obj}: {total:,} labels")
-        K, R = st.keys[t], st.removable(t)
-        # edges: (state, part removed, child state) with the costs that do not depend on l
-        s_idx, a_idx = np.nonzero(R)
-        order = np.argsort(s_idx, kind="stable")
-        s_idx, a_idx = s_idx[order], a_idx[order]
-        child = np.empty(len(s_idx), dtype=np.int64)
-        W = K.shape[1]
-        for a in np.unique(a_idx):
-            sel = a_idx == a
-            m = np.zeros(W, dtype=np.uint64)
-            m[a // 64] = np.uint64(1) << np.uint64(a % 64)
-            child[sel] = st.index(t + 1, K[s_idx[sel]] & ~m)
-        load = np.zeros(len(s_idx))
-        if "d" in obj:
-            for a in np.unique(a_idx):
-                sel = a_idx == a
-                load[sel] = _load(inp, K[s_idx[sel]], int(a))
+        K = st.keys[t]
+        # edges: (state, part removed, child state) with what does not depend on the node
+        s_idx, a_idx, child, load, rob = _edges(inp, st, t)
         pcost = -(N - t) * value[a_idx].astype(float)
-        rob = robot[t + 1][child, a_idx] if robot is not None else np.ones(len(s_idx), bool)
-        code_a = codes[t + 1][child, a_idx] if with_e else None
+        code_a = np.where(rob, inp.tool_code[a_idx], inp.human_code) if with_e else None
         e_lo = np.searchsorted(s_idx, np.arange(len(K)), side="left")
         e_hi = np.searchsorted(s_idx, np.arange(len(K)), side="right")
-        # nodes of layer t: (state, part removed into it) pairs, each with its phases
+        # nodes of layer t: (state, part removed into it, phase), those some prefix reaches
         if with_e and t > 0:
-            sp, ap = np.nonzero(st.removable(t - 1))
-            cp = np.empty(len(sp), dtype=np.int64)
-            Kp = st.keys[t - 1]
-            for a in np.unique(ap):
-                sel = ap == a
-                m = np.zeros(W, dtype=np.uint64)
-                m[a // 64] = np.uint64(1) << np.uint64(a % 64)
-                cp[sel] = st.index(t, Kp[sp[sel]] & ~m)
-            sl = np.unique(cp * NL + ap)
-            n_s, n_l = sl // NL, sl % NL
+            n_s, n_l = np.nonzero(np.isfinite(lower[t]["e"]))
         else:
-            n_s = np.arange(len(K))
-            n_l = np.full(len(K), N if with_e else 0)
-        # arcs: node x phase x edge of its state x phase after
-        trans = []
-        for robot_step, table in ((True, _ROBOT_STEP), (False, _HUMAN_STEP)):
-            for ph, ph2, cost in (table if with_a else ((0, 0, 0.0),)):
-                if not with_a and not robot_step:
-                    continue
-                trans.append((robot_step, ph, ph2, cost))
-        arc_node, arc_edge, arc_ph2, arc_acost = [], [], [], []
+            n_s, n_l = np.arange(len(K)), np.full(len(K), N if with_e else 0)
+        n_s, n_l = np.repeat(n_s, P), np.repeat(n_l, P)
+        n_ph = np.tile(np.arange(P), len(n_s) // P)
+        if with_a:
+            reached = np.isfinite(lower[t]["a"][n_s, n_ph])
+            n_s, n_l, n_ph = n_s[reached], n_l[reached], n_ph[reached]
+        nkey = (n_s * NL + n_l) * P + n_ph  # ascending
+        # arcs: node x edge of its state x phase after (by the step's agent)
         per = e_hi[n_s] - e_lo[n_s]
         ni = np.repeat(np.arange(len(n_s)), per)
         ej = np.repeat(e_lo[n_s] - np.cumsum(per) + per, per) + np.arange(len(ni))
-        for robot_step, ph, ph2, cost in trans:
-            ok = rob[ej] == robot_step if with_a else np.ones(len(ej), dtype=bool)
-            arc_node.append((ni[ok] * P + ph))
-            arc_edge.append(ej[ok])
-            arc_ph2.append(np.full(int(ok.sum()), ph2))
-            arc_acost.append(np.full(int(ok.sum()), cost))
-        arc_node = np.concatenate(arc_node)  # index into nodes x phases
-        arc_edge = np.concatenate(arc_edge)
-        arc_ph2 = np.concatenate(arc_ph2)
-        arc_acost = np.concatenate(arc_acost)
-        o = np.argsort(arc_node, kind="stable")
-        arc_node, arc_edge, arc_ph2, arc_acost = (x[o] for x in (arc_node, arc_edge, arc_ph2,
-                                                                  arc_acost))
-        ckey = (child[arc_edge] * NL + (a_idx[arc_edge] if with_e else 0)) * P + arc_ph2
+        if with_a:
+            arcs = []
+            for i, (robot_step, ph, _, _) in enumerate(trans):
+                ok = (rob[ej] == robot_step) & (n_ph[ni] == ph)
+                arcs.append((ni[ok], ej[ok], np.full(int(ok.sum()), i, dtype=np.int8)))
+            arc_node = np.concatenate([x[0] for x in arcs])
+            o = np.argsort(arc_node, kind="stable")
+            arc_node = arc_node[o]
+            arc_edge = np.concatenate([x[1] for x in arcs])[o]
+            arc_t = np.concatenate([x[2] for x in arcs])[o]
+        else:
+            arc_node, arc_edge, arc_t = ni, ej, np.zeros(len(ni), dtype=np.int8)
+        ckey = (child[arc_edge] * NL + (a_idx[arc_edge] if with_e else 0)) * P + t_ph2[arc_t]
         lo = np.searchsorted(lk, ckey, side="left")
         cnt = np.searchsorted(lk, ckey, side="right") - lo
         # the pair cost of each arc (l -> a), with efficiency
         if with_e:
-            nl = n_l[arc_node // P]
+            nl = n_l[arc_node]
             has = nl < N
             between = np.zeros(len(arc_node))
             e_sel = arc_edge[has]
-            code_l = codes[t][n_s[arc_node[has] // P], nl[has]]
+            code_l = codes[t][n_s[arc_node[has]], nl[has]]
             between[has] = ((code_l != code_a[e_sel]) * change
                             + travel[nl[has], a_idx[e_sel]])  # fmt: skip
         # candidates in blocks of whole nodes
         csum = np.cumsum(cnt)
         n_cand = int(csum[-1]) if len(csum) else 0
-        node_key = (n_s * NL + n_l)  # (node) -> key without phase
         new_k, new_v, new_a, new_c = [], [], [], []
         start = 0
         while start < len(arc_node):
@@ -293,12 +270,12 @@ def exact_front(
                 if with_e:
                     V[:, col["e"]] += between[pi]
                 if with_a:
-                    V[:, col["a"]] += arc_acost[pi]
+                    V[:, col["a"]] += t_cost[arc_t[pi]]
                 V = np.round(V, 12)
                 gk = arc_node[pi]
                 keep = nondominated(gk, V)
                 an = arc_node[pi[keep]]
-                new_k.append(node_key[an // P] * P + an % P)
+                new_k.append(nkey[an])
                 new_v.append(V[keep])
                 new_a.append(a_idx[ed[keep]].astype(np.int16))
                 new_c.append(li[keep])
@@ -378,57 +355,62 @@ def _incumbents(inp: PlanInput, st: States, inner: str, seqs: np.ndarray | None,
     return U[keep], seqs[keep]
 
 
-def _prefix_bounds(inp: PlanInput, st: States, inner: str, codes, travel: np.ndarray,
-                   change: float) -> list[dict[str, np.ndarray]]:
-    """Per layer, the least cost of any removal prefix into each state, per objective (forward
-    DP): "d" and "p" per state (S_t,), "e" per state and last part (S_t, N), "a" per state and
-    phase of the human span (S_t, 3); inf where no prefix leads."""
-    N = inp.n
-    W = st.keys[0].shape[1]
-    value = np.asarray(inp.value, dtype=bool)
-    out = [{} for _ in st.keys]
-    if "d" in inner:
-        out[0]["d"] = np.zeros(1)
-    if "p" in inner:
-        out[0]["p"] = np.zeros(1)
-    if "e" in inner:
-        out[0]["e"] = np.zeros((1, N))  # nothing before: no pair cost into the first step
-    if "a" in inner:
-        out[0]["a"] = np.array([[0.0, np.inf, np.inf]])  # no human step yet
-        robot = robot_layers(inp, st)
-    for t in range(len(st.keys) - 1):
-        K, R = st.keys[t], st.removable(t)
-        S2 = len(st.keys[t + 1])
-        nxt = {c: np.full(S2, np.inf) for c in "dp" if c in inner}
-        if "e" in inner:
-            nxt["e"] = np.full((S2, N), np.inf)
-        if "a" in inner:
-            nxt["a"] = np.full((S2, 3), np.inf)
-        for a in np.flatnonzero(R.any(0)):
-            sel = np.flatnonzero(R[:, a])
+def _edges(inp: PlanInput, st: States, t: int) -> tuple[np.ndarray, ...]:
+    """The removals of layer t, by state: (state, part, child state in layer t + 1, the load
+    CS of the part against the rest, whether the robot does it), computed once per `st`."""
+    key = ("edges", t)
+    if key not in st._cache:
+        K = st.keys[t]
+        s_idx, a_idx = np.nonzero(st.removable(t))  # by state
+        child = np.empty(len(s_idx), dtype=np.int64)
+        load = np.empty(len(s_idx))
+        W = K.shape[1]
+        for a in np.unique(a_idx):
+            sel = a_idx == a
             m = np.zeros(W, dtype=np.uint64)
             m[a // 64] = np.uint64(1) << np.uint64(a % 64)
-            child = st.index(t + 1, K[sel] & ~m)
-            if "d" in inner:
-                np.minimum.at(nxt["d"], child,
-                              np.maximum(out[t]["d"][sel], _load(inp, K[sel], int(a))))
-            if "p" in inner:
-                np.minimum.at(nxt["p"], child, out[t]["p"][sel] - (N - t) * float(value[a]))
-            if "e" in inner:
-                if t == 0:
-                    val = np.zeros(len(sel))
-                else:
-                    code_a = codes[t + 1][child, a]
-                    pair = (codes[t][sel] != code_a[:, None]) * change + travel[:, a][None, :]
-                    val = (out[t]["e"][sel] + pair).min(1)
-                np.minimum.at(nxt["e"][:, a], child, val)
-            if "a" in inner:
-                rob = robot[t + 1][child, a]
-                for table, who in ((_ROBOT_STEP, rob), (_HUMAN_STEP, ~rob)):
-                    for ph, ph2, cost in table:
-                        np.minimum.at(nxt["a"][:, ph2], child[who],
-                                      out[t]["a"][sel[who], ph] + cost)
-        out[t + 1] = nxt
+            child[sel] = st.index(t + 1, K[s_idx[sel]] & ~m)
+            load[sel] = _load(inp, K[s_idx[sel]], int(a))
+        rob = robot_layers(inp, st)[t + 1][child, a_idx]
+        st._cache[key] = (s_idx, a_idx, child, load, rob)
+    return st._cache[key]
+
+
+def _prefix_bounds(inp: PlanInput, st: States) -> list[dict[str, np.ndarray]]:
+    """Per layer, the least cost of any removal prefix into each state, per objective (forward
+    DP): "d" and "p" per state (S_t,), "e" per state and last part (S_t, N), "a" per state and
+    phase of the human span (S_t, 3); inf where no prefix leads. Computed once per `st`."""
+    if "lower" in st._cache:
+        return st._cache["lower"]
+    N = inp.n
+    value = np.asarray(inp.value, dtype=bool)
+    codes = _codes(inp, robot_layers(inp, st))
+    d_max = inp.dist.max()
+    travel = inp.dist / (2 * N * d_max) if d_max > 0 else np.zeros((N, N))
+    change = 1.0 / (2 * (N - 1))
+    # nothing before the first step: no pair cost into it, no human step yet
+    out = [{"d": np.zeros(1), "p": np.zeros(1), "e": np.zeros((1, N)),
+            "a": np.array([[0.0, np.inf, np.inf]])}]
+    for t in range(len(st.keys) - 1):
+        s_idx, a_idx, child, load, rob = _edges(inp, st, t)
+        S2 = len(st.keys[t + 1])
+        now = out[t]
+        nxt = {"d": np.full(S2, np.inf), "p": np.full(S2, np.inf),
+               "e": np.full((S2, N), np.inf), "a": np.full((S2, 3), np.inf)}
+        np.minimum.at(nxt["d"], child, np.maximum(now["d"][s_idx], load))
+        np.minimum.at(nxt["p"], child, now["p"][s_idx] - (N - t) * value[a_idx])
+        if t == 0:
+            e = np.zeros(len(s_idx))
+        else:
+            code_a = codes[t + 1][child, a_idx]
+            pair = (codes[t][s_idx] != code_a[:, None]) * change + travel[:, a_idx].T
+            e = (now["e"][s_idx] + pair).min(1)
+        np.minimum.at(nxt["e"], (child, a_idx), e)
+        for table, who in ((_ROBOT_STEP, rob), (_HUMAN_STEP, ~rob)):
+            for ph, ph2, cost in table:
+                np.minimum.at(nxt["a"][:, ph2], child[who], now["a"][s_idx[who], ph] + cost)
+        out.append(nxt)
+    st._cache["lower"] = out
     return out
 
 
@@ -508,3 +490,45 @@ def all_fronts(
             skipped[obj] = str(exc)
     progress(len(fronts), len(fronts), "exact Pareto fronts done")
     return out, skipped
+
+
+def pareto_front(inp: PlanInput, st: States, pair: str) -> np.ndarray:
+    """The exact Pareto front of two objectives (e.g. "dp"): (n, 2) normalised values, sorted
+    by the first."""
+    return exact_front(inp, st, pair).F
+
+
+# -- how a searched front compares with the exact one ----------------------------------------
+
+
+def nondominated_rows(F: np.ndarray) -> np.ndarray:
+    """(n, k) -> the non-dominated rows (duplicates once), sorted lexicographically."""
+    F = np.round(np.asarray(F, dtype=float), 12)
+    G = F[nondominated(np.zeros(len(F), dtype=np.int64), F)] if len(F) else F
+    return G[np.lexsort([G[:, j] for j in range(G.shape[1] - 1, -1, -1)])] if len(G) else G
+
+
+def hypervolume(F: np.ndarray) -> float:
+    """The volume the points F (n, k) dominate (minimised) up to the reference point 1 in every
+    objective (each objective lies in [0, 1]); pymoo's exact computation."""
+    from pymoo.indicators.hv import HV
+
+    F = np.asarray(F, dtype=float)
+    if not len(F):
+        return 0.0
+    F = F[(F < 1.0).all(1)]
+    return float(HV(ref_point=np.ones(F.shape[1]))(F)) if len(F) else 0.0
+
+
+def score_front(exact: np.ndarray, found: np.ndarray, tol: float = 1e-9) -> dict:
+    """How a searched front (n, k) compares with the exact one (m, k): the hypervolume ratio
+    (reference point 1 in every objective) and how many exact Pareto points it holds."""
+    exact = np.asarray(exact, dtype=float)
+    found = nondominated_rows(np.asarray(found, dtype=float).reshape(-1, exact.shape[1]))
+    hv_exact = hypervolume(exact)
+    hits = sum(bool(len(found)) and bool((np.abs(found - p).max(1) <= tol).any()) for p in exact)
+    return {
+        "exact_points": len(exact),
+        "found_points": int(hits),
+        "hypervolume_ratio": hypervolume(found) / hv_exact if hv_exact > 0 else 1.0,
+    }

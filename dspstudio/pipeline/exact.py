@@ -7,15 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from dspstudio.core.exact import (
-    PAIRS,
-    ExactLimit,
-    ExactResult,
-    optimum_over,
-    pareto_front,
-    reachable_states,
-    score_front,
-)
+from dspstudio.core.exact import ExactLimit, ExactResult, optimum_over, reachable_states
+from dspstudio.core.exact_fronts import MAX_LABELS, all_fronts, score_front
 from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
@@ -23,9 +16,6 @@ from dspstudio.store import Store
 
 # plan and the ablation compute the optima themselves when the reachable states are this few
 AUTO_STATES = 50_000  # a plan computes its gap to the optima itself up to this many states
-# exact Pareto fronts of `--objective all`, by the states they take: pairs without efficiency
-# (labels per state) and with it (labels per state and last part, many more)
-FRONT_STATES = {"plain": 500_000, "efficiency": 20_000}
 
 
 def plan_exact(
@@ -35,10 +25,12 @@ def plan_exact(
     progress: Progress = null_progress,
     max_states: int | None = None,
     echo: Callable[[str], None] | None = None,
+    max_labels: int | None = None,
 ):
-    """The exact optimum of one objective ("all": of each, and the exact Pareto fronts of the
-    2-objective projections when the states are few enough) over every available sequence,
-    stored as a plan run. `echo` gets the reachable-state count before the DP starts; beyond
+    """The exact optimum of one objective ("all": of each, the exact Pareto front of every pair
+    of objectives and of all four, each point with a witness sequence) over every available
+    sequence, stored as a plan run; a front needing more than `max_labels` labels is skipped
+    with the reason. `echo` gets the reachable-state count before the DP starts; beyond
     `max_states` a DspError (ExactLimit) names the count and the memory, and nothing is stored.
     """
     from dspstudio.pipeline.planning import (
@@ -66,18 +58,15 @@ def plan_exact(
     for i, c in enumerate(letters):
         progress(i, len(letters), f"exact optimum of {OBJECTIVES[OBJECTIVE_KEYS[c]]}")
         results[c] = optimum_over(inp, st, c, settings)
-    fronts, skipped = {}, {}
+    fronts, skipped, witnesses, front_seconds = {}, {}, {}, 0.0
     if objective == "all" and st.complete:
-        for pair in PAIRS:
-            limit = FRONT_STATES["efficiency" if "e" in pair else "plain"]
-            if st.count > limit:
-                skipped[pair] = f"{st.count:,} states, more than {limit:,}"
-                continue
-            progress(0, 1, f"exact Pareto front of {pair}")
-            try:
-                fronts[pair] = pareto_front(inp, st, pair).tolist()
-            except ExactLimit as exc:
-                skipped[pair] = str(exc)
+        t1 = time.perf_counter()
+        found_fronts, skipped = all_fronts(inp, st, settings, max_labels or MAX_LABELS,
+                                           progress)
+        front_seconds = time.perf_counter() - t1
+        for key, front in found_fronts.items():
+            fronts[key] = front.F.tolist()
+            witnesses[key] = [[int(inp.ids[k]) for k in q] for q in front.sequences]
     seconds = time.perf_counter() - t0
     progress(1, 1, "done")
     run_settings = {**settings.as_dict(), "exact": True, "objective": objective,
@@ -112,6 +101,8 @@ def plan_exact(
         optimal_sequences={OBJECTIVES[OBJECTIVE_KEYS[c]]: [int(inp.ids[k]) for k in r.sequence]
                            for c, r in found.items()},
         fronts=fronts,
+        front_sequences=witnesses,
+        fronts_seconds=front_seconds,
         fronts_skipped=skipped,
         explanation=[],
         searched=False,

@@ -9,16 +9,11 @@ import pytest
 
 from dspstudio.core.ccg import removable
 from dspstudio.core.exact import (
-    PAIRS,
     ExactLimit,
     all_available,
     exact_optimum,
-    hypervolume_2d,
-    nondominated_2d,
-    pareto_front,
     reachable_states,
     removal_table,
-    score_front,
 )
 from dspstudio.core.exact_subsets import subset_optimum
 from dspstudio.core.experiments import synthetic_input
@@ -152,27 +147,6 @@ def test_removal_table_is_the_per_state_removal_test():
         want = removable(inp, alive.astype(bool))
         assert np.array_equal(removal_table(inp, K), want)
         assert np.array_equal(st.removable(t), want)
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_exact_pareto_fronts_equal_brute_force(seed):
-    inp = _random_product(seed, 8)
-    X = all_available(inp)
-    st = reachable_states(inp)
-    F = evaluate(inp, X).F
-    for pair in PAIRS:
-        exact = pareto_front(inp, st, pair)
-        want = nondominated_2d(F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
-        assert exact.shape == want.shape and np.allclose(exact, want), pair
-
-
-def test_front_scores():
-    exact = np.array([[0.1, 0.5], [0.3, 0.2]])
-    assert hypervolume_2d(exact) == pytest.approx(0.2 * 0.5 + 0.7 * 0.8)
-    s = score_front(exact, np.array([[0.1, 0.5], [0.4, 0.4], [0.9, 0.9]]))
-    assert s["exact_points"] == 2 and s["found_points"] == 1
-    assert s["hypervolume_ratio"] == pytest.approx((0.3 * 0.5 + 0.6 * 0.6) / 0.66)
-    assert score_front(exact, exact)["hypervolume_ratio"] == pytest.approx(1.0)
 
 
 def test_exact_handles_twenty_parts_and_more():
