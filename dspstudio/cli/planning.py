@@ -52,19 +52,37 @@ def _print_exact(s: dict) -> None:
     if s.get("exact") and s.get("objective") == "all":
         console.print("exact optima: " + "  ".join(
             f"{k[:4]} {v:.4f}" for k, v in s["optima"].items() if v is not None), highlight=False)
-        for pair, pts in (s.get("fronts") or {}).items():
-            console.print(f"exact Pareto front {pair}: {len(pts)} points "
+        for key, pts in (s.get("fronts") or {}).items():
+            if len(key) > 2:
+                console.print(f"exact Pareto front of all four objectives ({key}): {len(pts)} "
+                              "points (`--json`: each with its sequence)", highlight=False)
+                continue
+            console.print(f"exact Pareto front {key}: {len(pts)} points "
                           + " ".join(f"({x:.3f}, {y:.3f})" for x, y in pts[:8])
                           + (" ..." if len(pts) > 8 else ""), highlight=False)
         for pair, why in (s.get("fronts_skipped") or {}).items():
             console.print(f"exact Pareto front {pair} skipped: {why}", highlight=False)
+        if s.get("fronts"):
+            console.print(f"exact Pareto fronts in {s.get('fronts_seconds', 0.0):.1f} s",
+                          highlight=False)
+    seeded = s.get("seeded") or {}
+    if seeded.get("used"):
+        console.print(f"the search started from {seeded['sequences']} exact sequences (each "
+                      "objective's optimum and the pairwise Pareto fronts, over "
+                      f"{seeded['states']:,} reachable removal states, {seeded['seconds']:.1f} s)",
+                      highlight=False)
     v = s.get("vs_exact")
     if v:
         console.print("gap to the exact optimum: " + "  ".join(
             f"{k[:4]} {g:+.4f}" for k, g in v["gap"].items()) + f" ({v['source']})",
             highlight=False)
+        if v.get("front_best"):
+            gaps = v.get("front_gap") or {}
+            console.print("best in the final front: " + "  ".join(
+                f"{k[:4]} {b:.4f}" + (f" ({gaps[k]:+.4f})" if k in gaps else "")
+                for k, b in v["front_best"].items()), highlight=False)
         for pair, sc in (v.get("fronts") or {}).items():
-            console.print(f"front {pair}: hypervolume {100 * sc['hypervolume_ratio']:.1f} % of "
+            console.print(f"front {pair}: hypervolume {100 * sc['hypervolume_ratio']:.2f} % of "
                           f"the exact, {sc['found_points']} of {sc['exact_points']} exact Pareto "
                           "points found", highlight=False)
 

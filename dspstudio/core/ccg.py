@@ -218,8 +218,25 @@ def initialise(
     n: int,
     rng: np.random.Generator,
     settings: PlanSettings | None = None,
+    seeds: np.ndarray | None = None,
 ) -> np.ndarray:
-    """n initial sequences by one of INITIALISERS: (n, N) int, root last."""
+    """n initial sequences by one of INITIALISERS: (n, N) int, root last; the first rows
+    replaced by `seeds` (at most half of them), the generator's draws unchanged."""
+    X = _initialise(inp, method, n, rng, settings)
+    if seeds is not None and len(seeds):
+        m = min(len(seeds), n // 2)
+        X = X.copy()
+        X[:m] = np.asarray(seeds)[:m]
+    return X
+
+
+def _initialise(
+    inp: PlanInput,
+    method: str,
+    n: int,
+    rng: np.random.Generator,
+    settings: PlanSettings | None = None,
+) -> np.ndarray:
     settings = settings or PlanSettings()
     passes = settings.init_max_passes
     methods: dict[str, Callable[[], np.ndarray]] = {

@@ -532,3 +532,45 @@ def score_front(exact: np.ndarray, found: np.ndarray, tol: float = 1e-9) -> dict
         "found_points": int(hits),
         "hypervolume_ratio": hypervolume(found) / hv_exact if hv_exact > 0 else 1.0,
     }
+
+
+@dataclass
+class SearchSeeds:
+    """Exact sequences a search starts from: each objective's optimum and the points of the
+    exact pairwise fronts (a sequence each), with the values they give."""
+
+    sequences: np.ndarray  # (M, N) int, PlanInput order, root last
+    optima: dict[str, float]  # objective name -> exact optimum
+    fronts: dict[str, np.ndarray]  # pair -> (n, 2) exact front
+    skipped: dict[str, str]  # pair -> why its front was not computed
+    states: int
+    seconds: float
+
+
+def search_seeds(inp: PlanInput, settings: PlanSettings) -> SearchSeeds | None:
+    """The exact seeds of a search within the settings' budget (`exact_seed_states` reachable
+    states, `exact_seed_labels` labels a front), or None beyond it or without a sequence."""
+    from dspstudio.core.exact import optimum_over, reachable_states
+    from dspstudio.core.sequence import OBJECTIVES
+
+    if settings.exact_seed_states <= 0:
+        return None
+    t0 = time.perf_counter()
+    try:
+        st = reachable_states(inp, settings.exact_seed_states)
+    except ExactLimit:
+        return None
+    if not st.complete:
+        return None
+    optima, seqs = {}, []
+    for c in "depa":
+        r = optimum_over(inp, st, c, settings)
+        if r.sequence is not None:
+            optima[OBJECTIVES[OBJECTIVE_KEYS[c]]] = float(r.value)
+            seqs.append(r.sequence)
+    fronts, skipped = all_fronts(inp, st, settings, settings.exact_seed_labels, fronts=PAIRS)
+    seqs = np.concatenate([np.array(seqs, dtype=np.int64).reshape(-1, inp.n),
+                           *(f.sequences for f in fronts.values())])
+    _, first = np.unique(seqs, axis=0, return_index=True)
+    return SearchSeeds(seqs[np.sort(first)], optima, {k: f.F for k, f in fronts.items()},
+                       skipped, st.count, time.perf_counter() - t0)

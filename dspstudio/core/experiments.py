@@ -202,17 +202,23 @@ def init_rates(
 
 def ablation_methods(base: PlanSettings) -> dict[str, PlanSettings]:
     """The paper's comparison: proposed; without CCGI; without NSGA-III; without each objective;
-    each objective alone."""
+    each objective alone; all of them as the paper runs them (no exact seeds). Beside them the
+    proposed method seeded with the exact optima and pairwise fronts, where they are cheap
+    (the base's budget, else the default)."""
     letters = "depa"
+    paper = replace(base, exact_seed_states=0)
     methods = {
-        "proposed": replace(base, init="ccgi", algorithm="nsga3", objectives=letters),
-        "w/o CCGI": replace(base, init="fr", algorithm="nsga3", objectives=letters),
-        "w/o NSGA-III": replace(base, init="ccgi", algorithm="nsga2", objectives=letters),
+        "proposed": replace(paper, init="ccgi", algorithm="nsga3", objectives=letters),
+        "w/o CCGI": replace(paper, init="fr", algorithm="nsga3", objectives=letters),
+        "w/o NSGA-III": replace(paper, init="ccgi", algorithm="nsga2", objectives=letters),
     }
     for c, name in zip(letters, OBJECTIVES):
-        methods[f"w/o {name}"] = replace(base, init="ccgi", objectives=letters.replace(c, ""))
+        methods[f"w/o {name}"] = replace(paper, init="ccgi", objectives=letters.replace(c, ""))
     for c, name in zip(letters, OBJECTIVES):
-        methods[f"{name} only"] = replace(base, init="ccgi", objectives=c)
+        methods[f"{name} only"] = replace(paper, init="ccgi", objectives=c)
+    budget = base.exact_seed_states or PlanSettings().exact_seed_states
+    methods["proposed + exact seeds"] = replace(
+        paper, init="ccgi", algorithm="nsga3", objectives=letters, exact_seed_states=budget)
     return methods
 
 

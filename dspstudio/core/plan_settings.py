@@ -48,6 +48,11 @@ class PlanSettings:
     # a part the robot cannot take out in a state is a human step there; False: the method's
     # original rule, every part that is not manual needs a clear robot motion (an ablation)
     human_fallback: bool = True
+    # the search starts from the exact optima and the exact pairwise Pareto fronts (beside its
+    # initialiser's sequences) when the product has at most this many reachable removal states
+    # and a front at most `exact_seed_labels` labels (a few seconds here); 0: never
+    exact_seed_states: int = 200_000
+    exact_seed_labels: int = 3_000_000
 
     def __post_init__(self) -> None:
         # the search ranks the free directions by this order and the local search counts a

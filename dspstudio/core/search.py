@@ -22,6 +22,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.ref_dirs import get_reference_directions
 
 from dspstudio.core.ccg import initialise
+from dspstudio.core.exact_fronts import SearchSeeds, search_seeds
 from dspstudio.core.local import polish
 from dspstudio.core.operators import (
     BreakJoinMutation,
@@ -63,12 +64,14 @@ class DisassemblyProblem(Problem):
 class InitialSampling(Sampling):
     """pymoo sampling by one of our initialisers, from pymoo's seeded generator."""
 
-    def __init__(self, inp: PlanInput, method: str, settings: PlanSettings) -> None:
+    def __init__(self, inp: PlanInput, method: str, settings: PlanSettings,
+                 seeds: np.ndarray | None = None) -> None:
         super().__init__()
-        self.inp, self.method, self.settings = inp, method, settings
+        self.inp, self.method, self.settings, self.seeds = inp, method, settings, seeds
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
-        return initialise(self.inp, self.method, n_samples, random_state, self.settings)
+        return initialise(self.inp, self.method, n_samples, random_state, self.settings,
+                          self.seeds)
 
 
 def _row_keys(X: np.ndarray) -> list[bytes]:
@@ -245,8 +248,9 @@ def mutations(settings: PlanSettings) -> ChainedMutation:
     )
 
 
-def make_algorithm(inp: PlanInput, settings: PlanSettings):
-    """The pymoo algorithm of the settings: NSGA-III, NSGA-II, or GA for a single objective."""
+def make_algorithm(inp: PlanInput, settings: PlanSettings, seeds: np.ndarray | None = None):
+    """The pymoo algorithm of the settings: NSGA-III, NSGA-II, or GA for a single objective;
+    its initial population starts with `seeds`."""
     if settings.algorithm not in ALGORITHMS:
         raise DspError(
             f"unknown algorithm {settings.algorithm!r}; use one of {', '.join(ALGORITHMS)}"
@@ -255,7 +259,7 @@ def make_algorithm(inp: PlanInput, settings: PlanSettings):
         raise DspError("population must be at least 4; pass --population 4 or more")
     kw = dict(
         pop_size=settings.population,
-        sampling=InitialSampling(inp, settings.init, settings),
+        sampling=InitialSampling(inp, settings.init, settings, seeds),
         crossover=OrderCrossover(prob=settings.crossover_rate),
         mutation=mutations(settings),
         eliminate_duplicates=PermutationDuplicates(),
@@ -304,10 +308,11 @@ class SearchResult:
     best_F: np.ndarray
     best_available: bool
     best_iteration: int
+    seeds: SearchSeeds | None = None  # the exact sequences it started from, if any
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array, by name, for the store."""
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "seeds"}
 
 
 def best_index(F: np.ndarray, available: np.ndarray, obj: list[int]) -> int:
@@ -336,16 +341,48 @@ def run_iteration(
     settings: PlanSettings,
     seed: int,
     progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    seeds: np.ndarray | None = None,
 ) -> IterationResult:
     """One independent run of T_g generations from pymoo seed `seed`; `progress(g, rates,
-    means)` after generation g (1-based)."""
+    means)` after generation g (1-based). The initial population starts with the sequences
+    `seeds` (exact optima and front points), and the final one keeps each searched objective's
+    best of them unless it found better."""
     if algorithm_name(settings) == "ga":
-        return run_ga_iteration(inp, settings, seed, progress)
-    if settings.algorithm == "nsga3":
-        res = run_nsga3_iteration(inp, settings, seed, progress)
+        res = run_ga_iteration(inp, settings, seed, progress, seeds)
     else:
-        res = run_pymoo_iteration(inp, settings, seed, progress)
-    return polish_extremes(inp, settings, res)
+        if settings.algorithm == "nsga3":
+            res = run_nsga3_iteration(inp, settings, seed, progress, seeds)
+        else:
+            res = run_pymoo_iteration(inp, settings, seed, progress, seeds)
+        res = polish_extremes(inp, settings, res)
+    return keep_seeded_optima(inp, settings, res, seeds)
+
+
+def keep_seeded_optima(
+    inp: PlanInput, settings: PlanSettings, res: IterationResult, seeds: np.ndarray | None
+) -> IterationResult:
+    """The final population with, for each searched objective, a sequence at least as good as
+    the best seed: where survival lost it, the seed takes the place of a dominated or
+    unavailable row (the last in survival order), else of the worst in that objective."""
+    if seeds is None or not len(seeds):
+        return res
+    ev = evaluate(inp, np.asarray(seeds, dtype=np.int64), settings)
+    if not ev.available.any():
+        return res
+    X, F, A = res.X.copy(), res.F.copy(), res.available.copy()
+    obj = settings.objective_indices()
+    fixed: set[int] = set()
+    for j in obj:
+        s = int(np.flatnonzero(ev.available)[np.argmin(ev.F[ev.available, j])])
+        have = F[A, j].min() if A.any() else np.inf
+        if have <= ev.F[s, j] + 1e-12:
+            fixed.add(int(np.flatnonzero(A)[np.argmin(F[A, j])]))
+            continue
+        spare = [k for k in np.flatnonzero(~nondominated(F, A, obj))[::-1] if k not in fixed]
+        r = spare[0] if spare else int(np.argmax(F[:, j]))
+        X[r], F[r], A[r] = seeds[s], ev.F[s], True
+        fixed.add(r)
+    return IterationResult(res.rates, res.obj_mean, res.obj_std, X, F, A)
 
 
 def polish_extremes(
@@ -383,12 +420,13 @@ def run_pymoo_iteration(
     settings: PlanSettings,
     seed: int,
     progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    seeds: np.ndarray | None = None,
 ) -> IterationResult:
     """One iteration on pymoo's own loop (NSGA-II; NSGA-III before run_nsga3_iteration, kept as
     its reference in the tests and the benchmark)."""
     Tg, pop = settings.generations, settings.population
     rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
-    alg = make_algorithm(inp, settings)
+    alg = make_algorithm(inp, settings, seeds)
     alg.setup(DisassemblyProblem(inp, settings), termination=("n_gen", Tg), seed=int(seed))
     g = 0
     while alg.has_next() and g < Tg:
@@ -410,6 +448,7 @@ def run_nsga3_iteration(
     settings: PlanSettings,
     seed: int,
     progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    seeds: np.ndarray | None = None,
 ) -> IterationResult:
     """NSGA-III on whole arrays: pymoo's algorithm step for step (initialisation and its
     survival as generation 1, then mating, evaluation and reference-direction survival), the
@@ -422,7 +461,7 @@ def run_nsga3_iteration(
     obj = problem.obj
     rng = np.random.default_rng(int(seed))
     norm = HyperplaneNormalization(alg.ref_dirs.shape[1])
-    X = np.asarray(initialise(inp, settings.init, pop, rng, settings))
+    X = np.asarray(initialise(inp, settings.init, pop, rng, settings, seeds))
     X = X[_unique_rows(X, set())]
     ev = evaluate(inp, np.asarray(X, dtype=np.int64), settings)
     cv = np.maximum(0.0, ev.cv.astype(float))
@@ -466,6 +505,7 @@ def run_ga_iteration(
     settings: PlanSettings,
     seed: int,
     progress: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    seeds: np.ndarray | None = None,
 ) -> IterationResult:
     """Single-objective GA on whole arrays, with pymoo GA's rules: binary tournament by
     violation then fitness, our crossover and mutations at their rates, duplicate elimination,
@@ -479,7 +519,7 @@ def run_ga_iteration(
     j = settings.objective_indices()[0]
     rates, mean, std = np.zeros((Tg, 3)), np.zeros((Tg, 4)), np.zeros((Tg, 4))
     seen: set[bytes] = set()
-    X = initialise(inp, settings.init, pop, rng, settings)
+    X = initialise(inp, settings.init, pop, rng, settings, seeds)
     X = X[_unique_rows(X, seen)]
     ev = evaluate(inp, X, settings)
     mutation = mutations(settings)
@@ -530,9 +570,10 @@ def _take(a: Evaluation, idx: np.ndarray) -> Evaluation:
 _EV_FIELDS = tuple(Evaluation.__dataclass_fields__)
 
 
-def _iteration_chunk(shared: tuple[PlanInput, PlanSettings], seed: int) -> IterationResult:
-    inp, settings = shared
-    return run_iteration(inp, settings, seed)
+def _iteration_chunk(shared: tuple[PlanInput, PlanSettings, np.ndarray | None], seed: int
+                     ) -> IterationResult:
+    inp, settings, seeds = shared
+    return run_iteration(inp, settings, seed, seeds=seeds)
 
 
 GenerationObserver = Callable[[int, int, np.ndarray, np.ndarray], None]
@@ -553,6 +594,8 @@ def run_search(
     if settings.generations < 1 or settings.iterations < 1:
         raise DspError("generations and iterations must be at least 1")
     obj = settings.objective_indices()
+    exact = search_seeds(inp, settings)
+    start = exact.sequences if exact is not None else None
     seeds = np.random.default_rng(settings.seed).integers(0, 2**31 - 1, settings.iterations)
     Ti, Tg = settings.iterations, settings.generations
     total = Ti * Tg
@@ -566,7 +609,7 @@ def run_search(
         its = run_chunks(
             _iteration_chunk,
             [int(x) for x in seeds],
-            shared=(inp, settings),
+            shared=(inp, settings, start),
             workers=min(workers, Ti),
             progress=report,
             message="search",
@@ -584,7 +627,7 @@ def run_search(
                     on_generation(it, g - 1, rates, means)
                 progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
 
-            its.append(run_iteration(inp, settings, int(seeds[it]), report_gen))
+            its.append(run_iteration(inp, settings, int(seeds[it]), report_gen, start))
     fX = np.array([r.X for r in its])
     fF = np.array([r.F for r in its])
     fA = np.array([r.available for r in its])
@@ -609,6 +652,7 @@ def run_search(
         ibF[bi],
         bool(ibA[bi]),
         bi,
+        exact,
     )
 
 

@@ -152,6 +152,18 @@ def reference(store: Store, ctx, compute: bool = True) -> dict | None:
     return {"optima": optima, "fronts": fronts, "source": source}
 
 
+def with_seeds(ref: dict | None, seeds) -> dict | None:
+    """The reference with what a seeded search computed (optima, pairwise fronts) where the
+    stored exact runs do not give it."""
+    if seeds is None:
+        return ref
+    ref = ref or {"optima": {}, "fronts": {}, "source": None}
+    optima = {**seeds.optima, **ref["optima"]}
+    fronts = {**{k: F.tolist() for k, F in seeds.fronts.items()}, **(ref.get("fronts") or {})}
+    source = ref["source"] or f"computed for the search's seeds over {seeds.states:,} states"
+    return {"optima": optima, "fronts": fronts, "source": source}
+
+
 def compare(ref: dict | None, best_F: np.ndarray, final_F: np.ndarray | None = None,
             final_available: np.ndarray | None = None) -> dict | None:
     """A searched plan against the exact reference: its gap per objective and, where an exact
@@ -167,12 +179,19 @@ def compare(ref: dict | None, best_F: np.ndarray, final_F: np.ndarray | None = N
                 for i, name in enumerate(OBJECTIVES) if name in ref["optima"]},
         "source": ref["source"],
     }
-    if final_F is not None and ref.get("fronts"):
-        F = np.asarray(final_F).reshape(-1, 4)[np.asarray(final_available).reshape(-1)]
+    if final_F is None:
+        return out
+    F = np.asarray(final_F).reshape(-1, 4)[np.asarray(final_available).reshape(-1)]
+    if len(F):  # the best of each objective anywhere in the final populations
+        best = {name: float(F[:, i].min()) for i, name in enumerate(OBJECTIVES)}
+        out["front_best"] = best
+        out["front_gap"] = {name: best[name] - ref["optima"][name]
+                            for name in OBJECTIVES if name in ref["optima"]}
+    if ref.get("fronts"):
         out["fronts"] = {
-            pair: score_front(np.asarray(pts, dtype=float).reshape(-1, 2),
-                              F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
-            for pair, pts in ref["fronts"].items()
+            key: score_front(np.asarray(pts, dtype=float).reshape(-1, len(key)),
+                             F[:, [OBJECTIVE_KEYS[c] for c in key]])
+            for key, pts in ref["fronts"].items()
         }
     return out
 

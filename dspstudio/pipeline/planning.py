@@ -475,13 +475,13 @@ def plan(
         suggestions=suggestions,
         final_available_rate=float(res.final_available.mean()),
     )
+    summary["seeded"] = seeded_summary(res.seeds, settings)
     if summary["available"]:  # the gap to the exact optima, when they are known or cheap
-        from dspstudio.pipeline.exact import compare, reference
+        from dspstudio.pipeline.exact import compare, reference, with_seeds
 
         best_F = np.array(list(summary["objectives"].values()))
-        summary["vs_exact"] = compare(
-            reference(store, ctx), best_F, res.final_F, res.final_available
-        )
+        ref = with_seeds(reference(store, ctx, compute=res.seeds is None), res.seeds)
+        summary["vs_exact"] = compare(ref, best_F, res.final_F, res.final_available)
     arrays = res.arrays()
     arrays["best"] = best
     for key in ("final_X", "iter_best", "best"):
@@ -491,6 +491,18 @@ def plan(
         PLAN_KIND, {**settings.as_dict(), "exact": False}, summary, arrays, ctx.input_hash
     )
     return PlanOutcome(run_id, summary["available"], explanation, summary)
+
+
+def seeded_summary(seeds, settings: PlanSettings) -> dict:
+    """What the search started from beside its initialiser: the exact sequences, or why not."""
+    if seeds is not None:
+        return {"used": True, "sequences": len(seeds.sequences), "states": seeds.states,
+                "seconds": seeds.seconds, "fronts": sorted(seeds.fronts),
+                "skipped": seeds.skipped}
+    why = ("off (exact_seed_states 0)" if settings.exact_seed_states <= 0 else
+           f"more than {settings.exact_seed_states:,} reachable removal states, or none "
+           "leaves the base part alone")
+    return {"used": False, "why": why}
 
 
 def _explain_steps(summary: dict) -> list[str]:
@@ -586,7 +598,8 @@ def _shown_step(stored: dict) -> PlanStep:
                     why_human=stored.get("why_human"), robot_tool=stored.get("robot_tool"))
 
 
-EXACT_KEYS = ("vs_exact", "optima", "optimal_sequences", "fronts", "fronts_skipped", "states",
+EXACT_KEYS = ("vs_exact", "seeded", "optima", "optimal_sequences", "fronts", "front_sequences",
+              "fronts_seconds", "fronts_skipped", "states",
               "state_layers")
 PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
                 "exact_search", "found_by", "states", "compared")

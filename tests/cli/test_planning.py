@@ -9,6 +9,7 @@ import pytest
 import trimesh
 
 from dspstudio.core.assembly import Assembly, Labels, Part
+from dspstudio.core.plan_settings import OBJECTIVES as OBJECTIVE_NAMES
 from dspstudio.pipeline.product import import_assembly
 from dspstudio.store import Store
 from tests.core.test_sequence import COM, hand_made_matrices
@@ -219,7 +220,8 @@ def test_experiments(cli, projects, tmp_path):
         ).stdout
     )
     names = [m["method"] for m in out["methods"]]
-    assert names[:3] == ["proposed", "w/o CCGI", "w/o NSGA-III"] and len(names) == 11
+    assert names[:3] == ["proposed", "w/o CCGI", "w/o NSGA-III"] and len(names) == 12
+    assert names[-1] == "proposed + exact seeds"
     assert (plots / "radar.png").read_bytes()[:4] == b"\x89PNG"
     assert (plots / "convergence.png").stat().st_size > 1000
 
@@ -455,7 +457,18 @@ def test_exact_all_and_the_gap_of_the_search(cli, projects):
     assert out["exact"] and out["states"] > 0 and set(out["optima"]) == {
         "difficulty", "efficiency", "prioritization", "allocability"}
     assert out["optima"]["efficiency"] == pytest.approx((0.75 + 11 / 30) / 2)
-    assert set(out["fronts"]) == {"de", "dp", "da", "ep", "ea", "pa"}
+    assert set(out["fronts"]) == {"de", "dp", "da", "ep", "ea", "pa", "depa"}
+    assert "exact Pareto front of all four objectives (depa)" in r.output
+    # every point comes with a sequence of part ids that `check` confirms scores it
+    for key, points in out["fronts"].items():
+        seqs = out["front_sequences"][key]
+        assert len(seqs) == len(points) >= 1, key
+        for seq, point in zip(seqs, points, strict=True):
+            checked = json.loads(cli("check", "-p", "five", "--sequence", ",".join(map(str, seq)),
+                                     "--json").stdout)
+            assert checked["available"], (key, seq)
+            got = [checked["objectives"][n] for n in OBJECTIVE_NAMES if n[0] in key]
+            assert got == pytest.approx(point, abs=1e-9), (key, seq)
     refused = cli("plan", "-p", "five", "--exact", "--max-states", "2", ok=False)
     assert refused.exit_code != 0 and "reachable removal states" in refused.output
     assert "--max-states" in refused.output
@@ -463,6 +476,10 @@ def test_exact_all_and_the_gap_of_the_search(cli, projects):
                               "--population", "12", "--json").stdout)
     gap = searched["vs_exact"]["gap"]
     assert set(gap) == set(out["optima"]) and min(gap.values()) >= -1e-12
+    # seeded with the exact optima, the final front holds each of them, even after 5 generations
+    assert searched["seeded"]["used"] and searched["seeded"]["sequences"] >= 1
+    assert searched["vs_exact"]["front_gap"] == pytest.approx(dict.fromkeys(gap, 0.0), abs=1e-12)
+    assert 0.0 < searched["vs_exact"]["fronts"]["depa"]["hypervolume_ratio"] <= 1.0 + 1e-9
     assert searched["vs_exact"]["fronts"]["dp"]["exact_points"] >= 1
     rows = json.loads(cli("experiment", "ablation", "-p", "five", "--generations", "3",
                           "--iterations", "1", "--population", "12", "--json").stdout)["methods"]

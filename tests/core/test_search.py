@@ -54,8 +54,9 @@ def test_array_nsga3_is_pymoo_nsga3_step_for_step(product, init):
 def test_parallel_iterations_give_the_same_result(product):
     a = run_search(product, small(seed=2, iterations=3))
     b = run_search(product, small(seed=2, iterations=3, workers=2))
-    for k in a.__dict__:
+    for k in a.arrays():
         assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.seeds is not None and np.array_equal(a.seeds.sequences, b.seeds.sequences)
 
 
 @pytest.mark.parametrize(
@@ -127,11 +128,29 @@ def test_ablation_methods_and_summaries(product):
     assert methods["w/o CCGI"].init == "fr" and methods["w/o NSGA-III"].algorithm == "nsga2"
     assert methods["w/o efficiency"].objectives == "dpa"
     assert methods["allocability only"].objectives == "a"
+    # the paper's methods run as the paper does; the exact seeds are a method of their own
+    seeded = methods.pop("proposed + exact seeds")
+    assert all(m.exact_seed_states == 0 for m in methods.values())
+    assert seeded.exact_seed_states > 0 and seeded.init == "ccgi" and seeded.objectives == "depa"
     chosen = {k: methods[k] for k in ("proposed", "difficulty only")}
     out = ablation(product, small(), methods=chosen)
     assert [m.name for m in out] == ["proposed", "difficulty only"]
     assert out[0].mean.shape == (4,) and out[0].rates_mean.shape == (15, 3)
     assert out[0].available_rate == 1.0
+
+
+def test_a_seeded_search_keeps_every_exact_optimum_in_its_final_front(product):
+    from dspstudio.core.exact import exact_optimum
+
+    optima = [exact_optimum(product, c).value for c in "depa"]
+    for seed in range(3):  # few generations: survival alone could lose an extreme point
+        r = run_search(product, small(seed=seed, generations=3))
+        assert r.seeds is not None and len(r.seeds.sequences) >= 1
+        for it in range(r.final_F.shape[0]):
+            F = r.final_F[it][r.final_available[it]]
+            assert F.min(0) == pytest.approx(optima, abs=1e-12), (seed, it)
+    unseeded = run_search(product, small(exact_seed_states=0))
+    assert unseeded.seeds is None
 
 
 # -- the exact DP as the oracle, on the real AS1 assembly ---------------------------------------
