@@ -39,6 +39,7 @@ from dspstudio.progress import Progress, null_progress
 MAX_LABELS = 60_000_000  # labels held over all layers (their back pointers) by default
 BYTES_PER_LABEL = 48  # back pointers of every layer, values and keys of two layers
 _BLOCK = 1 << 21  # candidate labels pruned at once
+TOLERANCE = 1e-9  # objective values closer than this are equal
 
 # (phase before, phase after, cost) of a robot step and of a human step
 _ROBOT_STEP = ((0, 0, 0.0), (1, 1, 1.0), (2, 2, 0.0))
@@ -90,7 +91,7 @@ def _runs(group: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray] | N
 
 def nondominated(group: np.ndarray, V: np.ndarray) -> np.ndarray:
     """Indices of the rows of V (n, k) not dominated by a row of the same group (all minimised;
-    equal rows kept once), in no particular order."""
+    equal rows, within TOLERANCE, kept once), in no particular order."""
     n, k = V.shape
     if not n:
         return np.zeros(0, dtype=np.int64)
@@ -124,8 +125,8 @@ def nondominated(group: np.ndarray, V: np.ndarray) -> np.ndarray:
         gid = np.cumsum(head) - 1
         heads = np.flatnonzero(head)
         alive = np.zeros(len(g), dtype=bool)  # better than the pivot in some column
-        for c in cols:
-            alive |= c < c[heads][gid]
+        for c in cols:  # by more than rounding: sums in another order differ by 1e-12
+            alive |= c < c[heads][gid] - TOLERANCE
         g, pos = g[alive], pos[alive]
         cols = [c[alive] for c in cols]
     return np.concatenate(kept)
@@ -262,7 +263,7 @@ def exact_front(
                 pi = np.repeat(np.arange(start, stop), c)
                 li = np.repeat(lo[sl_] - np.cumsum(c) + c, c) + np.arange(m)
                 ed = arc_edge[pi]
-                V = lv[li].copy()
+                V = lv[li]
                 if "d" in obj:
                     V[:, col["d"]] = np.maximum(load[ed], V[:, col["d"]])
                 if "p" in obj:
@@ -288,7 +289,7 @@ def exact_front(
             pa, pc = np.zeros(0, dtype=np.int16), np.zeros(0, dtype=np.int64)
         o = np.argsort(lk, kind="stable")
         lk, lv, pa, pc = lk[o], lv[o], pa[o], pc[o]
-        if len(U) and len(lk):
+        if len(U) and len(lk):  # drop what a known sequence matches whatever the way in
             live = ~_matched(U, _bound(inp, inner, lower[t], lk, lv, NL, P))
             lk, lv, pa, pc = lk[live], lv[live], pa[live], pc[live]
         pointers[t] = (pa, pc)
@@ -436,13 +437,34 @@ def _bound(inp: PlanInput, inner: str, lower: dict[str, np.ndarray], lk: np.ndar
     return _scaled(inp, inner, B)
 
 
-def _matched(U: np.ndarray, B: np.ndarray, block: int = 1 << 18) -> np.ndarray:
-    """(n,) bool: some row of U (m, k) is at most B's row (n, k) in every column."""
-    out = np.zeros(len(B), dtype=bool)
-    step = max(1, block // max(1, len(U)))
-    for i in range(0, len(B), step):
-        b = B[i : i + step]
-        out[i : i + step] = (U[None, :, :] <= b[:, None, :] + 1e-12).all(-1).any(-1)
+def _matched(U: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(n,) bool: some row of U (m, k) is at most B's row (n, k) in every column (within
+    1e-12). U's rows are grouped by all but two columns, and within a group the least of the
+    last column over the rows up to a value of the other is a staircase: one binary search a
+    row of B per group, not m comparisons."""
+    n, k = B.shape
+    out = np.zeros(n, dtype=bool)
+    if not len(U) or not n:
+        return out
+    B = B + 1e-12
+    if k == 1:
+        return B[:, 0] >= U[:, 0].min()
+    distinct = [len(np.unique(U[:, j])) for j in range(k)]
+    x, y = sorted(np.argsort(distinct, kind="stable")[-2:])
+    rest = [j for j in range(k) if j not in (x, y)]
+    keys = np.unique(U[:, rest], axis=0) if rest else np.zeros((1, 0))
+    for key in keys:
+        sub = U[(U[:, rest] == key).all(1)] if rest else U
+        o = np.argsort(sub[:, x], kind="stable")
+        xs, stair = sub[o, x], np.minimum.accumulate(sub[o, y])
+        ok = ~out
+        for j, v in zip(rest, key, strict=True):
+            ok &= B[:, j] >= v
+        rows = np.flatnonzero(ok)
+        i = np.searchsorted(xs, B[rows, x], side="right") - 1
+        hit = i >= 0
+        hit[hit] = stair[i[hit]] <= B[rows[hit], y]
+        out[rows[hit]] = True
     return out
 
 

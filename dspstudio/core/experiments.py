@@ -177,6 +177,37 @@ def chain_input(n_parts: int, rng: np.random.Generator, overlap: float = 0.85) -
     )
 
 
+def with_robot_cell(inp: PlanInput, rng: np.random.Generator, reach: float = 0.8,
+                    crowd: float = 0.25) -> PlanInput:
+    """The product as a robot cell sees it: each part that is not manual gets one or two
+    motions; a share `1 - reach` of them is unreachable (the part is then a human step), and
+    each reachable one meets a neighbour with probability `crowd` (a part in contact), so
+    while that neighbour is there the robot cannot take the part out and a human does (the
+    human fallback): who does a step depends on the order, as on real products."""
+    from dataclasses import replace
+
+    from dspstudio.core.sequence import MotionTable
+
+    part, mf = [], []
+    for k in np.flatnonzero(~inp.manual):
+        if k == inp.root:
+            continue
+        for _ in range(int(rng.integers(1, 3))):
+            row = np.ones(inp.n, dtype=bool)
+            if rng.random() > reach:
+                continue  # this motion has no reachable contact
+            near = np.flatnonzero(inp.ct[k])
+            row[near[rng.random(len(near)) < crowd]] = False
+            part.append(k)
+            mf.append(row)
+    M = len(part)
+    motion = MotionTable(np.array(part, dtype=np.int64), np.array(mf, dtype=bool).reshape(M, inp.n),
+                         rng.random(M), np.full(M, 4, dtype=np.int64))
+    out = replace(inp, motion=motion, strict=np.zeros(inp.n, dtype=bool))
+    out.__post_init__()
+    return out
+
+
 def init_rates(
     inp: PlanInput,
     trials: int,

@@ -141,7 +141,10 @@ class PlanInput:
         # the tool code of a human step (a manual part's, or a fallback's)
         hits = np.flatnonzero(names == HUMAN_TOOL)
         self.human_code = int(hits[0]) if len(hits) else len(names)
-        self.dist = np.linalg.norm(self.com[:, None, :] - self.com[None, :, :], axis=-1)
+        # to the nanometre: a turned copy of the product, whose centres carry the rotation's
+        # rounding, then scores every sequence alike and its exact fronts break ties alike
+        self.dist = np.round(
+            np.linalg.norm(self.com[:, None, :] - self.com[None, :, :], axis=-1), 9)
         # derived float32 forms for the initialisers (diagonals cleared: a part never blocks
         # or holds itself)
         eye = np.eye(n, dtype=bool)
