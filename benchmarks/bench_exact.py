@@ -1,13 +1,13 @@
-"""Exact optima over the reachable removal states (issue 16), and the genetic search's gap to them.
+"""Exact optima and exact Pareto fronts over the reachable removal states (issues 16 and 27).
 
 For the demo, AS1, every shared corpus assembly with an available plan (suggestion 1 applied up
-to three times where none is), and a generated 40-part chain-like product: the reachable state
-count and its breadth-first time, the four exact optima and their DP time (one process), the
-subset DP's time where it applies (N <= 20, same optima checked), exact Pareto fronts of the
-pairs without efficiency, and NSGA-III (all four objectives) against them: the gap per
-objective of its best sequence and, per front, its hypervolume ratio and exact points found.
+to three times where none is), and generated 30-40 part products (chain-like, with a robot cell
+under which who takes a part out depends on the order): the reachable state count and its
+breadth-first time, the four exact optima and their DP time, the subset DP's time where it
+applies (N <= 20, same optima checked), the size of each pair's exact front and of the
+four-objective front, and the time of all seven fronts (target: under 60 s a product).
 
-    .venv/bin/python benchmarks/bench_exact.py [--projects DIR] [--generations 200] [--only A,B]
+    .venv/bin/python benchmarks/bench_exact.py [--projects DIR] [--only A,B]
 
 With --projects, stores of that folder are used as they are (import and analyse them first,
 e.g. `dspstudio import FILE --projects DIR; dspstudio analyze -p NAME --projects DIR`).
@@ -27,17 +27,21 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dspstudio.core.exact import (  # noqa: E402
-    ExactLimit,
-    optimum_over,
-    pareto_front,
-    reachable_states,
-    score_front,
-)
+from dspstudio.core.exact import ExactLimit, optimum_over, reachable_states  # noqa: E402
+from dspstudio.core.exact_fronts import all_fronts  # noqa: E402
 from dspstudio.core.exact_subsets import subset_optimum  # noqa: E402
-from dspstudio.core.experiments import chain_input  # noqa: E402
-from dspstudio.core.search import run_search  # noqa: E402
-from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanInput, PlanSettings  # noqa: E402
+from dspstudio.core.experiments import chain_input, with_robot_cell  # noqa: E402
+from dspstudio.core.sequence import PlanInput  # noqa: E402
+
+GENERATED = {f"chain-{n}-cell-{seed}": (n, seed) for n, seed in
+             [(30, 0), (30, 1), (33, 0), (33, 1), (36, 1), (36, 2), (40, 2)]}
+
+
+def generated(name: str) -> PlanInput:
+    n, seed = GENERATED[name]
+    rng = np.random.default_rng(seed)
+    return with_robot_cell(chain_input(n, rng), rng)
+
 
 SHARED = Path(os.environ.get("DSP_SHARED", ROOT.parent / "shared")) / "assemblies"
 
@@ -73,7 +77,7 @@ def store_input(name: str, folder: Path, source: Path | None) -> tuple[PlanInput
         return inp, witness(inp, np.random.default_rng(0), 32)[0] is not None
 
 
-def bench(name: str, inp: PlanInput, generations: int) -> list[str]:
+def bench(name: str, inp: PlanInput) -> list[str]:
     out = [name, str(inp.n)]
     t0 = time.perf_counter()
     try:
@@ -86,47 +90,41 @@ def bench(name: str, inp: PlanInput, generations: int) -> list[str]:
     t1 = time.perf_counter()
     res = {c: optimum_over(inp, st, c) for c in "depa"}
     dp = time.perf_counter() - t1
-    out += [" ".join(f"{res[c].value:.4f}" for c in "depa"), f"{dp:.2f}",
-            f"{time.perf_counter() - t0:.1f}"]
-    if inp.n <= 20:
+    out += [" ".join(f"{res[c].value:.4f}" for c in "depa"), f"{dp:.2f}"]
+    if inp.n <= 20 and inp.motion is None:
         t1 = time.perf_counter()
         ref = {c: subset_optimum(inp, c) for c in "depa"}
         same = all(ref[c].value == res[c].value for c in "depa")
         out.append(f"{time.perf_counter() - t1:.1f} ({'same' if same else 'DIFFERENT'})")
     else:
         out.append("-")
-    r = run_search(inp, PlanSettings(generations=generations, iterations=1, population=100))
-    out.append(" ".join(f"{r.best_F[OBJECTIVE_KEYS[c]] - res[c].value:+.4f}" for c in "depa"))
-    F = r.final_F.reshape(-1, 4)[r.final_available.reshape(-1)]
-    fronts = []
-    for pair in ("dp", "da", "pa"):
-        if st.count > 500_000:
-            break
-        exact = pareto_front(inp, st, pair)
-        sc = score_front(exact, F[:, [OBJECTIVE_KEYS[pair[0]], OBJECTIVE_KEYS[pair[1]]]])
-        fronts.append(f"{pair} {100 * sc['hypervolume_ratio']:.0f}% "
-                      f"{sc['found_points']}/{sc['exact_points']}")
-    out.append(", ".join(fronts) or "-")
+    t1 = time.perf_counter()
+    fronts, skipped = all_fronts(inp, st)
+    seconds = time.perf_counter() - t1
+    sizes = " ".join(f"{k} {len(f.F)}" for k, f in fronts.items() if len(k) == 2)
+    four = fronts.get("depa")
+    out += [sizes + "".join(f" {k} skipped" for k in skipped),
+            f"{len(four.F)} ({four.labels:,} labels)" if four else "skipped",
+            f"{seconds:.1f}", f"{time.perf_counter() - t0:.1f}"]
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--projects", type=Path, default=None)
-    parser.add_argument("--generations", type=int, default=200)
     parser.add_argument("--only", default="")
     args = parser.parse_args()
     sources = {"demo": None, "as1-oc-214": SHARED / "as1-oc-214.stp"}
     sources.update({p.stem: p for p in sorted((SHARED / "corpus").glob("*.st*p"))})
-    cols = ["product", "N", "states", "BFS s", "exact d e p a", "DP s", "total s", "subset DP s",
-            "NSGA-III gap d e p a", "fronts: HV ratio, exact points found"]
+    cols = ["product", "N", "states", "BFS s", "exact d e p a", "DP s", "subset DP s",
+            "pair fronts (points)", "4-objective front points", "all fronts s", "total s"]
     print(" | ".join(cols), flush=True)
-    chosen = [n for n in [*sources, "chain-40"] if not args.only or n in args.only.split(",")]
+    chosen = [n for n in [*sources, *GENERATED] if not args.only or n in args.only.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.projects or Path(tmp)
         for name in chosen:
-            if name == "chain-40":
-                inp = chain_input(40, np.random.default_rng(0))
+            if name in GENERATED:
+                inp = generated(name)
             else:
                 src = None if args.projects else (sources[name] or Path("demo"))
                 try:
@@ -134,7 +132,7 @@ def main() -> None:
                 except Exception as exc:  # a product that does not import or analyse
                     print(f"{name} | failed: {exc}", flush=True)
                     continue
-            print(" | ".join(bench(name, inp, args.generations)), flush=True)
+            print(" | ".join(bench(name, inp)), flush=True)
 
 
 if __name__ == "__main__":

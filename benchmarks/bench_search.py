@@ -5,6 +5,10 @@ Prints (1) 500 generations x 10 iterations x population 100 of NSGA-III on the d
 second at N = 30 and N = 100, vectorised against a plain per-sequence Python loop, same run.
 
     .venv/bin/python benchmarks/bench_search.py [--quick]
+    .venv/bin/python benchmarks/bench_search.py --fronts [--generations 200] [--seeds 10]
+
+--fronts: the seeded and the unseeded search's final fronts against the exact four-objective
+front (all four optima held? hypervolume ratio) on the demo and generated 30-40 part products.
 """
 
 from __future__ import annotations
@@ -38,7 +42,12 @@ def demo_store(directory: str):
 
 
 def bench_demo(generations: int, iterations: int, workers: int) -> None:
-    from dspstudio.core.search import polish_extremes, run_pymoo_iteration, run_search
+    from dspstudio.core.search import (
+        keep_seeded_optima,
+        polish_extremes,
+        run_pymoo_iteration,
+        run_search,
+    )
     from dspstudio.pipeline.planning import load_plan_input, locked_parts
 
     with tempfile.TemporaryDirectory() as d:
@@ -67,11 +76,13 @@ def bench_demo(generations: int, iterations: int, workers: int) -> None:
     n_before = max(1, iterations // 5)
     before = polish = 0.0
     same = True
+    start = res.seeds.sequences if res.seeds is not None else None
     for i, x in enumerate(seeds[:n_before]):
         t0 = time.perf_counter()
-        raw = run_pymoo_iteration(inp, settings, int(x))
+        raw = run_pymoo_iteration(inp, settings, int(x), seeds=start)
         t1 = time.perf_counter()
-        same &= np.array_equal(polish_extremes(inp, settings, raw).X, res.final_X[i])
+        polished = keep_seeded_optima(inp, settings, polish_extremes(inp, settings, raw), start)
+        same &= np.array_equal(polished.X, res.final_X[i])
         before += t1 - t0
         polish += time.perf_counter() - t1
     before *= iterations / n_before
@@ -79,6 +90,9 @@ def bench_demo(generations: int, iterations: int, workers: int) -> None:
     print(f"  before (pymoo loop, {n_before} of {iterations} iterations, scaled) {before:8.1f} s"
           f"   = {before / dt:.1f}x the time; same final populations: {same}")
     print(f"  of the search, the final local search of each objective's best {polish:8.2f} s")
+    if res.seeds is not None:
+        print(f"  of the search, its exact seeds ({len(res.seeds.sequences)} sequences over "
+              f"{res.seeds.states:,} states) {res.seeds.seconds:8.2f} s")
     print(
         f"  best available: {res.best_available}; objectives {np.round(res.best_F, 4)}"
         + (f"; locked parts {locked}" if locked else "")
@@ -119,11 +133,71 @@ def bench_generated(n: int, generations: int, iterations: int) -> None:
           f"{res.best_available}")
 
 
+def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
+    """The searches' final fronts against the exact four-objective front (issue 27): per
+    product and search seed, whether the final populations hold each objective's exact optimum
+    and their hypervolume ratio, for NSGA-III seeded with the exact optima and pairwise fronts
+    and for the paper's proposed method (unseeded), from the same run."""
+    from dataclasses import replace
+
+    from bench_exact import GENERATED, generated
+
+    from dspstudio.core.exact import reachable_states
+    from dspstudio.core.exact_fronts import all_fronts, score_front
+    from dspstudio.core.search import run_search
+
+    products = {}
+    if not only or "demo" in only:
+        from dspstudio.pipeline.planning import load_plan_input
+
+        with tempfile.TemporaryDirectory() as d:
+            store = demo_store(d)
+            products["demo"] = load_plan_input(store).inp
+            store.close()
+    for name in GENERATED:
+        if not only or name in only:
+            products[name] = generated(name)
+    print(f"final fronts against the exact four-objective front: {generations} generations x 1 "
+          f"iteration, population 100, search seeds 0-{n_seeds - 1}; target: the seeded search "
+          "holds all four optima in every seed and a hypervolume ratio of at least 0.999")
+    print("product | N | exact front points (s) | seeded: optima held, HV ratio min / mean, "
+          "s a search | proposed (unseeded): optima held, HV ratio min / mean, s a search")
+    for name, inp in products.items():
+        st = reachable_states(inp)
+        t0 = time.perf_counter()
+        fronts, _ = all_fronts(inp, st)
+        t_exact = time.perf_counter() - t0
+        exact = fronts["depa"].F
+        optima = exact.min(0)
+        cells = [name, str(inp.n), f"{len(exact)} ({t_exact:.1f})"]
+        base = PlanSettings(generations=generations, iterations=1, population=100, workers=1)
+        for settings in (base, replace(base, exact_seed_states=0)):
+            held, ratios, t_total = 0, [], 0.0
+            for seed in range(n_seeds):
+                t0 = time.perf_counter()
+                r = run_search(inp, replace(settings, seed=seed))
+                t_total += time.perf_counter() - t0
+                F = r.final_F.reshape(-1, 4)[r.final_available.reshape(-1)]
+                held += bool(len(F)) and bool(np.all(F.min(0) <= optima + 1e-9))
+                ratios.append(score_front(exact, F)["hypervolume_ratio"])
+            cells.append(f"{held}/{n_seeds}, {min(ratios):.4f} / {np.mean(ratios):.4f}, "
+                         f"{t_total / n_seeds:.1f}")
+        print(" | ".join(cells), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="50 generations x 2 iterations")
     ap.add_argument("--workers", type=int, default=1, help="processes for the iterations")
+    ap.add_argument("--fronts", action="store_true",
+                    help="only the final fronts against the exact four-objective front")
+    ap.add_argument("--generations", type=int, default=200, help="with --fronts")
+    ap.add_argument("--seeds", type=int, default=10, help="with --fronts: search seeds")
+    ap.add_argument("--only", default="", help="with --fronts: products, comma-separated")
     a = ap.parse_args()
+    if a.fronts:
+        bench_fronts(a.generations, a.seeds, [x for x in a.only.split(",") if x])
+        return
     rng = np.random.default_rng(0)
     print(f"cores: {os.cpu_count()}")
     print("population evaluation throughput (same run):")
