@@ -375,13 +375,22 @@ def render_view(
     table[2:] = np.clip(base * shade[:, None].astype(np.float32), 0, 255)
     image, owner = _paint(ids, part, table)
     box = _target_box(owner == scene.index(int(target))) if target is not None else None
+    if target is not None and box is None:  # hidden from every view (a screw sunk in its hole):
+        box = _hidden_box(to_pixels(scene.triangles[scene.part == scene.index(int(target))]),
+                          width, height)  # ringed where it is  # fmt: skip
     small_target = box is not None and box[2] < settings.marker_below * width
     if small_target:
         _mark_small_target(image, box, settings)
     ends = None
     if arrow3 is not None:
         ends = to_pixels(arrow3)
+        # the arrow starts at the part it withdraws and passes behind it: a small screw under
+        # its arrow stays in sight
+        mine = owner == scene.index(int(target)) if target is not None else None
+        kept = image[mine] if mine is not None else None
         _draw_arrow(image, ends, settings)
+        if mine is not None:
+            image[mine] = kept
     if small_target and settings.inset > 0:
         _paste_inset(image, xy, depth, part, table, box, ends, settings)
     # average s x s blocks (anti-aliasing) by adding strided views: no big temporary reshapes
@@ -419,6 +428,17 @@ def _target_box(visible: np.ndarray) -> tuple[float, float, float] | None:
     cols = np.flatnonzero(visible[rows.min() : rows.max() + 1].any(axis=0))
     size = float(max(rows.max() - rows.min(), cols.max() - cols.min()) + 1)
     return (rows.min() + rows.max() + 1) / 2, (cols.min() + cols.max() + 1) / 2, size
+
+
+def _hidden_box(xy: np.ndarray, width: int, height: int) -> tuple[float, float, float] | None:
+    """_target_box of a part none of whose pixels is seen: the box of its projection (x, y
+    pixel coordinates of its triangles' corners), inside the picture, or None."""
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if not len(pts):
+        return None
+    x0, y0 = np.clip(pts.min(axis=0), 0, [width - 1, height - 1])
+    x1, y1 = np.clip(pts.max(axis=0), 0, [width - 1, height - 1])
+    return (y0 + y1 + 1) / 2, (x0 + x1 + 1) / 2, float(max(y1 - y0, x1 - x0) + 1)
 
 
 def _mark_small_target(image: np.ndarray, box: tuple, settings: RenderSettings) -> None:
