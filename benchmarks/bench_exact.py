@@ -51,9 +51,10 @@ def store_input(name: str, folder: Path, source: Path | None) -> tuple[PlanInput
     whether it has an available plan."""
     from dspstudio.core.suggest import witness
     from dspstudio.pipeline.analysis import analyze
-    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.plan_input import load_plan_input
+    from dspstudio.pipeline.planning import after_apply
     from dspstudio.pipeline.product import import_assembly, import_file
-    from dspstudio.pipeline.suggest import after_apply, apply_suggestion, suggestions
+    from dspstudio.pipeline.suggest import apply_suggestion, suggestions
     from dspstudio.store import Store
 
     if source is not None:

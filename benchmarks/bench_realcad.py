@@ -27,10 +27,10 @@ sys.path.insert(0, str(ROOT))
 from dspstudio.core.sequence import PlanSettings  # noqa: E402
 from dspstudio.errors import DspError  # noqa: E402
 from dspstudio.pipeline.analysis import analyze  # noqa: E402
-from dspstudio.pipeline.planning import plan  # noqa: E402
+from dspstudio.pipeline.planning import after_apply, plan  # noqa: E402
 from dspstudio.pipeline.product import import_file  # noqa: E402
 from dspstudio.pipeline.report import load_report  # noqa: E402
-from dspstudio.pipeline.suggest import after_apply, apply_suggestion, suggestions  # noqa: E402
+from dspstudio.pipeline.suggest import apply_suggestion, suggestions  # noqa: E402
 from dspstudio.store import Store, name_from_file  # noqa: E402
 
 SHARED = Path(os.environ.get("DSP_SHARED", ROOT.parent / "shared")) / "assemblies"

@@ -28,8 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dspstudio.core.demo import build_demo  # noqa: E402
-from dspstudio.pipeline.analysis import analyze, load_relations  # noqa: E402
+from dspstudio.pipeline.analysis import analyze  # noqa: E402
 from dspstudio.pipeline.product import import_assembly, import_file  # noqa: E402
+from dspstudio.pipeline.readers import load_relations  # noqa: E402
 from dspstudio.pipeline.selective import plan_selective  # noqa: E402
 from dspstudio.store import Store, name_from_file  # noqa: E402
 

@@ -178,8 +178,8 @@ def bench_chain(name: str, make, workers: int = 2) -> dict:
     from dspstudio.core.sequence import PlanSettings
     from dspstudio.errors import DspError
     from dspstudio.pipeline.export import export_plan
-    from dspstudio.pipeline.planning import plan, show
-    from dspstudio.pipeline.suggest import after_apply, apply_suggestion, suggestions
+    from dspstudio.pipeline.planning import after_apply, plan, show
+    from dspstudio.pipeline.suggest import apply_suggestion, suggestions
     from dspstudio.pipeline.verify import verify_file
 
     row = {"product": name}

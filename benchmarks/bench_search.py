@@ -48,7 +48,7 @@ def bench_demo(generations: int, iterations: int, workers: int) -> None:
         run_pymoo_iteration,
         run_search,
     )
-    from dspstudio.pipeline.planning import load_plan_input, locked_parts
+    from dspstudio.pipeline.plan_input import load_plan_input, locked_parts
 
     with tempfile.TemporaryDirectory() as d:
         store = demo_store(d)
@@ -148,7 +148,7 @@ def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
 
     products = {}
     if not only or "demo" in only:
-        from dspstudio.pipeline.planning import load_plan_input
+        from dspstudio.pipeline.plan_input import load_plan_input
 
         with tempfile.TemporaryDirectory() as d:
             store = demo_store(d)

@@ -17,7 +17,7 @@ import numpy as np
 
 from dspstudio.core.ccg import removable
 from dspstudio.pipeline.analysis import analyze
-from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.pipeline.product import import_file
 from dspstudio.pipeline.suggest import suggestions
 from dspstudio.store import Store

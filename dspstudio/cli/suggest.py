@@ -33,6 +33,7 @@ def suggest(
     """When no available sequence exists: the smallest sets of edits that make one exist."""
     from dspstudio.core.suggest import SuggestSettings
     from dspstudio.pipeline import suggest as ops
+    from dspstudio.pipeline.planning import after_apply
 
     settings = SuggestSettings(seed=seed)
     with open_store(product, projects) as store:
@@ -61,7 +62,7 @@ def suggest(
                           highlight=False)
             return
         view = ops.apply_suggestion(store, apply, settings)
-        outcome = ops.after_apply(store, view)
+        outcome = after_apply(store, view)
     if json:
         echo_json({"applied": view.as_dict(), **outcome})
         return

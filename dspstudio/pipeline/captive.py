@@ -16,6 +16,7 @@ from sqlalchemy import select
 from dspstudio.core.assembly import FASTENER_TASKS, Assembly, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
 from dspstudio.core.threads import with_threads
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import PartRow, ProductRow, Result, Store
 
 KEPT = ("operator", "name")  # sources of a permanent label the analysis leaves alone
@@ -148,7 +149,6 @@ def trapped_marks(store: Store, volume: dict[int, float], result: Result | None 
     the name set are left, and so is a group any of whose parts is left. result, assembly :
     the analysis as stored and its product with the labels stored, where at hand (else read:
     `load_plan_input`)."""
-    from dspstudio.pipeline.planning import load_plan_input  # planning reads analysis results
 
     inp = load_plan_input(store, geometry_only=True, result=result, assembly=assembly).inp
     vol = np.array([volume.get(int(i), 0.0) for i in inp.ids])

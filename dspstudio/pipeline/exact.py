@@ -11,6 +11,14 @@ from dspstudio.core.exact import ExactLimit, ExactResult, optimum_over, reachabl
 from dspstudio.core.exact_fronts import MAX_LABELS, all_fronts, score_front
 from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings, evaluate
 from dspstudio.errors import DspError
+from dspstudio.pipeline.plan_input import (
+    PLAN_KIND,
+    PlanOutcome,
+    load_plan_input,
+    lock_explanation,
+    locked_parts,
+    plan_summary,
+)
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -33,14 +41,6 @@ def plan_exact(
     with the reason. `echo` gets the reachable-state count before the DP starts; beyond
     `max_states` a DspError (ExactLimit) names the count and the memory, and nothing is stored.
     """
-    from dspstudio.pipeline.planning import (
-        PLAN_KIND,
-        PlanOutcome,
-        _lock_explanation,
-        _plan_summary,
-        load_plan_input,
-        locked_parts,
-    )
 
     settings = settings or PlanSettings()
     if objective not in (*OBJECTIVE_KEYS, "all"):
@@ -77,7 +77,7 @@ def plan_exact(
     if not found:
         locked = locked_parts(inp)
         explanation = (
-            _lock_explanation(inp, locked)
+            lock_explanation(inp, locked)
             if locked
             else [
                 "no available sequence: every order leaves a step blocked, unstable or "
@@ -93,7 +93,7 @@ def plan_exact(
     seqs = np.stack([r.sequence for r in found.values()])
     F = evaluate(inp, seqs, settings).F
     best = seqs[int(np.argmin(F.sum(1)))]
-    summary = _plan_summary(ctx, best, settings)
+    summary = plan_summary(ctx, best, settings)
     summary.update(
         common,
         optimum=results[letters[0]].value if objective != "all" else None,

@@ -26,6 +26,10 @@ from dspstudio.core.export.guide import (
 from dspstudio.core.export.mcap import write_mcap
 from dspstudio.core.plan import Plan
 from dspstudio.errors import DspError
+from dspstudio.pipeline.plan_input import PLAN_KIND
+from dspstudio.pipeline.planning import refuse_earlier_revision, show, show_sequence
+from dspstudio.pipeline.robot import stored_motions
+from dspstudio.pipeline.verify import analysed_parts, verify_segments, workcell_of
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -51,7 +55,6 @@ class ExportSummary:
 
 def load_plan(store: Store, run_id: int | None = None) -> Plan:
     """The plan of a run (latest plan by default), as `dspstudio show` gives it."""
-    from dspstudio.pipeline.planning import PLAN_KIND, refuse_earlier_revision, show
 
     name = store.name
     runs = store.list_runs(kind=PLAN_KIND)
@@ -229,7 +232,6 @@ def export_plan(
     if sequence is None:
         plan = load_plan(store, run_id)
     else:
-        from dspstudio.pipeline.planning import show_sequence
 
         load_plan(store, run_id)  # the same refusals for a missing run
         plan = show_sequence(store, run_id, list(sequence))
@@ -279,8 +281,6 @@ def _stage_mcap(store: Store, plan: Plan, temp: Path, target: Path, force: bool,
     """Write the MCAP to `temp`, read it back and verify it: a file that fails is refused (or,
     with `force`, kept with a warning)."""
     from dspstudio.core.export.mcap import joint_state_faults, read_segments
-    from dspstudio.pipeline.robot import stored_motions
-    from dspstudio.pipeline.verify import verify_segments, workcell_of
 
     motions, workcell = stored_motions(store)
     # show() already put each robot step's contact, slot and trajectory into the plan; the
@@ -307,7 +307,6 @@ def viewer_scene(store: Store, workcell: str):
     """The workcell and the analysed parts (matrix order) the MCAP's viewer topics show."""
     from dspstudio.core.export.viewer import ViewerScene
     from dspstudio.core.robot.workcell import load_workcell
-    from dspstudio.pipeline.verify import analysed_parts, workcell_of
 
     return ViewerScene(load_workcell(workcell_of(workcell, None)), analysed_parts(store))
 

@@ -20,7 +20,8 @@ from dspstudio.core.joints import (
     joints_to_json,
 )
 from dspstudio.errors import DspError
-from dspstudio.store import Result, Store
+from dspstudio.pipeline.readers import load_relations
+from dspstudio.store import Store
 
 EDITS_KIND = "joint_edits"
 OPS = ("add", "remove", "captive", "not-captive")
@@ -81,14 +82,8 @@ def joints_arrays(joints: list[Joint], ids: np.ndarray) -> np.ndarray:
     return np.array(rows, dtype=np.int64).reshape(-1, 7)
 
 
-def stored_joints(result: Result) -> list[Joint]:
-    """The joints of a relations result, in its matrix order."""
-    return joints_from_json(result.meta.get("joints", []), result.arrays["parts"])
-
-
 def list_joints(store: Store) -> list[dict]:
     """The product's joints as plain data (ids and names), from the stored relations."""
-    from dspstudio.pipeline.analysis import load_relations
 
     res = load_relations(store, allow_stale=True)
     return list(res.meta.get("joints", []))
@@ -100,7 +95,6 @@ def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[
     op : "add" / "remove" (fastener and other: part ids or names), "captive" / "not-captive"
     (other: the nut). Returns the joints after the edit.
     """
-    from dspstudio.pipeline.analysis import load_relations
 
     if op not in OPS:
         raise DspError(f"unknown joint edit {op!r}; use one of {', '.join(OPS)}")

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import apply_overrides, computed_if, load_relations
 from dspstudio.pipeline.product import select_part
+from dspstudio.pipeline.readers import apply_overrides, computed_if, load_relations
 from dspstudio.store import Override, Store
 
 

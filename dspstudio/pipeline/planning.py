@@ -3,173 +3,40 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dspstudio.core.assembly import Assembly, root_index
-from dspstudio.core.joints import apply_joints
 from dspstudio.core.plan import STEP_KEYS, Plan, PlanStep, Trajectory
 from dspstudio.core.sequence import (
-    DIRECTIONS,
-    HUMAN_TOOL,
-    OBJECTIVES,
-    MotionTable,
     PlanInput,
     PlanSettings,
-    check_sequence,
-    evaluate,
-    robot_required,
 )
-from dspstudio.core.suggest import locked
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import (
-    apply_overrides,
-    computed_if,
-    load_relations,
-    override_entries,
-    with_overrides,
+from dspstudio.pipeline.analysis import analyze, settings_from_dict
+from dspstudio.pipeline.exact import compare, method_gaps, reference, with_seeds
+from dspstudio.pipeline.exact import plan_exact as run_exact
+from dspstudio.pipeline.plan_input import (
+    PLAN_KIND,
+    PlanOutcome,
+    explain_steps,
+    load_plan_input,
+    lock_explanation,
+    locked_parts,
+    never_explanation,
+    objective_dict,
+    plan_summary,
 )
-from dspstudio.pipeline.joints import stored_joints
+from dspstudio.pipeline.readers import load_relations
+from dspstudio.pipeline.suggest import SuggestionView, suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
-from dspstudio.store import Result, Run, Store
+from dspstudio.store import Run, Store
 
 if TYPE_CHECKING:  # the search (pymoo, networkx, scipy) loads when a plan is searched
     from dspstudio.core.experiments import MethodSummary
     from dspstudio.core.search import GenerationObserver
-
-PLAN_KIND = "plan"
-
-
-@dataclass
-class PlanContext:
-    """A PlanInput with what the pipeline needs around it."""
-
-    inp: PlanInput
-    input_hash: str  # the store's plan_hash: geometry, labels, tool and matrix overrides
-    raw_if: np.ndarray | None = None  # IF with overrides, before the joints (to re-apply them)
-    manual: np.ndarray | None = None  # (N,) bool, human steps, as the joints were applied
-    # what the robot simulation found lacking for a part without any motion, by matrix index
-    robot_lacks: dict[int, str] = field(default_factory=dict)
-    labels: list = field(default_factory=list)  # the parts' Labels, in matrix order
-    overrides: list = field(default_factory=list)  # (j, i, k, free): set again over the joints
-
-    def rejoint(self, captive: frozenset[int]) -> np.ndarray:
-        """IF with the joints applied again, the nuts `captive` (matrix indices) captive."""
-        joints = [replace(j, captive=True) if j.kind == "nut" and j.other in captive else j
-                  for j in self.inp.joints]
-        return with_overrides(apply_joints(self.raw_if, joints, self.manual), self.overrides)
-
-
-def load_plan_input(store: Store, geometry_only: bool = False, result: Result | None = None,
-                    assembly: Assembly | None = None, human_fallback: bool = True
-                    ) -> PlanContext:
-    """Build the search input from the store; DspError when matrices are missing or stale.
-
-    geometry_only: the matrices, labels and joints alone, without deciding tools (every robot
-    part gets the placeholder tool "robot") or reading robot motions: what the analysis needs
-    to find trapped groups, at a fraction of the time. result, assembly : the relations result
-    and the product as stored (what the analysis just saved, and its product with the labels
-    it saved), instead of reading them again. human_fallback : a part the robot cannot take
-    out in a state is a human step there (METHOD's original rule without it: the robot must),
-    except the parts the operator gave to the robot (`robot` label or a robot tool).
-    """
-    from dspstudio.pipeline.tools import changed_tools, load_tools
-
-    rel = load_relations(store) if result is None else result  # DspError when missing, stale
-    name = store.name
-    input_hash = store.plan_hash()
-    assignment = None if geometry_only else load_tools(store)  # every part's tool, decided once
-    if_, _ = apply_overrides(store, rel)
-    a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
-    ids = np.asarray(a["parts"], dtype=np.int64)
-    assembly = store.load_assembly() if assembly is None else assembly
-    by_id = {p.id: p for p in assembly.parts}
-    table = {r["id"]: r for r in store.part_table()}
-    missing = [int(i) for i in ids if int(i) not in by_id]
-    active = [p.id for p in assembly.active()]
-    if missing or sorted(active) != sorted(ids.tolist()):
-        raise DspError(
-            f"the relation matrices of {name} do not match its parts; "
-            f"run `dspstudio analyze -p {name}` again"
-        )
-    parts = [by_id[int(i)] for i in ids]
-    tools = ([HUMAN_TOOL if p.labels.task == "manual" or p.labels.tool == HUMAN_TOOL
-              else "robot" for p in parts]
-             if assignment is None else [assignment.tools[p.id] for p in parts])
-    root = root_index(parts, {i: r["volume"] for i, r in table.items()})
-    # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
-    joints = stored_joints(rel)
-    manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
-    axes = np.asarray(rel.arrays.get("axes", np.zeros((len(ids), 3))), dtype=float)
-    if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
-        a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
-    raw_if = a["if"]
-    overrides = override_entries(store, rel)
-    a["if"] = with_overrides(apply_joints(a["if"], joints, manual), overrides)
-    motion, lacks = None, {}
-    mres = None if geometry_only else store.load_result("motion")
-    if mres is not None:
-        if store.is_stale(mres):
-            raise DspError(
-                f"the robot motions of {name} are stale (geometry or labels changed); run the "
-                f"robot simulation again (`dspstudio simulate -p {name}`)"
-            )
-        now = {p.id: t for p, t in zip(parts, tools, strict=True)}
-        changed = [by_id[i].name for i in changed_tools(mres, now)]
-        if changed:
-            raise DspError(
-                f"the robot motions of {name} were simulated with other tools for "
-                f"{', '.join(changed)} (a tool changed since); run `dspstudio simulate -p "
-                f"{name}` again"
-            )
-        # a part whose decided tool found no motion, and another tool did, uses that one
-        used = mres.meta.get("motion_tools", {})
-        tools = [used.get(str(p.id), t) for p, t in zip(parts, tools, strict=True)]
-        motion = _motion_in_order(mres.arrays, ids)
-        why = mres.meta.get("reasons", {})
-        lacks = {k: str(why[str(int(i))]) for k, i in enumerate(ids) if why.get(str(int(i)))}
-        flexible = np.array([p.labels.flexible for p in parts], dtype=bool)
-        motion = motion.with_withdrawal(a["if"], flexible)
-    inp = PlanInput(
-        ids=ids,
-        names=[p.name for p in parts],
-        if_=a["if"],
-        cs=a["cs"],
-        ct=a["ct"],
-        com=np.array([table[p.id]["com"] for p in parts], dtype=float),
-        tasks=[p.labels.task for p in parts],
-        tools=tools,
-        value=np.array([p.labels.value for p in parts]),
-        flexible=np.array([p.labels.flexible for p in parts]),
-        root=root,
-        motion=motion,
-        joints=joints,
-        axes=axes,
-        strict=np.array([not human_fallback or robot_required(p.labels.tool) for p in parts],
-                        dtype=bool),
-    )
-    return PlanContext(inp, input_hash, raw_if, manual, lacks, [p.labels for p in parts],
-                       overrides)
-
-
-def _motion_in_order(m: dict[str, np.ndarray], ids: np.ndarray) -> MotionTable:
-    """The motion table with parts and MF columns in relation-matrix order."""
-    mids = np.asarray(m["parts"], dtype=np.int64)
-    pos = {int(i): k for k, i in enumerate(ids)}
-    if sorted(mids.tolist()) != sorted(ids.tolist()):
-        raise DspError("the robot motions were computed for other parts; run the simulation again")
-    col = np.array([int(np.flatnonzero(mids == i)[0]) for i in ids])
-    part = np.array([pos[int(mids[k])] for k in m["motion_part"]], dtype=np.int64)
-    mf = np.asarray(m["mf"], dtype=bool)[:, col] if len(part) else np.zeros((0, len(ids)), bool)
-    return MotionTable(
-        part=part,
-        mf=mf,
-        length=np.asarray(m["motion_length"], dtype=float),
-        direction=np.asarray(m["motion_direction"], dtype=np.int64),
-    )
 
 
 def validate_settings(settings: PlanSettings) -> None:
@@ -207,153 +74,6 @@ def check_search_memory(settings: PlanSettings, n_parts: int) -> None:
             f"for its sequences of {n_parts} parts; at most {most:,} fit in "
             f"{SEARCH_MEMORY / 2**30:.0f} GiB, so lower --population (100 is the default; "
             "more --iterations search wider)")
-
-
-def locked_parts(inp: PlanInput) -> list[int]:
-    """Parts that no order can take out with the root present (core.suggest.locked)."""
-    return locked(inp)
-
-
-def _never_explanation(inp: PlanInput, never: list[int], states: int) -> list[str]:
-    """Why no sequence is available when every reachable removal state was visited: the parts
-    no state lets out, what blocks each in the assembled product, and its neighbours (a part
-    leaves only while it touches one that stays)."""
-    names = ", ".join(inp.names[k] for k in never)
-    out = [f"no available sequence with straight withdrawals (all {states:,} reachable removal "
-           f"states tried): no order can take out {names}"]
-    everyone = list(range(inp.n))
-    for k in never:
-        parts = []
-        for j in inp.rows_of(k):
-            b = [i for i in everyone if i != k and not inp.if_[j, i, k]]
-            d = inp.direction_label(inp.directions[j], k)
-            parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}" if b else f"{d} free")
-        near = [inp.names[i] for i in everyone if i != k and inp.ct[i, k]]
-        out.append(f"{inp.names[k]} is blocked " + "; ".join(parts) + f"; it touches only "
-                   f"{', '.join(near) or 'nothing'} (it may leave only while one of those stays)")
-    return out
-
-
-def _lock_explanation(inp: PlanInput, locked: list[int]) -> list[str]:
-    """Why each locked part cannot leave: the locked parts (and the root) in each direction,
-    and, for a part free along some direction, that no robot motion of it is clear, or that
-    the rest would come apart without it."""
-    stay = locked + [inp.root]
-    details = []
-    involved = set(locked)
-    no_motion = []
-    for k in locked:
-        parts, free = [], []
-        for j in inp.rows_of(k):
-            d = inp.direction_label(inp.directions[j], k)
-            b = [i for i in stay if i != k and not inp.if_[j, i, k]]
-            involved.update(b)
-            if b:
-                parts.append(f"{d} by {', '.join(inp.names[i] for i in b)}")
-            else:
-                free.append(d)
-        text = f"{inp.names[k]} is blocked " + "; ".join(parts)
-        if inp.motion is not None and inp.needs_motion[k] and free:
-            no_motion.append(k)
-            text += (
-                f"; free along {', '.join(free)}, but it must be taken out by the robot and no "
-                f"robot motion ({inp.tools[k]}) is clear of the parts that stay"
-            )
-        details.append(text)
-    names = [inp.names[k] for k in locked]  # the root is named on its own, not counted
-    root = f" (with the root {inp.names[inp.root]})" if inp.root in involved else ""
-    if not no_motion:
-        head = (
-            f"no available sequence with straight withdrawals: {len(locked)} part(s) lock each "
-            f"other{root}: {', '.join(names)}"
-        )
-    else:
-        blocked = len(locked) - len(no_motion)
-        head = (
-            f"no available sequence: {len(locked)} part(s) can never be taken out{root}: "
-            f"{', '.join(names)} ({blocked} blocked in every direction, {len(no_motion)} "
-            f"without a robot motion clear of the parts that stay: "
-            f"{', '.join(inp.names[k] for k in no_motion)})"
-        )
-    return [head, *details]
-
-
-def _human_reason(ctx: PlanContext, st) -> str:
-    """Why a human takes the part of a step out: the operator's or a name's label, or what the
-    robot lacked (no motion at all, as the simulation found; or every motion meets a part still
-    there)."""
-    inp, k = ctx.inp, st.part
-    lab = ctx.labels[k] if ctx.labels else None
-    if inp.tools[k] == HUMAN_TOOL and lab is not None and lab.tool:
-        return "the operator gave it to a human (tool human)"
-    if inp.manual[k]:
-        src = (lab.source.get("task", "") if lab is not None else "") or "label"
-        why = {"operator": "the operator's label", "name": "its name",
-               "inferred": "its shape"}.get(src, "its label")  # fmt: skip
-        return f"task manual ({why})"
-    tool = inp.tools[k]
-    if st.motion_blockers:
-        names = ", ".join(inp.names[i] for i in st.motion_blockers)
-        return f"each robot motion of it ({tool}) meets {names}, still there at this step"
-    if k in ctx.robot_lacks:
-        return f"the robot ({tool}) cannot take it out: {ctx.robot_lacks[k]}"
-    return f"the robot ({tool}) has no motion for it"
-
-
-def _steps(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> list[PlanStep]:
-    """Per step: part, name, agent, tool, direction, ok and reasons (indices -> ids); a human
-    step says why it is human."""
-    inp = ctx.inp
-    out = []
-    for st in check_sequence(inp, seq, settings):
-        k = st.part
-        last = st.step == inp.n - 1
-        human = not st.robot
-        d = st.direction  # the preferred free one (evaluate's)
-        if st.motion is not None:
-            d = DIRECTIONS[int(inp.motion.direction[st.motion])]
-        out.append(PlanStep(
-            part=int(inp.ids[k]),
-            name=inp.names[k],
-            agent="human" if human else "robot",
-            tool=HUMAN_TOOL if human else inp.tools[k],
-            direction=d if not last else None,
-            ok=st.ok,
-            reasons=st.reasons(inp),
-            motion=None if st.motion is None or human else int(st.motion),
-            why_human=_human_reason(ctx, st) if human and not last else None,
-            robot_tool=inp.tools[k] if human and inp.tools[k] != HUMAN_TOOL else None,
-        ))
-    return out
-
-
-def _objective_dict(F: np.ndarray) -> dict[str, float]:
-    return {name: float(F[i]) for i, name in enumerate(OBJECTIVES)}
-
-
-def _plan_summary(ctx: PlanContext, seq: np.ndarray, settings: PlanSettings) -> dict:
-    ev = evaluate(ctx.inp, seq[None, :], settings)
-    return {
-        "sequence": [int(ctx.inp.ids[k]) for k in seq],
-        "names": [ctx.inp.names[k] for k in seq],
-        "objectives": _objective_dict(ev.F[0]),
-        "available": bool(ev.available[0]),
-        "feasible": bool(ev.feasible[0]),
-        "stable": bool(ev.stable[0]),
-        "steps": [st.to_json() for st in _steps(ctx, seq, settings)],
-        # False: made from the matrices alone, robot steps unchecked for reach and collisions
-        "robot_simulated": ctx.inp.motion is not None,
-    }
-
-
-@dataclass
-class PlanOutcome:
-    """What `plan` did: the stored run, whether its best plan is available, and why not."""
-
-    run_id: int
-    available: bool
-    explanation: list[str]
-    summary: dict
 
 
 def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
@@ -418,12 +138,11 @@ def plan(
     check_search_memory(settings, inp.n)
     locked = locked_parts(inp)
     if locked:
-        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
         seq = _attempt(inp, locked)
         views = suggestions_for(store, inp, rejoint=ctx.rejoint)
-        explanation = _lock_explanation(inp, locked) + unlock_lines(views, store.name)
-        summary = _plan_summary(ctx, seq, settings)
+        explanation = lock_explanation(inp, locked) + unlock_lines(views, store.name)
+        summary = plan_summary(ctx, seq, settings)
         summary.update(
             explanation=explanation, locked=[int(inp.ids[k]) for k in locked], searched=False,
             suggestions=[v.as_dict() for v in views], proven=True,
@@ -440,13 +159,12 @@ def plan(
     t0 = time.perf_counter()
     res = run_search(inp, settings, progress, on_generation)
     best, found_by, proof = res.best, "search", None
-    summary = _plan_summary(ctx, best, settings)
+    summary = plan_summary(ctx, best, settings)
     suggestions = []
     if not summary["available"]:
         # the search found none: a depth-first walk over removal states may (it also tells
         # when none is within reach, and then the way out of the deadlock is suggested)
         from dspstudio.core.suggest import witness
-        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
         (walked, proof), found = _exact_witness(inp, settings), "DP over the removal states"
         if walked is None and proof is None:
@@ -454,14 +172,14 @@ def plan(
             found = "depth-first walk over removal states"
         if walked is not None:
             best, found_by = walked, found
-            summary = _plan_summary(ctx, best, settings)
+            summary = plan_summary(ctx, best, settings)
         else:
             views = suggestions_for(store, inp, rejoint=ctx.rejoint)
             suggestions = [v.as_dict() for v in views]
     seconds = time.perf_counter() - t0
-    explanation = [] if summary["available"] else _explain_steps(summary)
+    explanation = [] if summary["available"] else explain_steps(summary)
     if not summary["available"] and proof is not None:  # proven: no order takes them out
-        explanation = _never_explanation(inp, *proof)
+        explanation = never_explanation(inp, *proof)
         summary["proven"] = True  # every reachable removal state was tried: no search helps
     if suggestions:
         explanation += unlock_lines(views, store.name)
@@ -477,7 +195,6 @@ def plan(
     )
     summary["seeded"] = seeded_summary(res.seeds, settings)
     if summary["available"]:  # the gap to the exact optima, when they are known or cheap
-        from dspstudio.pipeline.exact import compare, reference, with_seeds
 
         best_F = np.array(list(summary["objectives"].values()))
         ref = with_seeds(reference(store, ctx, compute=res.seeds is None), res.seeds)
@@ -505,14 +222,6 @@ def seeded_summary(seeds, settings: PlanSettings) -> dict:
     return {"used": False, "why": why}
 
 
-def _explain_steps(summary: dict) -> list[str]:
-    lines = ["the best sequence found is not available:"]
-    for i, st in enumerate(summary["steps"], start=1):
-        for r in st["reasons"]:
-            lines.append(f"step {i}: {r}")
-    return lines
-
-
 def plan_exact(
     store: Store,
     objective: str = "d",
@@ -524,7 +233,6 @@ def plan_exact(
     """The exact optimum of one objective ("all": of each, and exact Pareto fronts) over every
     available sequence, by DP over the reachable removal states; stored as a plan run
     (pipeline/exact.py)."""
-    from dspstudio.pipeline.exact import plan_exact as run_exact
 
     return run_exact(store, objective, settings, progress, max_states, echo)
 
@@ -637,7 +345,7 @@ def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan
         **{k: checked[k] for k in ("sequence", "names", "objectives", "available", "feasible",
                                    "stable", "robot_simulated")},
         steps=[_shown_step(st) for st in checked["steps"]],
-        explanation=[] if checked["available"] else _explain_steps(checked),
+        explanation=[] if checked["available"] else explain_steps(checked),
         stale=store.is_stale(run),
         exact=False,
         alternative=True,
@@ -673,7 +381,7 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     else:
         checked = check(store, [int(i) for i in part_ids], settings)
         summary.update({k: checked[k] for k in CHOSEN_KEYS if k in checked})
-        summary["explanation"] = [] if checked["available"] else _explain_steps(checked)
+        summary["explanation"] = [] if checked["available"] else explain_steps(checked)
         summary["search_best"] = best
     store.set_run_summary(run.id, summary)
     return show(store, run.id)
@@ -772,14 +480,13 @@ def check(store: Store, part_ids: list[int], settings: PlanSettings | None = Non
             f"repeated: {sorted({i for i in part_ids if part_ids.count(i) > 1})})"
         )
     seq = np.array([pos[i] for i in part_ids], dtype=np.int64)
-    summary = _plan_summary(ctx, seq, settings)
+    summary = plan_summary(ctx, seq, settings)
     if not summary["available"]:  # when no order works, say how to unlock the product
-        from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
         views = suggestions_for(store, inp, rejoint=ctx.rejoint)
         summary["suggestions"] = [v.as_dict() for v in views]
         locked = locked_parts(inp)
-        summary["unlock"] = (_lock_explanation(inp, locked) if locked and views else []) + (
+        summary["unlock"] = (lock_explanation(inp, locked) if locked and views else []) + (
             unlock_lines(views, store.name))
     return summary
 
@@ -812,7 +519,6 @@ def experiment_ablation(
     ctx = load_plan_input(store, human_fallback=settings.human_fallback)
     check_search_memory(settings, ctx.inp.n)
     summaries = ablation(ctx.inp, settings, progress)
-    from dspstudio.pipeline.exact import method_gaps, reference
 
     ref = reference(store, ctx)
     for m in summaries:  # each method's gap to the exact optima, when known
@@ -844,8 +550,8 @@ def method_row(m: MethodSummary) -> dict:
         "init": m.settings.init,
         "algorithm": algorithm_name(m.settings),
         "objectives": m.settings.objectives,
-        "mean": _objective_dict(m.mean),
-        "std": _objective_dict(m.std),
+        "mean": objective_dict(m.mean),
+        "std": objective_dict(m.std),
         "available_rate": m.available_rate,
         "final_available_rate": m.final_available_rate,
         "sum": m.total,
@@ -862,3 +568,30 @@ def run_plan_for_demo(
     settings = settings or PlanSettings()
     outcome = plan(store, settings, progress)
     return show(store, outcome.run_id).to_json()
+
+
+def after_apply(store: Store, view: SuggestionView) -> dict:
+    """After the edits: analyse again where labels changed, then `check` the suggested sequence.
+
+    Returns {"available", "checked", "lines"}; `checked` is False when the robot motions must be
+    simulated again first (a check needs fresh motions).
+    """
+
+    lines = []
+    rel = load_relations(store, allow_stale=True)
+    if store.is_stale(rel):
+        summary = analyze(store, settings_from_dict(rel.meta.get("settings", {})))
+        lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
+    motion = store.load_result("motion")
+    if motion is not None and store.is_stale(motion):
+        lines.append(f"the robot motions are stale now (labels changed): run `dspstudio "
+                     f"simulate -p {store.name}`, then `dspstudio plan -p {store.name}`")
+        return {"available": False, "checked": False, "lines": lines}
+    result = check(store, view.sequence)
+    if result["available"]:
+        lines.append(f"checked: {', '.join(view.names)} is available; plan it with "
+                     f"`dspstudio plan -p {store.name}`")
+    else:
+        failing = [r for st in result["steps"] for r in st["reasons"]]
+        lines.append("the suggested sequence is not available after all: " + "; ".join(failing))
+    return {"available": bool(result["available"]), "checked": True, "lines": lines}

@@ -11,6 +11,8 @@ from pathlib import Path
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.labels import label_parts_of, pattern_table
 from dspstudio.errors import DspError
+from dspstudio.pipeline.report import make_report, warning_lines
+from dspstudio.pipeline.revision import keep_revision, last_analysis
 from dspstudio.store import Store, check_name, integrity_problem, list_products, name_from_file
 
 __all__ = ["ImportSummary", "edit_labels", "import_assembly", "import_file", "label_parts",
@@ -82,7 +84,6 @@ def import_file(
 
 def import_report(path: Path) -> list[str]:
     """Compute the import report of a stored product (its label edits made): a line per defect."""
-    from dspstudio.pipeline.report import make_report, warning_lines
 
     with Store.open(path) as store:
         return warning_lines(make_report(store))
@@ -115,7 +116,6 @@ def import_assembly(
             # in place, in one transaction: a TUI or CLI job may have the file open, and a live
             # SQLite file must never be replaced or deleted under its connections
             with Store.open(target) as store:
-                from dspstudio.pipeline.revision import keep_revision, last_analysis
 
                 previous = last_analysis(store)  # a revision reuses its pairs
                 had = set(store.info()["results"])

@@ -16,6 +16,7 @@ from dspstudio.core.joints import JointSettings
 from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
 from dspstudio.core.threads import ThreadSettings
+from dspstudio.pipeline.readers import RELATIONS_KIND
 from dspstudio.store import Result, Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
@@ -154,7 +155,7 @@ def keep_revision(store: Store, previous: Result | None) -> None:
 def last_analysis(store: Store) -> Result | None:
     """The relations result of the latest analysis: the current one, else the kept revision
     (also across re-imports with no analysis between them)."""
-    for kind in ("relations", REVISION_KIND):
+    for kind in (RELATIONS_KIND, REVISION_KIND):
         r = store.load_result(kind)
         if r is not None and "body_hashes" in r.meta:
             return r

@@ -17,8 +17,8 @@ from dspstudio.core.robot.toolchange import change_arrays
 from dspstudio.core.robot.tools import HUMAN, ROBOT, TOOL_NAMES
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import computed_if, load_relations
 from dspstudio.pipeline.product import edit_labels, select_part
+from dspstudio.pipeline.readers import computed_if, load_relations, stored_joints
 from dspstudio.pipeline.tools import changed_tools, decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -127,7 +127,6 @@ def simulate(
 
     root = root_index(parts, {r["id"]: r["volume"] for r in store.part_table()})
     from dspstudio.core.robot.feasibility import fastener_outs
-    from dspstudio.pipeline.joints import stored_joints
 
     results = simulate_parts(
         parts, computed_if(rel)[0], None if workcell is None else str(workcell), s,

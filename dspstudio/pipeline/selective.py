@@ -14,17 +14,19 @@ from dspstudio.core.selective import (
 )
 from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
 from dspstudio.errors import DspError
-from dspstudio.pipeline.planning import (
+from dspstudio.pipeline.plan_input import (
     PLAN_KIND,
     PlanContext,
     PlanOutcome,
-    _lock_explanation,
-    _objective_dict,
-    _steps,
-    check_search_memory,
     load_plan_input,
+    lock_explanation,
     locked_parts,
+    objective_dict,
+    plan_steps,
 )
+from dspstudio.pipeline.planning import check_search_memory
+from dspstudio.pipeline.product import select_parts
+from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -32,7 +34,6 @@ from dspstudio.store import Store
 def resolve_targets(store: Store, inp: PlanInput, selectors: list[str] | None) -> list[int]:
     """Indices into `inp` of the target parts: ids, names or globs, by default the parts
     labelled value; DspError for the root, an ignored part or no target at all."""
-    from dspstudio.pipeline.product import select_parts
 
     name = store.name
     pos = {int(i): k for k, i in enumerate(inp.ids)}
@@ -73,7 +74,7 @@ def partial_summary(ctx: PlanContext, steps: np.ndarray, targets: list[int],
     steps = np.asarray(steps, dtype=np.int64)
     L = len(steps)
     full = padded(inp, steps)
-    checked = [st.to_json() for st in _steps(ctx, full, settings)[:L]]
+    checked = [st.to_json() for st in plan_steps(ctx, full, settings)[:L]]
     ev = evaluate(inp, full[None, :], settings)
     feasible = bool((ev.order_ok & ev.motion_ok)[0, :L].all())
     stable = bool(ev.stable_ok[0, :L].all())
@@ -87,7 +88,7 @@ def partial_summary(ctx: PlanContext, steps: np.ndarray, targets: list[int],
     return {
         "sequence": [int(inp.ids[k]) for k in steps],
         "names": [inp.names[k] for k in steps],
-        "objectives": _objective_dict(F),
+        "objectives": objective_dict(F),
         "available": available,
         "feasible": feasible,
         "stable": stable,
@@ -147,7 +148,6 @@ def plan_selective(
 def explain_unfreed(store: Store, inp: PlanInput, targets: list[int],
                     never: list[int]) -> list[str]:
     """Why the targets cannot be freed, and the deadlock suggestions that unlock them."""
-    from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 
     which = ", ".join(inp.names[k] for k in never)
     locked = locked_parts(inp)
@@ -155,7 +155,7 @@ def explain_unfreed(store: Store, inp: PlanInput, targets: list[int],
     if set(never) & set(locked):
         lines.append(f"no partial sequence frees {which}: it is locked in with the parts that "
                      "never come out")
-        lines += _lock_explanation(inp, locked)
+        lines += lock_explanation(inp, locked)
     else:
         lines.append(f"no partial sequence frees {which}: every order of the parts around it "
                      "leaves a step that touches none of the remaining parts, is blocked, or has "

@@ -10,7 +10,8 @@ import numpy as np
 from dspstudio.core.sequence import DIRECTIONS, PlanInput
 from dspstudio.core.suggest import Action, SuggestSettings, suggest
 from dspstudio.errors import DspError
-from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.pipeline.joints import edit_joint
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import Store
 
 WHY = {
@@ -126,40 +127,10 @@ def apply_suggestion(store: Store, number: int,
             labels.append(([a["part"]], changes))
     store.apply_edits(labels, overrides)
     if captive:
-        from dspstudio.pipeline.joints import edit_joint
 
         for nut in captive:
             edit_joint(store, "captive", None, nut)
     return view
-
-
-def after_apply(store: Store, view: SuggestionView) -> dict:
-    """After the edits: analyse again where labels changed, then `check` the suggested sequence.
-
-    Returns {"available", "checked", "lines"}; `checked` is False when the robot motions must be
-    simulated again first (a check needs fresh motions).
-    """
-    from dspstudio.pipeline.analysis import analyze, load_relations, settings_from_dict
-    from dspstudio.pipeline.planning import check
-
-    lines = []
-    rel = load_relations(store, allow_stale=True)
-    if store.is_stale(rel):
-        summary = analyze(store, settings_from_dict(rel.meta.get("settings", {})))
-        lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
-    motion = store.load_result("motion")
-    if motion is not None and store.is_stale(motion):
-        lines.append(f"the robot motions are stale now (labels changed): run `dspstudio "
-                     f"simulate -p {store.name}`, then `dspstudio plan -p {store.name}`")
-        return {"available": False, "checked": False, "lines": lines}
-    result = check(store, view.sequence)
-    if result["available"]:
-        lines.append(f"checked: {', '.join(view.names)} is available; plan it with "
-                     f"`dspstudio plan -p {store.name}`")
-    else:
-        failing = [r for st in result["steps"] for r in st["reasons"]]
-        lines.append("the suggested sequence is not available after all: " + "; ".join(failing))
-    return {"available": bool(result["available"]), "checked": True, "lines": lines}
 
 
 def unlock_lines(views: list[SuggestionView], product: str, limit: int = 3) -> list[str]:

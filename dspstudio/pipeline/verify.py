@@ -11,7 +11,7 @@ from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.verify import Segment, verify
 from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import load_relations
+from dspstudio.pipeline.readers import load_relations
 from dspstudio.store import Store
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from dspstudio.errors import DspError
-from dspstudio.pipeline.analysis import analyze, load_relations, parse_length
+from dspstudio.pipeline.analysis import analyze, parse_length
+from dspstudio.pipeline.readers import load_relations
 from dspstudio.progress import Cancelled
 from dspstudio.store import Store
 from tests.conftest import AS1, file_digest

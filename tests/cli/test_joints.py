@@ -11,7 +11,7 @@ import pytest
 from dspstudio.core.joints import Joint, apply_joints
 from dspstudio.core.search import run_search
 from dspstudio.core.sequence import PlanSettings, evaluate
-from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import Store
 from tests.conftest import AS1
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 
 from dspstudio.core.sequence import PlanSettings
-from dspstudio.pipeline.planning import check, load_plan_input, plan
+from dspstudio.pipeline.plan_input import load_plan_input
+from dspstudio.pipeline.planning import check, plan
 from dspstudio.pipeline.tools import KIND, load_tools
 from dspstudio.store import Store
 from tests.cli.test_robot import make_capped

@@ -17,7 +17,7 @@ from dspstudio.core.joints import OWN
 from dspstudio.core.search import run_search
 from dspstudio.core.sequence import PlanSettings, check_sequence, evaluate
 from dspstudio.pipeline.analysis import analyze, matrices_json
-from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.pipeline.product import import_assembly
 from dspstudio.store import Store
 from tests.conftest import AS1

@@ -161,7 +161,7 @@ def as1(tmp_path_factory):
     """AS1 imported through the product pipeline, with operator labels (the rod and one
     bracket valuable, the two rod nuts manual) and its relation matrices."""
     from dspstudio.pipeline.analysis import analyze
-    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.plan_input import load_plan_input
     from dspstudio.pipeline.product import import_file
     from dspstudio.store import Store
 
@@ -248,7 +248,7 @@ CORPUS_SMALL = {  # the corpus assemblies of at most 20 active parts, with the e
 @pytest.fixture(scope="module")
 def corpus_small(tmp_path_factory):
     from dspstudio.pipeline.analysis import analyze
-    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.plan_input import load_plan_input
     from dspstudio.pipeline.product import import_file
     from dspstudio.pipeline.suggest import apply_suggestion
     from dspstudio.store import Store
@@ -283,7 +283,7 @@ def demo(tmp_path_factory):
     """The built-in demo product (25 non-ignored parts), imported and analysed."""
     from dspstudio.core.demo import build_demo
     from dspstudio.pipeline.analysis import analyze
-    from dspstudio.pipeline.planning import load_plan_input
+    from dspstudio.pipeline.plan_input import load_plan_input
     from dspstudio.pipeline.product import import_assembly
     from dspstudio.store import Store
 

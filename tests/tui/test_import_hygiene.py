@@ -101,3 +101,61 @@ def test_the_tui_does_import_textual():
         [sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert done.stdout.strip() == "True", done.stderr
+
+
+def pipeline_imports() -> dict[str, set[str]]:
+    """Which module of pipeline/ imports which others of it, also inside functions."""
+    graph = {}
+    for path in sources("pipeline"):
+        me = f"dspstudio.pipeline.{path.stem}"
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and node.module == "dspstudio.pipeline":
+                found |= {f"dspstudio.pipeline.{a.name}" for a in node.names}  # import x as y
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                found.add(node.module)
+            elif isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+        graph[me] = {m for m in found if m.startswith("dspstudio.pipeline.") and m != me}
+    return graph
+
+
+def circle(graph: dict[str, set[str]]) -> list[str]:
+    """One circle of imports in `graph` (its modules in order, the first again at the end),
+    [] when there is none."""
+    done, path = set(), []
+
+    def visit(m: str) -> list[str]:
+        if m in path:
+            return path[path.index(m):] + [m]
+        if m in done:
+            return []
+        path.append(m)
+        for n in sorted(graph.get(m, ())):
+            if found := visit(n):
+                return found
+        path.pop()
+        done.add(m)
+        return []
+
+    for m in sorted(graph):
+        if found := visit(m):
+            return found
+    return []
+
+
+def test_the_pipeline_has_no_circle_of_imports_even_inside_functions():
+    """The stages import the readers and each other one way only: no import inside a
+    function dodges a circle (every lazy import could be at the top of its module)."""
+    graph = pipeline_imports()
+    assert "dspstudio.pipeline.readers" in graph and "dspstudio.pipeline.plan_input" in graph
+    assert graph["dspstudio.pipeline.planning"] >= {"dspstudio.pipeline.suggest",
+                                                    "dspstudio.pipeline.exact"}
+    assert circle(graph) == [], " -> ".join(circle(graph))
+    assert (PACKAGE / "pipeline" / "__init__.py").is_file()
+
+
+def test_the_circle_check_finds_a_circle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set()}
+    assert circle(graph) == ["a", "b", "c", "a"]
+    assert circle({"a": {"b"}, "b": set()}) == []

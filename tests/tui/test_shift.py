@@ -4,7 +4,7 @@ import json
 
 from textual.widgets import DataTable, Input, ProgressBar, Static
 
-from dspstudio.pipeline.planning import load_plan_input
+from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import Store
 from dspstudio.tui.app import DspApp
 from dspstudio.tui.screens.export import ExportScreen

@@ -14,7 +14,7 @@ def stage_seconds(store: Store | None, kind: str) -> float | None:
         return None
     try:
         if kind == "plan":
-            from dspstudio.pipeline.planning import PLAN_KIND
+            from dspstudio.pipeline.plan_input import PLAN_KIND
 
             runs = store.list_runs(PLAN_KIND)
             return float(runs[-1].summary["seconds"]) if runs and "seconds" in runs[-1].summary \

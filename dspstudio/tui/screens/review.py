@@ -187,7 +187,7 @@ class ReviewScreen(Screen):
 
     def store_changed(self) -> None:
         """Another process or a worker wrote to the store: follow a new run, refresh flags."""
-        from dspstudio.pipeline.planning import PLAN_KIND
+        from dspstudio.pipeline.plan_input import PLAN_KIND
 
         store: Store | None = self.app.store
         if store is None or not self.ready:
@@ -216,7 +216,8 @@ class ReviewScreen(Screen):
             self.clear_plan()
 
     def _load(self, run_id: int | None) -> None:
-        from dspstudio.pipeline.planning import PLAN_KIND, show
+        from dspstudio.pipeline.plan_input import PLAN_KIND
+        from dspstudio.pipeline.planning import show
 
         store: Store | None = self.app.store
         if store is not None and store.path != self.loaded_path:  # another product: start over
@@ -333,7 +334,7 @@ class ReviewScreen(Screen):
             table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
 
     def fill_runs(self, store: Store | None) -> None:
-        from dspstudio.pipeline.planning import PLAN_KIND
+        from dspstudio.pipeline.plan_input import PLAN_KIND
 
         table = self.query_one("#runs", DataTable)
         table.clear()

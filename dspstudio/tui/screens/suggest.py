@@ -107,7 +107,8 @@ class SuggestScreen(ModalScreen[bool]):
 
     @work(thread=True, exclusive=True, group="suggest")
     def apply(self, number: int) -> None:
-        from dspstudio.pipeline.suggest import after_apply, apply_suggestion
+        from dspstudio.pipeline.planning import after_apply
+        from dspstudio.pipeline.suggest import apply_suggestion
 
         try:
             with Store.open(self.path) as store:
