@@ -31,9 +31,10 @@ from dspstudio.core.export.guide import GuideSettings, guide_html, guide_steps, 
 from dspstudio.core.export.render import build_scene, png_bytes, render_step
 from dspstudio.core.labels import labels_from_name
 from dspstudio.core.plan import Plan
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.relations import part_geometry, relations
 from dspstudio.core.robot.tools import HUMAN, assign_tool
-from dspstudio.core.sequence import PlanInput, PlanSettings, check_sequence
+from dspstudio.core.sequence import PlanInput, check_sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 AS1 = ROOT.parent / "shared" / "assemblies" / "as1-oc-214.stp"

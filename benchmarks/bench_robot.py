@@ -131,7 +131,7 @@ def collision_share(store: Store) -> float:
 
 
 def bench_simulate(name: str, make, workers: int = 2, share: bool = False) -> None:
-    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.core.plan_settings import PlanSettings
     from dspstudio.pipeline.planning import plan, show
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -175,7 +175,7 @@ def real_products() -> list[tuple[str, object]]:
 
 def bench_chain(name: str, make, workers: int = 2) -> dict:
     """The whole chain on one product with default labels; the figures of issue 23."""
-    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.core.plan_settings import PlanSettings
     from dspstudio.errors import DspError
     from dspstudio.pipeline.export import export_plan
     from dspstudio.pipeline.planning import after_apply, plan, show

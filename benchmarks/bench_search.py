@@ -22,7 +22,8 @@ import numpy as np
 
 from dspstudio.core.ccg import initialise
 from dspstudio.core.experiments import synthetic_input
-from dspstudio.core.sequence import PlanSettings, evaluate, evaluate_one
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import evaluate, evaluate_one
 
 REFERENCE_SECONDS = 1050.0
 

@@ -47,8 +47,9 @@ from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
-from dspstudio.core.assembly import FLAGS, TASKS, Assembly, Labels, Part, mass_properties
+from dspstudio.core.assembly import Assembly, Labels, Part, mass_properties
 from dspstudio.core.relations import DIRECTIONS
+from dspstudio.core.tasks import FLAGS, TASKS
 from dspstudio.errors import DspError
 
 SCHEMA_VERSION = 6  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo),

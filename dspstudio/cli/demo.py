@@ -24,7 +24,7 @@ def demo(
     from dspstudio.cli.common import progress_bar
     from dspstudio.cli.planning import plan_table
     from dspstudio.core.demo import build_demo
-    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.core.plan_settings import PlanSettings
     from dspstudio.pipeline.analysis import run_analysis_for_demo
     from dspstudio.pipeline.export import run_export_for_demo
     from dspstudio.pipeline.planning import run_plan_for_demo

@@ -21,7 +21,7 @@ from dspstudio.cli.common import (
     progress_bar,
     projects_option,
 )
-from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.plan_settings import ALGORITHMS, INITIALISERS, PlanSettings
 from dspstudio.errors import DspError
 
 experiment_app = typer.Typer(
@@ -30,6 +30,8 @@ experiment_app = typer.Typer(
 app.add_typer(experiment_app, name="experiment")
 
 _D = PlanSettings  # the defaults, read off the class (an instance checks its directions: numpy)
+INIT_HELP = "; ".join(f"{n}: {w}" for n, w in INITIALISERS.items()) + "."
+ALGORITHM_HELP = "; ".join(f"{n}: {w}" for n, w in ALGORITHMS.items()) + "."
 
 
 def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers,
@@ -110,8 +112,8 @@ def plan_cmd(
     iterations: Iters = _D.iterations,
     population: Pop = _D.population,
     seed: Seed = _D.seed,
-    init: Annotated[str, typer.Option(help="ccgi, ccgi-feasible, ri, fr, sr or sfr.")] = _D.init,
-    algorithm: Annotated[str, typer.Option(help="nsga3 or nsga2.")] = _D.algorithm,
+    init: Annotated[str, typer.Option(help=INIT_HELP)] = _D.init,
+    algorithm: Annotated[str, typer.Option(help=ALGORITHM_HELP)] = _D.algorithm,
     objectives: Annotated[str, typer.Option(help="Objectives searched, e.g. d,e,p,a.")] = "d,e,p,a",
     exact: Annotated[
         bool, typer.Option(help="Exact optimum by DP over the reachable removal states.")

@@ -7,11 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dspstudio.core.tasks import FLAGS, TASKS  # noqa: F401  (imported from here too)
+from dspstudio.core.tasks import FIXING_TASKS
 from dspstudio.errors import DspError
 
 LABEL_SOURCES = ("name", "inferred", "operator", "default")
-FASTENER_TASKS = ("screw", "bolt", "nut")
 
 
 @dataclass
@@ -133,7 +132,7 @@ def host_of(part: Part, candidates: list[Part], gap: float = 1e-3,
     box = part.bbox
     overlapping = [c for c in candidates
                    if np.all(np.minimum(box[1], c.bbox[1]) >= np.maximum(box[0], c.bbox[0]) - gap)]
-    bodies_only = [c for c in overlapping if c.labels.task not in FASTENER_TASKS]
+    bodies_only = [c for c in overlapping if c.labels.task not in FIXING_TASKS]
     overlapping = bodies_only or overlapping  # an insert is set in a body, not in its screw
     if len(overlapping) <= 1:
         return overlapping[0] if overlapping else None

@@ -7,14 +7,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dspstudio.core.sequence import PlanInput, PlanSettings
+from dspstudio.core.plan_settings import INITIALISERS, PlanSettings
+from dspstudio.core.sequence import PlanInput
 from dspstudio.errors import DspError
 
 if TYPE_CHECKING:
     import networkx as nx
-
-INITIALISERS = ("ccgi", "ccgi-feasible", "ri", "fr", "sr", "sfr")
-
 
 def ccg(inp: PlanInput) -> nx.Graph:
     """The contact-and-connection graph: a node per part, an edge wherever CT = 1.

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanInput, PlanSettings, evaluate
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings
+from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 

@@ -33,7 +33,8 @@ from dspstudio.core.exact import (
     _size,
     robot_layers,
 )
-from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanInput, PlanSettings, evaluate
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, PlanSettings
+from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.progress import Progress, null_progress
 
 MAX_LABELS = 60_000_000  # labels held over all layers (their back pointers) by default
@@ -573,7 +574,7 @@ def search_seeds(inp: PlanInput, settings: PlanSettings) -> SearchSeeds | None:
     """The exact seeds of a search within the settings' budget (`exact_seed_states` reachable
     states, `exact_seed_labels` labels a front), or None beyond it or without a sequence."""
     from dspstudio.core.exact import optimum_over, reachable_states
-    from dspstudio.core.sequence import OBJECTIVES
+    from dspstudio.core.plan_settings import OBJECTIVES
 
     if settings.exact_seed_states <= 0:
         return None

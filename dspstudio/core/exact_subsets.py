@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from dspstudio.core.exact import ExactResult
-from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanInput, PlanSettings, evaluate
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings
+from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
 
 

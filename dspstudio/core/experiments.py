@@ -6,9 +6,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from dspstudio.core.ccg import INITIALISERS, initialise
+from dspstudio.core.ccg import initialise
+from dspstudio.core.plan_settings import INITIALISERS, OBJECTIVES, PlanSettings
 from dspstudio.core.search import SearchResult, run_search
-from dspstudio.core.sequence import OBJECTIVES, PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.progress import Progress, null_progress
 
 SYNTHETIC_TOOLS = {

@@ -29,9 +29,10 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from dspstudio.core.tasks import THREADED_TASKS
+
 KINDS = ("nut", "hole", "washer")
 OWN = 3  # a joint's axis: the fastener's own (oblique) axis, IF rows 6 (+) and 7 (-)
-FASTENER_TASKS = ("screw", "bolt")
 WASHER_WORDS = ("washer", "shim")
 
 
@@ -154,7 +155,7 @@ def detect_joints(
             if i == k:
                 continue
             a = _coaxial(cf, ct, i, k)
-            if a < 0 or (tasks[k] not in FASTENER_TASKS and not nut[i]):
+            if a < 0 or (tasks[k] not in THREADED_TASKS and not nut[i]):
                 continue
             bores.setdefault(k, []).append((i, a))
     for k, moves in sorted((own_moves or {}).items()):
@@ -175,7 +176,7 @@ def detect_joints(
             side = int(np.sign(t[i] - t[k])) or -out or 1
             joints.append(Joint("nut", k, i, axis, out, side))
         hosts = [i for i in around if not nut[i] and not washer[i]]
-        if not nuts and hosts and out != 0 and tasks[k] in FASTENER_TASKS:
+        if not nuts and hosts and out != 0 and tasks[k] in THREADED_TASKS:
             # screwed into the part farthest from its head along the shank
             far = min(hosts, key=lambda i: out * (t[i] - t[k]))
             joints.append(Joint("hole", k, far, axis, out, out))

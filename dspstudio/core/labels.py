@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from dspstudio.core.assembly import FLAGS, TASKS, Labels, Part, mass_properties
+from dspstudio.core.assembly import Labels, Part, mass_properties
+from dspstudio.core.tasks import FLAGS, TASKS
 from dspstudio.errors import DspError
 
 DEFAULT_TASK = "graspable"

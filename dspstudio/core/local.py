@@ -23,12 +23,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from dspstudio.core.sequence import (
-    PlanInput,
-    PlanSettings,
-    _objectives,
-    evaluate,
-)
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import PlanInput, _objectives, evaluate
 
 _BETTER = 1e-12  # a neighbour must beat the current value by this much (float noise)
 

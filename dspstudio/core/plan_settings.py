@@ -9,6 +9,16 @@ from dspstudio.errors import DspError
 
 OBJECTIVES = ("difficulty", "efficiency", "prioritization", "allocability")
 OBJECTIVE_KEYS = {"d": 0, "e": 1, "p": 2, "a": 3}
+# --init: how the search's first population is made (core/ccg.py), and what each is
+INITIALISERS = {
+    "ccgi": "contact graph",
+    "ccgi-feasible": "contact graph, feasible only",
+    "ri": "random",
+    "fr": "random, feasible",
+    "sr": "random, stable",
+    "sfr": "random, feasible and stable",
+}
+ALGORITHMS = {"nsga3": "NSGA-III", "nsga2": "NSGA-II"}  # --algorithm (core/search.py)
 
 
 @dataclass(frozen=True)

@@ -33,11 +33,11 @@ from dspstudio.core.operators import (
 )
 from dspstudio.core.operators.crossover import ox_pairs
 from dspstudio.core.parallel import default_workers, run_chunks
-from dspstudio.core.sequence import Evaluation, PlanInput, PlanSettings, evaluate
+from dspstudio.core.plan_settings import ALGORITHMS, PlanSettings
+from dspstudio.core.sequence import Evaluation, PlanInput, evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Progress, null_progress
 
-ALGORITHMS = ("nsga3", "nsga2")
 RATE_NAMES = ("feasible", "stable", "available")
 
 

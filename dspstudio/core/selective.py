@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dspstudio.core.ccg import never_removable, removable
-from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate, robot_steps
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import PlanInput, evaluate, robot_steps
 
 
 @dataclass(frozen=True)

@@ -8,12 +8,12 @@ from functools import lru_cache
 import numpy as np
 
 from dspstudio.core.joints import held_by
-from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings  # noqa: F401
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.relations import DIRECTIONS
+from dspstudio.core.tasks import FIXING_TASKS
 from dspstudio.errors import DspError
 
 AXIS_DIRECTIONS = ("axis+", "axis-")  # IF rows 6 and 7: along the part's own axis (`axes`)
-FIXING_TASKS = ("screw", "bolt", "nut")
 HUMAN_TOOL = "human"
 # the operator's "the robot must take this part out" (the tool by the rules): a tool override
 ROBOT_TOOL = "robot"

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from dspstudio.core.frame import FrameSettings, axis_frame, fastener_axis, snap_axis
-from dspstudio.core.joints import FASTENER_TASKS, OWN, JointSettings, head_side
+from dspstudio.core.joints import OWN, JointSettings, head_side
 from dspstudio.core.relations import (
     PartGeometry,
     RelationSettings,
@@ -26,6 +26,7 @@ from dspstudio.core.relations import (
     part_geometry,
     rotate_geometry,
 )
+from dspstudio.core.tasks import THREADED_TASKS
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ def thread_free(
     known = known or {}
     out: list[tuple[int, int, int]] = []
     for k, task in enumerate(tasks):
-        if task not in FASTENER_TASKS or len(faces[k]) == 0:
+        if task not in THREADED_TASKS or len(faces[k]) == 0:
             continue
         oblique = bool(np.any(axes[k]))
         if oblique:

@@ -16,14 +16,7 @@ from dspstudio.core.frame import (
     product_frame,
     snap_axis,
 )
-from dspstudio.core.joints import (
-    FASTENER_TASKS,
-    OWN,
-    JointSettings,
-    detect_joints,
-    joints_to_json,
-    trap_nuts,
-)
+from dspstudio.core.joints import OWN, JointSettings, detect_joints, joints_to_json, trap_nuts
 from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.core.relations import (
     DIRECTIONS,
@@ -36,6 +29,7 @@ from dspstudio.core.relations import (
 )
 from dspstudio.core.revision import Pending, Previous, geometry_hash
 from dspstudio.core.sequence import AXIS_DIRECTIONS
+from dspstudio.core.tasks import THREADED_TASKS
 from dspstudio.core.threads import thread_free
 from dspstudio.errors import DspError
 from dspstudio.pipeline.captive import (
@@ -249,7 +243,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     # same inputs (fastener_key) are taken, the others computed (the same values)
     threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
     zero = np.zeros(3)
-    akeys = [fastener_key(keys[b], zero, fs) if tasks[b] in FASTENER_TASKS else None
+    akeys = [fastener_key(keys[b], zero, fs) if tasks[b] in THREADED_TASKS else None
              for b in range(len(parts))]
     found = [None if a is None else threads_kept["axes"].get(a) for a in akeys]
     found = [u if u is not None or a is None or not len(faces[b])
@@ -509,7 +503,7 @@ def own_axes(
     found : per part, its `fastener_axis` where known (else computed here)."""
     out = np.zeros((len(tasks), 3))
     for k, task in enumerate(tasks):
-        if task in FASTENER_TASKS and len(faces[k]):
+        if task in THREADED_TASKS and len(faces[k]):
             u = found[k] if found is not None and found[k] is not None else fastener_axis(
                 vertices[k], faces[k], settings)
             if snap_axis(u, settings) < 0:

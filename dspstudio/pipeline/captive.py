@@ -13,8 +13,9 @@ from datetime import UTC, datetime
 import numpy as np
 from sqlalchemy import select
 
-from dspstudio.core.assembly import FASTENER_TASKS, Assembly, Labels
+from dspstudio.core.assembly import Assembly, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
+from dspstudio.core.tasks import FIXING_TASKS
 from dspstudio.core.threads import with_threads
 from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import PartRow, ProductRow, Result, Store
@@ -49,7 +50,7 @@ def mark_holds(part, by_name: dict) -> bool:
     if part.labels.flexible or host.labels.flexible:
         return False
     why = str(part.labels.source.get("reasons", {}).get("permanent", ""))
-    fasteners = {part.labels.task, host.labels.task} & set(FASTENER_TASKS)
+    fasteners = {part.labels.task, host.labels.task} & set(FIXING_TASKS)
     return not (why.startswith("captive in") and fasteners)
 
 
@@ -104,7 +105,7 @@ def captive_marks(parts: list, if_: np.ndarray, if_axis: np.ndarray, threads: np
         a, b = parts[k], parts[i]
         if a.labels.flexible or b.labels.flexible:
             continue
-        if {a.labels.task, b.labels.task} & set(FASTENER_TASKS):
+        if {a.labels.task, b.labels.task} & set(FIXING_TASKS):
             continue  # a screw held all round has no hole modelled: it is to come out (report)
         if a.labels.base or b.labels.base:
             small, big = (b, a) if a.labels.base else (a, b)

@@ -9,7 +9,8 @@ import numpy as np
 
 from dspstudio.core.exact import ExactLimit, ExactResult, optimum_over, reachable_states
 from dspstudio.core.exact_fronts import MAX_LABELS, all_fronts, score_front
-from dspstudio.core.sequence import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings, evaluate
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings
+from dspstudio.core.sequence import evaluate
 from dspstudio.errors import DspError
 from dspstudio.pipeline.plan_input import (
     PLAN_KIND,

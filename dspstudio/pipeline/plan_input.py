@@ -11,13 +11,12 @@ import numpy as np
 from dspstudio.core.assembly import Assembly, root_index
 from dspstudio.core.joints import apply_joints
 from dspstudio.core.plan import PlanStep
+from dspstudio.core.plan_settings import OBJECTIVES, PlanSettings
 from dspstudio.core.sequence import (
     DIRECTIONS,
     HUMAN_TOOL,
-    OBJECTIVES,
     MotionTable,
     PlanInput,
-    PlanSettings,
     check_sequence,
     evaluate,
     robot_required,

@@ -10,10 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dspstudio.core.plan import STEP_KEYS, Plan, PlanStep, Trajectory
-from dspstudio.core.sequence import (
-    PlanInput,
-    PlanSettings,
-)
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import PlanInput
 from dspstudio.errors import DspError
 from dspstudio.pipeline.analysis import analyze, settings_from_dict
 from dspstudio.pipeline.exact import compare, method_gaps, reference, with_seeds
@@ -41,8 +39,7 @@ if TYPE_CHECKING:  # the search (pymoo, networkx, scipy) loads when a plan is se
 
 def validate_settings(settings: PlanSettings) -> None:
     """DspError for settings a user can get wrong."""
-    from dspstudio.core.ccg import INITIALISERS
-    from dspstudio.core.search import ALGORITHMS
+    from dspstudio.core.plan_settings import ALGORITHMS, INITIALISERS
 
     if settings.init not in INITIALISERS:
         raise DspError(f"unknown --init {settings.init!r}; use one of {', '.join(INITIALISERS)}")

@@ -6,13 +6,14 @@ import time
 
 import numpy as np
 
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.selective import (
     SelectiveSettings,
     padded,
     partial_objectives,
     shortest_partial,
 )
-from dspstudio.core.sequence import PlanInput, PlanSettings, evaluate
+from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
 from dspstudio.pipeline.plan_input import (
     PLAN_KIND,

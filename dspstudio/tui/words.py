@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import re
 
+from dspstudio.core.plan_settings import ALGORITHMS as SEARCH_ALGORITHMS
+from dspstudio.core.plan_settings import INITIALISERS
+
 # a CLI command in a message, and the keys that do the same in the TUI
 _COMMANDS = {
     "analyze": "press a on the Runs screen (3)",
@@ -29,15 +32,8 @@ _COMMANDS = {
 }
 _CLI = re.compile(r"(?:run |with |use |see )?`dspstudio (\w+)[^`]*`(?: again| first)?")
 
-INITS = {
-    "ccgi": "ccgi: contact graph",
-    "ccgi-feasible": "ccgi, feasible only",
-    "ri": "ri: random",
-    "fr": "fr: random, feasible",
-    "sr": "sr: random, stable",
-    "sfr": "sfr: random, both",
-}
-ALGORITHMS = {"nsga3": "nsga3: NSGA-III", "nsga2": "nsga2: NSGA-II"}
+INITS = {name: f"{name}: {what}" for name, what in INITIALISERS.items()}  # the form's choices
+ALGORITHMS = {name: f"{name}: {what}" for name, what in SEARCH_ALGORITHMS.items()}
 
 
 def tui_words(text: str) -> str:

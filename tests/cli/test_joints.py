@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from dspstudio.core.joints import Joint, apply_joints
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.search import run_search
-from dspstudio.core.sequence import PlanSettings, evaluate
+from dspstudio.core.sequence import evaluate
 from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.store import Store
 from tests.conftest import AS1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from dspstudio.core.sequence import PlanSettings
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.pipeline.planning import check, plan
 from dspstudio.pipeline.tools import KIND, load_tools

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dspstudio.core.ccg import INITIALISERS, bfs_distance, ccg, ccgi, initialise, random_init
+from dspstudio.core.ccg import bfs_distance, ccg, ccgi, initialise, random_init
 from dspstudio.core.experiments import init_rates, synthetic_input
+from dspstudio.core.plan_settings import INITIALISERS
 from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
 from tests.core.test_sequence import hand_made

@@ -17,14 +17,8 @@ from dspstudio.core.exact import (
 )
 from dspstudio.core.exact_subsets import subset_optimum
 from dspstudio.core.experiments import synthetic_input
-from dspstudio.core.sequence import (
-    OBJECTIVE_KEYS,
-    MotionTable,
-    PlanInput,
-    PlanSettings,
-    evaluate,
-    robot_steps,
-)
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, PlanSettings
+from dspstudio.core.sequence import MotionTable, PlanInput, evaluate, robot_steps
 from dspstudio.errors import DspError
 from tests.core.test_sequence import hand_made
 

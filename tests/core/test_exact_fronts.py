@@ -16,7 +16,8 @@ from dspstudio.core.exact_fronts import (
     score_front,
 )
 from dspstudio.core.experiments import chain_input, synthetic_input
-from dspstudio.core.sequence import OBJECTIVE_KEYS, MotionTable, PlanInput, evaluate, robot_steps
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS
+from dspstudio.core.sequence import MotionTable, PlanInput, evaluate, robot_steps
 
 SUBSETS = ["".join(c) for r in (1, 2, 3, 4) for c in combinations("depa", r)]
 

@@ -14,8 +14,9 @@ from dspstudio.core.cad import load_cad
 from dspstudio.core.demo import build_demo, rect, region
 from dspstudio.core.frame import fastener_axis, product_frame
 from dspstudio.core.joints import OWN
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.search import run_search
-from dspstudio.core.sequence import PlanSettings, check_sequence, evaluate
+from dspstudio.core.sequence import check_sequence, evaluate
 from dspstudio.pipeline.analysis import analyze, matrices_json
 from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.pipeline.product import import_assembly

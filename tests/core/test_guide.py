@@ -30,7 +30,7 @@ from dspstudio.core.export.render import (
     render_step,
 )
 from dspstudio.core.plan import Plan
-from dspstudio.core.sequence import PlanSettings
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.pipeline import planning
 from dspstudio.pipeline.analysis import analyze
 from dspstudio.pipeline.product import import_assembly

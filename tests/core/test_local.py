@@ -16,7 +16,8 @@ from dspstudio.core.local import (
     segment_moves,
     tool_block_moves,
 )
-from dspstudio.core.sequence import MotionTable, PlanInput, PlanSettings, evaluate
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import MotionTable, PlanInput, evaluate
 
 
 def test_segment_moves_are_distinct_permutations():

@@ -8,6 +8,7 @@ import pytest
 from dspstudio.core.ccg import ccgi
 from dspstudio.core.exact import exact_optimum
 from dspstudio.core.experiments import ablation, ablation_methods, synthetic_input
+from dspstudio.core.plan_settings import OBJECTIVE_KEYS, PlanSettings
 from dspstudio.core.search import (
     best_index,
     das_dennis,
@@ -16,7 +17,7 @@ from dspstudio.core.search import (
     run_pymoo_iteration,
     run_search,
 )
-from dspstudio.core.sequence import OBJECTIVE_KEYS, PlanSettings, evaluate
+from dspstudio.core.sequence import evaluate
 from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled
 from tests.conftest import AS1

@@ -7,14 +7,8 @@ import pytest
 
 from dspstudio.core.ccg import initialise, random_init
 from dspstudio.core.experiments import synthetic_input
-from dspstudio.core.sequence import (
-    MotionTable,
-    PlanInput,
-    PlanSettings,
-    check_sequence,
-    evaluate,
-    evaluate_one,
-)
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import MotionTable, PlanInput, check_sequence, evaluate, evaluate_one
 from dspstudio.errors import DspError
 
 ALL = {"+x", "-x", "+y", "-y", "+z", "-z"}

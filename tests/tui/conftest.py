@@ -90,7 +90,7 @@ PLAN_FORM = {"generations": "12", "iterations": "1", "population": "24", "seed":
 
 def _planned_store(folder: Path, name: str, seeds: tuple[int, ...]) -> Path:
     """Analyse the product `name` in `folder` and plan it once per seed (small search)."""
-    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.core.plan_settings import PlanSettings
     from dspstudio.pipeline.analysis import analyze
     from dspstudio.pipeline.planning import plan
     from dspstudio.store import Store

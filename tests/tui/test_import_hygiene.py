@@ -159,3 +159,46 @@ def test_the_circle_check_finds_a_circle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set()}
     assert circle(graph) == ["a", "b", "c", "a"]
     assert circle({"a": {"b"}, "b": set()}) == []
+
+
+HOMES = {  # one home per concept: every module imports it from there
+    "TASKS": "dspstudio.core.tasks",
+    "FLAGS": "dspstudio.core.tasks",
+    "FIXING_TASKS": "dspstudio.core.tasks",
+    "THREADED_TASKS": "dspstudio.core.tasks",
+    "PlanSettings": "dspstudio.core.plan_settings",
+    "OBJECTIVES": "dspstudio.core.plan_settings",
+    "OBJECTIVE_KEYS": "dspstudio.core.plan_settings",
+    "INITIALISERS": "dspstudio.core.plan_settings",
+    "load_relations": "dspstudio.pipeline.readers",
+    "stored_joints": "dspstudio.pipeline.readers",
+    "load_plan_input": "dspstudio.pipeline.plan_input",
+    "PlanContext": "dspstudio.pipeline.plan_input",
+}
+
+
+def elsewhere(files) -> list[str]:
+    """`path:line imports NAME from MODULE` for each name of HOMES imported from another module."""
+    out = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                out += [f"{path.relative_to(ROOT)}:{node.lineno} imports {a.name} from "
+                        f"{node.module}" for a in node.names
+                        if a.name in HOMES and node.module != HOMES[a.name]]
+    return out
+
+
+def test_each_concept_is_imported_from_its_one_home(tmp_path):
+    files = sources("core", "pipeline", "cli", "tui", "store.py")
+    assert elsewhere(files) == []
+    stray = ROOT / "tests" / f"stray_{tmp_path.name}.py"  # the check can fail
+    try:
+        stray.write_text("from dspstudio.core.assembly import TASKS\n")
+        assert elsewhere([stray]) == [f"tests/{stray.name}:1 imports TASKS from "
+                                      "dspstudio.core.assembly"]
+    finally:
+        stray.unlink()
+    for name in ("FASTENER_TASKS", "FIXING_TASKS = ", "INITIALISERS = "):
+        defined = [p.name for p in files if f"\n{name}" in p.read_text()]
+        assert len(defined) <= 1, (name, defined)  # one definition, or none left

@@ -104,7 +104,7 @@ async def test_plan_form_errors_are_shown(projects, planned_demo):
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("3")
         screen = app.screen
-        from dspstudio.core.ccg import INITIALISERS
+        from dspstudio.core.plan_settings import INITIALISERS
 
         select = screen.query_one("#plan-init")
         await wait_until(pilot, lambda: len(select._options) == len(INITIALISERS))

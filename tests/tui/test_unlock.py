@@ -104,7 +104,7 @@ async def test_j_lists_the_joints_and_edits_them(projects, planned_as1):
 async def test_a_proven_deadlock_is_not_advised_a_longer_search(projects, analysed_toolpost):
     # ToolPost's plan: no order exists, which the plan proved; the review says so and points to
     # the edits that unlock it, not to more generations
-    from dspstudio.core.sequence import PlanSettings
+    from dspstudio.core.plan_settings import PlanSettings
     from dspstudio.pipeline.planning import plan
 
     with Store.open(analysed_toolpost, projects) as store:

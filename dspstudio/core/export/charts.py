@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from dspstudio.core.experiments import MethodSummary
-from dspstudio.core.sequence import OBJECTIVES
+from dspstudio.core.plan_settings import OBJECTIVES
 
 RATE_LABELS = ("feasible", "stable", "available")
 

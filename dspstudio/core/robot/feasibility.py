@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dspstudio.core.assembly import FASTENER_TASKS, Labels, Part
+from dspstudio.core.assembly import Labels, Part
 from dspstudio.core.relations import DIRECTION_VECTORS
 from dspstudio.core.robot.collision import CollisionWorld
 from dspstudio.core.robot.contacts import tool_contacts
@@ -24,6 +24,7 @@ from dspstudio.core.robot.planner import (
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.robot.tools import HUMAN, assign_tool
 from dspstudio.core.robot.workcell import Workcell, load_workcell
+from dspstudio.core.tasks import FIXING_TASKS
 from dspstudio.progress import Progress, null_progress
 
 
@@ -156,7 +157,7 @@ def fallback_tools(part: Part, tool: str, wc: Workcell, s: RobotSettings) -> lis
     must be turned out, which a gripper pulling it does not do (a human does it instead)."""
     from dspstudio.core.robot.tools import oriented_box
 
-    fastener = part.labels.task in FASTENER_TASKS
+    fastener = part.labels.task in FIXING_TASKS
     if s.fallback_tools <= 0 or (fastener and not wc.tools[tool].is_gripper):
         return []
     _, ext, _ = oriented_box(part.vertices)

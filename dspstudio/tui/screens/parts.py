@@ -16,8 +16,8 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Header, Input, Label, Static
 
-from dspstudio.core.assembly import TASKS
 from dspstudio.core.robot.tools import DEFAULT_TOOLS, HUMAN, TOOL_NAMES
+from dspstudio.core.tasks import TASKS
 from dspstudio.errors import DspError
 from dspstudio.store import Store
 from dspstudio.tui.messages import EditNoted, LabelsSaved, ToolsAssigned

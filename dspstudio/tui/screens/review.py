@@ -13,7 +13,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Header, Label, Static
 
 from dspstudio.core.plan import Plan, PlanStep, plan_time_text, tool_change_text
-from dspstudio.core.sequence import OBJECTIVES
+from dspstudio.core.plan_settings import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
 from dspstudio.tui.messages import RunFailed

@@ -17,7 +17,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Checkbox, Header, Input, Label, ProgressBar, Select, Static
 
-from dspstudio.core.sequence import PlanSettings
+from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled, Progress
 from dspstudio.store import Store
@@ -272,8 +272,7 @@ class RunsScreen(Screen):
     @work(thread=True, group="choices")
     def load_choices(self) -> None:
         """The initialisers and algorithms of the search stage (importing it takes a moment)."""
-        from dspstudio.core.ccg import INITIALISERS
-        from dspstudio.core.search import ALGORITHMS
+        from dspstudio.core.plan_settings import ALGORITHMS, INITIALISERS
 
         self.post_message(PlanChoices(list(INITIALISERS), list(ALGORITHMS)))
 
