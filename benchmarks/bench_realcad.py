@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.plan_settings import PlanSettings  # noqa: E402
 from dspstudio.errors import DspError  # noqa: E402
 from dspstudio.pipeline.analysis import analyze  # noqa: E402
 from dspstudio.pipeline.planning import after_apply, plan  # noqa: E402

@@ -2,7 +2,9 @@
 sb_sw_x_carriage_cw2) with default labels: its time (target, issue 24: under 10 s on each, on
 2 cores), and the cost of its inner step, the parts removable from one state, as the search
 computes it now (one BLAS product over all directions) against the einsum it used before
-(measured in the same run, on the same input).
+(measured in the same run, on the same input). Then generated products of 100 and 200 parts
+that need two and three edits (core.experiments.interlocked_input: belts hooked around their
+pulleys beside screwed covers), and the 100-part one under a time limit too short to finish.
 
 Run: .venv/bin/python benchmarks/bench_suggest.py
 """
@@ -16,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from dspstudio.core.ccg import removable
+from dspstudio.core.experiments import interlocked_input
+from dspstudio.core.suggest import SuggestSettings, suggest
 from dspstudio.pipeline.analysis import analyze
 from dspstudio.pipeline.plan_input import load_plan_input
 from dspstudio.pipeline.product import import_file
@@ -53,7 +57,21 @@ def main() -> None:
                 found = suggestions(store)
                 seconds = time.perf_counter() - start
             print(f"{name} | {inp.n} | {len(found)} | {seconds:.1f} | {now * 1e6:.0f} | "
-                  f"{before * 1e6:.0f} | {before / now:.1f}x")
+                  f"{before * 1e6:.0f} | {before / now:.1f}x", flush=True)
+    print("\ngenerated | parts | edits needed | suggestions | edits of the first | sets tried "
+          "| suggest s | stopped early")
+    runs = [(100, 2, SuggestSettings()), (200, 3, SuggestSettings()),
+            (100, 2, SuggestSettings(time_limit=0.05))]
+    for n, pairs, settings in runs:
+        inp, volume = interlocked_input(n, pairs, np.random.default_rng(0))
+        start = time.perf_counter()
+        found = suggest(inp, volume, settings)
+        seconds = time.perf_counter() - start
+        first = "; ".join(f"{a.kind} {inp.names[a.part]}" for a in found[0].actions) if found \
+            else "-"
+        limit = f" (time limit {settings.time_limit:g} s)" if settings.time_limit < 60 else ""
+        print(f"interlocked-{n}{limit} | {n} | {pairs} | {len(found)} | {first} | "
+              f"{found.tried} | {seconds:.2f} | {found.stopped_early}", flush=True)
 
 
 if __name__ == "__main__":

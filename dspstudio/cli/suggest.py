@@ -15,6 +15,7 @@ from dspstudio.cli.common import (
     json_option,
     open_store,
     product_option,
+    progress_bar,
     projects_option,
 )
 
@@ -27,6 +28,9 @@ def suggest(
         int | None, typer.Option("--apply", help="Apply suggestion N (as listed) as edits.")
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the witness search.", min=0)] = 0,
+    time_limit: Annotated[float, typer.Option(
+        "--time-limit", min=0.0, help="Seconds of search; then the suggestions verified so far.",
+    )] = 60.0,
     json: json_option = False,
     projects: projects_option = None,
 ) -> None:
@@ -35,15 +39,21 @@ def suggest(
     from dspstudio.pipeline import suggest as ops
     from dspstudio.pipeline.planning import after_apply
 
-    settings = SuggestSettings(seed=seed)
+    settings = SuggestSettings(seed=seed, time_limit=time_limit)
     with open_store(product, projects) as store:
         if apply is None:
-            views = ops.suggestions(store, settings)
+            with progress_bar("suggest") as progress:
+                views = ops.suggestions(store, settings, progress)
+            if views.stopped_early and views:  # an empty result says so in its error
+                err_console.print(
+                    f"stopped early: the time limit ({time_limit:g} s) ended the search after "
+                    f"{views.tried:,} edit sets; these {len(views)} are verified, others may "
+                    f"exist (--time-limit)", highlight=False, soft_wrap=True)
             if json:
                 echo_json([v.as_dict() for v in views])
                 return
             if not views:
-                why = ops.nothing_found(store)
+                why = ops.nothing_found(store, views)
                 if why.startswith("an available sequence exists"):
                     console.print(f"{store.name} needs no edit: {why}", highlight=False)
                     return

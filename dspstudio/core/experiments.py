@@ -178,6 +178,76 @@ def chain_input(n_parts: int, rng: np.random.Generator, overlap: float = 0.85) -
     )
 
 
+def interlocked_input(n_parts: int, pairs: int, rng: np.random.Generator
+                      ) -> tuple[PlanInput, np.ndarray]:
+    """A product that needs `pairs` operator edits before any order takes it apart, and its
+    parts' volumes (cm³): a base frame; `pairs` drive belts, each hooked around its pulley so
+    that neither leaves before the other (a mechanic flexes the belt off); and covers sitting
+    in recesses of the base, each held by four screws turned into the base (the covers leave
+    along +z once their screws are out), up to `n_parts` in all (a spacer or two fill it up).
+    For benchmarks and tests of `suggest` at a real product's size.
+    """
+    N = n_parts
+    if_ = np.ones((6, N, N), dtype=bool)
+    ct = np.zeros((N, N), dtype=bool)
+    cs = np.zeros((N, N), dtype=np.int64)
+
+    def block(k: int, i: int, dirs, strength: int = 3) -> None:
+        """Part k cannot move along dirs while i is there (METHOD's identity sets i's side)."""
+        for j in dirs:
+            if_[j, i, k] = if_[j ^ 1, k, i] = False
+        ct[i, k] = ct[k, i] = True
+        cs[i, k] = cs[k, i] = max(cs[i, k], strength)
+
+    names, tasks, volume = ["Base Frame"], ["plate"], [400.0]
+    com = [(0.0, 0.0, 0.0)]
+    for p in range(pairs):  # belt k, pulley k + 1
+        k = len(names)
+        names += [f"GT2 Drive Belt {p + 1}", f"Idler Pulley {p + 1}"]
+        tasks += ["graspable", "graspable"]
+        volume += [2.0, 6.0]
+        com += [(0.1 * p, -0.1, 0.03), (0.1 * p, -0.1, 0.02)]
+        block(k, k + 1, range(6))  # hooked: neither leaves while the other is there
+        block(k + 1, k, range(6))
+        block(k, 0, (5,))
+        block(k + 1, 0, (5,))
+    cover = 0
+    while len(names) + 5 <= N:
+        c = len(names)
+        cover += 1
+        x, y = float(rng.uniform(-0.2, 0.2)), float(rng.uniform(0.0, 0.2))
+        names.append(f"Access Cover {cover}")
+        tasks.append("plate")
+        volume.append(float(rng.uniform(8.0, 20.0)))
+        com.append((x, y, 0.01))
+        block(c, 0, (0, 1, 2, 3, 5))  # in its recess of the base
+        for s in range(4):
+            k = len(names)
+            names.append(f"M3x8 SHCS {4 * (cover - 1) + s + 1}")
+            tasks.append("screw")
+            volume.append(0.1)
+            com.append((x + 0.01 * (s - 1.5), y, 0.015))
+            block(c, k, (4,), 10)  # the screw's head holds the cover down
+            block(k, c, (0, 1, 2, 3), 10)  # through the cover's hole
+            block(k, 0, (0, 1, 2, 3, 5), 10)  # threaded into the base: out along +z
+    while len(names) < N:
+        k = len(names)
+        names.append(f"Spacer {k}")
+        tasks.append("graspable")
+        volume.append(0.5)
+        com.append((0.0, 0.3, 0.01))
+        block(k, 0, (0, 1, 2, 3, 5))
+    for j in range(6):
+        np.fill_diagonal(if_[j], True)
+    inp = PlanInput(
+        ids=np.arange(1, N + 1), names=names, if_=if_, cs=cs, ct=ct,
+        com=np.array(com, dtype=float), tasks=tasks,
+        tools=[SYNTHETIC_TOOLS[t] for t in tasks],
+        value=np.zeros(N, dtype=bool), flexible=np.zeros(N, dtype=bool), root=0,
+    )
+    return inp, np.array(volume)
+
+
 def with_robot_cell(inp: PlanInput, rng: np.random.Generator, reach: float = 0.8,
                     crowd: float = 0.25) -> PlanInput:
     """The product as a robot cell sees it: each part that is not manual gets one or two

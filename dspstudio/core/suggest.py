@@ -20,6 +20,7 @@ and checked by `evaluate`, so `check` confirms it.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,6 +28,7 @@ import numpy as np
 
 from dspstudio.core.ccg import bfs_distance, ccgi, never_removable, removable
 from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
+from dspstudio.progress import Progress, null_progress
 
 # preference order among equally small fixes
 KINDS = ("captive", "flexible", "free", "base", "human", "ignore")
@@ -75,6 +77,19 @@ class SuggestSettings:
     ignore_share: float = 0.1  # the most a part that leaves with its host has
     bases: int = 3  # the largest parts offered as another base
     base_share: float = 0.3  # the least a base part has
+    time_limit: float = 60.0  # seconds; past it the verified suggestions so far are returned
+
+
+class Found(list):
+    """Suggestions (or their views), best first; `stopped_early` when the time limit ended the
+    search before every candidate edit set was tried (`tried` of them were); `stuck`, the
+    parts (indices) the edits were to free: none when the product needs no edit."""
+
+    def __init__(self, items=(), stopped_early: bool = False, tried: int = 0,
+                 seconds: float = 0.0, stuck: list[int] | None = None) -> None:
+        super().__init__(items)
+        self.stopped_early, self.tried, self.seconds = stopped_early, tried, seconds
+        self.stuck = stuck or []
 
 
 def locked(inp: PlanInput) -> list[int]:
@@ -290,7 +305,7 @@ def candidates(inp: PlanInput, stuck: list[int], volume: np.ndarray,
 
 def suggest(inp: PlanInput, volume: np.ndarray | None = None,
             settings: SuggestSettings | None = None,
-            rejoint: Rejoint | None = None) -> list[Suggestion]:
+            rejoint: Rejoint | None = None, progress: Progress = null_progress) -> Found:
     """The smallest sets of actions that make `inp` available, fewest parts touched first.
 
     volume : (N,) float, the parts' volumes (all equal when not given)
@@ -299,18 +314,21 @@ def suggest(inp: PlanInput, volume: np.ndarray | None = None,
 
     Empty when `inp` is available as it is (nothing to unlock) or when nothing within
     `max_actions` helps. Stuck parts are the locked ones, or, when none is locked, those no
-    order found could take out while touching the rest.
+    order found could take out while touching the rest. Past `settings.time_limit` seconds no
+    new edit set is tried: the suggestions verified so far come back, `stopped_early` set.
+    progress(tried, to try, text) follows the search.
     """
     s = settings or SuggestSettings()
+    start = time.monotonic()
     rng = np.random.default_rng(s.seed)
     stuck = locked(inp)
     if not stuck:  # no part is locked; is there an order that keeps every step touching?
         seq, left = witness(inp, rng, s.witnesses)
         if seq is not None:
-            return []
+            return Found()
         stuck = [k for k in np.flatnonzero(left).tolist() if k != inp.root]
         if not stuck:
-            return []
+            return Found()  # (no part left over by the deepest try: nothing to free)
     volume = np.ones(inp.n) if volume is None else np.asarray(volume, dtype=float)
     pool = candidates(inp, stuck, volume, s, rejoint is not None)
     found: list[Suggestion] = []
@@ -324,24 +342,41 @@ def suggest(inp: PlanInput, volume: np.ndarray | None = None,
             found.append(Suggestion(actions, keep[seq]))
         return int(left.sum()), keep[np.flatnonzero(left)].tolist()
 
-    tried = {(a,): attempt((a,)) for a in pool}  # one action
+    tried: dict[tuple[Action, ...], tuple[int, list[int]]] = {}
+    out_of_time = False
+
+    def tries(keys: list[tuple[Action, ...]], size: int) -> list[tuple[Action, ...]]:
+        """Attempt each key not tried yet, until the time limit: the keys attempted."""
+        nonlocal out_of_time
+        done = []
+        for n, key in enumerate(keys):
+            if time.monotonic() - start > s.time_limit:
+                out_of_time = True
+                break
+            progress(n, len(keys), f"sets of {size} edit(s): {n:,} of {len(keys):,} tried, "
+                     f"{len(found)} verified")
+            tried[key] = attempt(key)
+            done.append(key)
+        return done
+
+    tries([(a,) for a in pool], 1)  # one action
     beam = _diverse(sorted(tried, key=lambda t: (tried[t][0], _rank(t))), s.beam)
-    for _ in range(s.max_actions - 1):  # the closest, extended on the parts still stuck
-        if found or not beam:
+    for size in range(2, s.max_actions + 1):  # the closest, extended on the parts still stuck
+        if found or not beam or out_of_time:
             break
-        grown = []
+        keys: dict[tuple[Action, ...], None] = {}  # in order, once each
         for chosen in beam:
             left = [k for k in tried[chosen][1] if k != inp.root]
             for a in candidates(inp, left, volume, s, rejoint is not None):
                 key = (*chosen, a)
-                if a.part in {c.part for c in chosen} or key in tried:
-                    continue
-                tried[key] = attempt(key)
-                grown.append(key)
+                if a.part not in {c.part for c in chosen} and key not in tried:
+                    keys[key] = None
+        grown = tries(list(keys), size)
         beam = _diverse(sorted(grown, key=lambda t: (tried[t][0], _rank(t))), s.beam)
     found.sort(key=lambda x: (x.touched, len(x.actions), _rank(x.actions)))
     chosen = _diverse([x.actions for x in found], s.max_suggestions)
-    return [next(x for x in found if x.actions == c) for c in chosen]
+    return Found([next(x for x in found if x.actions == c) for c in chosen], out_of_time,
+                 len(tried), time.monotonic() - start, stuck)
 
 
 def _rank(actions: tuple[Action, ...]) -> list[int]:

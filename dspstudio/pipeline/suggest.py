@@ -8,10 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dspstudio.core.sequence import DIRECTIONS, PlanInput
-from dspstudio.core.suggest import Action, SuggestSettings, suggest
+from dspstudio.core.suggest import Action, Found, SuggestSettings, suggest
 from dspstudio.errors import DspError
 from dspstudio.pipeline.joints import edit_joint
 from dspstudio.pipeline.plan_input import load_plan_input
+from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
 WHY = {
@@ -61,35 +62,47 @@ def _describe(inp: PlanInput, a: Action, product: str) -> dict:
             "why": WHY[a.kind], "command": f"dspstudio label -p {product} {quoted} {flags}"}
 
 
-def suggestions(store: Store, settings: SuggestSettings | None = None) -> list[SuggestionView]:
+def suggestions(store: Store, settings: SuggestSettings | None = None,
+                progress: Progress = null_progress) -> Found:
     """The smallest sets of operator edits that make the product available (empty when it
-    has no locked parts); DspError when the matrices are missing or stale."""
+    has no locked parts), SuggestionViews; DspError when the matrices are missing or stale.
+    `stopped_early` when the time limit ended the search (core.suggest.suggest)."""
     ctx = load_plan_input(store)
-    return suggestions_for(store, ctx.inp, settings, ctx.rejoint)
+    return suggestions_for(store, ctx.inp, settings, ctx.rejoint, progress)
 
 
-def nothing_found(store: Store) -> str:
-    """Why there is no suggestion: nothing is locked, or no small set of edits unlocks it."""
+def nothing_found(store: Store, found: Found | None = None) -> str:
+    """Why there is no suggestion: nothing is locked, or no small set of edits unlocks it (or
+    none was found before the time limit: `found`, the empty search result)."""
     from dspstudio.core.suggest import locked
 
     inp = load_plan_input(store).inp
     stuck = locked(inp)
+    what = "lock each other"
+    if not stuck and found is not None and found.stuck:  # none locked, but no order found
+        stuck, what = found.stuck, "are left over by every order tried"
     name = store.name
     if not stuck:
         return f"an available sequence exists; plan it with `dspstudio plan -p {name}`"
     shown = ", ".join(inp.names[k] for k in stuck[:6]) + (" ..." if len(stuck) > 6 else "")
-    return (f"{len(stuck)} part(s) lock each other ({shown}) and no set of up to four edits "
+    if found is not None and found.stopped_early:
+        return (f"{len(stuck)} part(s) {what} ({shown}) and no set of edits that "
+                f"unlocks them was found in {found.seconds:.0f} s ({found.tried:,} sets tried "
+                f"before the time limit); allow more with `dspstudio suggest -p {name} "
+                "--time-limit SECONDS`")
+    return (f"{len(stuck)} part(s) {what} ({shown}) and no set of up to four edits "
             f"unlocks them; see why with `dspstudio plan -p {name}` and `dspstudio blocks -p "
             f"{name} PART`, then label parts (`dspstudio label`) or free single entries "
             f"(`dspstudio override`) yourself")
 
 
 def suggestions_for(store: Store, inp: PlanInput, settings: SuggestSettings | None = None,
-                    rejoint=None) -> list[SuggestionView]:
+                    rejoint=None, progress: Progress = null_progress) -> Found:
     """`suggestions` for a PlanInput already loaded from `store` (`rejoint`: PlanContext's)."""
     volume = {r["id"]: r["volume"] for r in store.part_table()}
-    found = suggest(inp, np.array([volume[int(i)] for i in inp.ids]), settings, rejoint)
-    return [
+    found = suggest(inp, np.array([volume[int(i)] for i in inp.ids]), settings, rejoint,
+                    progress)
+    return Found([
         SuggestionView(
             n,
             [_describe(inp, a, store.name) for a in x.actions],
@@ -97,7 +110,7 @@ def suggestions_for(store: Store, inp: PlanInput, settings: SuggestSettings | No
             [inp.names[k] for k in x.sequence],
         )
         for n, x in enumerate(found, start=1)
-    ]
+    ], found.stopped_early, found.tried, found.seconds, found.stuck)
 
 
 def apply_suggestion(store: Store, number: int,
@@ -105,7 +118,7 @@ def apply_suggestion(store: Store, number: int,
     """Apply suggestion `number` (as listed now) as operator edits, in one transaction."""
     views = suggestions(store, settings)
     if not views:
-        raise DspError(f"nothing to suggest for {store.name}: {nothing_found(store)}")
+        raise DspError(f"nothing to suggest for {store.name}: {nothing_found(store, views)}")
     if not 1 <= number <= len(views):
         raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
                        f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")

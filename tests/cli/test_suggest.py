@@ -134,3 +134,14 @@ def test_a_suggestion_with_overrides_on_screws_is_applied_as_it_was_verified(cli
     plan = json.loads(cli("plan", "-p", "sb", "--generations", "30", "--iterations", "1",
                           "--json").stdout)  # fmt: skip
     assert plan["available"], plan.get("explanation")
+
+
+def test_a_time_limit_too_short_says_so_and_how_to_allow_more(cli, projects, tp):
+    before = edits(projects, tp)
+    out = cli("suggest", "-p", tp, "--time-limit", "0", ok=False)  # stops before the first try
+    assert out.exit_code == 1 and "before the time limit" in out.output
+    assert f"dspstudio suggest -p {tp} --time-limit SECONDS" in out.output
+    assert edits(projects, tp) == before
+    assert cli("suggest", "-p", tp, "--time-limit", "60").output.startswith("\n1. ")
+    bad = cli("suggest", "-p", tp, "--time-limit", "-1", ok=False)
+    assert bad.exit_code == 2 and "--time-limit" in bad.output

@@ -93,3 +93,37 @@ def test_subset_knows_every_field_of_the_plan_input():
     fields = {f.name for f in dataclasses.fields(PlanInput) if f.init}
     assert fields == {"ids", "names", "if_", "cs", "ct", "com", "tasks", "tools", "value",
                       "flexible", "root", "motion", "joints", "axes", "strict"}
+
+
+def test_a_generated_100_part_product_needing_two_edits_gets_the_mechanics_answer():
+    """Two belts hooked around their pulleys beside 19 screwed covers: flex both belts (two
+    edits, each a part that bends), checked by an available sequence."""
+    from dspstudio.core.experiments import interlocked_input
+
+    inp, volume = interlocked_input(100, 2, np.random.default_rng(0))
+    assert inp.n == 100 and len(locked(inp)) == 4
+    found = suggest(inp, volume)
+    assert not found.stopped_early and found
+    first = found[0]
+    assert sorted((a.kind, inp.names[a.part]) for a in first.actions) == [
+        ("flexible", "GT2 Drive Belt 1"), ("flexible", "GT2 Drive Belt 2")]
+    for x in found:  # never a rigid part made flexible
+        assert all(a.kind != "flexible" or "Belt" in inp.names[a.part] for a in x.actions)
+        changed, keep = apply(inp, x.actions)
+        position = {int(k): i for i, k in enumerate(keep)}
+        seq = np.array([position[int(k)] for k in x.sequence])
+        assert evaluate(changed, seq[None, :]).available[0]
+
+
+def test_the_time_limit_returns_what_was_verified_and_says_it_stopped():
+    from dspstudio.core.experiments import interlocked_input
+    from dspstudio.core.suggest import SuggestSettings
+
+    inp, volume = interlocked_input(100, 2, np.random.default_rng(0))
+    seen = []
+    none = suggest(inp, volume, SuggestSettings(time_limit=0.0), progress=lambda *a: seen.append(a))
+    assert none.stopped_early and none.tried == 0 and list(none) == [] and seen == []
+    whole = suggest(inp, volume, progress=lambda *a: seen.append(a))
+    assert not whole.stopped_early and whole.tried > 1
+    assert len(seen) == whole.tried  # a progress call before each edit set tried
+    assert seen[-1][2].startswith("sets of 2 edit(s)")

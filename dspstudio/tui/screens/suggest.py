@@ -12,6 +12,7 @@ from textual.widgets import DataTable, Static
 
 from dspstudio.errors import DspError
 from dspstudio.store import Store
+from dspstudio.tui.words import tui_words
 
 
 class SuggestScreen(ModalScreen[bool]):
@@ -48,32 +49,41 @@ class SuggestScreen(ModalScreen[bool]):
 
     @work(thread=True, exclusive=True, group="suggest")
     def load(self) -> None:
-        from dspstudio.pipeline.suggest import suggestions
+        from dspstudio.pipeline.suggest import nothing_found, suggestions
+
+        head = self.query_one("#suggest-head", Static)
+
+        def progress(done: int, total: int, message: str = "") -> None:
+            self.app.call_from_thread(head.update, "looking for the fewest edits that unlock "
+                                      f"the product: {escape(message)}")
 
         try:
             with Store.open(self.path) as store:
-                views = [v.as_dict() for v in suggestions(store)]
+                found = suggestions(store, progress=progress)
+                views = [v.as_dict() for v in found]
+                why = "" if views else nothing_found(store, found)
         except DspError as exc:
             self.app.call_from_thread(self.show_text, f"[red]{escape(str(exc))}[/]")
             return
-        self.app.call_from_thread(self.show, views)
+        early = (f"; stopped early: the time limit ended the search after {found.tried:,} "
+                 "edit sets, others may exist" if found.stopped_early else "")
+        self.app.call_from_thread(self.show, views, early, why)
 
     def show_text(self, text: str) -> None:
         self.busy = False
         self.query_one("#suggest-head", Static).update(text)
 
-    def show(self, views: list[dict]) -> None:
+    def show(self, views: list[dict], early: str = "", why: str = "") -> None:
         self.busy = False
         self.views = views
         table = self.query_one("#suggestions", DataTable)
         table.clear()
         head = self.query_one("#suggest-head", Static)
         if not views:
-            head.update("no locked parts: nothing to unlock (or nothing within four edits "
-                        "helps)")
+            head.update(escape(tui_words(why)) if why else "nothing to unlock")
             return
         head.update(f"{len(views)} way(s) out, each checked (an available sequence exists "
-                    "after it); fewest parts first")
+                    f"after it); fewest parts first{early}")
         for v in views:
             parts = {a["name"] for a in v["actions"]} | {a.get("other_name") for a in
                                                          v["actions"] if a.get("other_name")}
