@@ -205,7 +205,12 @@ def real_meshes(args) -> None:
                 cols = f"{before:8.2f} {after:7.2f} {ratio} {'':>8} {same(rel_a, rel_b)}"
             else:
                 cols = f"{'-':>8} {after:7.2f} {'-':>6} {'':>8} -"
+            from dspstudio.core.parallel import default_workers
+
+            cores = default_workers() if args.workers is None else args.workers
+            rate = rel_a.triangle_pairs / (after * cores)  # over the whole run: a lower bound
             print(f"{'dense ' + str(len(meshes)):>22} {len(meshes):>6} {tris:>8} {cols}"
+                  f"   {rate:,.0f} triangle pairs/s/core"
                   + ("   target < 60 s" if n >= 200 else ""), flush=True)
 
 
@@ -218,7 +223,8 @@ def dense_phases(args) -> None:
     workers = default_workers() if args.workers is None else args.workers
     print(f"dense series, phase by phase, {workers} worker process(es), wall seconds")
     print(f"{'parts':>6} {'tris':>9} {'frame':>6} {'geom':>6} {'broad':>6} {'sweeps':>7} "
-          f"{'contacts':>8} {'total':>7} {'tri pairs':>10}")
+          f"{'contacts':>8} {'total':>7} {'tri pairs':>10} {'pairs/s/core':>12}  (narrow "
+          "phase: sweeps and contacts)")
     s = RelationSettings()
     for n in (int(x) for x in args.dense.split(",") if x):
         meshes = generated_product(n, sections=1250)
@@ -239,8 +245,9 @@ def dense_phases(args) -> None:
         rel = relations_mod.assemble(len(geoms), results)
         print(f"{len(meshes):>6} {tris:>9} {t1 - t0:6.2f} {t2 - t1:6.2f} {t3 - t2:6.2f} "
               f"{ends[0] - t3:7.2f} {ends[1] - ends[0]:8.2f} {ends[1] - t0:7.2f} "
-              f"{rel.triangle_pairs:>10}" + ("   target < 60 s" if n >= 200 else ""),
-              flush=True)
+              f"{rel.triangle_pairs:>10} "
+              f"{rel.triangle_pairs / ((ends[1] - t3) * workers):>12,.0f}"
+              + ("   target < 60 s" if n >= 200 else ""), flush=True)
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from dspstudio.core.assembly import bodies
+from dspstudio.core.assembly import Assembly, bodies
 from dspstudio.core.frame import (
     FrameSettings,
     axis_frame,
@@ -63,7 +63,7 @@ from dspstudio.pipeline.revision import (
     save_geometry,
 )
 from dspstudio.progress import Progress, null_progress
-from dspstudio.store import Store
+from dspstudio.store import Result, Store
 
 KIND = RELATIONS_KIND
 
@@ -165,6 +165,25 @@ class _Computed:
     kept: dict  # the fastener axes and thread tests, for the next analysis (_thread_free)
 
 
+@dataclass
+class _Rounds:
+    """What one analysis carries from round to round (a round more for each set of trapped
+    groups set in their hosts): the product with the labels marked so far, and what the
+    rounds computed once."""
+
+    assembly: Assembly  # its labels marked in memory too
+    was_marked: list[str]  # the analysis's own marks before it started
+    gone: list[str]  # of those, the marks whose cause is gone (taken back)
+    stored: bool  # the geometry an earlier analysis kept may be taken (not with `full`)
+    marked: list = field(default_factory=list)  # (part, host, why) set by this analysis
+    hosts: dict | None = None  # permanent part -> the part it is merged into (`bodies`)
+    # id(vertices) -> (vertices, frame, geometry, body_key, geometry_hash) of each body met
+    geometry: dict = field(default_factory=dict)
+    loaded: set = field(default_factory=set)  # body keys read from the store: not rewritten
+    threads: dict = field(default_factory=lambda: {"axes": {}, "tests": {}})  # kept tests
+    declined: list = field(default_factory=list)  # marks not set: the operator's edit stands
+
+
 GEOMETRY_INLINE_FACES = 40_000  # fewer faces than this get their geometry in this process
 
 
@@ -190,17 +209,17 @@ def _geometries(vertices: list, faces: list, s: RelationSettings, workers: int |
 
 
 def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                      cache: dict, volume: dict, partial: bool = False) -> _Computed:
+                      state: _Rounds, volume: dict, partial: bool = False) -> _Computed:
     """The matrices, joints, own axes and thread passes of the assembly's current bodies, and
     the captive parts found (`marks`, volume: part id -> m^3). With `partial` (a round that
     another follows), a pass that finds some may stop short of the joints and of the contacts
     of the bodies they join: the next round computes them over the merged bodies.
 
-    cache : kept between the rounds of one analysis: the hosts found, each body's geometry by
+    state : kept between the rounds of one analysis: the hosts found, each body's geometry by
     the identity of its vertex array (a body no captive part joined is the same array), and
-    "stored": whether to take the geometry an earlier analysis kept (`load_geometry`)."""
-    parts, vertices, faces, hosts = bodies(assembly, cache.get("hosts"))  # permanent merged in
-    cache["hosts"] = hosts
+    whether to take the geometry an earlier analysis kept (`load_geometry`)."""
+    parts, vertices, faces, hosts = bodies(assembly, state.hosts)  # permanent merged in
+    state.hosts = hosts
     if len(parts) < 2:
         raise DspError(
             f"{store.name} has {len(parts)} part(s) that are not ignored; relations need at "
@@ -211,7 +230,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
     frame = product_frame(list(zip(vertices, faces, strict=True)), fs)
     # id(vertices) -> (vertices, frame, geometry, body_key, geometry_hash)
-    known = cache.setdefault("geometry", {})
+    known = state.geometry
     original = list(vertices)
     if not np.array_equal(frame, np.eye(3)):
         # turned back onto the product's axes, on a 1 nm grid: the rotation's float noise
@@ -224,8 +243,8 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
             new[b] = body_key(vertices[b], faces[b], s)
     # the geometry an earlier analysis kept of the same bodies (a revision's unchanged parts)
     stored = (load_geometry(store, {key: (vertices[b], faces[b]) for b, key in new.items()})
-              if cache.get("stored", True) else {})
-    cache.setdefault("loaded", set()).update(stored)  # not written again (save_geometry)
+              if state.stored else {})
+    state.loaded.update(stored)  # not written again (save_geometry)
     todo = [b for b, key in new.items() if key not in stored]
     computed = dict(zip(todo, _geometries([vertices[b] for b in todo], [faces[b] for b in todo],
                                           s, workers if scheduler is None else 1), strict=True))
@@ -241,7 +260,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     tasks = [p.labels.task for p in parts]
     # each fastener's axis and thread tests: those an earlier analysis (or round) made of the
     # same inputs (fastener_key) are taken, the others computed (the same values)
-    threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
+    threads_kept = state.threads
     zero = np.zeros(3)
     akeys = [fastener_key(keys[b], zero, fs) if tasks[b] in THREADED_TASKS else None
              for b in range(len(parts))]
@@ -264,7 +283,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
         threads, kept = _thread_free(geoms, vertices, faces, tasks, if_, if_axis, axes, s, fs,
                                      keys, akeys, found, threads_kept)
         marks = captive_marks(parts, if_, if_axis, threads, axes, volume,
-                              cache.setdefault("declined", []))
+                              state.declined)
         touched = {name for mark in marks for name in mark[:2]}
         contacts = [t for t in pending.tasks if len(t) == 2
                     and names[t[0]] not in touched and names[t[1]] not in touched]
@@ -305,7 +324,7 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
                                      fs, keys, akeys, found, threads_kept)
     if marks is None:
         marks = captive_marks(parts, rel.IF, if_axis, threads, axes, volume,
-                              cache.setdefault("declined", []))
+                              state.declined)
     marks = [*marks, *held_nuts(parts, joints, rel.IF, {m[0] for m in marks})]
     return _Computed(parts, vertices, faces, hosts, frame, geoms, keys, hashes, rel, reuse, tol,
                      ids, names, tasks, com, detected, joints, axes, if_axis, threads, marks,
@@ -340,14 +359,13 @@ def analyze(
     scheduler: str | None = None,
     progress: Progress = null_progress,
     full: bool = False,
-    _marked: tuple = (),
-    _round: int = 0,
-    _cache: dict | None = None,
 ) -> AnalysisSummary:
     """Compute the matrices over the non-ignored parts and store them as result "relations".
 
     Pairs of parts unchanged since the last analysis are reused (the result is identical);
-    `full` computes every pair again.
+    `full` computes every pair again. Parts locked one by one that leave together as one
+    piece (trapped groups) are set in their group's largest part, and the matrices computed
+    again over the bodies that makes, in up to TRAPPED_ROUNDS more rounds (few pairs change).
 
     Nothing is written until the computation is complete, so a cancel (Cancelled raised from
     `progress`) or Ctrl-C leaves the store as it was.
@@ -357,44 +375,74 @@ def analyze(
         raise DspError(
             f"clearance {s.clearance} m is out of range; give a small positive length like 0.1mm"
         )
+    assembly = store.load_assembly()
+    by_name = {p.name: p for p in assembly.parts}  # the analysis's own marks follow their cause
+    was_marked = [p.name for p in assembly.parts if is_mark(p.labels.source)]
+    gone = [n for n in was_marked if not mark_holds(by_name[n], by_name)]
+    for name in gone:
+        unmark(name, by_name[name].labels)
+    state = _Rounds(assembly, was_marked, gone, stored=not full)
+    volume = {r["id"]: r["volume"] for r in store.part_table()}
+    for round_ in range(TRAPPED_ROUNDS + 1):
+        # each round after the first reuses every pair of the one before that no trapped
+        # part joined (the previous relations are the ones it saved)
+        done = _analysis_round(store, s, workers, scheduler, progress, state, volume,
+                               full=full and round_ == 0, first=round_ == 0)
+        # from the result as saved and the product with the labels saved (save_captive)
+        trapped = (trapped_marks(store, volume, done.saved, state.assembly)
+                   if round_ < TRAPPED_ROUNDS else [])
+        if not trapped:
+            break
+        save_captive(store, trapped)
+        by_name = {p.name: p for p in state.assembly.parts}
+        for part, host, why in trapped:
+            mark_captive(by_name[part].labels, host, why)
+        state.marked += trapped
+    return _finish(store, state, done)
+
+
+@dataclass
+class _Round:
+    """One round of `analyze`: the bodies computed, the result saved and what it reports."""
+
+    c: _Computed
+    saved: Result
+    seconds: float
+    where: str
+    reused: dict | None
+
+
+def _analysis_round(store: Store, s: RelationSettings, workers: int | None,
+                    scheduler: str | None, progress: Progress, state: _Rounds, volume: dict,
+                    full: bool, first: bool) -> _Round:
+    """The matrices of the bodies as `state` marks them (captive parts found in up to
+    CAPTIVE_ROUNDS passes, each set in its host), saved as the relations result."""
     t0 = time.perf_counter()
-    assembly = store.load_assembly() if _cache is None else _cache["assembly"]
-    if _cache is None:  # the analysis's own permanent labels follow their cause
-        by_name = {p.name: p for p in assembly.parts}
-        was_marked = [p.name for p in assembly.parts if is_mark(p.labels.source)]
-        gone = [n for n in was_marked if not mark_holds(by_name[n], by_name)]
-        for name in gone:
-            unmark(name, by_name[name].labels)
+    assembly = state.assembly
     fs = FrameSettings()
     previous, previous_meta = (None, {}) if full else previous_relations(store, s)
-    volume = {r["id"]: r["volume"] for r in store.part_table()}
-    captive: list = [*_marked]  # (part, host, why): set permanent in the part that holds it
-    # for every round: the assembly (labels marked in memory too), hosts, body geometries
-    cache: dict = ({"assembly": assembly, "was_marked": was_marked, "gone": gone}
-                   if _cache is None else _cache)
-    cache.setdefault("stored", not full)  # geometry kept by the last analysis is taken
+    known = len(state.marked)
     # the fastener axes and thread tests it kept (none with `full`: previous_meta is empty)
-    threads_kept = cache.setdefault("threads", {"axes": {}, "tests": {}})
     for part, kept in kept_threads(previous_meta).items():
-        threads_kept[part].update(kept)
+        state.threads[part].update(kept)
     reuse = None
-    for round_ in range(CAPTIVE_ROUNDS):
+    for pass_ in range(CAPTIVE_ROUNDS):
         c = _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, progress,
-                              cache, volume, partial=round_ < CAPTIVE_ROUNDS - 1)
-        reuse = c.reuse if round_ == 0 else reuse
+                              state, volume, partial=pass_ < CAPTIVE_ROUNDS - 1)
+        reuse = c.reuse if pass_ == 0 else reuse
         marks = c.marks
         if not marks:
             break
         by_name = {p.name: p for p in assembly.parts}
         for part, host, why in marks:
             mark_captive(by_name[part].labels, host, why)
-        captive += marks
-        # the next round computes only the pairs of the hosts that grew
+        state.marked += marks
+        # the next pass computes only the pairs of the hosts that grew
         previous = Previous(c.hashes, c.rel.IF, c.rel.CF, c.rel.CS, c.rel.CT)
-    if len(captive) > len(_marked):
-        save_captive(store, captive[len(_marked):])
-    if _round == 0:  # marks of an earlier analysis whose cause is gone
-        save_unmarked(store, cache["gone"])
+    if len(state.marked) > known:
+        save_captive(store, state.marked[known:])
+    if first:  # marks of an earlier analysis whose cause is gone
+        save_unmarked(store, state.gone)
     input_hash = store.assembly_hash()
     parts, hosts, rel, hashes, frame, tol = c.parts, c.hosts, c.rel, c.hashes, c.frame, c.tol
     ids, names, detected, joints, axes = c.ids, c.names, c.detected, c.joints, c.axes
@@ -452,39 +500,35 @@ def analyze(
         "threads": c.threads,
     }
     saved = store.save_result(KIND, arrays, meta, input_hash)
-    # parts locked one by one that leave together as one piece: set in their group's largest
-    # part, and the matrices computed again over the bodies that makes (few pairs change);
-    # from the result as saved and the product with the labels saved (save_captive), not read
-    trapped = trapped_marks(store, volume, saved, assembly) if _round < TRAPPED_ROUNDS else []
-    if trapped:
-        save_captive(store, trapped)
-        by_name = {p.name: p for p in assembly.parts}
-        for part, host, why in trapped:
-            mark_captive(by_name[part].labels, host, why)
-        # the next round reuses every pair of this one that no trapped part joined
-        return analyze(store, settings, workers, scheduler, progress, False,
-                       _marked=(*captive, *trapped), _round=_round + 1, _cache=cache)
+    return _Round(c, saved, seconds, where, reused)
+
+
+def _finish(store: Store, state: _Rounds, done: _Round) -> AnalysisSummary:
+    """Keep the last round's body geometry for the next analysis; what the analysis reports."""
+    c = done.c
+    parts, rel, tol = c.parts, c.rel, c.tol
     # for the next analysis (a revision's); the results are stored already, so a failed write
     # of the kept geometry only costs the next analysis the time to compute it
     warnings = []
     try:
         save_geometry(store, c.keys, c.geoms, c.hashes,
-                      list(zip(c.vertices, c.faces, strict=True)), cache["loaded"])
+                      list(zip(c.vertices, c.faces, strict=True)), state.loaded)
     except DspError as exc:
         warnings.append(f"the body geometry was not kept for the next analysis: {exc}")
+    marked = state.marked
     return AnalysisSummary(
         product=store.name,
         parts=len(parts),
         touching_pairs=int(np.triu(rel.CT, 1).sum()),
-        seconds=seconds,
+        seconds=done.seconds,
         narrow_pairs=rel.narrow_pairs,
         triangle_pairs=rel.triangle_pairs,
-        workers=where,
-        reuse=reused,
-        captive=[*captive_lines(store.name, [m for m in captive
-                                             if m[0] not in cache["was_marked"]]),
-                 *unmarked_lines([n for n in cache["gone"] if n not in {m[0] for m in captive}]),
-                 *declined_lines(store.name, cache.get("declined", []))],
+        workers=done.where,
+        reuse=done.reused,
+        captive=[*captive_lines(store.name, [m for m in marked
+                                             if m[0] not in state.was_marked]),
+                 *unmarked_lines([n for n in state.gone if n not in {m[0] for m in marked}]),
+                 *declined_lines(store.name, state.declined)],
         warnings=warnings,
         largest_chord=[
             (parts[k].name, float(tol["chord_error"][k]))
