@@ -145,3 +145,31 @@ def test_a_time_limit_too_short_says_so_and_how_to_allow_more(cli, projects, tp)
     assert cli("suggest", "-p", tp, "--time-limit", "60").output.startswith("\n1. ")
     bad = cli("suggest", "-p", tp, "--time-limit", "-1", ok=False)
     assert bad.exit_code == 2 and "--time-limit" in bad.output
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", ["runout_unklicky", "sb_sw_x_carriage_cw2"])
+def test_every_suggestion_of_a_corpus_product_applies_as_verified_and_plans(cli, stem):
+    """Each corpus product that needs an edit with default labels: every suggestion listed,
+    applied to a copy of the analysed product, leaves it available, and a plan finds it."""
+    from tests.conftest import ASSEMBLIES
+
+    source = next((ASSEMBLIES / "corpus").glob(f"{stem}.*"))
+    name = stem.split("_")[0]
+    cli("import", source, "--name", name)
+    cli("analyze", "-p", name)
+    listed = json.loads(cli("suggest", "-p", name, "--json").output)
+    assert listed, f"{stem} needs no edit any more: drop it from this test"
+    from dspstudio.core.suggest import could_bend
+
+    names = {r["id"]: r["name"] for r in json.loads(cli("parts", "-p", name, "--json").output)}
+    bent = [names[a["part"]] for s in listed for a in s["actions"] if a["kind"] == "flexible"]
+    assert all(could_bend(n) for n in bent), bent  # never a rigid body made flexible
+    for s in listed:
+        copy = f"{name}-{s['number']}"
+        cli("copy", name, copy)
+        out = " ".join(cli("suggest", "-p", copy, "--apply", str(s["number"])).output.split())
+        assert "is available" in out and "not available after all" not in out, out
+        plan = json.loads(cli("plan", "-p", copy, "--generations", "30", "--iterations", "1",
+                              "--json").stdout)  # fmt: skip
+        assert plan["available"], (s["number"], plan["explanation"])
