@@ -197,13 +197,16 @@ def test_ctrl_c_while_a_short_command_starts_ends_in_one_line(projects) -> None:
     import_assembly(Assembly(name="capped", parts=capped_product()), projects_dir=projects)
     rng = random.Random(5)
     interrupted = 0
-    for delay in sorted(rng.uniform(0.0, 0.5) for _ in range(12)):
-        # from the moment Python runs the command line's first line: a Ctrl-C while the
-        # interpreter itself starts is Python's (a loaded machine takes 0.03 to 0.1 s for it)
+    # from the moment Python runs the command line's first line (a Ctrl-C while the
+    # interpreter itself starts is Python's: a loaded machine takes 0.03 to 0.1 s for it), and
+    # once at the moment the command starts, after the imports: that one lands before the
+    # command is done however late a busy machine wakes this process from its sleeps
+    first = "import os; os.write(1, b'>'); from dspstudio.cli import main; main()"
+    started = "import os; from dspstudio.cli import main; os.write(1, b'>'); main()"
+    runs = [(first, d) for d in sorted(rng.uniform(0.0, 0.5) for _ in range(12))]
+    for script, delay in [*runs, (started, 0.0)]:
         p = subprocess.Popen(
-            [sys.executable, "-c",
-             "import os; os.write(1, b'>'); from dspstudio.cli import main; main()",
-             "parts", "-p", "capped"],
+            [sys.executable, "-c", script, "parts", "-p", "capped"],
             env={**os.environ, "DSP_PROJECTS": str(projects)},
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
         )  # fmt: skip
