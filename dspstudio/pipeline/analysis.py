@@ -47,12 +47,8 @@ from dspstudio.pipeline.captive import (
     unmarked_lines,
 )
 from dspstudio.pipeline.joints import apply_edits, joint_edits, joints_arrays
-from dspstudio.pipeline.readers import (
-    RELATIONS_KIND,
-    apply_overrides,
-    computed_if,
-    load_relations,
-)
+from dspstudio.pipeline.readers import apply_overrides, computed_if, load_relations
+from dspstudio.pipeline.results import RelationsResult
 from dspstudio.pipeline.revision import (
     body_key,
     fastener_key,
@@ -63,12 +59,9 @@ from dspstudio.pipeline.revision import (
     save_geometry,
 )
 from dspstudio.progress import Progress, null_progress
-from dspstudio.store import Result, Store
-
-KIND = RELATIONS_KIND
+from dspstudio.store import Store
 
 __all__ = [
-    "KIND",
     "AnalysisSummary",
     "analyze",
     "own_axes",
@@ -406,7 +399,7 @@ class _Round:
     """One round of `analyze`: the bodies computed, the result saved and what it reports."""
 
     c: _Computed
-    saved: Result
+    saved: RelationsResult
     seconds: float
     where: str
     reused: dict | None
@@ -499,7 +492,7 @@ def _analysis_round(store: Store, s: RelationSettings, workers: int | None,
         # kept apart from "if" (the sweeps), which a revision reuses whatever the labels
         "threads": c.threads,
     }
-    saved = store.save_result(KIND, arrays, meta, input_hash)
+    saved = RelationsResult.save(store, arrays, meta, input_hash)
     return _Round(c, saved, seconds, where, reused)
 
 
@@ -559,36 +552,35 @@ def matrices_json(store: Store) -> tuple[dict, bool]:
     """The matrices as plain JSON data (0/1 integers, [j][i][k]) and whether they are stale."""
     result = load_relations(store, allow_stale=True)
     stale = store.is_stale(result)
-    a, meta = result.arrays, result.meta
-    settings = dict(meta.get("settings", {}))
+    settings = result.settings
     settings["stale"] = stale
     if_, applied = apply_overrides(store, result)
     data = {
-        "parts": [int(x) for x in a["parts"]],
-        "names": list(meta.get("names", [])),
-        "directions": list(meta.get("directions", DIRECTIONS)),
-        "moves": list(meta.get("moves", MOVES)),
+        "parts": [int(x) for x in result.parts],
+        "names": result.names,
+        "directions": result.directions,
+        "moves": result.moves,
         "if": if_.astype(int).tolist(),
-        "cf": np.asarray(a["cf"]).astype(int).tolist(),
-        "cs": np.asarray(a["cs"]).astype(int).tolist(),
-        "ct": np.asarray(a["ct"]).astype(int).tolist(),
+        "cf": np.asarray(result.cf).astype(int).tolist(),
+        "cs": np.asarray(result.cs).astype(int).tolist(),
+        "ct": np.asarray(result.ct).astype(int).tolist(),
         "settings": settings,
         # the product's own frame (rows x, y, z in the file's coordinates): "directions" are
         # its axes; "axes" the own oblique axis of each part in it (0 where none) and
         # "if_axis" [0 / 1][i][k] part k moving along +/- its own axis clears part i
-        "frame": meta.get("frame", np.eye(3).tolist()),
-        "axes": np.asarray(a.get("axes", np.zeros((len(a["parts"]), 3)))).tolist(),
+        "frame": result.frame.tolist(),
+        "axes": result.axes.tolist(),
         "if_axis": computed_if(result)[1].astype(int).tolist(),
         # entries of "if" set by the operator, not computed (`dspstudio overrides`)
         "overrides": applied,
-        "tolerances": _tolerances_json(meta),
+        "tolerances": _tolerances_json(result.chord_error),
     }
     return data, stale
 
 
-def _tolerances_json(meta: dict) -> dict:
-    """Per-part chord errors and the pair tolerances they give (metres), from a result's meta."""
-    chord = np.asarray(meta.get("tolerances", {}).get("chord_error", []), dtype=float)
+def _tolerances_json(chord_error: list[float]) -> dict:
+    """Per-part chord errors and the pair tolerances they give (metres)."""
+    chord = np.asarray(chord_error, dtype=float)
     pair = np.where(np.minimum.outer(chord, chord) > 0, np.add.outer(chord, chord), 0.0)
     np.fill_diagonal(pair, 0.0)
     return {"chord_error": chord.tolist(), "pair_tolerance": pair.tolist()}

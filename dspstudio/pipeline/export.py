@@ -28,6 +28,7 @@ from dspstudio.core.plan import Plan
 from dspstudio.errors import DspError
 from dspstudio.pipeline.plan_input import PLAN_KIND
 from dspstudio.pipeline.planning import refuse_earlier_revision, show, show_sequence
+from dspstudio.pipeline.results import RELATIONS_KIND, relations_of
 from dspstudio.pipeline.robot import stored_motions
 from dspstudio.pipeline.verify import analysed_parts, verify_segments, workcell_of
 from dspstudio.progress import Progress, null_progress
@@ -321,8 +322,8 @@ def _stage_guide(
     progress: Progress,
 ) -> None:
     assembly = store.load_assembly()
-    rel = store.load_result("relations")  # where analyze set each permanent part
-    steps = guide_steps(assembly, plan, settings, rel.meta.get("set_in") if rel else None)
+    rel = relations_of(store.load_result(RELATIONS_KIND))  # where analyze set each permanent part
+    steps = guide_steps(assembly, plan, settings, rel.set_in if rel else None)
     pictures = step_pictures(assembly, steps, settings, progress)
     stale = plan.stale
     if kind == "html":

@@ -84,9 +84,7 @@ def joints_arrays(joints: list[Joint], ids: np.ndarray) -> np.ndarray:
 
 def list_joints(store: Store) -> list[dict]:
     """The product's joints as plain data (ids and names), from the stored relations."""
-
-    res = load_relations(store, allow_stale=True)
-    return list(res.meta.get("joints", []))
+    return load_relations(store, allow_stale=True).joints
 
 
 def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[dict]:
@@ -95,24 +93,22 @@ def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[
     op : "add" / "remove" (fastener and other: part ids or names), "captive" / "not-captive"
     (other: the nut). Returns the joints after the edit.
     """
-
     if op not in OPS:
         raise DspError(f"unknown joint edit {op!r}; use one of {', '.join(OPS)}")
     res = load_relations(store, allow_stale=True)
-    names = list(res.meta.get("names", []))
-    ids = np.asarray(res.arrays["parts"], dtype=np.int64)
+    names, ids = res.names, res.parts
     f = _part_name(store, fastener, names, ids) if fastener is not None else None
     o = _part_name(store, other, names, ids)
     if op in ("add", "remove") and f == o:
         raise DspError("a joint needs two different parts")
     if op in ("captive", "not-captive") and not any(
-        j["kind"] == "nut" and j["other_name"] == o for j in res.meta.get("joints", [])
+        j["kind"] == "nut" and j["other_name"] == o for j in res.joints
     ):
         raise DspError(
             f"{o} is the nut of no joint; list joints with `dspstudio joints -p {store.name}`"
         )
     if op == "remove" and not any(
-        j["fastener_name"] == f and j["other_name"] == o for j in res.meta.get("joints", [])
+        j["fastener_name"] == f and j["other_name"] == o for j in res.joints
     ):
         raise DspError(f"no joint between {f} and {o}; list them with `dspstudio joints`")
     edits = [*joint_edits(store), {"op": op, "fastener": f, "other": o}]
@@ -121,17 +117,16 @@ def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[
     assembly = store.load_assembly()
     by_id = {p.id: p for p in assembly.parts}
     parts = [by_id[int(i)] for i in ids]
-    frame = np.asarray(res.meta.get("frame", np.eye(3)), dtype=float)  # the analysis' frame
+    frame = res.frame  # the analysis' frame
     verts = [p.vertices @ frame.T for p in parts]
     table = {r["id"]: r for r in store.part_table()}
     com = np.array([table[p.id]["com"] for p in parts], dtype=float).reshape(-1, 3) @ frame.T
-    axes = res.arrays.get("axes")
-    base = joints_from_json(res.meta.get("detected_joints", []), ids)
+    axes = res.axes
+    base = joints_from_json(res.detected_joints, ids)
     joints = apply_edits(base, edits, names, verts, com, JointSettings(), axes)
-    meta = {**res.meta, "joints": joints_to_json(joints, ids, names, axes)}
-    arrays = {**res.arrays, "joints": joints_arrays(joints, ids)}
-    store.save_result(res.kind, arrays, meta, res.input_hash)
-    return meta["joints"]
+    saved = res.save_with(store, arrays={"joints": joints_arrays(joints, ids)},
+                          meta={"joints": joints_to_json(joints, ids, names, axes)})
+    return saved.joints
 
 
 def _part_name(store: Store, ref: str, names: list[str], ids: np.ndarray) -> str:

@@ -95,11 +95,11 @@ def blocks(store: Store, part: str) -> Blocks:
     """For each direction, the parts that block `part` (those an override frees included)."""
     result = load_relations(store, allow_stale=True)
     name = _one_part(store, part, "part")
-    names = list(result.meta.get("names", []))
+    names = result.names
     if name not in names:
         raise DspError(f"{name} is not in the relation matrices (ignored or permanent, or added "
                        f"since); run `dspstudio analyze -p {store.name}`")
-    ids = [int(i) for i in result.arrays["parts"]]
+    ids = [int(i) for i in result.parts]
     computed = computed_if(result)[0].astype(bool)
     if_, applied = apply_overrides(store, result)
     by_key = {(o["part"], o["other"], o["direction"]): o for o in applied}

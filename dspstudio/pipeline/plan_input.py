@@ -31,8 +31,9 @@ from dspstudio.pipeline.readers import (
     stored_joints,
     with_overrides,
 )
+from dspstudio.pipeline.results import MOTION_KIND, RelationsResult, motion_of
 from dspstudio.pipeline.tools import changed_tools, load_tools
-from dspstudio.store import Result, Store
+from dspstudio.store import Store
 
 PLAN_KIND = "plan"
 
@@ -57,7 +58,8 @@ class PlanContext:
         return with_overrides(apply_joints(self.raw_if, joints, self.manual), self.overrides)
 
 
-def load_plan_input(store: Store, geometry_only: bool = False, result: Result | None = None,
+def load_plan_input(store: Store, geometry_only: bool = False,
+                    result: RelationsResult | None = None,
                     assembly: Assembly | None = None, human_fallback: bool = True
                     ) -> PlanContext:
     """Build the search input from the store; DspError when matrices are missing or stale.
@@ -70,14 +72,12 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
     out in a state is a human step there (METHOD's original rule without it: the robot must),
     except the parts the operator gave to the robot (`robot` label or a robot tool).
     """
-
     rel = load_relations(store) if result is None else result  # DspError when missing, stale
     name = store.name
     input_hash = store.plan_hash()
     assignment = None if geometry_only else load_tools(store)  # every part's tool, decided once
-    if_, _ = apply_overrides(store, rel)
-    a = {**rel.arrays, "if": if_}  # the operator's overrides win over computed entries
-    ids = np.asarray(a["parts"], dtype=np.int64)
+    if_, _ = apply_overrides(store, rel)  # the operator's overrides win over computed entries
+    ids = rel.parts
     assembly = store.load_assembly() if assembly is None else assembly
     by_id = {p.id: p for p in assembly.parts}
     table = {r["id"]: r for r in store.part_table()}
@@ -96,14 +96,14 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
     # threaded joints: the nut before its bolt, fasteners along their axes (core.joints)
     joints = stored_joints(rel)
     manual = np.array([p.labels.task == "manual" or t == HUMAN_TOOL for p, t in zip(parts, tools)])
-    axes = np.asarray(rel.arrays.get("axes", np.zeros((len(ids), 3))), dtype=float)
+    axes = rel.axes
     if np.any(axes):  # rows 6, 7: each fastener along its own oblique axis (+, -)
-        a["if"] = np.concatenate([np.asarray(a["if"], bool), computed_if(rel)[1].astype(bool)])
-    raw_if = a["if"]
+        if_ = np.concatenate([np.asarray(if_, bool), computed_if(rel)[1].astype(bool)])
+    raw_if = if_
     overrides = override_entries(store, rel)
-    a["if"] = with_overrides(apply_joints(a["if"], joints, manual), overrides)
+    if_ = with_overrides(apply_joints(if_, joints, manual), overrides)
     motion, lacks = None, {}
-    mres = None if geometry_only else store.load_result("motion")
+    mres = None if geometry_only else motion_of(store.load_result(MOTION_KIND))
     if mres is not None:
         if store.is_stale(mres):
             raise DspError(
@@ -119,19 +119,19 @@ def load_plan_input(store: Store, geometry_only: bool = False, result: Result | 
                 f"{name}` again"
             )
         # a part whose decided tool found no motion, and another tool did, uses that one
-        used = mres.meta.get("motion_tools", {})
+        used = mres.motion_tools
         tools = [used.get(str(p.id), t) for p, t in zip(parts, tools, strict=True)]
         motion = _motion_in_order(mres.arrays, ids)
-        why = mres.meta.get("reasons", {})
+        why = mres.reasons
         lacks = {k: str(why[str(int(i))]) for k, i in enumerate(ids) if why.get(str(int(i)))}
         flexible = np.array([p.labels.flexible for p in parts], dtype=bool)
-        motion = motion.with_withdrawal(a["if"], flexible)
+        motion = motion.with_withdrawal(if_, flexible)
     inp = PlanInput(
         ids=ids,
         names=[p.name for p in parts],
-        if_=a["if"],
-        cs=a["cs"],
-        ct=a["ct"],
+        if_=if_,
+        cs=rel.cs,
+        ct=rel.ct,
         com=np.array([table[p.id]["com"] for p in parts], dtype=float),
         tasks=[p.labels.task for p in parts],
         tools=tools,

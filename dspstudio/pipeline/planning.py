@@ -28,6 +28,7 @@ from dspstudio.pipeline.plan_input import (
     plan_summary,
 )
 from dspstudio.pipeline.readers import load_relations
+from dspstudio.pipeline.results import MOTION_KIND, motion_of
 from dspstudio.pipeline.suggest import SuggestionView, suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Run, Store
@@ -282,9 +283,8 @@ def _add_times(store: Store, plan: Plan) -> None:
     `human_seconds`, `robot_steps`, `human_steps`, `total_seconds` in its JSON."""
     from dspstudio.core.robot.workcell import HUMAN_SECONDS
 
-    m = store.load_result("motion")
-    per_task = {**HUMAN_SECONDS, **((m.meta.get("workcell", {}).get("human") or {})
-                                    if m is not None else {})}  # fmt: skip
+    m = motion_of(store.load_result(MOTION_KIND))
+    per_task = {**HUMAN_SECONDS, **(m.human_seconds if m is not None else {})}
     tasks = {r["id"]: r["task"] for r in store.part_table()}
     steps = plan.steps[:-1] if not plan.partial else plan.steps  # the root stays on its jig
     human = [st for st in steps if not st.robot]
@@ -412,23 +412,20 @@ def _add_motions(store: Store, run, plan: Plan) -> None:
     steps = [st for st in run.summary["steps"] if "motion" in st]
     if not steps:
         return
-    m = store.load_result("motion")
+    m = motion_of(store.load_result(MOTION_KIND))
     if m is None or m.input_hash != store.assembly_hash() or store.is_stale(run):
         return
-    a = m.arrays
-    joints = list(m.meta.get("joint_names", []))
+    joints = m.joint_names
     by_part = {st["part"]: st["motion"] for st in steps}
     for st in plan.steps:
         k = by_part.get(st.part)
         if k is None:
             continue
-        lo, hi = int(a["traj_offsets"][k]), int(a["traj_offsets"][k + 1])
-        st.contact = [float(x) for x in a["motion_contact"][k]]
-        st.slot = int(a["motion_slot"][k])
-        st.trajectory = Trajectory(joints, a["traj_points"][lo:hi].tolist(),
-                                   a["traj_times"][lo:hi].tolist())
+        st.contact, st.slot = m.contact(k), m.slot(k)
+        points, times = m.trajectory(k)
+        st.trajectory = Trajectory(joints, points.tolist(), times.tolist())
     for i, (old, new) in changes.items():
-        plan.steps[i].tool_change["seconds"] = change_seconds(a, old, new)
+        plan.steps[i].tool_change["seconds"] = change_seconds(m.arrays, old, new)
     robot = [st for st in plan.steps[:-1] if st.robot]
     timed = [st.tool_change["seconds"] for st in plan.steps if st.tool_change is not None]
     if robot and all(st.trajectory is not None for st in robot) and None not in timed:
@@ -573,13 +570,12 @@ def after_apply(store: Store, view: SuggestionView) -> dict:
     Returns {"available", "checked", "lines"}; `checked` is False when the robot motions must be
     simulated again first (a check needs fresh motions).
     """
-
     lines = []
     rel = load_relations(store, allow_stale=True)
     if store.is_stale(rel):
-        summary = analyze(store, settings_from_dict(rel.meta.get("settings", {})))
+        summary = analyze(store, settings_from_dict(rel.settings))
         lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
-    motion = store.load_result("motion")
+    motion = store.load_result(MOTION_KIND)
     if motion is not None and store.is_stale(motion):
         lines.append(f"the robot motions are stale now (labels changed): run `dspstudio "
                      f"simulate -p {store.name}`, then `dspstudio plan -p {store.name}`")

@@ -10,12 +10,11 @@ from dspstudio.core.joints import Joint, joints_from_json
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.core.threads import with_threads
 from dspstudio.errors import DspError
-from dspstudio.store import Result, Store
+from dspstudio.pipeline.results import RELATIONS_KIND, RelationsResult
+from dspstudio.store import Store
 
-RELATIONS_KIND = "relations"
 
-
-def load_relations(store: Store, allow_stale: bool = False) -> Result:
+def load_relations(store: Store, allow_stale: bool = False) -> RelationsResult:
     """The stored relations result; DspError when missing, or stale unless allow_stale."""
     result = store.load_result(RELATIONS_KIND)
     name = store.name
@@ -28,27 +27,23 @@ def load_relations(store: Store, allow_stale: bool = False) -> Result:
             f"the relation matrices of {name} are stale (geometry or labels changed since): run "
             f"`dspstudio analyze -p {name}`"
         )
-    return result
+    return RelationsResult(result)
 
 
-def computed_if(result: Result) -> tuple[np.ndarray, np.ndarray]:
+def computed_if(result: RelationsResult) -> tuple[np.ndarray, np.ndarray]:
     """IF (6, N, N) and IF along the own axes (2, N, N) as computed, uint8: the sweeps, with
     the entries free where a screw turns out through its thread (`threads`)."""
-    a = result.arrays
-    n = len(a["parts"])
-    return with_threads(a["if"], a.get("if_axis", np.zeros((2, n, n))),
-                        a.get("threads", np.zeros((0, 3))), np.uint8)
+    return with_threads(result.if_, result.if_axis, result.threads, np.uint8)
 
 
-def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict]]:
+def apply_overrides(store: Store, result: RelationsResult) -> tuple[np.ndarray, list[dict]]:
     """IF with the operator's active overrides applied, and the overrides that applied.
 
     An override says part k moving along d relative to part i is free (or blocked); by
     METHOD's identity `IF[-d, k, i] = IF[+d, i, k]`, the opposite entry is set with it.
     """
     if_, _ = computed_if(result)
-    names = list(result.meta.get("names", []))
-    index = {name: k for k, name in enumerate(names)}
+    index = {name: k for k, name in enumerate(result.names)}
     applied = []
     for o in store.list_overrides():
         if not o.active or o.part not in index or o.other not in index:
@@ -60,9 +55,9 @@ def apply_overrides(store: Store, result: Result) -> tuple[np.ndarray, list[dict
     return if_, applied
 
 
-def override_entries(store: Store, result: Result) -> list[tuple[int, int, int, bool]]:
+def override_entries(store: Store, result: RelationsResult) -> list[tuple[int, int, int, bool]]:
     """(j, i, k, free) of the operator's active overrides in the result's matrix order."""
-    index = {name: k for k, name in enumerate(result.meta.get("names", []))}
+    index = {name: k for k, name in enumerate(result.names)}
     return [(DIRECTIONS.index(o.direction), index[o.other], index[o.part], bool(o.free))
             for o in store.list_overrides()
             if o.active and o.part in index and o.other in index]
@@ -77,6 +72,6 @@ def with_overrides(if_: np.ndarray, entries: list[tuple[int, int, int, bool]]) -
     return out
 
 
-def stored_joints(result: Result) -> list[Joint]:
+def stored_joints(result: RelationsResult) -> list[Joint]:
     """The joints of a relations result, in its matrix order."""
-    return joints_from_json(result.meta.get("joints", []), result.arrays["parts"])
+    return joints_from_json(result.joints, result.parts)

@@ -16,8 +16,8 @@ from dspstudio.core.joints import JointSettings
 from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
 from dspstudio.core.threads import ThreadSettings
-from dspstudio.pipeline.readers import RELATIONS_KIND
-from dspstudio.store import Result, Store
+from dspstudio.pipeline.results import RELATIONS_KIND, RelationsResult, relations_of
+from dspstudio.store import Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
 # what is kept of a PartGeometry: every field but its per-process cache (a new field changes
@@ -142,22 +142,21 @@ def save_geometry(store: Store, keys: list[str], geoms: list[PartGeometry], hash
     store.save_cache(entries, keep=[k for k in keys if k in loaded])
 
 
-def keep_revision(store: Store, previous: Result | None) -> None:
+def keep_revision(store: Store, previous: RelationsResult | None) -> None:
     """After a re-import: keep the earlier revision's relations (result kind "revision"), so
     the next analysis reuses its unchanged pairs and `diff` compares against it."""
-    if previous is None or "body_hashes" not in previous.meta:
+    if previous is None or not previous.body_hashes:
         return
-    meta = dict(previous.meta)
-    meta["revision"] = int(meta.get("revision", 1))
-    store.save_result(REVISION_KIND, dict(previous.arrays), meta, previous.input_hash)
+    meta = {**previous.meta, "revision": previous.revision}
+    store.save_result(REVISION_KIND, dict(previous.stored.arrays), meta, previous.input_hash)
 
 
-def last_analysis(store: Store) -> Result | None:
+def last_analysis(store: Store) -> RelationsResult | None:
     """The relations result of the latest analysis: the current one, else the kept revision
-    (also across re-imports with no analysis between them)."""
+    (also across re-imports with no analysis between them); its `stored.kind` says which."""
     for kind in (RELATIONS_KIND, REVISION_KIND):
-        r = store.load_result(kind)
-        if r is not None and "body_hashes" in r.meta:
+        r = relations_of(store.load_result(kind))
+        if r is not None and r.body_hashes:
             return r
     return None
 
@@ -166,12 +165,10 @@ def previous_relations(store: Store, settings: RelationSettings) -> tuple[Previo
     """The earlier matrices an analysis with `settings` may reuse (None when there are none, or
     they were computed with other settings), and that analysis's meta."""
     r = last_analysis(store)
-    if r is None or r.meta.get("settings") != settings.as_dict():
+    if r is None or r.settings != settings.as_dict():
         return None, {}
-    a = r.arrays
-    prev = Previous(list(r.meta["body_hashes"]), np.asarray(a["if"], dtype=bool),
-                    np.asarray(a["cf"], dtype=bool), np.asarray(a["cs"], dtype=np.int64),
-                    np.asarray(a["ct"], dtype=bool))
+    prev = Previous(r.body_hashes, np.asarray(r.if_, dtype=bool), np.asarray(r.cf, dtype=bool),
+                    np.asarray(r.cs, dtype=np.int64), np.asarray(r.ct, dtype=bool))
     return prev, r.meta
 
 
@@ -186,14 +183,14 @@ def diff(store: Store) -> dict:
                 "changed": [], "unchanged": 0,
                 "lines": [f"{name} has no analysis to compare with; run `dspstudio analyze -p "
                           f"{name}`"]}
-    before = r.meta.get("part_geometry", {})
+    before = r.part_geometry
     added = sorted(set(now) - set(before))
     removed = sorted(set(before) - set(now))
     changed = sorted(k for k in set(now) & set(before) if now[k] != before[k])
-    out = {"product": name, "since": r.kind, "revision": int(r.meta.get("revision", 1)),
+    out = {"product": name, "since": r.stored.kind, "revision": r.revision,
            "added": added, "removed": removed, "changed": changed,
            "unchanged": len(set(now) & set(before)) - len(changed)}
-    lines = [f"since the last analysis ({'the earlier revision' if r.kind == REVISION_KIND else 'this revision'}): "  # noqa: E501
+    lines = [f"since the last analysis ({'the earlier revision' if r.stored.kind == REVISION_KIND else 'this revision'}): "  # noqa: E501
              f"{len(added)} added, {len(removed)} removed, {len(changed)} changed, "
              f"{out['unchanged']} unchanged"]
     for word, names in (("added", added), ("removed", removed), ("changed", changed)):

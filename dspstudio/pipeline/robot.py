@@ -19,11 +19,12 @@ from dspstudio.core.robot.workcell import load_workcell
 from dspstudio.errors import DspError
 from dspstudio.pipeline.product import edit_labels, select_part
 from dspstudio.pipeline.readers import computed_if, load_relations, stored_joints
+from dspstudio.pipeline.results import MOTION_KIND, MotionResult, motion_of
 from dspstudio.pipeline.tools import changed_tools, decide_tools, load_tools, save_tools
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
-KIND = "motion"
+KIND = MOTION_KIND
 
 __all__ = [
     "KIND",
@@ -113,7 +114,7 @@ def simulate(
     # the one decision of the tools, with this workcell's library; the simulation takes each
     # part's decided tool as given (as if overridden), so it cannot decide otherwise
     assignment = decide_tools(store, workcell, s, save=False)  # kept with the motions
-    ids = np.asarray(rel.arrays["parts"], dtype=np.int64)
+    ids = rel.parts
     by_id = {p.id: p for p in store.load_assembly().parts}
     parts = [
         replace(by_id[int(i)], labels=replace(by_id[int(i)].labels,
@@ -178,7 +179,7 @@ def simulate(
         },
     }
     save_tools(store, assignment)
-    store.save_result(KIND, arrays, meta, input_hash)
+    MotionResult.save(store, arrays, meta, input_hash)
     per_part = [
         {
             "id": int(parts[r.part].id),
@@ -218,7 +219,7 @@ def _diagnostics(r, root: bool) -> dict:
 
 def motion_tools_stale(store: Store) -> bool:
     """True when the stored motions used other tools than the current assignment."""
-    m = store.load_result(KIND)
+    m = motion_of(store.load_result(KIND))
     return m is not None and bool(changed_tools(m, load_tools(store).tools))
 
 
@@ -238,10 +239,10 @@ def found_text(d: dict | None) -> str:
 def _simulated(store: Store, assignment) -> dict[int, dict]:
     """Part id -> what the last simulation found for it (`_diagnostics`), for the parts it
     simulated with the tool they have now; {} before a simulation or when it is stale."""
-    m = store.load_result(KIND)
+    m = motion_of(store.load_result(KIND))
     if m is None or store.is_stale(m):
         return {}
-    return {int(k): d for k, d in m.meta.get("diagnostics", {}).items()
+    return {int(k): d for k, d in m.diagnostics.items()
             if assignment.tools.get(int(k)) == d.get("tool")}  # fmt: skip
 
 
@@ -308,11 +309,10 @@ def stored_motions(store: Store) -> tuple[dict | None, str]:
     """The stored motion arrays (with "joint_names") when they are of the present geometry, and
     the workcell file they were made in ("" when none is recorded): what the MCAP carries for
     `dspstudio verify`."""
-    m = store.load_result(KIND)
+    m = motion_of(store.load_result(KIND))
     if m is None or m.input_hash != store.assembly_hash():
         return None, ""
-    motions = {**m.arrays, "joint_names": m.meta.get("joint_names", [])}
-    return motions, str(m.meta.get("workcell", {}).get("source", ""))
+    return {**m.arrays, "joint_names": m.joint_names}, m.workcell_source
 
 
 def export_mcap(store: Store, plan: Plan, path: Path | str) -> None:

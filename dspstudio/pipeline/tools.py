@@ -18,6 +18,7 @@ from dspstudio.core.assembly import Part
 from dspstudio.core.robot.settings import DEFAULT_SETTINGS, RobotSettings
 from dspstudio.core.robot.tools import DEFAULT_TOOLS, HUMAN, Tool, assign_tool, tools_from_dict
 from dspstudio.errors import DspError
+from dspstudio.pipeline.results import MotionResult
 from dspstudio.store import Result, Store
 
 KIND = "tools"
@@ -52,11 +53,11 @@ class ToolAssignment:
         return self.tools.get(part_id) == HUMAN
 
 
-def changed_tools(motion: Result, tools: dict[int, str]) -> list[int]:
+def changed_tools(motion: MotionResult, tools: dict[int, str]) -> list[int]:
     """Ids (in `tools` order) of the parts that the stored robot motions were simulated with
     another tool than `tools` gives them; parts the simulation did not record are not counted.
     The assembly hash leaves the tool override out, so a tool change is detected here."""
-    stored = motion.meta.get("tools", {})
+    stored = motion.tools
     return [i for i, tool in tools.items() if stored.get(str(i), tool) != tool]
 
 

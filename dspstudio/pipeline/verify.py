@@ -53,7 +53,7 @@ def workcell_of(recorded: str | None, given: str | Path | None) -> str | None:
 def analysed_parts(store: Store) -> list:
     """The parts the stored analysis covers, in its matrix order: the parts `simulate` placed
     in its collision worlds (and the MCAP's viewer topics show)."""
-    ids = [int(i) for i in load_relations(store, allow_stale=True).arrays["parts"]]
+    ids = [int(i) for i in load_relations(store, allow_stale=True).parts]
     by_id = {p.id: p for p in store.load_assembly().parts}
     return [by_id[i] for i in ids]
 

@@ -19,12 +19,15 @@ def stage_seconds(store: Store | None, kind: str) -> float | None:
             runs = store.list_runs(PLAN_KIND)
             return float(runs[-1].summary["seconds"]) if runs and "seconds" in runs[-1].summary \
                 else None  # fmt: skip
-        result = store.load_result("relations" if kind == "analyze" else "motion")
+        from dspstudio.pipeline.results import MOTION_KIND, RELATIONS_KIND, motion_of, relations_of
+
+        stored = store.load_result(RELATIONS_KIND if kind == "analyze" else MOTION_KIND)
+        result = (relations_of if kind == "analyze" else motion_of)(stored)
     except (DspError, KeyError, TypeError, ValueError):
         return None
     if result is None:
         return None
-    seconds = result.meta.get("seconds", result.meta.get("full_seconds"))
+    seconds = result.seconds
     return float(seconds) if seconds is not None else None
 
 

@@ -423,7 +423,10 @@ class ReviewScreen(Screen):
         """What to run again for a stale plan: the stages whose results are stale, then plan."""
         keys = []
         if store is not None:
-            relations, motion = store.load_result("relations"), store.load_result("motion")
+            from dspstudio.pipeline.results import MOTION_KIND, RELATIONS_KIND, motion_of
+
+            relations = store.load_result(RELATIONS_KIND)
+            motion = motion_of(store.load_result(MOTION_KIND))
             if relations is not None and store.is_stale(relations):
                 keys.append("a")
             if motion is not None:

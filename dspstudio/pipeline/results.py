@@ -1,0 +1,286 @@
+"""Typed stored results: each kind's meta and array keys, defaults and schema version in one
+class, so no reader indexes a stored dict by string.
+
+`RelationsResult` is what `analyze` stores (kind "relations"); `MotionResult` what `simulate`
+stores (kind "motion"). Each wraps the store's `Result` row (its input hash says whether it is
+stale) and reads every field through a property; `save` writes one with its schema version,
+refusing keys the class does not know.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+
+import numpy as np
+
+from dspstudio.core.relations import DIRECTIONS, MOVES
+from dspstudio.errors import DspError
+from dspstudio.store import Result, Store
+
+RELATIONS_KIND = "relations"
+MOTION_KIND = "motion"
+
+
+@dataclass(frozen=True)
+class _Typed:
+    """A stored result of one kind, read through typed properties."""
+
+    stored: Result
+
+    KIND = ""
+    SCHEMA = 1  # the layout of meta and arrays that this code reads and writes
+    META_KEYS: tuple[str, ...] = ()
+    ARRAY_KEYS: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        schema = int(self.stored.meta.get("schema", 1))  # results before versions: 1
+        if schema > self.SCHEMA:
+            raise DspError(
+                f"the stored {self.KIND} result was written by a newer dspstudio (schema "
+                f"{schema}, this one reads {self.SCHEMA}); update dspstudio or run the stage "
+                "again"
+            )
+
+    @classmethod
+    def save(cls, store: Store, arrays: dict[str, np.ndarray], meta: dict,
+             input_hash: str) -> _Typed:
+        """Store a result of this kind (replacing the last); a key the class does not know is
+        a programming error."""
+        unknown = sorted(set(meta) - set(cls.META_KEYS)) + sorted(set(arrays) - set(cls.ARRAY_KEYS))
+        if unknown:
+            raise ValueError(f"unknown {cls.KIND} keys {unknown}: add them to {cls.__name__}")
+        return cls(store.save_result(cls.KIND, arrays, {**meta, "schema": cls.SCHEMA},
+                                     input_hash))
+
+    def save_with(self, store: Store, arrays: dict | None = None, meta: dict | None = None
+                  ) -> _Typed:
+        """Store this result again, same input hash, with some arrays and meta replaced."""
+        meta = {k: v for k, v in {**self.stored.meta, **(meta or {})}.items() if k != "schema"}
+        return self.save(store, {**self.stored.arrays, **(arrays or {})}, meta,
+                         self.stored.input_hash)
+
+    @property
+    def input_hash(self) -> str:
+        return self.stored.input_hash
+
+    @property
+    def created(self) -> datetime:
+        return self.stored.created
+
+    @property
+    def meta(self) -> dict:
+        """The stored meta as it is: for JSON output and for the store's own bookkeeping."""
+        return self.stored.meta
+
+    def _array(self, key: str, dtype, shape: tuple[int, ...]) -> np.ndarray:
+        a = self.stored.arrays.get(key)
+        return np.zeros(shape, dtype=dtype) if a is None else np.asarray(a, dtype=dtype)
+
+
+@dataclass(frozen=True)
+class RelationsResult(_Typed):
+    """The relation matrices of the non-ignored bodies (permanent parts merged into their
+    hosts), in matrix order, with the joints, own axes and thread passes found with them."""
+
+    KIND = RELATIONS_KIND
+    META_KEYS = (
+        "schema", "settings", "body_hashes", "part_geometry", "revision", "full_seconds",
+        "reuse", "directions", "frame", "frame_settings", "axis_directions", "moves", "names",
+        "seconds", "narrow_pairs", "triangle_pairs", "workers", "tolerances", "joint_settings",
+        "detected_joints", "joints", "set_in", "fastener_axes", "thread_tests",
+    )
+    ARRAY_KEYS = ("parts", "if", "cf", "cs", "ct", "joints", "axes", "if_axis", "threads")
+
+    # arrays, matrix order
+    @property
+    def parts(self) -> np.ndarray:
+        """(N,) int64: the part id of each row and column."""
+        return np.asarray(self.stored.arrays["parts"], dtype=np.int64)
+
+    @property
+    def n(self) -> int:
+        return len(self.stored.arrays["parts"])
+
+    @property
+    def if_(self) -> np.ndarray:
+        """(6, N, N) uint8: IF of the sweeps, [j, i, k] = 1 when k leaves i along d_j."""
+        return np.asarray(self.stored.arrays["if"])
+
+    @property
+    def if_axis(self) -> np.ndarray:
+        """(2, N, N) uint8: IF along each fastener's own oblique axis, + and -."""
+        return self._array("if_axis", np.uint8, (2, self.n, self.n))
+
+    @property
+    def threads(self) -> np.ndarray:
+        """(T, 3) int: (row, i, k) where screw k turns out head first through i's hole."""
+        return self._array("threads", np.int64, (0, 3))
+
+    @property
+    def cf(self) -> np.ndarray:
+        return np.asarray(self.stored.arrays["cf"])
+
+    @property
+    def cs(self) -> np.ndarray:
+        return np.asarray(self.stored.arrays["cs"])
+
+    @property
+    def ct(self) -> np.ndarray:
+        return np.asarray(self.stored.arrays["ct"])
+
+    @property
+    def axes(self) -> np.ndarray:
+        """(N, 3) float: each fastener's own oblique axis (product frame), 0 where none."""
+        return self._array("axes", float, (self.n, 3))
+
+    # meta
+    @property
+    def names(self) -> list[str]:
+        return list(self.stored.meta.get("names", []))
+
+    @property
+    def joints(self) -> list[dict]:
+        """The threaded joints as the operator's edits leave them (JSON, ids and names)."""
+        return list(self.stored.meta.get("joints", []))
+
+    @property
+    def detected_joints(self) -> list[dict]:
+        """The threaded joints as detected, before the operator's edits."""
+        return list(self.stored.meta.get("detected_joints", []))
+
+    @property
+    def frame(self) -> np.ndarray:
+        """(3, 3): the product's own frame, rows x, y, z in the file's coordinates."""
+        return np.asarray(self.stored.meta.get("frame", np.eye(3)), dtype=float)
+
+    @property
+    def set_in(self) -> dict[str, str]:
+        """Permanent part -> the part it is merged into (one rigid body)."""
+        return dict(self.stored.meta.get("set_in", {}))
+
+    @property
+    def settings(self) -> dict:
+        """The RelationSettings it was computed with (as_dict)."""
+        return dict(self.stored.meta.get("settings", {}))
+
+    @property
+    def body_hashes(self) -> list[str]:
+        return list(self.stored.meta.get("body_hashes", []))
+
+    @property
+    def part_geometry(self) -> dict[str, str]:
+        """Part name -> geometry and pose hash, for `diff`."""
+        return dict(self.stored.meta.get("part_geometry", {}))
+
+    @property
+    def revision(self) -> int:
+        return int(self.stored.meta.get("revision", 1))
+
+    @property
+    def seconds(self) -> float | None:
+        """The analysis's seconds (the full one's where a revision reused pairs)."""
+        return self.stored.meta.get("seconds", self.stored.meta.get("full_seconds"))
+
+    @property
+    def directions(self) -> list[str]:
+        return list(self.stored.meta.get("directions", DIRECTIONS))
+
+    @property
+    def moves(self) -> list[str]:
+        return list(self.stored.meta.get("moves", MOVES))
+
+    @property
+    def chord_error(self) -> list[float]:
+        return list(self.stored.meta.get("tolerances", {}).get("chord_error", []))
+
+
+@dataclass(frozen=True)
+class MotionResult(_Typed):
+    """The robot's motions of `simulate`: per motion its part, tool, contact, slot and
+    trajectory, MF over the parts, and per part what the robot found or lacked."""
+
+    KIND = MOTION_KIND
+    META_KEYS = (
+        "schema", "joint_names", "tools", "motion_tools", "settings", "workcell", "unreachable",
+        "reasons", "diagnostics", "seconds", "plan_times", "workers", "root", "tool_changes",
+    )
+    ARRAY_KEYS = (
+        "parts", "mf", "motion_part", "motion_length", "motion_direction", "motion_contact",
+        "motion_slot", "motion_tool", "motion_opening", "motion_phases", "traj_offsets",
+        "traj_points", "traj_times", "traj_velocities", "traj_accelerations", "change_tool",
+        "change_offsets", "change_points", "change_times", "change_velocities",
+        "change_accelerations", "change_dwell",
+    )
+
+    @property
+    def parts(self) -> np.ndarray:
+        return np.asarray(self.stored.arrays["parts"], dtype=np.int64)
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The motion arrays as stored (the MCAP writer and the motion table read them)."""
+        return self.stored.arrays
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self.stored.meta.get("joint_names", []))
+
+    @property
+    def workcell(self) -> dict:
+        return dict(self.stored.meta.get("workcell", {}))
+
+    @property
+    def tools(self) -> dict[str, str]:
+        """Part id (str) -> the tool each part was simulated with."""
+        return dict(self.stored.meta.get("tools", {}))
+
+    @property
+    def motion_tools(self) -> dict[str, str]:
+        """Part id (str) -> the other tool that found its motion, where its own found none."""
+        return dict(self.stored.meta.get("motion_tools", {}))
+
+    @property
+    def reasons(self) -> dict[str, str]:
+        """Part id (str) -> what the robot lacked, where it found no motion."""
+        return dict(self.stored.meta.get("reasons", {}))
+
+    @property
+    def diagnostics(self) -> dict[str, dict]:
+        return dict(self.stored.meta.get("diagnostics", {}))
+
+    @property
+    def seconds(self) -> float | None:
+        return self.stored.meta.get("seconds")
+
+    @property
+    def workcell_source(self) -> str:
+        """The workcell file the motions were made in ("" when none is recorded)."""
+        return str(self.workcell.get("source", ""))
+
+    @property
+    def human_seconds(self) -> dict[str, float]:
+        """Task -> a human's seconds for it, as the simulation's workcell gives them."""
+        return dict(self.workcell.get("human") or {})
+
+    def trajectory(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Motion k's joint waypoints (T, dof) and their times (T,), seconds."""
+        a = self.stored.arrays
+        lo, hi = int(a["traj_offsets"][k]), int(a["traj_offsets"][k + 1])
+        return a["traj_points"][lo:hi], a["traj_times"][lo:hi]
+
+    def contact(self, k: int) -> list[float]:
+        """Motion k's contact point on its part (product frame)."""
+        return [float(x) for x in self.stored.arrays["motion_contact"][k]]
+
+    def slot(self, k: int) -> int:
+        """The jig slot motion k was planned in."""
+        return int(self.stored.arrays["motion_slot"][k])
+
+
+def relations_of(result: Result | None) -> RelationsResult | None:
+    return None if result is None else RelationsResult(result)
+
+
+def motion_of(result: Result | None) -> MotionResult | None:
+    return None if result is None else MotionResult(result)
