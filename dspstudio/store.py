@@ -13,6 +13,7 @@ import errno
 import hashlib
 import io
 import json
+import logging
 import os
 import re
 import signal
@@ -51,6 +52,11 @@ from dspstudio.core.assembly import Assembly, Labels, Part, mass_properties
 from dspstudio.core.relations import DIRECTIONS
 from dspstudio.core.tasks import FLAGS, TASKS
 from dspstudio.errors import DspError
+
+# SQLAlchemy logs what it cannot clean up (a cursor of a query a Ctrl-C cut short, closed after
+# its connection) through the logging module, whose last resort prints it as a traceback: the
+# errors that matter raise, so its log stays quiet unless an application configures one
+logging.getLogger("sqlalchemy").addHandler(logging.NullHandler())
 
 SCHEMA_VERSION = 6  # 2: parts.permanent, 3: overrides, 4: edits (undo and redo),
 # 5: revisions (the geometry of each design revision) and runs.revision, 6: geometry_cache

@@ -44,12 +44,20 @@ def _group(pgid: int) -> list[int]:
     return [pid for pid, _, g in _procs() if g == pgid]
 
 
+def _as_a_terminal_runs_it() -> None:
+    """In the child before it starts: Ctrl-C as a terminal's shell leaves it. A suite started
+    in the background (`pytest &` in a script) inherits SIGINT ignored, and Python started so
+    never turns Ctrl-C into KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(projects: Path, *args: str) -> subprocess.Popen:
     """The real command line in its own session (process group), as a shell job would run."""
     return subprocess.Popen(
         [sys.executable, "-c", "from dspstudio.cli import main; main()", *args],
         env={**os.environ, "DSP_PROJECTS": str(projects)},
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_as_a_terminal_runs_it,
     )  # fmt: skip
 
 
@@ -209,6 +217,7 @@ def test_ctrl_c_while_a_short_command_starts_ends_in_one_line(projects) -> None:
             [sys.executable, "-c", script, "parts", "-p", "capped"],
             env={**os.environ, "DSP_PROJECTS": str(projects)},
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+            preexec_fn=_as_a_terminal_runs_it,
         )  # fmt: skip
         assert p.stdout.read(1) == ">"
         time.sleep(delay)
