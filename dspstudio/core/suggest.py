@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dspstudio.core.ccg import bfs_distance, ccgi, never_removable, removable
+from dspstudio.core.ccg import ccgi, never_removable, removable
+from dspstudio.core.exact import ExactLimit, optimum_over, reachable_states
 from dspstudio.core.sequence import DIRECTIONS, HUMAN_TOOL, MotionTable, PlanInput, evaluate
 from dspstudio.progress import Progress, null_progress
 
@@ -180,21 +181,40 @@ def apply(inp: PlanInput, actions: tuple[Action, ...],
     return changed, keep
 
 
+EXACT_STATES = 20_000  # removal states a witness visits breadth first before it walks
+
+
 def witness(inp: PlanInput, rng: np.random.Generator, tries: int,
-            budget: int = 5_000) -> tuple[np.ndarray | None, np.ndarray]:
+            budget: int = 5_000, exact_states: int = EXACT_STATES
+            ) -> tuple[np.ndarray | None, np.ndarray]:
     """An available sequence (indices of `inp`) or None, and the parts (N,) bool the deepest
     try could not remove (how far the product is from available; all False when found).
 
-    Depth-first over removal states (each step a part that is removable now: free withdrawal,
-    clear motion, touching the rest), remembering dead states, within `budget` expansions;
-    then CCGI samples. Whatever is found is confirmed by `evaluate`.
+    Every reachable removal state, breadth first, as the exact search finds them, when there
+    are at most `exact_states`: the least difficult available sequence, or the proof that none
+    exists (and the parts of a deepest state). Beyond it, depth-first over removal states (each
+    step a part that is removable now: free withdrawal, clear motion, touching the rest),
+    remembering dead states, within `budget` expansions; then CCGI samples. Whatever is found
+    is confirmed by `evaluate`.
     """
     stuck = locked(inp)
     if stuck:
         left = np.zeros(inp.n, dtype=bool)
         left[stuck] = True
         return None, left
-    found, left = _depth_first(inp, rng, budget)
+    try:
+        states = reachable_states(inp, exact_states, objectives="d")
+    except ExactLimit:
+        states = None
+    if states is not None and not states.complete:  # every state tried: none is available
+        deepest = states.keys[-1][0]
+        left = np.array([bool((deepest & inp._onehot[k]).any()) for k in range(inp.n)])
+        left[inp.root] = False
+        return None, left
+    if states is not None:
+        found, left = optimum_over(inp, states, "d").sequence, np.zeros(inp.n, dtype=bool)
+    else:
+        found, left = _depth_first(inp, rng, budget)
     if found is not None:
         X = found[None, :]
     else:
@@ -209,13 +229,17 @@ def witness(inp: PlanInput, rng: np.random.Generator, tries: int,
 
 def _depth_first(inp: PlanInput, rng: np.random.Generator,
                  budget: int) -> tuple[np.ndarray | None, np.ndarray]:
-    """A sequence found depth first, or None and the parts left in the deepest state reached."""
+    """A sequence found depth first, or None and the parts left in the deepest state reached.
+    A state is also a bit set of its parts (`live`): the key of the dead ones, and what the
+    distances through the contacts are computed on."""
     n = inp.n
-    dead: set[bytes] = set()
+    dead: set[int] = set()
     alive = np.ones(n, dtype=bool)
+    live = (1 << n) - 1
     order: list[int] = []
     deepest, depth = alive.copy(), 0
-    stack = [_next_parts(inp, alive, rng)]
+    neighbours = [sum(1 << int(i) for i in np.flatnonzero(row)) for row in inp._adj]
+    stack = [_next_parts(inp, alive, live, rng, neighbours)]
     while stack and budget > 0:
         if len(order) > depth:  # a state deeper than any yet: its parts left
             deepest, depth = alive.copy(), len(order)
@@ -223,35 +247,59 @@ def _depth_first(inp: PlanInput, rng: np.random.Generator,
             return np.array([*order, inp.root], dtype=np.int64), ~alive
         options = stack[-1]
         if not options:  # a dead end: remember it, step back
-            dead.add(np.packbits(alive).tobytes())
+            dead.add(live)
             stack.pop()
             if order:
-                alive[order.pop()] = True
+                k = order.pop()
+                alive[k] = True
+                live |= 1 << k
             continue
         k = options.pop()
-        alive[k] = False
-        if np.packbits(alive).tobytes() in dead:
-            alive[k] = True
+        if live & ~(1 << k) in dead:
             continue
+        alive[k] = False
+        live &= ~(1 << k)
         budget -= 1
         order.append(k)
-        stack.append(_next_parts(inp, alive, rng))
+        stack.append(_next_parts(inp, alive, live, rng, neighbours))
     if len(order) == n - 1:
         return np.array([*order, inp.root], dtype=np.int64), ~alive
     return None, deepest
 
 
-def _next_parts(inp: PlanInput, alive: np.ndarray, rng: np.random.Generator) -> list[int]:
+def _next_parts(inp: PlanInput, alive: np.ndarray, live: int, rng: np.random.Generator,
+                neighbours: list[int]) -> list[int]:
     """The parts removable now, the one to try first last (popped first): farthest from the
-    root through the contacts, as CCGI picks, so the rest stays connected."""
+    root through the contacts, as CCGI picks, so the rest stays connected. live, neighbours :
+    the state's parts and, per part, the parts it touches, as bit sets (`_distances`)."""
     ok = removable(inp, alive[None, :], order=True, stable=True, motion=True)[0]
     options = np.flatnonzero(ok)
     if len(options) < 2:
         return options.tolist()
-    dist = bfs_distance(inp._adj, alive[None, :], inp.root)[0]
-    dist = np.where(dist < 0, inp.n + 1, dist)[options]
+    dist = _distances(neighbours, live, inp.root)[options]
     key = dist + rng.random(len(options)) * 0.5  # random among equally far
     return options[np.argsort(key, kind="stable")].tolist()
+
+
+def _distances(neighbours: list[int], live: int, root: int) -> np.ndarray:
+    """(N,) int: `bfs_distance` of one state (N + 1 where the root does not reach), on bit
+    sets: a witness asks it of one state at a time, where numpy's per-call cost dominates."""
+    n = len(neighbours)
+    dist = np.full(n, n + 1, dtype=np.int64)
+    frontier = (1 << root) & live
+    seen, d = frontier, 0
+    while frontier:
+        nxt, f = 0, frontier
+        while f:
+            low = f & -f
+            k = low.bit_length() - 1
+            dist[k] = d
+            nxt |= neighbours[k]
+            f ^= low
+        frontier = nxt & live & ~seen
+        seen |= frontier
+        d += 1
+    return dist
 
 
 def could_bend(name: str) -> bool:
