@@ -258,3 +258,48 @@ async def test_v_draws_the_highlighted_step_in_the_terminal(projects, planned_de
         assert not isinstance(app.screen, StepPictureScreen)
     monkeypatch.setenv(ASCII_ENV, "1")  # a colour terminal can ask for the ASCII view
     assert StepPictureScreen("x", {"steps": []}, 0).ascii
+
+
+@sync
+async def test_a_review_step_goes_to_a_human_and_back_opens_its_blocks_and_its_part(
+        projects, planned_demo):
+    """On the highlighted step of the best plan: h gives its part to a human (tool human: the
+    plan goes stale), h again gives it back to the robot; x shows what blocks it; j, on a step
+    without a problem, jumps to its part on the Parts screen."""
+    from dspstudio.tui.screens.blocks import BlocksScreen
+
+    with Store.open(planned_demo, projects) as store:
+        plan = show(store, 2)
+    k = next(i for i, st in enumerate(plan.steps[:-1]) if st.robot)
+    step = plan.steps[k]
+
+    def tool_of() -> str | None:
+        with Store.open(planned_demo, projects) as store:
+            return next(r["tool"] for r in store.part_table() if r["id"] == step.part)
+
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=WIDE) as pilot:
+        await pilot.press("4")
+        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        steps = app.screen.query_one("#steps", DataTable)
+        steps.focus()
+        steps.move_cursor(row=k)
+        await pilot.press("h")
+        await wait_until(pilot, lambda: tool_of() == "human")
+        await wait_until(pilot, lambda: any("a human takes it out now" in n
+                                            for n in notifications(app)))
+        with Store.open(planned_demo, projects) as store:
+            assert store.is_stale(store.load_run(2))  # plan again to see it as a human step
+        steps = app.screen.query_one("#steps", DataTable)  # the review may have refreshed
+        steps.move_cursor(row=k)
+        await pilot.press("h")
+        await wait_until(pilot, lambda: not tool_of())
+        await pilot.press("x")
+        await wait_until(pilot, lambda: isinstance(app.screen, BlocksScreen))
+        assert app.screen.part == str(step.part)
+        await pilot.press("escape")
+        await wait_until(pilot, lambda: not isinstance(app.screen, BlocksScreen))
+        app.screen.query_one("#steps", DataTable).move_cursor(row=k)
+        await pilot.press("j")
+        await wait_until(pilot, lambda: app.current_mode == "parts")
+        await wait_until(pilot, lambda: app.screen.current_id() == step.part)

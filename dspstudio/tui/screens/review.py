@@ -94,7 +94,9 @@ class ReviewScreen(Screen):
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
         "restores the search's best). `e` writes the human-worker guide. `j` jumps to the "
         "Parts screen with the parts the explanation (or the highlighted step's problem) "
-        "names marked; `u` lists the verified edits that unlock a deadlock. `v` draws the "
+        "names marked (on a step without a problem, the step's own part); `h` gives the "
+        "highlighted step's part to a human (tool human) or back to the robot, `x` shows what "
+        "blocks it; `u` lists the verified edits that unlock a deadlock. `v` draws the "
         "highlighted step as the guide does (colour blocks, or ASCII where the terminal has "
         "no colours)."
     )
@@ -119,6 +121,11 @@ class ReviewScreen(Screen):
         Binding("k", "keep_plan", "Keep as plan",
                 tooltip="Make the alternative shown the run's plan (on a chosen plan: restore "
                 "the search's best)"),
+        Binding("h", "step_human", "Human/robot",
+                tooltip="A human takes the highlighted step's part out (tool human), or the "
+                "robot again; the plan goes stale"),
+        Binding("x", "step_blocks", "Blocks",
+                tooltip="What blocks the highlighted step's part, direction by direction"),
     ]
 
     def __init__(self) -> None:
@@ -499,8 +506,13 @@ class ReviewScreen(Screen):
         step = reasons[table.cursor_row] if table.row_count and table.cursor_row < len(reasons) \
             else ""  # fmt: skip
         text = step or getattr(self, "named_text", "")
-        if not text:
-            self.notify("no explanation or problem names parts here", severity="warning")
+        if not text:  # a step without a problem: its own part
+            current = self.highlighted_step()
+            if current is None:
+                self.notify("no plan shown", severity="warning")
+                return
+            self.app.jump_to_parts = [current.part]
+            self.app.switch_mode("parts")
             return
         found = []
         for r in store.part_table():
@@ -512,6 +524,58 @@ class ReviewScreen(Screen):
             return
         self.app.jump_to_parts = [i for _, i in sorted(found)]
         self.app.switch_mode("parts")
+
+    def highlighted_step(self) -> PlanStep | None:
+        """The step of the highlighted row of the plan shown, or None."""
+        plan = getattr(self, "plan_shown", None)
+        table = self.query_one("#steps", DataTable)
+        if plan is None or not table.row_count or table.cursor_row >= len(plan.steps):
+            return None
+        return plan.steps[table.cursor_row]
+
+    def action_step_blocks(self) -> None:
+        from dspstudio.tui.screens.blocks import BlocksScreen
+
+        store, step = self.app.store, self.highlighted_step()
+        if store is None or step is None:
+            self.notify("no plan shown", severity="warning")
+            return
+        self.app.push_screen(BlocksScreen(str(store.path), step.part))
+
+    def action_step_human(self) -> None:
+        """The highlighted step's part to a human (tool override human), or, when the operator
+        gave it to a human that way, back to the robot (its tool by rule)."""
+        store, step = self.app.store, self.highlighted_step()
+        if store is None or step is None:
+            self.notify("no plan shown", severity="warning")
+            return
+        row = next((r for r in store.part_table() if r["id"] == step.part), None)
+        if row is None:
+            self.notify(f"{step.name} is no longer in the product", severity="warning")
+            return
+        if row["tool"] == "human":
+            tool, said = "", f"{step.name}: back to the robot (its tool by rule)"
+        elif step.robot:
+            tool, said = "human", f"{step.name}: a human takes it out now (tool human)"
+        else:
+            self.notify(f"{step.name} is a human step already: {step.why_human or 'its label'}"
+                        "; change its task on the Parts screen (2)", timeout=8)
+            return
+        self.save_tool(str(store.path), step.part, tool, said)
+
+    @work(thread=True, group="review-edit")
+    def save_tool(self, path: str, part: int, tool: str, said: str) -> None:
+        from dspstudio.pipeline.product import edit_labels
+
+        try:
+            with Store.open(path) as store:
+                edit_labels(store, [part], tool=tool)
+        except DspError as exc:
+            self.app.call_from_thread(self.notify, tui_words(str(exc)), severity="error")
+            return
+        self.app.call_from_thread(
+            self.notify, f"{said}; the plan is stale: press p on the Runs screen (3) to plan "
+            "again", timeout=8)
 
     def action_unlock(self) -> None:
         from dspstudio.tui.screens.suggest import SuggestScreen
