@@ -206,6 +206,15 @@ def edit_labels(store: Store, ids: list[int], **changes) -> list[dict]:
     return store.set_labels(ids, **changes)
 
 
+def move_base(store: Store, part_id: int) -> list[dict]:
+    """Make one part the base, clearing the base label of any other, in one transaction (one
+    edit to undo); the new rows of the parts changed."""
+    was = [r["id"] for r in store.part_table() if r["base"] and r["id"] != part_id]
+    store.apply_edits([*(([i], {"base": False}) for i in was), ([part_id], {"base": True})], [])
+    changed = {part_id, *was}
+    return [r for r in store.part_table() if r["id"] in changed]
+
+
 def _require_change(changes: dict) -> None:
     if not any(v is not None for v in changes.values()):
         raise DspError("no label change given; use --task, --value, --base, --ignore, --flexible, "

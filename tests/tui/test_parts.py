@@ -80,7 +80,9 @@ async def test_marked_rows_are_edited_together(projects, demo):
 
 
 @sync
-async def test_second_base_is_refused_naming_the_current_base(projects, demo):
+async def test_b_on_another_part_moves_the_base_in_one_edit(projects, demo):
+    """The base moves with one key (the old base cleared in the same edit), and one undo puts
+    it back; b on the base clears it."""
     rows = by_name(demo)
     base = next(n for n, r in rows.items() if r["base"])
     app = DspApp()
@@ -91,36 +93,30 @@ async def test_second_base_is_refused_naming_the_current_base(projects, demo):
         other = cursor_name(table)
         await pilot.press("b")
         await saved(pilot, app)
-        assert any(base in n and "already the base" in n for n in notifications(app))
-        assert by_name(demo)[other]["base"] is False and by_name(demo)[base]["base"] is True
-        # clearing the base on its row, then setting another, works
-        app.clear_notifications()
+        after = by_name(demo)
+        assert after[other]["base"] and not after[base]["base"]
+        assert after[other]["label_source"]["base"] == "operator"
+        assert any(f"{other} is now the base part (was {base})" in n
+                   for n in notifications(app))
+        await pilot.press("u")  # one edit: one undo
+        await saved(pilot, app)
+        after = by_name(demo)
+        assert after[base]["base"] and not after[other]["base"]
         table.move_cursor(
             row=[cursor_name_at(table, i) for i in range(table.row_count)].index(base)
         )
         await pilot.press("b")
-        table.move_cursor(
-            row=[cursor_name_at(table, i) for i in range(table.row_count)].index(other)
-        )
-        await pilot.press("b")
         await saved(pilot, app)
-        after = by_name(demo)
-        assert after[other]["base"] and not after[base]["base"]
-        assert after[other]["label_source"]["base"] == "operator"
+        assert not any(r["base"] for r in by_name(demo).values())
 
 
 @sync
-async def test_label_keys_go_through_the_pipeline_and_its_base_rule(projects, demo, monkeypatch):
-    import pytest
-
-    from dspstudio.errors import DspError
+async def test_label_keys_go_through_the_pipeline(projects, demo, monkeypatch):
     from dspstudio.pipeline import product
 
     rows = by_name(demo)
     base = next(n for n, r in rows.items() if r["base"])
     other = next(n for n, r in rows.items() if not r["base"])
-    with Store.open(demo) as store, pytest.raises(DspError) as refused:
-        product.label_parts(store, [other], base=True)  # what `dspstudio label --base` says
     calls = []
 
     def spy(store, ids, **changes):
@@ -134,10 +130,6 @@ async def test_label_keys_go_through_the_pipeline_and_its_base_rule(projects, de
         table = await open_parts(pilot, app)
         names = [cursor_name_at(table, i) for i in range(table.row_count)]
         table.move_cursor(row=names.index(other))
-        await pilot.press("b")
-        await saved(pilot, app)
-        assert str(refused.value) in notifications(app)  # the CLI's words, as they are
-        assert by_name(demo)[other]["base"] is False
         await pilot.press("v")
         await saved(pilot, app)
         after = by_name(demo)[other]
@@ -145,7 +137,7 @@ async def test_label_keys_go_through_the_pipeline_and_its_base_rule(projects, de
         assert after["label_source"]["value"] == "operator"
         assert str(table.get_row_at(table.cursor_row)[3]) == ("✓" if after["value"] else "")
     other_id = rows[other]["id"]
-    assert calls == [([other_id], {"base": True}), ([other_id], {"value": after["value"]})]
+    assert calls == [([other_id], {"value": after["value"]})]
     assert by_name(demo)[base]["base"] is True
 
 

@@ -462,6 +462,14 @@ class PartsScreen(Screen):
             self.app.require_store()
             return
         row = self.labels_of(current)
+        was = [r for r in self.rows if self.labels_of(r["id"])["base"] and r["id"] != current]
+        if not row["base"] and was:  # the base moves here, in one edit
+            for r in was:
+                self.pending[r["id"]] = {**self.pending.get(r["id"], {}), "base": False}
+            self.pending[current] = {**self.pending.get(current, {}), "base": True}
+            self.queue("base", (current, f"{row['name']} is now the base part (was "
+                                          f"{', '.join(r['name'] for r in was)})"))
+            return
         state = "is now the base part" if not row["base"] else "is no longer base"
         self.edit([current], f"{row['name']} {state}", base=not row["base"])
 
@@ -534,11 +542,13 @@ def _part_table(stores: dict[str, Store], path: str | None) -> list[dict] | None
 def _save_edit(stores: dict[str, Store], path: str, kind: str, what: tuple, log) -> EditNoted:
     """Save one queued edit on the worker's own connection; what to tell the operator (`log`
     takes the traceback of a bug)."""
-    from dspstudio.pipeline.product import edit_labels
+    from dspstudio.pipeline.product import edit_labels, move_base
 
     if kind == "labels":
         ids, changes, note = what
         refused = f"{'base' if 'base' in changes else 'label'} not changed"
+    elif kind == "base":
+        refused = "base not moved"
     else:
         refused = "not undone" if kind == "undo" else "not redone"
     try:
@@ -548,6 +558,9 @@ def _save_edit(stores: dict[str, Store], path: str, kind: str, what: tuple, log)
         if kind == "labels":
             edit_labels(store, ids, **changes)
             return EditNoted(note, timeout=2)
+        if kind == "base":
+            move_base(store, what[0])
+            return EditNoted(what[1], timeout=3)
         done = store.undo() if kind == "undo" else store.redo()
     except DspError as exc:
         return EditNoted(str(exc), title=refused, severity="error", timeout=10)
