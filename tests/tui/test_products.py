@@ -167,3 +167,24 @@ async def test_the_highlight_stays_on_the_product_looked_at_after_a_dialog(proje
         app.screen.refresh_products()  # as the screen does when it comes back
         await pilot.pause()
         assert highlighted() == f"{demo}-copy" and app.store.name == demo
+
+
+@sync
+async def test_import_warnings_are_one_toast_and_listed_below_the_form(projects):
+    """runout_unklicky imports with ten warnings: one toast says the first and how many more,
+    the form's status lists them all, in the TUI's words (keys, not CLI commands)."""
+    from tests.conftest import ASSEMBLIES
+
+    source = ASSEMBLIES / "corpus" / "runout_unklicky.step"
+    app = DspApp()
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("n")
+        app.screen.query_one("#import-path", Input).value = str(source)
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: app.current_mode == "parts", timeout=120)
+        toasts = [n for n in app._notifications if "import warning" in (n.title or "")]
+        assert len(toasts) == 1 and "more below the form" in toasts[0].message
+        await pilot.press("1")
+        await wait_until(pilot, lambda: app.current_mode == "products")
+        status = str(app.screen.query_one("#import-status", Static).render())
+        assert status.count("\n") >= 9 and "dspstudio report" not in status

@@ -305,13 +305,20 @@ class ProductsScreen(Screen):
 
     def on_product_imported(self, message: ProductImported) -> None:
         self.query_one("#import-status", Static).update(f"[green]{escape(message.description)}[/]")
-        self.query_one("#import-path", Input).value = ""
-        self.query_one("#import-name", Input).value = ""
+        with self.prevent(Input.Changed):  # the form empties; what the import said stays
+            self.query_one("#import-path", Input).value = ""
+            self.query_one("#import-name", Input).value = ""
         self.refresh_products(select=Path(message.path).stem)
         self.query_one("#products", DataTable).focus()
         self.notify(message.description)
-        for warning in message.warnings:
-            self.notify(escape(warning), title="import warning", severity="warning", timeout=15)
+        if message.warnings:  # one toast, not one each: the list stays below the form
+            words = [tui_words(w) for w in message.warnings]
+            more = len(words) - 1
+            self.notify(escape(words[0]) + (f" (and {more} more below the form)" if more else ""),
+                        title=f"{len(words)} import warning(s)", severity="warning", timeout=8)
+            self.query_one("#import-status", Static).update(
+                f"[green]{escape(message.description)}[/]\n" + "\n".join(
+                    f"[yellow]{escape(w)}[/]" for w in words))
         self.open(message.path)
 
     def on_import_failed(self, message: ImportFailed) -> None:
