@@ -48,6 +48,8 @@ class DspApp(App):
     DEFAULT_MODE = "products"
     # screens lay themselves out for narrow terminals (80 columns) with the class -narrow
     HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (100, "-wide")]
+    # and for short ones (24 rows): the tables that matter get the rows, the others fewer
+    VERTICAL_BREAKPOINTS = [(0, "-short"), (30, "-tall")]
     BINDINGS = [
         Binding("question_mark", "help", "Help", key_display="?", tooltip="Keys of this screen"),
         Binding("1", "show('products')", "Products", tooltip="List, open and import products"),

@@ -224,10 +224,12 @@ def test_motion_cell_summarises_a_stored_trajectory():
 
     trajectory = Trajectory(["j1"], [[0.0]] * 40, [0.1 * i for i in range(40)])
     step = PlanStep(7, "cover", "robot", "E1", slot=2, trajectory=trajectory)
-    assert motion_cell(step) == "jig 3, 40 waypoints"
+    assert motion_cell(step) == "jig 3 3.9s"  # short enough for 80 columns
     assert motion_cell(PlanStep(8, "bolt", "human")) == "-"
     step.tool_change = {"from": "E4", "to": "E1", "seconds": 9.14}
-    assert motion_cell(step) == "after tool change E4 -> E1 at the rack, 9.1 s: jig 3, 40 waypoints"
+    assert motion_cell(step) == "E4>E1 9.1s, jig 3 3.9s"
+    step.tool_change = {"from": "E4", "to": "E1", "seconds": None}
+    assert motion_cell(step) == "E4>E1, jig 3 3.9s"
 
 
 @pytest.fixture(scope="module")
@@ -266,8 +268,8 @@ async def test_review_shows_the_tool_change_and_the_robot_time(projects, capped_
         steps = review.query_one("#steps", DataTable)
         assert steps.row_count == 3  # one row per step: the change is in the block's row
         cells = [str(steps.get_row_at(i)[6]) for i in range(3)]
-        assert cells[1].startswith("after tool change E1 -> E2 at the rack, ")
-        assert not cells[0].startswith("after") and cells[2] == "-"
+        assert cells[1].startswith("E1>E2 ") and "jig " in cells[1]
+        assert ">" not in cells[0] and cells[2] == "-"
 
 
 @sync

@@ -12,7 +12,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Header, Label, Static
 
-from dspstudio.core.plan import Plan, PlanStep, plan_time_text, tool_change_text
+from dspstudio.core.plan import Plan, PlanStep, plan_time_text
 from dspstudio.core.plan_settings import OBJECTIVES
 from dspstudio.errors import DspError
 from dspstudio.store import Run, Store
@@ -29,13 +29,19 @@ def objectives_line(objectives: dict[str, float]) -> str:
 
 
 def motion_cell(step: PlanStep) -> str:
-    """The robot motion of a step in short: jig slot and waypoints, "-" when none is stored;
-    after the tool change at the rack made before it, when there is one."""
-    change = f"after {tool_change_text(step.tool_change)}: " if step.tool_change else ""
+    """The robot motion of a step in short, to fit 80 columns: the tool change at the rack
+    made before it ("E4>E2 9.1s"), then its jig and seconds ("jig 1 6.2s"); "-" when no motion
+    is stored (`show` and the guide give them in full)."""
+    change = ""
+    if step.tool_change:
+        secs = step.tool_change.get("seconds")
+        change = (f"{step.tool_change['from']}>{step.tool_change['to']}"
+                  + (f" {secs:.1f}s" if secs is not None else "") + ", ")
     if step.trajectory is None:
         return f"{change}-"
     jig = f"jig {step.slot + 1}" if isinstance(step.slot, int) else "jig ?"
-    return f"{change}{jig}, {len(step.trajectory.points)} waypoints"
+    times = step.trajectory.times
+    return f"{change}{jig} {times[-1]:.1f}s" if times else f"{change}{jig}"
 
 
 def compare_runs(a: Run, b: Run) -> str:
