@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich import box
@@ -23,6 +23,9 @@ from dspstudio.cli.common import (
 )
 from dspstudio.core.plan_settings import ALGORITHMS, INITIALISERS, PlanSettings
 from dspstudio.errors import DspError
+
+if TYPE_CHECKING:
+    from dspstudio.core.plan import Plan
 
 experiment_app = typer.Typer(
     help="The paper's experiments: initialisers and ablations.", no_args_is_help=True
@@ -165,15 +168,15 @@ def plan_cmd(
                 )
             else:
                 outcome = ops.plan(store, settings, progress)
-        result = (ops.show(store, outcome.run_id).to_json() if "sequence" in outcome.summary
-                  else None)
+        shown = ops.show(store, outcome.run_id) if "sequence" in outcome.summary else None
+        result = shown.to_json() if shown is not None else None
     if json:
         echo_json(
             result
             or {"run": outcome.run_id, "available": False, "explanation": outcome.explanation}
         )
-    elif result is not None:
-        console.print(plan_table(result))
+    elif shown is not None:
+        console.print(plan_table(shown))
         s = outcome.summary
         extra = f"exact optimum {s['optimum']:.4f} " if s.get("optimum") is not None else ""
         if s.get("exact"):
@@ -208,14 +211,15 @@ def show_cmd(
     from dspstudio.pipeline import planning as ops
 
     with open_store(product, projects) as store:
-        result = ops.show(store, run).to_json()
+        shown = ops.show(store, run)
+    result = shown.to_json()
     if json:
         echo_json(result)
         return
     change = result.get("revision_change")
     if change:  # planned on an earlier revision: its steps by the names planned with
         console.print(revision_flag(result["run"], change, product), highlight=False)
-    console.print(plan_table(result))
+    console.print(plan_table(shown))
     if result["stale"] and not change:
         err_console.print("note: the product changed since this run; plan again")
     _print_explanation(result["explanation"])
@@ -308,7 +312,9 @@ def check_cmd(
     if json:
         echo_json(result)
     else:
-        console.print(plan_table(result))
+        from dspstudio.core.plan import Plan
+
+        console.print(plan_table(Plan.from_json(result)))
         for i, st in enumerate(result["steps"], start=1):
             for r in st["reasons"]:
                 err_console.print(f"step {i}: {r}", highlight=False, soft_wrap=True)
@@ -332,11 +338,12 @@ def choose_cmd(
 
     ids = _sequence_ids(sequence)
     with open_store(product, projects) as store:
-        result = ops.choose(store, run, ids).to_json()
+        chosen = ops.choose(store, run, ids)
+    result = chosen.to_json()
     if json:
         echo_json(result)
         return
-    console.print(plan_table(result))
+    console.print(plan_table(chosen))
     back = result["search_best"] is None
     console.print(f"run {result['run']}: " + ("the search's best is its plan again" if back else
                   "this sequence is now its plan (the search's best is kept)"))  # fmt: skip
@@ -441,47 +448,46 @@ def revision_flag(run: int, change: dict, product: str) -> str:
             f"`dspstudio analyze -p {product}`, then `dspstudio plan -p {product}`")
 
 
-def plan_table(plan_json: dict):
-    """The best plan as a rich Table: step, part, agent, tool, direction, and a note: the
-    step's problem, or why a human step is human."""
-    o = plan_json["objectives"]
-    run = plan_json.get("run")
-    title = (
-        (f"plan (run {run}): " if run is not None else "sequence: ")
-        + ("available" if plan_json["available"] else "NOT available")
-        + "  "
-        + "  ".join(f"{k[:4]} {v:.3f}" for k, v in o.items())
-    )
-    caption = None
-    if plan_json.get("partial"):
-        title = "partial " + title
-        frees = ", ".join(plan_json.get("target_names", []))
-        caption = ((f"frees {frees}; " if frees else "")
-                   + f"{len(plan_json.get('left', []))} parts left assembled: "
-                   f"{', '.join(plan_json.get('left_names', []))}")
+def plan_table(plan: Plan):
+    """The plan as a rich Table: step, part, agent, tool, direction, and a note: the step's
+    problem, or why a human step is human; a tool change at the rack on its own row."""
     from dspstudio.core.plan import plan_time_text
 
-    times = plan_time_text(plan_json)
+    run = plan.run
+    title = (
+        (f"plan (run {run}): " if run is not None else "sequence: ")
+        + ("available" if plan.available else "NOT available")
+        + "  "
+        + "  ".join(f"{k[:4]} {v:.3f}" for k, v in plan.objectives.items())
+    )
+    caption = None
+    if plan.partial:
+        title = "partial " + title
+        frees = ", ".join(plan.target_names)
+        caption = ((f"frees {frees}; " if frees else "")
+                   + f"{len(plan.extra.get('left', []))} parts left assembled: "
+                   f"{', '.join(plan.left_names)}")
+    times = plan_time_text(plan.extra)
     if times:
         caption = ((caption + "; ") if caption else "") + times
     t = Table(title=title, caption=caption)
-    change = plan_json.get("revision_change")  # an earlier revision's ids: of its parts
+    change = plan.extra.get("revision_change")  # an earlier revision's ids: of its parts
     ids = f"id (rev {change['since']})" if change else "id"
     for col in ("step", ids, "part", "agent", "tool", "direction", "note"):
         t.add_column(col)
-    for i, st in enumerate(plan_json["steps"], start=1):
-        tc = st.get("tool_change")
+    for i, st in enumerate(plan.steps, start=1):
+        tc = st.tool_change
         if tc:  # the change at the rack before the step, on its own row
             secs = f", {tc['seconds']:.1f} s" if tc.get("seconds") is not None else ""
             t.add_row("", "", f"tool change{secs}", "robot",
                       f"{tc['from']} -> {tc['to']}", "-", "", style="dim")  # fmt: skip
         t.add_row(
             str(i),
-            str(st["part"]),
-            st["name"],
-            st["agent"],
-            st["tool"],
-            st["direction"] or "-",
-            "; ".join(st["reasons"] or ([st["why_human"]] if st.get("why_human") else [])),
+            str(st.part),
+            st.name,
+            st.agent,
+            st.tool,
+            st.direction or "-",
+            "; ".join(st.reasons or ([st.why_human] if st.why_human else [])),
         )
     return t

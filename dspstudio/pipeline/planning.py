@@ -557,11 +557,11 @@ def run_plan_for_demo(
     store: Store,
     progress: Progress = null_progress,
     settings: PlanSettings | None = None,
-) -> dict:
+) -> Plan:
     """`dspstudio demo`'s planning stage: plan with defaults; the best plan as `show` gives it."""
     settings = settings or PlanSettings()
     outcome = plan(store, settings, progress)
-    return show(store, outcome.run_id).to_json()
+    return show(store, outcome.run_id)
 
 
 def after_apply(store: Store, view: SuggestionView) -> dict:
