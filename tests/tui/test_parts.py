@@ -42,7 +42,10 @@ async def test_keys_change_labels_and_save_them_as_operator_edits(projects, demo
         await pilot.press("down", "down")
         name = cursor_name(table)
         old = before[name]
-        await pilot.press("t", "v", "i", "f")
+        from dspstudio.core.tasks import TASKS
+
+        other = (TASKS.index(old["task"]) + 1) % len(TASKS)
+        await pilot.press("t", str(other + 1), "v", "i", "f")  # a task from the list
         await saved(pilot, app)
         after = by_name(demo)[name]
         assert after["task"] != old["task"]
@@ -219,20 +222,33 @@ async def test_names_with_brackets_are_shown_as_typed(projects):
 
 
 @sync
-async def test_tool_override_cycles_and_clears(projects, demo):
+async def test_tool_override_is_picked_from_a_list_and_cleared(projects, demo):
+    from dspstudio.tui.screens.confirm import PickScreen
+
     app = DspApp(product=demo)
     async with app.run_test(size=SIZE) as pilot:
         table = await open_parts(pilot, app)
         name = cursor_name(table)
-        await pilot.press("o")
+        await pilot.press("o")  # the list: by rule, E1 .. E7, human; the present one highlighted
+        await wait_until(pilot, lambda: isinstance(app.screen, PickScreen))
+        await pilot.press("down", "enter")
         await saved(pilot, app)
         row = by_name(demo)[name]
         assert row["tool"] == "E1" and row["label_source"]["tool"] == "operator"
         assert str(table.get_row_at(table.cursor_row)[7]) == "E1"
-        await pilot.press(*["o"] * 7)
+        await pilot.press("o")
+        await wait_until(pilot, lambda: isinstance(app.screen, PickScreen))
+        await pilot.press("9")  # a number picks at once: human
         await saved(pilot, app)
         assert by_name(demo)[name]["tool"] == "human"
         await pilot.press("o")
+        await wait_until(pilot, lambda: isinstance(app.screen, PickScreen))
+        await pilot.press("escape")  # nothing changes
+        await wait_until(pilot, lambda: not isinstance(app.screen, PickScreen))
+        assert by_name(demo)[name]["tool"] == "human"
+        await pilot.press("o")
+        await wait_until(pilot, lambda: isinstance(app.screen, PickScreen))
+        await pilot.press("1")
         await saved(pilot, app)
         assert by_name(demo)[name]["tool"] is None  # back to the rule
         await wait_until(pilot, lambda: table.get_row_at(table.cursor_row)[7] not in ("…", "E1"))

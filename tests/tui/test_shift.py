@@ -39,8 +39,7 @@ async def test_1_2_human_override_is_a_human_step_and_marks_the_plan_stale(proje
     app = DspApp(product=planned_as1)
     async with app.run_test(size=WIDE) as pilot:
         table = await parts_at(pilot, app, "bolt_5")
-        for _ in range(8):  # by rule, E1 .. E7, human
-            await pilot.press("o")
+        await pilot.press("o", "9")  # from the list: by rule, E1 .. E7, human
         await wait_until(pilot, lambda: str(table.get_row_at(table.cursor_row)[7]) == "human")
         with Store.open(planned_as1) as store:
             ctx = load_plan_input(store)
@@ -58,7 +57,7 @@ async def test_3_tool_column_follows_a_task_change(projects, planned_as1):
     async with app.run_test(size=WIDE) as pilot:
         table = await parts_at(pilot, app, "l-bracket")
         assert str(table.get_row_at(table.cursor_row)[7]) != "human"
-        await pilot.press("t")  # graspable -> manual (saved in a worker, then shown)
+        await pilot.press("t", "6")  # manual, from the list (saved in a worker, then shown)
         await wait_until(pilot, lambda: str(table.get_row_at(table.cursor_row)[2]) == "manual")
         await wait_until(pilot, lambda: str(table.get_row_at(table.cursor_row)[7]) == "human")
         # the column grew to show it whole (it was sized for "E1")

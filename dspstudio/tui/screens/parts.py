@@ -70,7 +70,7 @@ class PartsScreen(Screen):
         "history), `y` redoes it."
     )
     BINDINGS = [
-        Binding("t", "cycle_task", "Task", tooltip="Cycle the task label"),
+        Binding("t", "cycle_task", "Task", tooltip="Pick the task label from a list"),
         Binding("v", "toggle('value')", "Value", tooltip="Toggle value (remove early)"),
         Binding("b", "toggle_base", "Base", tooltip="Make the part the base (root), or clear it"),
         Binding("i", "toggle('ignore')", "Ignore", tooltip="Toggle ignore (left out of the plan)"),
@@ -81,7 +81,7 @@ class PartsScreen(Screen):
             "o",
             "cycle_tool",
             "Tool",
-            tooltip="Cycle the tool override: by rule, E1 .. E7, human (bold = override)",
+            tooltip="Pick the tool override from a list: by rule, E1 .. E7, human",
         ),
         Binding("space", "mark", "Mark", tooltip="Mark the row for a label edit of several"),
         Binding("w", "next_view", "View", tooltip="Switch the view: top, front, side"),
@@ -428,12 +428,21 @@ class PartsScreen(Screen):
             self.queue("undo" if undo else "redo", ())
 
     def action_cycle_task(self) -> None:
+        """The task from a list (one edit, whatever the distance from the present task)."""
+        from dspstudio.tui.screens.confirm import PickScreen
+
         ids = self.targets()
         if not ids:
             return
         row = self.labels_of(ids[0])
-        task = TASKS[(TASKS.index(row["task"]) + 1) % len(TASKS)]
-        self.edit(ids, f"task {task} on {len(ids)} part(s)", task=task)
+
+        def picked(k: int | None) -> None:
+            if k is not None and TASKS[k] != row["task"]:
+                self.edit(ids, f"task {TASKS[k]} on {len(ids)} part(s)", task=TASKS[k])
+
+        self.app.push_screen(PickScreen(f"task of {row['name']}" + (
+            f" and {len(ids) - 1} more" if len(ids) > 1 else ""), list(TASKS),
+            TASKS.index(row["task"])), picked)
 
     def action_toggle(self, flag: str) -> None:
         ids = self.targets()
@@ -444,15 +453,33 @@ class PartsScreen(Screen):
                   **{flag: value})  # fmt: skip
 
     def action_cycle_tool(self) -> None:
+        """The tool override from a list: by rule, E1 .. E7, human (what the last simulation
+        found with each tool it tried on the part said beside it)."""
+        from dspstudio.tui.screens.confirm import PickScreen
+
         ids = self.targets()
         if not ids:
             return
         row = self.labels_of(ids[0])
         choices = (None, *TOOL_NAMES, HUMAN)
         current = row["tool"] if row["tool"] in choices else None
-        tool = choices[(choices.index(current) + 1) % len(choices)]
-        what = f"tool override {tool}" if tool else "tool by rule"
-        self.edit(ids, f"{what} on {len(ids)} part(s)", tool=tool or "")  # "" clears it
+        # what the last simulation found for the part with the tool it has now
+        used = row["tool"] or self.tools.get(ids[0])
+        found = {used: self.robot_found[ids[0]]} if ids[0] in self.robot_found else {}
+        rule = self.tools.get(ids[0]) if not row["tool"] else None
+        labels = [(f"by rule{f' ({rule})' if rule else ''}" if c is None else c)
+                  + (f"  - simulated: {found[c]}" if c in found else "") for c in choices]
+
+        def picked(k: int | None) -> None:
+            if k is None:
+                return
+            tool = choices[k]
+            what = f"tool override {tool}" if tool else "tool by rule"
+            self.edit(ids, f"{what} on {len(ids)} part(s)", tool=tool or "")  # "" clears it
+
+        self.app.push_screen(PickScreen(f"tool of {row['name']}" + (
+            f" and {len(ids) - 1} more" if len(ids) > 1 else ""), labels,
+            choices.index(current)), picked)
 
     def action_toggle_base(self) -> None:
         """Make the highlighted part the base, or clear it; a second base is refused by the
