@@ -27,7 +27,7 @@ from dspstudio.pipeline.plan_input import (
     objective_dict,
     plan_summary,
 )
-from dspstudio.pipeline.readers import load_relations
+from dspstudio.pipeline.readers import load_relations, stale_stages
 from dspstudio.pipeline.results import MOTION_KIND, motion_of
 from dspstudio.pipeline.suggest import SuggestionView, suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
@@ -571,14 +571,14 @@ def after_apply(store: Store, view: SuggestionView) -> dict:
     simulated again first (a check needs fresh motions).
     """
     lines = []
-    rel = load_relations(store, allow_stale=True)
-    if store.is_stale(rel):
+    if "analyze" in stale_stages(store):
+        rel = load_relations(store, allow_stale=True)
         summary = analyze(store, settings_from_dict(rel.settings))
         lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
-    motion = store.load_result(MOTION_KIND)
-    if motion is not None and store.is_stale(motion):
-        lines.append(f"the robot motions are stale now (labels changed): run `dspstudio "
-                     f"simulate -p {store.name}`, then `dspstudio plan -p {store.name}`")
+    if "simulate" in stale_stages(store):
+        lines.append(f"the robot motions are stale now (labels or tools changed): run "
+                     f"`dspstudio simulate -p {store.name}`, then `dspstudio plan -p "
+                     f"{store.name}`")
         return {"available": False, "checked": False, "lines": lines}
     result = check(store, view.sequence)
     if result["available"]:

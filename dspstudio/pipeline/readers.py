@@ -1,6 +1,7 @@
 """Readers of stored results that every stage shares: the relations (as computed, with the
-operator's overrides) and the threaded joints kept with them. The stages import them from
-here, so no stage imports another just to read what it stored."""
+operator's overrides), the threaded joints kept with them, and the one rule of what is stale
+and must be run again. The stages, the CLI and the TUI import them from here, so no stage
+imports another just to read what it stored."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ from dspstudio.core.joints import Joint, joints_from_json
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.core.threads import with_threads
 from dspstudio.errors import DspError
-from dspstudio.pipeline.results import RELATIONS_KIND, RelationsResult
+from dspstudio.pipeline.results import MOTION_KIND, RELATIONS_KIND, RelationsResult, motion_of
+from dspstudio.pipeline.tools import changed_tools
 from dspstudio.store import Store
 
 
@@ -75,3 +77,20 @@ def with_overrides(if_: np.ndarray, entries: list[tuple[int, int, int, bool]]) -
 def stored_joints(result: RelationsResult) -> list[Joint]:
     """The joints of a relations result, in its matrix order."""
     return joints_from_json(result.joints, result.parts)
+
+
+def stale_stages(store: Store) -> list[str]:
+    """The stages whose stored results are stale, in the order to run them again: "analyze"
+    when the relations were computed from other geometry or labels, "simulate" when the robot
+    motions were, or were simulated with a tool the operator has overridden since. A stage
+    that never ran is not listed (it has nothing stale)."""
+    out = []
+    rel = store.load_result(RELATIONS_KIND)
+    if rel is not None and store.is_stale(rel):
+        out.append("analyze")
+    motion = motion_of(store.load_result(MOTION_KIND))
+    if motion is not None:
+        overrides = {r["id"]: r["tool"] for r in store.part_table() if r["tool"]}
+        if store.is_stale(motion) or changed_tools(motion, overrides):
+            out.append("simulate")
+    return out

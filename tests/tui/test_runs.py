@@ -400,3 +400,27 @@ async def test_another_product_opened_starts_the_runs_screen_afresh(projects, pl
         await pilot.press("1", "3")
         await wait_until(pilot, lambda: bar.progress == 0)
         assert "plan run" not in str(screen.query_one("#run-state", Static).render())
+
+
+@pytest.mark.slow
+def test_one_staleness_rule_for_the_cli_the_tui_and_suggest(projects, capped_file):
+    """pipeline.readers.stale_stages: nothing stale after the chain; a tool override makes the
+    motions stale (not the matrices); a label makes both stale; the review's advice says it."""
+    import shutil
+
+    from dspstudio.pipeline.product import edit_labels
+    from dspstudio.pipeline.readers import stale_stages
+    from dspstudio.tui.screens.review import ReviewScreen
+
+    shutil.copy(capped_file, projects / "capped.dsp")
+    with Store.open("capped", projects) as store:
+        assert stale_stages(store) == []
+        rows = {r["name"]: r for r in store.part_table()}
+        edit_labels(store, [rows["cap"]["id"]], tool="E2")
+        assert stale_stages(store) == ["simulate"]
+        edit_labels(store, [rows["cap"]["id"]], tool="")
+        assert stale_stages(store) == []
+        edit_labels(store, [rows["block"]["id"]], value=not rows["block"]["value"])
+        assert stale_stages(store) == ["analyze", "simulate"]
+        advice = ReviewScreen.stale_advice(None, store)
+        assert advice.endswith("a (analyze), then s (simulate), then p (plan)")

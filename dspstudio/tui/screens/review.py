@@ -436,20 +436,9 @@ class ReviewScreen(Screen):
         """What to run again for a stale plan: the stages whose results are stale, then plan."""
         keys = []
         if store is not None:
-            from dspstudio.pipeline.results import MOTION_KIND, RELATIONS_KIND, motion_of
+            from dspstudio.pipeline.readers import stale_stages
 
-            relations = store.load_result(RELATIONS_KIND)
-            motion = motion_of(store.load_result(MOTION_KIND))
-            if relations is not None and store.is_stale(relations):
-                keys.append("a")
-            if motion is not None:
-                # stale by its hash (labels, geometry), or simulated with a tool since overridden
-                from dspstudio.pipeline.tools import changed_tools
-
-                overrides = {r["id"]: r["tool"] for r in store.part_table() if r["tool"]}
-                moved = bool(changed_tools(motion, overrides))
-                if store.is_stale(motion) or moved:
-                    keys.append("s")
+            keys = [{"analyze": "a", "simulate": "s"}[s] for s in stale_stages(store)]
         keys.append("p")
         names = {"a": "a (analyze)", "s": "s (simulate)", "p": "p (plan)"}
         return (
