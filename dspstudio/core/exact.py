@@ -80,6 +80,14 @@ class States:
         """Whether some available sequence exists (the state {root} was reached)."""
         return len(self.keys) == self.n and len(self.keys[-1]) > 0
 
+    def deepest_parts(self, inp: PlanInput) -> np.ndarray:
+        """(N,) bool: the parts still there in a state of the deepest layer reached (the first),
+        root excepted: how far the product is from taken apart when no sequence is available."""
+        deepest = self.keys[-1][0]
+        left = (inp._onehot & deepest).any(axis=1)
+        left[inp.root] = False
+        return left
+
     def removable(self, t: int) -> np.ndarray:
         """(S_t, N) bool, the parts removable in each state of layer t."""
         return np.unpackbits(self.moves[t], axis=1, count=self.n, bitorder="little").astype(bool)

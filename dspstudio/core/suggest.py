@@ -207,10 +207,7 @@ def witness(inp: PlanInput, rng: np.random.Generator, tries: int,
     except ExactLimit:
         states = None
     if states is not None and not states.complete:  # every state tried: none is available
-        deepest = states.keys[-1][0]
-        left = np.array([bool((deepest & inp._onehot[k]).any()) for k in range(inp.n)])
-        left[inp.root] = False
-        return None, left
+        return None, states.deepest_parts(inp)
     if states is not None:
         found, left = optimum_over(inp, states, "d").sequence, np.zeros(inp.n, dtype=bool)
     else:

@@ -112,8 +112,7 @@ def _exact_witness(inp: PlanInput, settings: PlanSettings
         ever |= states.removable(t).any(axis=0)
     never = [k for k in range(inp.n) if k != inp.root and not ever[k]]
     if not never:  # each part can go somewhere, but no order takes them all: the deepest state
-        deepest = states.keys[-1][0]
-        never = [k for k in range(inp.n) if k != inp.root and (deepest & inp._onehot[k]).any()]
+        never = np.flatnonzero(states.deepest_parts(inp)).tolist()
     return None, (never, states.count)
 
 

@@ -206,13 +206,11 @@ def edit_labels(store: Store, ids: list[int], **changes) -> list[dict]:
     return store.set_labels(ids, **changes)
 
 
-def move_base(store: Store, part_id: int) -> list[dict]:
+def move_base(store: Store, part_id: int) -> None:
     """Make one part the base, clearing the base label of any other, in one transaction (one
-    edit to undo); the new rows of the parts changed."""
+    edit to undo)."""
     was = [r["id"] for r in store.part_table() if r["base"] and r["id"] != part_id]
     store.apply_edits([*(([i], {"base": False}) for i in was), ([part_id], {"base": True})], [])
-    changed = {part_id, *was}
-    return [r for r in store.part_table() if r["id"] in changed]
 
 
 def _require_change(changes: dict) -> None:

@@ -73,6 +73,19 @@ class _Typed:
         """The stored meta as it is: for JSON output and for the store's own bookkeeping."""
         return self.stored.meta
 
+    @property
+    def parts(self) -> np.ndarray:
+        """(N,) int64: the part id of each row (and column) of the result's arrays."""
+        return np.asarray(self.stored.arrays["parts"], dtype=np.int64)
+
+    def _list(self, key: str) -> list:
+        """A copy of a list of the meta, empty when the result has none."""
+        return list(self.stored.meta.get(key, []))
+
+    def _dict(self, key: str) -> dict:
+        """A copy of a mapping of the meta, empty when the result has none."""
+        return dict(self.stored.meta.get(key, {}))
+
     def _array(self, key: str, dtype, shape: tuple[int, ...]) -> np.ndarray:
         a = self.stored.arrays.get(key)
         return np.zeros(shape, dtype=dtype) if a is None else np.asarray(a, dtype=dtype)
@@ -92,12 +105,7 @@ class RelationsResult(_Typed):
     )
     ARRAY_KEYS = ("parts", "if", "cf", "cs", "ct", "joints", "axes", "if_axis", "threads")
 
-    # arrays, matrix order
-    @property
-    def parts(self) -> np.ndarray:
-        """(N,) int64: the part id of each row and column."""
-        return np.asarray(self.stored.arrays["parts"], dtype=np.int64)
-
+    # arrays, matrix order (`parts`: the part id of each row and column)
     @property
     def n(self) -> int:
         return len(self.stored.arrays["parts"])
@@ -137,17 +145,17 @@ class RelationsResult(_Typed):
     # meta
     @property
     def names(self) -> list[str]:
-        return list(self.stored.meta.get("names", []))
+        return self._list("names")
 
     @property
     def joints(self) -> list[dict]:
         """The threaded joints as the operator's edits leave them (JSON, ids and names)."""
-        return list(self.stored.meta.get("joints", []))
+        return self._list("joints")
 
     @property
     def detected_joints(self) -> list[dict]:
         """The threaded joints as detected, before the operator's edits."""
-        return list(self.stored.meta.get("detected_joints", []))
+        return self._list("detected_joints")
 
     @property
     def frame(self) -> np.ndarray:
@@ -157,21 +165,21 @@ class RelationsResult(_Typed):
     @property
     def set_in(self) -> dict[str, str]:
         """Permanent part -> the part it is merged into (one rigid body)."""
-        return dict(self.stored.meta.get("set_in", {}))
+        return self._dict("set_in")
 
     @property
     def settings(self) -> dict:
         """The RelationSettings it was computed with (as_dict)."""
-        return dict(self.stored.meta.get("settings", {}))
+        return self._dict("settings")
 
     @property
     def body_hashes(self) -> list[str]:
-        return list(self.stored.meta.get("body_hashes", []))
+        return self._list("body_hashes")
 
     @property
     def part_geometry(self) -> dict[str, str]:
         """Part name -> geometry and pose hash, for `diff`."""
-        return dict(self.stored.meta.get("part_geometry", {}))
+        return self._dict("part_geometry")
 
     @property
     def revision(self) -> int:
@@ -214,40 +222,36 @@ class MotionResult(_Typed):
     )
 
     @property
-    def parts(self) -> np.ndarray:
-        return np.asarray(self.stored.arrays["parts"], dtype=np.int64)
-
-    @property
     def arrays(self) -> dict[str, np.ndarray]:
         """The motion arrays as stored (the MCAP writer and the motion table read them)."""
         return self.stored.arrays
 
     @property
     def joint_names(self) -> list[str]:
-        return list(self.stored.meta.get("joint_names", []))
+        return self._list("joint_names")
 
     @property
     def workcell(self) -> dict:
-        return dict(self.stored.meta.get("workcell", {}))
+        return self._dict("workcell")
 
     @property
     def tools(self) -> dict[str, str]:
         """Part id (str) -> the tool each part was simulated with."""
-        return dict(self.stored.meta.get("tools", {}))
+        return self._dict("tools")
 
     @property
     def motion_tools(self) -> dict[str, str]:
         """Part id (str) -> the other tool that found its motion, where its own found none."""
-        return dict(self.stored.meta.get("motion_tools", {}))
+        return self._dict("motion_tools")
 
     @property
     def reasons(self) -> dict[str, str]:
         """Part id (str) -> what the robot lacked, where it found no motion."""
-        return dict(self.stored.meta.get("reasons", {}))
+        return self._dict("reasons")
 
     @property
     def diagnostics(self) -> dict[str, dict]:
-        return dict(self.stored.meta.get("diagnostics", {}))
+        return self._dict("diagnostics")
 
     @property
     def seconds(self) -> float | None:

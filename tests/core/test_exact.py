@@ -102,6 +102,21 @@ def test_exact_refuses_beyond_max_states_naming_the_count():
         exact_optimum(hand_made(), "x")
 
 
+def with_random_motion(inp: PlanInput, rng: np.random.Generator, per_part: int, blocked: float,
+                       flexible: float, strict: bool) -> PlanInput:
+    """`inp` with a random motion table (`per_part` motions of each robot part, each blocked by
+    a part with probability `blocked`), parts flexible with probability `flexible`, and every
+    part strict (the robot must) or not (a part without a clear motion is a human step)."""
+    robot = np.flatnonzero(~inp.manual)
+    part = np.repeat(robot, per_part)
+    mf = rng.random((len(part), inp.n)) > blocked
+    inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
+    inp.flexible = rng.random(inp.n) < flexible
+    inp.strict = np.full(inp.n, strict)
+    inp.__post_init__()
+    return inp
+
+
 def _random_product(seed: int, n: int, strict: bool = True) -> PlanInput:
     """A synthetic product; odd seeds with a random motion table, flexible and manual parts,
     every robot part strict (the method's original rule: the robot must do it) unless not
@@ -109,13 +124,7 @@ def _random_product(seed: int, n: int, strict: bool = True) -> PlanInput:
     rng = np.random.default_rng(seed)
     inp = synthetic_input(n, rng)
     if seed % 2:  # half of them with a random motion table, flexible parts, manual parts
-        robot = np.flatnonzero(~inp.manual)
-        part = np.repeat(robot, 2)
-        mf = rng.random((len(part), inp.n)) > 0.05
-        inp.motion = MotionTable(part, mf, rng.random(len(part)), np.zeros(len(part), int))
-        inp.flexible = rng.random(inp.n) < 0.2
-        inp.strict = np.full(inp.n, strict)
-        inp.__post_init__()
+        with_random_motion(inp, rng, per_part=2, blocked=0.05, flexible=0.2, strict=strict)
     return inp
 
 

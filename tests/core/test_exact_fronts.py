@@ -17,7 +17,8 @@ from dspstudio.core.exact_fronts import (
 )
 from dspstudio.core.experiments import chain_input, synthetic_input
 from dspstudio.core.plan_settings import OBJECTIVE_KEYS
-from dspstudio.core.sequence import MotionTable, PlanInput, evaluate, robot_steps
+from dspstudio.core.sequence import PlanInput, evaluate, robot_steps
+from tests.core.test_exact import with_random_motion
 
 SUBSETS = ["".join(c) for r in (1, 2, 3, 4) for c in combinations("depa", r)]
 
@@ -28,12 +29,7 @@ def _product(seed: int, n: int, fallback: bool) -> PlanInput:
     rng = np.random.default_rng(seed)
     inp = synthetic_input(n, rng)
     if fallback:
-        robot = np.flatnonzero(~inp.manual)
-        mf = rng.random((len(robot), inp.n)) > 0.15
-        inp.motion = MotionTable(robot, mf, rng.random(len(robot)), np.zeros(len(robot), int))
-        inp.flexible = rng.random(inp.n) < 0.25
-        inp.strict = np.full(inp.n, False)
-        inp.__post_init__()
+        with_random_motion(inp, rng, per_part=1, blocked=0.15, flexible=0.25, strict=False)
     return inp
 
 

@@ -17,14 +17,19 @@ def head(app) -> str:
     return str(app.screen.query_one("#review-head", Static).render())
 
 
+async def open_review(pilot, app, title: str) -> None:
+    """Go to the Review screen (4) and wait for the plan called `title` there."""
+    await pilot.press("4")
+    await wait_until(pilot, lambda: title in head(app))
+
+
 @sync
 async def test_k_keeps_the_alternative_shown_as_the_runs_plan_and_k_restores(
     projects, planned_demo
 ):
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
-        await pilot.press("4")
-        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        await open_review(pilot, app, "best plan of run 2")
         screen = app.screen
         runs = screen.query_one("#runs", DataTable)
         runs.focus()
@@ -67,13 +72,14 @@ def test_step_diff_marks_moved_and_changed_steps():
 async def test_d_shows_two_runs_step_by_step_side_by_side(projects, planned_demo):
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
-        await pilot.press("4")
-        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        await open_review(pilot, app, "best plan of run 2")
         runs = app.screen.query_one("#runs", DataTable)
         runs.focus()
         runs.move_cursor(row=0)
         await pilot.press("m", "down", "m", "d")
-        await wait_until(pilot, lambda: isinstance(app.screen, RunDiffScreen))
+        # the dialog's table, once mounted and filled (a busy machine composes it later)
+        await wait_until(pilot, lambda: isinstance(app.screen, RunDiffScreen)
+                         and any(t.row_count for t in app.screen.query("#diff")))
         with Store.open(planned_demo, projects) as store:
             sa, sb = (show(store, r).sequence for r in (1, 2))
         table = app.screen.query_one("#diff", DataTable)
@@ -86,7 +92,7 @@ async def test_d_shows_two_runs_step_by_step_side_by_side(projects, planned_demo
             await pilot.press("n")
             assert marks[table.cursor_row] == "≠"
         await pilot.press("escape")
-        assert not isinstance(app.screen, RunDiffScreen)
+        await wait_until(pilot, lambda: not isinstance(app.screen, RunDiffScreen))
 
 
 @sync
@@ -195,8 +201,7 @@ async def test_j_jumps_from_an_explanation_to_the_parts_it_names(projects, plann
         names = {r["id"]: r["name"] for r in store.part_table()}
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
-        await pilot.press("4")
-        await wait_until(pilot, lambda: "chosen plan of run 2" in head(app))
+        await open_review(pilot, app, "chosen plan of run 2")
         steps = app.screen.query_one("#steps", DataTable)
         k = next(i for i, st in enumerate(plan.steps) if st.reasons)
         steps.move_cursor(row=k)
@@ -232,8 +237,7 @@ async def test_v_draws_the_highlighted_step_in_the_terminal(projects, planned_de
 
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
-        await pilot.press("4")
-        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        await open_review(pilot, app, "best plan of run 2")
         steps = app.screen.query_one("#steps", DataTable)
         steps.focus()
         steps.move_cursor(row=2)
@@ -279,8 +283,7 @@ async def test_a_review_step_goes_to_a_human_and_back_opens_its_blocks_and_its_p
 
     app = DspApp(product=planned_demo)
     async with app.run_test(size=WIDE) as pilot:
-        await pilot.press("4")
-        await wait_until(pilot, lambda: "best plan of run 2" in head(app))
+        await open_review(pilot, app, "best plan of run 2")
         steps = app.screen.query_one("#steps", DataTable)
         steps.focus()
         steps.move_cursor(row=k)

@@ -440,9 +440,8 @@ class PartsScreen(Screen):
             if k is not None and TASKS[k] != row["task"]:
                 self.edit(ids, f"task {TASKS[k]} on {len(ids)} part(s)", task=TASKS[k])
 
-        self.app.push_screen(PickScreen(f"task of {row['name']}" + (
-            f" and {len(ids) - 1} more" if len(ids) > 1 else ""), list(TASKS),
-            TASKS.index(row["task"])), picked)
+        self.app.push_screen(PickScreen(_pick_title("task", row["name"], ids), list(TASKS),
+                                        TASKS.index(row["task"])), picked)
 
     def action_toggle(self, flag: str) -> None:
         ids = self.targets()
@@ -477,9 +476,8 @@ class PartsScreen(Screen):
             what = f"tool override {tool}" if tool else "tool by rule"
             self.edit(ids, f"{what} on {len(ids)} part(s)", tool=tool or "")  # "" clears it
 
-        self.app.push_screen(PickScreen(f"tool of {row['name']}" + (
-            f" and {len(ids) - 1} more" if len(ids) > 1 else ""), labels,
-            choices.index(current)), picked)
+        self.app.push_screen(PickScreen(_pick_title("tool", row["name"], ids), labels,
+                                        choices.index(current)), picked)
 
     def action_toggle_base(self) -> None:
         """Make the highlighted part the base, or clear it; a second base is refused by the
@@ -564,6 +562,11 @@ def _part_table(stores: dict[str, Store], path: str | None) -> list[dict] | None
         return stores[path].part_table() if path in stores else None
     except Exception:  # a vanished store: the screen keeps its table and reloads on change
         return None
+
+
+def _pick_title(what: str, name: str, ids: list[int]) -> str:
+    """ "task of cover and 2 more": the question of a pick-list for the marked parts."""
+    return f"{what} of {name}" + (f" and {len(ids) - 1} more" if len(ids) > 1 else "")
 
 
 def _save_edit(stores: dict[str, Store], path: str, kind: str, what: tuple, log) -> EditNoted:
