@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import signal
 import sqlite3
 import subprocess
@@ -194,6 +195,13 @@ def test_ctrl_c_after_the_save_says_the_result_was_saved(projects, capsys) -> No
     assert capsys.readouterr().err.strip() == INTERRUPTED_AFTER_SAVE
 
 
+def _in_our_code(err: str) -> bool:
+    """Whether a Ctrl-C's traceback, if any, passed through a file of ours (rather than only
+    through the interpreter's import machinery and the `-c` line)."""
+    frames = re.findall(r'File "([^"]+)"', err)
+    return not frames or any(not f.startswith("<") for f in frames)
+
+
 def test_ctrl_c_while_a_short_command_starts_ends_in_one_line(projects) -> None:
     """The command line loads in a tenth of a second and the command then loads the store (and
     typer its argument checks): a Ctrl-C at any moment of that is one line and 130, or it came
@@ -225,6 +233,10 @@ def test_ctrl_c_while_a_short_command_starts_ends_in_one_line(projects) -> None:
         out, err = p.communicate(timeout=60)
         if p.returncode == 0:
             assert "capped: 3 parts" in out and not err, (delay, err)
+        elif not _in_our_code(err):
+            # the Ctrl-C came while Python still looked for the package, before its first
+            # line ran: Python's own traceback, as for any program started that moment
+            assert err.strip().endswith("KeyboardInterrupt"), (delay, err)
         else:
             assert (p.returncode, err.strip().splitlines()) == (130, [INTERRUPTED]), (delay, err)
             interrupted += 1
