@@ -161,8 +161,10 @@ def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
     print(f"final fronts against the exact four-objective front: {generations} generations x 1 "
           f"iteration, population 100, search seeds 0-{n_seeds - 1}; target: the seeded search "
           "holds all four optima in every seed and a hypervolume ratio of at least 0.999")
-    print("product | N | exact front points (s) | seeded: optima held, HV ratio min / mean, "
-          "s a search | proposed (unseeded): optima held, HV ratio min / mean, s a search")
+    print("product | N | exact front points (s) | seeded + front local search: optima held, "
+          "HV ratio min / mean, front points (mean), s a search | seeded, final population "
+          "only: HV min / mean | proposed (the paper's, unseeded): optima held, HV min / mean, "
+          "s a search")
     for name, inp in products.items():
         st = reachable_states(inp)
         t0 = time.perf_counter()
@@ -172,17 +174,24 @@ def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
         optima = exact.min(0)
         cells = [name, str(inp.n), f"{len(exact)} ({t_exact:.1f})"]
         base = PlanSettings(generations=generations, iterations=1, population=100, workers=1)
-        for settings in (base, replace(base, exact_seed_states=0)):
-            held, ratios, t_total = 0, [], 0.0
+        paper = replace(base, exact_seed_states=0, front_evaluations=0)
+        for settings in (base, paper):
+            held, ratios, population, points, t_total = 0, [], [], [], 0.0
             for seed in range(n_seeds):
                 t0 = time.perf_counter()
                 r = run_search(inp, replace(settings, seed=seed))
                 t_total += time.perf_counter() - t0
-                F = r.final_F.reshape(-1, 4)[r.final_available.reshape(-1)]
+                F = r.front_F
                 held += bool(len(F)) and bool(np.all(F.min(0) <= optima + 1e-9))
                 ratios.append(score_front(exact, F)["hypervolume_ratio"])
+                points.append(len(F))
+                final = r.final_F.reshape(-1, 4)[r.final_available.reshape(-1)]
+                population.append(score_front(exact, final)["hypervolume_ratio"])
             cells.append(f"{held}/{n_seeds}, {min(ratios):.4f} / {np.mean(ratios):.4f}, "
-                         f"{t_total / n_seeds:.1f}")
+                         + (f"{np.mean(points):.0f}, " if settings is base else "")
+                         + f"{t_total / n_seeds:.1f}")
+            if settings is base:
+                cells.append(f"{min(population):.4f} / {np.mean(population):.4f}")
         print(" | ".join(cells), flush=True)
 
 

@@ -38,9 +38,10 @@ ALGORITHM_HELP = "; ".join(f"{n}: {w}" for n, w in ALGORITHMS.items()) + "."
 
 
 def _settings(generations, iterations, population, seed, init, algorithm, objectives, workers,
-              human_fallback=True):
+              human_fallback=True, front_evaluations=_D.front_evaluations):
     return PlanSettings(
         human_fallback=human_fallback,
+        front_evaluations=front_evaluations,
         generations=generations,
         iterations=iterations,
         population=population,
@@ -76,6 +77,12 @@ def _print_exact(s: dict) -> None:
                       "objective's optimum and the pairwise Pareto fronts, over "
                       f"{seeded['states']:,} reachable removal states, {seeded['seconds']:.1f} s)",
                       highlight=False)
+    front = s.get("search_front") or {}
+    if front.get("evaluations"):
+        console.print(
+            f"the search's front: {front['points']} sequences, grown by local search over "
+            f"{front['evaluations']:,} neighbours" + ("" if front["complete"] else
+            f" (stopped at --front-evaluations {front['budget']:,})"), highlight=False)
     v = s.get("vs_exact")
     if v:
         console.print("gap to the exact optimum: " + "  ".join(
@@ -83,7 +90,7 @@ def _print_exact(s: dict) -> None:
             highlight=False)
         if v.get("front_best"):
             gaps = v.get("front_gap") or {}
-            console.print("best in the final front: " + "  ".join(
+            console.print("best in the front: " + "  ".join(
                 f"{k[:4]} {b:.4f}" + (f" ({gaps[k]:+.4f})" if k in gaps else "")
                 for k, b in v["front_best"].items()), highlight=False)
         for pair, sc in (v.get("fronts") or {}).items():
@@ -144,6 +151,12 @@ def plan_cmd(
                      "(default); --no-human-fallback: every part that is not manual needs a "
                      "clear robot motion (the method's original rule, for the ablation)."),
     ] = True,
+    front_evaluations: Annotated[
+        int,
+        typer.Option(help="Most neighbour sequences the Pareto local search on the search's "
+                     "final front evaluates (0: none; about 20 s for 2,000,000 at 36 parts).",
+                     min=0),
+    ] = _D.front_evaluations,
     workers: Workers = 1,
     projects: projects_option = None,
     json: json_option = False,
@@ -153,7 +166,7 @@ def plan_cmd(
 
     settings = _settings(
         generations, iterations, population, seed, init, algorithm, objectives, workers or None,
-        human_fallback,
+        human_fallback, front_evaluations,
     )
     with open_store(product, projects) as store:
         with progress_bar("plan") as progress:

@@ -304,11 +304,12 @@ def init_rates(
 
 def ablation_methods(base: PlanSettings) -> dict[str, PlanSettings]:
     """The paper's comparison: proposed; without CCGI; without NSGA-III; without each objective;
-    each objective alone; all of them as the paper runs them (no exact seeds). Beside them the
-    proposed method seeded with the exact optima and pairwise fronts, where they are cheap
-    (the base's budget, else the default)."""
+    each objective alone; all of them as the paper runs them (no exact seeds, no local search
+    on the front). Beside them the proposed method seeded with the exact optima and pairwise
+    fronts, where they are cheap, and its front grown by Pareto local search (the base's
+    budgets, else the defaults)."""
     letters = "depa"
-    paper = replace(base, exact_seed_states=0)
+    paper = replace(base, exact_seed_states=0, front_evaluations=0)
     methods = {
         "proposed": replace(paper, init="ccgi", algorithm="nsga3", objectives=letters),
         "w/o CCGI": replace(paper, init="fr", algorithm="nsga3", objectives=letters),
@@ -319,8 +320,10 @@ def ablation_methods(base: PlanSettings) -> dict[str, PlanSettings]:
     for c, name in zip(letters, OBJECTIVES):
         methods[f"{name} only"] = replace(paper, init="ccgi", objectives=c)
     budget = base.exact_seed_states or PlanSettings().exact_seed_states
+    front = base.front_evaluations or PlanSettings().front_evaluations
     methods["proposed + exact seeds"] = replace(
-        paper, init="ccgi", algorithm="nsga3", objectives=letters, exact_seed_states=budget)
+        paper, init="ccgi", algorithm="nsga3", objectives=letters, exact_seed_states=budget,
+        front_evaluations=front)
     return methods
 
 

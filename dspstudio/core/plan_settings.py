@@ -63,6 +63,9 @@ class PlanSettings:
     # and a front at most `exact_seed_labels` labels (a few seconds here); 0: never
     exact_seed_states: int = 200_000
     exact_seed_labels: int = 3_000_000
+    # Pareto local search on the final front of a many-objective search (core/front.py): at
+    # most this many neighbour sequences evaluated (about 20 s at 36 parts here); 0: never
+    front_evaluations: int = 2_000_000
 
     def __post_init__(self) -> None:
         # the search ranks the free directions by this order and the local search counts a

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import comb
 
 import numpy as np
@@ -23,6 +23,7 @@ from pymoo.util.ref_dirs import get_reference_directions
 
 from dspstudio.core.ccg import initialise
 from dspstudio.core.exact_fronts import SearchSeeds, search_seeds
+from dspstudio.core.front import pareto_local_search
 from dspstudio.core.local import polish
 from dspstudio.core.operators import (
     BreakJoinMutation,
@@ -291,7 +292,12 @@ class SearchResult:
     nondominated : (T_i, pop) bool, available and non-dominated in the searched objectives
     iter_best : (T_i, N) int, best sequence of each iteration; iter_best_F : (T_i, 4)
     iter_best_available : (T_i,) bool
-    best : (N,) int, best sequence overall; best_F : (4,); best_iteration : int
+    best : (N,) int, best sequence overall (of the front, when its local search found a better
+        one than every iteration's best); best_F : (4,); best_iteration : int
+    front_X : (n, N) int, the non-dominated available sequences of all final populations, grown
+        by Pareto local search (core/front.py); front_F : (n, 4)
+    front_evaluations : neighbours that local search evaluated; front_complete : whether it
+        explored every member's neighbourhoods within its budget
     """
 
     rates: np.ndarray
@@ -308,6 +314,10 @@ class SearchResult:
     best_F: np.ndarray
     best_available: bool
     best_iteration: int
+    front_X: np.ndarray
+    front_F: np.ndarray
+    front_evaluations: int
+    front_complete: bool
     seeds: SearchSeeds | None = None  # the exact sequences it started from, if any
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -637,6 +647,18 @@ def run_search(
     ibF = np.array([F[b] for F, b in zip(fF, bidx)])
     ibA = np.array([A[b] for A, b in zip(fA, bidx)])
     bi = best_index(ibF, ibA, obj)
+    best, best_F, best_A = ib[bi], ibF[bi], bool(ibA[bi])
+    if len(obj) > 1:  # a many-objective front: grown by Pareto local search
+        progress(total, total, "local search on the front")
+        front = pareto_local_search(inp, fX.reshape(-1, inp.n), fF.reshape(-1, 4),
+                                    fA.reshape(-1), settings)
+    else:  # one objective: the iterations' polished bests are its front
+        front = pareto_local_search(inp, ib, ibF, ibA, replace(settings, front_evaluations=0))
+    if len(front.X):
+        k = best_index(np.concatenate([best_F[None], front.F]),
+                       np.concatenate([[best_A], np.ones(len(front.F), dtype=bool)]), obj)
+        if k:  # the local search found a better plan than every iteration's best
+            best, best_F, best_A = front.X[k - 1], front.F[k - 1], True
     return SearchResult(
         np.array([r.rates for r in its]),
         np.array([r.obj_mean for r in its]),
@@ -648,10 +670,14 @@ def run_search(
         ib,
         ibF,
         ibA,
-        ib[bi],
-        ibF[bi],
-        bool(ibA[bi]),
+        best,
+        best_F,
+        best_A,
         bi,
+        front.X,
+        front.F,
+        front.evaluations,
+        front.complete,
         exact,
     )
 

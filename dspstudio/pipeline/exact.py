@@ -165,12 +165,12 @@ def with_seeds(ref: dict | None, seeds) -> dict | None:
     return {"optima": optima, "fronts": fronts, "source": source}
 
 
-def compare(ref: dict | None, best_F: np.ndarray, final_F: np.ndarray | None = None,
-            final_available: np.ndarray | None = None) -> dict | None:
+def compare(ref: dict | None, best_F: np.ndarray, front_F: np.ndarray | None = None
+            ) -> dict | None:
     """A searched plan against the exact reference: its gap per objective and, where an exact
-    front is known, how the search's final available sequences score against it.
+    front is known, how the search's front scores against it.
 
-    best_F : (4,); final_F : (..., 4) and final_available : (...) of the final populations
+    best_F : (4,); front_F : (n, 4) the objectives of the search's front (available sequences)
     """
     if ref is None:
         return None
@@ -180,10 +180,10 @@ def compare(ref: dict | None, best_F: np.ndarray, final_F: np.ndarray | None = N
                 for i, name in enumerate(OBJECTIVES) if name in ref["optima"]},
         "source": ref["source"],
     }
-    if final_F is None:
+    if front_F is None:
         return out
-    F = np.asarray(final_F).reshape(-1, 4)[np.asarray(final_available).reshape(-1)]
-    if len(F):  # the best of each objective anywhere in the final populations
+    F = np.asarray(front_F, dtype=float).reshape(-1, 4)
+    if len(F):  # the best of each objective anywhere on the front
         best = {name: float(F[:, i].min()) for i, name in enumerate(OBJECTIVES)}
         out["front_best"] = best
         out["front_gap"] = {name: best[name] - ref["optima"][name]

@@ -189,16 +189,19 @@ def plan(
         found_by=found_by,
         suggestions=suggestions,
         final_available_rate=float(res.final_available.mean()),
+        search_front={"points": len(res.front_X), "evaluations": int(res.front_evaluations),
+                      "complete": bool(res.front_complete),
+                      "budget": settings.front_evaluations},
     )
     summary["seeded"] = seeded_summary(res.seeds, settings)
     if summary["available"]:  # the gap to the exact optima, when they are known or cheap
 
         best_F = np.array(list(summary["objectives"].values()))
         ref = with_seeds(reference(store, ctx, compute=res.seeds is None), res.seeds)
-        summary["vs_exact"] = compare(ref, best_F, res.final_F, res.final_available)
+        summary["vs_exact"] = compare(ref, best_F, res.front_F)
     arrays = res.arrays()
     arrays["best"] = best
-    for key in ("final_X", "iter_best", "best"):
+    for key in ("final_X", "iter_best", "best", "front_X"):
         arrays[key] = inp.ids[arrays[key]]
     arrays["parts"] = inp.ids
     run_id = store.save_run(
@@ -302,26 +305,28 @@ def _shown_step(stored: dict) -> PlanStep:
                     why_human=stored.get("why_human"), robot_tool=stored.get("robot_tool"))
 
 
-EXACT_KEYS = ("vs_exact", "seeded", "optima", "optimal_sequences", "fronts", "front_sequences",
-              "fronts_seconds", "fronts_skipped", "states",
-              "state_layers")
+EXACT_KEYS = ("vs_exact", "seeded", "search_front", "optima", "optimal_sequences", "fronts",
+              "front_sequences", "fronts_seconds", "fronts_skipped", "states", "state_layers")
 PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
                 "exact_search", "found_by", "states", "compared")
 
 
 def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct non-dominated sequences of a plan run's final populations, best sum first
-    (the TUI's alternatives; `show_sequence` and `choose` check one of them).
+    """Distinct non-dominated sequences of a plan run (its front, grown by local search; of
+    runs stored before it, the final populations'), best sum first (the TUI's alternatives;
+    `show_sequence` and `choose` check one of them).
 
     returns X : (n, N) int part ids in removal order, F : (n, 4) float objectives
     """
     a = run.arrays
-    if "final_X" not in a or "nondominated" not in a:
+    if "front_X" in a and len(a["front_X"]):
+        X, F = a["front_X"], a["front_F"]
+    elif "final_X" in a and "nondominated" in a:
+        keep = a["nondominated"].reshape(-1)
+        X = a["final_X"].reshape(-1, a["final_X"].shape[-1])[keep]
+        F = a["final_F"].reshape(-1, 4)[keep]
+    else:
         return np.zeros((0, 0), dtype=np.int64), np.zeros((0, 4))
-    X = a["final_X"].reshape(-1, a["final_X"].shape[-1])
-    F = a["final_F"].reshape(-1, 4)
-    keep = a["nondominated"].reshape(-1)
-    X, F = X[keep], F[keep]
     X, first = np.unique(X, axis=0, return_index=True)
     F = F[first]
     order = np.lexsort((F[:, 3], F[:, 2], F[:, 1], F[:, 0], F.sum(1)))[:limit]

@@ -479,8 +479,15 @@ def test_exact_all_and_the_gap_of_the_search(cli, projects):
     # seeded with the exact optima, the final front holds each of them, even after 5 generations
     assert searched["seeded"]["used"] and searched["seeded"]["sequences"] >= 1
     assert searched["vs_exact"]["front_gap"] == pytest.approx(dict.fromkeys(gap, 0.0), abs=1e-12)
-    assert 0.0 < searched["vs_exact"]["fronts"]["depa"]["hypervolume_ratio"] <= 1.0 + 1e-9
+    # the search's front, grown by local search, is the exact four-objective front here
+    depa = searched["vs_exact"]["fronts"]["depa"]
+    assert depa["hypervolume_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert depa["found_points"] == depa["exact_points"] == searched["search_front"]["points"]
+    assert searched["search_front"]["complete"] and searched["search_front"]["evaluations"] > 0
     assert searched["vs_exact"]["fronts"]["dp"]["exact_points"] >= 1
+    said = cli("plan", "-p", "five", "--generations", "5", "--iterations", "1", "--population",
+               "12", "--front-evaluations", "10").output
+    assert "the search's front:" in said and "stopped at --front-evaluations 10" in said
     rows = json.loads(cli("experiment", "ablation", "-p", "five", "--generations", "3",
                           "--iterations", "1", "--population", "12", "--json").stdout)["methods"]
     assert all(r["gap"] is not None and min(r["gap"].values()) >= -1e-12 for r in rows)
@@ -505,6 +512,12 @@ def test_alternatives_are_the_distinct_non_dominated_sequences_best_sum_first():
     assert alternatives(run, limit=2)[0].tolist() == [[1, 3, 2], [2, 1, 3]]
     empty = Run(2, "plan", {}, {}, {}, "h", datetime.now())
     assert alternatives(empty, 5)[0].shape == (0, 0)
+    # a run with a front (grown by local search): its members, best sum first
+    front = Run(3, "plan", {}, {}, {"final_X": X, "final_F": F, "nondominated": keep,
+                                    "front_X": np.array([[2, 1, 3], [3, 1, 2]]),
+                                    "front_F": np.array([[0.1] * 4, [0.0, 0.0, 0.0, 0.05]])},
+                "h", datetime.now())
+    assert alternatives(front, 5)[0].tolist() == [[3, 1, 2], [2, 1, 3]]
 
 
 def test_a_population_that_cannot_fit_in_memory_is_refused_before_anything_runs(cli, projects):

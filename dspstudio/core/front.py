@@ -1,0 +1,108 @@
+"""Pareto local search on a search's front: the non-dominated sequences it ended with, grown by
+their segment-move neighbours until no neighbour is new to the front or a budget is spent.
+
+NSGA-III keeps a population of `population` sequences; a many-objective front can hold more
+points than that (292 on a generated 36-part product against a population of 100), and those
+between the reference directions are rarely met by mutation. Pareto local search (Paquete and
+Stuetzle) closes that gap: every sequence of the front has its neighbours evaluated (insertions
+first, then moves of two-part segments, reversed or not), a neighbour that no front member
+dominates joins the front and drops the members it dominates, and the search goes on from the
+new members. It is deterministic (sorted fronts, fixed move order: the run's seed decides the
+search, this adds no draws) and bounded by `settings.front_evaluations` sequences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from dspstudio.core.exact_fronts import nondominated
+from dspstudio.core.local import neighbours, segment_moves
+from dspstudio.core.plan_settings import PlanSettings
+from dspstudio.core.sequence import PlanInput, evaluate
+
+LEVELS = (1, 2)  # the longest moved segment of each neighbourhood, explored in this order
+_BATCH = 200_000  # neighbours evaluated (and merged into the front) at a time
+
+
+@dataclass
+class Front:
+    """The non-dominated available sequences found: X (n, N) int in PlanInput order, F (n, 4)
+    their objectives (non-dominated in the searched ones, each value once), sorted by F."""
+
+    X: np.ndarray
+    F: np.ndarray
+    evaluations: int  # neighbours evaluated by the local search
+    complete: bool  # every member's neighbourhoods were explored within the budget
+
+
+@lru_cache(maxsize=16)
+def level_moves(L: int, level: int) -> np.ndarray:
+    """The position permutations of neighbourhood `level` over L genes: the segment moves of
+    length up to `level` that no lower level holds."""
+    P = segment_moves(L, level)
+    if level == LEVELS[0]:
+        return P
+    lower = {row.tobytes() for row in segment_moves(L, level - 1)}
+    return P[[row.tobytes() not in lower for row in P]]
+
+
+def front_of(X: np.ndarray, F: np.ndarray, obj: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of (X, F) non-dominated in the objectives `obj`, equal objective rows once,
+    sorted by F then X (a fixed order whatever order they came in)."""
+    if not len(X):
+        return X, F
+    order = np.lexsort([*(X[:, j] for j in range(X.shape[1] - 1, -1, -1)),
+                        *(F[:, j] for j in range(3, -1, -1))])
+    X, F = X[order], F[order]  # of equal rows the first (least X) is the one kept
+    keep = np.sort(nondominated(np.zeros(len(F), dtype=np.int64), np.round(F[:, obj], 12)))
+    return X[keep], F[keep]
+
+
+def _dominated_by(A: np.ndarray, B: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """(len(B),) bool: rows of B weakly dominated by some row of A (all minimised)."""
+    out = np.zeros(len(B), dtype=bool)
+    for a in range(0, len(B), chunk):
+        b = B[a : a + chunk]
+        out[a : a + chunk] = (A[None, :, :] <= b[:, None, :] + 1e-12).all(2).any(1)
+    return out
+
+
+def pareto_local_search(
+    inp: PlanInput, X: np.ndarray, F: np.ndarray, available: np.ndarray,
+    settings: PlanSettings,
+) -> Front:
+    """The front of the available rows of X (n, N) with objectives F (n, 4), grown by Pareto
+    local search within `settings.front_evaluations` neighbours (0: the front as it is)."""
+    obj = settings.objective_indices()
+    X, F = front_of(np.asarray(X, dtype=np.int64)[available], np.asarray(F)[available], obj)
+    budget, spent = settings.front_evaluations, 0
+    explored: list[set[bytes]] = [set() for _ in LEVELS]
+    L = inp.n - 1
+    while len(X):
+        # the lowest neighbourhood with members not explored in it yet
+        todos = [[i for i in range(len(X)) if X[i].tobytes() not in done] for done in explored]
+        at = next((k for k, todo in enumerate(todos) if todo), None)
+        if at is None:
+            return Front(X, F, spent, True)  # every neighbourhood of every member explored
+        todo, done, P = todos[at], explored[at], level_moves(L, LEVELS[at])
+        if not len(P):
+            done.update(X[i].tobytes() for i in todo)
+            continue
+        per_batch = max(1, _BATCH // len(P))
+        for a in range(0, len(todo), per_batch):
+            take = todo[a : a + per_batch][: max(0, (budget - spent) // len(P))]
+            if not take:
+                return Front(X, F, spent, False)
+            Y = np.unique(np.concatenate([neighbours(X[i], P) for i in take]), axis=0)
+            done.update(X[i].tobytes() for i in take)
+            spent += len(take) * len(P)
+            ev = evaluate(inp, Y, settings)
+            Y, YF = Y[ev.available], ev.F[ev.available]
+            new = ~_dominated_by(F[:, obj], YF[:, obj])
+            if new.any():
+                X, F = front_of(np.concatenate([X, Y[new]]), np.concatenate([F, YF[new]]), obj)
+                break  # the front changed: its unexplored members are listed again
+    return Front(X, F, spent, True)
