@@ -23,13 +23,29 @@ BEFORE = "4030271"  # the last commit before the box hierarchy of the narrow pha
 
 
 def module_at(rev: str, name: str = "relations_before"):
-    """dspstudio/core/relations.py as it was at git revision `rev`, imported as `name`."""
-    text = subprocess.run(
-        ["git", "-C", str(ROOT), "show", f"{rev}:dspstudio/core/relations.py"],
-        capture_output=True, text=True, check=True,
-    ).stdout
-    path = Path(tempfile.mkdtemp()) / f"{name}.py"
-    path.write_text(text)
+    """The relation code as it was at git revision `rev`, imported as `name`: the module
+    dspstudio/core/relations.py of revisions before it was split, else the package
+    dspstudio/core/relations/ (its modules' imports of each other pointed at `name`)."""
+    def show(path: str) -> str:
+        return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"],
+                              capture_output=True, text=True, check=True).stdout
+
+    folder = Path(tempfile.mkdtemp())
+    listing = subprocess.run(
+        ["git", "-C", str(ROOT), "ls-tree", "--name-only", f"{rev}:dspstudio/core/relations"],
+        capture_output=True, text=True,
+    )
+    if listing.returncode:  # one module
+        path = folder / f"{name}.py"
+        path.write_text(show("dspstudio/core/relations.py"))
+    else:  # a package of topic modules
+        (folder / name).mkdir()
+        for file in listing.stdout.split():
+            text = show(f"dspstudio/core/relations/{file}")
+            (folder / name / file).write_text(text.replace("dspstudio.core.relations.",
+                                                           f"{name}."))
+        path = folder / name / "__init__.py"
+        sys.path.insert(0, str(folder))
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
