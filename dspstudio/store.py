@@ -1213,9 +1213,11 @@ class Store:
             if row is not None:
                 s.delete(row)
 
-    def is_stale(self, result: Result | Run) -> bool:
+    def is_stale(self, result) -> bool:
         """True when what `result` was computed from changed since: geometry and labels for an
-        analysis result, and also tool and matrix overrides for a run (`plan_hash`)."""
+        analysis result, and also tool and matrix overrides for a run (`plan_hash`). `result`:
+        a Result or a Run, or a typed reading of one (pipeline/results.py: its `stored`)."""
+        result = getattr(result, "stored", result)
         current = self.plan_hash() if isinstance(result, Run) else self.assembly_hash()
         return result.input_hash != current
 

@@ -26,6 +26,7 @@ from dspstudio.errors import DspError
 
 if TYPE_CHECKING:
     from dspstudio.core.plan import Plan
+    from dspstudio.pipeline.results import PlanRun
 
 experiment_app = typer.Typer(
     help="The paper's experiments: initialisers and ablations.", no_args_is_help=True
@@ -53,12 +54,12 @@ def _settings(generations, iterations, population, seed, init, algorithm, object
     )
 
 
-def _print_exact(s: dict) -> None:
+def _print_exact(run: PlanRun) -> None:
     """The exact optima and fronts of an exact run, or a search's gap to them."""
-    if s.get("exact") and s.get("objective") == "all":
+    if run.exact and run.objective == "all":
         console.print("exact optima: " + "  ".join(
-            f"{k[:4]} {v:.4f}" for k, v in s["optima"].items() if v is not None), highlight=False)
-        for key, pts in (s.get("fronts") or {}).items():
+            f"{k[:4]} {v:.4f}" for k, v in run.optima.items()), highlight=False)
+        for key, pts in run.fronts.items():
             if len(key) > 2:
                 console.print(f"exact Pareto front of all four objectives ({key}): {len(pts)} "
                               "points (`--json`: each with its sequence)", highlight=False)
@@ -66,24 +67,23 @@ def _print_exact(s: dict) -> None:
             console.print(f"exact Pareto front {key}: {len(pts)} points "
                           + " ".join(f"({x:.3f}, {y:.3f})" for x, y in pts[:8])
                           + (" ..." if len(pts) > 8 else ""), highlight=False)
-        for pair, why in (s.get("fronts_skipped") or {}).items():
+        for pair, why in run.fronts_skipped.items():
             console.print(f"exact Pareto front {pair} skipped: {why}", highlight=False)
-        if s.get("fronts"):
-            console.print(f"exact Pareto fronts in {s.get('fronts_seconds', 0.0):.1f} s",
-                          highlight=False)
-    seeded = s.get("seeded") or {}
+        if run.fronts:
+            console.print(f"exact Pareto fronts in {run.fronts_seconds:.1f} s", highlight=False)
+    seeded = run.seeded
     if seeded.get("used"):
         console.print(f"the search started from {seeded['sequences']} exact sequences (each "
                       "objective's optimum and the pairwise Pareto fronts, over "
                       f"{seeded['states']:,} reachable removal states, {seeded['seconds']:.1f} s)",
                       highlight=False)
-    front = s.get("search_front") or {}
+    front = run.search_front
     if front.get("evaluations"):
         console.print(
             f"the search's front: {front['points']} sequences, grown by local search over "
             f"{front['evaluations']:,} neighbours" + ("" if front["complete"] else
             f" (stopped at --front-evaluations {front['budget']:,})"), highlight=False)
-    v = s.get("vs_exact")
+    v = run.vs_exact
     if v:
         console.print("gap to the exact optimum: " + "  ".join(
             f"{k[:4]} {g:+.4f}" for k, g in v["gap"].items()) + f" ({v['source']})",
@@ -181,7 +181,7 @@ def plan_cmd(
                 )
             else:
                 outcome = ops.plan(store, settings, progress)
-        shown = ops.show(store, outcome.run_id) if "sequence" in outcome.summary else None
+        shown = ops.show(store, outcome.run_id) if outcome.run.has_plan else None
         result = shown.to_json() if shown is not None else None
     if json:
         echo_json(
@@ -190,16 +190,15 @@ def plan_cmd(
         )
     elif shown is not None:
         console.print(plan_table(shown))
-        s = outcome.summary
-        extra = f"exact optimum {s['optimum']:.4f} " if s.get("optimum") is not None else ""
-        if s.get("exact"):
-            extra += f"over {s['states']:,} reachable removal states "
-        _print_exact(s)
-        if s.get("partial"):
-            extra = (f"{len(s['sequence'])} removals ({s.get('found_by')}, {s.get('states')} "
-                     "removal states) ")
+        run = outcome.run
+        extra = f"exact optimum {run.optimum:.4f} " if run.optimum is not None else ""
+        if run.exact:
+            extra += f"over {run.states:,} reachable removal states "
+        _print_exact(run)
+        if run.partial:
+            extra = f"{len(run.sequence)} removals ({run.found_by}, {run.states} removal states) "
         console.print(
-            f"run {outcome.run_id} stored; {extra}{s.get('seconds', 0.0):.1f} s", highlight=False
+            f"run {outcome.run_id} stored; {extra}{run.seconds or 0.0:.1f} s", highlight=False
         )
         if result.get("robot_simulated") is False and any(
                 st["agent"] == "robot" for st in result["steps"][:-1]):

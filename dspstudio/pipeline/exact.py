@@ -13,13 +13,13 @@ from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSetting
 from dspstudio.core.sequence import evaluate
 from dspstudio.errors import DspError
 from dspstudio.pipeline.plan_input import (
-    PLAN_KIND,
     PlanOutcome,
     load_plan_input,
     lock_explanation,
     locked_parts,
     plan_summary,
 )
+from dspstudio.pipeline.results import PlanRun, plan_runs
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
 
@@ -86,9 +86,7 @@ def plan_exact(
             ]
         )
         summary = {"available": False, "explanation": explanation, **common}
-        run_id = store.save_run(
-            PLAN_KIND, run_settings, summary, {"parts": inp.ids}, ctx.input_hash
-        )
+        run_id = PlanRun.save(store, run_settings, summary, {"parts": inp.ids}, ctx.input_hash)
         return PlanOutcome(run_id, False, explanation, summary)
     # the plan shown: the optimal sequence of least objective sum among those found
     seqs = np.stack([r.sequence for r in found.values()])
@@ -108,10 +106,8 @@ def plan_exact(
         explanation=[],
         searched=False,
     )
-    run_id = store.save_run(
-        PLAN_KIND, run_settings, summary, {"parts": inp.ids, "best": inp.ids[best]},
-        ctx.input_hash,
-    )
+    run_id = PlanRun.save(store, run_settings, summary,
+                          {"parts": inp.ids, "best": inp.ids[best]}, ctx.input_hash)
     return PlanOutcome(run_id, True, [], summary)
 
 
@@ -124,17 +120,14 @@ def reference(store: Store, ctx, compute: bool = True) -> dict | None:
     optima: dict[str, float] = {}
     fronts: dict[str, list] = {}
     source = None
-    for run in store.list_runs("plan"):
-        s = run.summary
-        if not run.settings.get("exact") or run.input_hash != ctx.input_hash:
+    for run in plan_runs(store):
+        if not run.exact or run.input_hash != ctx.input_hash or not run.available:
             continue
-        if not s.get("available"):
-            continue
-        if s.get("optima"):
-            optima.update({k: v for k, v in s["optima"].items() if v is not None})
-            fronts.update(s.get("fronts") or {})
-        elif s.get("optimum") is not None and s.get("objective") in OBJECTIVE_KEYS:
-            optima[OBJECTIVES[OBJECTIVE_KEYS[s["objective"]]]] = s["optimum"]
+        if run.optima:
+            optima.update(run.optima)
+            fronts.update(run.fronts)
+        elif run.optimum is not None and run.objective in OBJECTIVE_KEYS:
+            optima[OBJECTIVES[OBJECTIVE_KEYS[run.objective]]] = run.optimum
         source = f"exact run {run.id}"
     if len(optima) < 4 and compute:
         inp = ctx.inp

@@ -5,6 +5,7 @@ why parts are locked, why a step is human, a sequence's summary."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from datetime import datetime
 
 import numpy as np
 
@@ -31,11 +32,9 @@ from dspstudio.pipeline.readers import (
     stored_joints,
     with_overrides,
 )
-from dspstudio.pipeline.results import MOTION_KIND, RelationsResult, motion_of
+from dspstudio.pipeline.results import MOTION_KIND, PLAN_KIND, PlanRun, RelationsResult, motion_of
 from dspstudio.pipeline.tools import changed_tools, load_tools
-from dspstudio.store import Store
-
-PLAN_KIND = "plan"
+from dspstudio.store import Run, Store
 
 
 @dataclass
@@ -310,6 +309,11 @@ class PlanOutcome:
     available: bool
     explanation: list[str]
     summary: dict
+
+    @property
+    def run(self) -> PlanRun:
+        """The stored run's summary, read through PlanRun (without reading the store again)."""
+        return PlanRun(Run(self.run_id, PLAN_KIND, {}, self.summary, {}, "", datetime.now()))
 
 
 def explain_steps(summary: dict) -> list[str]:

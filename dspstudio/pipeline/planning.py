@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import fields, replace
+from dataclasses import fields
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,7 +17,6 @@ from dspstudio.pipeline.analysis import analyze, settings_from_dict
 from dspstudio.pipeline.exact import compare, method_gaps, reference, with_seeds
 from dspstudio.pipeline.exact import plan_exact as run_exact
 from dspstudio.pipeline.plan_input import (
-    PLAN_KIND,
     PlanOutcome,
     explain_steps,
     load_plan_input,
@@ -28,7 +27,7 @@ from dspstudio.pipeline.plan_input import (
     plan_summary,
 )
 from dspstudio.pipeline.readers import load_relations, stale_stages
-from dspstudio.pipeline.results import MOTION_KIND, motion_of
+from dspstudio.pipeline.results import MOTION_KIND, PLAN_KIND, PlanRun, motion_of
 from dspstudio.pipeline.suggest import SuggestionView, suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Run, Store
@@ -145,8 +144,8 @@ def plan(
             suggestions=[v.as_dict() for v in views], proven=True,
         )
         ids = inp.ids
-        run_id = store.save_run(
-            PLAN_KIND,
+        run_id = PlanRun.save(
+            store,
             {**settings.as_dict(), "exact": False},
             summary,
             {"parts": ids, "best": ids[seq]},
@@ -204,9 +203,8 @@ def plan(
     for key in ("final_X", "iter_best", "best", "front_X"):
         arrays[key] = inp.ids[arrays[key]]
     arrays["parts"] = inp.ids
-    run_id = store.save_run(
-        PLAN_KIND, {**settings.as_dict(), "exact": False}, summary, arrays, ctx.input_hash
-    )
+    run_id = PlanRun.save(store, {**settings.as_dict(), "exact": False}, summary, arrays,
+                          ctx.input_hash)
     return PlanOutcome(run_id, summary["available"], explanation, summary)
 
 
@@ -239,41 +237,32 @@ def plan_exact(
 
 def show(store: Store, run_id: int | None = None) -> Plan:
     """The best plan of a run (the latest by default); its JSON is `dspstudio show --json`."""
-    run = store.load_run(run_id, kind=PLAN_KIND)
-    if run.kind != PLAN_KIND:
-        raise DspError(
-            f"run {run.id} is a {run.kind} run, not a plan; list plans with "
-            f"`dspstudio runs -p {store.name}`"
-        )
-    s = run.summary
-    if "sequence" not in s:
-        raise DspError(f"run {run.id} found no sequence: " + " ".join(s.get("explanation", [])))
-    extra = {k: s[k] for k in EXACT_KEYS if s.get(k) is not None}  # exact runs: the optima and
-    # fronts; searches: their gap to them
-    if s.get("partial"):  # a selective plan: the targets it frees and the parts left assembled
-        extra.update({k: s[k] for k in PARTIAL_KEYS if k in s})
+    run = PlanRun.load(store, run_id)
+    if not run.has_plan:
+        raise DspError(f"run {run.id} found no sequence: " + " ".join(run.explanation))
+    extra = run.extra()
     extra["revision"] = run.revision  # the product revision it was planned on
     change = store.revision_change(run.revision)
     if change is not None:  # an earlier revision: its steps keep the names planned with
         extra["revision_change"] = change.as_dict()
     plan = Plan(
         run=run.id,
-        sequence=s["sequence"],
-        names=s["names"],
-        objectives=s["objectives"],
-        available=s["available"],
-        feasible=s["feasible"],
-        stable=s["stable"],
-        steps=[_shown_step(st) for st in s["steps"]],
-        explanation=s.get("explanation", []),
-        stale=store.is_stale(run),
-        exact=bool(run.settings.get("exact", False)),
-        robot_simulated=s.get("robot_simulated"),  # None: a run from before it was kept
+        sequence=run.sequence,
+        names=run.names,
+        objectives=run.objectives,
+        available=run.available,
+        feasible=run.feasible,
+        stable=run.stable,
+        steps=[_shown_step(st) for st in run.steps],
+        explanation=run.explanation,
+        stale=store.is_stale(run.stored),
+        exact=run.exact,
+        robot_simulated=run.robot_simulated,
         # an alternative chosen as the plan (`choose`): the search's best sequence, else None
-        search_best=(s.get("search_best") or {}).get("sequence"),
+        search_best=run.search_best,
         extra=extra,
     )
-    _add_motions(store, run, plan)
+    _add_motions(store, run.steps, plan.stale, plan)
     _add_times(store, plan)
     return plan
 
@@ -305,12 +294,6 @@ def _shown_step(stored: dict) -> PlanStep:
                     why_human=stored.get("why_human"), robot_tool=stored.get("robot_tool"))
 
 
-EXACT_KEYS = ("vs_exact", "seeded", "search_front", "optima", "optimal_sequences", "fronts",
-              "front_sequences", "fronts_seconds", "fronts_skipped", "states", "state_layers")
-PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
-                "exact_search", "found_by", "states", "compared")
-
-
 def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
     """Distinct non-dominated sequences of a plan run (its front, grown by local search; of
     runs stored before it, the final populations'), best sum first (the TUI's alternatives;
@@ -336,7 +319,7 @@ def alternatives(run: Run, limit: int) -> tuple[np.ndarray, np.ndarray]:
 def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     """Another sequence of a plan run (one of its alternatives) as the JSON of `show`: checked
     step by step on the store's present matrices, with its robot motions."""
-    run = store.load_run(run_id, kind=PLAN_KIND)
+    run = PlanRun.load(store, run_id)
     refuse_earlier_revision(store, run, "its alternatives checked on the present parts")
     known = {f.name for f in fields(PlanSettings)}
     settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
@@ -347,11 +330,11 @@ def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan
                                    "stable", "robot_simulated")},
         steps=[_shown_step(st) for st in checked["steps"]],
         explanation=[] if checked["available"] else explain_steps(checked),
-        stale=store.is_stale(run),
+        stale=store.is_stale(run.stored),
         exact=False,
         alternative=True,
     )  # fmt: skip
-    _add_motions(store, replace(run, summary={"steps": checked["steps"]}), plan)
+    _add_motions(store, checked["steps"], plan.stale, plan)
     return plan
 
 
@@ -366,15 +349,15 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     Returns the plan as `show` gives it. A stale run is refused: its alternatives were scored
     on matrices that changed since.
     """
-    run = store.load_run(run_id, kind=PLAN_KIND)
-    if run.kind != PLAN_KIND or "sequence" not in run.summary:
+    run = PlanRun.load(store, run_id)
+    if not run.has_plan:
         raise DspError(f"run {run.id} has no plan to replace")
     refuse_earlier_revision(store, run, "given another chosen sequence")
-    if store.is_stale(run):
+    if store.is_stale(run.stored):
         raise DspError(f"run {run.id} is stale; plan again before choosing one of its sequences")
     known = {f.name for f in fields(PlanSettings)}
     settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})
-    summary = dict(run.summary)
+    summary = dict(run.summary)  # rewritten: the chosen plan's keys, the search's best kept
     best = summary.pop("search_best", None) or {k: summary[k] for k in CHOSEN_KEYS
                                                  if k in summary}  # fmt: skip
     if [int(i) for i in part_ids] == best["sequence"]:
@@ -384,11 +367,11 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
         summary.update({k: checked[k] for k in CHOSEN_KEYS if k in checked})
         summary["explanation"] = [] if checked["available"] else explain_steps(checked)
         summary["search_best"] = best
-    store.set_run_summary(run.id, summary)
+    store.set_run_summary(run.id, PlanRun.check_keys(summary))
     return show(store, run.id)
 
 
-def refuse_earlier_revision(store: Store, run: Run, what: str) -> None:
+def refuse_earlier_revision(store: Store, run: Run | PlanRun, what: str) -> None:
     """DspError for a run planned on an earlier revision of the product: its part ids name the
     parts of that revision, so nothing but reading it (`show`) makes sense any more."""
     change = store.revision_change(run.revision)
@@ -402,8 +385,9 @@ def refuse_earlier_revision(store: Store, run: Run, what: str) -> None:
     )
 
 
-def _add_motions(store: Store, run, plan: Plan) -> None:
-    """Contact, slot and trajectory per robot step, when the run used motion data still stored;
+def _add_motions(store: Store, stored_steps: list[dict], stale: bool, plan: Plan) -> None:
+    """Contact, slot and trajectory per robot step, when the plan's steps (as stored) used
+    motion data still stored and the plan is not stale;
     the tool change before each robot step whose tool differs from the previous robot step's,
     timed from the stored paths to the rack, and then the plan's robot time: `robot_seconds`
     (every robot trajectory and tool change) and `tool_change_seconds` in its JSON."""
@@ -413,11 +397,11 @@ def _add_motions(store: Store, run, plan: Plan) -> None:
     changes = tool_changes(plan.steps)
     for i, (old, new) in changes.items():
         plan.steps[i].tool_change = {"from": old, "to": new, "seconds": None}
-    steps = [st for st in run.summary["steps"] if "motion" in st]
+    steps = [st for st in stored_steps if "motion" in st]
     if not steps:
         return
     m = motion_of(store.load_result(MOTION_KIND))
-    if m is None or m.input_hash != store.assembly_hash() or store.is_stale(run):
+    if m is None or m.input_hash != store.assembly_hash() or stale:
         return
     joints = m.joint_names
     by_part = {st["part"]: st["motion"] for st in steps}
@@ -442,7 +426,7 @@ def runs(store: Store) -> list[dict]:
     """Every stored run, oldest first, in short."""
     out = []
     for r in store.list_runs():
-        s = r.summary
+        p = PlanRun(r) if r.kind == PLAN_KIND else None  # the other kinds: experiments
         out.append(
             {
                 "run": r.id,
@@ -451,9 +435,9 @@ def runs(store: Store) -> list[dict]:
                 "stale": store.is_stale(r),
                 "revision": r.revision,  # the product revision it was planned on
                 "settings": r.settings,
-                "available": s.get("available"),
-                "objectives": s.get("objectives"),
-                "seconds": s.get("seconds"),
+                "available": p.available if p is not None else None,
+                "objectives": (p.objectives or None) if p is not None else None,
+                "seconds": p.seconds if p is not None else None,
             }
         )
     return out

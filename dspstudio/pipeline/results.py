@@ -16,7 +16,7 @@ import numpy as np
 
 from dspstudio.core.relations import DIRECTIONS, MOVES
 from dspstudio.errors import DspError
-from dspstudio.store import Result, Store
+from dspstudio.store import Result, Run, Store
 
 RELATIONS_KIND = "relations"
 MOTION_KIND = "motion"
@@ -288,3 +288,237 @@ def relations_of(result: Result | None) -> RelationsResult | None:
 
 def motion_of(result: Result | None) -> MotionResult | None:
     return None if result is None else MotionResult(result)
+
+
+PLAN_KIND = "plan"
+
+
+@dataclass(frozen=True)
+class PlanRun:
+    """A stored plan run (`plan`, `plan --exact`, a selective plan, `choose`): its summary's
+    keys in one place, read through typed properties; `save` refuses a key it does not know.
+
+    A search's summary: the best plan (sequence, names, objectives, the three checks, steps,
+    explanation) and how it was found; an exact run's: the optima and fronts; a selective
+    plan's: the targets it frees and the parts it leaves. Arrays: the final populations and
+    the front of a search (part ids), its statistics, `best`, `parts`.
+    """
+
+    stored: Run
+
+    KIND = PLAN_KIND
+    PLAN_KEYS = ("sequence", "names", "objectives", "available", "feasible", "stable", "steps",
+                 "robot_simulated", "explanation")
+    SEARCH_KEYS = ("seconds", "algorithm", "best_iteration", "searched", "found_by",
+                   "suggestions", "final_available_rate", "search_front", "seeded", "vs_exact",
+                   "locked", "proven", "unlock", "search_best")
+    # exact runs: their optima and fronts; a search: its gap to them
+    EXACT_KEYS = ("vs_exact", "seeded", "search_front", "optima", "optimal_sequences", "fronts",
+                  "front_sequences", "fronts_seconds", "fronts_skipped", "states",
+                  "state_layers")
+    EXACT_RUN_KEYS = ("exact", "objective", "optimum", "states_seconds")
+    # a selective plan: the targets it frees and the parts left assembled
+    PARTIAL_KEYS = ("partial", "targets", "target_names", "not_freed", "left", "left_names",
+                    "exact_search", "found_by", "states", "compared")
+    SUMMARY_KEYS = tuple(dict.fromkeys(PLAN_KEYS + SEARCH_KEYS + EXACT_KEYS + EXACT_RUN_KEYS
+                                       + PARTIAL_KEYS))
+
+    @classmethod
+    def check_keys(cls, summary: dict) -> dict:
+        """The summary, after checking that the class knows each of its keys (a programming
+        error otherwise)."""
+        unknown = sorted(set(summary) - set(cls.SUMMARY_KEYS))
+        if unknown:
+            raise ValueError(f"unknown plan run keys {unknown}: add them to PlanRun")
+        return summary
+
+    @classmethod
+    def save(cls, store: Store, settings: dict, summary: dict, arrays: dict[str, np.ndarray],
+             input_hash: str) -> int:
+        """Store a plan run; returns its id."""
+        return store.save_run(cls.KIND, settings, cls.check_keys(summary), arrays, input_hash)
+
+    @classmethod
+    def load(cls, store: Store, run_id: int | None = None) -> PlanRun:
+        """A plan run (the latest by default); DspError naming the kind of another run."""
+        run = store.load_run(run_id, kind=cls.KIND)
+        if run.kind != cls.KIND:
+            raise DspError(
+                f"run {run.id} is a {run.kind} run, not a plan; list plans with "
+                f"`dspstudio runs -p {store.name}`"
+            )
+        return cls(run)
+
+    @property
+    def id(self) -> int:
+        return self.stored.id
+
+    @property
+    def settings(self) -> dict:
+        return self.stored.settings
+
+    @property
+    def summary(self) -> dict:
+        """The stored summary as it is: for JSON output and for `choose` to rewrite."""
+        return self.stored.summary
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        return self.stored.arrays
+
+    @property
+    def revision(self) -> int:
+        return self.stored.revision
+
+    @property
+    def created(self) -> datetime:
+        return self.stored.created
+
+    @property
+    def input_hash(self) -> str:
+        return self.stored.input_hash
+
+    @property
+    def has_plan(self) -> bool:
+        """Whether the run found a sequence (a locked product's run stores an attempt too)."""
+        return "sequence" in self.stored.summary
+
+    @property
+    def sequence(self) -> list[int]:
+        """Part ids in removal order, root last (empty when the run found none)."""
+        return list(self.stored.summary.get("sequence", []))
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.stored.summary.get("names", []))
+
+    @property
+    def objectives(self) -> dict[str, float]:
+        return dict(self.stored.summary.get("objectives") or {})
+
+    @property
+    def available(self) -> bool:
+        return bool(self.stored.summary.get("available", False))
+
+    @property
+    def feasible(self) -> bool:
+        return bool(self.stored.summary.get("feasible", False))
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.stored.summary.get("stable", False))
+
+    @property
+    def steps(self) -> list[dict]:
+        """Each step as stored (`PlanStep.to_json`)."""
+        return list(self.stored.summary.get("steps") or [])
+
+    @property
+    def explanation(self) -> list[str]:
+        return list(self.stored.summary.get("explanation") or [])
+
+    @property
+    def robot_simulated(self) -> bool | None:
+        """False: planned from the matrices alone; None: a run from before it was kept."""
+        return self.stored.summary.get("robot_simulated")
+
+    @property
+    def proven(self) -> bool:
+        """Every reachable removal state was tried: no order exists, no search helps."""
+        return bool(self.stored.summary.get("proven", False))
+
+    @property
+    def seconds(self) -> float | None:
+        s = self.stored.summary.get("seconds")
+        return None if s is None else float(s)
+
+    @property
+    def best_iteration(self) -> int:
+        return int(self.stored.summary.get("best_iteration", 0))
+
+    @property
+    def exact(self) -> bool:
+        """Made by `plan --exact` (said by its settings and by its summary)."""
+        return bool(self.stored.settings.get("exact", self.stored.summary.get("exact", False)))
+
+    @property
+    def states(self) -> int | None:
+        """Reachable removal states an exact run or a selective plan went through."""
+        return self.stored.summary.get("states")
+
+    @property
+    def found_by(self) -> str | None:
+        """How the plan was found when the search alone did not (a walk, DP, a selective
+        plan's method)."""
+        return self.stored.summary.get("found_by")
+
+    @property
+    def fronts_skipped(self) -> dict[str, str]:
+        """Pairs of objectives whose exact front was not computed, and why."""
+        return dict(self.stored.summary.get("fronts_skipped") or {})
+
+    @property
+    def fronts_seconds(self) -> float:
+        return float(self.stored.summary.get("fronts_seconds", 0.0))
+
+    @property
+    def seeded(self) -> dict:
+        """How the search started from exact sequences: used, sequences, states, seconds."""
+        return dict(self.stored.summary.get("seeded") or {})
+
+    @property
+    def search_front(self) -> dict:
+        """The search's front: points, evaluations of its local search, complete, budget."""
+        return dict(self.stored.summary.get("search_front") or {})
+
+    @property
+    def vs_exact(self) -> dict | None:
+        """A search against the exact optima: gap, front_best, front_gap, fronts, source."""
+        return self.stored.summary.get("vs_exact")
+
+    @property
+    def partial(self) -> bool:
+        return bool(self.stored.summary.get("partial", False))
+
+    @property
+    def target_names(self) -> list[str]:
+        return list(self.stored.summary.get("target_names") or [])
+
+    @property
+    def search_best(self) -> list[int] | None:
+        """The search's own best sequence where an alternative was chosen as the plan."""
+        return (self.stored.summary.get("search_best") or {}).get("sequence")
+
+    @property
+    def optima(self) -> dict[str, float]:
+        """An exact run's optimum of each objective it computed (`--objective all`)."""
+        return {k: v for k, v in (self.stored.summary.get("optima") or {}).items()
+                if v is not None}
+
+    @property
+    def fronts(self) -> dict[str, list]:
+        """An exact run's Pareto fronts: objective letters -> points."""
+        return dict(self.stored.summary.get("fronts") or {})
+
+    @property
+    def objective(self) -> str | None:
+        """The one objective (a letter) an exact run optimised, else None."""
+        return self.stored.summary.get("objective")
+
+    @property
+    def optimum(self) -> float | None:
+        return self.stored.summary.get("optimum")
+
+    def extra(self) -> dict:
+        """The keys an exact run, a search's comparison with it or a selective plan add to the
+        plan's JSON, where the run has them."""
+        s = self.stored.summary
+        out = {k: s[k] for k in self.EXACT_KEYS if s.get(k) is not None}
+        if self.partial:
+            out.update({k: s[k] for k in self.PARTIAL_KEYS if k in s})
+        return out
+
+
+def plan_runs(store: Store) -> list[PlanRun]:
+    """The product's plan runs, oldest first, without their arrays."""
+    return [PlanRun(r) for r in store.list_runs(PLAN_KIND)]

@@ -16,7 +16,7 @@ from dspstudio.core.joints import JointSettings
 from dspstudio.core.relations import PartGeometry, RelationSettings
 from dspstudio.core.revision import Previous
 from dspstudio.core.threads import ThreadSettings
-from dspstudio.pipeline.results import RELATIONS_KIND, RelationsResult, relations_of
+from dspstudio.pipeline.results import RELATIONS_KIND, RelationsResult, plan_runs, relations_of
 from dspstudio.store import Store
 
 REVISION_KIND = "revision"  # the relations of the revision before the last re-import
@@ -205,23 +205,23 @@ def diff(store: Store) -> dict:
 def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
     """How the latest plan changes: the steps on parts changed or removed, whether it still
     holds on the present matrices."""
-    runs = store.list_runs(kind="plan")
+    runs = plan_runs(store)
     if not runs:
         return {"run": None, "lines": ["no plan yet"]}
-    run = next((x for x in reversed(runs) if "sequence" in x.summary), runs[-1])
-    names = run.summary.get("names", [])
+    run = next((x for x in reversed(runs) if x.has_plan), runs[-1])
+    names = run.names
     hit = [n for n in names if n in touched]
     flags = ([f"planned on revision {run.revision}"] if run.revision != store.revision() else [])
-    flags += ["stale"] if store.is_stale(run) else []
+    flags += ["stale"] if store.is_stale(run.stored) else []
     lines = [f"latest plan: run {run.id}" + (f" ({', '.join(flags)})" if flags else "")]
     if hit:
         lines.append(f"  its steps on changed or removed parts: {', '.join(hit)}")
     if added:
         lines.append("  new parts are in no step of it")
-    if hit or added or store.is_stale(run):
+    if hit or added or store.is_stale(run.stored):
         lines.append(f"  analyse and plan again: `dspstudio analyze -p {store.name}`, then "
                      f"`dspstudio plan -p {store.name}`")
     else:
         lines.append("  it is unaffected")
     return {"run": run.id, "revision": run.revision, "steps_touched": hit,
-            "stale": store.is_stale(run), "lines": lines}
+            "stale": store.is_stale(run.stored), "lines": lines}

@@ -16,7 +16,6 @@ from dspstudio.core.selective import (
 from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
 from dspstudio.pipeline.plan_input import (
-    PLAN_KIND,
     PlanContext,
     PlanOutcome,
     load_plan_input,
@@ -27,6 +26,7 @@ from dspstudio.pipeline.plan_input import (
 )
 from dspstudio.pipeline.planning import check_search_memory
 from dspstudio.pipeline.product import select_parts
+from dspstudio.pipeline.results import PlanRun
 from dspstudio.pipeline.suggest import suggestions_for, unlock_lines
 from dspstudio.progress import Progress, null_progress
 from dspstudio.store import Store
@@ -136,13 +136,13 @@ def plan_selective(
                    "targets": run_settings["targets"],
                    "target_names": [inp.names[k] for k in chosen],
                    "not_freed": [int(inp.ids[k]) for k in res.never], **info}
-        run_id = store.save_run(PLAN_KIND, run_settings, summary, {"parts": inp.ids},
-                                ctx.input_hash)
+        run_id = PlanRun.save(store, run_settings, summary, {"parts": inp.ids},
+                              ctx.input_hash)
         return PlanOutcome(run_id, False, explanation, summary)
     summary = partial_summary(ctx, res.sequence, chosen, settings)
     summary.update(info, explanation=[])
     arrays = {"parts": inp.ids, "best": inp.ids[res.sequence]}
-    run_id = store.save_run(PLAN_KIND, run_settings, summary, arrays, ctx.input_hash)
+    run_id = PlanRun.save(store, run_settings, summary, arrays, ctx.input_hash)
     return PlanOutcome(run_id, summary["available"], [], summary)
 
 

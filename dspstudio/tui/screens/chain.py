@@ -14,11 +14,10 @@ def stage_seconds(store: Store | None, kind: str) -> float | None:
         return None
     try:
         if kind == "plan":
-            from dspstudio.pipeline.plan_input import PLAN_KIND
+            from dspstudio.pipeline.results import plan_runs
 
-            runs = store.list_runs(PLAN_KIND)
-            return float(runs[-1].summary["seconds"]) if runs and "seconds" in runs[-1].summary \
-                else None  # fmt: skip
+            runs = plan_runs(store)
+            return runs[-1].seconds if runs else None
         from dspstudio.pipeline.results import MOTION_KIND, RELATIONS_KIND, motion_of, relations_of
 
         stored = store.load_result(RELATIONS_KIND if kind == "analyze" else MOTION_KIND)

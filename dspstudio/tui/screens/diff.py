@@ -10,7 +10,7 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-from dspstudio.store import Run
+from dspstudio.pipeline.results import PlanRun
 from dspstudio.tui.widgets.common import RowTable
 
 FIELDS = ("name", "agent", "tool", "direction")
@@ -56,10 +56,10 @@ class RunDiffScreen(ModalScreen[None]):
                 tooltip="Move to the next step that differs"),
     ]
 
-    def __init__(self, a: Run, b: Run) -> None:
+    def __init__(self, a: PlanRun, b: PlanRun) -> None:
         super().__init__()
         self.a, self.b = a, b
-        self.rows = step_diff(a.summary.get("steps") or [], b.summary.get("steps") or [])
+        self.rows = step_diff(a.steps, b.steps)
 
     def compose(self) -> ComposeResult:
         differ = sum(bool(r["differs"]) for r in self.rows)

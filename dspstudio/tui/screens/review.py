@@ -15,7 +15,8 @@ from textual.widgets import DataTable, Header, Label, Static
 from dspstudio.core.plan import Plan, PlanStep, plan_time_text
 from dspstudio.core.plan_settings import OBJECTIVES
 from dspstudio.errors import DspError
-from dspstudio.store import Run, Store
+from dspstudio.pipeline.results import PlanRun, plan_runs
+from dspstudio.store import Store
 from dspstudio.tui.messages import RunFailed
 from dspstudio.tui.widgets.common import KeyBar, RowTable
 from dspstudio.tui.words import tui_words
@@ -44,7 +45,7 @@ def motion_cell(step: PlanStep) -> str:
     return f"{change}{jig} {times[-1]:.1f}s" if times else f"{change}{jig}"
 
 
-def compare_runs(a: Run, b: Run) -> str:
+def compare_runs(a: PlanRun, b: PlanRun) -> str:
     """Two plan runs side by side: settings that differ, objectives and their change."""
     lines = [f"[b]run {a.id}[/] vs [b]run {b.id}[/]"]
     keys = sorted(set(a.settings) | set(b.settings))
@@ -53,14 +54,14 @@ def compare_runs(a: Run, b: Run) -> str:
         lines.append(f"  {k}: {a.settings.get(k)} -> {b.settings.get(k)}")
     if not diff:
         lines.append("  same settings")
-    oa, ob = a.summary.get("objectives") or {}, b.summary.get("objectives") or {}
+    oa, ob = a.objectives, b.objectives
     for name in OBJECTIVES:
         if name in oa and name in ob:
             delta = ob[name] - oa[name]
             colour = "green" if delta < 0 else ("red" if delta > 0 else "")
             change = f"[{colour}]{delta:+.3f}[/]" if colour else "±0"
             lines.append(f"  {name}: {oa[name]:.3f} -> {ob[name]:.3f} ({change})")
-    sa, sb = a.summary.get("sequence"), b.summary.get("sequence")
+    sa, sb = a.sequence, b.sequence
     if sa and sb and len(sa) == len(sb):
         differ = [i for i, (x, y) in enumerate(zip(sa, sb)) if x != y]
         lines.append(
@@ -70,11 +71,10 @@ def compare_runs(a: Run, b: Run) -> str:
             else "  same sequence"
         )
     for run in (a, b):
-        s = run.summary
         lines.append(
             f"  run {run.id} ({run.created:%Y-%m-%d %H:%M}): "
-            f"{'available' if s.get('available') else 'NOT available'}"
-            + (f", {s['seconds']:.1f} s" if "seconds" in s else "")
+            f"{'available' if run.available else 'NOT available'}"
+            + (f", {run.seconds:.1f} s" if run.seconds is not None else "")
         )
     return "\n".join(lines)
 
@@ -136,7 +136,7 @@ class ReviewScreen(Screen):
 
     def __init__(self) -> None:
         super().__init__()
-        self.run: Run | None = None
+        self.run: PlanRun | None = None
         self.alt_X = np.zeros((0, 0), dtype=np.int64)
         self.marked: list[int] = []
         self.loaded_path = None
@@ -248,7 +248,7 @@ class ReviewScreen(Screen):
             self.clear_plan()
             return
         try:
-            self.run = store.load_run(run_id, kind=PLAN_KIND)
+            self.run = PlanRun.load(store, run_id)
             plan = show(store, self.run.id)
         except DspError as exc:
             head.update(f"[red]{escape(tui_words(str(exc)))}[/]")
@@ -336,7 +336,7 @@ class ReviewScreen(Screen):
 
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
         label = self.query_one("#alternatives-title", Label)
-        proven = bool(self.run.summary.get("proven"))  # no order exists: no search helps
+        proven = self.run.proven  # no order exists: no search helps
         label.update(
             f"Alternatives (non-dominated): {len(F)}, enter shows one" if len(F)
             else "Alternatives: none, and no order exists: no available sequence in any "
@@ -347,7 +347,6 @@ class ReviewScreen(Screen):
             table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
 
     def fill_runs(self, store: Store | None) -> None:
-        from dspstudio.pipeline.plan_input import PLAN_KIND
 
         table = self.query_one("#runs", DataTable)
         table.clear()
@@ -355,8 +354,8 @@ class ReviewScreen(Screen):
             return
         current = store.plan_hash()  # once, not per run: it reads every part's geometry
         now = store.revision()
-        for r in store.list_runs(PLAN_KIND):
-            s, o = r.settings, r.summary.get("objectives") or {}
+        for r in plan_runs(store):
+            s, o = r.settings, r.objectives
             mark = "● " if r.id in self.marked else ""
             search = (
                 f"exact {s.get('objective', '')}"
@@ -368,7 +367,7 @@ class ReviewScreen(Screen):
             table.add_row(
                 f"{mark}{r.id}",
                 search,
-                "yes" if r.summary.get("available") else "no",
+                "yes" if r.available else "no",
                 f"{sum(o.values()):.3f}" if o else "-",
                 Text(f"rev {r.revision}", style="red") if r.revision != now
                 else Text("STALE", style="red") if r.input_hash != current else "",
@@ -466,7 +465,7 @@ class ReviewScreen(Screen):
             self.notify("mark two plan runs with m first", severity="warning")
             return None
         try:
-            return tuple(store.load_run(i) for i in sorted(self.marked))
+            return tuple(PlanRun.load(store, i) for i in sorted(self.marked))
         except DspError as exc:
             self.notify(str(exc), severity="error")
             return None

@@ -86,14 +86,14 @@ def run_plan(
 
         outcome = plan_selective(store, targets or None, PlanSettings(**settings),
                                  progress=progress)
-        frees = ", ".join(outcome.summary.get("target_names", []))
+        frees = ", ".join(outcome.run.target_names)
         state = "available" if outcome.available else "NOT available"
         text = f"plan run {outcome.run_id}: selective plan for {frees} {state}"
         if outcome.explanation:
             text += f"\n{outcome.explanation[0]}"
         return StageOutcome(text, outcome.run_id)
     outcome = plan(store, PlanSettings(**settings), progress, on_generation=on_generation)
-    objectives = outcome.summary.get("objectives") or {}
+    objectives = outcome.run.objectives
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
     state = "available" if outcome.available else "NOT available"
     if outcome.explanation:
@@ -583,11 +583,13 @@ class RunsScreen(Screen):
         store = self.app.store
         if store is None:
             return
-        run = store.load_run(run_id)
+        from dspstudio.pipeline.results import PlanRun
+
+        run = PlanRun.load(store, run_id)
         rates, means = run.arrays.get("rates"), run.arrays.get("obj_mean")
         if rates is None or means is None:
             return
-        it = int(run.summary.get("best_iteration", 0))
+        it = run.best_iteration
         chart = self.query_one(GenerationChart)
         chart.reset()
         for g in range(rates.shape[1]):
