@@ -60,9 +60,10 @@ class PlanSettings:
     human_fallback: bool = True
     # the search starts from the exact optima and the exact pairwise Pareto fronts (beside its
     # initialiser's sequences) when the product has at most this many reachable removal states
-    # and a front at most `exact_seed_labels` labels (a few seconds here); 0: never
-    exact_seed_states: int = 200_000
-    exact_seed_labels: int = 3_000_000
+    # and a front at most `exact_seed_labels` labels (about 10 s and 400 MiB at most here: a
+    # 33-part product of 318,780 states); 0: never
+    exact_seed_states: int = 400_000
+    exact_seed_labels: int = 8_000_000
     # Pareto local search on the final front of a many-objective search (core/front.py): at
     # most this many neighbour sequences evaluated (about 20 s at 36 parts here); 0: never
     front_evaluations: int = 2_000_000
