@@ -129,10 +129,12 @@ def test_ablation_methods_and_summaries(product):
     assert methods["w/o CCGI"].init == "fr" and methods["w/o NSGA-III"].algorithm == "nsga2"
     assert methods["w/o efficiency"].objectives == "dpa"
     assert methods["allocability only"].objectives == "a"
-    # the paper's methods run as the paper does; the exact seeds are a method of their own
+    # the paper's methods run as the paper does; the exact seeds and the local search on the
+    # front are a method of their own
     seeded = methods.pop("proposed + exact seeds")
-    assert all(m.exact_seed_states == 0 for m in methods.values())
+    assert all(m.exact_seed_states == 0 and m.front_evaluations == 0 for m in methods.values())
     assert seeded.exact_seed_states > 0 and seeded.init == "ccgi" and seeded.objectives == "depa"
+    assert seeded.front_evaluations > 0
     chosen = {k: methods[k] for k in ("proposed", "difficulty only")}
     out = ablation(product, small(), methods=chosen)
     assert [m.name for m in out] == ["proposed", "difficulty only"]
