@@ -4,6 +4,7 @@ was, and the review screen shows the plan, alternatives, comparison and stale fl
 import asyncio
 import time
 
+import numpy as np
 import pytest
 from textual.widgets import DataTable, Input, Static
 
@@ -424,3 +425,43 @@ def test_one_staleness_rule_for_the_cli_the_tui_and_suggest(projects, capped_fil
         assert stale_stages(store) == ["analyze", "simulate"]
         advice = ReviewScreen.stale_advice(None, store)
         assert advice.endswith("a (analyze), then s (simulate), then p (plan)")
+
+
+@sync
+async def test_the_pareto_view_plots_the_front_and_shows_a_chosen_point(projects, planned_as1):
+    from dspstudio.pipeline.planning import alternatives
+    from dspstudio.pipeline.results import PlanRun
+    from dspstudio.tui.screens.pareto import ParetoScreen
+
+    with Store.open(planned_as1) as store:
+        run = PlanRun.load(store)
+        X, F = alternatives(run, 50)
+    app = DspApp(product=planned_as1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        await wait_until(pilot, lambda: review.run is not None and len(review.alt_F))
+        alts = review.query_one("#alternatives", DataTable)
+        # the run's plan is marked in the list: the search's best, the front's least sum
+        marked = [k for k in range(alts.row_count) if "◆" in str(alts.get_row_at(k)[0])]
+        assert marked == [0] and np.allclose(F[0], list(run.objectives.values()))
+        alts.focus()
+        await pilot.press("f")
+        await wait_until(pilot, lambda: isinstance(app.screen, ParetoScreen))
+        view = app.screen
+        assert view.drawn["points"] == len(F) and view.drawn["plan_at"] == [0]
+        assert (view.drawn["x"], view.drawn["y"]) == ("efficiency", "difficulty")
+        assert 1 <= view.drawn["front"] <= len(F)
+        head = str(view.query_one("#pareto-head", Static).render())
+        assert f"{len(F)} alternatives" in head and "the run's plan" in head
+        await pilot.press("x")  # efficiency -> prioritization along x
+        assert view.drawn["x"] == "prioritization"
+        await pilot.press("n")  # the next point along prioritization, then show it
+        k = view.drawn["highlighted"]
+        nxt = np.lexsort((np.arange(len(F)), F[:, 0], F[:, 2]))
+        assert k == nxt[(list(nxt).index(0) + 1) % len(F)]
+        await pilot.press("enter")
+        head = review.query_one("#review-head", Static)
+        await wait_until(pilot, lambda: f"alternative {k + 1} of run" in str(head.render()),
+                         timeout=60)
+        assert review.shown[0] == k and review.shown[1] == X[k].tolist()

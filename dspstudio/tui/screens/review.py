@@ -98,7 +98,9 @@ class ReviewScreen(Screen):
         "the parts it was planned with (alternatives, k, e and v need a plan of this "
         "revision). `k` keeps the alternative "
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
-        "restores the search's best). `e` writes the human-worker guide. `j` jumps to the "
+        "restores the search's best). `f` plots the alternatives (the search's front) on two "
+        "objectives with the run's plan marked (◆ in the list too). `e` writes the "
+        "human-worker guide. `j` jumps to the "
         "Parts screen with the parts the explanation (or the highlighted step's problem) "
         "names marked (on a step without a problem, the step's own part); `h` gives the "
         "highlighted step's part to a human (tool human) or back to the robot, `x` shows what "
@@ -132,12 +134,15 @@ class ReviewScreen(Screen):
                 "robot again; the plan goes stale"),
         Binding("x", "step_blocks", "Blocks",
                 tooltip="What blocks the highlighted step's part, direction by direction"),
+        Binding("f", "pareto", "Front",
+                tooltip="The alternatives as a scatter of two objectives, the plan marked"),
     ]
 
     def __init__(self) -> None:
         super().__init__()
         self.run: PlanRun | None = None
         self.alt_X = np.zeros((0, 0), dtype=np.int64)
+        self.alt_F = np.zeros((0, 4))
         self.marked: list[int] = []
         self.loaded_path = None
         self.ready = False  # composed and mounted: store changes may reload it
@@ -335,16 +340,21 @@ class ReviewScreen(Screen):
         from dspstudio.pipeline.planning import alternatives
 
         self.alt_X, F = alternatives(self.run, self.app.settings.review_alternatives)
+        self.alt_F = F
+        plan = np.array([self.run.objectives.get(n, np.nan) for n in OBJECTIVES])
         label = self.query_one("#alternatives-title", Label)
         proven = self.run.proven  # no order exists: no search helps
         label.update(
-            f"Alternatives (non-dominated): {len(F)}, enter shows one" if len(F)
+            f"Alternatives (non-dominated): {len(F)}, enter shows one, f plots them; ◆ the "
+            "run's plan" if len(F)
             else "Alternatives: none, and no order exists: no available sequence in any "
             "reachable removal state (u shows the edits that unlock it)" if proven
             else "Alternatives: none available; plan with more generations or population"
         )
         for k, f in enumerate(F):
-            table.add_row(str(k + 1), *(f"{v:.3f}" for v in f), f"{f.sum():.3f}", key=str(k))
+            mark = " ◆" if np.abs(f - plan).max() <= 1e-9 else ""  # the run's plan
+            table.add_row(f"{k + 1}{mark}", *(f"{v:.3f}" for v in f), f"{f.sum():.3f}",
+                          key=str(k))
 
     def fill_runs(self, store: Store | None) -> None:
 
@@ -577,6 +587,29 @@ class ReviewScreen(Screen):
         store = self.app.require_store()
         if store is not None:
             self.app.push_screen(SuggestScreen(str(store.path)), lambda _applied: self.load())
+
+    def action_pareto(self) -> None:
+        from dspstudio.tui.screens.pareto import ParetoScreen
+
+        if self.run is None or not len(self.alt_F):
+            self.notify("no alternatives to plot: plan first (3, then p)", severity="warning")
+            return
+        table = self.query_one("#alternatives", DataTable)
+        self.app.push_screen(
+            ParetoScreen(self.alt_F, self.run.objectives, self.run.id, table.cursor_row),
+            self._pareto_chosen,
+        )
+
+    def _pareto_chosen(self, k: int | None) -> None:
+        """Show the alternative chosen on the Pareto view, as enter on its row does."""
+        if k is None or self.run is None or k >= len(self.alt_X):
+            return
+        self.query_one("#alternatives", DataTable).move_cursor(row=k)
+        store = self.app.store
+        if store is None or self.refused_earlier("checked for alternatives"):
+            return
+        self.query_one("#review-head", Static).update(f"checking alternative {k + 1} ...")
+        self.check_alternative(str(store.path), self.run.id, k, self.alt_X[k].tolist())
 
     def action_diff_runs(self) -> None:
         from dspstudio.tui.screens.diff import RunDiffScreen
