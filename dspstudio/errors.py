@@ -6,3 +6,11 @@ class DspError(Exception):
 
     The CLI prints it on one line without a traceback and exits non-zero.
     """
+
+    def __init__(self, message=""):
+        """message: text, or an Advice (dspstudio/advice.py) whose actions the TUI says as
+        keys; str(error) is the CLI's text either way."""
+        from dspstudio.advice import Advice
+
+        super().__init__(str(message))
+        self.advice = message if isinstance(message, Advice) else None

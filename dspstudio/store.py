@@ -48,6 +48,7 @@ from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
+from dspstudio.advice import Action, Advice, say
 from dspstudio.core.assembly import Assembly, Labels, Part, mass_properties
 from dspstudio.core.relations import DIRECTIONS
 from dspstudio.core.tasks import FLAGS, TASKS
@@ -403,7 +404,7 @@ def _check_is_store(path: Path) -> None:
     case), and another process could then checkpoint and delete the WAL under a live connection.
     """
     problem = f"{path} is not a dspstudio store"
-    fix = "pass a .dsp file made by `dspstudio import`, or import the product again"
+    fix = say("pass a .dsp file made by ", Action("import"), ", or import the product again")
     if not os.access(path, os.R_OK):
         raise DspError(f"cannot read {path}: permission denied; check the file's permissions")
     try:
@@ -418,12 +419,12 @@ def _check_is_store(path: Path) -> None:
     except sqlite3.DatabaseError as exc:
         message = str(exc)
         if "not a database" in message:
-            raise DspError(f"{problem} (not an SQLite file); {fix}") from None
+            raise DspError(f"{problem} (not an SQLite file); " + fix) from None
         if read_only_place(path):
             raise DspError(read_only_message(path)) from None
         raise DspError(damaged_message(path, message)) from None
     if app_id != APPLICATION_ID or "schema_version" not in tables:
-        raise DspError(f"{problem} (an SQLite file of another program); {fix}")
+        raise DspError(f"{problem} (an SQLite file of another program); " + fix)
 
 
 def read_only_message(path: Path, verb: str = "open") -> str:
@@ -456,7 +457,7 @@ def read_only_place(path: Path) -> bool:
     return False
 
 
-def damaged_message(path: Path, detail: str, check: bool = False) -> str:
+def damaged_message(path: Path, detail: str, check: bool = False) -> Advice:
     """The message for a store SQLite cannot read, with what to do; the damaged pages where
     SQLite's integrity check names them (asked for a malformed file, or with `check`)."""
     where = integrity_problem(path) if "malformed" in detail or check else None
@@ -466,10 +467,11 @@ def damaged_message(path: Path, detail: str, check: bool = False) -> str:
         if pages:
             shown = ", ".join(map(str, pages[:8])) + (" ..." if len(pages) > 8 else "")
             detail = f"{detail}, at page {shown}"
-    return (
+    return say(
         f"{path} is damaged ({detail}); nothing was changed. Restore it from a backup, or import "
-        f"the product again with `dspstudio import FILE --name {path.stem} --force` (the damaged "
-        "file is kept beside the new one as .damaged)"
+        "the product again ",
+        Action("import", args=("FILE",), options=("--name", path.stem, "--force"), verb="with"),
+        " (the damaged file is kept beside the new one as .damaged)",
     )
 
 
@@ -521,8 +523,8 @@ class Store:
             where = path.parent
             known = ", ".join(list_products(where)) or "none"
             raise DspError(
-                f"unknown product {str(name_or_path)!r}: no {path} "
-                f"(products in {where}: {known}); import it with `dspstudio import FILE`"
+                say(f"unknown product {str(name_or_path)!r}: no {path} (products in {where}: "
+                    f"{known}); import it ", Action("import", args=("FILE",), verb="with"))
             )
         _check_is_store(path)
         store = cls(path)
@@ -586,9 +588,9 @@ class Store:
             return
         if version is None or version > SCHEMA_VERSION or version not in MIGRATIONS:
             raise DspError(
-                f"{self.path} has store schema version {version}, this dspstudio reads "
-                f"{SCHEMA_VERSION}; use a matching dspstudio, or re-import the product with "
-                "`dspstudio import FILE --force`"
+                say(f"{self.path} has store schema version {version}, this dspstudio reads "
+                    f"{SCHEMA_VERSION}; use a matching dspstudio, or re-import the product ",
+                    Action("import", args=("FILE",), options=("--force",), verb="with"))
             )
         try:
             con = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None)
@@ -673,12 +675,12 @@ class Store:
         except UNREADABLE as exc:
             raise DspError(self._unreadable(exc)) from None
 
-    def _unreadable(self, exc: Exception) -> str:
+    def _unreadable(self, exc: Exception) -> Advice:
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         return damaged_message(self.path, f"a stored value does not read back: {detail}",
                                check=True)
 
-    def _problem(self, exc: DatabaseError, writing: bool) -> str:
+    def _problem(self, exc: DatabaseError, writing: bool) -> str | Advice:
         detail = str(exc.orig)
         verb = "write" if writing else "read"
         if "readonly" in detail or "read-only" in detail or read_only_place(self.path):
@@ -821,7 +823,8 @@ class Store:
             rows = list(s.scalars(select(PartRow).order_by(PartRow.id)))
             parts = [_part_from_row(r) for r in rows]
         if product is None:
-            raise DspError(f"{self.path} holds no product; import one with `dspstudio import`")
+            raise DspError(say(f"{self.path} holds no product; import one ",
+                               Action("import", verb="with")))
         return Assembly(name=product.name, parts=parts, source=product.source)
 
     def part_table(self) -> list[dict]:
@@ -899,15 +902,17 @@ class Store:
         rows = {r.id: r for r in s.scalars(select(PartRow).where(PartRow.id.in_(part_ids)))}
         missing = [i for i in part_ids if i not in rows]
         if missing:
-            raise DspError(f"unknown part id(s) {missing}; list parts with `dspstudio parts`")
+            raise DspError(say(f"unknown part id(s) {missing}; list parts ",
+                               Action("parts", self.name, verb="with")))
         if changes.get("base"):
             (target,) = rows.values()
             other = s.scalar(select(PartRow).where(PartRow.base, PartRow.id != target.id))
             if other is not None:
                 raise DspError(
-                    f"part {other.id} ({other.name}) is already the base part; only one "
-                    f"part can be base: clear it first with `dspstudio label -p "
-                    f"{self.name} {other.id} --no-base`"
+                    say(f"part {other.id} ({other.name}) is already the base part; only one "
+                        "part can be base: clear it first ",
+                        Action("label", self.name, (str(other.id),), ("--no-base",),
+                               verb="with"))
                 )
         for row in rows.values():
             source = json.loads(row.label_source)
@@ -998,8 +1003,8 @@ class Store:
         geometry = self._geometry_by_name(s)
         for name in (part, other):
             if name not in geometry:
-                raise DspError(f"unknown part {name!r} in {self.name}; list parts with "
-                               f"`dspstudio parts -p {self.name}`")
+                raise DspError(say(f"unknown part {name!r} in {self.name}; list parts ",
+                                   Action("parts", self.name, verb="with")))
         row = s.scalar(select(OverrideRow).where(
             OverrideRow.part == part, OverrideRow.other == other,
             OverrideRow.direction == direction))
@@ -1243,8 +1248,8 @@ class Store:
         with self.session() as s:
             row = s.get(RunRow, run_id)
             if row is None:
-                raise DspError(f"unknown run {run_id}; list runs with "
-                               f"`dspstudio runs -p {self.name}`")
+                raise DspError(say(f"unknown run {run_id}; list runs ",
+                                   Action("runs", self.name, verb="with")))
             row.summary = json.dumps(summary)
 
     def list_runs(self, kind: str | None = None) -> list[Run]:
@@ -1267,13 +1272,13 @@ class Store:
                     query = query.where(RunRow.kind == kind)
                 row = s.scalars(query).first()
                 if row is None:
-                    raise DspError(f"{self.name} has no {kind or ''} runs yet; run "
-                                   f"`dspstudio plan -p {self.name}` first")
+                    raise DspError(say(f"{self.name} has no {kind or ''} runs yet; ",
+                                       Action("plan", self.name, verb="run", then="first")))
             else:
                 row = s.get(RunRow, run_id)
                 if row is None:
-                    raise DspError(f"unknown run {run_id}; list runs with "
-                                   f"`dspstudio runs -p {self.name}`")
+                    raise DspError(say(f"unknown run {run_id}; list runs ",
+                                       Action("runs", self.name, verb="with")))
             return Run(row.id, row.kind, json.loads(row.settings), json.loads(row.summary),
                        unpack_arrays(row.arrays), row.input_hash, row.created, row.revision)
 

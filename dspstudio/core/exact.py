@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dspstudio.advice import Action, Advice, say
 from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings
 from dspstudio.core.sequence import PlanInput, evaluate
 from dspstudio.errors import DspError
@@ -34,7 +35,7 @@ _CHUNK = 1 << 22  # array elements per vectorised block
 class ExactLimit(DspError):
     """The reachable states (or a front's labels) are beyond the limit; nothing was computed."""
 
-    def __init__(self, message: str, states: int, complete: bool, needed: int) -> None:
+    def __init__(self, message: str | Advice, states: int, complete: bool, needed: int) -> None:
         super().__init__(message)
         self.states = states  # counted so far (the whole count when complete)
         self.complete = complete
@@ -237,10 +238,10 @@ def reachable_states(
         if count > limit:
             need = count * bytes_per_state(N, objectives)
             raise ExactLimit(
-                f"more than {limit:,} reachable removal states (at least {count:,} within "
-                f"{len(keys) + 1} of {N - 1} removals), which would need at least "
-                f"{_size(need)}; raise --max-states (and memory) or use the genetic "
-                "search (`dspstudio plan` without --exact)",
+                say(f"more than {limit:,} reachable removal states (at least {count:,} within "
+                    f"{len(keys) + 1} of {N - 1} removals), which would need at least "
+                    f"{_size(need)}; raise --max-states (and memory) or use the genetic "
+                    "search (", Action("plan"), " without --exact)"),
                 count, False, need,
             )
         ok = removal_table(inp, K, rules)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.exact import ExactResult
 from dspstudio.core.plan_settings import OBJECTIVE_KEYS, OBJECTIVES, PlanSettings
 from dspstudio.core.sequence import PlanInput, evaluate
@@ -81,9 +82,9 @@ def subset_optimum(
         )
     if N > settings.exact_max_parts:
         raise DspError(
-            f"exact optimum is limited to {settings.exact_max_parts} non-ignored parts, the "
-            f"product has {N}; use the genetic search (`dspstudio plan` without --exact) or "
-            "mark parts as ignore"
+            say(f"exact optimum is limited to {settings.exact_max_parts} non-ignored parts, the "
+                f"product has {N}; use the genetic search (", Action("plan"),
+                " without --exact) or mark parts as ignore")
         )
     others = np.array([k for k in range(N) if k != inp.root], dtype=np.int64)
     L = N - 1

@@ -21,6 +21,7 @@ from pymoo.core.sampling import Sampling
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.ref_dirs import get_reference_directions
 
+from dspstudio.advice import Option, say
 from dspstudio.core.ccg import initialise
 from dspstudio.core.exact_fronts import SearchSeeds, search_seeds
 from dspstudio.core.front import pareto_local_search
@@ -257,7 +258,9 @@ def make_algorithm(inp: PlanInput, settings: PlanSettings, seeds: np.ndarray | N
             f"unknown algorithm {settings.algorithm!r}; use one of {', '.join(ALGORITHMS)}"
         )
     if settings.population < 4:
-        raise DspError("population must be at least 4; pass --population 4 or more")
+        raise DspError(say("population must be at least 4; ",
+                           Option("pass --population 4", "give the population field 4"),
+                           " or more"))
     kw = dict(
         pop_size=settings.population,
         sampling=InitialSampling(inp, settings.init, settings, seeds),

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.joints import held_by
 from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.relations import DIRECTIONS
@@ -121,7 +122,8 @@ class PlanInput:
             or self.cs.shape != (n, n)
             or self.ct.shape != (n, n)
         ):
-            raise DspError("relation matrices do not match the parts; run `dspstudio analyze`")
+            raise DspError(say("relation matrices do not match the parts; ",
+                               Action("analyze", verb="run")))
         self.axes = (
             np.zeros((n, 3)) if self.axes is None else np.asarray(self.axes, float).reshape(n, 3)
         )

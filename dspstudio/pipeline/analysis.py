@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from dspstudio.advice import Action, Advice, joined, say
 from dspstudio.core.assembly import Assembly, bodies
 from dspstudio.core.frame import (
     FrameSettings,
@@ -85,10 +86,10 @@ class AnalysisSummary:
     workers: str
     largest_chord: list[tuple[str, float]] = field(default_factory=list)  # (part, metres)
     reuse: dict | None = None  # an incremental analysis: pairs reused, time saved
-    captive: list[str] = field(default_factory=list)  # parts set permanent: what and how to undo
+    captive: list[str | Advice] = field(default_factory=list)  # set permanent: what, and undo
     warnings: list[str] = field(default_factory=list)  # failures after the results were stored
 
-    def describe(self) -> str:
+    def describe(self) -> str | Advice:
         text = (
             f"relation matrices of {self.product}: {self.parts} parts, {self.touching_pairs} pairs "
             f"in contact, {self.narrow_pairs} narrow-phase pair tests "
@@ -106,7 +107,7 @@ class AnalysisSummary:
         if self.largest_chord:
             worst = ", ".join(f"{n} {e * 1e3:.3f} mm" for n, e in self.largest_chord)
             text += f"; largest chord errors (tessellation tolerance): {worst}"
-        return "\n".join([text, *self.captive, *(f"warning: {w}" for w in self.warnings)])
+        return joined("\n", [text, *self.captive, *(f"warning: {w}" for w in self.warnings)])
 
 
 _UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
@@ -215,9 +216,9 @@ def _bodies_relations(store, assembly, s, fs, previous, workers, scheduler, prog
     state.hosts = hosts
     if len(parts) < 2:
         raise DspError(
-            f"{store.name} has {len(parts)} part(s) that are not ignored; relations need at "
-            f"least two (clear an ignore flag with `dspstudio label -p {store.name} PART "
-            "--no-ignore`)"
+            say(f"{store.name} has {len(parts)} part(s) that are not ignored; relations need "
+                "at least two (clear an ignore flag ",
+                Action("label", store.name, ("PART",), ("--no-ignore",), verb="with"), ")")
         )
     progress(0, 1, "geometry")
     # the product's own frame: d1..d6 are its axes, whatever way the file is turned
@@ -588,4 +589,4 @@ def _tolerances_json(chord_error: list[float]) -> dict:
 
 def run_analysis_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
     """The demo's analysis step: default settings, all cores; echo one line of what it did."""
-    echo(analyze(store, progress=progress).describe())
+    echo(str(analyze(store, progress=progress).describe()))

@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 import numpy as np
 from sqlalchemy import select
 
+from dspstudio.advice import Action, Advice, say
 from dspstudio.core.assembly import Assembly, Labels
 from dspstudio.core.captive import captive_pairs, trapped_groups
 from dspstudio.core.tasks import FIXING_TASKS
@@ -195,10 +196,11 @@ def save_captive(store: Store, marks: list[Mark]) -> None:
             product.updated = datetime.now(UTC)
 
 
-def declined_lines(store_name: str, declined: list[Mark]) -> list[str]:
+def declined_lines(store_name: str, declined: list[Mark]) -> list[Advice]:
     """What the analysis would have done to parts the operator edited, and how to accept it."""
-    return [f"{part!r} would be {why}; you edited its labels, so it is left as you set them: "
-            f"accept with `dspstudio label -p {store_name} {part!r} --permanent`"
+    return [say(f"{part!r} would be {why}; you edited its labels, so it is left as you set "
+                "them: accept ", Action("label", store_name, (repr(part),), ("--permanent",),
+                                        verb="with"))
             for part, _host, why in declined]
 
 
@@ -207,17 +209,19 @@ def unmarked_lines(names: list[str]) -> list[str]:
             "label is taken back" for name in names]
 
 
-def captive_lines(store_name: str, marks: list[Mark]) -> list[str]:
+def captive_lines(store_name: str, marks: list[Mark]) -> list[Advice]:
     """What was done and how to undo it: one line per captive part, one per trapped group."""
     out, groups = [], {}
     for part, host, why in marks:
         if why.startswith("trapped"):
             groups.setdefault((host, why), []).append(part)
         else:
-            out.append(f"{part!r} is {why}: set permanent in {host!r}; undo with `dspstudio "
-                       f"label -p {store_name} {part!r} --no-permanent`")
+            out.append(say(f"{part!r} is {why}: set permanent in {host!r}; undo ",
+                           Action("label", store_name, (repr(part),), ("--no-permanent",),
+                                  verb="with")))
     for (host, why), parts in groups.items():
         shown = ", ".join(parts[:6]) + (" ..." if len(parts) > 6 else "")
-        out.append(f"{len(parts)} part(s) ({shown}) are {why}: set permanent in {host!r}; undo "
-                   f"with `dspstudio label -p {store_name} PART... --no-permanent`")
+        out.append(say(f"{len(parts)} part(s) ({shown}) are {why}: set permanent in "
+                       f"{host!r}; undo ", Action("label", store_name, ("PART...",),
+                                                   ("--no-permanent",), verb="with")))
     return out

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dspstudio.advice import Action, Advice, say
 from dspstudio.core.export.guide import (
     GuideSettings,
     guide_html,
@@ -46,7 +47,7 @@ class ExportSummary:
     run: int
     steps: int
     written: list[Path] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[str | Advice] = field(default_factory=list)
     seconds: float = 0.0
 
     def describe(self) -> str:
@@ -61,11 +62,13 @@ def load_plan(store: Store, run_id: int | None = None) -> Plan:
     runs = store.list_runs(kind=PLAN_KIND)
     plans = [r.id for r in runs]
     if not plans:
-        raise DspError(f"{name} has no plan yet; run `dspstudio plan -p {name}` first")
+        raise DspError(say(f"{name} has no plan yet; ",
+                           Action("plan", name, verb="run", then="first")))
     if run_id is not None and run_id not in plans:
         raise DspError(
-            f"{name} has no plan run {run_id} (plan runs: {', '.join(map(str, plans))}); "
-            f"list them with `dspstudio runs -p {name}` or make one with `dspstudio plan -p {name}`"
+            say(f"{name} has no plan run {run_id} (plan runs: {', '.join(map(str, plans))}); "
+                "list them ", Action("runs", name, verb="with"), " or make one ",
+                Action("plan", name, verb="with"))
         )
     run = runs[-1] if run_id is None else runs[plans.index(run_id)]
     refuse_earlier_revision(store, run, "exported (its pictures and motions would show the "
@@ -241,17 +244,18 @@ def export_plan(
         why = (plan.explanation or [""])[0]
         summary.warnings.append(
             f"this plan is NOT available: a step is blocked, unstable or has no clear robot "
-            f"motion, so following it will fail{': ' + why if why else ''}"
+            f"motion, so following it will fail{': ' + str(why) if why else ''}"
         )
     if plan.robot_simulated is False and any(st.robot for st in plan.steps):
         summary.warnings.append(
-            "the plan was made without robot simulation: its robot steps were not checked for "
-            f"reach or collisions; run `dspstudio simulate -p {store.name}`, then plan again"
+            say("the plan was made without robot simulation: its robot steps were not checked "
+                "for reach or collisions; ", Action("simulate", store.name, verb="run"),
+                ", then ", Action("plan", store.name, then="again"))
         )
     if plan.stale:
         summary.warnings.append(
-            f"plan run {plan.run} is stale: the geometry or labels changed since it was made; "
-            f"run `dspstudio plan -p {store.name}` for a current plan"
+            say(f"plan run {plan.run} is stale: the geometry or labels changed since it was "
+                "made; ", Action("plan", store.name, verb="run"), " for a current plan")
         )
     made = _make_folders(missing)  # the exports' folders, removed again when it fails
     staging = _Staging()
@@ -372,8 +376,10 @@ def run_export_for_demo(
     echo(summary.describe())
     if missing:
         echo(
-            f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan.run} have no "
-            f"trajectory (first: {missing[0]}); run `dspstudio simulate -p {store.name}` and "
-            f"`dspstudio plan -p {store.name}`, then `dspstudio export --mcap FILE`"
+            str(say(f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan.run} have no "
+                    f"trajectory (first: {missing[0]}); ",
+                    Action("simulate", store.name, verb="run"), " and ",
+                    Action("plan", store.name), ", then ",
+                    Action("export", options=("--mcap", "FILE"))))
         )
     return summary

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.joints import (
     KINDS,
     OWN,
@@ -105,12 +106,14 @@ def edit_joint(store: Store, op: str, fastener: str | None, other: str) -> list[
         j["kind"] == "nut" and j["other_name"] == o for j in res.joints
     ):
         raise DspError(
-            f"{o} is the nut of no joint; list joints with `dspstudio joints -p {store.name}`"
+            say(f"{o} is the nut of no joint; list joints ",
+                Action("joints", store.name, verb="with"))
         )
     if op == "remove" and not any(
         j["fastener_name"] == f and j["other_name"] == o for j in res.joints
     ):
-        raise DspError(f"no joint between {f} and {o}; list them with `dspstudio joints`")
+        raise DspError(say(f"no joint between {f} and {o}; list them ",
+                           Action("joints", store.name, verb="with")))
     edits = [*joint_edits(store), {"op": op, "fastener": f, "other": o}]
     store.save_result(EDITS_KIND, {}, {"edits": edits}, "")
     # re-apply every edit to the detected joints of the stored analysis
@@ -135,4 +138,5 @@ def _part_name(store: Store, ref: str, names: list[str], ids: np.ndarray) -> str
         return ref
     if ref.isdigit() and int(ref) in ids.tolist():
         return names[ids.tolist().index(int(ref))]
-    raise DspError(f"no analysed part {ref!r}; list parts with `dspstudio parts -p {store.name}`")
+    raise DspError(say(f"no analysed part {ref!r}; list parts ",
+                       Action("parts", store.name, verb="with")))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dspstudio.advice import Action, say
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.errors import DspError
 from dspstudio.pipeline.product import select_part
@@ -45,8 +46,8 @@ def clear_overrides(store: Store, part: str, other: str | None = None,
     other_name = _one_part(store, other, "--from") if other else None
     n = store.clear_overrides(name, other_name, _direction(direction) if direction else None)
     if n == 0:
-        raise DspError(f"{name} has no such override; list them with "
-                       f"`dspstudio overrides -p {store.name}`")
+        raise DspError(say(f"{name} has no such override; list them ",
+                           Action("overrides", store.name, verb="with")))
     return n
 
 
@@ -97,8 +98,8 @@ def blocks(store: Store, part: str) -> Blocks:
     name = _one_part(store, part, "part")
     names = result.names
     if name not in names:
-        raise DspError(f"{name} is not in the relation matrices (ignored or permanent, or added "
-                       f"since); run `dspstudio analyze -p {store.name}`")
+        raise DspError(say(f"{name} is not in the relation matrices (ignored or permanent, or "
+                           "added since); ", Action("analyze", store.name, verb="run")))
     ids = [int(i) for i in result.parts]
     computed = computed_if(result)[0].astype(bool)
     if_, applied = apply_overrides(store, result)

@@ -9,6 +9,7 @@ from datetime import datetime
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.assembly import Assembly, root_index
 from dspstudio.core.joints import apply_joints
 from dspstudio.core.plan import PlanStep
@@ -84,8 +85,8 @@ def load_plan_input(store: Store, geometry_only: bool = False,
     active = [p.id for p in assembly.active()]
     if missing or sorted(active) != sorted(ids.tolist()):
         raise DspError(
-            f"the relation matrices of {name} do not match its parts; "
-            f"run `dspstudio analyze -p {name}` again"
+            say(f"the relation matrices of {name} do not match its parts; ",
+                Action("analyze", name, verb="run", then="again"))
         )
     parts = [by_id[int(i)] for i in ids]
     tools = ([HUMAN_TOOL if p.labels.task == "manual" or p.labels.tool == HUMAN_TOOL
@@ -106,16 +107,16 @@ def load_plan_input(store: Store, geometry_only: bool = False,
     if mres is not None:
         if store.is_stale(mres):
             raise DspError(
-                f"the robot motions of {name} are stale (geometry or labels changed); run the "
-                f"robot simulation again (`dspstudio simulate -p {name}`)"
+                say(f"the robot motions of {name} are stale (geometry or labels changed); run "
+                    "the robot simulation again (", Action("simulate", name), ")")
             )
         now = {p.id: t for p, t in zip(parts, tools, strict=True)}
         changed = [by_id[i].name for i in changed_tools(mres, now)]
         if changed:
             raise DspError(
-                f"the robot motions of {name} were simulated with other tools for "
-                f"{', '.join(changed)} (a tool changed since); run `dspstudio simulate -p "
-                f"{name}` again"
+                say(f"the robot motions of {name} were simulated with other tools for "
+                    f"{', '.join(changed)} (a tool changed since); ",
+                    Action("simulate", name, verb="run", then="again"))
             )
         # a part whose decided tool found no motion, and another tool did, uses that one
         used = mres.motion_tools

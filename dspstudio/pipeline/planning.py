@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dspstudio.advice import Action, Option, joined, say
 from dspstudio.core.plan import STEP_KEYS, Plan, PlanStep, Trajectory
 from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.sequence import PlanInput
@@ -49,7 +50,9 @@ def validate_settings(settings: PlanSettings) -> None:
         )
     settings.objective_indices()
     if settings.generations < 1 or settings.iterations < 1 or settings.population < 4:
-        raise DspError("use --generations >= 1, --iterations >= 1 and --population >= 4")
+        raise DspError(say("use ", Option("--generations", "the generations field"), " >= 1, ",
+                           Option("--iterations", "the iterations field"), " >= 1 and ",
+                           Option("--population", "the population field"), " >= 4"))
     if settings.workers is not None and settings.workers < 1:
         raise DspError("--workers must be at least 1 (or 0 for all cores)")
 
@@ -66,11 +69,13 @@ def check_search_memory(settings: PlanSettings, n_parts: int) -> None:
     need = ROW_BYTES * settings.population * max(n_parts, 1)
     if need > SEARCH_MEMORY:
         most = SEARCH_MEMORY // (ROW_BYTES * max(n_parts, 1))
-        raise DspError(
-            f"--population {settings.population:,} would need about {need / 2**30:,.1f} GiB "
-            f"for its sequences of {n_parts} parts; at most {most:,} fit in "
-            f"{SEARCH_MEMORY / 2**30:.0f} GiB, so lower --population (100 is the default; "
-            "more --iterations search wider)")
+        raise DspError(say(
+            Option("--population", "the population"),
+            f" {settings.population:,} would need about {need / 2**30:,.1f} GiB for its "
+            f"sequences of {n_parts} parts; at most {most:,} fit in "
+            f"{SEARCH_MEMORY / 2**30:.0f} GiB, so lower ",
+            Option("--population", "the population field"), " (100 is the default; more ",
+            Option("--iterations", "iterations"), " search wider)"))
 
 
 def _attempt(inp: PlanInput, locked: list[int]) -> np.ndarray:
@@ -239,7 +244,7 @@ def show(store: Store, run_id: int | None = None) -> Plan:
     """The best plan of a run (the latest by default); its JSON is `dspstudio show --json`."""
     run = PlanRun.load(store, run_id)
     if not run.has_plan:
-        raise DspError(f"run {run.id} found no sequence: " + " ".join(run.explanation))
+        raise DspError(f"run {run.id} found no sequence: " + joined(" ", run.explanation))
     extra = run.extra()
     extra["revision"] = run.revision  # the product revision it was planned on
     change = store.revision_change(run.revision)
@@ -378,10 +383,11 @@ def refuse_earlier_revision(store: Store, run: Run | PlanRun, what: str) -> None
     if change is None:
         return
     raise DspError(
-        f"run {run.id} was planned on {change.describe()}; its part ids may name other parts "
-        f"now, so it can be read (`dspstudio show -p {store.name} --run {run.id}`) but not "
-        f"{what}: analyze and plan again (`dspstudio analyze -p {store.name}`, then "
-        f"`dspstudio plan -p {store.name}`)"
+        say(f"run {run.id} was planned on {change.describe()}; its part ids may name other "
+            "parts now, so it can be read (",
+            Action("show", store.name, options=("--run", str(run.id))),
+            f") but not {what}: analyze and plan again (", Action("analyze", store.name),
+            ", then ", Action("plan", store.name), ")")
     )
 
 
@@ -452,8 +458,8 @@ def check(store: Store, part_ids: list[int], settings: PlanSettings | None = Non
     unknown = [i for i in part_ids if i not in pos]
     if unknown:
         raise DspError(
-            f"unknown or ignored part id(s) {unknown}; list parts with "
-            f"`dspstudio parts -p {store.name}`"
+            say(f"unknown or ignored part id(s) {unknown}; list parts ",
+                Action("parts", store.name, verb="with"))
         )
     missing = sorted(set(pos) - set(part_ids))
     if missing or len(set(part_ids)) != len(part_ids):
@@ -562,16 +568,16 @@ def after_apply(store: Store, view: SuggestionView) -> dict:
     if "analyze" in stale_stages(store):
         rel = load_relations(store, allow_stale=True)
         summary = analyze(store, settings_from_dict(rel.settings))
-        lines.append(f"labels changed, so the matrices were computed again: {summary.describe()}")
+        lines.append("labels changed, so the matrices were computed again: " + summary.describe())
     if "simulate" in stale_stages(store):
-        lines.append(f"the robot motions are stale now (labels or tools changed): run "
-                     f"`dspstudio simulate -p {store.name}`, then `dspstudio plan -p "
-                     f"{store.name}`")
+        lines.append(say("the robot motions are stale now (labels or tools changed): ",
+                         Action("simulate", store.name, verb="run"), ", then ",
+                         Action("plan", store.name)))
         return {"available": False, "checked": False, "lines": lines}
     result = check(store, view.sequence)
     if result["available"]:
-        lines.append(f"checked: {', '.join(view.names)} is available; plan it with "
-                     f"`dspstudio plan -p {store.name}`")
+        lines.append(say(f"checked: {', '.join(view.names)} is available; plan it ",
+                         Action("plan", store.name, verb="with")))
     else:
         failing = [r for st in result["steps"] for r in st["reasons"]]
         lines.append("the suggested sequence is not available after all: " + "; ".join(failing))

@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dspstudio.advice import Action, Advice, Option, say
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.labels import label_parts_of, pattern_table
 from dspstudio.errors import DspError
@@ -30,11 +31,11 @@ class ImportSummary:
     kept_edits: int
     replaced: bool
     damaged_kept: Path | None = None  # where a damaged store that was replaced now lies
-    warnings: list[str] = field(default_factory=list)  # about the file read, one line each
+    warnings: list[str | Advice] = field(default_factory=list)  # about the file read, a line each
     read: dict = field(default_factory=dict)  # how the file was read (Assembly.read), timings
     dropped: list[str] = field(default_factory=list)  # a re-import's results of the old parts
 
-    def describe(self) -> str:
+    def describe(self) -> str | Advice:
         what = "re-imported" if self.replaced else "imported"
         kept = f", kept {self.kept_edits} operator label edit(s)" if self.kept_edits else ""
         damaged = (f"; the damaged store it replaced is kept as {self.damaged_kept}"
@@ -46,12 +47,11 @@ class ImportSummary:
                       f"{cached.get(self.read.get('cache'), '')})")
         out = f"{what} {self.name}: {self.parts} parts into {self.path}{timing}{kept}{damaged}"
         if self.dropped:
-            again = [f"`dspstudio analyze -p {self.name}` (it reuses the pairs of unchanged "
-                     "parts)"]
+            again = [Action("analyze", self.name), " (it reuses the pairs of unchanged parts)"]
             if "motion" in self.dropped:
-                again.append(f"`dspstudio simulate -p {self.name}`")
-            out += (f"; the results of the parts as they were ({', '.join(self.dropped)}) are "
-                    f"dropped: run {', then '.join(again)}")
+                again += [", then ", Action("simulate", self.name)]
+            return say(out, f"; the results of the parts as they were "
+                       f"({', '.join(self.dropped)}) are dropped: run ", *again)
         return out
 
 
@@ -108,8 +108,10 @@ def import_assembly(
     if target.exists():
         if not force:
             raise DspError(
-                f"product {assembly.name!r} already exists ({target}); pass --force to re-import "
-                "it (operator label edits are kept) or --name to import under another name"
+                say(f"product {assembly.name!r} already exists ({target}); ",
+                    Option("pass --force", "tick replace"), " to re-import it (operator label "
+                    "edits are kept) or ", Option("--name", "give another name"),
+                    " to import under another name")
             )
         problem = integrity_problem(target)
         if problem is None:
@@ -130,8 +132,9 @@ def import_assembly(
         Store.create_atomic(target, lambda store: store.replace_assembly(assembly))
     except FileExistsError:  # the link never replaces a store made meanwhile by another import
         raise DspError(
-            f"product {assembly.name!r} was created by another import meanwhile ({target}); "
-            "pass --force to replace it or --name to import under another name"
+            say(f"product {assembly.name!r} was created by another import meanwhile ({target}); ",
+                Option("pass --force", "tick replace"), " to replace it or ",
+                Option("--name", "give another name"), " to import under another name")
         ) from None
     return ImportSummary(assembly.name, target, len(assembly.parts), 0,
                          replaced=damaged_kept is not None, damaged_kept=damaged_kept)
@@ -170,8 +173,8 @@ def select_parts(store: Store, selectors: list[str]) -> list[int]:
                                                                         selector.lower())]
         if not matches:
             raise DspError(
-                f"unknown part {selector!r} in {store.name}; give an id or a name from "
-                f"`dspstudio parts -p {store.name}` (globs like 'bolt*' select several)"
+                say(f"unknown part {selector!r} in {store.name}; give an id or a name from ",
+                    Action("parts", store.name), " (globs like 'bolt*' select several)")
             )
         chosen.extend(m for m in matches if m not in chosen)
     return chosen

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.joints import Joint, joints_from_json
 from dspstudio.core.sequence import DIRECTIONS
 from dspstudio.core.threads import with_threads
@@ -22,12 +23,13 @@ def load_relations(store: Store, allow_stale: bool = False) -> RelationsResult:
     name = store.name
     if result is None:
         raise DspError(
-            f"the relation matrices of {name} are missing: run `dspstudio analyze -p {name}`"
+            say(f"the relation matrices of {name} are missing: ",
+                Action("analyze", name, verb="run"))
         )
     if not allow_stale and store.is_stale(result):
         raise DspError(
-            f"the relation matrices of {name} are stale (geometry or labels changed since): run "
-            f"`dspstudio analyze -p {name}`"
+            say(f"the relation matrices of {name} are stale (geometry or labels changed "
+                "since): ", Action("analyze", name, verb="run"))
         )
     return RelationsResult(result)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from sqlalchemy import select
 
+from dspstudio.advice import Action, Advice, joined, say
 from dspstudio.core.report import Finding, PartInput, ReportSettings, find_defects
 from dspstudio.errors import DspError
 from dspstudio.store import PartRow, ProductRow, Store
@@ -39,12 +40,15 @@ class Report:
     def defects(self) -> list[Finding]:
         return [f for f in self.findings if f.defect]
 
-    def action_state(self, finding: Finding) -> list[str]:
+    def action_state(self, finding: Finding) -> list[str | Advice]:
         """What was done for a finding, one line per action group, with how to undo it."""
         if not finding.actions:
-            parts = " ".join(shlex.quote(n) for n in finding.parts)
-            return [ADVICE.get(finding.kind, "nothing changed").format(product=self.product,
-                                                                        parts=parts)]
+            parts = tuple(shlex.quote(n) for n in finding.parts)
+            text = ADVICE.get(finding.kind, "nothing changed")
+            if finding.kind in ("isolated", "detached"):  # move it, or ignore it
+                return [say(text, Action("label", self.product, parts, ("--ignore",),
+                                         verb="with"))]
+            return [text]
         done, kept_by_operator, by_name = [], [], []
         for action in finding.actions:
             row = self.labels.get(action.part)
@@ -60,9 +64,10 @@ class Report:
         lines = []
         label = finding.actions[0].label
         if done:
-            undo = " ".join(shlex.quote(n) for n in done)
-            lines.append(f"{_verb(label)}; undo with `dspstudio label -p {self.product} {undo} "
-                         f"--no-{label}`")
+            undo = tuple(shlex.quote(n) for n in done)
+            lines.append(say(f"{_verb(label)}; undo ",
+                             Action("label", self.product, undo, (f"--no-{label}",),
+                                    verb="with")))
         if kept_by_operator:
             lines.append(f"not {_verb(label)}: the operator's label wins for "
                          + ", ".join(repr(n) for n in kept_by_operator))
@@ -78,7 +83,8 @@ class Report:
             "seconds": self.meta.get("seconds"),
             "settings": self.meta.get("settings"),
             "defects": len(self.defects),
-            "findings": [f.as_dict() | {"done": self.action_state(f)} for f in self.findings],
+            "findings": [f.as_dict() | {"done": [str(x) for x in self.action_state(f)]}
+                         for f in self.findings],
         }
 
 
@@ -91,9 +97,9 @@ ADVICE = {
     "unnamed": "nothing changed",
     "fit": "nothing changed",
     "isolated": "kept, but the plan sees no contact for it: move it in the CAD file, or ignore "
-                "it with `dspstudio label -p {product} {parts} --ignore`",
+                "it ",  # + the label command (Report.action_state)
     "detached": "kept, but the plan sees no contact for them: move them in the CAD file, or "
-                "ignore them with `dspstudio label -p {product} {parts} --ignore`",
+                "ignore them ",
 }
 
 
@@ -192,15 +198,16 @@ def load_report(store: Store, compute: bool = True) -> Report:
     result = store.load_result(KIND)
     if result is None:
         if not compute:
-            raise DspError(f"{store.name} has no import report; run `dspstudio report -p "
-                           f"{store.name} --refresh`")
+            raise DspError(say(f"{store.name} has no import report; ",
+                               Action("report", store.name, options=("--refresh",),
+                                      verb="run")))
         return make_report(store)
     findings = [Finding.from_dict(d) for d in result.meta.get("findings", [])]
     labels = {r["name"]: r for r in store.part_table()}
     return Report(store.name, findings, result.meta, labels)
 
 
-def report_lines(report: Report) -> list[str]:
+def report_lines(report: Report) -> list[str | Advice]:
     """The report as plain lines: a headline, then per finding what it is and what was done."""
     defects = report.defects
     head = (f"{report.product}: no CAD defects found" if not defects else
@@ -209,19 +216,19 @@ def report_lines(report: Report) -> list[str]:
     for f in report.findings:
         tag = "defect" if f.defect else "note"
         lines.append(f"- [{tag}] {f.kind}: {f.detail}")
-        lines += [f"    -> {x}" for x in report.action_state(f)]
+        lines += ["    -> " + x for x in report.action_state(f)]
     lines += [f"  note: {n}" for n in report.meta.get("notes", [])]
     return lines
 
 
-def warning_lines(report: Report) -> list[str]:
+def warning_lines(report: Report) -> list[str | Advice]:
     """One line per defect with what was done, and where the whole report is (for `import`)."""
     lines = []
     for f in report.defects:
         if f.kind != "open_mesh":  # the reader's own warning names them
-            lines.append(f"{f.detail}: " + "; ".join(report.action_state(f)))
+            lines.append(f"{f.detail}: " + joined("; ", report.action_state(f)))
     if report.findings:
         notes = len(report.findings) - len(report.defects)
-        lines.append(f"import report: {len(report.defects)} defect(s), {notes} note(s); see "
-                     f"`dspstudio report -p {report.product}`")
+        lines.append(say(f"import report: {len(report.defects)} defect(s), {notes} note(s); ",
+                         Action("report", report.product, verb="see")))
     return lines

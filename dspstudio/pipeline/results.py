@@ -14,6 +14,7 @@ from datetime import datetime
 
 import numpy as np
 
+from dspstudio.advice import Action, Advice, say, stored
 from dspstudio.core.relations import DIRECTIONS, MOVES
 from dspstudio.errors import DspError
 from dspstudio.store import Result, Run, Store
@@ -323,14 +324,17 @@ class PlanRun:
     SUMMARY_KEYS = tuple(dict.fromkeys(PLAN_KEYS + SEARCH_KEYS + EXACT_KEYS + EXACT_RUN_KEYS
                                        + PARTIAL_KEYS))
 
+    MESSAGE_KEYS = ("explanation", "unlock")  # lists of lines, text or Advice (as data)
+
     @classmethod
     def check_keys(cls, summary: dict) -> dict:
-        """The summary, after checking that the class knows each of its keys (a programming
-        error otherwise)."""
+        """The summary as it is stored: after checking that the class knows each of its keys
+        (a programming error otherwise), its messages' advice as JSON."""
         unknown = sorted(set(summary) - set(cls.SUMMARY_KEYS))
         if unknown:
             raise ValueError(f"unknown plan run keys {unknown}: add them to PlanRun")
-        return summary
+        return {k: [stored(x) for x in v] if k in cls.MESSAGE_KEYS and isinstance(v, list)
+                else v for k, v in summary.items()}
 
     @classmethod
     def save(cls, store: Store, settings: dict, summary: dict, arrays: dict[str, np.ndarray],
@@ -344,8 +348,8 @@ class PlanRun:
         run = store.load_run(run_id, kind=cls.KIND)
         if run.kind != cls.KIND:
             raise DspError(
-                f"run {run.id} is a {run.kind} run, not a plan; list plans with "
-                f"`dspstudio runs -p {store.name}`"
+                say(f"run {run.id} is a {run.kind} run, not a plan; list plans ",
+                    Action("runs", store.name, verb="with"))
             )
         return cls(run)
 
@@ -414,8 +418,9 @@ class PlanRun:
         return list(self.stored.summary.get("steps") or [])
 
     @property
-    def explanation(self) -> list[str]:
-        return list(self.stored.summary.get("explanation") or [])
+    def explanation(self) -> list[str | Advice]:
+        """Why the plan is not available (each line text, or Advice: what to run, as data)."""
+        return [Advice.from_json(x) for x in self.stored.summary.get("explanation") or []]
 
     @property
     def robot_simulated(self) -> bool | None:

@@ -10,6 +10,7 @@ import json
 import numpy as np
 
 from dspstudio import __version__
+from dspstudio.advice import Action, say
 from dspstudio.core.assembly import Assembly
 from dspstudio.core.frame import FrameSettings
 from dspstudio.core.joints import JointSettings
@@ -181,8 +182,8 @@ def diff(store: Store) -> dict:
     if r is None:
         return {"product": name, "since": None, "added": sorted(now), "removed": [],
                 "changed": [], "unchanged": 0,
-                "lines": [f"{name} has no analysis to compare with; run `dspstudio analyze -p "
-                          f"{name}`"]}
+                "lines": [say(f"{name} has no analysis to compare with; ",
+                              Action("analyze", name, verb="run"))]}
     before = r.part_geometry
     added = sorted(set(now) - set(before))
     removed = sorted(set(before) - set(now))
@@ -219,8 +220,8 @@ def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
     if added:
         lines.append("  new parts are in no step of it")
     if hit or added or store.is_stale(run.stored):
-        lines.append(f"  analyse and plan again: `dspstudio analyze -p {store.name}`, then "
-                     f"`dspstudio plan -p {store.name}`")
+        lines.append(say("  analyse and plan again: ", Action("analyze", store.name),
+                         ", then ", Action("plan", store.name)))
     else:
         lines.append("  it is unaffected")
     return {"run": run.id, "revision": run.revision, "steps_touched": hit,

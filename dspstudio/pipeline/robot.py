@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dspstudio.advice import Action, Advice, say
 from dspstudio.core.assembly import root_index
 from dspstudio.core.plan import Plan
 from dspstudio.core.robot.feasibility import motion_arrays
@@ -67,7 +68,7 @@ class SimulationSummary:
             got[1] += 1
         return {t: (a, b) for t, (a, b) in sorted(out.items())}
 
-    def describe(self) -> str:
+    def describe(self) -> str | Advice:
         reached = sum(a for a, _ in self.by_tool().values())
         tools = ", ".join(f"{t} {a}/{b}" for t, (a, b) in self.by_tool().items())
         s = (
@@ -84,8 +85,9 @@ class SimulationSummary:
         if tools:
             s += f" (by tool: {tools})"
         if self.unreachable:
-            s += (f"; a human takes out the {len(self.unreachable)} without one: "
-                  f"{', '.join(self.unreachable)} (why: `dspstudio tools -p {self.product}`)")
+            return say(s, f"; a human takes out the {len(self.unreachable)} without one: "
+                       f"{', '.join(self.unreachable)} (why: ", Action("tools", self.product),
+                       ")")
         return s
 
 
@@ -302,7 +304,7 @@ def set_tool(store: Store, part: str, tool: str | None) -> dict:
 def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
     """The demo's robot stage: simulate with the default workcell, say what happened."""
     summary = simulate(store, progress=progress)
-    echo(summary.describe())
+    echo(str(summary.describe()))
 
 
 def stored_motions(store: Store) -> tuple[dict | None, str]:

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from dspstudio.advice import Action, Option, say
 from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.selective import (
     SelectiveSettings,
@@ -42,9 +43,10 @@ def resolve_targets(store: Store, inp: PlanInput, selectors: list[str] | None) -
         chosen = np.flatnonzero(inp.value).tolist()
         if not chosen:
             raise DspError(
-                f"{name} has no part labelled value to free; name the targets with --target "
-                f"PART (an id, a name or a glob) or label one with `dspstudio label -p {name} "
-                "PART --value`"
+                say(f"{name} has no part labelled value to free; name the targets ",
+                    Option("with --target PART", "in the targets field"),
+                    " (an id, a name or a glob) or label one ",
+                    Action("label", name, ("PART",), ("--value",), verb="with"))
             )
         return chosen
     ids = select_parts(store, selectors)
@@ -53,15 +55,17 @@ def resolve_targets(store: Store, inp: PlanInput, selectors: list[str] | None) -
         if i not in pos:
             row = next(r for r in store.part_table() if r["id"] == i)
             raise DspError(
-                f"{row['name']} is left out of the plan (ignored or set in its host for good); "
-                f"clear it with `dspstudio label -p {name} {row['name']} --no-ignore` or pick "
-                "another target"
+                say(f"{row['name']} is left out of the plan (ignored or set in its host for "
+                    "good); clear it ",
+                    Action("label", name, (row["name"],), ("--no-ignore",), verb="with"),
+                    " or pick another target")
             )
         if pos[i] == inp.root:
             raise DspError(
-                f"{inp.names[pos[i]]} is the root (the base, fixed in the jig and removed last), "
-                f"so no partial plan frees it: plan the whole product (`dspstudio plan -p {name}`) "
-                f"or make another part the base (`dspstudio label -p {name} PART --base`)"
+                say(f"{inp.names[pos[i]]} is the root (the base, fixed in the jig and removed "
+                    "last), so no partial plan frees it: plan the whole product (",
+                    Action("plan", name), ") or make another part the base (",
+                    Action("label", name, ("PART",), ("--base",)), ")")
             )
         out.append(pos[i])
     return out
@@ -175,8 +179,8 @@ def check_partial(store: Store, part_ids: list[int], targets: list[str] | None =
     pos = {int(i): k for k, i in enumerate(inp.ids)}
     unknown = [i for i in part_ids if i not in pos]
     if unknown:
-        raise DspError(f"unknown or ignored part id(s) {unknown}; list parts with "
-                       f"`dspstudio parts -p {store.name}`")
+        raise DspError(say(f"unknown or ignored part id(s) {unknown}; list parts ",
+                           Action("parts", store.name, verb="with")))
     if len(set(part_ids)) != len(part_ids):
         raise DspError("a part is listed twice in the sequence")
     steps = np.array([pos[i] for i in part_ids], dtype=np.int64)

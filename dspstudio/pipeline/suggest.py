@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dspstudio.advice import Action as Command
+from dspstudio.advice import Advice, say
 from dspstudio.core.sequence import DIRECTIONS, PlanInput
 from dspstudio.core.suggest import Action, Found, SuggestSettings, suggest
 from dspstudio.errors import DspError
@@ -71,7 +73,7 @@ def suggestions(store: Store, settings: SuggestSettings | None = None,
     return suggestions_for(store, ctx.inp, settings, ctx.rejoint, progress)
 
 
-def nothing_found(store: Store, found: Found | None = None) -> str:
+def nothing_found(store: Store, found: Found | None = None) -> Advice:
     """Why there is no suggestion: nothing is locked, or no small set of edits unlocks it (or
     none was found before the time limit: `found`, the empty search result)."""
     from dspstudio.core.suggest import locked
@@ -83,17 +85,17 @@ def nothing_found(store: Store, found: Found | None = None) -> str:
         stuck, what = found.stuck, "are left over by every order tried"
     name = store.name
     if not stuck:
-        return f"an available sequence exists; plan it with `dspstudio plan -p {name}`"
+        return say("an available sequence exists; plan it ", Command("plan", name, verb="with"))
     shown = ", ".join(inp.names[k] for k in stuck[:6]) + (" ..." if len(stuck) > 6 else "")
     if found is not None and found.stopped_early:
-        return (f"{len(stuck)} part(s) {what} ({shown}) and no set of edits that "
-                f"unlocks them was found in {found.seconds:.0f} s ({found.tried:,} sets tried "
-                f"before the time limit); allow more with `dspstudio suggest -p {name} "
-                "--time-limit SECONDS`")
-    return (f"{len(stuck)} part(s) {what} ({shown}) and no set of up to four edits "
-            f"unlocks them; see why with `dspstudio plan -p {name}` and `dspstudio blocks -p "
-            f"{name} PART`, then label parts (`dspstudio label`) or free single entries "
-            f"(`dspstudio override`) yourself")
+        return say(f"{len(stuck)} part(s) {what} ({shown}) and no set of edits that unlocks "
+                   f"them was found in {found.seconds:.0f} s ({found.tried:,} sets tried "
+                   "before the time limit); allow more ",
+                   Command("suggest", name, options=("--time-limit", "SECONDS"), verb="with"))
+    return say(f"{len(stuck)} part(s) {what} ({shown}) and no set of up to four edits unlocks "
+               "them; see why ", Command("plan", name, verb="with"), " and ",
+               Command("blocks", name, ("PART",)), ", then label parts (", Command("label"),
+               ") or free single entries (", Command("override"), ") yourself")
 
 
 def suggestions_for(store: Store, inp: PlanInput, settings: SuggestSettings | None = None,
@@ -118,10 +120,10 @@ def apply_suggestion(store: Store, number: int,
     """Apply suggestion `number` (as listed now) as operator edits, in one transaction."""
     views = suggestions(store, settings)
     if not views:
-        raise DspError(f"nothing to suggest for {store.name}: {nothing_found(store, views)}")
+        raise DspError(f"nothing to suggest for {store.name}: " + nothing_found(store, views))
     if not 1 <= number <= len(views):
-        raise DspError(f"there is no suggestion {number}; {store.name} has {len(views)} "
-                       f"(1 to {len(views)}), listed by `dspstudio suggest -p {store.name}`")
+        raise DspError(say(f"there is no suggestion {number}; {store.name} has {len(views)} "
+                           f"(1 to {len(views)}), listed by ", Command("suggest", store.name)))
     view = views[number - 1]
     labels, overrides, captive = [], [], []
     for a in view.actions:
@@ -146,12 +148,13 @@ def apply_suggestion(store: Store, number: int,
     return view
 
 
-def unlock_lines(views: list[SuggestionView], product: str, limit: int = 3) -> list[str]:
+def unlock_lines(views: list[SuggestionView], product: str, limit: int = 3
+                 ) -> list[str | Advice]:
     """Lines for a no-plan explanation: how to unlock the product (empty when nothing helps)."""
     if not views:
         return []
     lines = ["to unlock it (each checked: an available sequence exists after it):"]
     for v in views[:limit]:
-        lines.append(f"  {v.number}. " + "; ".join(a["text"] for a in v.actions)
-                     + f": `dspstudio suggest -p {product} --apply {v.number}`")
+        lines.append(say(f"  {v.number}. " + "; ".join(a["text"] for a in v.actions) + ": ",
+                         Command("suggest", product, options=("--apply", str(v.number)))))
     return lines

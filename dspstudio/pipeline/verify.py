@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from dspstudio.advice import Action, say
 from dspstudio.core.export.mcap import joint_state_faults, read_segments
 from dspstudio.core.robot.settings import RobotSettings
 from dspstudio.core.robot.verify import Segment, verify
@@ -44,8 +45,9 @@ def workcell_of(recorded: str | None, given: str | Path | None) -> str | None:
         return None
     if not Path(recorded).is_file():
         raise DspError(
-            f"the workcell file {recorded} the motions were made in is not found; "
-            "put it back or give one with `dspstudio verify --workcell FILE`"
+            say(f"the workcell file {recorded} the motions were made in is not found; put it "
+                "back or give one ", Action("verify", options=("--workcell", "FILE"),
+                                            verb="with"))
         )
     return recorded
 

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 from textual.message import Message
 
+from dspstudio.advice import Advice
+
 
 @dataclass
 class ProductImported(Message):
@@ -14,14 +16,14 @@ class ProductImported(Message):
     name: str
     path: str
     description: str
-    warnings: tuple[str, ...] = ()  # about the file read, one line each
+    warnings: tuple[str | Advice, ...] = ()  # about the file read, one line each
 
 
 @dataclass
 class ImportFailed(Message):
     """Importing a CAD file failed; `error` is the one-line message for the operator."""
 
-    error: str
+    error: str | Advice
 
 
 @dataclass
@@ -73,7 +75,7 @@ class RunFailed(Message):
     """A run stopped with an error (`cancelled` when the operator stopped it)."""
 
     kind: str
-    error: str
+    error: str | Advice
     cancelled: bool = False
 
 

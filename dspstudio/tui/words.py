@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import re
-
+from dspstudio.advice import Action, Advice
 from dspstudio.core.plan_settings import ALGORITHMS as SEARCH_ALGORITHMS
 from dspstudio.core.plan_settings import INITIALISERS
+from dspstudio.errors import DspError
 
 # a CLI command in a message, and the keys that do the same in the TUI
 _COMMANDS = {
@@ -30,20 +30,25 @@ _COMMANDS = {
     "delete": "press d on the Products screen (1)",
     "diff": "press v on the Products screen (1)",
 }
-_CLI = re.compile(r"(?:run |with |use |see )?`dspstudio (\w+)[^`]*`(?: again| first)?")
-
 INITS = {name: f"{name}: {what}" for name, what in INITIALISERS.items()}  # the form's choices
 ALGORITHMS = {name: f"{name}: {what}" for name, what in SEARCH_ALGORITHMS.items()}
 
 
-def tui_words(text: str) -> str:
-    """A pipeline message with each `dspstudio CMD ...` replaced by the keys that do it here,
-    and the CLI's options by the form's fields."""
+def action_keys(action: Action) -> str:
+    """An advised command as the keys that do it here (a command the TUI has no key for: the
+    CLI's words)."""
+    return _COMMANDS.get(action.command, action.cli())
 
-    def key(m: re.Match) -> str:
-        return _COMMANDS.get(m.group(1), f"use `dspstudio {m.group(1)}`")
 
-    text = _CLI.sub(key, text)
-    text = re.sub(r"\b(?:pass |with |use )?--force\b", "tick replace", text)
-    text = re.sub(r"--(generations|iterations|population|seed)\b", r"the \1 field", text)
-    return text
+def said(error: DspError) -> str | Advice:
+    """What an error says, kept as data (its Advice) for a message to the app's thread."""
+    return error.advice if error.advice is not None else str(error)
+
+
+def tui_words(message: str | Advice | DspError) -> str:
+    """A pipeline message as the TUI says it: each advised command as the keys that do it
+    here, each option as the form's field (dspstudio/advice.py); plain text as it is."""
+    advice = message.advice if isinstance(message, DspError) else message
+    if isinstance(advice, Advice):
+        return advice.render(action_keys, lambda option: option.field)
+    return str(message)

@@ -44,3 +44,25 @@ def test_no_reader_indexes_a_plan_summary_by_string():
             if re.search(r"\.summary(\[|\.get\()", line):
                 hits.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
     assert hits == []
+
+
+def test_the_pipeline_advises_commands_as_data():
+    # a message that tells the user what to run builds it with advice.say(Action(...)), so
+    # the TUI says it as keys: no string literal of the pipeline, the core or the store
+    # spells a command line (docstrings and comments may)
+    import ast
+
+    hits = []
+    files = [*(ROOT / "dspstudio" / "pipeline").rglob("*.py"),
+             *(ROOT / "dspstudio" / "core").rglob("*.py"), ROOT / "dspstudio" / "store.py"]
+    for path in files:
+        tree = ast.parse(path.read_text())
+        docs = {id(n.body[0].value) for n in ast.walk(tree)
+                if isinstance(n, ast.Module | ast.ClassDef | ast.FunctionDef)
+                and n.body and isinstance(n.body[0], ast.Expr)
+                and isinstance(n.body[0].value, ast.Constant)}
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Constant) and isinstance(node.value, str)
+                    and "`dspstudio " in node.value and id(node) not in docs):
+                hits.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value[:60]}")
+    assert hits == []

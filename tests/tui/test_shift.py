@@ -156,19 +156,44 @@ async def test_8_end_and_home_jump_to_the_last_and_first_part(projects, planned_
         assert table.cursor_row == 0
 
 
-def test_9_messages_say_keys_not_commands():
-    assert tui_words("stale; run `dspstudio analyze -p as1` again") == (
-        "stale; press a on the Runs screen (3)"
-    )
-    assert "tick replace" in tui_words("as1 exists; pass --force to replace it")
-    assert "press s" in tui_words("run `dspstudio simulate -p as1` first")
-    # the import's toast, a deadlock's way out, the joints: keys here too (issue 25, item 5)
-    assert tui_words("8 defect(s); see `dspstudio report -p turtleneck`") == (
+def test_9_messages_say_keys_not_commands(projects):
+    """Advice is data (dspstudio/advice.py): the message a stage raises or stores carries its
+    actions, which the CLI says as commands and the TUI as keys; no text is parsed."""
+    import pytest
+
+    from dspstudio.advice import Action, Advice, say, stored
+    from dspstudio.core.assembly import Assembly
+    from dspstudio.errors import DspError
+    from dspstudio.pipeline.product import import_assembly
+    from dspstudio.pipeline.readers import load_relations
+    from tests.core.test_robot import capped_product
+
+    assembly = Assembly(name="capped", parts=capped_product())
+    import_assembly(assembly, projects_dir=projects)
+    with Store.open("capped", projects) as store, pytest.raises(DspError) as missing:
+        load_relations(store)
+    assert str(missing.value) == (
+        "the relation matrices of capped are missing: run `dspstudio analyze -p capped`")
+    assert tui_words(missing.value) == (
+        "the relation matrices of capped are missing: press a on the Runs screen (3)")
+    with pytest.raises(DspError) as exists:
+        import_assembly(assembly, projects_dir=projects)
+    assert "pass --force to re-import it" in str(exists.value)
+    assert "tick replace to re-import it" in tui_words(exists.value)
+    assert "--" not in tui_words(exists.value)
+    # a plan's explanation is stored with its actions: keys after a round trip through JSON
+    line = say("  1. a human takes block out: ",
+               Action("suggest", "capped", options=("--apply", "1")))
+    back = Advice.from_json(json.loads(json.dumps(stored(line))))
+    assert str(back) == "  1. a human takes block out: `dspstudio suggest -p capped --apply 1`"
+    assert tui_words(back) == "  1. a human takes block out: press u on the Review screen (4)"
+    assert tui_words(say("8 defect(s); ", Action("report", "x", verb="see"))) == (
         "8 defect(s); press d on the Parts screen (2)")
-    assert tui_words("1. a human takes block out: `dspstudio suggest -p capped --apply 1`") == (
-        "1. a human takes block out: press u on the Review screen (4)")
-    assert "press j on the Parts screen" in tui_words("edit it with `dspstudio joints -p x`")
-    assert "dspstudio" not in tui_words("undo with `dspstudio undo -p x`")
+    # a command the TUI has no key for keeps the CLI's words; plain text is said as it is
+    assert tui_words(say("see ", Action("blocks", "x", ("PART",)))) == (
+        "see `dspstudio blocks -p x PART`")
+    assert tui_words("run `dspstudio analyze -p as1` again") == (
+        "run `dspstudio analyze -p as1` again")
 
 
 @sync

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dspstudio.advice import Action, say
 from dspstudio.core.plan import Plan, PlanStep
 from dspstudio.errors import DspError
 
@@ -46,6 +47,8 @@ GAP_NS = 500_000_000  # pause between two steps (a tool change or a human step)
 HUMAN_STEP_NS = 5_000_000_000  # time a human step takes in the exported timeline
 SEGMENT_TOPIC = "/dspstudio/segments"  # one JSON String per trajectory: what the verifier needs
 SEGMENT_FORMAT = "dspstudio-segments/1"  # the metadata record "dspstudio" names it
+
+EXPORT_MCAP = Action("export", options=("-p", "PRODUCT", "--mcap", "FILE"))  # written again
 
 
 def _stamp(ns: int) -> dict:
@@ -146,18 +149,19 @@ def write_mcap(path: str | Path, plan: Plan, motions: dict | None = None, produc
     for st in robot:
         if _step_motion(st, motions) is None:
             raise DspError(
-                f"robot step {st.name!r} has no trajectory; run "
-                "`dspstudio simulate` and then `dspstudio plan` again before exporting MCAP"
+                say(f"robot step {st.name!r} has no trajectory; ", Action("simulate", verb="run"),
+                    " and then ", Action("plan", then="again"), " before exporting MCAP")
             )
         if st.tool_change is not None:
             old, new = st.tool_change["from"], st.tool_change["to"]
             got = change_trajectory(motions, old, new)
             if got is None:
                 raise DspError(
-                    f"robot step {st.name!r} needs a tool change {old} -> {new}, and the stored "
-                    "motions have no path to the rack for it; run `dspstudio simulate` again "
-                    "(it says why a dock is out of reach: move the rack in the workcell file) "
-                    "before exporting MCAP"
+                    say(f"robot step {st.name!r} needs a tool change {old} -> {new}, and the "
+                        "stored motions have no path to the rack for it; ",
+                        Action("simulate", verb="run", then="again"),
+                        " (it says why a dock is out of reach: move the rack in the workcell "
+                        "file) before exporting MCAP")
                 )
             changes[steps.index(st)] = got
     with open(path, "wb") as f:
@@ -360,7 +364,7 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     from dspstudio.core.robot.verify import Segment
 
     path = Path(path)
-    again = "export it again with this version (`dspstudio export -p PRODUCT --mcap FILE`)"
+    again = say("export it again with this version (", EXPORT_MCAP, ")")
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -372,8 +376,7 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     if data[:8] == MCAP0_MAGIC:
         why = damage(data)
         if why:
-            raise DspError(f"{path} is damaged: {why}; export it again "
-                           "(`dspstudio export -p PRODUCT --mcap FILE`)")
+            raise DspError(say(f"{path} is damaged: {why}; export it again (", EXPORT_MCAP, ")"))
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
@@ -385,27 +388,27 @@ def read_segments(path: str | Path) -> tuple[list[Segment], str, dict]:
     except IsADirectoryError:
         raise DspError(f"{path} is a folder; give an exported .mcap file") from None
     except InvalidMagic:
-        raise DspError(f"{path} is not an MCAP file (no MCAP header); {again}") from None
+        raise DspError(f"{path} is not an MCAP file (no MCAP header); " + again) from None
     except (McapError, EOFError, ValueError, KeyError, IndexError) as e:
         why = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise DspError(f"{path} is not a readable MCAP file ({why}); {again}") from None
+        raise DspError(f"{path} is not a readable MCAP file ({why}); " + again) from None
     except Exception as e:  # noqa: BLE001  (a decoder's struct.error, zstd's error: damage)
         why = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise DspError(f"{path} is damaged: its messages do not decode ({why}); "
-                       "export it again (`dspstudio export -p PRODUCT --mcap FILE`)") from None
+        raise DspError(say(f"{path} is damaged: its messages do not decode ({why}); export it "
+                           "again (", EXPORT_MCAP, ")")) from None
     head = meta.get("dspstudio", {})
     if head.get("format") != SEGMENT_FORMAT:
         raise DspError(f"{path} has no dspstudio segment record ({SEGMENT_FORMAT}, topic "
                        f"{SEGMENT_TOPIC}): it was written by another tool or an older "
-                       f"dspstudio; {again}")  # fmt: skip
+                       "dspstudio; " + again)  # fmt: skip
     trajs = [d for t, d in msgs if t == "/dsp/trajectory"]
     try:
         info = [json.loads(d.data) for t, d in msgs if t == SEGMENT_TOPIC]
     except ValueError as e:
-        raise DspError(f"{path} has a damaged segment record ({e}); {again}") from None
+        raise DspError(f"{path} has a damaged segment record ({e}); " + again) from None
     if len(trajs) != len(info):
         raise DspError(f"{path} has {len(trajs)} trajectories but {len(info)} segment records "
-                       f"on {SEGMENT_TOPIC}; {again}")  # fmt: skip
+                       f"on {SEGMENT_TOPIC}; " + again)  # fmt: skip
     out = []
     for tr, g in zip(trajs, info, strict=True):
         P = len(tr.points)

@@ -17,7 +17,7 @@ from dspstudio.errors import DspError
 from dspstudio.progress import Cancelled
 from dspstudio.store import Store
 from dspstudio.tui.messages import RunFailed, RunFinished, RunProgressed
-from dspstudio.tui.words import tui_words
+from dspstudio.tui.words import said, tui_words
 
 
 class ExportScreen(ModalScreen[str | None]):
@@ -99,7 +99,7 @@ class ExportScreen(ModalScreen[str | None]):
                     sequence=self.sequence,
                 )
         except DspError as exc:
-            self.post_message(RunFailed("export", tui_words(str(exc))))
+            self.post_message(RunFailed("export", said(exc)))
             return
         text = escape(summary.describe()) + "".join(
             f"\n[yellow]warning: {escape(tui_words(w))}[/]" for w in summary.warnings
@@ -123,7 +123,8 @@ class ExportScreen(ModalScreen[str | None]):
 
     def on_run_failed(self, message: RunFailed) -> None:
         self.busy = False
-        self.query_one("#export-status", Static).update(f"[red]{escape(message.error)}[/]")
+        error = tui_words(message.error)
+        self.query_one("#export-status", Static).update(f"[red]{escape(error)}[/]")
 
     def action_close(self) -> None:
         self.dismiss(None)

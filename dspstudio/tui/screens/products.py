@@ -24,7 +24,7 @@ from dspstudio.tui.widgets.products.path_input import (
     PathSuggester,
     check_cad_path,
 )
-from dspstudio.tui.words import tui_words
+from dspstudio.tui.words import said, tui_words
 
 
 class ProductsScreen(Screen):
@@ -298,9 +298,10 @@ class ProductsScreen(Screen):
         try:
             summary = import_file(path, name=name, projects_dir=self.app.projects_dir, force=force)
         except DspError as exc:
-            self.post_message(ImportFailed(str(exc)))
+            self.post_message(ImportFailed(said(exc)))
             return
-        self.post_message(ProductImported(summary.name, str(summary.path), summary.describe(),
+        self.post_message(ProductImported(summary.name, str(summary.path),
+                                          tui_words(summary.describe()),
                                           tuple(summary.warnings)))
 
     def on_product_imported(self, message: ProductImported) -> None:

@@ -19,7 +19,7 @@ from dspstudio.pipeline.results import PlanRun, plan_runs
 from dspstudio.store import Store
 from dspstudio.tui.messages import RunFailed
 from dspstudio.tui.widgets.common import KeyBar, RowTable
-from dspstudio.tui.words import tui_words
+from dspstudio.tui.words import said, tui_words
 
 AGENT_STYLE = {"human": "bold magenta", "robot": "bold cyan"}
 SHORT = {name: name for name in OBJECTIVES}  # the objectives by their names, not 4 letters
@@ -256,7 +256,7 @@ class ReviewScreen(Screen):
             self.run = PlanRun.load(store, run_id)
             plan = show(store, self.run.id)
         except DspError as exc:
-            head.update(f"[red]{escape(tui_words(str(exc)))}[/]")
+            head.update(f"[red]{escape(tui_words(exc))}[/]")
             self.clear_plan()
             return
         self.following = self.run.id == store.list_runs(PLAN_KIND)[-1].id
@@ -298,12 +298,12 @@ class ReviewScreen(Screen):
             )
         why = plan.explanation
         self.plan_shown = plan
-        self.named_text = "\n".join(why)
+        self.named_text = "\n".join(map(str, why))
         self.step_reasons = [" ".join(st.reasons) or (st.why_human or "") for st in plan.steps]
         limit = self.app.settings.review_explanation_lines
         if why:
             more = f"\n... and {len(why) - limit} more" if len(why) > limit else ""
-            flag += "\n[red]" + escape(tui_words("\n".join(why[:limit]))) + more + "[/]"
+            flag += "\n[red]" + escape("\n".join(tui_words(w) for w in why[:limit])) + more + "[/]"
         humans = sum(st.agent == "human" for st in plan.steps[:-1])  # the base stays: no step
         if plan.partial:  # a selective plan: what it frees and what stays assembled
             from dspstudio.core.export.guide import partial_text
@@ -426,7 +426,7 @@ class ReviewScreen(Screen):
             with Store.open(path) as store:
                 plan = show_sequence(store, run_id, ids)
         except DspError as exc:
-            self.post_message(RunFailed("review", str(exc)))
+            self.post_message(RunFailed("review", said(exc)))
             return
         self.app.call_from_thread(self._alternative_shown, plan, k, ids)
 
@@ -575,7 +575,7 @@ class ReviewScreen(Screen):
             with Store.open(path) as store:
                 edit_labels(store, [part], tool=tool)
         except DspError as exc:
-            self.app.call_from_thread(self.notify, tui_words(str(exc)), severity="error")
+            self.app.call_from_thread(self.notify, tui_words(exc), severity="error")
             return
         self.app.call_from_thread(
             self.notify, f"{said}; the plan is stale: press p on the Runs screen (3) to plan "
@@ -644,7 +644,7 @@ class ReviewScreen(Screen):
             with Store.open(path) as store:
                 choose(store, run_id, ids)
         except DspError as exc:
-            self.post_message(RunFailed("review", str(exc)))
+            self.post_message(RunFailed("review", said(exc)))
             return
         self.app.call_from_thread(self._kept, run_id, what)
 

@@ -13,15 +13,18 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Label, Static
 
+from dspstudio.advice import Advice
 from dspstudio.errors import DspError
 from dspstudio.store import Store
+from dspstudio.tui.words import tui_words
 
 STYLE = {"  added": "green", "  removed": "red", "  changed": "yellow",
          "  its steps on": "yellow", "  analyse and plan": "bold"}  # fmt: skip
 
 
-def styled(line: str) -> str:
+def styled(line: str | Advice) -> str:
     """A line of the diff as markup: the parts added green, removed red, changed yellow."""
+    line = tui_words(line)
     style = next((v for k, v in STYLE.items() if line.startswith(k)), None)
     return f"[{style}]{escape(line)}[/]" if style else escape(line)
 

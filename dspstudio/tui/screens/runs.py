@@ -31,7 +31,7 @@ from dspstudio.tui.messages import (
 )
 from dspstudio.tui.widgets.common import KeyBar
 from dspstudio.tui.widgets.runs.chart import GenerationChart
-from dspstudio.tui.words import ALGORITHMS, INITS, tui_words
+from dspstudio.tui.words import ALGORITHMS, INITS, said, tui_words
 
 KINDS = {"analyze": "analysis", "simulate": "robot simulation", "plan": "plan search"}
 PLAN_FIELDS = ("generations", "iterations", "population", "seed")
@@ -56,7 +56,8 @@ def run_analyze(
     from dspstudio.pipeline.analysis import analyze
 
     progress(0, 1, "analysis: reading the parts' geometry")
-    return StageOutcome(analyze(store, workers=ui_workers(), progress=progress).describe())
+    summary = analyze(store, workers=ui_workers(), progress=progress)
+    return StageOutcome(tui_words(summary.describe()))
 
 
 def run_simulate(
@@ -68,7 +69,7 @@ def run_simulate(
 
     progress(0, 1, "robot simulation: starting the workers (each loads the robot model)")
     summary = simulate(store, progress=progress, workers=ui_workers())
-    return StageOutcome(summary.describe())
+    return StageOutcome(tui_words(summary.describe()))
 
 
 def run_plan(
@@ -90,14 +91,14 @@ def run_plan(
         state = "available" if outcome.available else "NOT available"
         text = f"plan run {outcome.run_id}: selective plan for {frees} {state}"
         if outcome.explanation:
-            text += f"\n{outcome.explanation[0]}"
+            text += "\n" + tui_words(outcome.explanation[0])
         return StageOutcome(text, outcome.run_id)
     outcome = plan(store, PlanSettings(**settings), progress, on_generation=on_generation)
     objectives = outcome.run.objectives
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
     state = "available" if outcome.available else "NOT available"
     if outcome.explanation:
-        values += f"\n{outcome.explanation[0]}"
+        values += "\n" + tui_words(outcome.explanation[0])
     return StageOutcome(f"plan run {outcome.run_id}: best plan {state}  {values}", outcome.run_id)
 
 
@@ -504,9 +505,9 @@ class RunsScreen(Screen):
             with Store.open(path) as store:
                 outcome = RUNNERS[kind](store, settings, progress, on_generation)
         except Cancelled as exc:
-            self.post_message(RunFailed(kind, str(exc), cancelled=True))
+            self.post_message(RunFailed(kind, said(exc), cancelled=True))
         except DspError as exc:
-            self.post_message(RunFailed(kind, str(exc)))
+            self.post_message(RunFailed(kind, said(exc)))
         except ImportError as exc:
             self.post_message(
                 RunFailed(

@@ -63,7 +63,7 @@ class SuggestScreen(ModalScreen[bool]):
                 views = [v.as_dict() for v in found]
                 why = "" if views else nothing_found(store, found)
         except DspError as exc:
-            self.app.call_from_thread(self.show_text, f"[red]{escape(str(exc))}[/]")
+            self.app.call_from_thread(self.show_text, f"[red]{escape(tui_words(exc))}[/]")
             return
         early = (f"; stopped early: the time limit ended the search after {found.tried:,} "
                  "edit sets, others may exist" if found.stopped_early else "")
@@ -125,11 +125,11 @@ class SuggestScreen(ModalScreen[bool]):
                 view = apply_suggestion(store, number)
                 outcome = after_apply(store, view)
         except DspError as exc:
-            self.app.call_from_thread(self.show_text, f"[red]{escape(str(exc))}[/]")
+            self.app.call_from_thread(self.show_text, f"[red]{escape(tui_words(exc))}[/]")
             return
         self.applied = True
         text = f"applied suggestion {number}\n" + "\n".join(
-            escape(line) for line in outcome["lines"]) + "\npress escape, then p to plan"
+            escape(tui_words(line)) for line in outcome["lines"]) + "\npress escape, then p to plan"
         self.app.call_from_thread(self.show_text, text)
 
     def action_close(self) -> None:
