@@ -345,14 +345,13 @@ class ReviewScreen(Screen):
         label = self.query_one("#alternatives-title", Label)
         proven = self.run.proven  # no order exists: no search helps
         label.update(
-            f"Alternatives (non-dominated): {len(F)}, enter shows one, f plots them; ◆ the "
-            "run's plan" if len(F)
+            f"Alternatives: {len(F)} non-dominated (enter shows, f plots, ◆ plan)" if len(F)
             else "Alternatives: none, and no order exists: no available sequence in any "
             "reachable removal state (u shows the edits that unlock it)" if proven
             else "Alternatives: none available; plan with more generations or population"
         )
         for k, f in enumerate(F):
-            mark = " ◆" if np.abs(f - plan).max() <= 1e-9 else ""  # the run's plan
+            mark = "◆" if np.abs(f - plan).max() <= 1e-9 else ""  # the run's plan
             table.add_row(f"{k + 1}{mark}", *(f"{v:.3f}" for v in f), f"{f.sum():.3f}",
                           key=str(k))
 
