@@ -134,7 +134,7 @@ def bench_generated(n: int, generations: int, iterations: int) -> None:
           f"{res.best_available}")
 
 
-def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
+def bench_fronts(generations: int, iterations: int, n_seeds: int, only: list[str]) -> None:
     """The searches' final fronts against the exact four-objective front (issue 27): per
     product and search seed, whether the final populations hold each objective's exact optimum
     and their hypervolume ratio, for NSGA-III seeded with the exact optima and pairwise fronts
@@ -158,8 +158,9 @@ def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
     for name in GENERATED:
         if not only or name in only:
             products[name] = generated(name)
-    print(f"final fronts against the exact four-objective front: {generations} generations x 1 "
-          f"iteration, population 100, search seeds 0-{n_seeds - 1}; target: the seeded search "
+    print(f"final fronts against the exact four-objective front: {generations} generations x "
+          f"{iterations} iterations, population 100, search seeds 0-{n_seeds - 1} (plan's "
+          "default: 500 x 10); target: the seeded search "
           "holds all four optima in every seed and a hypervolume ratio of at least 0.999")
     print("product | N | exact front points (s) | seeded + front local search: optima held, "
           "HV ratio min / mean, front points (mean), s a search | seeded, final population "
@@ -173,7 +174,8 @@ def bench_fronts(generations: int, n_seeds: int, only: list[str]) -> None:
         exact = fronts["depa"].F
         optima = exact.min(0)
         cells = [name, str(inp.n), f"{len(exact)} ({t_exact:.1f})"]
-        base = PlanSettings(generations=generations, iterations=1, population=100, workers=1)
+        base = PlanSettings(generations=generations, iterations=iterations, population=100,
+                            workers=1)
         paper = replace(base, exact_seed_states=0, front_evaluations=0)
         for settings in (base, paper):
             held, ratios, population, points, t_total = 0, [], [], [], 0.0
@@ -202,11 +204,12 @@ def main() -> None:
     ap.add_argument("--fronts", action="store_true",
                     help="only the final fronts against the exact four-objective front")
     ap.add_argument("--generations", type=int, default=200, help="with --fronts")
+    ap.add_argument("--iterations", type=int, default=3, help="with --fronts")
     ap.add_argument("--seeds", type=int, default=10, help="with --fronts: search seeds")
     ap.add_argument("--only", default="", help="with --fronts: products, comma-separated")
     a = ap.parse_args()
     if a.fronts:
-        bench_fronts(a.generations, a.seeds, [x for x in a.only.split(",") if x])
+        bench_fronts(a.generations, a.iterations, a.seeds, [x for x in a.only.split(",") if x])
         return
     rng = np.random.default_rng(0)
     print(f"cores: {os.cpu_count()}")

@@ -73,10 +73,11 @@ def _print_exact(run: PlanRun) -> None:
             console.print(f"exact Pareto fronts in {run.fronts_seconds:.1f} s", highlight=False)
     seeded = run.seeded
     if seeded.get("used"):
-        console.print(f"the search started from {seeded['sequences']} exact sequences (each "
-                      "objective's optimum and the pairwise Pareto fronts, over "
-                      f"{seeded['states']:,} reachable removal states, {seeded['seconds']:.1f} s)",
-                      highlight=False)
+        what = ("each objective's optimum and the pairwise Pareto fronts" if seeded.get("fronts")
+                else "each objective's optimum; the fronts are beyond exact_seed_states")
+        console.print(f"the search started from {seeded['sequences']} exact sequences ({what}, "
+                      f"over {seeded['states']:,} reachable removal states, "
+                      f"{seeded['seconds']:.1f} s)", highlight=False)
     front = run.search_front
     if front.get("evaluations"):
         console.print(

@@ -571,8 +571,10 @@ class SearchSeeds:
 
 
 def search_seeds(inp: PlanInput, settings: PlanSettings) -> SearchSeeds | None:
-    """The exact seeds of a search within the settings' budget (`exact_seed_states` reachable
-    states, `exact_seed_labels` labels a front), or None beyond it or without a sequence."""
+    """The exact seeds of a search within the settings' budget, or None beyond it or without a
+    sequence: each objective's optimum and the pairwise fronts' points up to
+    `exact_seed_states` reachable states (`exact_seed_labels` labels a front), the optima alone
+    up to `exact_optima_states` (DP is a few seconds where the fronts would take a minute)."""
     from dspstudio.core.exact import optimum_over, reachable_states
     from dspstudio.core.plan_settings import OBJECTIVES
 
@@ -580,7 +582,7 @@ def search_seeds(inp: PlanInput, settings: PlanSettings) -> SearchSeeds | None:
         return None
     t0 = time.perf_counter()
     try:
-        st = reachable_states(inp, settings.exact_seed_states)
+        st = reachable_states(inp, max(settings.exact_seed_states, settings.exact_optima_states))
     except ExactLimit:
         return None
     if not st.complete:
@@ -591,7 +593,12 @@ def search_seeds(inp: PlanInput, settings: PlanSettings) -> SearchSeeds | None:
         if r.sequence is not None:
             optima[OBJECTIVES[OBJECTIVE_KEYS[c]]] = float(r.value)
             seqs.append(r.sequence)
-    fronts, skipped = all_fronts(inp, st, settings, settings.exact_seed_labels, fronts=PAIRS)
+    if st.count <= settings.exact_seed_states:
+        fronts, skipped = all_fronts(inp, st, settings, settings.exact_seed_labels, fronts=PAIRS)
+    else:
+        fronts = {}
+        skipped = dict.fromkeys(PAIRS, f"{st.count:,} reachable removal states, more than "
+                                       f"exact_seed_states {settings.exact_seed_states:,}")
     seqs = np.concatenate([np.array(seqs, dtype=np.int64).reshape(-1, inp.n),
                            *(f.sequences for f in fronts.values())])
     _, first = np.unique(seqs, axis=0, return_index=True)

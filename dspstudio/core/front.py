@@ -19,11 +19,13 @@ from functools import lru_cache
 import numpy as np
 
 from dspstudio.core.exact_fronts import nondominated
-from dspstudio.core.local import neighbours, segment_moves
+from dspstudio.core.local import neighbours, segment_moves, tool_block_moves
 from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.sequence import PlanInput, evaluate
 
-LEVELS = (1, 2)  # the longest moved segment of each neighbourhood, explored in this order
+# the neighbourhoods, explored in this order: segment moves of up to 1 and 2 genes, then each
+# run of same-tool steps moved whole (a tool group: the moves that change efficiency most)
+LEVELS: tuple[int | str, ...] = (1, 2, "blocks")
 _BATCH = 200_000  # neighbours evaluated (and merged into the front) at a time
 
 
@@ -70,6 +72,14 @@ def _dominated_by(A: np.ndarray, B: np.ndarray, chunk: int = 4096) -> np.ndarray
     return out
 
 
+def neighbourhood(inp: PlanInput, x: np.ndarray, level: int | str) -> np.ndarray:
+    """(M, N) the neighbours of x in neighbourhood `level`: segment moves of up to `level`
+    genes not in a lower level, or ("blocks") each run of same-tool steps moved whole."""
+    if level == "blocks":
+        return tool_block_moves(x, inp.tool_code)
+    return neighbours(x, level_moves(inp.n - 1, level))
+
+
 def pareto_local_search(
     inp: PlanInput, X: np.ndarray, F: np.ndarray, available: np.ndarray,
     settings: PlanSettings,
@@ -80,29 +90,32 @@ def pareto_local_search(
     X, F = front_of(np.asarray(X, dtype=np.int64)[available], np.asarray(F)[available], obj)
     budget, spent = settings.front_evaluations, 0
     explored: list[set[bytes]] = [set() for _ in LEVELS]
-    L = inp.n - 1
     while len(X):
         # the lowest neighbourhood with members not explored in it yet
         todos = [[i for i in range(len(X)) if X[i].tobytes() not in done] for done in explored]
         at = next((k for k, todo in enumerate(todos) if todo), None)
         if at is None:
             return Front(X, F, spent, True)  # every neighbourhood of every member explored
-        todo, done, P = todos[at], explored[at], level_moves(L, LEVELS[at])
-        if not len(P):
-            done.update(X[i].tobytes() for i in todo)
+        todo, done = todos[at], explored[at]
+        batch, size = [], 0
+        for n, i in enumerate(todo):
+            Y = neighbourhood(inp, X[i], LEVELS[at])
+            if spent + size + len(Y) > budget:
+                if not batch:
+                    return Front(X, F, spent, False)
+                break
+            batch.append((i, Y))
+            size += len(Y)
+            if size >= _BATCH and n + 1 < len(todo):
+                break  # evaluated and merged before the next members' neighbours
+        done.update(X[i].tobytes() for i, _ in batch)
+        spent += size
+        if not size:
             continue
-        per_batch = max(1, _BATCH // len(P))
-        for a in range(0, len(todo), per_batch):
-            take = todo[a : a + per_batch][: max(0, (budget - spent) // len(P))]
-            if not take:
-                return Front(X, F, spent, False)
-            Y = np.unique(np.concatenate([neighbours(X[i], P) for i in take]), axis=0)
-            done.update(X[i].tobytes() for i in take)
-            spent += len(take) * len(P)
-            ev = evaluate(inp, Y, settings)
-            Y, YF = Y[ev.available], ev.F[ev.available]
-            new = ~_dominated_by(F[:, obj], YF[:, obj])
-            if new.any():
-                X, F = front_of(np.concatenate([X, Y[new]]), np.concatenate([F, YF[new]]), obj)
-                break  # the front changed: its unexplored members are listed again
+        Y = np.unique(np.concatenate([y for _, y in batch]), axis=0)
+        ev = evaluate(inp, Y, settings)
+        Y, YF = Y[ev.available], ev.F[ev.available]
+        new = ~_dominated_by(F[:, obj], YF[:, obj])
+        if new.any():  # the front changed: its unexplored members are listed again
+            X, F = front_of(np.concatenate([X, Y[new]]), np.concatenate([F, YF[new]]), obj)
     return Front(X, F, spent, True)

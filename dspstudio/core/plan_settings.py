@@ -64,6 +64,9 @@ class PlanSettings:
     # 33-part product of 318,780 states); 0: never
     exact_seed_states: int = 400_000
     exact_seed_labels: int = 8_000_000
+    # beyond exact_seed_states and up to this many states, the exact optima alone seed it
+    # (about 5 s at 793,520 states of a 40-part product here)
+    exact_optima_states: int = 2_000_000
     # Pareto local search on the final front of a many-objective search (core/front.py): at
     # most this many neighbour sequences evaluated (about 20 s at 36 parts here); 0: never
     front_evaluations: int = 2_000_000

@@ -297,8 +297,8 @@ class SearchResult:
     iter_best_available : (T_i,) bool
     best : (N,) int, best sequence overall (of the front, when its local search found a better
         one than every iteration's best); best_F : (4,); best_iteration : int
-    front_X : (n, N) int, the non-dominated available sequences of all final populations, grown
-        by Pareto local search (core/front.py); front_F : (n, 4)
+    front_X : (n, N) int, the non-dominated available sequences of all final populations and
+        the exact seeds, grown by Pareto local search (core/front.py); front_F : (n, 4)
     front_evaluations : neighbours that local search evaluated; front_complete : whether it
         explored every member's neighbourhoods within its budget
     """
@@ -653,8 +653,12 @@ def run_search(
     best, best_F, best_A = ib[bi], ibF[bi], bool(ibA[bi])
     if len(obj) > 1:  # a many-objective front: grown by Pareto local search
         progress(total, total, "local search on the front")
-        front = pareto_local_search(inp, fX.reshape(-1, inp.n), fF.reshape(-1, 4),
-                                    fA.reshape(-1), settings)
+        X, F, A = fX.reshape(-1, inp.n), fF.reshape(-1, 4), fA.reshape(-1)
+        if start is not None and len(start):  # the exact seeds are sequences it evaluated too
+            ev = evaluate(inp, np.asarray(start, dtype=np.int64), settings)
+            X, F, A = np.concatenate([X, start]), np.concatenate([F, ev.F]), \
+                np.concatenate([A, ev.available])  # fmt: skip
+        front = pareto_local_search(inp, X, F, A, settings)
     else:  # one objective: the iterations' polished bests are its front
         front = pareto_local_search(inp, ib, ibF, ibA, replace(settings, front_evaluations=0))
     if len(front.X):

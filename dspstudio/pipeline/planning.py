@@ -219,9 +219,9 @@ def seeded_summary(seeds, settings: PlanSettings) -> dict:
         return {"used": True, "sequences": len(seeds.sequences), "states": seeds.states,
                 "seconds": seeds.seconds, "fronts": sorted(seeds.fronts),
                 "skipped": seeds.skipped}
+    most = max(settings.exact_seed_states, settings.exact_optima_states)
     why = ("off (exact_seed_states 0)" if settings.exact_seed_states <= 0 else
-           f"more than {settings.exact_seed_states:,} reachable removal states, or none "
-           "leaves the base part alone")
+           f"more than {most:,} reachable removal states, or none leaves the base part alone")
     return {"used": False, "why": why}
 
 
