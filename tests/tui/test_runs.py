@@ -90,6 +90,10 @@ async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
         chart = screen.query_one(GenerationChart)
         await wait_until(pilot, lambda: len(chart.generations) >= 2, timeout=60)  # live chart
         assert screen.running == "plan"
+        # 3000 generations: once it is under way, how long the rest takes at its pace
+        await wait_until(
+            pilot, lambda: " left" in str(screen.query_one("#run-message", Static).render()),
+            timeout=90)
         await pilot.press("c")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)
         state = str(screen.query_one("#run-state", Static).render())
@@ -465,3 +469,14 @@ async def test_the_pareto_view_plots_the_front_and_shows_a_chosen_point(projects
         await wait_until(pilot, lambda: f"alternative {k + 1} of run" in str(head.render()),
                          timeout=60)
         assert review.shown[0] == k and review.shown[1] == X[k].tolist()
+
+
+def test_eta_text_says_the_rest_at_the_pace_so_far():
+    from dspstudio.tui.screens.runs import eta_text
+
+    assert eta_text(1.0, 50, 100) == ""  # not 2 s along yet
+    assert eta_text(10.0, 1, 100) == ""  # not 2 % along yet
+    assert eta_text(10.0, 100, 100) == ""  # done
+    assert eta_text(10.0, 50, 100) == "about 10 s left"
+    assert eta_text(60.0, 20, 100) == "about 4 min left"
+    assert eta_text(3600.0, 20, 100) == "about 4.0 h left"

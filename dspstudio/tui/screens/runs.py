@@ -37,6 +37,19 @@ KINDS = {"analyze": "analysis", "simulate": "robot simulation", "plan": "plan se
 PLAN_FIELDS = ("generations", "iterations", "population", "seed")
 
 
+def eta_text(elapsed: float, done: int, total: int) -> str:
+    """How long a stage still takes at the pace so far ("about 2 min left"), once it is 2 %
+    and 2 s along (before, the pace says little); "" before that or when done."""
+    if total <= 0 or done <= 0 or done >= total or elapsed < 2.0 or done < 0.02 * total:
+        return ""
+    left = elapsed * (total - done) / done
+    if left < 90:
+        return f"about {max(5, round(left / 5) * 5):.0f} s left"
+    if left < 5400:
+        return f"about {round(left / 60):.0f} min left"
+    return f"about {left / 3600:.1f} h left"
+
+
 @dataclass
 class StageOutcome:
     """What a stage run reports back: one line, and the stored run's id if it made one."""
@@ -528,7 +541,9 @@ class RunsScreen(Screen):
     def on_run_progressed(self, message: RunProgressed) -> None:
         bar = self.query_one("#run-progress", ProgressBar)
         bar.update(total=max(message.total, 1), progress=message.done)
-        self.query_one("#run-message", Static).update(message.text)
+        left = eta_text(time.monotonic() - self.started, message.done, message.total)
+        self.query_one("#run-message", Static).update(
+            message.text + (f"; {left}" if left else ""))
 
     def on_generation_completed(self, message: GenerationCompleted) -> None:
         self.live_generations += 1
