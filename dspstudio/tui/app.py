@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import importlib
 import threading
+from collections import deque
 from collections.abc import Iterable
+from datetime import datetime
 from functools import partial
 from pathlib import Path
 
@@ -56,6 +58,8 @@ class DspApp(App):
         Binding("2", "show('parts')", "Parts", tooltip="Parts table, labels and top view"),
         Binding("3", "show('runs')", "Runs", tooltip="Run analyze, simulate and plan"),
         Binding("4", "show('review')", "Review", tooltip="The best plan, alternatives, runs"),
+        Binding("at", "messages", "Messages", key_display="@",
+                tooltip="Every message of this session again, newest last"),
         Binding("ctrl+q", "quit", "Quit", tooltip="Leave dspstudio", priority=True, show=False),
     ]
 
@@ -82,6 +86,7 @@ class DspApp(App):
         self.stopping = threading.Event()
         self.store: Store | None = store
         self.watcher: StoreWatcher | None = None
+        self.messages: deque = deque(maxlen=settings.message_log)  # every toast, to read again
         if store is not None:
             self.sub_title = store.name
 
@@ -155,6 +160,21 @@ class DspApp(App):
     def action_show(self, mode: str) -> None:
         if self.current_mode != mode:
             self.switch_mode(mode)
+
+    def notify(self, message, *, title: str = "", severity: str = "information",
+               timeout: float | None = None, markup: bool = True) -> None:
+        """A toast, kept in the message log (`@`) as well."""
+        from dspstudio.tui.screens.messages import LoggedMessage
+
+        self.messages.append(LoggedMessage(datetime.now(), severity, str(title), str(message),
+                                           markup))
+        super().notify(message, title=title, severity=severity, timeout=timeout, markup=markup)
+
+    def action_messages(self) -> None:
+        from dspstudio.tui.screens.messages import MessageLogScreen
+
+        if not isinstance(self.screen, MessageLogScreen):
+            self.push_screen(MessageLogScreen(list(self.messages)))
 
     def action_help(self) -> None:
         if not isinstance(self.screen, HelpScreen):

@@ -23,6 +23,7 @@ class TuiSettings:
     plan_algorithm: str = "nsga3"
     plan_human_fallback: bool = True  # a part the robot cannot take out is a human step
     review_alternatives: int = 50  # most non-dominated alternatives listed
+    message_log: int = 500  # toasts kept for the message log (@), the oldest dropped first
     review_explanation_lines: int = 4  # lines of "why not available" above the steps
 
 

@@ -480,3 +480,27 @@ def test_eta_text_says_the_rest_at_the_pace_so_far():
     assert eta_text(10.0, 50, 100) == "about 10 s left"
     assert eta_text(60.0, 20, 100) == "about 4 min left"
     assert eta_text(3600.0, 20, 100) == "about 4.0 h left"
+
+
+@sync
+async def test_the_message_log_reads_every_toast_again(projects, planned_demo):
+    from dspstudio.tui.screens.messages import MessageLogScreen
+
+    app = DspApp(product=planned_demo)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("3")
+        await pilot.press("c")  # nothing runs: a warning toast
+        await wait_until(pilot, lambda: any("nothing is running" in n for n in
+                                            [m.text for m in app.messages]))
+        app.notify("[b]bold[/] words", title="a title", severity="error")
+        app.notify("[not markup]", markup=False)
+        await pilot.press("at")
+        await wait_until(pilot, lambda: isinstance(app.screen, MessageLogScreen))
+        text = str(app.screen.query_one("#messages-text", Static).render())
+        lines = text.splitlines()
+        assert "nothing is running" in lines[-3] and "a title: bold words" in lines[-2]
+        assert lines[-1].endswith("[not markup]")  # shown as it was, not read as markup
+        head = str(app.screen.query_one("#messages-head", Static).render())
+        assert f"{len(app.messages)}, oldest first" in head
+        await pilot.press("escape")
+        await wait_until(pilot, lambda: not isinstance(app.screen, MessageLogScreen))
