@@ -15,10 +15,13 @@ Progress = Callable[[int, int, str], None]
 
 
 class Cancelled(DspError):
-    """The user stopped the operation; nothing was stored."""
+    """The user stopped the operation; nothing was stored. A search stopped with `keep_best`
+    (the operator's cancel, not the app closing) keeps the best plan so far as a run."""
 
-    def __init__(self, message: str = "cancelled; the store is unchanged") -> None:
+    def __init__(self, message: str = "cancelled; the store is unchanged",
+                 keep_best: bool = False) -> None:
         super().__init__(message)
+        self.keep_best = keep_best
 
 
 def null_progress(done: int, total: int, message: str = "") -> None:

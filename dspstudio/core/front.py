@@ -22,6 +22,7 @@ from dspstudio.core.exact_fronts import nondominated
 from dspstudio.core.local import neighbours, segment_moves, tool_block_moves
 from dspstudio.core.plan_settings import PlanSettings
 from dspstudio.core.sequence import PlanInput, evaluate
+from dspstudio.progress import Cancelled, Progress, null_progress
 
 # the neighbourhoods, explored in this order: segment moves of up to 1 and 2 genes, then each
 # run of same-tool steps moved whole (a tool group: the moves that change efficiency most)
@@ -38,6 +39,7 @@ class Front:
     F: np.ndarray
     evaluations: int  # neighbours evaluated by the local search
     complete: bool  # every member's neighbourhoods were explored within the budget
+    stopped: bool = False  # the operator stopped it (a Cancelled from its progress)
 
 
 @lru_cache(maxsize=16)
@@ -82,10 +84,12 @@ def neighbourhood(inp: PlanInput, x: np.ndarray, level: int | str) -> np.ndarray
 
 def pareto_local_search(
     inp: PlanInput, X: np.ndarray, F: np.ndarray, available: np.ndarray,
-    settings: PlanSettings,
+    settings: PlanSettings, progress: Progress = null_progress,
 ) -> Front:
     """The front of the available rows of X (n, N) with objectives F (n, 4), grown by Pareto
-    local search within `settings.front_evaluations` neighbours (0: the front as it is)."""
+    local search within `settings.front_evaluations` neighbours (0: the front as it is).
+    `progress` hears of each batch; a Cancelled it raises ends the search with the front so
+    far (`stopped`)."""
     obj = settings.objective_indices()
     X, F = front_of(np.asarray(X, dtype=np.int64)[available], np.asarray(F)[available], obj)
     budget, spent = settings.front_evaluations, 0
@@ -112,6 +116,13 @@ def pareto_local_search(
         spent += size
         if not size:
             continue
+        try:
+            progress(spent, budget, f"local search on the front: {len(X)} sequences, "
+                                    f"{spent:,} neighbours")
+        except Cancelled as stop:
+            if not stop.keep_best:
+                raise
+            return Front(X, F, spent, False, stopped=True)
         Y = np.unique(np.concatenate([y for _, y in batch]), axis=0)
         ev = evaluate(inp, Y, settings)
         Y, YF = Y[ev.available], ev.F[ev.available]

@@ -38,7 +38,7 @@ from dspstudio.core.parallel import default_workers, run_chunks
 from dspstudio.core.plan_settings import ALGORITHMS, PlanSettings
 from dspstudio.core.sequence import Evaluation, PlanInput, evaluate
 from dspstudio.errors import DspError
-from dspstudio.progress import Progress, null_progress
+from dspstudio.progress import Cancelled, Progress, null_progress
 
 RATE_NAMES = ("feasible", "stable", "available")
 
@@ -322,10 +322,13 @@ class SearchResult:
     front_evaluations: int
     front_complete: bool
     seeds: SearchSeeds | None = None  # the exact sequences it started from, if any
+    # (iteration, generation), both from 1, where the operator stopped it; None: it ran through
+    stopped: tuple[int, int] | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array, by name, for the store."""
-        return {k: np.asarray(v) for k, v in self.__dict__.items() if k != "seeds"}
+        return {k: np.asarray(v) for k, v in self.__dict__.items()
+                if k not in ("seeds", "stopped")}
 
 
 def best_index(F: np.ndarray, available: np.ndarray, obj: list[int]) -> int:
@@ -448,7 +451,11 @@ def run_pymoo_iteration(
         rates[g], mean[g], std[g] = flags.mean(0), F4.mean(0), F4.std(0)
         g += 1
         if progress is not None:
-            progress(g, rates[g - 1], mean[g - 1])
+            try:
+                progress(g, rates[g - 1], mean[g - 1])
+            except Cancelled as stop:
+                X = alg.pop.get("X").astype(np.int64)
+                raise _cut(stop, g, rates, mean, std, X, evaluate(inp, X, settings), pop) from None
     if g < Tg:  # stopped early (no new offspring possible): the last state holds
         rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
     X = alg.pop.get("X").astype(np.int64)
@@ -494,7 +501,10 @@ def run_nsga3_iteration(
         mean[g], std[g] = ev.F.mean(0), ev.F.std(0)
         g += 1
         if progress is not None:
-            progress(g, rates[g - 1], mean[g - 1])
+            try:
+                progress(g, rates[g - 1], mean[g - 1])
+            except Cancelled as stop:
+                raise _cut(stop, g, rates, mean, std, X.astype(np.int64), ev, pop) from None
         if g > 1 and not len(Xoff):  # no new offspring possible: the last state holds
             break
     if g < Tg:
@@ -568,8 +578,23 @@ def run_ga_iteration(
         rates[g] = [ev.feasible.mean(), ev.stable.mean(), ev.available.mean()]
         mean[g], std[g] = ev.F.mean(0), ev.F.std(0)
         if progress is not None:
-            progress(g + 1, rates[g], mean[g])
+            try:
+                progress(g + 1, rates[g], mean[g])
+            except Cancelled as stop:
+                raise _cut(stop, g + 1, rates, mean, std, X, ev, pop) from None
     return IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop), _pad(ev.available, pop))
+
+
+def _cut(stop: Cancelled, g: int, rates, mean, std, X: np.ndarray, ev: Evaluation,
+         pop: int) -> Cancelled:
+    """The operator's stop after generation g, carrying the iteration so far (`partial`: its
+    population now, the statistics of the generations done, the last repeated after them)."""
+    rates, mean, std = rates.copy(), mean.copy(), std.copy()
+    rates[g:], mean[g:], std[g:] = rates[g - 1], mean[g - 1], std[g - 1]
+    stop.partial = IterationResult(rates, mean, std, _pad(X, pop), _pad(ev.F, pop),
+                                   _pad(ev.available, pop))
+    stop.generation = g
+    return stop
 
 
 def _merge(a: Evaluation, b: Evaluation) -> Evaluation:
@@ -614,6 +639,7 @@ def run_search(
     total = Ti * Tg
     progress(0, total, "searching")
     workers = settings.workers if settings.workers is not None else default_workers()
+    stopped = None
     if workers > 1 and Ti > 1:
 
         def report(done: int, _total: int, _message: str = "") -> None:
@@ -640,7 +666,15 @@ def run_search(
                     on_generation(it, g - 1, rates, means)
                 progress(it * Tg + g, total, f"iteration {it + 1}/{Ti}, generation {g}/{Tg}")
 
-            its.append(run_iteration(inp, settings, int(seeds[it]), report_gen, start))
+            try:
+                its.append(run_iteration(inp, settings, int(seeds[it]), report_gen, start))
+            except Cancelled as stop:  # the operator stopped it: the best so far is kept
+                partial = getattr(stop, "partial", None)
+                if partial is None or not stop.keep_best:
+                    raise
+                its.append(partial)
+                stopped = (it + 1, int(stop.generation))
+                break
     fX = np.array([r.X for r in its])
     fF = np.array([r.F for r in its])
     fA = np.array([r.available for r in its])
@@ -651,14 +685,21 @@ def run_search(
     ibA = np.array([A[b] for A, b in zip(fA, bidx)])
     bi = best_index(ibF, ibA, obj)
     best, best_F, best_A = ib[bi], ibF[bi], bool(ibA[bi])
-    if len(obj) > 1:  # a many-objective front: grown by Pareto local search
+    if stopped is not None:  # stopped: the front as the iterations left it, no local search
+        front = pareto_local_search(inp, fX.reshape(-1, inp.n), fF.reshape(-1, 4),
+                                    fA.reshape(-1), replace(settings, front_evaluations=0))
+    elif len(obj) > 1:  # a many-objective front: grown by Pareto local search
         progress(total, total, "local search on the front")
         X, F, A = fX.reshape(-1, inp.n), fF.reshape(-1, 4), fA.reshape(-1)
         if start is not None and len(start):  # the exact seeds are sequences it evaluated too
             ev = evaluate(inp, np.asarray(start, dtype=np.int64), settings)
             X, F, A = np.concatenate([X, start]), np.concatenate([F, ev.F]), \
                 np.concatenate([A, ev.available])  # fmt: skip
-        front = pareto_local_search(inp, X, F, A, settings)
+        # the generations are done: the bar stays full while the front grows
+        front = pareto_local_search(inp, X, F, A, settings,
+                                    lambda _d, _t, text="": progress(total, total, text))
+        if front.stopped:
+            stopped = (Ti, Tg)
     else:  # one objective: the iterations' polished bests are its front
         front = pareto_local_search(inp, ib, ibF, ibA, replace(settings, front_evaluations=0))
     if len(front.X):
@@ -686,6 +727,7 @@ def run_search(
         front.evaluations,
         front.complete,
         exact,
+        stopped,
     )
 
 

@@ -198,6 +198,11 @@ def plan(
                       "budget": settings.front_evaluations},
     )
     summary["seeded"] = seeded_summary(res.seeds, settings)
+    if res.stopped is not None:  # the operator stopped it: this is the best found so far
+        it, g = res.stopped
+        summary["cancelled"] = {"iteration": it, "generation": g,
+                                "iterations": settings.iterations,
+                                "generations": settings.generations}
     if summary["available"]:  # the gap to the exact optima, when they are known or cheap
 
         best_F = np.array(list(summary["objectives"].values()))

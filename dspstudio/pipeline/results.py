@@ -187,6 +187,16 @@ class RelationsResult(_Typed):
         return int(self.stored.meta.get("revision", 1))
 
     @property
+    def cancelled(self) -> str | None:
+        """Where the operator stopped the search ("at generation 40 of 500, iteration 1 of
+        10"): the plan is the best found until then. None: it ran through."""
+        c = self.stored.summary.get("cancelled")
+        if not c:
+            return None
+        return (f"at generation {c['generation']} of {c['generations']}, iteration "
+                f"{c['iteration']} of {c['iterations']}")
+
+    @property
     def seconds(self) -> float | None:
         """The analysis's seconds (the full one's where a revision reused pairs)."""
         return self.stored.meta.get("seconds", self.stored.meta.get("full_seconds"))
@@ -255,6 +265,16 @@ class MotionResult(_Typed):
         return self._dict("diagnostics")
 
     @property
+    def cancelled(self) -> str | None:
+        """Where the operator stopped the search ("at generation 40 of 500, iteration 1 of
+        10"): the plan is the best found until then. None: it ran through."""
+        c = self.stored.summary.get("cancelled")
+        if not c:
+            return None
+        return (f"at generation {c['generation']} of {c['generations']}, iteration "
+                f"{c['iteration']} of {c['iterations']}")
+
+    @property
     def seconds(self) -> float | None:
         return self.stored.meta.get("seconds")
 
@@ -312,7 +332,7 @@ class PlanRun:
                  "robot_simulated", "explanation")
     SEARCH_KEYS = ("seconds", "algorithm", "best_iteration", "searched", "found_by",
                    "suggestions", "final_available_rate", "search_front", "seeded", "vs_exact",
-                   "locked", "proven", "unlock", "search_best")
+                   "locked", "proven", "unlock", "search_best", "cancelled")
     # exact runs: their optima and fronts; a search: its gap to them
     EXACT_KEYS = ("vs_exact", "seeded", "search_front", "optima", "optimal_sequences", "fronts",
                   "front_sequences", "fronts_seconds", "fronts_skipped", "states",
@@ -431,6 +451,16 @@ class PlanRun:
     def proven(self) -> bool:
         """Every reachable removal state was tried: no order exists, no search helps."""
         return bool(self.stored.summary.get("proven", False))
+
+    @property
+    def cancelled(self) -> str | None:
+        """Where the operator stopped the search ("at generation 40 of 500, iteration 1 of
+        10"): the plan is the best found until then. None: it ran through."""
+        c = self.stored.summary.get("cancelled")
+        if not c:
+            return None
+        return (f"at generation {c['generation']} of {c['generations']}, iteration "
+                f"{c['iteration']} of {c['iterations']}")
 
     @property
     def seconds(self) -> float | None:

@@ -90,3 +90,23 @@ def test_no_available_sequence_leaves_an_empty_front():
     front = pareto_local_search(inp, X, evaluate(inp, X).F, np.zeros(1, dtype=bool),
                                 PlanSettings())
     assert front.X.shape == (0, inp.n) and front.complete
+
+
+def test_a_stopped_search_keeps_its_best_so_far_and_a_closing_app_keeps_nothing():
+    from dspstudio.progress import Cancelled
+
+    inp = chain_input(21, np.random.default_rng(5))
+    settings = replace(SHORT, generations=50, iterations=3, population=16, seed=4)
+
+    def stop_at(generation: int, keep: bool):
+        def progress(done, total, message=""):
+            if done >= generation:  # done counts generations over the iterations
+                raise Cancelled(keep_best=keep)
+        return progress
+
+    r = run_search(inp, settings, progress=stop_at(57, keep=True))
+    assert r.stopped == (2, 7)  # iteration 2, generation 7: 50 + 7 generations done
+    assert r.final_F.shape[0] == 2 and r.best_available and r.front_evaluations == 0
+    assert any(np.array_equal(r.best, x) for x in r.front_X)
+    with pytest.raises(Cancelled):
+        run_search(inp, settings, progress=stop_at(57, keep=False))

@@ -74,7 +74,7 @@ async def test_analyze_and_plan_to_completion_then_review(projects, demo):
 
 
 @sync
-async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
+async def test_cancel_a_plan_keeps_the_best_so_far_as_a_run(projects, planned_demo):
     before = store_state(planned_demo)
     app = DspApp(product=planned_demo)
     async with app.run_test(size=SIZE) as pilot:
@@ -97,9 +97,21 @@ async def test_cancel_a_plan_leaves_the_store_unchanged(projects, planned_demo):
         await pilot.press("c")
         await wait_until(pilot, lambda: screen.running is None, timeout=60)
         state = str(screen.query_one("#run-state", Static).render())
-        assert "cancelled" in state and "unchanged" in state
+        # stopped: the best plan found until then is kept as a run that says so
+        assert "stopped at generation" in state and f"of {LONG_RUN}, iteration 1 of 1" in state
         await pilot.press("c")  # nothing to cancel now: a warning, no crash
-    assert store_state(planned_demo) == before
+        await pilot.press("4")
+        head = app.screen.query_one("#review-head", Static)
+        await wait_until(pilot, lambda: "search stopped at generation" in str(head.render()))
+    results, runs, geometry = store_state(planned_demo)
+    assert (results, geometry) == (before[0], before[2])  # nothing else changed
+    assert runs[:-1] == before[1] and len(runs) == len(before[1]) + 1
+    with Store.open(planned_demo) as store:
+        from dspstudio.pipeline.results import PlanRun
+
+        kept = PlanRun.load(store)
+        assert kept.cancelled.startswith("at generation") and kept.has_plan
+        assert kept.arrays["rates"].shape == (1, int(LONG_RUN), 3)
 
 
 @sync

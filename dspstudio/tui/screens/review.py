@@ -264,6 +264,8 @@ class ReviewScreen(Screen):
         self.earlier = plan.extra.get("revision_change")
         self.search_best = plan.search_best
         title = f"best plan of run {self.run.id}"
+        if self.run.cancelled:
+            title += f" (search stopped {self.run.cancelled}: the best until then)"
         if self.search_best:
             title = f"chosen plan of run {self.run.id} (an alternative; k restores the best)"
         self.show_plan(plan, title)

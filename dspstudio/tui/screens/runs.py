@@ -108,11 +108,13 @@ def run_plan(
         return StageOutcome(text, outcome.run_id)
     outcome = plan(store, PlanSettings(**settings), progress, on_generation=on_generation)
     objectives = outcome.run.objectives
+    stopped = outcome.run.cancelled
     values = "  ".join(f"{k[:4]} {v:.3f}" for k, v in objectives.items())
     state = "available" if outcome.available else "NOT available"
     if outcome.explanation:
         values += "\n" + tui_words(outcome.explanation[0])
-    return StageOutcome(f"plan run {outcome.run_id}: best plan {state}  {values}", outcome.run_id)
+    what = f"stopped {stopped}, the best plan so far" if stopped else "best plan"
+    return StageOutcome(f"plan run {outcome.run_id}: {what} {state}  {values}", outcome.run_id)
 
 
 def ui_workers() -> int:
@@ -155,7 +157,9 @@ class RunsScreen(Screen):
         "Start the stages of the open product: `a` analyzes the geometry (relation matrices), "
         "`s` simulates the robot (motions), `p` searches for the plan with the settings in the "
         "form (`enter` in a field starts it too). One run at a time; it works in the "
-        "background, so the app stays responsive. `c` cancels it: nothing is stored. While a "
+        "background, so the app stays responsive. `c` cancels it: nothing is stored, but a "
+        "plan search keeps the best plan found so far as a run marked 'stopped at generation "
+        "G' (Review says so). While a "
         "plan runs, the chart shows the available rate and the mean objectives per generation. "
         "init is how the first sequences are made: ccgi follows the contact graph of the parts "
         "(the method's own), ri is random, fr / sr / sfr random then rearranged to be feasible, "
@@ -170,7 +174,9 @@ class RunsScreen(Screen):
         Binding("p", "start('plan')", "Plan", tooltip="Search the plan with the form's settings"),
         Binding("r", "all_stages", "All",
                 tooltip="Analyze, simulate and plan in a row, with the time left"),
-        Binding("c", "cancel", "Cancel", tooltip="Stop the running stage; nothing is stored"),
+        Binding("c", "cancel", "Cancel",
+                tooltip="Stop the running stage; nothing is stored (a plan keeps its best so "
+                "far as a run)"),
         Binding("u", "unlock", "Unlock",
                 tooltip="When nothing is available: the fewest edits that unlock the product"),
         Binding(
@@ -495,16 +501,20 @@ class RunsScreen(Screen):
         cancel, stopping = self.cancel_event, self.app.stopping
 
         def progress(done: int, total: int, message: str = "") -> None:
-            if cancel.is_set() or stopping.is_set():
+            if stopping.is_set():  # the app closes: nothing is kept
                 raise Cancelled()
+            if cancel.is_set():  # the operator's c: a search keeps its best plan so far
+                raise Cancelled(keep_best=True)
             now = time.monotonic()
             if now - last[0] >= interval or done >= total:
                 last[0] = now
                 self.post_message(RunProgressed(kind, int(done), int(total), str(message)))
 
         def on_generation(iteration: int, generation: int, rates, means) -> None:
-            if cancel.is_set() or stopping.is_set():
+            if stopping.is_set():
                 raise Cancelled()
+            if cancel.is_set():
+                raise Cancelled(keep_best=True)
             self.post_message(
                 GenerationCompleted(
                     int(iteration) + 1,  # the search counts from 0, the operator from 1
