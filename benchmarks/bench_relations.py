@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -47,7 +48,8 @@ from dspstudio.pipeline.analysis import analyze
 from dspstudio.store import Store
 
 AS1 = "../shared/assemblies/as1-oc-214.stp"
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assemblies"
+SHARED = Path(os.environ.get("DSP_SHARED", Path(__file__).resolve().parents[1].parent / "shared")
+              ) / "assemblies"
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' recorder of "before"
 from tests.core.data.make_before import BEFORE, module_at  # noqa: E402
 
