@@ -188,3 +188,25 @@ async def test_import_warnings_are_one_toast_and_listed_below_the_form(projects)
         await wait_until(pilot, lambda: app.current_mode == "products")
         status = str(app.screen.query_one("#import-status", Static).render())
         assert status.count("\n") >= 9 and "dspstudio report" not in status
+
+
+@sync
+async def test_a_long_source_path_shows_its_file_name_at_80_columns(projects, tmp_path):
+    import shutil
+
+    from dspstudio.pipeline.product import import_file
+    from dspstudio.tui.screens.products import SOURCE_WIDTH
+
+    deep = tmp_path / "customer files" / "2026" / "returns" / "line 4" / "gearbox housing rev B"
+    deep.mkdir(parents=True)
+    source = shutil.copy(AS1, deep / "as1-oc-214.stp")
+    import_file(source, name="as1", projects_dir=projects)
+    app = DspApp()
+    async with app.run_test(size=(80, 24)) as pilot:
+        table = app.screen.query_one("#products", DataTable)
+        await wait_until(pilot, lambda: table.row_count == 1)
+        shown = str(table.get_row_at(0)[4])
+        assert shown.startswith("…/") and shown.endswith("/as1-oc-214.stp")
+        assert len(shown) <= SOURCE_WIDTH
+        width = sum(c.get_render_width(table) for c in table.columns.values())
+        assert width <= table.size.width  # every column shows whole

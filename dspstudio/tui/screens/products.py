@@ -26,6 +26,23 @@ from dspstudio.tui.widgets.products.path_input import (
 )
 from dspstudio.tui.words import said, tui_words
 
+SOURCE_WIDTH = 36  # the source column at most: at 80 columns the table fits beside the others
+
+
+def short_source(source: str, width: int) -> str:
+    """A product's source (a file path) in at most `width` characters: its file name and as
+    many of its last folders as fit, after "…/" (the full path is in `dspstudio products`)."""
+    if len(source) <= width:
+        return source
+    parts = source.replace("\\", "/").split("/")
+    out = parts[-1]
+    for folder in reversed(parts[:-1]):
+        if len(folder) + 1 + len(out) + 2 > width:
+            break
+        out = f"{folder}/{out}"
+    out = f"…/{out}"
+    return out if len(out) <= width else "…" + parts[-1][-(width - 1):]
+
 
 class ProductsScreen(Screen):
     """Stored products and the import of a new one."""
@@ -123,7 +140,7 @@ class ProductsScreen(Screen):
                     str(info["parts"]),
                     ", ".join(info["results"]) or "-",
                     str(info["runs"]),
-                    Text(info["source"]),
+                    Text(short_source(info["source"], SOURCE_WIDTH)),
                 )
             except DspError as exc:
                 row = (label, "-", "-", "-", Text(str(exc), style="red"))
