@@ -516,3 +516,38 @@ async def test_the_message_log_reads_every_toast_again(projects, planned_demo):
         assert f"{len(app.messages)}, oldest first" in head
         await pilot.press("escape")
         await wait_until(pilot, lambda: not isinstance(app.screen, MessageLogScreen))
+
+
+@sync
+async def test_a_typed_sequence_is_checked_and_shown_like_an_alternative(projects, planned_as1):
+    from textual.widgets import Input
+
+    from dspstudio.tui.screens.confirm import TextScreen
+
+    app = DspApp(product=planned_as1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("4")
+        review = app.screen
+        await wait_until(pilot, lambda: review.run is not None)
+        plan_names = review.run.names
+        await pilot.press("s")
+        await wait_until(pilot, lambda: isinstance(app.screen, TextScreen))
+        field = app.screen.query_one("#confirm-line", Input)
+        assert field.value == ", ".join(plan_names)  # the plan's order, to edit
+        # the first two steps swapped, by name
+        order = [plan_names[1], plan_names[0], *plan_names[2:]]
+        field.value = ", ".join(order)
+        await pilot.press("enter")
+        head = review.query_one("#review-head", Static)
+        await wait_until(pilot, lambda: "the typed sequence of run" in str(head.render()),
+                         timeout=60)
+        steps = review.query_one("#steps", DataTable)
+        assert [str(steps.get_row_at(k)[2]) for k in range(2)] == order[:2]
+        assert review.shown[0] == -1
+        # a name that is no part is said, nothing is checked
+        await pilot.press("s")
+        await wait_until(pilot, lambda: isinstance(app.screen, TextScreen))
+        app.screen.query_one("#confirm-line", Input).value = "nosuchpart, rod"
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: any("no part 'nosuchpart'" in m.text
+                                            for m in app.messages))

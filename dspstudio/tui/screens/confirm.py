@@ -61,6 +61,31 @@ class NameScreen(ModalScreen[str | None]):
         self.dismiss(None)
 
 
+class TextScreen(ModalScreen[str | None]):
+    """A line of text to type (a sequence of parts): enter confirms, escape cancels."""
+
+    BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    def __init__(self, question: str, value: str = "", hint: str = "") -> None:
+        super().__init__()
+        self.question, self.value, self.hint = question, value, hint
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="confirm-box"):
+            yield Static(self.question, id="confirm-text")
+            yield Input(value=self.value, id="confirm-line")
+            yield Static(f"enter: confirm   escape: cancel   {self.hint}".rstrip(),
+                         id="confirm-keys")
+
+    @on(Input.Submitted, "#confirm-line")
+    def _submitted(self, event: Input.Submitted) -> None:
+        if event.value.strip():
+            self.dismiss(event.value.strip())
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
 class PickScreen(ModalScreen[int | None]):
     """One of a few choices, picked from a list: up/down (or the choice's number) and enter,
     escape cancels. Dismissed with the index of the choice, or None."""

@@ -98,7 +98,9 @@ class ReviewScreen(Screen):
         "the parts it was planned with (alternatives, k, e and v need a plan of this "
         "revision). `k` keeps the alternative "
         "shown as the run's plan (for show, export and MCAP; `k` on the plan of such a run "
-        "restores the search's best). `f` plots the alternatives (the search's front) on two "
+        "restores the search's best). `s` checks a removal order you type (part ids or names; "
+        "the plan's order is filled in to edit) and shows it like an alternative. `f` plots "
+        "the alternatives (the search's front) on two "
         "objectives with the run's plan marked (◆ in the list too). `e` writes the "
         "human-worker guide. `j` jumps to the "
         "Parts screen with the parts the explanation (or the highlighted step's problem) "
@@ -136,6 +138,8 @@ class ReviewScreen(Screen):
                 tooltip="What blocks the highlighted step's part, direction by direction"),
         Binding("f", "pareto", "Front",
                 tooltip="The alternatives as a scatter of two objectives, the plan marked"),
+        Binding("s", "check_sequence", "Check sequence",
+                tooltip="Type a removal order (part ids or names) and check it as a plan"),
     ]
 
     def __init__(self) -> None:
@@ -435,7 +439,53 @@ class ReviewScreen(Screen):
         if self.run is None or plan.run != self.run.id:
             return  # another run was opened meanwhile
         self.shown = (k, ids)
-        self.show_plan(plan, f"alternative {k + 1} of run {self.run.id} (e exports it)")
+        self.show_plan(plan, f"{self.shown_name()} of run {self.run.id} (e exports it, k "
+                             "keeps it as the plan)")
+
+    def shown_name(self) -> str:
+        """What the plan shown is, when it is not the run's plan."""
+        k = self.shown[0] if self.shown is not None else 0
+        return "the typed sequence" if k < 0 else f"alternative {k + 1}"
+
+    def action_check_sequence(self) -> None:
+        """A removal order typed by the operator, checked step by step as a plan (as `dspstudio
+        check`), shown like an alternative: e exports it, k keeps it as the run's plan."""
+        from dspstudio.tui.screens.confirm import TextScreen
+
+        if self.run is None or not self.run.has_plan:
+            self.notify("no plan run shown: plan first (3, then p)", severity="warning")
+            return
+        if self.refused_earlier("checked with a typed sequence"):
+            return
+        names = self.run.names
+        self.app.push_screen(
+            TextScreen("A removal order to check: part ids or names, root last, separated by "
+                       "commas (the run's plan is filled in: edit it)", ", ".join(names),
+                       "unknown or missing parts are named"),
+            self._sequence_typed)
+
+    def _sequence_typed(self, text: str | None) -> None:
+        store = self.app.store
+        if text is None or store is None or self.run is None:
+            return
+        rows = store.part_table()
+        by_name = {r["name"]: r["id"] for r in rows}
+        ids, unknown = [], []
+        for word in (w.strip() for w in text.replace(";", ",").split(",")):
+            if not word:
+                continue
+            if word.isdigit() and int(word) in {r["id"] for r in rows}:
+                ids.append(int(word))
+            elif word in by_name:
+                ids.append(by_name[word])
+            else:
+                unknown.append(word)
+        if unknown:
+            self.notify(f"no part {', '.join(map(repr, unknown))} in {store.name}; give ids or "
+                        "names as the Parts screen lists them", severity="error")
+            return
+        self.query_one("#review-head", Static).update("checking the typed sequence ...")
+        self.check_alternative(str(store.path), self.run.id, -1, ids)
 
     def on_run_failed(self, message: RunFailed) -> None:
         error = tui_words(message.error)
@@ -627,7 +677,7 @@ class ReviewScreen(Screen):
         if self.refused_earlier("given another plan"):
             return
         if self.shown is not None:
-            ids, what = self.shown[1], f"alternative {self.shown[0] + 1}"
+            ids, what = self.shown[1], self.shown_name()
         elif self.search_best:
             ids, what = self.search_best, "the search's best"
         else:
@@ -661,9 +711,9 @@ class ReviewScreen(Screen):
             return
         run_id = self.run.id if self.run else None
         if self.shown is not None and run_id is not None:
-            k, ids = self.shown
+            ids = self.shown[1]
             self.app.push_screen(
-                ExportScreen(store.path, run_id, ids, f"alternative {k + 1} of plan run {run_id}")
+                ExportScreen(store.path, run_id, ids, f"{self.shown_name()} of plan run {run_id}")
             )
         else:
             self.app.push_screen(ExportScreen(store.path, run_id))
