@@ -92,12 +92,30 @@ async def test_j_lists_the_joints_and_edits_them(projects, planned_as1):
         await wait_until(pilot, lambda: screen.joints and screen.joints[0]["captive"])
         await pilot.press("r")
         await wait_until(pilot, lambda: len(screen.joints) == 7)
+        # a added back, typed by name: the operator's joint
+        from textual.widgets import Input
+
+        from dspstudio.tui.screens.confirm import TextScreen
+
+        await pilot.press("a")
+        await wait_until(pilot, lambda: isinstance(app.screen, TextScreen))
+        app.screen.query_one("#confirm-line", Input).value = (
+            f"{first['fastener_name']}, {first['other_name']}")
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: len(screen.joints) == 8)
+        added = next(j for j in screen.joints if j["fastener_name"] == first["fastener_name"]
+                     and j["other_name"] == first["other_name"])
+        assert added["source"] == "operator"
+        await pilot.press("a")  # one part only: said, nothing added
+        await wait_until(pilot, lambda: isinstance(app.screen, TextScreen))
+        app.screen.query_one("#confirm-line", Input).value = "rod"
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: any("give two parts" in m.text for m in app.messages))
+        assert len(screen.joints) == 8
         await pilot.press("escape")
     with Store.open(planned_as1, projects) as store:
         joints = list_joints(store)
-    assert len(joints) == 7
-    assert not any(j["fastener_name"] == first["fastener_name"]
-                   and j["other_name"] == first["other_name"] for j in joints)
+    assert len(joints) == 8
 
 
 @sync

@@ -1,5 +1,6 @@
 """The threaded joints of the open product: which fastener holds which part, and the operator's
-edits (c marks a nut captive or not, r removes a joint the geometry suggested wrongly)."""
+edits (a adds one the geometry missed, c marks a nut captive or not, r removes a joint the
+geometry suggested wrongly)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ class JointsScreen(ModalScreen[None]):
         Binding("c", "captive", "Captive",
                 tooltip="Mark the highlighted joint's nut captive (held in a pocket), or not"),
         Binding("r", "remove", "Remove", tooltip="Remove the highlighted joint"),
+        Binding("a", "add", "Add",
+                tooltip="Add a joint: the fastener and the part it holds, by id or name"),
     ]
 
     def __init__(self, path: str) -> None:
@@ -37,8 +40,8 @@ class JointsScreen(ModalScreen[None]):
         with Vertical(id="joints-box"):
             yield Static("", id="joints-head")
             yield DataTable(id="joints", cursor_type="row", zebra_stripes=True)
-            yield Static("c: nut captive or not, r: remove the joint, escape: close "
-                         "(add one with `dspstudio joints --add BOLT NUT`)", id="joints-keys")
+            yield Static("a: add a joint, c: nut captive or not, r: remove the joint, "
+                         "escape: close", id="joints-keys")
 
     def on_mount(self) -> None:
         table = self.query_one("#joints", DataTable)
@@ -75,7 +78,7 @@ class JointsScreen(ModalScreen[None]):
                           "operator" if j.get("source") == "operator" else "geometry")
         self.query_one("#joints-head", Static).update(
             f"{len(joints)} threaded joint(s): a bolt waits for its nut, a screw turns out head "
-            "first" if joints else "no threaded joints (analyze first, or add one in the CLI)")
+            "first" if joints else "no threaded joints (analyze first, or add one with a)")
         if joints:
             table.move_cursor(row=min(keep, len(joints) - 1))
 
@@ -98,6 +101,25 @@ class JointsScreen(ModalScreen[None]):
         j = self.highlighted()
         if j is not None:
             self.edit(("remove", str(j["fastener"]), str(j["other"])))
+
+    def action_add(self) -> None:
+        from dspstudio.tui.screens.confirm import TextScreen
+
+        self.app.push_screen(
+            TextScreen("Add a threaded joint: the fastener (a bolt or a screw), then the part it "
+                       "holds (its nut, or the part it is screwed into), by id or name, "
+                       "separated by a comma", hint="e.g. bolt_5, nut_7"),
+            self._joint_typed)
+
+    def _joint_typed(self, text: str | None) -> None:
+        if text is None:
+            return
+        words = [w.strip() for w in text.split(",") if w.strip()]
+        if len(words) != 2:
+            self.notify("give two parts, the fastener and the part it holds, separated by a "
+                        "comma", severity="error")
+            return
+        self.edit(("add", words[0], words[1]))
 
     def action_dismiss(self) -> None:
         self.dismiss(None)
