@@ -1,14 +1,16 @@
-"""Pareto local search on a search's front: the non-dominated sequences it ended with, grown by
-their segment-move neighbours until no neighbour is new to the front or a budget is spent.
+"""Pareto local search on a search's front: the non-dominated sequences it ended with (and the
+exact seeds it started from), grown by their neighbours until no neighbour is new to the front
+or a budget is spent.
 
 NSGA-III keeps a population of `population` sequences; a many-objective front can hold more
 points than that (292 on a generated 36-part product against a population of 100), and those
 between the reference directions are rarely met by mutation. Pareto local search (Paquete and
 Stuetzle) closes that gap: every sequence of the front has its neighbours evaluated (insertions
-first, then moves of two-part segments, reversed or not), a neighbour that no front member
-dominates joins the front and drops the members it dominates, and the search goes on from the
-new members. It is deterministic (sorted fronts, fixed move order: the run's seed decides the
-search, this adds no draws) and bounded by `settings.front_evaluations` sequences.
+first, then moves of two-part segments, reversed or not, then each run of same-tool steps moved
+whole), a neighbour that no front member dominates joins the front and drops the members it
+dominates, and the search goes on from the new members. It is deterministic (sorted fronts,
+fixed move order: the run's seed decides the search, this adds no draws) and bounded by
+`settings.front_evaluations` sequences.
 """
 
 from __future__ import annotations
