@@ -1,5 +1,7 @@
 """The one exception type for errors a user can cause and fix."""
 
+from dspstudio.advice import Advice
+
 
 class DspError(Exception):
     """A problem the user can fix; the message says what is wrong and what to do.
@@ -10,7 +12,5 @@ class DspError(Exception):
     def __init__(self, message=""):
         """message: text, or an Advice (dspstudio/advice.py) whose actions the TUI says as
         keys; str(error) is the CLI's text either way."""
-        from dspstudio.advice import Advice
-
         super().__init__(str(message))
         self.advice = message if isinstance(message, Advice) else None

@@ -50,7 +50,7 @@ def analyze(
         summary = ops.analyze(
             store, settings, workers=workers, scheduler=scheduler, progress=progress, full=full
         )
-    console.print(str(summary.describe()), highlight=False)
+    console.print(summary.describe(), highlight=False)
 
 
 @app.command()
@@ -106,4 +106,4 @@ def diff_cmd(
         echo_json(result)
         return
     for line in result["lines"]:
-        console.print(str(line), highlight=False, soft_wrap=True)
+        console.print(line, highlight=False, soft_wrap=True)

@@ -70,7 +70,7 @@ def export_cmd(
                 force=force,
             )
     for warning in summary.warnings:
-        err_console.print(f"[bold yellow]warning:[/] {warning!s}", highlight=False, soft_wrap=True)
+        err_console.print(f"[bold yellow]warning:[/] {warning}", highlight=False, soft_wrap=True)
     for path in summary.written:
         console.print(f"wrote {path}", highlight=False, soft_wrap=True)
     console.print(

@@ -102,7 +102,7 @@ def _print_exact(run: PlanRun) -> None:
 
 def _print_explanation(lines: list) -> None:
     for line in lines:
-        err_console.print(str(line), highlight=False, soft_wrap=True)
+        err_console.print(line, highlight=False, soft_wrap=True)
 
 
 Gen = Annotated[int, typer.Option(help="Generations per iteration (T_g).")]
@@ -187,8 +187,7 @@ def plan_cmd(
     if json:
         echo_json(
             result
-            or {"run": outcome.run_id, "available": False,
-                "explanation": [str(line) for line in outcome.explanation]}
+            or {"run": outcome.run_id, "available": False, "explanation": outcome.explanation}
         )
     elif shown is not None:
         console.print(plan_table(shown))

@@ -48,9 +48,9 @@ def import_(
 
     summary = ops.import_file(file, name=name, projects_dir=projects, force=force, units=units,
                               patterns=patterns or ())
-    console.print(str(summary.describe()), highlight=False, soft_wrap=True)
+    console.print(summary.describe(), highlight=False, soft_wrap=True)
     for warning in summary.warnings:
-        err_console.print(f"[yellow]warning:[/] {escape(str(warning))}", highlight=False,
+        err_console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False,
                           soft_wrap=True)
 
 

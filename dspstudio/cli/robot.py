@@ -72,7 +72,7 @@ def simulate(
             }
         )
         return
-    console.print(str(summary.describe()), highlight=False)
+    console.print(summary.describe(), highlight=False)
 
 
 @app.command()

@@ -53,7 +53,7 @@ def suggest(
                 echo_json([v.as_dict() for v in views])
                 return
             if not views:
-                why = str(ops.nothing_found(store, views))
+                why = ops.nothing_found(store, views)
                 if why.startswith("an available sequence exists"):
                     console.print(f"{store.name} needs no edit: {why}", highlight=False)
                     return
@@ -74,13 +74,12 @@ def suggest(
         view = ops.apply_suggestion(store, apply, settings)
         outcome = after_apply(store, view)
     if json:
-        echo_json({"applied": view.as_dict(), **outcome,
-                   "lines": [str(line) for line in outcome["lines"]]})
+        echo_json({"applied": view.as_dict(), **outcome})
         return
     console.print(f"applied suggestion {view.number}: "
                   + "; ".join(a["text"] for a in view.actions), highlight=False, soft_wrap=True)
     for line in outcome["lines"]:
-        console.print(str(line), highlight=False, soft_wrap=True)
+        console.print(line, highlight=False, soft_wrap=True)
     if not outcome["available"] and outcome["checked"]:
         err_console.print("error: the suggestion did not make the product available",
                           highlight=False)

@@ -95,6 +95,8 @@ def pareto_local_search(
     obj = settings.objective_indices()
     X, F = front_of(np.asarray(X, dtype=np.int64)[available], np.asarray(F)[available], obj)
     budget, spent = settings.front_evaluations, 0
+    if budget <= 0:  # the front as it is
+        return Front(X, F, 0, not len(X))
     explored: list[set[bytes]] = [set() for _ in LEVELS]
     while len(X):
         # the lowest neighbourhood with members not explored in it yet

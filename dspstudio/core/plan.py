@@ -134,10 +134,6 @@ class Plan:
     def target_names(self) -> list[str]:
         return list(self.extra.get("target_names", []))
 
-    def said(self) -> list[str]:
-        """The explanation as the CLI says it (advised commands as command lines)."""
-        return [str(line) for line in self.explanation]
-
     def to_json(self) -> dict:
         """The JSON of `dspstudio show --json` (and of the plan part of `export --json`)."""
         head = {"run": self.run, "sequence": self.sequence, "names": self.names,
@@ -146,9 +142,9 @@ class Plan:
         steps = [st.to_json() for st in self.steps]
         if self.alternative:
             return {**head, "robot_simulated": self.robot_simulated, "steps": steps,
-                    "explanation": self.said(), "stale": self.stale, "exact": self.exact,
+                    "explanation": self.explanation, "stale": self.stale, "exact": self.exact,
                     "alternative": True, **self.extra}
-        return {**head, "steps": steps, "explanation": self.said(), "stale": self.stale,
+        return {**head, "steps": steps, "explanation": self.explanation, "stale": self.stale,
                 "exact": self.exact, "robot_simulated": self.robot_simulated,
                 "search_best": self.search_best, **self.extra}
 

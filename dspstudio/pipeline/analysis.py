@@ -589,4 +589,4 @@ def _tolerances_json(chord_error: list[float]) -> dict:
 
 def run_analysis_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
     """The demo's analysis step: default settings, all cores; echo one line of what it did."""
-    echo(str(analyze(store, progress=progress).describe()))
+    echo(analyze(store, progress=progress).describe())

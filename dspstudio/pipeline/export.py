@@ -244,7 +244,7 @@ def export_plan(
         why = (plan.explanation or [""])[0]
         summary.warnings.append(
             f"this plan is NOT available: a step is blocked, unstable or has no clear robot "
-            f"motion, so following it will fail{': ' + str(why) if why else ''}"
+            f"motion, so following it will fail{': ' + why if why else ''}"
         )
     if plan.robot_simulated is False and any(st.robot for st in plan.steps):
         summary.warnings.append(
@@ -376,10 +376,9 @@ def run_export_for_demo(
     echo(summary.describe())
     if missing:
         echo(
-            str(say(f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan.run} have no "
-                    f"trajectory (first: {missing[0]}); ",
-                    Action("simulate", store.name, verb="run"), " and ",
-                    Action("plan", store.name), ", then ",
-                    Action("export", options=("--mcap", "FILE"))))
+            say(f"MCAP skipped: {len(missing)} robot step(s) of plan run {plan.run} have no "
+                f"trajectory (first: {missing[0]}); ", Action("simulate", store.name, verb="run"),
+                " and ", Action("plan", store.name), ", then ",
+                Action("export", options=("--mcap", "FILE")))
         )
     return summary

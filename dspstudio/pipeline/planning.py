@@ -265,7 +265,7 @@ def show(store: Store, run_id: int | None = None) -> Plan:
         stable=run.stable,
         steps=[_shown_step(st) for st in run.steps],
         explanation=run.explanation,
-        stale=store.is_stale(run.stored),
+        stale=store.is_stale(run),
         exact=run.exact,
         robot_simulated=run.robot_simulated,
         # an alternative chosen as the plan (`choose`): the search's best sequence, else None
@@ -340,7 +340,7 @@ def show_sequence(store: Store, run_id: int | None, part_ids: list[int]) -> Plan
                                    "stable", "robot_simulated")},
         steps=[_shown_step(st) for st in checked["steps"]],
         explanation=[] if checked["available"] else explain_steps(checked),
-        stale=store.is_stale(run.stored),
+        stale=store.is_stale(run),
         exact=False,
         alternative=True,
     )  # fmt: skip
@@ -363,7 +363,7 @@ def choose(store: Store, run_id: int | None, part_ids: list[int]) -> Plan:
     if not run.has_plan:
         raise DspError(f"run {run.id} has no plan to replace")
     refuse_earlier_revision(store, run, "given another chosen sequence")
-    if store.is_stale(run.stored):
+    if store.is_stale(run):
         raise DspError(f"run {run.id} is stale; plan again before choosing one of its sequences")
     known = {f.name for f in fields(PlanSettings)}
     settings = PlanSettings(**{k: v for k, v in run.settings.items() if k in known})

@@ -213,16 +213,16 @@ def _plan_change(store: Store, touched: set[str], added: bool) -> dict:
     names = run.names
     hit = [n for n in names if n in touched]
     flags = ([f"planned on revision {run.revision}"] if run.revision != store.revision() else [])
-    flags += ["stale"] if store.is_stale(run.stored) else []
+    flags += ["stale"] if store.is_stale(run) else []
     lines = [f"latest plan: run {run.id}" + (f" ({', '.join(flags)})" if flags else "")]
     if hit:
         lines.append(f"  its steps on changed or removed parts: {', '.join(hit)}")
     if added:
         lines.append("  new parts are in no step of it")
-    if hit or added or store.is_stale(run.stored):
+    if hit or added or store.is_stale(run):
         lines.append(say("  analyse and plan again: ", Action("analyze", store.name),
                          ", then ", Action("plan", store.name)))
     else:
         lines.append("  it is unaffected")
     return {"run": run.id, "revision": run.revision, "steps_touched": hit,
-            "stale": store.is_stale(run.stored), "lines": lines}
+            "stale": store.is_stale(run), "lines": lines}

@@ -304,7 +304,7 @@ def set_tool(store: Store, part: str, tool: str | None) -> dict:
 def run_robot_for_demo(store: Store, progress: Progress = null_progress, echo=print) -> None:
     """The demo's robot stage: simulate with the default workcell, say what happened."""
     summary = simulate(store, progress=progress)
-    echo(str(summary.describe()))
+    echo(summary.describe())
 
 
 def stored_motions(store: Store) -> tuple[dict | None, str]:

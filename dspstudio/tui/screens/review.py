@@ -304,7 +304,7 @@ class ReviewScreen(Screen):
             )
         why = plan.explanation
         self.plan_shown = plan
-        self.named_text = "\n".join(map(str, why))
+        self.named_text = "\n".join(why)
         self.step_reasons = [" ".join(st.reasons) or (st.why_human or "") for st in plan.steps]
         limit = self.app.settings.review_explanation_lines
         if why:
@@ -470,11 +470,12 @@ class ReviewScreen(Screen):
             return
         rows = store.part_table()
         by_name = {r["name"]: r["id"] for r in rows}
+        known = set(by_name.values())
         ids, unknown = [], []
         for word in (w.strip() for w in text.replace(";", ",").split(",")):
             if not word:
                 continue
-            if word.isdigit() and int(word) in {r["id"] for r in rows}:
+            if word.isdigit() and int(word) in known:
                 ids.append(int(word))
             elif word in by_name:
                 ids.append(by_name[word])
